@@ -1,0 +1,91 @@
+use crate::error::check_finite;
+use crate::{Element, ElementError, LocalEval, Vector2};
+use epimech_materials::{Material, Response};
+use nalgebra::{Matrix2, Matrix4};
+
+/// A two-point bar with a one-dimensional law: W(l), l = |p₁ − p₀|.
+///
+/// The same type is the nodal bar W_D^{ij} (points are cell centres) and the vertex bar
+/// W_V^{IJ} (points are vertices, interpolated or independent): the difference lies only in
+/// the [`crate::Stencil`] that feeds it.
+#[derive(Clone, Debug)]
+pub struct Bar<M: Material> {
+    pub material: M,
+    pub state: M::State,
+}
+
+impl<M: Material> Bar<M> {
+    pub fn new(material: M, state: M::State) -> Result<Self, ElementError> {
+        material.validate()?;
+        Ok(Self { material, state })
+    }
+
+    /// A bar that is stress-free at length `l`.
+    pub fn stress_free(material: M, l: f64) -> Result<Self, ElementError> {
+        material.validate()?;
+        if !(l.is_finite() && l > 0.0) {
+            return Err(ElementError::ZeroLength(l));
+        }
+        let state = material.stress_free(l);
+        Ok(Self { material, state })
+    }
+
+    /// Length, unit direction and the law's response at the current points.
+    pub fn response(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+    ) -> Result<(f64, Vector2<f64>, Response<f64>), ElementError> {
+        check_finite(points)?;
+        let d = points[1] - points[0];
+        let l = d.norm();
+        if !(l > f64::MIN_POSITIVE) {
+            return Err(ElementError::ZeroLength(l));
+        }
+        let resp = self.material.response(&self.state, l, dt)?;
+        Ok((l, d / l, resp))
+    }
+}
+
+impl<M: Material> Element for Bar<M> {
+    fn n_points(&self) -> usize {
+        2
+    }
+
+    fn energy(&self, points: &[Vector2<f64>], dt: f64) -> Result<f64, ElementError> {
+        Ok(self.response(points, dt)?.2.energy)
+    }
+
+    fn evaluate(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        let (l, n, r) = self.response(points, dt)?;
+        out.energy = r.energy;
+        let f = n * r.force;
+        out.gradient[..4].copy_from_slice(&[-f.x, -f.y, f.x, f.y]);
+        // d²W/dp² = W'' n nᵀ + (W'/l)(I − n nᵀ) for p = p₁ − p₀.
+        let nn = n * n.transpose();
+        let k: Matrix2<f64> = nn * r.stiffness + (Matrix2::identity() - nn) * (r.force / l);
+        let mut h = Matrix4::<f64>::zeros();
+        h.fixed_view_mut::<2, 2>(0, 0).copy_from(&k);
+        h.fixed_view_mut::<2, 2>(2, 2).copy_from(&k);
+        h.fixed_view_mut::<2, 2>(0, 2).copy_from(&(-k));
+        h.fixed_view_mut::<2, 2>(2, 0).copy_from(&(-k));
+        for r in 0..4 {
+            for c in 0..4 {
+                out.hessian[r * 4 + c] = h[(r, c)];
+            }
+        }
+        Ok(())
+    }
+
+    fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError> {
+        check_finite(points)?;
+        let l = (points[1] - points[0]).norm();
+        self.state = self.material.advance(&self.state, l, dt)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,77 @@
+//! Elements of the hybrid cell-centre/vertex model, and the interpolation through which
+//! they reach the unknowns.
+//!
+//! An [`Element`] is written over its own *local points* (the two ends of a bar, the
+//! corners of a polygon) and knows nothing of where they come from. A [`Stencil`] says how
+//! each local point is built from degrees of freedom: a cell centre x^i directly, a vertex
+//! y^I = Σ N_i^I x^i through the interpolation operator of Eq (2), or an independent
+//! boundary vertex y_b. The chain rule through N is done once, in [`Stencil`], for every
+//! element type.
+
+mod area;
+mod bar;
+mod drag;
+mod error;
+mod interpolation;
+mod stencil;
+
+pub use area::{polygon_area, AreaCell};
+pub use bar::Bar;
+pub use drag::Drag;
+pub use error::ElementError;
+pub use interpolation::{Interpolation, PointRef};
+pub use stencil::Stencil;
+
+pub use epimech_materials as materials;
+pub use nalgebra::Vector2;
+
+/// Energy, gradient and Hessian of one element with respect to its local point
+/// coordinates, laid out as (x₀, y₀, x₁, y₁, …); the Hessian is row-major.
+#[derive(Clone, Debug, Default)]
+pub struct LocalEval {
+    pub energy: f64,
+    pub gradient: Vec<f64>,
+    pub hessian: Vec<f64>,
+}
+
+impl LocalEval {
+    /// Resizes for `n_points` points and zeroes every entry.
+    pub fn reset(&mut self, n_points: usize) {
+        let n = 2 * n_points;
+        self.energy = 0.0;
+        self.gradient.clear();
+        self.gradient.resize(n, 0.0);
+        self.hessian.clear();
+        self.hessian.resize(n * n, 0.0);
+    }
+}
+
+/// A term of the total potential, evaluated at its local points.
+///
+/// Within a time step of length `dt` the energy must be a function of the point positions
+/// alone (any internal state is advanced implicitly), so that `gradient` is the exact
+/// derivative of `energy` and `hessian` that of `gradient`. [`Element::commit`] then
+/// stores the state of the converged step.
+pub trait Element: Send + Sync {
+    /// Number of local points; fixed for the element's life.
+    fn n_points(&self) -> usize;
+
+    /// Energy alone: line searches and finite-difference checks call this often.
+    fn energy(&self, points: &[Vector2<f64>], dt: f64) -> Result<f64, ElementError>;
+
+    /// Energy, gradient and Hessian into a buffer already reset to `n_points`.
+    fn evaluate(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError>;
+
+    /// Stores the internal state reached at the end of a converged step.
+    fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError>;
+
+    /// Whether the Hessian is symmetric (true for every element derived from a potential).
+    fn is_symmetric(&self) -> bool {
+        true
+    }
+}

@@ -1,0 +1,106 @@
+use crate::{Element, ElementError, LocalEval, Vector2};
+
+/// How an element's local points are built from DOF nodes: p_k = Σ_a w_{ka} x_a.
+///
+/// This is the one place where the chain rule through the interpolation operator is done:
+/// g_a = Σ_k w_{ka} ∂W/∂p_k and H_ab = Σ_kl w_{ka} ∂²W/∂p_k∂p_l w_{lb}.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stencil {
+    nodes: Vec<usize>,
+    /// For each local point, (index into `nodes`, weight).
+    points: Vec<Vec<(usize, f64)>>,
+}
+
+impl Stencil {
+    /// From one weight list over global nodes per local point.
+    pub fn new(rows: &[Vec<(usize, f64)>]) -> Self {
+        let mut nodes: Vec<usize> = rows.iter().flatten().map(|&(n, _)| n).collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        let points = rows
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|&(n, w)| (nodes.binary_search(&n).unwrap_or_default(), w))
+                    .collect()
+            })
+            .collect();
+        Self { nodes, points }
+    }
+
+    /// Each local point is one node, with weight one.
+    pub fn direct(nodes: &[usize]) -> Self {
+        let rows: Vec<Vec<(usize, f64)>> = nodes.iter().map(|&n| vec![(n, 1.0)]).collect();
+        Self::new(&rows)
+    }
+
+    /// The distinct global nodes the element touches, ascending.
+    pub fn nodes(&self) -> &[usize] {
+        &self.nodes
+    }
+
+    pub fn n_points(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Local point positions from the global node positions.
+    pub fn gather(&self, x: &[Vector2<f64>], out: &mut Vec<Vector2<f64>>) {
+        out.clear();
+        out.extend(self.points.iter().map(|row| {
+            row.iter()
+                .map(|&(a, w)| x[self.nodes[a]] * w)
+                .sum::<Vector2<f64>>()
+        }));
+    }
+
+    /// Maps a local evaluation to the stencil's nodes: gradient of length 2·nodes and
+    /// row-major Hessian of side 2·nodes, both overwritten.
+    pub fn scatter(&self, local: &LocalEval, grad: &mut Vec<f64>, hess: &mut Vec<f64>) {
+        let np = 2 * self.points.len();
+        let nn = 2 * self.nodes.len();
+        grad.clear();
+        grad.resize(nn, 0.0);
+        for (k, row) in self.points.iter().enumerate() {
+            for &(a, w) in row {
+                grad[2 * a] += w * local.gradient[2 * k];
+                grad[2 * a + 1] += w * local.gradient[2 * k + 1];
+            }
+        }
+        // T = H W (np × nn), then Wᵀ T.
+        let mut t = vec![0.0; np * nn];
+        for r in 0..np {
+            for (l, row) in self.points.iter().enumerate() {
+                for &(b, w) in row {
+                    for d in 0..2 {
+                        t[r * nn + 2 * b + d] += local.hessian[r * np + 2 * l + d] * w;
+                    }
+                }
+            }
+        }
+        hess.clear();
+        hess.resize(nn * nn, 0.0);
+        for (k, row) in self.points.iter().enumerate() {
+            for &(a, w) in row {
+                for c in 0..2 {
+                    let src = &t[(2 * k + c) * nn..(2 * k + c + 1) * nn];
+                    let dst = &mut hess[(2 * a + c) * nn..(2 * a + c + 1) * nn];
+                    for (d, s) in dst.iter_mut().zip(src) {
+                        *d += w * s;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Energy of `element` at global positions `x`.
+    pub fn energy<E: Element + ?Sized>(
+        &self,
+        element: &E,
+        x: &[Vector2<f64>],
+        dt: f64,
+    ) -> Result<f64, ElementError> {
+        let mut pts = Vec::with_capacity(self.points.len());
+        self.gather(x, &mut pts);
+        element.energy(&pts, dt)
+    }
+}

@@ -1,0 +1,104 @@
+use crate::{check, Material, MaterialError, Response};
+use num_traits::Float;
+
+/// Rest-length Maxwell law with contractility, Eq (10): L̇/L = γ(ε − ε_c), ε = (l − L)/L,
+/// with W = ½ k ε².
+///
+/// Backward Euler (Appendix B), L_{n+1} − L_n = Δt γ (l_{n+1} − L_{n+1}(1 + ε_c)), gives
+/// the trial rest length L(l) = (L_n + Δt γ l) / (1 + Δt γ (1 + ε_c)), linear in l with
+/// slope a = Δt γ / (1 + Δt γ (1 + ε_c)). The energy is then a function of l alone, and its
+/// derivatives below include dL/dl. Because L_n > 0, l > 0 and ε_c > −1, the update keeps
+/// L positive; a non-positive L can only come from a corrupted state and is reported.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaxwellBar<T = f64> {
+    /// k: stiffness, units of work.
+    pub stiffness: T,
+    /// γ: remodelling rate, 1/s.
+    pub rate: T,
+    /// ε_c: contractility, the strain at which the rest length stops changing.
+    pub contractility: T,
+}
+
+/// The committed rest length L_n.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaxwellState<T = f64> {
+    pub rest_length: T,
+}
+
+impl<T: Float> MaxwellBar<T> {
+    /// The trial rest length at the end of a step and its slope dL/dl.
+    pub fn trial_rest_length(&self, state: &MaxwellState<T>, l: T, dt: T) -> (T, T) {
+        let g = dt * self.rate;
+        let denom = T::one() + g * (T::one() + self.contractility);
+        ((state.rest_length + g * l) / denom, g / denom)
+    }
+}
+
+impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for MaxwellBar<T> {
+    type State = MaxwellState<T>;
+
+    fn validate(&self) -> Result<(), MaterialError> {
+        check("stiffness", self.stiffness, |v| v > T::zero(), "> 0")?;
+        check("rate", self.rate, |v| v >= T::zero(), ">= 0")?;
+        check("contractility", self.contractility, |v| v > -T::one(), "> -1")
+    }
+
+    fn response(&self, state: &Self::State, l: T, dt: T) -> Result<Response<T>, MaterialError> {
+        if !(l.is_finite() && l > T::zero()) {
+            return Err(MaterialError::BadLength(l.to_f64().unwrap_or(f64::NAN)));
+        }
+        let (rest, a) = self.trial_rest_length(state, l, dt);
+        if !(rest.is_finite() && rest > T::zero()) {
+            return Err(MaterialError::NonPositiveRestLength {
+                rest_length: rest.to_f64().unwrap_or(f64::NAN),
+                length: l.to_f64().unwrap_or(f64::NAN),
+            });
+        }
+        let two = T::one() + T::one();
+        let strain = l / rest - T::one();
+        let d_strain = (rest - l * a) / (rest * rest);
+        let dd_strain = two * a / (rest * rest) * (l * a / rest - T::one());
+        let k = self.stiffness;
+        Ok(Response {
+            energy: k * strain * strain / two,
+            force: k * strain * d_strain,
+            stiffness: k * (d_strain * d_strain + strain * dd_strain),
+            strain,
+        })
+    }
+
+    fn advance(&self, state: &Self::State, l: T, dt: T) -> Result<Self::State, MaterialError> {
+        let (rest, _) = self.trial_rest_length(state, l, dt);
+        if !(rest.is_finite() && rest > T::zero()) {
+            return Err(MaterialError::NonPositiveRestLength {
+                rest_length: rest.to_f64().unwrap_or(f64::NAN),
+                length: l.to_f64().unwrap_or(f64::NAN),
+            });
+        }
+        Ok(MaxwellState { rest_length: rest })
+    }
+
+    /// Solves k (l − L)/L² = f for L, the instantaneous (Δt = 0) tension. The larger root
+    /// is the one continuous with L = l at f = 0. Compressions beyond k/(4l) are out of the
+    /// law's reach.
+    fn state_for_force(&self, l: T, force: T) -> Option<Self::State> {
+        let k = self.stiffness;
+        let rest = if force.abs() <= T::epsilon() * k / l {
+            l
+        } else {
+            let four = T::from(4.0)?;
+            let disc = k * k + four * force * k * l;
+            if disc < T::zero() {
+                return None;
+            }
+            let two = T::one() + T::one();
+            // Rationalised form of (−k + √disc)/(2f), stable as f → 0.
+            two * k * l / (k + disc.sqrt())
+        };
+        (rest > T::zero() && rest.is_finite()).then_some(MaxwellState { rest_length: rest })
+    }
+
+    fn stress_free(&self, l: T) -> Self::State {
+        MaxwellState { rest_length: l }
+    }
+}
