@@ -1,1 +1,332 @@
-//! (in progress)
+//! Global energy, residual and sparse tangent from groups of elements.
+//!
+//! The sparsity pattern and the order in which element values land in it are computed
+//! once per topology ([`Assembler::new`]); every later assembly only refills values, and
+//! the pattern identifier lets the linear solver keep its symbolic factorisation.
+
+use crate::dofs::DofMap;
+use crate::elements::{Element, ElementError, LocalEval, Stencil, Vector2};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
+use thiserror::Error;
+
+/// Below this many elements the thread hand-off costs more than it saves.
+const PARALLEL_THRESHOLD: usize = 4096;
+
+static NEXT_PATTERN: AtomicU64 = AtomicU64::new(1);
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum AssemblyError {
+    #[error("element {index} of group {group}: {source}")]
+    Element {
+        group: usize,
+        index: usize,
+        source: ElementError,
+    },
+    #[error("group {group} has {found} elements, the pattern was built for {expected}")]
+    Shape {
+        group: usize,
+        expected: usize,
+        found: usize,
+    },
+    #[error("sparsity pattern: {0}")]
+    Pattern(String),
+}
+
+/// A set of elements that the assembler visits. Implemented by [`Group`]; implement it
+/// yourself to store elements differently.
+pub trait Body: Sync {
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    fn stencil(&self, i: usize) -> &Stencil;
+    fn element(&self, i: usize) -> &dyn Element;
+}
+
+/// Elements of one type with their stencils: the usual way to hold a model's terms.
+#[derive(Clone, Debug, Default)]
+pub struct Group<E> {
+    pub elements: Vec<E>,
+    pub stencils: Vec<Stencil>,
+}
+
+impl<E: Element> Group<E> {
+    pub fn new() -> Self {
+        Self {
+            elements: Vec::new(),
+            stencils: Vec::new(),
+        }
+    }
+
+    pub fn push(&mut self, element: E, stencil: Stencil) {
+        debug_assert_eq!(element.n_points(), stencil.n_points());
+        self.elements.push(element);
+        self.stencils.push(stencil);
+    }
+
+    /// Commits every element's state at positions `x` after a converged step.
+    pub fn commit(&mut self, x: &[Vector2<f64>], dt: f64) -> Result<(), ElementError> {
+        let mut pts = Vec::new();
+        for (e, s) in self.elements.iter_mut().zip(&self.stencils) {
+            s.gather(x, &mut pts);
+            e.commit(&pts, dt)?;
+        }
+        Ok(())
+    }
+
+    /// Local points of element `i` at positions `x`.
+    pub fn points(&self, i: usize, x: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+        let mut pts = Vec::new();
+        self.stencils[i].gather(x, &mut pts);
+        pts
+    }
+}
+
+impl<E: Element> Body for Group<E> {
+    fn len(&self) -> usize {
+        self.elements.len()
+    }
+    fn stencil(&self, i: usize) -> &Stencil {
+        &self.stencils[i]
+    }
+    fn element(&self, i: usize) -> &dyn Element {
+        &self.elements[i]
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Block {
+    group: usize,
+    index: usize,
+    /// Local node-level components that are free, with their equation numbers.
+    free: Vec<(usize, usize)>,
+}
+
+#[derive(Default)]
+struct Scratch {
+    points: Vec<Vector2<f64>>,
+    local: LocalEval,
+    grad: Vec<f64>,
+    hess: Vec<f64>,
+}
+
+/// Assembles a fixed list of bodies over a fixed DOF numbering.
+pub struct Assembler {
+    dofs: DofMap,
+    sizes: Vec<usize>,
+    blocks: Vec<Block>,
+    symbolic: SymbolicSparseColMat<usize>,
+    argsort: Argsort<usize>,
+    values: Vec<f64>,
+    pattern_id: u64,
+    matrix: Option<SparseColMat<usize, f64>>,
+}
+
+impl Assembler {
+    /// Builds the sparsity pattern of `bodies` over `dofs`.
+    pub fn new(dofs: DofMap, bodies: &[&dyn Body]) -> Result<Self, AssemblyError> {
+        let mut blocks = Vec::new();
+        let mut pairs = Vec::new();
+        for (g, body) in bodies.iter().enumerate() {
+            for i in 0..body.len() {
+                let free: Vec<(usize, usize)> = body
+                    .stencil(i)
+                    .nodes()
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(a, &n)| (0..2).map(move |c| (a, n, c)))
+                    .filter_map(|(a, n, c)| dofs.equation(n, c).map(|e| (2 * a + c, e)))
+                    .collect();
+                blocks.push(Block {
+                    group: g,
+                    index: i,
+                    free: free.clone(),
+                });
+                for &(_, col) in &free {
+                    for &(_, row) in &free {
+                        pairs.push(Pair { row, col });
+                    }
+                }
+            }
+        }
+        let n = dofs.n_free();
+        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
+            .map_err(|e| AssemblyError::Pattern(format!("{e:?}")))?;
+        Ok(Self {
+            dofs,
+            sizes: bodies.iter().map(|b| b.len()).collect(),
+            blocks,
+            symbolic,
+            argsort,
+            values: vec![0.0; pairs.len()],
+            pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
+            matrix: None,
+        })
+    }
+
+    pub fn dofs(&self) -> &DofMap {
+        &self.dofs
+    }
+
+    /// Identifies the sparsity pattern, for caching symbolic factorisations.
+    pub fn pattern_id(&self) -> u64 {
+        self.pattern_id
+    }
+
+    fn check_shape(&self, bodies: &[&dyn Body]) -> Result<(), AssemblyError> {
+        for (group, (&expected, b)) in self.sizes.iter().zip(bodies).enumerate() {
+            if b.len() != expected {
+                return Err(AssemblyError::Shape {
+                    group,
+                    expected,
+                    found: b.len(),
+                });
+            }
+        }
+        if bodies.len() != self.sizes.len() {
+            return Err(AssemblyError::Shape {
+                group: bodies.len(),
+                expected: self.sizes.len(),
+                found: bodies.len(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Total energy at positions `x`.
+    pub fn energy(
+        &self,
+        bodies: &[&dyn Body],
+        x: &[Vector2<f64>],
+        dt: f64,
+    ) -> Result<f64, AssemblyError> {
+        self.check_shape(bodies)?;
+        let one = |b: &Block| {
+            let body = bodies[b.group];
+            body.stencil(b.index)
+                .energy(body.element(b.index), x, dt)
+                .map_err(|source| AssemblyError::Element {
+                    group: b.group,
+                    index: b.index,
+                    source,
+                })
+        };
+        // Collected in order and summed serially, so that the result does not depend on
+        // the number of threads.
+        let parts: Vec<f64> = if self.blocks.len() >= PARALLEL_THRESHOLD {
+            self.blocks.par_iter().map(one).collect::<Result<_, _>>()?
+        } else {
+            self.blocks.iter().map(one).collect::<Result<_, _>>()?
+        };
+        Ok(parts.iter().sum())
+    }
+
+    fn eval_block(
+        bodies: &[&dyn Body],
+        b: &Block,
+        x: &[Vector2<f64>],
+        dt: f64,
+        s: &mut Scratch,
+        values: Option<&mut [f64]>,
+    ) -> Result<(f64, Vec<(usize, f64)>), AssemblyError> {
+        let body = bodies[b.group];
+        let (stencil, element) = (body.stencil(b.index), body.element(b.index));
+        stencil.gather(x, &mut s.points);
+        s.local.reset(element.n_points());
+        element
+            .evaluate(&s.points, dt, &mut s.local)
+            .map_err(|source| AssemblyError::Element {
+                group: b.group,
+                index: b.index,
+                source,
+            })?;
+        stencil.scatter(&s.local, &mut s.grad, &mut s.hess);
+        let nn = s.grad.len();
+        if let Some(vals) = values {
+            let mut k = 0;
+            for &(lc, _) in &b.free {
+                for &(lr, _) in &b.free {
+                    vals[k] = s.hess[lr * nn + lc];
+                    k += 1;
+                }
+            }
+        }
+        let g = b.free.iter().map(|&(l, e)| (e, s.grad[l])).collect();
+        Ok((s.local.energy, g))
+    }
+
+    fn run(
+        &mut self,
+        bodies: &[&dyn Body],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+        with_tangent: bool,
+    ) -> Result<f64, AssemblyError> {
+        self.check_shape(bodies)?;
+        let blocks = &self.blocks;
+        let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
+        if with_tangent {
+            let mut rest = self.values.as_mut_slice();
+            for b in blocks {
+                let (head, tail) = rest.split_at_mut(b.free.len() * b.free.len());
+                chunks.push(Some(head));
+                rest = tail;
+            }
+        } else {
+            chunks.resize_with(blocks.len(), || None);
+        }
+        let parts: Vec<(f64, Vec<(usize, f64)>)> = if blocks.len() >= PARALLEL_THRESHOLD {
+            blocks
+                .par_iter()
+                .zip(chunks.into_par_iter())
+                .map_init(Scratch::default, |s, (b, v)| {
+                    Self::eval_block(bodies, b, x, dt, s, v)
+                })
+                .collect::<Result<_, _>>()?
+        } else {
+            let mut s = Scratch::default();
+            blocks
+                .iter()
+                .zip(chunks)
+                .map(|(b, v)| Self::eval_block(bodies, b, x, dt, &mut s, v))
+                .collect::<Result<_, _>>()?
+        };
+        residual.fill(0.0);
+        let mut energy = 0.0;
+        for (e, g) in parts {
+            energy += e;
+            for (eq, v) in g {
+                residual[eq] += v;
+            }
+        }
+        Ok(energy)
+    }
+
+    /// Energy, and the residual r = ∂W/∂u written into `residual`.
+    pub fn residual(
+        &mut self,
+        bodies: &[&dyn Body],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<f64, AssemblyError> {
+        self.run(bodies, x, dt, residual, false)
+    }
+
+    /// Energy, residual and tangent K = ∂²W/∂u² (both triangles stored).
+    pub fn tangent(
+        &mut self,
+        bodies: &[&dyn Body],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        let energy = self.run(bodies, x, dt, residual, true)?;
+        let m = SparseColMat::new_from_argsort(self.symbolic.clone(), &self.argsort, &self.values)
+            .map_err(|e| AssemblyError::Pattern(format!("{e:?}")))?;
+        Ok((energy, self.matrix.insert(m)))
+    }
+}

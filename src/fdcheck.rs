@@ -1,1 +1,185 @@
-//! (in progress)
+//! Finite-difference checks of residuals and tangents, for your own tests.
+//!
+//! Each check compares an analytic derivative with central differences of the level
+//! below it (gradient against energy, tangent against gradient) and returns the worst
+//! relative error with its location. An entry is compared relative to the larger of its
+//! own magnitude and 10⁻³ of the largest entry, so that entries that should be zero are
+//! judged against the scale of the matrix rather than against themselves.
+//!
+//! ```
+//! use epimech::fdcheck::check_element;
+//! use epimech::elements::{Bar, Vector2};
+//! use epimech::materials::{MaxwellBar, MaxwellState};
+//!
+//! let law = MaxwellBar { stiffness: 2.0, rate: 0.004, contractility: 1.0 };
+//! let bar = Bar::new(law, MaxwellState { rest_length: 0.6 }).unwrap();
+//! let points = [Vector2::new(0.1, -0.2), Vector2::new(1.3, 0.4)];
+//! let report = check_element(&bar, &points, 10.0, 1e-6).unwrap();
+//! assert!(report.worst() < 1e-6, "{report}");
+//! ```
+
+use crate::elements::{Element, ElementError, LocalEval, Vector2};
+use crate::materials::{Material, MaterialError};
+use crate::newton::{System, SystemError};
+
+/// Worst relative errors of a finite-difference check.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FdReport {
+    /// Analytic gradient (residual) against differences of the energy; NaN if no energy.
+    pub gradient_error: f64,
+    pub gradient_at: usize,
+    /// Analytic tangent against differences of the gradient.
+    pub tangent_error: f64,
+    /// (row, column) of the worst tangent entry.
+    pub tangent_at: (usize, usize),
+}
+
+impl FdReport {
+    /// The larger of the two errors (NaN-safe: an absent energy check is ignored).
+    pub fn worst(&self) -> f64 {
+        if self.gradient_error.is_nan() {
+            self.tangent_error
+        } else {
+            self.gradient_error.max(self.tangent_error)
+        }
+    }
+}
+
+impl std::fmt::Display for FdReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "gradient error {:.2e} at {}, tangent error {:.2e} at {:?}",
+            self.gradient_error, self.gradient_at, self.tangent_error, self.tangent_at
+        )
+    }
+}
+
+/// Worst relative error between `analytic` and `fd`, and where.
+fn compare(analytic: &[f64], fd: &[f64]) -> (f64, usize) {
+    let scale = analytic
+        .iter()
+        .chain(fd)
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        * 1e-3;
+    let mut worst = (0.0, 0);
+    for (k, (a, d)) in analytic.iter().zip(fd).enumerate() {
+        let denom = a.abs().max(d.abs()).max(scale).max(f64::MIN_POSITIVE);
+        let e = (a - d).abs() / denom;
+        if !e.is_finite() || e > worst.0 {
+            worst = (if e.is_finite() { e } else { f64::INFINITY }, k);
+        }
+    }
+    worst
+}
+
+/// Checks a material's force and stiffness at length `l` and step `dt`.
+pub fn check_material<M: Material>(
+    material: &M,
+    state: &M::State,
+    l: f64,
+    dt: f64,
+    h: f64,
+) -> Result<FdReport, MaterialError> {
+    let at = |l| material.response(state, l, dt);
+    let r = at(l)?;
+    let (p, m) = (at(l + h)?, at(l - h)?);
+    let (ge, _) = compare(&[r.force], &[(p.energy - m.energy) / (2.0 * h)]);
+    let (te, _) = compare(&[r.stiffness], &[(p.force - m.force) / (2.0 * h)]);
+    Ok(FdReport {
+        gradient_error: ge,
+        gradient_at: 0,
+        tangent_error: te,
+        tangent_at: (0, 0),
+    })
+}
+
+/// Checks an element's gradient and Hessian at its local `points`.
+pub fn check_element<E: Element + ?Sized>(
+    element: &E,
+    points: &[Vector2<f64>],
+    dt: f64,
+    h: f64,
+) -> Result<FdReport, ElementError> {
+    let n = 2 * element.n_points();
+    let eval = |pts: &[Vector2<f64>]| -> Result<LocalEval, ElementError> {
+        let mut out = LocalEval::default();
+        out.reset(element.n_points());
+        element.evaluate(pts, dt, &mut out)?;
+        Ok(out)
+    };
+    let base = eval(points)?;
+    let mut fd_grad = vec![0.0; n];
+    let mut fd_hess = vec![0.0; n * n];
+    let mut pts = points.to_vec();
+    for j in 0..n {
+        let orig = pts[j / 2][j % 2];
+        pts[j / 2][j % 2] = orig + h;
+        let (ep, gp) = (element.energy(&pts, dt)?, eval(&pts)?.gradient);
+        pts[j / 2][j % 2] = orig - h;
+        let (em, gm) = (element.energy(&pts, dt)?, eval(&pts)?.gradient);
+        pts[j / 2][j % 2] = orig;
+        fd_grad[j] = (ep - em) / (2.0 * h);
+        for i in 0..n {
+            fd_hess[i * n + j] = (gp[i] - gm[i]) / (2.0 * h);
+        }
+    }
+    let (ge, gi) = compare(&base.gradient, &fd_grad);
+    let (te, ti) = compare(&base.hessian, &fd_hess);
+    Ok(FdReport {
+        gradient_error: ge,
+        gradient_at: gi,
+        tangent_error: te,
+        tangent_at: (ti / n, ti % n),
+    })
+}
+
+/// Checks an assembled system at `u`: the residual against differences of the energy
+/// (skipped when the system reports no energy) and the tangent against differences of the
+/// residual. Costs 2·dim residual evaluations and a dense dim × dim matrix, so use it on
+/// test-sized systems.
+pub fn check_system<S: System + ?Sized>(
+    system: &mut S,
+    u: &[f64],
+    h: f64,
+) -> Result<FdReport, SystemError> {
+    let n = system.dim();
+    let mut r = vec![0.0; n];
+    let mut dense = vec![0.0; n * n];
+    let energy = {
+        let (e, k) = system.tangent(u, &mut r)?;
+        for (j, col) in (0..n).map(|j| (j, k.row_idx_of_col_raw(j))) {
+            for (&i, &v) in col.iter().zip(k.val_of_col(j)) {
+                dense[i * n + j] += v;
+            }
+        }
+        e
+    };
+    let mut fd_grad = vec![0.0; n];
+    let mut fd_hess = vec![0.0; n * n];
+    let (mut rp, mut rm) = (vec![0.0; n], vec![0.0; n]);
+    let mut x = u.to_vec();
+    for j in 0..n {
+        x[j] = u[j] + h;
+        let ep = system.residual(&x, &mut rp)?;
+        x[j] = u[j] - h;
+        let em = system.residual(&x, &mut rm)?;
+        x[j] = u[j];
+        fd_grad[j] = (ep - em) / (2.0 * h);
+        for i in 0..n {
+            fd_hess[i * n + j] = (rp[i] - rm[i]) / (2.0 * h);
+        }
+    }
+    let (ge, gi) = if energy.is_nan() {
+        (f64::NAN, 0)
+    } else {
+        compare(&r, &fd_grad)
+    };
+    let (te, ti) = compare(&dense, &fd_hess);
+    Ok(FdReport {
+        gradient_error: ge,
+        gradient_at: gi,
+        tangent_error: te,
+        tangent_at: (ti / n, ti % n),
+    })
+}

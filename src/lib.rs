@@ -5,7 +5,7 @@
 //! - [`materials`] (crate `epimech-materials`): one-dimensional bar laws with state;
 //! - [`elements`] (crate `epimech-elements`): elements over local points, the interpolation
 //!   operator N and the stencils that carry the chain rule;
-//! - [`dofs`], [`assembly`], [`linsolve`], [`newton`], [`fdcheck`]: unknowns, sparse
+//! - [`dofs`], [`assembly`], [`problem`], [`linsolve`], [`newton`], [`fdcheck`]: unknowns, sparse
 //!   assembly, factorisation, the Newton–Raphson driver and the tangent checker.
 //!
 //! The wound-healing application: [`mesh`] (cell-centre triangulation and its topology
@@ -26,4 +26,5 @@ pub mod mesh;
 pub mod model;
 pub mod newton;
 pub mod output;
+pub mod problem;
 pub mod protocol;

@@ -1,1 +1,222 @@
-//! (in progress)
+//! A Newton–Raphson driver for any system that supplies a residual and a sparse tangent.
+
+use crate::linsolve::{Factorization, LinearError, LinearSolver};
+use faer::sparse::SparseColMatRef;
+use thiserror::Error;
+
+/// The error type a [`System`] may return; the driver passes it on untouched.
+pub type SystemError = Box<dyn std::error::Error + Send + Sync>;
+
+/// A nonlinear system R(u) = 0, usually the gradient of an energy.
+pub trait System {
+    /// Number of unknowns.
+    fn dim(&self) -> usize;
+
+    /// Writes R(u) into `r` and returns the energy (NaN when there is none).
+    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError>;
+
+    /// Writes R(u) into `r` and returns the energy and ∂R/∂u, both triangles stored.
+    fn tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError>;
+
+    /// Changes exactly when the sparsity pattern of the tangent changes.
+    fn pattern_id(&self) -> u64;
+}
+
+/// Tolerances. Converged when ‖R‖∞ ≤ `abs_tol` + `rel_tol`·‖R₀‖∞ and the last Newton
+/// increment has ‖Δu‖∞ ≤ `increment_tol` (or at once, if R₀ already meets the first test).
+#[derive(Clone, Debug, PartialEq)]
+pub struct NewtonOptions {
+    pub rel_tol: f64,
+    pub abs_tol: f64,
+    pub increment_tol: f64,
+    pub max_iterations: usize,
+    /// Halvings of the step allowed in the backtracking line search.
+    pub line_search_steps: usize,
+    /// Sufficient-decrease constant c of ‖R(u + αΔu)‖ ≤ (1 − cα)‖R(u)‖.
+    pub armijo: f64,
+}
+
+impl Default for NewtonOptions {
+    fn default() -> Self {
+        Self {
+            rel_tol: 1e-8,
+            abs_tol: 1e-10,
+            increment_tol: 1e-10,
+            max_iterations: 30,
+            line_search_steps: 12,
+            armijo: 1e-4,
+        }
+    }
+}
+
+/// One Newton iteration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Iteration {
+    /// ‖R‖∞ after the update.
+    pub residual: f64,
+    /// ‖αΔu‖∞ of the accepted update.
+    pub increment: f64,
+    /// Accepted line-search step α.
+    pub step: f64,
+    pub factorization: Factorization,
+}
+
+/// What happened in a solve, returned on success and inside every error.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct NewtonReport {
+    pub initial_residual: f64,
+    pub final_residual: f64,
+    pub energy: f64,
+    pub converged: bool,
+    pub history: Vec<Iteration>,
+}
+
+impl NewtonReport {
+    pub fn iterations(&self) -> usize {
+        self.history.len()
+    }
+
+    /// Ratios log‖R_{k+1}‖ / log‖R_k‖ (≈ 2 under quadratic convergence).
+    pub fn convergence_orders(&self) -> Vec<f64> {
+        let r: Vec<f64> = std::iter::once(self.initial_residual)
+            .chain(self.history.iter().map(|h| h.residual))
+            .collect();
+        r.windows(3)
+            .map(|w| (w[2] / w[1]).ln() / (w[1] / w[0]).ln())
+            .collect()
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum NewtonError {
+    #[error("evaluation failed at iteration {iteration}: {source}")]
+    Evaluation {
+        iteration: usize,
+        source: SystemError,
+        report: NewtonReport,
+    },
+    #[error("linear solve failed at iteration {iteration}: {source}")]
+    Linear {
+        iteration: usize,
+        source: LinearError,
+        report: NewtonReport,
+    },
+    #[error("line search found no decrease at iteration {iteration} (‖R‖ = {residual:.3e})")]
+    LineSearch {
+        iteration: usize,
+        residual: f64,
+        report: NewtonReport,
+    },
+    #[error("no convergence in {} iterations (‖R‖ = {:.3e})", report.iterations(), report.final_residual)]
+    MaxIterations { report: NewtonReport },
+}
+
+impl NewtonError {
+    pub fn report(&self) -> &NewtonReport {
+        match self {
+            Self::Evaluation { report, .. }
+            | Self::Linear { report, .. }
+            | Self::LineSearch { report, .. }
+            | Self::MaxIterations { report } => report,
+        }
+    }
+}
+
+fn norm_inf(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+fn norm2(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Solves R(u) = 0 from the initial guess in `u`, which holds the solution on success and
+/// the last accepted iterate on failure.
+pub fn solve<S: System + ?Sized>(
+    system: &mut S,
+    u: &mut [f64],
+    options: &NewtonOptions,
+    linear: &mut LinearSolver,
+) -> Result<NewtonReport, NewtonError> {
+    let n = system.dim();
+    let mut r = vec![0.0; n];
+    let mut trial_r = vec![0.0; n];
+    let mut trial = vec![0.0; n];
+    let mut report = NewtonReport::default();
+    let pattern = system.pattern_id();
+    for iteration in 0..=options.max_iterations {
+        let (du, factorization) = match system.tangent(u, &mut r) {
+            Ok((energy, k)) => {
+                let res = norm_inf(&r);
+                if iteration == 0 {
+                    report.initial_residual = res;
+                }
+                report.final_residual = res;
+                report.energy = energy;
+                let tol = options.abs_tol + options.rel_tol * report.initial_residual;
+                let small_step = report
+                    .history
+                    .last()
+                    .is_none_or(|h| h.increment <= options.increment_tol);
+                if res <= tol && (iteration == 0 || small_step) {
+                    report.converged = true;
+                    return Ok(report);
+                }
+                if iteration == options.max_iterations {
+                    break;
+                }
+                let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
+                let f = linear.solve(pattern, k, &mut du).map_err(|source| {
+                    NewtonError::Linear {
+                        iteration,
+                        source,
+                        report: report.clone(),
+                    }
+                })?;
+                (du, f)
+            }
+            Err(source) => {
+                return Err(NewtonError::Evaluation {
+                    iteration,
+                    source,
+                    report,
+                })
+            }
+        };
+        let r0 = norm2(&r);
+        let mut step = 1.0;
+        let mut accepted = false;
+        for _ in 0..=options.line_search_steps {
+            for ((t, &ui), &d) in trial.iter_mut().zip(u.iter()).zip(&du) {
+                *t = ui + step * d;
+            }
+            if system.residual(&trial, &mut trial_r).is_ok() {
+                let rt = norm2(&trial_r);
+                if rt.is_finite() && rt <= (1.0 - options.armijo * step) * r0 {
+                    accepted = true;
+                    break;
+                }
+            }
+            step *= 0.5;
+        }
+        if !accepted {
+            return Err(NewtonError::LineSearch {
+                iteration,
+                residual: report.final_residual,
+                report,
+            });
+        }
+        u.copy_from_slice(&trial);
+        report.history.push(Iteration {
+            residual: norm_inf(&trial_r),
+            increment: step * norm_inf(&du),
+            step,
+            factorization,
+        });
+    }
+    Err(NewtonError::MaxIterations { report })
+}

@@ -1,0 +1,73 @@
+//! Element groups over a DOF numbering, seen as a [`System`] for the Newton driver.
+
+use crate::assembly::{Assembler, Body};
+use crate::elements::Vector2;
+use crate::newton::{System, SystemError};
+use faer::sparse::SparseColMatRef;
+
+/// One time step of a set of bodies: unknowns u are the free components of `positions`;
+/// fixed components keep the values they have there.
+pub struct ElementSystem<'a> {
+    pub assembler: &'a mut Assembler,
+    pub bodies: &'a [&'a dyn Body],
+    pub positions: Vec<Vector2<f64>>,
+    pub dt: f64,
+}
+
+impl<'a> ElementSystem<'a> {
+    pub fn new(
+        assembler: &'a mut Assembler,
+        bodies: &'a [&'a dyn Body],
+        positions: Vec<Vector2<f64>>,
+        dt: f64,
+    ) -> Self {
+        Self {
+            assembler,
+            bodies,
+            positions,
+            dt,
+        }
+    }
+
+    /// The current unknowns.
+    pub fn unknowns(&self) -> Vec<f64> {
+        self.assembler.dofs().gather(&self.positions)
+    }
+
+    /// Total energy at `u`.
+    pub fn energy(&mut self, u: &[f64]) -> Result<f64, SystemError> {
+        self.assembler.dofs().scatter(u, &mut self.positions);
+        Ok(self
+            .assembler
+            .energy(self.bodies, &self.positions, self.dt)?)
+    }
+}
+
+impl System for ElementSystem<'_> {
+    fn dim(&self) -> usize {
+        self.assembler.dofs().n_free()
+    }
+
+    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
+        self.assembler.dofs().scatter(u, &mut self.positions);
+        Ok(self
+            .assembler
+            .residual(self.bodies, &self.positions, self.dt, r)?)
+    }
+
+    fn tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
+        self.assembler.dofs().scatter(u, &mut self.positions);
+        let (e, k) = self
+            .assembler
+            .tangent(self.bodies, &self.positions, self.dt, r)?;
+        Ok((e, k.as_ref()))
+    }
+
+    fn pattern_id(&self) -> u64 {
+        self.assembler.pattern_id()
+    }
+}
