@@ -1,1 +1,161 @@
-fn main(){}
+//! Cost of one Newton iteration of the hybrid model on synthetic tissues of 10³–10⁵ cells:
+//! (a) assembly of residual and tangent, (b) assembly + numeric factorisation + solve with
+//! the symbolic analysis cached, as inside a Newton solve.
+//!
+//! Single-core figures: `RAYON_NUM_THREADS=1 cargo bench --bench newton` (faer is set to
+//! sequential below). Set `EPIMECH_BENCH_MAX` to a smaller cell count to skip the big case.
+
+#[path = "../tests/core/tissue.rs"]
+mod tissue;
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use epimech::assembly::Assembler;
+use epimech::dofs::DofMap;
+use epimech::linsolve::LinearSolver;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::time::{Duration, Instant};
+use tissue::{deform, Hybrid, Lattice};
+
+struct Case {
+    cells: usize,
+    lat: Lattice,
+    model: Hybrid,
+    x: Vec<epimech::elements::Vector2<f64>>,
+}
+
+/// `strain` scales the prestrain, shear and noise. At 1 the tangent is positive definite
+/// (as near a converged step); at 5 the area terms (λ_A = 200, |A − A₀|/A₀ of a few %)
+/// make it indefinite and the solver falls back to LU, as early in a step.
+fn case(cells: usize, strain: f64) -> Case {
+    let side = (cells as f64).sqrt().ceil() as usize + 2;
+    let mut rng = ChaCha8Rng::seed_from_u64(cells as u64);
+    let lat = Lattice::hex(side, side, 0.12, &mut rng);
+    let model = Hybrid::new(&lat, 0.02 * strain, &mut rng);
+    let x = deform(&lat.x, 0.01 * strain, 0.005 * strain, &mut rng);
+    Case {
+        cells: lat.cells.len(),
+        lat,
+        model,
+        x,
+    }
+}
+
+fn secs(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
+}
+
+/// One-off timings of the stages, printed once per size, so that the criterion figures
+/// can be split into where the time goes.
+fn split(c: &Case) {
+    let bodies = c.model.bodies();
+    let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary);
+    let t = Instant::now();
+    let mut asm = Assembler::new(dofs, &bodies).unwrap();
+    let t_pattern = secs(t);
+    let mut r = vec![0.0; asm.dofs().n_free()];
+    let t = Instant::now();
+    asm.residual(&bodies, &c.x, 10.0, &mut r).unwrap();
+    let t_res = secs(t);
+    let t = Instant::now();
+    let pattern = asm.pattern_id();
+    let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+    let t_tan = secs(t);
+    let nnz = k.compute_nnz();
+    let mut linear = LinearSolver::new();
+    let mut rhs = r.clone();
+    let t = Instant::now();
+    let f = linear.solve(pattern, k.as_ref(), &mut rhs).unwrap();
+    let t_first = secs(t);
+    let mut rhs = r.clone();
+    let t = Instant::now();
+    linear.solve(pattern, k.as_ref(), &mut rhs).unwrap();
+    let t_numeric = secs(t);
+    println!(
+        "split {:>6} cells, {:>7} unknowns, {:>6} elements, nnz(K) {:>9}: pattern {:.3} s, \
+         residual {:.4} s, residual+tangent {:.4} s, symbolic+numeric {:.3} s, \
+         numeric factor+solve {:.3} s ({f:?})",
+        c.cells,
+        r.len(),
+        c.model.n_elements(),
+        nnz,
+        t_pattern,
+        t_res,
+        t_tan,
+        t_first,
+        t_numeric
+    );
+}
+
+fn bench(cr: &mut Criterion) {
+    faer::set_global_parallelism(faer::Par::Seq);
+    let max: usize = std::env::var("EPIMECH_BENCH_MAX")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100_000);
+    let sizes: Vec<usize> = [1_000, 10_000, 100_000]
+        .into_iter()
+        .filter(|&n| n <= max)
+        .collect();
+    println!("rayon threads: {}", rayon::current_num_threads());
+    let mut group = cr.benchmark_group("newton");
+    for &n in &sizes {
+        let t = Instant::now();
+        let c = case(n, 1.0);
+        println!("built {} cells in {:.3} s", c.cells, secs(t));
+        split(&c);
+        if n >= 100_000 {
+            group.sample_size(10);
+            group.warm_up_time(Duration::from_secs(1));
+            group.measurement_time(Duration::from_secs(15));
+        } else {
+            group.sample_size(20);
+            group.warm_up_time(Duration::from_secs(1));
+            group.measurement_time(Duration::from_secs(5));
+        }
+        let bodies = c.model.bodies();
+        let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary);
+        let mut asm = Assembler::new(dofs, &bodies).unwrap();
+        let mut r = vec![0.0; asm.dofs().n_free()];
+        group.bench_function(BenchmarkId::new("assembly", c.cells), |b| {
+            b.iter(|| {
+                let (e, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+                std::hint::black_box((e, k.compute_nnz()));
+            })
+        });
+        let mut linear = LinearSolver::new();
+        let pattern = asm.pattern_id();
+        group.bench_function(BenchmarkId::new("iteration", c.cells), |b| {
+            b.iter(|| {
+                let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+                let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
+                let f = linear.solve(pattern, k.as_ref(), &mut du).unwrap();
+                std::hint::black_box((f, du));
+            })
+        });
+        assert!(linear.symbolic_count <= 2, "symbolic analysis redone");
+        if n <= 10_000 {
+            let c = case(n, 5.0);
+            split(&c);
+            let bodies = c.model.bodies();
+            let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary);
+            let mut asm = Assembler::new(dofs, &bodies).unwrap();
+            let mut r = vec![0.0; asm.dofs().n_free()];
+            let mut linear = LinearSolver::new();
+            let pattern = asm.pattern_id();
+            group.sample_size(10);
+            group.bench_function(BenchmarkId::new("iteration_lu_fallback", c.cells), |b| {
+                b.iter(|| {
+                    let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+                    let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
+                    let f = linear.solve(pattern, k.as_ref(), &mut du).unwrap();
+                    std::hint::black_box((f, du));
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -15,6 +15,7 @@
 pub use epimech_elements as elements;
 pub use epimech_materials as materials;
 
+pub mod app;
 pub mod assembly;
 pub mod config;
 pub mod data;

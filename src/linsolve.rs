@@ -1,8 +1,8 @@
 //! Sparse factorisation with the symbolic analysis kept across Newton iterations.
 
 use faer::linalg::solvers::SolveCore;
-use faer::sparse::linalg::LltError;
 use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
+use faer::sparse::linalg::LltError;
 use faer::sparse::SparseColMatRef;
 use faer::{Conj, Side};
 use thiserror::Error;

@@ -170,13 +170,14 @@ pub fn solve<S: System + ?Sized>(
                     break;
                 }
                 let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
-                let f = linear.solve(pattern, k, &mut du).map_err(|source| {
-                    NewtonError::Linear {
-                        iteration,
-                        source,
-                        report: report.clone(),
-                    }
-                })?;
+                let f =
+                    linear
+                        .solve(pattern, k, &mut du)
+                        .map_err(|source| NewtonError::Linear {
+                            iteration,
+                            source,
+                            report: report.clone(),
+                        })?;
                 (du, f)
             }
             Err(source) => {
@@ -188,6 +189,11 @@ pub fn solve<S: System + ?Sized>(
             }
         };
         let r0 = norm2(&r);
+        // Once the residual test is met and only the increment test is pending, R sits at
+        // its round-off floor and cannot be expected to decrease: accept any step that
+        // keeps it within tolerance instead of failing the line search.
+        let tol = options.abs_tol + options.rel_tol * report.initial_residual;
+        let at_floor = report.final_residual <= tol;
         let mut step = 1.0;
         let mut accepted = false;
         for _ in 0..=options.line_search_steps {
@@ -196,7 +202,8 @@ pub fn solve<S: System + ?Sized>(
             }
             if system.residual(&trial, &mut trial_r).is_ok() {
                 let rt = norm2(&trial_r);
-                if rt.is_finite() && rt <= (1.0 - options.armijo * step) * r0 {
+                let decrease = rt <= (1.0 - options.armijo * step) * r0;
+                if rt.is_finite() && (decrease || (at_floor && norm_inf(&trial_r) <= tol)) {
                     accepted = true;
                     break;
                 }

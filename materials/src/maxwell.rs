@@ -40,7 +40,12 @@ impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for MaxwellBar<T> {
     fn validate(&self) -> Result<(), MaterialError> {
         check("stiffness", self.stiffness, |v| v > T::zero(), "> 0")?;
         check("rate", self.rate, |v| v >= T::zero(), ">= 0")?;
-        check("contractility", self.contractility, |v| v > -T::one(), "> -1")
+        check(
+            "contractility",
+            self.contractility,
+            |v| v > -T::one(),
+            "> -1",
+        )
     }
 
     fn response(&self, state: &Self::State, l: T, dt: T) -> Result<Response<T>, MaterialError> {

@@ -1,1 +1,151 @@
-//! (in progress)
+//! The hybrid cell-centre/vertex tissue of Mosaffa et al. as a set of element groups.
+//!
+//! State is kept as *geometry + topology + per-element internal state keyed by identity*:
+//! - cell centres x^i and independent boundary vertices y_b (with stable identifiers);
+//! - the cell-centre triangulation and its boundary loops (outer edge, wound);
+//! - rest lengths of bars keyed by the pair of things they join, reference areas by cell.
+//!
+//! After any topology change the element groups are rebuilt from this state ([`build`]),
+//! carrying over every surviving element's state, and the new bars get rest lengths from
+//! the equilibrium-preserving mapping ([`epm`]).
+
+mod boundary;
+mod build;
+mod epm;
+mod geometry;
+mod observe;
+mod remodel;
+mod step;
+
+pub use build::{BarRole, Built};
+pub use epm::EpmReport;
+pub use geometry::{loops_of, Loop, LoopKind};
+pub use remodel::RemodelReport;
+pub use step::StepReport;
+
+use crate::elements::Vector2;
+use crate::mesh::Triangulation;
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// Material and model parameters (Table 1 of the paper plus our choices).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    pub k_d: f64,
+    pub k_v: f64,
+    pub gamma_d: f64,
+    pub gamma_v: f64,
+    pub eps_d: f64,
+    pub eps_v: f64,
+    pub eps_w: f64,
+    pub delta: f64,
+    pub lambda_a: f64,
+    /// α of Appendix A: secondary boundary vertices per unit arc length.
+    pub arc_density: f64,
+    /// Hold the outer boundary (its cell centres and boundary vertices) fixed.
+    pub clamped: bool,
+    /// Viscous friction of every cell centre with the surroundings (0 = none).
+    pub drag: f64,
+    /// Factor on γ near the wound (1 = none) and its decay length.
+    pub fluidisation: f64,
+    pub fluidisation_length: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            k_d: 0.2,
+            k_v: 2.0,
+            gamma_d: 0.001,
+            gamma_v: 0.004,
+            eps_d: 0.85,
+            eps_v: 1.0,
+            eps_w: 2.1,
+            delta: 1.0,
+            lambda_a: 200.0,
+            arc_density: 1.0,
+            clamped: true,
+            drag: 0.0,
+            fluidisation: 1.0,
+            fluidisation_length: 2.0,
+        }
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum ModelError {
+    #[error("mesh: {0}")]
+    Mesh(#[from] crate::mesh::MeshError),
+    #[error("element: {0}")]
+    Element(#[from] crate::elements::ElementError),
+    #[error("assembly: {0}")]
+    Assembly(#[from] crate::assembly::AssemblyError),
+    #[error("the wound circle (centre ({cx}, {cy}), radius {radius}) {what}")]
+    Wound {
+        cx: f64,
+        cy: f64,
+        radius: f64,
+        what: String,
+    },
+    #[error("{0}")]
+    Geometry(String),
+    #[error("step at t = {time} s with dt = {dt} s failed after {cuts} cuts: {reason}")]
+    Step {
+        time: f64,
+        dt: f64,
+        cuts: usize,
+        reason: String,
+    },
+}
+
+/// Where the ablation was, for effects that depend on the distance to the wound.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WoundSite {
+    pub centre: Vector2<f64>,
+    pub radius: f64,
+}
+
+/// A boundary vertex y_b: an independent degree of freedom with a stable identity.
+pub type BoundaryId = u64;
+
+/// The tissue: geometry, topology and internal state.
+pub struct Tissue {
+    pub params: Params,
+    pub centres: Vec<Vector2<f64>>,
+    pub mesh: Triangulation,
+    pub loops: Vec<Loop>,
+    pub boundary_positions: BTreeMap<BoundaryId, Vector2<f64>>,
+    next_boundary_id: BoundaryId,
+    /// Rest lengths of nodal bars by sorted node pair.
+    pub nodal_rest: BTreeMap<(usize, usize), f64>,
+    /// Rest lengths of vertex bars by sorted pair of vertex keys.
+    pub vertex_rest: BTreeMap<(build::VertexKey, build::VertexKey), f64>,
+    /// Reference areas A₀ by cell (the area at construction or ablation).
+    pub reference_area: Vec<f64>,
+    /// Multiplier on every A₀ (target-area change effect).
+    pub area_scale: f64,
+    /// Contractility of the purse-string bars on the wound edge, once active.
+    pub purse_contractility: Option<f64>,
+    pub wound: Option<WoundSite>,
+    /// Topology changes so far (GDT flips and boundary intercalations).
+    pub n_remodel: usize,
+    /// The element groups built from the state above.
+    pub built: Built,
+}
+
+impl Tissue {
+    /// The wound loop, if the tissue has one.
+    pub fn wound_loop(&self) -> Option<&Loop> {
+        self.loops.iter().find(|l| l.kind == LoopKind::Wound)
+    }
+
+    fn fresh_boundary_id(&mut self) -> BoundaryId {
+        self.next_boundary_id += 1;
+        self.next_boundary_id
+    }
+
+    /// Positions of all DOF nodes in the order of the current build.
+    pub fn positions(&self) -> Vec<Vector2<f64>> {
+        self.built.positions(self)
+    }
+}

@@ -1,1 +1,79 @@
-//! (in progress)
+//! Everything the simulation writes: the per-step time series (CSV), tissue snapshots
+//! for ParaView (VTK XML) and pictures (SVG and PNG, drawn with plotters).
+//!
+//! The writers take plain data ([`Snapshot`], [`StepRecord`], point lists) rather than
+//! model types, so output can be tested, and the model changed, independently.
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+pub mod picture;
+pub mod series;
+pub mod snapshot;
+pub mod vtk;
+
+pub use picture::{
+    contour_map, draw_tissue, plot_lines, plot_with_residual, plot_with_residual_labelled,
+    LineSeries, SeriesStyle,
+};
+pub use series::{read_timeseries, StepRecord, TimeSeriesWriter, TIMESERIES_HEADER};
+pub use snapshot::{BarKind, BarSample, Snapshot};
+pub use vtk::{write_pvd, write_vtu, VtkSeries};
+
+/// A failure to write (or read back) an output file; always names the file.
+#[derive(Debug, Error)]
+pub enum OutputError {
+    #[error("{}: {err}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        err: std::io::Error,
+    },
+    #[error("{}: {err}", path.display())]
+    Csv {
+        path: PathBuf,
+        #[source]
+        err: csv::Error,
+    },
+    #[error("{}: drawing failed: {message}", path.display())]
+    Draw { path: PathBuf, message: String },
+    #[error("{}: invalid input: {message}", path.display())]
+    Input { path: PathBuf, message: String },
+}
+
+impl OutputError {
+    pub(crate) fn io(path: &Path, err: std::io::Error) -> Self {
+        OutputError::Io {
+            path: path.to_path_buf(),
+            err,
+        }
+    }
+
+    pub(crate) fn input(path: &Path, message: impl Into<String>) -> Self {
+        OutputError::Input {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            OutputError::Io { path, .. }
+            | OutputError::Csv { path, .. }
+            | OutputError::Draw { path, .. }
+            | OutputError::Input { path, .. } => path,
+        }
+    }
+}
+
+/// Creates the parent folder of `path`, so callers can name files in fresh run folders.
+pub(crate) fn ensure_parent(path: &Path) -> Result<(), OutputError> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => {
+            std::fs::create_dir_all(dir).map_err(|e| OutputError::io(dir, e))
+        }
+        _ => Ok(()),
+    }
+}

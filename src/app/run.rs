@@ -1,0 +1,234 @@
+//! `epimech run`: the wound protocol with time series, VTK snapshots and pictures.
+
+use crate::config::Config;
+use crate::data::Series;
+use crate::model::Tissue;
+use crate::output::{
+    draw_tissue, plot_lines, LineSeries, SeriesStyle, Snapshot, StepRecord, TimeSeriesWriter,
+    VtkSeries,
+};
+use crate::protocol::{self, Observer, RunError, Summary};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// Writes every step to `timeseries.csv` as it comes, VTK every `snapshot_every` steps, and
+/// keeps the four snapshots of Fig 6 for pictures.
+pub struct RunOutputs {
+    pub dir: PathBuf,
+    series: TimeSeriesWriter,
+    vtk: Option<VtkSeries>,
+    every: usize,
+    steps: usize,
+    pub records: Vec<StepRecord>,
+    after_ablation: Option<Snapshot>,
+    peak: Option<(f64, Snapshot)>,
+    ten_min: Option<Snapshot>,
+    last: Option<Snapshot>,
+    keep_pictures: bool,
+    /// Called with each record, e.g. to move a progress bar.
+    pub progress: Option<Box<dyn FnMut(&StepRecord)>>,
+}
+
+impl RunOutputs {
+    pub fn new(dir: &Path, config: &Config) -> Result<Self, RunError> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| RunError::Observer(format!("cannot create {}: {e}", dir.display())))?;
+        let series =
+            TimeSeriesWriter::in_dir(dir).map_err(|e| RunError::Observer(e.to_string()))?;
+        let o = &config.output;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            series,
+            vtk: (o.vtk && o.snapshot_every > 0).then(|| VtkSeries::new(dir.join("vtk"), "tissue")),
+            every: o.snapshot_every,
+            steps: 0,
+            records: Vec::new(),
+            after_ablation: None,
+            peak: None,
+            ten_min: None,
+            last: None,
+            keep_pictures: o.pictures,
+            progress: None,
+        })
+    }
+}
+
+impl Observer for RunOutputs {
+    fn record(&mut self, r: &StepRecord, tissue: &Tissue) -> Result<(), String> {
+        self.series.write(r).map_err(|e| e.to_string())?;
+        self.records.push(r.clone());
+        self.steps += 1;
+        let post = r.phase != "precondition";
+        let want_vtk = self.vtk.is_some() && self.every > 0 && self.steps % self.every == 0;
+        if want_vtk || (post && self.keep_pictures) {
+            let snap = tissue.snapshot(r.time_s, &r.phase);
+            if want_vtk {
+                if let Some(v) = self.vtk.as_mut() {
+                    v.write(&snap).map_err(|e| e.to_string())?;
+                }
+            }
+            if post && self.keep_pictures {
+                if self.after_ablation.is_none() {
+                    self.after_ablation = Some(snap.clone());
+                }
+                if r.phase == "recoil" && self.peak.as_ref().is_none_or(|p| r.wound_area_rel > p.0)
+                {
+                    self.peak = Some((r.wound_area_rel, snap.clone()));
+                }
+                if self.ten_min.is_none() && r.time_s >= 600.0 {
+                    self.ten_min = Some(snap.clone());
+                }
+                if tissue.wound_loop().is_some() {
+                    self.last = Some(snap);
+                }
+            }
+        }
+        if let Some(p) = self.progress.as_mut() {
+            p(r);
+        }
+        Ok(())
+    }
+}
+
+fn measured(path: &str) -> Result<Series, String> {
+    Series::read(path).map_err(|e| e.to_string())
+}
+
+/// Pictures of a finished run: Fig 6-style snapshots, A(t)/A(t_ab) with the measured
+/// curve, and W_E(t). Returns warnings (e.g. a missing data file), never fails the run.
+pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
+    let mut warnings = Vec::new();
+    let warn = |w: &mut Vec<String>, r: Result<(), crate::output::OutputError>| {
+        if let Err(e) = r {
+            w.push(e.to_string());
+        }
+    };
+    let d = &out.dir;
+    let shots = [
+        (
+            "tissue_after_ablation",
+            "just after ablation",
+            &out.after_ablation,
+        ),
+        (
+            "tissue_peak_recoil",
+            "at maximum recoil",
+            &out.peak.as_ref().map(|p| p.1.clone()),
+        ),
+        ("tissue_10min", "at 10 min", &out.ten_min),
+        ("tissue_before_closure", "just before closure", &out.last),
+    ];
+    for (name, what, snap) in shots {
+        if let Some(s) = snap {
+            let title = format!("{what}, t = {:.0} s", s.time_s);
+            warn(&mut warnings, draw_tissue(s, d.join(name), &title));
+        }
+    }
+    let post: Vec<&StepRecord> = out
+        .records
+        .iter()
+        .filter(|r| r.phase != "precondition")
+        .collect();
+    let mut series = vec![LineSeries::new(
+        "model",
+        post.iter()
+            .map(|r| (r.time_s / 60.0, 100.0 * r.wound_area_rel))
+            .collect(),
+        SeriesStyle::Line,
+    )];
+    if let Some(path) = &config.output.data_file {
+        match measured(path) {
+            Ok(s) => {
+                let pts = s
+                    .times_s
+                    .iter()
+                    .zip(&s.values)
+                    .map(|(t, v)| (t / 60.0, 100.0 * v))
+                    .collect();
+                series.push(LineSeries::new(
+                    format!("measured ({path})"),
+                    pts,
+                    SeriesStyle::Points,
+                ));
+            }
+            Err(e) => warnings.push(format!("measured curve not drawn: {e}")),
+        }
+    }
+    warn(
+        &mut warnings,
+        plot_lines(
+            d.join("wound_area"),
+            "Wound area",
+            "time after ablation (min)",
+            "A / A(t_ab) (%)",
+            &series,
+        ),
+    );
+    let energy = vec![LineSeries::new(
+        "W_E",
+        post.iter()
+            .map(|r| (r.time_s / 60.0, r.energy_elastic))
+            .collect(),
+        SeriesStyle::Line,
+    )];
+    warn(
+        &mut warnings,
+        plot_lines(
+            d.join("energy"),
+            "Elastic energy",
+            "time after ablation (min)",
+            "W_E",
+            &energy,
+        ),
+    );
+    warnings
+}
+
+/// Runs `config` into `dir` with every output; returns the summary and any warnings.
+pub fn run_to_dir(
+    config: &Config,
+    dir: &Path,
+    cancel: &AtomicBool,
+    progress: Option<Box<dyn FnMut(&StepRecord)>>,
+) -> Result<(Summary, Vec<String>), RunError> {
+    let start = Instant::now();
+    let mut out = RunOutputs::new(dir, config)?;
+    out.progress = progress;
+    std::fs::write(dir.join("config.toml"), config.to_commented_toml())
+        .map_err(|e| RunError::Observer(e.to_string()))?;
+    let summary = protocol::run(config, &mut out, cancel);
+    // Whatever happened, the VTK collection and pictures of what was computed are written.
+    let mut warnings = Vec::new();
+    if let Some(v) = &out.vtk {
+        if let Err(e) = crate::output::write_pvd(dir.join("vtk"), v.entries()) {
+            warnings.push(e.to_string());
+        }
+    }
+    if config.output.pictures {
+        warnings.extend(write_pictures(&out, config));
+    }
+    let summary = summary?;
+    let wall = start.elapsed().as_secs_f64();
+    write_summary(dir, config, &summary, wall).map_err(RunError::Observer)?;
+    Ok((summary, warnings))
+}
+
+/// `summary.toml`: parameters used, outcome and counts.
+pub fn write_summary(dir: &Path, config: &Config, s: &Summary, wall: f64) -> Result<(), String> {
+    #[derive(serde::Serialize)]
+    struct File<'a> {
+        version: &'a str,
+        wall_time_s: f64,
+        result: &'a Summary,
+        config: &'a Config,
+    }
+    let text = toml::to_string_pretty(&File {
+        version: env!("CARGO_PKG_VERSION"),
+        wall_time_s: wall,
+        result: s,
+        config,
+    })
+    .map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("summary.toml"), text).map_err(|e| e.to_string())
+}

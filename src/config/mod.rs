@@ -1,0 +1,484 @@
+//! Run configuration of the `epimech` program: one TOML file with a section per concern.
+//!
+//! Every section carries `#[serde(default)]`, so a partial file only states what differs
+//! from [`Config::default`] (paper Table 1 plus our numerical choices), and
+//! `deny_unknown_fields`, so a misspelt key is an error rather than a silently ignored
+//! setting. Loading always validates; nothing is ever clamped into range.
+//!
+//! Optional paths are TOML strings in which `""` means "none": TOML has no null, and an
+//! absent key means "default", which for `output.data_file` is a path.
+
+mod error;
+mod sweep;
+mod template;
+mod validate;
+
+pub use error::ConfigError;
+pub use sweep::{describe_assignments, SweepParam, SweepRun, SweepSpec};
+pub use template::default_toml;
+pub use validate::TissueExtent;
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Everything a run needs besides the measured data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub tissue: TissueConfig,
+    pub material: MaterialConfig,
+    pub wound: WoundConfig,
+    pub boundary: BoundaryConfig,
+    pub protocol: ProtocolConfig,
+    pub solver: SolverConfig,
+    pub output: OutputConfig,
+    pub effects: EffectsConfig,
+}
+
+/// How the initial cell centres are laid out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TissueShape {
+    /// Hexagonal rings of cells around a centre cell at the origin.
+    #[default]
+    Disc,
+    /// `nx` cells per row (spacing `cell_size`), `ny` rows (spacing `cell_size·√3/2`),
+    /// alternate rows offset by half a cell, centred on the origin.
+    Rectangle,
+}
+
+/// Initial geometry. Lengths are in units of the length scale in which `cell_size` is
+/// given (1.0 by default, i.e. lengths in cell sizes).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TissueConfig {
+    pub shape: TissueShape,
+    /// Disc: rings of cells around the centre cell, 1 + 3r(r+1) cells.
+    pub rings: usize,
+    /// Rectangle: cells per row.
+    pub nx: usize,
+    /// Rectangle: rows.
+    pub ny: usize,
+    /// Centre-to-centre spacing of the initial lattice [length].
+    pub cell_size: f64,
+    /// Random displacement of each centre as a fraction of `cell_size`, 0 ≤ j < 0.5 so
+    /// that the lattice cannot fold.
+    pub jitter: f64,
+    /// Seed of the jitter random-number generator.
+    pub seed: u64,
+    /// CSV of cell centres (x,y) [length]; when set it overrides `shape`.
+    #[serde(with = "opt_path")]
+    pub centres_file: Option<String>,
+    /// Appendix A parameter α: secondary boundary vertices per unit arc length [1/length].
+    pub boundary_arc_vertices: f64,
+}
+
+impl Default for TissueConfig {
+    fn default() -> Self {
+        Self {
+            shape: TissueShape::Disc,
+            rings: 10,
+            nx: 20,
+            ny: 18,
+            cell_size: 1.0,
+            jitter: 0.0,
+            seed: 1,
+            centres_file: None,
+            boundary_arc_vertices: 1.0,
+        }
+    }
+}
+
+/// Constitutive parameters, paper Table 1 (D: cell-centre network, V: vertex network).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaterialConfig {
+    /// Stiffness of the D bars [force·length].
+    pub k_d: f64,
+    /// Stiffness of the V bars [force·length].
+    pub k_v: f64,
+    /// Rest-length remodelling rate of the D bars [1/s].
+    pub gamma_d: f64,
+    /// Rest-length remodelling rate of the V bars [1/s].
+    pub gamma_v: f64,
+    /// Target contractile strain of the D bars [-].
+    pub eps_d: f64,
+    /// Target contractile strain of the V bars [-].
+    pub eps_v: f64,
+    /// Purse-string contractility ε_w^c of the wound-edge V bars after t_c [-].
+    pub eps_w: f64,
+    /// Intercalation tolerance δ of Eq (3) [-].
+    pub delta: f64,
+    /// Area penalty λ_A (not in Table 1).
+    pub lambda_a: f64,
+}
+
+impl Default for MaterialConfig {
+    fn default() -> Self {
+        Self {
+            k_d: 0.2,
+            k_v: 2.0,
+            gamma_d: 0.001,
+            gamma_v: 0.004,
+            eps_d: 0.85,
+            eps_v: 1.0,
+            eps_w: 2.1,
+            delta: 1.0,
+            lambda_a: 200.0,
+        }
+    }
+}
+
+/// The ablated region: every cell whose centre lies inside the circle is removed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WoundConfig {
+    /// Centre of the circle [length].
+    pub centre: [f64; 2],
+    /// Radius of the circle [length]; 1.5 takes the centre cell and its first ring.
+    pub radius: f64,
+}
+
+impl Default for WoundConfig {
+    fn default() -> Self {
+        Self {
+            centre: [0.0, 0.0],
+            radius: 1.5,
+        }
+    }
+}
+
+/// Condition on the outer edge of the tissue.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum OuterBoundary {
+    /// Outer boundary vertices and outermost cell centres held fixed: the simulated patch
+    /// is part of a larger tissue under tension, which is what lets the wound recoil.
+    #[default]
+    Clamped,
+    /// Only the rigid-body modes are removed.
+    Free,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoundaryConfig {
+    pub outer: OuterBoundary,
+}
+
+/// Time stepping of the wound protocol: preconditioning, ablation, recoil, closure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProtocolConfig {
+    /// Step of the pre-ablation relaxation [s].
+    pub precondition_dt: f64,
+    /// Longest pre-ablation relaxation [s].
+    pub precondition_max: f64,
+    /// Preconditioning ends when every bar strain is within this fraction of its
+    /// contractility [-].
+    pub precondition_strain_tol: f64,
+    /// Recoil phase after ablation; the purse string acts from its end, t_c [s].
+    pub recoil_duration: f64,
+    /// Step during recoil [s].
+    pub recoil_dt: f64,
+    /// Step during closure [s].
+    pub closure_dt: f64,
+    /// Simulated time after ablation [s].
+    pub t_end: f64,
+    /// Closed when A < closure_fraction · A(t_ab) [-].
+    pub closure_fraction: f64,
+    /// Halvings of Δt allowed for one failed step before the run stops.
+    pub max_dt_cuts: usize,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        Self {
+            precondition_dt: 100.0,
+            precondition_max: 20000.0,
+            precondition_strain_tol: 0.01,
+            recoil_duration: 240.0,
+            recoil_dt: 5.0,
+            closure_dt: 10.0,
+            t_end: 7200.0,
+            closure_fraction: 0.05,
+            max_dt_cuts: 5,
+        }
+    }
+}
+
+/// Newton–Raphson controls. The residual criterion is relative because the absolute
+/// floor is about 1e-9 at λ_A ~ 10² (MODEL-NOTES).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverConfig {
+    /// Residual tolerance relative to the first residual of the step [-].
+    pub rel_tol: f64,
+    /// Absolute residual tolerance [force].
+    pub abs_tol: f64,
+    /// Increment tolerance relative to `tissue.cell_size` [-].
+    pub increment_tol: f64,
+    pub max_iterations: usize,
+    /// Backtracking steps of the line search (0 = full Newton steps).
+    pub line_search_steps: usize,
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self {
+            rel_tol: 1e-8,
+            abs_tol: 1e-10,
+            increment_tol: 1e-10,
+            max_iterations: 30,
+            line_search_steps: 12,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Snapshot every this many steps (0 = none).
+    pub snapshot_every: usize,
+    pub vtk: bool,
+    pub pictures: bool,
+    /// Measured A(t) overlaid on the A(t) plot; a missing file is a warning only, so that
+    /// a run never fails for want of a figure.
+    #[serde(with = "opt_path")]
+    pub data_file: Option<String>,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            snapshot_every: 30,
+            vtk: true,
+            pictures: true,
+            data_file: Some("../shared/data/wing_disc_wound_area.csv".to_owned()),
+        }
+    }
+}
+
+/// Candidate extensions beyond the paper's model; the defaults switch every one off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EffectsConfig {
+    /// Linear ramp of the purse string from eps_v to eps_w after t_c (0 = step) [s].
+    pub purse_ramp_time: f64,
+    /// Viscous friction coefficient η of every cell centre with the surroundings.
+    pub drag: f64,
+    /// Factor on γ near the wound (1 = off) [-].
+    pub fluidisation: f64,
+    /// Decay length of the fluidisation [cell sizes].
+    pub fluidisation_length: f64,
+    /// A0(t) = A0 · exp(area_rate · (t − t_ab)) [1/s].
+    pub area_rate: f64,
+    /// Relaxation rate of ε_w back towards eps_v after t_c [1/s].
+    pub purse_relax_rate: f64,
+}
+
+impl Default for EffectsConfig {
+    fn default() -> Self {
+        Self {
+            purse_ramp_time: 0.0,
+            drag: 0.0,
+            fluidisation: 1.0,
+            fluidisation_length: 2.0,
+            area_rate: 0.0,
+            purse_relax_rate: 0.0,
+        }
+    }
+}
+
+impl Config {
+    /// Parses a (possibly partial) configuration and validates it.
+    pub fn from_toml_str(s: &str) -> Result<Config, ConfigError> {
+        let config: Config = toml::from_str(s).map_err(|source| ConfigError::Parse { source })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads, parses and validates a configuration file; errors carry the path.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Config, ConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        Config::from_toml_str(&text).map_err(|e| ConfigError::File {
+            path: path.to_owned(),
+            source: Box::new(e),
+        })
+    }
+
+    /// The configuration as plain TOML (no comments); parses back to `self`.
+    pub fn to_toml_string(&self) -> Result<String, ConfigError> {
+        self.validate_representable()?;
+        toml::to_string(self).map_err(|e| ConfigError::Serialise(e.to_string()))
+    }
+
+    /// Every settable dotted key, e.g. `material.k_v`, sorted.
+    pub fn keys() -> Vec<String> {
+        leaf_keys(&default_value())
+    }
+
+    /// A copy with one dotted key set to `value`, validated. Integers are accepted for
+    /// floating-point keys; the reverse is a type error, not a rounding.
+    pub fn with_value(&self, key: &str, value: toml::Value) -> Result<Config, ConfigError> {
+        self.with_values(&[(key.to_owned(), value)])
+    }
+
+    /// A copy with several keys set, validated once all are set, so that only the final
+    /// combination has to be admissible.
+    pub fn with_values(
+        &self,
+        assignments: &[(String, toml::Value)],
+    ) -> Result<Config, ConfigError> {
+        self.validate_representable()?;
+        let mut root =
+            toml::Value::try_from(self).map_err(|e| ConfigError::Serialise(e.to_string()))?;
+        for (key, value) in assignments {
+            check_key(key)?;
+            let (section, field) = key.split_once('.').expect("checked by check_key");
+            root.get_mut(section)
+                .and_then(toml::Value::as_table_mut)
+                .expect("every section serialises as a table")
+                .insert(field.to_owned(), value.clone());
+            // Deserialising after each key pins a type error on the key that caused it.
+            root.clone()
+                .try_into::<Config>()
+                .map_err(|e| ConfigError::Override {
+                    key: key.clone(),
+                    value: template::render_value(value),
+                    message: e.message().trim().to_owned(),
+                })?;
+        }
+        let config: Config = root
+            .try_into()
+            .expect("each override was deserialised above");
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Applies a command-line assignment `key=value`, the value written as in TOML
+    /// (`material.k_v=4`, `boundary.outer="free"`). A value that is not valid TOML is
+    /// taken as a bare string so that `boundary.outer=free` works from a shell.
+    pub fn with_assignment(&self, assignment: &str) -> Result<Config, ConfigError> {
+        let (key, value) = parse_assignment(assignment)?;
+        self.with_value(&key, value)
+    }
+}
+
+/// Splits `key=value` into the key and its TOML value (see [`Config::with_assignment`]).
+pub fn parse_assignment(assignment: &str) -> Result<(String, toml::Value), ConfigError> {
+    let Some((key, raw)) = assignment.split_once('=') else {
+        return Err(ConfigError::Override {
+            key: assignment.trim().to_owned(),
+            value: String::new(),
+            message: "expected key=value".to_owned(),
+        });
+    };
+    let (key, raw) = (key.trim(), raw.trim());
+    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) if t.len() == 1 => t.remove("v").expect("one key parsed"),
+        _ => toml::Value::String(raw.to_owned()),
+    };
+    Ok((key.to_owned(), value))
+}
+
+/// Errors unless `key` names a leaf of the configuration, with the valid alternatives.
+pub(crate) fn check_key(key: &str) -> Result<(), ConfigError> {
+    let root = default_value();
+    let sections: Vec<&str> = root
+        .as_table()
+        .expect("config serialises as a table")
+        .keys()
+        .map(String::as_str)
+        .collect();
+    let unknown = |hint: String| ConfigError::UnknownKey {
+        key: key.to_owned(),
+        hint,
+    };
+    let Some((section, field)) = key.split_once('.') else {
+        return Err(unknown(format!(
+            "keys have the form section.field, sections: {}",
+            sections.join(", ")
+        )));
+    };
+    let Some(table) = root.get(section).and_then(toml::Value::as_table) else {
+        return Err(unknown(format!("sections: {}", sections.join(", "))));
+    };
+    if !table.contains_key(field) {
+        let fields: Vec<&str> = table.keys().map(String::as_str).collect();
+        return Err(unknown(format!(
+            "keys of [{section}]: {}",
+            fields.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+fn default_value() -> toml::Value {
+    toml::Value::try_from(Config::default()).expect("the default configuration serialises")
+}
+
+/// Dotted paths of the non-table values, two levels deep as the sections are.
+fn leaf_keys(root: &toml::Value) -> Vec<String> {
+    let mut keys = Vec::new();
+    for (section, table) in root.as_table().expect("config serialises as a table") {
+        for field in table
+            .as_table()
+            .expect("sections serialise as tables")
+            .keys()
+        {
+            keys.push(format!("{section}.{field}"));
+        }
+    }
+    // toml's map order depends on its `preserve_order` feature; sort for determinism.
+    keys.sort();
+    keys
+}
+
+/// `Option<String>` as a TOML string where `""` is `None`, so that `None` survives a
+/// round trip through TOML instead of falling back to the default.
+mod opt_path {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Option<String>, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(v.as_deref().unwrap_or(""))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<String>, D::Error> {
+        let s = String::deserialize(d)?;
+        Ok((!s.is_empty()).then_some(s))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keys_are_section_dot_field() {
+        let keys = Config::keys();
+        assert!(keys.contains(&"material.k_v".to_owned()));
+        assert!(keys.contains(&"tissue.centres_file".to_owned()));
+        assert!(keys.iter().all(|k| k.matches('.').count() == 1));
+    }
+
+    #[test]
+    fn none_path_survives_an_override() {
+        let mut c = Config::default();
+        c.output.data_file = None;
+        let d = c.with_value("material.k_v", 3.0.into()).unwrap();
+        assert_eq!(d.output.data_file, None);
+    }
+
+    #[test]
+    fn assignment_parses_bare_strings_and_numbers() {
+        let (k, v) = parse_assignment("boundary.outer = free").unwrap();
+        assert_eq!((k.as_str(), v.as_str()), ("boundary.outer", Some("free")));
+        let (_, v) = parse_assignment("material.k_v=4").unwrap();
+        assert_eq!(v.as_integer(), Some(4));
+    }
+}

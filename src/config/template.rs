@@ -1,0 +1,319 @@
+//! The commented TOML form of a configuration. Values are rendered from the struct, so
+//! they cannot drift from [`Config::default`]; a test checks that every key has a
+//! comment here.
+
+use super::Config;
+use std::fmt::Write;
+
+/// Comment of each section, in file order.
+pub(crate) const SECTION_DOCS: &[(&str, &str)] = &[
+    ("tissue", "Initial geometry. Lengths are in the unit of cell_size (1.0 = one cell)."),
+    (
+        "material",
+        "Constitutive parameters, paper Table 1.\nD: cell-centre (nodal) network; V: vertex network.",
+    ),
+    ("wound", "Laser ablation at t_ab: cells whose centres lie inside the circle are removed."),
+    ("boundary", "Condition on the outer edge of the tissue (the paper states none)."),
+    ("protocol", "Time stepping: preconditioning, ablation at t_ab, recoil until t_c, closure."),
+    ("solver", "Newton–Raphson controls of every time step."),
+    ("output", "What the run writes besides its log."),
+    ("effects", "Candidate extensions beyond the paper's model; the defaults switch all off."),
+];
+
+/// Meaning and unit of every key, in file order.
+pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
+    (
+        "tissue.shape",
+        "\"disc\" (hexagonal rings around a centre cell at the origin) or \"rectangle\"\n\
+         (nx × ny cells, centred on the origin).",
+    ),
+    (
+        "tissue.rings",
+        "Disc: rings of cells around the centre cell, 1 + 3r(r+1) cells (10 → 331), ≥ 2.",
+    ),
+    (
+        "tissue.nx",
+        "Rectangle: cells per row (spacing cell_size), ≥ 2.",
+    ),
+    (
+        "tissue.ny",
+        "Rectangle: rows of cells (spacing cell_size·√3/2, alternate rows offset), ≥ 2.",
+    ),
+    (
+        "tissue.cell_size",
+        "Centre-to-centre spacing of the initial lattice [length], > 0.",
+    ),
+    (
+        "tissue.jitter",
+        "Random displacement of each centre [fraction of cell_size], 0 ≤ jitter < 0.5. Default 0: the contractile network is unstable to lattice disorder (docs/MODEL.md).",
+    ),
+    ("tissue.seed", "Seed of the jitter random-number generator."),
+    (
+        "tissue.centres_file",
+        "CSV of cell centres, columns x,y [length]; overrides shape. \"\" = none.",
+    ),
+    (
+        "tissue.boundary_arc_vertices",
+        "α of Appendix A: secondary vertices per unit arc length of a curved boundary cell\n\
+         [1/length], ≥ 0.",
+    ),
+    (
+        "material.k_d",
+        "Stiffness k_D of the cell-centre bars [force·length], > 0.",
+    ),
+    (
+        "material.k_v",
+        "Stiffness k_V of the vertex bars [force·length], > 0.",
+    ),
+    (
+        "material.gamma_d",
+        "Remodelling rate γ_D of the cell-centre rest lengths [1/s], ≥ 0.",
+    ),
+    (
+        "material.gamma_v",
+        "Remodelling rate γ_V of the vertex rest lengths [1/s], ≥ 0.",
+    ),
+    (
+        "material.eps_d",
+        "Contractility ε_D: target strain of the cell-centre bars [-], > −1.",
+    ),
+    (
+        "material.eps_v",
+        "Contractility ε_V: target strain of the vertex bars [-], > −1.",
+    ),
+    (
+        "material.eps_w",
+        "Purse-string contractility ε_w^c of the wound-edge vertex bars after t_c [-], > −1.",
+    ),
+    (
+        "material.delta",
+        "Intercalation tolerance δ of Eq (3) [-], ≥ 0.",
+    ),
+    (
+        "material.lambda_a",
+        "Area penalty λ_A (not in Table 1; large enough that cell areas stay within ~10 %\n\
+         of their target) [energy / area²], > 0.",
+    ),
+    (
+        "wound.centre",
+        "Centre [x, y] of the ablated circle [length].",
+    ),
+    (
+        "wound.radius",
+        "Radius of the ablated circle [length], > 0, strictly inside the tissue;\n\
+         1.5 removes the centre cell and its first ring (7 cells).",
+    ),
+    (
+        "boundary.outer",
+        "\"clamped\": outer boundary vertices and outermost cell centres held fixed (a patch\n\
+         of a larger tissue under tension); \"free\": only the rigid-body modes are removed.",
+    ),
+    (
+        "protocol.precondition_dt",
+        "Time step of the pre-ablation relaxation [s], > 0.",
+    ),
+    (
+        "protocol.precondition_max",
+        "Longest pre-ablation relaxation [s], ≥ 0.",
+    ),
+    (
+        "protocol.precondition_strain_tol",
+        "Preconditioning ends when every bar strain is within this fraction of its\n\
+         contractility [-], in (0, 1).",
+    ),
+    (
+        "protocol.recoil_duration",
+        "Recoil phase after ablation [s], ≥ 0; the purse string acts from its end, t_c.",
+    ),
+    ("protocol.recoil_dt", "Time step during recoil [s], > 0."),
+    ("protocol.closure_dt", "Time step during closure [s], > 0."),
+    (
+        "protocol.t_end",
+        "Simulated time after ablation [s], ≥ recoil_duration.",
+    ),
+    (
+        "protocol.closure_fraction",
+        "The wound counts as closed when A < closure_fraction · A(t_ab) [-], in (0, 1).",
+    ),
+    (
+        "protocol.max_dt_cuts",
+        "Halvings of Δt allowed for one failed step before the run stops.",
+    ),
+    (
+        "solver.rel_tol",
+        "Residual tolerance relative to the first residual of the step [-], in [0, 1).",
+    ),
+    (
+        "solver.abs_tol",
+        "Absolute residual tolerance [force], ≥ 0.",
+    ),
+    (
+        "solver.increment_tol",
+        "Increment tolerance [fraction of cell_size], ≥ 0.",
+    ),
+    (
+        "solver.max_iterations",
+        "Newton iterations per step before Δt is cut, ≥ 1.",
+    ),
+    (
+        "solver.line_search_steps",
+        "Backtracking steps of the line search (0 = full Newton steps).",
+    ),
+    (
+        "output.snapshot_every",
+        "Write a snapshot every this many steps (0 = none).",
+    ),
+    ("output.vtk", "Write the snapshots as VTK files."),
+    ("output.pictures", "Draw the snapshots and the A(t) plot."),
+    (
+        "output.data_file",
+        "Measured A(t) overlaid on the A(t) plot (CSV time_min, area_percent); \"\" = none.\n\
+         A missing file gives a warning, not a failure.",
+    ),
+    (
+        "effects.purse_ramp_time",
+        "Purse-string contractility ramps linearly from eps_v to eps_w over this time\n\
+         after t_c [s], ≥ 0; 0 = step.",
+    ),
+    (
+        "effects.drag",
+        "Viscous friction coefficient η of every cell centre with the surroundings\n\
+         [force·time/length], ≥ 0; 0 = off.",
+    ),
+    (
+        "effects.fluidisation",
+        "Factor on γ near the wound [-], > 0; 1 = off.",
+    ),
+    (
+        "effects.fluidisation_length",
+        "Decay length of the fluidisation [cell sizes], > 0.",
+    ),
+    (
+        "effects.area_rate",
+        "Target-area change rate after ablation, A0(t) = A0·exp(area_rate·(t − t_ab))\n\
+         [1/s]; 0 = off.",
+    ),
+    (
+        "effects.purse_relax_rate",
+        "Rate at which ε_w relaxes back towards eps_v after t_c [1/s], ≥ 0; 0 = off.",
+    ),
+];
+
+/// The full default configuration as commented TOML.
+pub fn default_toml() -> String {
+    Config::default().to_commented_toml()
+}
+
+impl Config {
+    /// This configuration as TOML with a comment (meaning, unit, range) on every key;
+    /// parses back to `self`. Fit to save next to a run's output.
+    pub fn to_commented_toml(&self) -> String {
+        let root = toml::Value::try_from(self).expect("a configuration serialises");
+        let mut out = String::from(
+            "# epimech run configuration. Every key is optional: an absent key takes the\n\
+             # value shown here (paper Table 1 and our numerical choices).\n",
+        );
+        for (section, doc) in SECTION_DOCS {
+            out.push('\n');
+            push_comment(&mut out, doc);
+            let _ = writeln!(out, "[{section}]");
+            let table = root.get(section).and_then(toml::Value::as_table);
+            for (key, doc) in KEY_DOCS {
+                let Some((s, field)) = key.split_once('.') else {
+                    continue;
+                };
+                if s != *section {
+                    continue;
+                }
+                push_comment(&mut out, doc);
+                let value = table
+                    .and_then(|t| t.get(field))
+                    .expect("every documented key is a field");
+                let _ = writeln!(out, "{field} = {}", render_value(value));
+            }
+        }
+        out
+    }
+}
+
+fn push_comment(out: &mut String, doc: &str) {
+    for line in doc.lines() {
+        let _ = writeln!(out, "# {}", line.trim());
+    }
+}
+
+/// A float as TOML writes it: Rust's `{:?}` keeps the shortest exact form (`1e-8`,
+/// `0.2`, `200.0`) but spells the non-finite values differently.
+pub(crate) fn render_float(v: f64) -> String {
+    if v.is_nan() {
+        "nan".to_owned()
+    } else if v.is_infinite() {
+        if v > 0.0 { "inf" } else { "-inf" }.to_owned()
+    } else {
+        format!("{v:?}")
+    }
+}
+
+pub(crate) fn render_value(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Float(f) => render_float(*f),
+        toml::Value::Array(items) => {
+            let parts: Vec<String> = items.iter().map(render_value).collect();
+            format!("[{}]", parts.join(", "))
+        }
+        other => other.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_is_documented_once_and_exists() {
+        let documented: Vec<String> = KEY_DOCS.iter().map(|(k, _)| (*k).to_owned()).collect();
+        let mut sorted_doc = documented.clone();
+        sorted_doc.sort();
+        sorted_doc.dedup();
+        assert_eq!(
+            sorted_doc.len(),
+            documented.len(),
+            "a key is documented twice"
+        );
+        let mut keys = Config::keys();
+        keys.sort();
+        assert_eq!(sorted_doc, keys);
+    }
+
+    #[test]
+    fn every_section_is_documented() {
+        let mut sections: Vec<&str> = SECTION_DOCS.iter().map(|(s, _)| *s).collect();
+        sections.sort();
+        let keys = Config::keys();
+        let mut from_keys: Vec<&str> = keys.iter().map(|k| k.split('.').next().unwrap()).collect();
+        from_keys.dedup();
+        assert_eq!(sections, from_keys);
+        // Key docs grouped by section, so that the template keeps each section contiguous.
+        let order: Vec<&str> = KEY_DOCS
+            .iter()
+            .map(|(k, _)| k.split('.').next().unwrap())
+            .collect();
+        let mut grouped = order.clone();
+        grouped.dedup();
+        let mut unique = grouped.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(grouped.len(), unique.len());
+    }
+
+    #[test]
+    fn floats_render_as_toml() {
+        assert_eq!(render_float(1e-8), "1e-8");
+        assert_eq!(render_float(200.0), "200.0");
+        assert_eq!(render_float(f64::NAN), "nan");
+        for v in [1e-8, 0.1, 7200.0, -2.5e300] {
+            let t: toml::Table = toml::from_str(&format!("v = {}", render_float(v))).unwrap();
+            assert_eq!(t["v"].as_float(), Some(v));
+        }
+    }
+}

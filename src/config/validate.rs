@@ -1,0 +1,342 @@
+//! Range checks of every field. The first violation is reported, naming its key and value;
+//! nothing is adjusted.
+
+use super::{
+    Config, ConfigError, EffectsConfig, MaterialConfig, OutputConfig, ProtocolConfig, SolverConfig,
+    TissueConfig, TissueShape, WoundConfig,
+};
+use crate::config::template::render_float;
+
+type Check = Result<(), ConfigError>;
+
+fn finite(key: &str, v: f64) -> Check {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(key, render_float(v), "must be finite"))
+    }
+}
+
+fn above(key: &str, v: f64, lo: f64) -> Check {
+    finite(key, v)?;
+    if v > lo {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            render_float(v),
+            format!("must be > {}", render_float(lo)),
+        ))
+    }
+}
+
+fn at_least(key: &str, v: f64, lo: f64) -> Check {
+    finite(key, v)?;
+    if v >= lo {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            render_float(v),
+            format!("must be ≥ {}", render_float(lo)),
+        ))
+    }
+}
+
+/// lo < v < hi, or lo ≤ v < hi with `closed_low`.
+fn between(key: &str, v: f64, lo: f64, hi: f64, closed_low: bool) -> Check {
+    finite(key, v)?;
+    let low_ok = if closed_low { v >= lo } else { v > lo };
+    if low_ok && v < hi {
+        Ok(())
+    } else {
+        let bracket = if closed_low { "[" } else { "(" };
+        Err(ConfigError::invalid(
+            key,
+            render_float(v),
+            format!(
+                "must lie in {bracket}{}, {})",
+                render_float(lo),
+                render_float(hi)
+            ),
+        ))
+    }
+}
+
+fn count_at_least(key: &str, v: usize, lo: usize) -> Check {
+    if v >= lo {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            v.to_string(),
+            format!("must be ≥ {lo}"),
+        ))
+    }
+}
+
+fn path(key: &str, p: &Option<String>) -> Check {
+    match p {
+        Some(s) if s.trim().is_empty() => Err(ConfigError::invalid(
+            key,
+            format!("{s:?}"),
+            "is blank (use \"\" for none)",
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Extent of the generated tissue, centred on the origin, measured to the outermost cell
+/// centres so that a wound inside it leaves at least the outer ring of cells intact.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TissueExtent {
+    /// Inradius of the outermost hexagonal ring.
+    Disc {
+        radius: f64,
+    },
+    Rectangle {
+        half_x: f64,
+        half_y: f64,
+    },
+}
+
+impl TissueExtent {
+    /// Errors unless the wound circle lies strictly inside this extent. Public so that a
+    /// mesh built from `tissue.centres_file` can be checked once its extent is known.
+    pub fn check_wound(&self, wound: &WoundConfig) -> Check {
+        let [cx, cy] = wound.centre;
+        let r = wound.radius;
+        let centre = format!("[{}, {}]", render_float(cx), render_float(cy));
+        match *self {
+            TissueExtent::Disc { radius } => {
+                let d = cx.hypot(cy);
+                if d >= radius {
+                    return Err(ConfigError::invalid(
+                        "wound.centre",
+                        centre,
+                        format!(
+                            "lies outside the tissue (tissue radius {})",
+                            render_float(radius)
+                        ),
+                    ));
+                }
+                if d + r >= radius {
+                    return Err(ConfigError::invalid(
+                        "wound.radius",
+                        render_float(r),
+                        format!(
+                            "reaches the tissue edge (tissue radius {})",
+                            render_float(radius)
+                        ),
+                    ));
+                }
+            }
+            TissueExtent::Rectangle { half_x, half_y } => {
+                let extent = format!(
+                    "tissue half-extents {} × {}",
+                    render_float(half_x),
+                    render_float(half_y)
+                );
+                if cx.abs() >= half_x || cy.abs() >= half_y {
+                    return Err(ConfigError::invalid(
+                        "wound.centre",
+                        centre,
+                        format!("lies outside the tissue ({extent})"),
+                    ));
+                }
+                if cx.abs() + r >= half_x || cy.abs() + r >= half_y {
+                    return Err(ConfigError::invalid(
+                        "wound.radius",
+                        render_float(r),
+                        format!("reaches the tissue edge ({extent})"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl TissueConfig {
+    /// The extent of the generated lattice, or `None` when centres come from a file.
+    pub fn extent(&self) -> Option<TissueExtent> {
+        if self.centres_file.is_some() {
+            return None;
+        }
+        let h = 3f64.sqrt() / 2.0;
+        Some(match self.shape {
+            TissueShape::Disc => TissueExtent::Disc {
+                radius: self.rings as f64 * self.cell_size * h,
+            },
+            TissueShape::Rectangle => TissueExtent::Rectangle {
+                half_x: (self.nx as f64 - 1.0) * self.cell_size / 2.0,
+                half_y: (self.ny as f64 - 1.0) * self.cell_size * h / 2.0,
+            },
+        })
+    }
+
+    fn validate(&self) -> Check {
+        count_at_least("tissue.rings", self.rings, 2)?;
+        count_at_least("tissue.nx", self.nx, 2)?;
+        count_at_least("tissue.ny", self.ny, 2)?;
+        above("tissue.cell_size", self.cell_size, 0.0)?;
+        between("tissue.jitter", self.jitter, 0.0, 0.5, true)?;
+        path("tissue.centres_file", &self.centres_file)?;
+        at_least(
+            "tissue.boundary_arc_vertices",
+            self.boundary_arc_vertices,
+            0.0,
+        )
+    }
+}
+
+impl MaterialConfig {
+    fn validate(&self) -> Check {
+        above("material.k_d", self.k_d, 0.0)?;
+        above("material.k_v", self.k_v, 0.0)?;
+        at_least("material.gamma_d", self.gamma_d, 0.0)?;
+        at_least("material.gamma_v", self.gamma_v, 0.0)?;
+        // ε ≤ −1 would make the rest length L = l/(1+ε) infinite or negative.
+        above("material.eps_d", self.eps_d, -1.0)?;
+        above("material.eps_v", self.eps_v, -1.0)?;
+        above("material.eps_w", self.eps_w, -1.0)?;
+        at_least("material.delta", self.delta, 0.0)?;
+        above("material.lambda_a", self.lambda_a, 0.0)
+    }
+}
+
+impl WoundConfig {
+    fn validate(&self) -> Check {
+        finite("wound.centre", self.centre[0])
+            .and(finite("wound.centre", self.centre[1]))
+            .map_err(|_| {
+                ConfigError::invalid(
+                    "wound.centre",
+                    format!(
+                        "[{}, {}]",
+                        render_float(self.centre[0]),
+                        render_float(self.centre[1])
+                    ),
+                    "must be finite",
+                )
+            })?;
+        above("wound.radius", self.radius, 0.0)
+    }
+}
+
+impl ProtocolConfig {
+    fn validate(&self) -> Check {
+        above("protocol.precondition_dt", self.precondition_dt, 0.0)?;
+        at_least("protocol.precondition_max", self.precondition_max, 0.0)?;
+        between(
+            "protocol.precondition_strain_tol",
+            self.precondition_strain_tol,
+            0.0,
+            1.0,
+            false,
+        )?;
+        at_least("protocol.recoil_duration", self.recoil_duration, 0.0)?;
+        above("protocol.recoil_dt", self.recoil_dt, 0.0)?;
+        above("protocol.closure_dt", self.closure_dt, 0.0)?;
+        at_least("protocol.t_end", self.t_end, 0.0)?;
+        // Otherwise the run would end before the purse string is switched on at t_c.
+        if self.t_end < self.recoil_duration {
+            return Err(ConfigError::invalid(
+                "protocol.t_end",
+                render_float(self.t_end),
+                format!(
+                    "is shorter than protocol.recoil_duration = {}",
+                    render_float(self.recoil_duration)
+                ),
+            ));
+        }
+        between(
+            "protocol.closure_fraction",
+            self.closure_fraction,
+            0.0,
+            1.0,
+            false,
+        )
+    }
+}
+
+impl SolverConfig {
+    fn validate(&self) -> Check {
+        between("solver.rel_tol", self.rel_tol, 0.0, 1.0, true)?;
+        at_least("solver.abs_tol", self.abs_tol, 0.0)?;
+        if self.rel_tol == 0.0 && self.abs_tol == 0.0 {
+            return Err(ConfigError::invalid(
+                "solver.abs_tol",
+                "0.0",
+                "and solver.rel_tol = 0.0 leave Newton no way to converge",
+            ));
+        }
+        at_least("solver.increment_tol", self.increment_tol, 0.0)?;
+        count_at_least("solver.max_iterations", self.max_iterations, 1)
+    }
+}
+
+impl OutputConfig {
+    fn validate(&self) -> Check {
+        path("output.data_file", &self.data_file)
+    }
+}
+
+impl EffectsConfig {
+    fn validate(&self) -> Check {
+        at_least("effects.purse_ramp_time", self.purse_ramp_time, 0.0)?;
+        at_least("effects.drag", self.drag, 0.0)?;
+        above("effects.fluidisation", self.fluidisation, 0.0)?;
+        above("effects.fluidisation_length", self.fluidisation_length, 0.0)?;
+        // Either sign is meaningful: cells may shrink or grow their target area.
+        finite("effects.area_rate", self.area_rate)?;
+        at_least("effects.purse_relax_rate", self.purse_relax_rate, 0.0)
+    }
+}
+
+impl Config {
+    /// Checks every field, and that the wound lies strictly inside a generated tissue
+    /// (with `tissue.centres_file` the mesh builder must call
+    /// [`TissueExtent::check_wound`] once the centres are read).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.tissue.validate()?;
+        self.material.validate()?;
+        self.wound.validate()?;
+        if let Some(extent) = self.tissue.extent() {
+            extent.check_wound(&self.wound)?;
+        }
+        self.protocol.validate()?;
+        self.solver.validate()?;
+        self.output.validate()?;
+        self.effects.validate()?;
+        self.validate_representable()
+    }
+
+    /// TOML integers are i64: a larger value could be neither written nor read back.
+    pub(crate) fn validate_representable(&self) -> Check {
+        let max = i64::MAX as u64;
+        let counts = [
+            ("tissue.seed", self.tissue.seed),
+            ("tissue.rings", self.tissue.rings as u64),
+            ("tissue.nx", self.tissue.nx as u64),
+            ("tissue.ny", self.tissue.ny as u64),
+            ("protocol.max_dt_cuts", self.protocol.max_dt_cuts as u64),
+            ("solver.max_iterations", self.solver.max_iterations as u64),
+            (
+                "solver.line_search_steps",
+                self.solver.line_search_steps as u64,
+            ),
+            ("output.snapshot_every", self.output.snapshot_every as u64),
+        ];
+        for (key, v) in counts {
+            if v > max {
+                return Err(ConfigError::invalid(
+                    key,
+                    v.to_string(),
+                    "does not fit in a TOML integer (≤ 2^63 − 1)",
+                ));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,144 @@
+//! Equilibrium-preserving mapping: rest lengths for bars created by a topology change.
+//!
+//! The paper defers to its reference [26], which is not available; this is our design
+//! (docs/MODEL.md, "Equilibrium-preserving mapping"). New bars start stress-free; their
+//! tensions t_b then enter the nodal residual linearly, R(t) = R₀ + G t with G_b = ∂l_b/∂u.
+//! We pick t minimising ‖R₀ + G t‖² + μ‖t − t̂‖², where t̂ is the tension the bar would
+//! carry in the homeostatic state (ε = ε_c) and μ a small regulariser that keeps the
+//! problem well posed when new bars act along dependent directions. Each tension is turned
+//! into a rest length by the material (instantaneous response, Δt = 0); a tension out of
+//! the law's reach leaves the bar stress-free and is counted.
+
+use super::build::Built;
+use super::ModelError;
+use crate::elements::{Bar, Element, LocalEval};
+use crate::materials::{Material, MaxwellBar};
+use nalgebra::{DMatrix, DVector};
+use std::collections::BTreeMap;
+
+/// What the mapping did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpmReport {
+    pub bars: usize,
+    /// ‖R‖∞ over the free DOFs with the new bars stress-free, and after the mapping.
+    pub residual_stress_free: f64,
+    pub residual_mapped: f64,
+    /// Bars whose tension could not be reached and stay stress-free.
+    pub unreachable: usize,
+}
+
+fn norm_inf(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// Equation-space gradient of the length of bar `bar` whose stencil is `stencil`.
+fn length_gradient(
+    built: &Built,
+    bar: &Bar<MaxwellBar>,
+    stencil: &crate::elements::Stencil,
+) -> Vec<(usize, f64)> {
+    let mut pts = Vec::new();
+    stencil.gather(&built.x, &mut pts);
+    let d = pts[1] - pts[0];
+    let n = d / d.norm();
+    let mut local = LocalEval::default();
+    local.reset(bar.n_points());
+    local.gradient.copy_from_slice(&[-n.x, -n.y, n.x, n.y]);
+    let (mut g, mut h) = (Vec::new(), Vec::new());
+    local.hessian.fill(0.0);
+    stencil.scatter(&local, &mut g, &mut h);
+    let dofs = built.assembler.dofs();
+    stencil
+        .nodes()
+        .iter()
+        .enumerate()
+        .flat_map(|(a, &node)| (0..2).map(move |c| (a, node, c)))
+        .filter_map(|(a, node, c)| dofs.equation(node, c).map(|e| (e, g[2 * a + c])))
+        .collect()
+}
+
+/// Residual at dt = 0 over the free DOFs.
+pub(crate) fn residual(built: &mut Built) -> Result<Vec<f64>, ModelError> {
+    let mut r = vec![0.0; built.assembler.dofs().n_free()];
+    let bodies = [
+        &built.nodal as &dyn crate::assembly::Body,
+        &built.vertex,
+        &built.cells,
+        &built.drag,
+    ];
+    built.assembler.residual(&bodies, &built.x, 0.0, &mut r)?;
+    Ok(r)
+}
+
+/// Sets the rest lengths of `built.new_nodal` and `built.new_vertex`.
+pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
+    let r0 = residual(built)?;
+    let mut report = EpmReport {
+        bars: built.new_nodal.len() + built.new_vertex.len(),
+        residual_stress_free: norm_inf(&r0),
+        residual_mapped: norm_inf(&r0),
+        unreachable: 0,
+    };
+    if report.bars == 0 {
+        return Ok(report);
+    }
+    // (group, index) of each new bar, with its length gradient and homeostatic tension.
+    let mut cols = Vec::new();
+    for (group, list) in [(0usize, &built.new_nodal), (1, &built.new_vertex)] {
+        for &i in list.iter() {
+            let g = if group == 0 {
+                &built.nodal
+            } else {
+                &built.vertex
+            };
+            let (bar, st) = (&g.elements[i], &g.stencils[i]);
+            let pts = g.points(i, &built.x);
+            let l = (pts[1] - pts[0]).norm();
+            let m = &bar.material;
+            let c = m.contractility;
+            let t_hat = m.stiffness * c * (1.0 + c) / l;
+            cols.push((group, i, l, t_hat, length_gradient(built, bar, st)));
+        }
+    }
+    let mut rows: BTreeMap<usize, usize> = BTreeMap::new();
+    for c in &cols {
+        for &(e, _) in &c.4 {
+            let n = rows.len();
+            rows.entry(e).or_insert(n);
+        }
+    }
+    let (m, n) = (rows.len(), cols.len());
+    if m == 0 {
+        return Ok(report);
+    }
+    let mut g = DMatrix::<f64>::zeros(m, n);
+    for (j, c) in cols.iter().enumerate() {
+        for &(e, v) in &c.4 {
+            g[(rows[&e], j)] += v;
+        }
+    }
+    let r_local = DVector::from_iterator(m, rows.keys().map(|&e| r0[e]));
+    let gtg = g.transpose() * &g;
+    let mu = 1e-4 * (gtg.trace() / n as f64).max(f64::MIN_POSITIVE);
+    let t_hat = DVector::from_iterator(n, cols.iter().map(|c| c.3));
+    let lhs = &gtg + DMatrix::identity(n, n) * mu;
+    let rhs = -(g.transpose() * r_local) + t_hat * mu;
+    let t = lhs
+        .cholesky()
+        .map(|ch| ch.solve(&rhs))
+        .ok_or_else(|| ModelError::Geometry("EPM normal equations are singular".into()))?;
+    for (j, c) in cols.iter().enumerate() {
+        let g = if c.0 == 0 {
+            &mut built.nodal
+        } else {
+            &mut built.vertex
+        };
+        let bar = &mut g.elements[c.1];
+        match bar.material.state_for_force(c.2, t[j]) {
+            Some(s) => bar.state = s,
+            None => report.unreachable += 1,
+        }
+    }
+    report.residual_mapped = norm_inf(&residual(built)?);
+    Ok(report)
+}

@@ -1,0 +1,267 @@
+//! Topology changes: ablation, graded-Delaunay flips and boundary intercalation (Eq 3).
+
+use super::build::VertexKey;
+use super::epm::{self, EpmReport};
+use super::geometry::{barycentre, loops_of, reflect, LoopKind};
+use super::{ModelError, Tissue, WoundSite};
+use crate::elements::{polygon_area, Vector2};
+use crate::materials::MaxwellState;
+
+/// Topology changes made between two steps.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RemodelReport {
+    pub flips: usize,
+    pub intercalations: usize,
+    /// The last three wound-edge cells met and the hole was filled.
+    pub closed: bool,
+    pub epm: Option<EpmReport>,
+}
+
+impl RemodelReport {
+    pub fn changes(&self) -> usize {
+        self.flips + self.intercalations + usize::from(self.closed)
+    }
+}
+
+fn sorted3(mut t: [usize; 3]) -> [usize; 3] {
+    t.sort_unstable();
+    t
+}
+
+fn orient(a: Vector2<f64>, b: Vector2<f64>, c: Vector2<f64>) -> f64 {
+    robust::orient2d(
+        robust::Coord { x: a.x, y: a.y },
+        robust::Coord { x: b.x, y: b.y },
+        robust::Coord { x: c.x, y: c.y },
+    )
+}
+
+impl Tissue {
+    /// Removes the cells whose centres lie inside the circle (Fig 3). The new wound-edge
+    /// cells get boundary vertices that keep each cell's current area, and the new
+    /// wound-edge bars start in the homeostatic state ε = ε_V (they replace junctions that
+    /// were at that state), so that the wound recoils from the tension they lost.
+    pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
+        let err = |what: String| ModelError::Wound {
+            cx: centre.x,
+            cy: centre.y,
+            radius,
+            what,
+        };
+        if !(radius.is_finite() && radius > 0.0 && centre.x.is_finite() && centre.y.is_finite()) {
+            return Err(err("is not a finite circle of positive radius".into()));
+        }
+        if self.wound.is_some() {
+            return Err(err("is a second ablation: one wound per tissue".into()));
+        }
+        self.sync_state();
+        let nc = self.centres.len();
+        let remove: Vec<bool> = self
+            .centres
+            .iter()
+            .map(|p| (p - centre).norm() < radius)
+            .collect();
+        let n_removed = remove.iter().filter(|&&r| r).count();
+        if n_removed == 0 {
+            return Err(err("contains no cell centre".into()));
+        }
+        let outer = self.loops.iter().find(|l| l.kind == LoopKind::Outer);
+        if let Some(l) = outer {
+            if l.nodes.iter().any(|&n| remove[n]) {
+                return Err(err("reaches the tissue edge".into()));
+            }
+        }
+        // Current areas, by old cell index, to be kept by the wound-edge cells.
+        let areas: Vec<f64> = (0..nc)
+            .map(|i| polygon_area(&self.built.cells.points(i, &self.built.x)))
+            .collect();
+        let mut map = vec![None; nc];
+        let mut k = 0;
+        for i in 0..nc {
+            if !remove[i] {
+                map[i] = Some(k);
+                k += 1;
+            }
+        }
+        let m = |i: usize| map[i];
+        let tris: Vec<[usize; 3]> = self
+            .mesh
+            .triangles()
+            .iter()
+            .filter_map(|t| Some([m(t[0])?, m(t[1])?, m(t[2])?]))
+            .collect();
+        let centres: Vec<Vector2<f64>> = (0..nc)
+            .filter(|&i| !remove[i])
+            .map(|i| self.centres[i])
+            .collect();
+        let new_loops = loops_of(&tris, &centres).map_err(|e| err(format!("leaves {e}")))?;
+        let n_wound = new_loops.iter().filter(|l| l.0 == LoopKind::Wound).count();
+        if n_wound != 1 {
+            return Err(err(format!(
+                "leaves {n_wound} holes: it must cut one interior hole"
+            )));
+        }
+        let old_outer_len = outer.map_or(0, |l| l.len());
+        let new_outer = new_loops.iter().find(|l| l.0 == LoopKind::Outer);
+        if new_outer.map_or(0, |l| l.1.len()) != old_outer_len {
+            return Err(err("reaches the tissue edge".into()));
+        }
+        // Renumber every keyed state.
+        let key = |v: VertexKey| match v {
+            VertexKey::Tri(t) => Some(VertexKey::Tri(sorted3([m(t[0])?, m(t[1])?, m(t[2])?]))),
+            f => Some(f),
+        };
+        self.nodal_rest = std::mem::take(&mut self.nodal_rest)
+            .into_iter()
+            .filter_map(|((i, j), l)| Some(((m(i)?, m(j)?), l)))
+            .collect();
+        self.vertex_rest = std::mem::take(&mut self.vertex_rest)
+            .into_iter()
+            .filter_map(|((a, b), l)| {
+                let (a, b) = (key(a)?, key(b)?);
+                Some((if a <= b { (a, b) } else { (b, a) }, l))
+            })
+            .collect();
+        self.reference_area = (0..nc)
+            .filter(|&i| !remove[i])
+            .map(|i| self.reference_area[i])
+            .collect();
+        for l in &mut self.loops {
+            for n in &mut l.nodes {
+                *n = m(*n).expect("outer loop nodes survive");
+            }
+        }
+        self.mesh = crate::mesh::Triangulation::from_triangles(k, tris, &centres)?;
+        self.centres = centres;
+        let inverse: Vec<usize> = (0..nc).filter(|&i| !remove[i]).collect();
+        let wound_nodes = new_loops
+            .into_iter()
+            .find(|l| l.0 == LoopKind::Wound)
+            .map(|l| l.1)
+            .unwrap_or_default();
+        let (lp, _) = self.dress_loop(LoopKind::Wound, wound_nodes, &|c| areas[inverse[c]])?;
+        self.loops.push(lp);
+        self.wound = Some(WoundSite { centre, radius });
+        self.rebuild()?;
+        let b = &mut self.built;
+        for &i in &b.new_vertex {
+            let p = b.vertex.points(i, &b.x);
+            let bar = &mut b.vertex.elements[i];
+            bar.state = MaxwellState {
+                rest_length: (p[1] - p[0]).norm() / (1.0 + self.params.eps_v),
+            };
+        }
+        b.new_vertex.clear();
+        Ok(n_removed)
+    }
+
+    /// Graded-Delaunay flips of the cell-centre triangulation and, on the wound edge, the
+    /// boundary intercalation of Eq (3): at most one wound-edge cell, the one with the
+    /// smallest l/P below 0.1 (1.5 − δ), leaves the ring per call. Rebuilds and applies the
+    /// equilibrium-preserving mapping when anything changed.
+    pub fn remodel(&mut self) -> Result<RemodelReport, ModelError> {
+        self.sync_state();
+        let mut report = RemodelReport::default();
+        let flips = self.mesh.gdt(&self.centres, self.params.delta)?;
+        report.flips = flips.len();
+        if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Wound) {
+            let threshold = 0.1 * (1.5 - self.params.delta);
+            if self.loops[li].len() <= 3 {
+                self.close_wound(li)?;
+                report.closed = true;
+            } else {
+                // One cell leaves the ring per step: several at once move the new boundary
+                // vertices too far from equilibrium for the next solve.
+                if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
+                    self.intercalate(li, k)?;
+                    report.intercalations = 1;
+                }
+            }
+        }
+        if report.changes() > 0 {
+            self.n_remodel += report.changes();
+            self.rebuild()?;
+            report.epm = Some(epm::map(&mut self.built)?);
+            self.built.new_nodal.clear();
+            self.built.new_vertex.clear();
+        }
+        Ok(report)
+    }
+
+    /// Wound-edge cells whose boundary-side/perimeter ratio is under the threshold and whose
+    /// closing triangle would be positively oriented, smallest ratio first, no two
+    /// neighbours on the ring.
+    fn intercalation_candidates(&self, li: usize, threshold: f64) -> Vec<usize> {
+        let l = &self.loops[li];
+        let n = l.len();
+        let pos = |id: &u64| self.boundary_positions[id];
+        let mut found: Vec<(f64, usize)> = Vec::new();
+        for k in 0..n {
+            let cell = l.nodes[k];
+            let side: Vec<Vector2<f64>> = l.side(k).iter().map(pos).collect();
+            let side_len: f64 = side.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            let poly = self.built.cells.points(cell, &self.built.x);
+            let perim: f64 = (0..poly.len())
+                .map(|i| (poly[(i + 1) % poly.len()] - poly[i]).norm())
+                .sum();
+            let ratio = side_len / perim;
+            let (prev, next) = (l.nodes[(k + n - 1) % n], l.nodes[(k + 1) % n]);
+            let ok = orient(self.centres[cell], self.centres[prev], self.centres[next]) > 0.0;
+            if ratio < threshold && ok {
+                found.push((ratio, k));
+            }
+        }
+        found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut taken: Vec<usize> = Vec::new();
+        for (_, k) in found {
+            let near = |j: usize| j == k || (j + 1) % n == k || (k + 1) % n == j;
+            if !taken.iter().any(|&j| near(j)) {
+                taken.push(k);
+            }
+        }
+        taken
+    }
+
+    /// Closes wound-edge cell k out of the ring (Fig 2): triangle (cell, prev, next), a new
+    /// primary vertex on the new edge, the old primaries and the cell's arc removed.
+    fn intercalate(&mut self, li: usize, k: usize) -> Result<(), ModelError> {
+        let l = &self.loops[li];
+        let n = l.len();
+        let (cell, prev, next) = (l.nodes[k], l.nodes[(k + n - 1) % n], l.nodes[(k + 1) % n]);
+        let tri = [cell, prev, next];
+        self.push_triangle(tri)?;
+        let y = barycentre(&self.centres, tri);
+        let p = reflect(y, self.centres[prev], self.centres[next]);
+        let id = self.fresh_boundary_id();
+        self.boundary_positions.insert(id, p);
+        let l = &mut self.loops[li];
+        let mut gone = vec![l.primaries[(k + n - 1) % n], l.primaries[k]];
+        gone.extend(&l.arcs[k]);
+        l.primaries[(k + n - 1) % n] = id;
+        l.primaries.remove(k);
+        l.arcs.remove(k);
+        l.nodes.remove(k);
+        for g in gone {
+            self.boundary_positions.remove(&g);
+        }
+        Ok(())
+    }
+
+    fn push_triangle(&mut self, tri: [usize; 3]) -> Result<(), ModelError> {
+        let mut tris = self.mesh.triangles().to_vec();
+        tris.push(tri);
+        self.mesh =
+            crate::mesh::Triangulation::from_triangles(self.centres.len(), tris, &self.centres)?;
+        Ok(())
+    }
+
+    /// The last three wound-edge cells meet: the hole becomes a triangle.
+    fn close_wound(&mut self, li: usize) -> Result<(), ModelError> {
+        let l = self.loops.remove(li);
+        for id in l.polygon() {
+            self.boundary_positions.remove(&id);
+        }
+        // The loop runs with tissue on its left, so the hole triangle is its reverse.
+        self.push_triangle([l.nodes[0], l.nodes[2], l.nodes[1]])
+    }
+}

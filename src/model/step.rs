@@ -1,0 +1,317 @@
+//! Construction, time steps with Δt cutting, commits and observables.
+
+use super::build::Built;
+use super::geometry::{loops_of, LoopKind};
+use super::{ModelError, Params, Tissue};
+use crate::assembly::Body;
+use crate::elements::{polygon_area, Vector2};
+use crate::linsolve::LinearSolver;
+use crate::mesh::Triangulation;
+use crate::newton::{self, NewtonOptions};
+use crate::problem::ElementSystem;
+use std::collections::BTreeMap;
+
+/// What one (possibly subdivided) time step took.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StepReport {
+    pub newton_iterations: usize,
+    /// ‖R‖∞ at the end of the last sub-step.
+    pub residual: f64,
+    /// Number of sub-steps the step was split into (1 when no cut was needed).
+    pub substeps: usize,
+    /// Deepest halving of Δt that was needed.
+    pub cuts: usize,
+}
+
+impl Tissue {
+    /// A tissue on the cell centres `centres` triangulated by `mesh`, with every bar
+    /// stress-free, interior cells' reference areas equal to their areas, and boundary
+    /// cells dressed with arcs so that their area is the mean interior area.
+    pub fn new(
+        params: Params,
+        centres: Vec<Vector2<f64>>,
+        mesh: Triangulation,
+    ) -> Result<Self, ModelError> {
+        let loops = loops_of(mesh.triangles(), &centres).map_err(ModelError::Geometry)?;
+        let nc = centres.len();
+        let mut t = Self {
+            params,
+            centres,
+            mesh,
+            loops: Vec::new(),
+            boundary_positions: BTreeMap::new(),
+            next_boundary_id: 0,
+            nodal_rest: BTreeMap::new(),
+            vertex_rest: BTreeMap::new(),
+            reference_area: vec![0.0; nc],
+            area_scale: 1.0,
+            purse_contractility: None,
+            wound: None,
+            n_remodel: 0,
+            built: Built::placeholder(),
+        };
+        let on_boundary: std::collections::BTreeSet<usize> =
+            loops.iter().flat_map(|l| l.1.iter().copied()).collect();
+        let mut interior = Vec::new();
+        for i in 0..nc {
+            if !on_boundary.contains(&i) {
+                let v = super::boundary::fan_vertices(t.mesh.triangles(), &t.centres, i, None)?;
+                t.reference_area[i] = polygon_area(&v);
+                interior.push(t.reference_area[i]);
+            }
+        }
+        if interior.is_empty() {
+            return Err(ModelError::Geometry(
+                "the tissue has no interior cell".into(),
+            ));
+        }
+        let mean = interior.iter().sum::<f64>() / interior.len() as f64;
+        for (kind, nodes) in loops {
+            let (lp, reached) = t.dress_loop(kind, nodes, &|_| mean)?;
+            for (k, &n) in lp.nodes.iter().enumerate() {
+                t.reference_area[n] = reached[k];
+            }
+            t.loops.push(lp);
+        }
+        t.built = Built::new(&t)?;
+        Ok(t)
+    }
+
+    /// Copies positions and internal states from the element groups into the keyed state,
+    /// before a topology change.
+    pub(crate) fn sync_state(&mut self) {
+        let b = &self.built;
+        self.centres.copy_from_slice(&b.x[..b.n_cells]);
+        for (k, id) in b.boundary_ids.iter().enumerate() {
+            self.boundary_positions.insert(*id, b.x[b.n_cells + k]);
+        }
+        self.nodal_rest = b
+            .nodal_keys
+            .iter()
+            .zip(&b.nodal.elements)
+            .map(|(&k, e)| (k, e.state.rest_length))
+            .collect();
+        self.vertex_rest = b
+            .vertex_keys
+            .iter()
+            .zip(&b.vertex.elements)
+            .map(|(&k, e)| (k, e.state.rest_length))
+            .collect();
+    }
+
+    /// Rebuilds the groups after the keyed state or topology changed.
+    pub(crate) fn rebuild(&mut self) -> Result<(), ModelError> {
+        self.built = Built::new(self)?;
+        Ok(())
+    }
+
+    /// Sets the contractility of the purse-string bars (wound-edge arcs), in place.
+    pub fn set_purse_contractility(&mut self, c: Option<f64>) {
+        self.purse_contractility = c;
+        let eps = c.unwrap_or(self.params.eps_v);
+        for (bar, role) in self
+            .built
+            .vertex
+            .elements
+            .iter_mut()
+            .zip(&self.built.vertex_roles)
+        {
+            if let super::BarRole::Arc { wound: true, .. } = role {
+                bar.material.contractility = eps;
+            }
+        }
+    }
+
+    /// Sets the multiplier on every reference area, in place.
+    pub fn set_area_scale(&mut self, s: f64) {
+        self.area_scale = s;
+        for (i, c) in self.built.cells.elements.iter_mut().enumerate() {
+            c.reference_area = self.reference_area[i] * s;
+        }
+    }
+
+    fn try_step(
+        &mut self,
+        dt: f64,
+        options: &NewtonOptions,
+        linear: &mut LinearSolver,
+    ) -> Result<newton::NewtonReport, newton::NewtonError> {
+        let b = &mut self.built;
+        let bodies: [&dyn Body; 4] = [&b.nodal, &b.vertex, &b.cells, &b.drag];
+        let mut sys = ElementSystem::new(&mut b.assembler, &bodies, b.x.clone(), dt);
+        let mut u = sys.unknowns();
+        let report = newton::solve(&mut sys, &mut u, options, linear)?;
+        sys.assembler.dofs().scatter(&u, &mut sys.positions);
+        b.x = sys.positions;
+        Ok(report)
+    }
+
+    fn commit(&mut self, dt: f64) -> Result<(), ModelError> {
+        let b = &mut self.built;
+        b.nodal.commit(&b.x, dt)?;
+        b.vertex.commit(&b.x, dt)?;
+        b.cells.commit(&b.x, dt)?;
+        b.drag.commit(&b.x, dt)?;
+        Ok(())
+    }
+
+    /// Advances by `dt`: solve equilibrium (Eq 5), then commit the rest lengths. A failed
+    /// solve restores the positions and is retried as two half steps, at most `max_cuts`
+    /// halvings deep.
+    pub fn step(
+        &mut self,
+        time: f64,
+        dt: f64,
+        options: &NewtonOptions,
+        linear: &mut LinearSolver,
+        max_cuts: usize,
+    ) -> Result<StepReport, ModelError> {
+        self.step_rec(time, dt, options, linear, max_cuts, 0)
+    }
+
+    fn step_rec(
+        &mut self,
+        time: f64,
+        dt: f64,
+        options: &NewtonOptions,
+        linear: &mut LinearSolver,
+        max_cuts: usize,
+        depth: usize,
+    ) -> Result<StepReport, ModelError> {
+        let saved = self.built.x.clone();
+        // A converged step that turns a cell-centre triangle inside out is as unusable as a
+        // diverged one: the triangulation would no longer describe the tissue.
+        let attempt = self
+            .try_step(dt, options, linear)
+            .map_err(|e| e.to_string())
+            .and_then(|r| match self.inverted_triangle() {
+                Some(t) => Err(format!(
+                    "cell-centre triangle {:?} turned inside out{}",
+                    self.mesh.triangles()[t],
+                    if self.wound_loop().is_some_and(|l| self.mesh.triangles()[t]
+                        .iter()
+                        .all(|n| l.nodes.contains(n)))
+                    {
+                        " (all three of its cells are on the wound edge)"
+                    } else {
+                        ""
+                    }
+                )),
+                None => Ok(r),
+            });
+        match attempt {
+            Ok(r) => {
+                self.commit(dt)?;
+                Ok(StepReport {
+                    newton_iterations: r.iterations(),
+                    residual: r.final_residual,
+                    substeps: 1,
+                    cuts: depth,
+                })
+            }
+            Err(e) => {
+                self.built.x = saved;
+                if depth >= max_cuts {
+                    return Err(ModelError::Step {
+                        time,
+                        dt,
+                        cuts: depth,
+                        reason: e,
+                    });
+                }
+                let a = self.step_rec(time, dt / 2.0, options, linear, max_cuts, depth + 1)?;
+                let b = self.step_rec(
+                    time + dt / 2.0,
+                    dt / 2.0,
+                    options,
+                    linear,
+                    max_cuts,
+                    depth + 1,
+                )?;
+                Ok(StepReport {
+                    newton_iterations: a.newton_iterations + b.newton_iterations,
+                    residual: b.residual,
+                    substeps: a.substeps + b.substeps,
+                    cuts: a.cuts.max(b.cuts),
+                })
+            }
+        }
+    }
+
+    /// The first cell-centre triangle with non-positive area at the current positions.
+    pub fn inverted_triangle(&self) -> Option<usize> {
+        let x = &self.built.x;
+        self.mesh.triangles().iter().position(|t| {
+            let (a, b, c) = (x[t[0]], x[t[1]], x[t[2]]);
+            (b - a).perp(&(c - a)) <= 0.0
+        })
+    }
+
+    /// Area enclosed by the wound's boundary vertices, A(t); zero once closed.
+    pub fn wound_area(&self) -> f64 {
+        let Some(l) = self.wound_loop() else {
+            return 0.0;
+        };
+        let pts: Vec<Vector2<f64>> = l
+            .polygon()
+            .iter()
+            .map(|id| self.built.x[self.built.node_of[id]])
+            .collect();
+        polygon_area(&pts).abs()
+    }
+
+    /// (elastic W_E = W_D + W_V, area W_A) at the committed state.
+    pub fn energies(&self) -> Result<(f64, f64), ModelError> {
+        let b = &self.built;
+        let sum = |g: &dyn Body| -> Result<f64, ModelError> {
+            let mut s = 0.0;
+            for i in 0..g.len() {
+                s += g.stencil(i).energy(g.element(i), &b.x, 0.0)?;
+            }
+            Ok(s)
+        };
+        Ok((sum(&b.nodal)? + sum(&b.vertex)?, sum(&b.cells)?))
+    }
+
+    /// max |A − A₀|/A₀ over the cells.
+    pub fn max_area_change(&self) -> f64 {
+        let b = &self.built;
+        (0..b.cells.elements.len())
+            .map(|i| {
+                b.cells.elements[i]
+                    .relative_change(&b.cells.points(i, &b.x))
+                    .abs()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// max |ε − ε_c| / ε_c over all bars at the committed state: the distance from the
+    /// homeostatic state that ends preconditioning.
+    pub fn max_strain_deviation(&self) -> f64 {
+        let b = &self.built;
+        let mut worst: f64 = 0.0;
+        for g in [&b.nodal, &b.vertex] {
+            for (i, bar) in g.elements.iter().enumerate() {
+                let p = g.points(i, &b.x);
+                let strain = (p[1] - p[0]).norm() / bar.state.rest_length - 1.0;
+                let c = bar.material.contractility;
+                worst = worst.max((strain - c).abs() / c.abs().max(1e-12));
+            }
+        }
+        worst
+    }
+
+    /// Whether the wound has closed (the hole is gone).
+    pub fn wound_closed(&self) -> bool {
+        self.wound.is_some() && self.wound_loop().is_none()
+    }
+
+    /// Number of cells on the wound edge.
+    pub fn wound_ring(&self) -> usize {
+        self.wound_loop().map_or(0, |l| l.len())
+    }
+
+    pub fn has_kind(&self, k: LoopKind) -> bool {
+        self.loops.iter().any(|l| l.kind == k)
+    }
+}

@@ -1,0 +1,223 @@
+//! Parameter maps: a value per grid point drawn as a cell-centred coloured rectangle.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, VPos};
+
+use super::{
+    colour_bar, font, font_at, render, sequential_colour, side_legend, tick_label, DrawResult,
+    Glyph, Paint,
+};
+use crate::output::OutputError;
+
+const SIDE_W: u32 = 200;
+
+struct Contour<'a> {
+    title: &'a str,
+    x_label: &'a str,
+    y_label: &'a str,
+    xs: &'a [f64],
+    ys: &'a [f64],
+    values: &'a [Vec<Option<f64>>],
+    colour_label: &'a str,
+    lo: f64,
+    hi: f64,
+}
+
+/// Tick text at grid index `v`: the grid value where `v` is an index, nothing between.
+fn grid_label(grid: &[f64], v: f64) -> String {
+    let k = v.round();
+    if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < grid.len() {
+        tick_label(&grid[k as usize])
+    } else {
+        String::new()
+    }
+}
+
+fn increasing(c: &[f64]) -> bool {
+    !c.is_empty() && c.iter().all(|v| v.is_finite()) && c.windows(2).all(|w| w[0] < w[1])
+}
+
+/// A filled map of `values[i][j]` = value at `(xs[i], ys[j])`, each drawn as an
+/// equal-sized rectangle centred on its grid point (grid-index axes labelled with the
+/// grid values, so uneven or log-spaced sweeps keep readable cells); `None` (e.g. the wound did not close) is white and
+/// explained in the legend. Writes `base.svg` and `base.png`.
+#[allow(clippy::too_many_arguments)]
+pub fn contour_map(
+    path_without_ext: impl AsRef<Path>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    xs: &[f64],
+    ys: &[f64],
+    values: &[Vec<Option<f64>>],
+    colour_label: &str,
+) -> Result<(), OutputError> {
+    let base = path_without_ext.as_ref();
+    if !increasing(xs) || !increasing(ys) {
+        return Err(OutputError::input(
+            base,
+            "xs and ys must be non-empty, finite and strictly increasing",
+        ));
+    }
+    if values.len() != xs.len() || values.iter().any(|col| col.len() != ys.len()) {
+        return Err(OutputError::input(
+            base,
+            format!(
+                "values must be {} columns (one per x) of {} entries (one per y)",
+                xs.len(),
+                ys.len()
+            ),
+        ));
+    }
+    let present = values.iter().flatten().flatten();
+    if present.clone().any(|v| !v.is_finite()) {
+        return Err(OutputError::input(
+            base,
+            "a value is not finite; use None for missing",
+        ));
+    }
+    let lo = present.clone().copied().fold(f64::INFINITY, f64::min);
+    let hi = present.copied().fold(f64::NEG_INFINITY, f64::max);
+    let (lo, hi) = match (lo.is_finite(), hi > lo) {
+        (false, _) => (0.0, 1.0),
+        (true, false) => (lo - 0.5, hi + 0.5),
+        (true, true) => (lo, hi),
+    };
+    render(
+        base,
+        &Contour {
+            title,
+            x_label,
+            y_label,
+            xs,
+            ys,
+            values,
+            colour_label,
+            lo,
+            hi,
+        },
+    )
+}
+
+/// Three significant digits, which is what a map cell has room for.
+fn cell_text(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && !(1e-2..1e4).contains(&a) {
+        format!("{v:.2e}")
+    } else {
+        let digits = if a == 0.0 {
+            0
+        } else {
+            (2 - a.log10().floor() as i32).max(0) as usize
+        };
+        format!("{v:.digits$}")
+    }
+}
+
+impl Paint for Contour<'_> {
+    fn size(&self) -> (u32, u32) {
+        (960, 760)
+    }
+
+    fn paint<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        let root = root.titled(self.title, font(24.0))?;
+        let (w, h) = root.dim_in_pixel();
+        let (main, side) = root.split_horizontally(w - SIDE_W);
+        // The map is drawn in grid-index space, one equal cell per grid point, so
+        // ticks sit on the sampled values and log-spaced sweeps are not squashed.
+        let (nx, ny) = (self.xs.len(), self.ys.len());
+        let mut chart = ChartBuilder::on(&main)
+            .margin(14)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5..nx as f64 - 0.5, -0.5..ny as f64 - 0.5)?;
+        let x_fmt = |v: &f64| grid_label(self.xs, *v);
+        let y_fmt = |v: &f64| grid_label(self.ys, *v);
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(self.x_label)
+            .y_desc(self.y_label)
+            .x_labels(nx.min(12))
+            .y_labels(ny.min(12))
+            .x_label_formatter(&x_fmt)
+            .y_label_formatter(&y_fmt)
+            .label_style(font(15.0))
+            .axis_desc_style(font(17.0))
+            .draw()?;
+        let span = self.hi - self.lo;
+        let rect = |i: usize, j: usize| {
+            let (x, y) = (i as f64, j as f64);
+            [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)]
+        };
+        let cells = || {
+            self.values
+                .iter()
+                .enumerate()
+                .flat_map(|(i, col)| col.iter().enumerate().map(move |(j, v)| (i, j, *v)))
+        };
+        chart.draw_series(cells().map(|(i, j, v)| {
+            let fill = v.map_or(WHITE, |v| sequential_colour((v - self.lo) / span));
+            Rectangle::new(rect(i, j), fill.filled())
+        }))?;
+        // Thin white grid lines separate equal neighbours; missing cells get a grey
+        // frame so white reads as "no value", not as a colour.
+        chart.draw_series(cells().map(|(i, j, v)| {
+            let style = if v.is_some() {
+                WHITE.stroke_width(1)
+            } else {
+                RGBColor(170, 170, 170).stroke_width(1)
+            };
+            Rectangle::new(rect(i, j), style)
+        }))?;
+
+        let (pw, ph) = chart.plotting_area().dim_in_pixel();
+        if pw as usize / nx >= 44 && ph as usize / ny >= 22 {
+            for (i, j, v) in cells() {
+                let Some(v) = v else { continue };
+                let centre = (i as f64, j as f64);
+                let f = (v - self.lo) / span;
+                // The colour map is dark below about 0.6, light above.
+                let ink = if f < 0.6 { WHITE } else { BLACK };
+                let style = font_at(13.0, HPos::Center, VPos::Center).color(&ink);
+                chart.draw_series(std::iter::once(Text::new(cell_text(v), centre, style)))?;
+            }
+        }
+
+        let (bar, legend) = side.split_vertically(h * 62 / 100);
+        colour_bar(
+            &bar,
+            self.colour_label,
+            self.lo,
+            self.hi,
+            &|v| sequential_colour((v - self.lo) / span),
+            &tick_label,
+        )?;
+        side_legend(&legend, (8, 24), &[(Glyph::Swatch(WHITE), "did not close")])?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_name_grid_values_only() {
+        let g = [0.2, 0.45, 0.7];
+        assert_eq!(grid_label(&g, 1.0), "0.45");
+        assert_eq!(grid_label(&g, 0.5), "");
+        assert_eq!(grid_label(&g, 3.0), "");
+        assert_eq!(grid_label(&g, -1.0), "");
+    }
+
+    #[test]
+    fn cell_text_is_short() {
+        assert_eq!(cell_text(12.345), "12.3");
+        assert_eq!(cell_text(0.5), "0.500");
+        assert_eq!(cell_text(123456.0), "1.23e5");
+    }
+}

@@ -1,0 +1,149 @@
+//! The per-step time series `timeseries.csv`.
+//!
+//! Rows are flushed one by one so that a run that is stopped (Ctrl-C, a crash, a
+//! time limit) leaves every completed step on disk. Numbers are written with a fixed
+//! `{:.9e}` format, so two runs with the same input give byte-identical files and can be
+//! compared with `cmp`.
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::{ensure_parent, OutputError};
+
+/// The header line of `timeseries.csv`, in column order.
+pub const TIMESERIES_HEADER: [&str; 12] = [
+    "time_s",
+    "phase",
+    "wound_area",
+    "wound_area_rel",
+    "energy_total",
+    "energy_elastic",
+    "energy_area",
+    "n_remodel",
+    "newton_iterations",
+    "residual_norm",
+    "dt_s",
+    "max_area_change",
+];
+
+/// One accepted time step.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct StepRecord {
+    pub time_s: f64,
+    pub phase: String,
+    pub wound_area: f64,
+    /// Wound area over the area just after ablation.
+    pub wound_area_rel: f64,
+    pub energy_total: f64,
+    pub energy_elastic: f64,
+    pub energy_area: f64,
+    /// Number of remodelling events (edge flips) in this step.
+    pub n_remodel: usize,
+    pub newton_iterations: usize,
+    pub residual_norm: f64,
+    pub dt_s: f64,
+    /// Largest relative change of a cell area in this step.
+    pub max_area_change: f64,
+}
+
+/// Writes [`StepRecord`]s to a CSV file, one flushed row per call.
+pub struct TimeSeriesWriter {
+    writer: csv::Writer<File>,
+    path: PathBuf,
+}
+
+fn num(x: f64) -> String {
+    format!("{x:.9e}")
+}
+
+impl TimeSeriesWriter {
+    /// Creates (truncating) the file and writes the header.
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, OutputError> {
+        let path = path.as_ref().to_path_buf();
+        ensure_parent(&path)?;
+        let file = File::create(&path).map_err(|e| OutputError::io(&path, e))?;
+        let mut this = TimeSeriesWriter {
+            writer: csv::WriterBuilder::new().from_writer(file),
+            path,
+        };
+        this.row(TIMESERIES_HEADER.iter().map(|s| s.to_string()))?;
+        Ok(this)
+    }
+
+    /// Creates `timeseries.csv` in `dir`.
+    pub fn in_dir(dir: impl AsRef<Path>) -> Result<Self, OutputError> {
+        Self::create(dir.as_ref().join("timeseries.csv"))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Appends one row and flushes it to the operating system.
+    pub fn write(&mut self, r: &StepRecord) -> Result<(), OutputError> {
+        self.row([
+            num(r.time_s),
+            r.phase.clone(),
+            num(r.wound_area),
+            num(r.wound_area_rel),
+            num(r.energy_total),
+            num(r.energy_elastic),
+            num(r.energy_area),
+            r.n_remodel.to_string(),
+            r.newton_iterations.to_string(),
+            num(r.residual_norm),
+            num(r.dt_s),
+            num(r.max_area_change),
+        ])
+    }
+
+    fn row(&mut self, fields: impl IntoIterator<Item = String>) -> Result<(), OutputError> {
+        let csv_err = |path: &Path, err| OutputError::Csv {
+            path: path.to_path_buf(),
+            err,
+        };
+        self.writer
+            .write_record(fields)
+            .map_err(|e| csv_err(&self.path, e))?;
+        self.writer
+            .flush()
+            .map_err(|e| OutputError::io(&self.path, e))
+    }
+}
+
+/// Reads a `timeseries.csv` back, e.g. to plot a finished or interrupted run.
+pub fn read_timeseries(path: impl AsRef<Path>) -> Result<Vec<StepRecord>, OutputError> {
+    let path = path.as_ref();
+    let csv_err = |err| OutputError::Csv {
+        path: path.to_path_buf(),
+        err,
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(csv_err)?;
+    let header = reader.headers().map_err(csv_err)?;
+    if header.iter().ne(TIMESERIES_HEADER.iter().copied()) {
+        return Err(OutputError::input(
+            path,
+            format!("header is not {}", TIMESERIES_HEADER.join(",")),
+        ));
+    }
+    reader
+        .deserialize()
+        .collect::<Result<Vec<StepRecord>, _>>()
+        .map_err(csv_err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn format_is_fixed_width_scientific() {
+        assert_eq!(num(0.0), "0.000000000e0");
+        assert_eq!(num(1234.5), "1.234500000e3");
+        assert_eq!(num(-2.5e-7), "-2.500000000e-7");
+        // `{:.9e}` parses back through serde/f64::from_str, which read_timeseries needs.
+        assert_eq!("1.234500000e3".parse::<f64>().unwrap(), 1234.5);
+    }
+}
