@@ -37,6 +37,34 @@ enum Command {
     },
     /// Print the full default configuration, every key commented.
     Config,
+    /// Sweep one or two configuration keys; runs in parallel and resumes.
+    Sweep {
+        /// Sweep file (TOML).
+        spec: PathBuf,
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+    /// Fit the model to a measured wound-area series.
+    Fit {
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long, default_value = "out/fit")]
+        out: PathBuf,
+    },
+    /// Fit, analyse the residual, try candidate effects and report.
+    Diagnose {
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long, default_value = "out/diagnose")]
+        out: PathBuf,
+    },
 }
 
 fn load(config: Option<&PathBuf>, set: &[String]) -> Result<Config> {
@@ -87,6 +115,17 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Config => print!("{}", default_toml()),
+        Command::Sweep { spec, out, jobs } => {
+            epimech::app::sweep::run_sweep(&spec, &out, jobs).map_err(|e| anyhow::anyhow!(e))?
+        }
+        Command::Fit { data, config, out } => {
+            epimech::app::diagnose::run_fit(&data, config.as_deref(), &out)
+                .map_err(|e| anyhow::anyhow!(e))?
+        }
+        Command::Diagnose { data, config, out } => {
+            epimech::app::diagnose::run_diagnose(&data, config.as_deref(), &out)
+                .map_err(|e| anyhow::anyhow!(e))?
+        }
         Command::Run { config, out, set } => {
             let c = load(config.as_ref(), &set)?;
             let cancel = cancel_flag();

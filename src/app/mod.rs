@@ -1,4 +1,9 @@
 //! The `epimech` program's jobs, as library functions so that tests and other codes can
 //! call them: a wound run with its outputs, parameter sweeps, and the data loop.
 
+pub mod diagnose;
 pub mod run;
+pub mod sweep;
+
+/// Errors of the program's jobs, for the binary to print.
+pub type JobError = Box<dyn std::error::Error + Send + Sync>;
