@@ -120,6 +120,8 @@ pub struct Assembler {
     symbolic: SymbolicSparseColMat<usize>,
     argsort: Argsort<usize>,
     values: Vec<f64>,
+    grads: Vec<f64>,
+    scratch: Scratch,
     pattern_id: u64,
     matrix: Option<SparseColMat<usize, f64>>,
 }
@@ -152,6 +154,7 @@ impl Assembler {
             }
         }
         let n = dofs.n_free();
+        let n_grads = blocks.iter().map(|b| b.free.len()).sum();
         let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
             .map_err(|e| AssemblyError::Pattern(format!("{e:?}")))?;
         Ok(Self {
@@ -161,6 +164,8 @@ impl Assembler {
             symbolic,
             argsort,
             values: vec![0.0; pairs.len()],
+            grads: vec![0.0; n_grads],
+            scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
             matrix: None,
         })
@@ -230,7 +235,8 @@ impl Assembler {
         dt: f64,
         s: &mut Scratch,
         values: Option<&mut [f64]>,
-    ) -> Result<(f64, Vec<(usize, f64)>), AssemblyError> {
+        grad: &mut [f64],
+    ) -> Result<f64, AssemblyError> {
         let body = bodies[b.group];
         let (stencil, element) = (body.stencil(b.index), body.element(b.index));
         stencil.gather(x, &mut s.points);
@@ -242,9 +248,9 @@ impl Assembler {
                 index: b.index,
                 source,
             })?;
-        stencil.scatter(&s.local, &mut s.grad, &mut s.hess);
-        let nn = s.grad.len();
         if let Some(vals) = values {
+            stencil.scatter(&s.local, &mut s.grad, &mut s.hess);
+            let nn = s.grad.len();
             let mut k = 0;
             for &(lc, _) in &b.free {
                 for &(lr, _) in &b.free {
@@ -252,9 +258,13 @@ impl Assembler {
                     k += 1;
                 }
             }
+        } else {
+            stencil.scatter_gradient(&s.local, &mut s.grad);
         }
-        let g = b.free.iter().map(|&(l, e)| (e, s.grad[l])).collect();
-        Ok((s.local.energy, g))
+        for (slot, &(l, _)) in grad.iter_mut().zip(&b.free) {
+            *slot = s.grad[l];
+        }
+        Ok(s.local.energy)
     }
 
     fn run(
@@ -278,31 +288,42 @@ impl Assembler {
         } else {
             chunks.resize_with(blocks.len(), || None);
         }
-        let parts: Vec<(f64, Vec<(usize, f64)>)> = if blocks.len() >= PARALLEL_THRESHOLD {
+        // Element gradients land in disjoint slices of one buffer and are summed into the
+        // residual serially, so the result does not depend on the number of threads.
+        let mut gchunks: Vec<&mut [f64]> = Vec::with_capacity(blocks.len());
+        let mut rest = self.grads.as_mut_slice();
+        for b in blocks {
+            let (head, tail) = rest.split_at_mut(b.free.len());
+            gchunks.push(head);
+            rest = tail;
+        }
+        let energies: Vec<f64> = if blocks.len() >= PARALLEL_THRESHOLD {
             blocks
                 .par_iter()
                 .zip(chunks.into_par_iter())
-                .map_init(Scratch::default, |s, (b, v)| {
-                    Self::eval_block(bodies, b, x, dt, s, v)
+                .zip(gchunks.into_par_iter())
+                .map_init(Scratch::default, |s, ((b, v), g)| {
+                    Self::eval_block(bodies, b, x, dt, s, v, g)
                 })
                 .collect::<Result<_, _>>()?
         } else {
-            let mut s = Scratch::default();
+            let s = &mut self.scratch;
             blocks
                 .iter()
                 .zip(chunks)
-                .map(|(b, v)| Self::eval_block(bodies, b, x, dt, &mut s, v))
+                .zip(gchunks)
+                .map(|((b, v), g)| Self::eval_block(bodies, b, x, dt, s, v, g))
                 .collect::<Result<_, _>>()?
         };
         residual.fill(0.0);
-        let mut energy = 0.0;
-        for (e, g) in parts {
-            energy += e;
-            for (eq, v) in g {
-                residual[eq] += v;
+        let mut k = 0;
+        for b in blocks {
+            for &(_, eq) in &b.free {
+                residual[eq] += self.grads[k];
+                k += 1;
             }
         }
-        Ok(energy)
+        Ok(energies.iter().sum())
     }
 
     /// Energy, and the residual r = ∂W/∂u written into `residual`.

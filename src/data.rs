@@ -355,7 +355,13 @@ fn parse_header(
         message,
     };
     let mut cols: Vec<Column> = Vec::with_capacity(record.len());
-    for name in record.iter() {
+    for (k, name) in record.iter().enumerate() {
+        // Spreadsheet exports often start with a byte-order mark.
+        let name = if k == 0 {
+            name.trim_start_matches('\u{feff}')
+        } else {
+            name
+        };
         let col = recognise(name)
             .ok_or_else(|| header_err(format!("unknown column `{name}` (expected {KNOWN})")))?;
         if cols.iter().any(|c| c.role == col.role) {
@@ -416,6 +422,12 @@ mod tests {
         assert_eq!(s.times_s, vec![60.0]);
         assert_eq!(s.values, vec![0.5]);
         assert_eq!(s.std, None);
+    }
+
+    #[test]
+    fn byte_order_mark_is_ignored() {
+        let p = temp("bom.csv", "\u{feff}time_min,area_percent\n0,100\n");
+        assert_eq!(Series::read(&p).unwrap().values, vec![1.0]);
     }
 
     #[test]

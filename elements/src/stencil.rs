@@ -53,19 +53,24 @@ impl Stencil {
         }));
     }
 
-    /// Maps a local evaluation to the stencil's nodes: gradient of length 2·nodes and
-    /// row-major Hessian of side 2·nodes, both overwritten.
-    pub fn scatter(&self, local: &LocalEval, grad: &mut Vec<f64>, hess: &mut Vec<f64>) {
-        let np = 2 * self.points.len();
-        let nn = 2 * self.nodes.len();
+    /// Maps a local gradient to the stencil's nodes (length 2·nodes, overwritten).
+    pub fn scatter_gradient(&self, local: &LocalEval, grad: &mut Vec<f64>) {
         grad.clear();
-        grad.resize(nn, 0.0);
+        grad.resize(2 * self.nodes.len(), 0.0);
         for (k, row) in self.points.iter().enumerate() {
             for &(a, w) in row {
                 grad[2 * a] += w * local.gradient[2 * k];
                 grad[2 * a + 1] += w * local.gradient[2 * k + 1];
             }
         }
+    }
+
+    /// Maps a local evaluation to the stencil's nodes: gradient of length 2·nodes and
+    /// row-major Hessian of side 2·nodes, both overwritten.
+    pub fn scatter(&self, local: &LocalEval, grad: &mut Vec<f64>, hess: &mut Vec<f64>) {
+        let np = 2 * self.points.len();
+        let nn = 2 * self.nodes.len();
+        self.scatter_gradient(local, grad);
         // T = H W (np × nn), then Wᵀ T.
         let mut t = vec![0.0; np * nn];
         for r in 0..np {

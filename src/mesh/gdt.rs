@@ -1,4 +1,4 @@
-//! Graded Delaunay triangulation (paper Eq (1)) by edge flips; the reading is in GDT.md.
+//! Graded Delaunay triangulation (paper Eq (1)) by edge flips; the reading is in docs/MODEL.md, section 4.
 
 use super::error::MeshError;
 use super::quality::{aspect_ratio, in_circle, orient};
@@ -247,7 +247,7 @@ pub(crate) fn should_flip(points: &[Vector2<f64>], i: [usize; 4], delta: f64) ->
 }
 
 /// Whether flip test 3 alone, applied at δ = 0, would accept this flip; used to show
-/// why the aspect test is switched off at δ = 0 (see GDT.md).
+/// why the aspect test is switched off at δ = 0 (see docs/MODEL.md, section 4).
 pub fn max_aspect_improves(points: &[Vector2<f64>], i: [usize; 4]) -> bool {
     let [p1, p2, p3, p4] = i.map(|k| points[k]);
     let old = aspect_ratio(&p1, &p2, &p3).max(aspect_ratio(&p4, &p3, &p2));

@@ -9,7 +9,7 @@
 //! - Initial connectivity: [`Triangulation::delaunay`] (spade) then
 //!   [`Triangulation::trim_hull`] (drops hull slivers).
 //! - Remeshing each step: [`Triangulation::gdt`], the graded Delaunay flips of Eq (1);
-//!   the exact reading is in `src/mesh/GDT.md`.
+//!   the exact reading is in `docs/MODEL.md` (section 4).
 //! - Wound: [`Triangulation::remove_nodes`] (ablation),
 //!   [`Triangulation::close_boundary_node`] (Eq (3) intercalation at a boundary) and
 //!   [`Triangulation::close_hole`].

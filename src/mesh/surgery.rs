@@ -80,14 +80,10 @@ impl Triangulation {
             .map(|tri| tri.map(|v| map[v].unwrap()))
             .collect();
         let result = Adjacency::build(kept, triangles)?;
-        for new in 0..kept {
-            let n_triangles = result.incident[new].len();
-            if n_triangles == 0 {
+        for (new, &old) in old_of.iter().enumerate() {
+            if result.incident[new].is_empty() {
                 return Err(MeshError::RemainderNotOnePiece {
-                    reason: format!(
-                        "node {} loses all its triangles and would float free",
-                        old_of[new]
-                    ),
+                    reason: format!("node {old} loses all its triangles and would float free"),
                 });
             }
         }
@@ -97,16 +93,16 @@ impl Triangulation {
                 reason: format!("the triangles fall apart into {pieces} pieces"),
             });
         }
-        for new in 0..kept {
-            if !lost_some[old_of[new]] {
+        for (new, &old) in old_of.iter().enumerate() {
+            if !lost_some[old] {
                 continue;
             }
             let n_triangles = result.incident[new].len();
             if result.fan(new)?.triangles.len() != n_triangles {
                 return Err(MeshError::NonManifold {
-                    node: old_of[new],
+                    node: old,
                     n_triangles,
-                    chains: 2,
+                    chains: result.count_chains(new),
                 });
             }
         }
@@ -181,11 +177,10 @@ impl Triangulation {
             next,
             what,
         };
-        for w in 0..self.n_nodes {
+        for (w, pw) in points.iter().enumerate() {
             if w == prev || w == next || w == node || adj.incident[w].is_empty() {
                 continue;
             }
-            let pw = &points[w];
             if orient(pp, pn, pw) >= 0.0 && orient(pn, pv, pw) >= 0.0 && orient(pv, pp, pw) >= 0.0 {
                 return Err(overlap(format!("node {w} lies inside or on it")));
             }
@@ -256,11 +251,10 @@ impl Triangulation {
                 "the triangle would not be counter-clockwise: this is the outer boundary",
             ));
         }
-        for w in 0..self.n_nodes {
+        for (w, pw) in points.iter().enumerate() {
             if tri.contains(&w) || adj.incident[w].is_empty() {
                 continue;
             }
-            let pw = &points[w];
             if orient(&p0, &p1, pw) > 0.0
                 && orient(&p1, &p2, pw) > 0.0
                 && orient(&p2, &p0, pw) > 0.0

@@ -288,7 +288,7 @@ impl Adjacency {
     }
 
     /// Number of separate fans (chains of edge-adjacent triangles) around `node`.
-    fn count_chains(&self, node: usize) -> usize {
+    pub(crate) fn count_chains(&self, node: usize) -> usize {
         let inc = &self.incident[node];
         let mut seen = vec![false; inc.len()];
         let mut chains = 0;

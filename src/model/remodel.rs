@@ -157,35 +157,48 @@ impl Tissue {
 
     /// Graded-Delaunay flips of the cell-centre triangulation and, on the wound edge, the
     /// boundary intercalation of Eq (3): at most one wound-edge cell, the one with the
-    /// smallest l/P below 0.1 (1.5 − δ), leaves the ring per call. Rebuilds and applies the
-    /// equilibrium-preserving mapping when anything changed.
+    /// smallest l/P below 0.1 (1.5 − δ), leaves the ring per call, because several at once
+    /// move the new boundary vertices too far from equilibrium for the next solve (and an
+    /// elastic Δt = 0 re-equilibration in between does not converge). After each change
+    /// the groups are rebuilt and the new bars mapped (EPM).
     pub fn remodel(&mut self) -> Result<RemodelReport, ModelError> {
         self.sync_state();
         let mut report = RemodelReport::default();
         let flips = self.mesh.gdt(&self.centres, self.params.delta)?;
         report.flips = flips.len();
+        if report.flips > 0 {
+            let n = report.flips;
+            self.apply_change(&mut report, n)?;
+        }
+        let threshold = 0.1 * (1.5 - self.params.delta);
         if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Wound) {
-            let threshold = 0.1 * (1.5 - self.params.delta);
             if self.loops[li].len() <= 3 {
+                self.sync_state();
                 self.close_wound(li)?;
                 report.closed = true;
-            } else {
-                // One cell leaves the ring per step: several at once move the new boundary
-                // vertices too far from equilibrium for the next solve.
-                if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
-                    self.intercalate(li, k)?;
-                    report.intercalations = 1;
-                }
+                self.apply_change(&mut report, 1)?;
+            } else if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
+                self.sync_state();
+                self.intercalate(li, k)?;
+                report.intercalations = 1;
+                self.apply_change(&mut report, 1)?;
             }
         }
-        if report.changes() > 0 {
-            self.n_remodel += report.changes();
-            self.rebuild()?;
-            report.epm = Some(epm::map(&mut self.built)?);
-            self.built.new_nodal.clear();
-            self.built.new_vertex.clear();
-        }
         Ok(report)
+    }
+
+    fn apply_change(&mut self, report: &mut RemodelReport, n: usize) -> Result<(), ModelError> {
+        self.n_remodel += n;
+        self.rebuild()?;
+        let e = epm::map(&mut self.built)?;
+        self.built.new_nodal.clear();
+        self.built.new_vertex.clear();
+        let total = report.epm.get_or_insert_with(EpmReport::default);
+        total.bars += e.bars;
+        total.unreachable += e.unreachable;
+        total.residual_stress_free = total.residual_stress_free.max(e.residual_stress_free);
+        total.residual_mapped = total.residual_mapped.max(e.residual_mapped);
+        Ok(())
     }
 
     /// Wound-edge cells whose boundary-side/perimeter ratio is under the threshold and whose

@@ -206,7 +206,8 @@ pub(crate) fn colour_bar<DB: DrawingBackend>(
     // Ticks on the left of the bar: plotters' right-hand label area draws its text
     // over the bar edge.
     let (w, _) = area.dim_in_pixel();
-    let (bar_w, label_w, left) = (26, 62, 6);
+    let (bar_w, label_w) = (26, 62);
+    let left = ((w as i32 - label_w - bar_w) / 2).max(0);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, font(16.0))
         .margin_top(6)

@@ -123,7 +123,7 @@ impl Paint for Contour<'_> {
     }
 
     fn paint<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
-        let root = root.titled(self.title, font(24.0))?;
+        let root = root.margin(10, 0, 0, 0).titled(self.title, font(24.0))?;
         let (w, h) = root.dim_in_pixel();
         let (main, side) = root.split_horizontally(w - SIDE_W);
         // The map is drawn in grid-index space, one equal cell per grid point, so

@@ -83,7 +83,7 @@ impl Paint for Tissue<'_> {
     }
 
     fn paint<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
-        let root = root.titled(&self.title, font(24.0))?;
+        let root = root.margin(10, 0, 0, 0).titled(&self.title, font(24.0))?;
         let (w, _) = root.dim_in_pixel();
         let (main, side) = root.split_horizontally(w - SIDE_W);
         self.paint_tissue(&main)?;

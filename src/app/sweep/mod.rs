@@ -1,0 +1,314 @@
+//! `epimech sweep`: the wound protocol over the cartesian product of one or two
+//! configuration keys, in parallel, resumable, with a table and pictures of the results.
+//!
+//! Layout of the output folder:
+//! - `sweep.toml`: the sweep as read (base and parameters), for the record;
+//! - `<index>_<key=value,...>/`: one folder per run, as `epimech run` writes it, without
+//!   pictures or VTK (they cost more than the run on small tissues);
+//! - `sweep.csv`: one row per run, in run order;
+//! - pictures: closure time and N_remodel maps (two keys), or W_E against time and
+//!   against wound area (one key).
+//!
+//! A run whose folder holds a complete `summary.toml` written for the same configuration
+//! is read back instead of run, so an interrupted or extended sweep only runs what is
+//! missing. A run that fails (invalid configuration, a step that does not converge, a
+//! panic) is a `failed` row; the other runs go on.
+
+mod plots;
+mod table;
+
+pub use plots::write_pictures;
+pub use table::{dir_name, read_back, value_number, value_text, RunResult, Status, SweepRow};
+
+use super::run::run_to_dir;
+use super::JobError;
+use crate::config::{describe_assignments, Config, SweepSpec};
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+use std::io::IsTerminal;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// How a sweep is carried out (not what it computes).
+#[derive(Clone, Debug, Default)]
+pub struct SweepOptions {
+    /// Worker threads; None = every core.
+    pub jobs: Option<usize>,
+    /// Set to stop: running members stop at their next step, the rest are not started.
+    pub cancel: Option<Arc<AtomicBool>>,
+}
+
+/// What a sweep did.
+#[derive(Clone, Debug)]
+pub struct SweepReport {
+    /// One per run, in run order.
+    pub rows: Vec<SweepRow>,
+    /// Runs computed in this pass (the others were read back).
+    pub ran: usize,
+    pub wall_s: f64,
+    /// Problems that did not fail a run, e.g. a picture that could not be drawn.
+    pub warnings: Vec<String>,
+    pub interrupted: bool,
+}
+
+impl SweepReport {
+    pub fn failed(&self) -> usize {
+        self.rows
+            .iter()
+            .filter(|r| r.status == Status::Failed)
+            .count()
+    }
+}
+
+/// A member of the sweep: its assignments and its configuration, or why there is none.
+pub type Member = (Vec<(String, toml::Value)>, Result<Config, String>);
+
+/// Every member in run order (first key slowest). Unlike [`SweepSpec::runs`], an
+/// inadmissible combination is kept as a member with its error, so that one bad corner of
+/// a grid is a failed row instead of the end of the sweep.
+pub fn members(spec: &SweepSpec) -> Result<Vec<Member>, JobError> {
+    spec.check()?;
+    let base = spec.base_config()?;
+    let mut combos: Vec<Vec<(String, toml::Value)>> = vec![Vec::new()];
+    for p in &spec.parameters {
+        combos = combos
+            .iter()
+            .flat_map(|prefix| {
+                p.values.iter().map(|v| {
+                    let mut c = prefix.clone();
+                    c.push((p.key.clone(), v.clone()));
+                    c
+                })
+            })
+            .collect();
+    }
+    Ok(combos
+        .into_iter()
+        .map(|a| {
+            let config = base.with_values(&a).map(|mut c| {
+                c.output.pictures = false;
+                c.output.vtk = false;
+                c
+            });
+            let config = config.map_err(|e| format!("configuration: {e}"));
+            (a, config)
+        })
+        .collect())
+}
+
+/// The `epimech sweep` job: reads `spec`, runs it into `out` on `jobs` threads and prints
+/// a short account; Ctrl-C stops it, and running it again resumes.
+pub fn run_sweep(spec: &Path, out: &Path, jobs: Option<usize>) -> Result<(), JobError> {
+    let spec = SweepSpec::from_file(spec)?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    let flag = cancel.clone();
+    // Fails when a handler is already installed (a host program); the sweep then simply
+    // cannot be interrupted gracefully.
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    let opts = SweepOptions {
+        jobs,
+        cancel: Some(cancel),
+    };
+    let report = run_sweep_spec(&spec, out, &opts)?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "sweep {}: {} runs ({} computed, {} read back, {} failed) in {:.1} s; results in {}",
+        spec.name,
+        report.rows.len(),
+        report.ran,
+        report.rows.len() - report.ran,
+        report.failed(),
+        report.wall_s,
+        out.join("sweep.csv").display()
+    );
+    if report.interrupted {
+        return Err("sweep interrupted; run the same command again to resume".into());
+    }
+    Ok(())
+}
+
+/// Runs `spec` into `out` (see the module documentation) and returns its rows.
+pub fn run_sweep_spec(
+    spec: &SweepSpec,
+    out: &Path,
+    opts: &SweepOptions,
+) -> Result<SweepReport, JobError> {
+    let start = Instant::now();
+    let members = members(spec)?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    std::fs::write(out.join("sweep.toml"), toml::to_string_pretty(spec)?)
+        .map_err(|e| format!("{}: {e}", out.join("sweep.toml").display()))?;
+    let jobs = opts
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
+    let never = Arc::new(AtomicBool::new(false));
+    let cancel = opts.cancel.as_ref().unwrap_or(&never);
+    let progress = Progress::new(members.len());
+    let n = members.len();
+    // The assembly's own parallel loops run inside this pool too, so `jobs` bounds the
+    // threads of the whole sweep.
+    let rows: Vec<SweepRow> = pool.install(|| {
+        members
+            .par_iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let row = run_member(i, n, m, out, cancel);
+                progress.done(&row);
+                row
+            })
+            .collect()
+    });
+    progress.finish();
+    let keys: Vec<String> = spec.parameters.iter().map(|p| p.key.clone()).collect();
+    table::write_csv(&out.join("sweep.csv"), &keys, &rows)?;
+    let warnings = write_pictures(out, &keys, &rows);
+    Ok(SweepReport {
+        ran: rows.iter().filter(|r| !r.reused).count(),
+        interrupted: cancel.load(Ordering::Relaxed),
+        rows,
+        wall_s: start.elapsed().as_secs_f64(),
+        warnings,
+    })
+}
+
+fn run_member(
+    index: usize,
+    n_runs: usize,
+    (assignments, config): &Member,
+    out: &Path,
+    cancel: &AtomicBool,
+) -> SweepRow {
+    let name = dir_name(index, n_runs, assignments);
+    let dir = out.join(&name);
+    let mut row = SweepRow {
+        index,
+        dir_name: name,
+        assignments: assignments.clone(),
+        status: Status::Failed,
+        reason: String::new(),
+        result: None,
+        wall_s: 0.0,
+        reused: false,
+    };
+    let config = match config {
+        Ok(c) => c,
+        Err(e) => {
+            row.reason = e.clone();
+            // A note in the run's folder, so that the folder listing explains itself.
+            let _ = std::fs::create_dir_all(&dir)
+                .and_then(|_| std::fs::write(dir.join("error.txt"), format!("{e}\n")));
+            return row;
+        }
+    };
+    if let Some((result, wall)) = read_back(&dir, config) {
+        row.reused = true;
+        row.wall_s = wall;
+        set_result(&mut row, result);
+        return row;
+    }
+    if cancel.load(Ordering::Relaxed) {
+        row.reason = "not run: interrupted".into();
+        return row;
+    }
+    let start = Instant::now();
+    // A panic inside one run (a model bug met at some corner of the grid) must not take
+    // the other runs down with it.
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_to_dir(config, &dir, cancel, None)
+    }));
+    row.wall_s = start.elapsed().as_secs_f64();
+    match outcome {
+        Ok(Ok((summary, _warnings))) => match RunResult::from_summary(&summary) {
+            Some(r) => set_result(&mut row, r),
+            None => row.reason = "summary could not be read".into(),
+        },
+        Ok(Err(e)) => row.reason = e.to_string(),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            row.reason = format!("panicked: {msg}");
+        }
+    }
+    row
+}
+
+fn set_result(row: &mut SweepRow, r: RunResult) {
+    if r.completed {
+        row.status = Status::Ok;
+    } else {
+        row.reason = r.stop_reason.clone();
+    }
+    row.result = Some(r);
+}
+
+/// A bar on a terminal; elsewhere (logs, CI) one plain line per finished run.
+struct Progress {
+    bar: Option<ProgressBar>,
+    count: Mutex<usize>,
+    total: usize,
+}
+
+impl Progress {
+    fn new(total: usize) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = ProgressBar::new(total as u64);
+            b.set_style(
+                ProgressStyle::with_template("{spinner} [{bar:40}] {pos}/{len} runs {msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            b
+        });
+        Progress {
+            bar,
+            count: Mutex::new(0),
+            total,
+        }
+    }
+
+    fn done(&self, row: &SweepRow) {
+        let mut count = self.count.lock().unwrap_or_else(|e| e.into_inner());
+        *count += 1;
+        let outcome = match (row.status, row.closure_time_s()) {
+            (Status::Ok, Some(t)) => format!("closed at {t:.0} s"),
+            (Status::Ok, None) => "not closed".to_owned(),
+            (Status::Failed, _) => format!("FAILED: {}", row.reason),
+        };
+        let line = format!(
+            "[{}/{}] {} {}{} ({:.1} s)",
+            *count,
+            self.total,
+            describe_assignments(&row.assignments),
+            outcome,
+            if row.reused { ", read back" } else { "" },
+            row.wall_s
+        );
+        match &self.bar {
+            Some(b) => {
+                if row.status == Status::Failed {
+                    b.println(&line);
+                }
+                b.set_message(describe_assignments(&row.assignments));
+                b.inc(1);
+            }
+            None => eprintln!("{line}"),
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}

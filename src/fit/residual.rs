@@ -1,0 +1,253 @@
+//! What is left after a fit: errors overall and per phase, whether the residual is
+//! structured (sign runs, lag-1 autocorrelation) and where it concentrates; and how well
+//! the parameters are determined (singular values of the Jacobian, ridges).
+
+use super::optimise::{FitResult, Objective};
+use super::params::{ParamSpec, Scale};
+use nalgebra::DMatrix;
+
+/// Time windows of the measured curve [min]: recoil up to its peak, early closure, late
+/// closure.
+pub const PHASES: [(&str, f64, f64); 3] = [
+    ("recoil 0–6 min", 0.0, 6.0),
+    ("early closure 6–30 min", 6.0, 30.0),
+    ("late closure 30–60 min", 30.0, 60.0),
+];
+
+/// Errors of one phase, in % of A(t_ab).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PhaseError {
+    pub name: String,
+    pub rms_percent: f64,
+    pub max_percent: f64,
+    /// Share of χ² in this phase.
+    pub chi2_share: f64,
+    /// Mean signed error (model − data) [%]: the direction of the misfit.
+    pub bias_percent: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResidualStats {
+    /// Times [min] and model − data [% of A(t_ab)] of the fitted frames.
+    pub times_min: Vec<f64>,
+    pub error_percent: Vec<f64>,
+    pub rms_percent: f64,
+    pub max_percent: f64,
+    pub chi2: f64,
+    pub n: usize,
+    pub phases: Vec<PhaseError>,
+    /// Sign runs and their expectation and z-score under independent signs
+    /// (Wald–Wolfowitz). Few runs (z ≪ 0) mean a structured residual.
+    pub runs: usize,
+    pub runs_expected: f64,
+    pub runs_z: f64,
+    /// Lag-1 autocorrelation of the weighted residual.
+    pub lag1: f64,
+}
+
+impl ResidualStats {
+    /// A residual that independent noise would rarely give: too few sign runs or a
+    /// strong lag-1 correlation (both at about the 1 % level), or a χ² per frame far
+    /// above 1.
+    pub fn structured(&self) -> bool {
+        self.runs_z < -2.33 || self.lag1 > 0.5 || self.chi2 / self.n.max(1) as f64 > 3.0
+    }
+}
+
+pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
+    let e = &fit.best;
+    let n = e.residuals.len();
+    let times_min: Vec<f64> = obj.data.times_s[1..].iter().map(|t| t / 60.0).collect();
+    let error_percent: Vec<f64> = (1..obj.data.len())
+        .map(|i| match e.prediction[i] {
+            Some(p) => 100.0 * (p - obj.data.values[i]),
+            None => f64::NAN,
+        })
+        .collect();
+    let finite = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).collect::<Vec<_>>();
+    let rms = |v: &[f64]| {
+        let f = finite(v);
+        (f.iter().map(|x| x * x).sum::<f64>() / f.len().max(1) as f64).sqrt()
+    };
+    let maxabs = |v: &[f64]| {
+        if v.iter().any(|x| !x.is_finite()) {
+            return f64::INFINITY;
+        }
+        v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    };
+    let chi2 = e.chi2();
+    let phases = PHASES
+        .iter()
+        .map(|&(name, a, b)| {
+            let idx: Vec<usize> = (0..n)
+                .filter(|&i| times_min[i] > a - 1e-9 && times_min[i] <= b + 1e-9)
+                .collect();
+            let errs: Vec<f64> = idx.iter().map(|&i| error_percent[i]).collect();
+            let c: f64 = idx.iter().map(|&i| e.residuals[i].powi(2)).sum();
+            let f = finite(&errs);
+            PhaseError {
+                name: name.into(),
+                rms_percent: rms(&errs),
+                max_percent: maxabs(&errs),
+                chi2_share: if chi2 > 0.0 { c / chi2 } else { 0.0 },
+                bias_percent: f.iter().sum::<f64>() / f.len().max(1) as f64,
+            }
+        })
+        .collect();
+    let (runs, runs_expected, runs_z) = runs_test(&e.residuals);
+    ResidualStats {
+        rms_percent: rms(&error_percent),
+        max_percent: maxabs(&error_percent),
+        times_min,
+        error_percent,
+        chi2,
+        n,
+        phases,
+        runs,
+        runs_expected,
+        runs_z,
+        lag1: lag1(&e.residuals),
+    }
+}
+
+/// Wald–Wolfowitz runs test on the signs (zeros dropped): (runs, expected, z).
+pub fn runs_test(r: &[f64]) -> (usize, f64, f64) {
+    let s: Vec<bool> = r.iter().filter(|x| **x != 0.0).map(|x| *x > 0.0).collect();
+    if s.is_empty() {
+        return (0, 0.0, 0.0);
+    }
+    let runs = 1 + s.windows(2).filter(|w| w[0] != w[1]).count();
+    let np = s.iter().filter(|x| **x).count() as f64;
+    let nm = s.len() as f64 - np;
+    let n = np + nm;
+    let mean = 2.0 * np * nm / n + 1.0;
+    let var = 2.0 * np * nm * (2.0 * np * nm - n) / (n * n * (n - 1.0));
+    let z = if var > 0.0 {
+        (runs as f64 - mean) / var.sqrt()
+    } else if np == 0.0 || nm == 0.0 {
+        // All of one sign: as structured as a residual can be.
+        -f64::INFINITY
+    } else {
+        0.0
+    };
+    (runs, mean, z)
+}
+
+/// Lag-1 autocorrelation about zero (the residual of a good fit has mean ≈ 0, and a
+/// nonzero mean is itself structure that this should count).
+pub fn lag1(r: &[f64]) -> f64 {
+    let den: f64 = r.iter().map(|x| x * x).sum();
+    if den == 0.0 || r.len() < 2 {
+        return 0.0;
+    }
+    r.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / den
+}
+
+/// How well a fit determines its parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Identifiability {
+    /// Singular values of the weighted Jacobian in u (ln value for scale parameters),
+    /// largest first: a change of 1/s in u along its vector changes χ² by about 1.
+    pub singular_values: Vec<f64>,
+    /// Right singular vectors, same order, one entry per parameter.
+    pub directions: Vec<Vec<f64>>,
+    /// 1σ uncertainty of each u from (JᵀJ)⁻¹ (pseudo-inverse over the determined
+    /// directions; infinite along a ridge).
+    pub sigma_u: Vec<f64>,
+    /// The combinations the data do not determine (singular value below 1: moving by a
+    /// unit in u, i.e. a factor e, changes χ² by less than 1).
+    pub ridges: Vec<String>,
+    /// The well-determined combinations, as products of powers.
+    pub determined: Vec<String>,
+}
+
+pub fn identifiability(fit: &FitResult) -> Identifiability {
+    let j: &DMatrix<f64> = &fit.jacobian_u;
+    let svd = j.clone().svd(false, true);
+    let vt = svd.v_t.expect("requested V");
+    let mut order: Vec<usize> = (0..svd.singular_values.len()).collect();
+    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    let sv: Vec<f64> = order.iter().map(|&k| svd.singular_values[k]).collect();
+    let dirs: Vec<Vec<f64>> = order
+        .iter()
+        .map(|&k| vt.row(k).iter().copied().collect())
+        .collect();
+    let np = fit.specs.len();
+    let sigma_u = (0..np)
+        .map(|p| {
+            let v: f64 = sv
+                .iter()
+                .zip(&dirs)
+                .map(|(&s, d)| {
+                    if s < 1e-8 {
+                        if d[p].abs() > 1e-3 {
+                            f64::INFINITY
+                        } else {
+                            0.0
+                        }
+                    } else {
+                        (d[p] / s).powi(2)
+                    }
+                })
+                .sum();
+            v.sqrt()
+        })
+        .collect();
+    let mut ridges = Vec::new();
+    let mut determined = Vec::new();
+    for (s, d) in sv.iter().zip(&dirs) {
+        let text = combination(&fit.specs, d);
+        if *s < 1.0 {
+            ridges.push(format!("{text} (singular value {s:.2e})"));
+        } else {
+            determined.push(format!("{text} (singular value {s:.2e})"));
+        }
+    }
+    Identifiability {
+        singular_values: sv,
+        directions: dirs,
+        sigma_u,
+        ridges,
+        determined,
+    }
+}
+
+/// A direction in u as a readable combination: `k_v^0.71 · gamma_v^-0.70` for scale
+/// parameters (a ratio when the powers are opposite), `+0.3·delta` for linear ones;
+/// entries below 0.15 are left out.
+pub fn combination(specs: &[ParamSpec], d: &[f64]) -> String {
+    // Sign convention: the largest entry positive, so that the text is unique.
+    let big = d.iter().fold(0.0f64, |m, &x| if x.abs() > m.abs() { x } else { m });
+    let sgn = if big < 0.0 { -1.0 } else { 1.0 };
+    let parts: Vec<String> = specs
+        .iter()
+        .zip(d)
+        .filter(|(_, &x)| x.abs() >= 0.15)
+        .map(|(s, &x)| {
+            let name = s.key.rsplit('.').next().unwrap_or(&s.key);
+            match s.scale {
+                Scale::Log => format!("{name}^{:+.2}", sgn * x),
+                Scale::Linear => format!("{:+.2}·{name}", sgn * x),
+            }
+        })
+        .collect();
+    parts.join(" · ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_test_separates_structure_from_alternation() {
+        let block = [1.0, 2.0, 1.0, 1.0, 2.0, -1.0, -2.0, -1.0, -1.0, -3.0];
+        let (runs, _, z) = runs_test(&block);
+        assert_eq!(runs, 2);
+        assert!(z < -2.0, "{z}");
+        let alt: Vec<f64> = (0..10).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let (runs, _, z) = runs_test(&alt);
+        assert_eq!(runs, 10);
+        assert!(z > 2.0);
+        assert!(lag1(&alt) < -0.8 && lag1(&block) > 0.5);
+    }
+}

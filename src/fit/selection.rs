@@ -1,0 +1,246 @@
+//! The data loop: base fit, residual analysis, a refit with each candidate effect, and
+//! model selection by BIC under the stated Gaussian noise model.
+
+use super::candidates::{library, Candidate};
+use super::observation::NoiseModel;
+use super::optimise::{evaluate, fit, FitResult, LmOptions, Objective, SimCache};
+use super::params::{base_params, ParamSpec};
+use super::residual::{analyse, identifiability, Identifiability, ResidualStats};
+use crate::config::Config;
+use crate::data::Series;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Settings of the loop. [`LoopOptions::shipped`] is what `epimech diagnose` runs.
+#[derive(Clone, Debug)]
+pub struct LoopOptions {
+    /// Rings of the disc every fit simulates (the measured curve is relative, so a
+    /// smaller patch than the default run changes the boundary's distance, not the
+    /// units: see docs/DATA_LOOP.md).
+    pub rings: usize,
+    /// Step during closure [s], if not the configuration's.
+    pub closure_dt: Option<f64>,
+    pub base: Vec<ParamSpec>,
+    /// Multiplicative factors on the configuration's values, one vector per start
+    /// (linear parameters: the factor multiplies, so the offset always starts at 0).
+    pub start_factors: Vec<Vec<f64>>,
+    pub base_steps: usize,
+    pub candidate_steps: usize,
+    pub noise: NoiseModel,
+    /// BIC improvement a candidate needs to be chosen.
+    pub delta_bic: f64,
+    pub candidates: Vec<Candidate>,
+}
+
+impl LoopOptions {
+    pub fn shipped() -> Self {
+        let base = base_params(true);
+        let one = vec![1.0; base.len()];
+        // Table 1 closes a small disc in about 11 min while the data take over an hour:
+        // the other starts are slower (lower ε_w, γ) or recoil more (k_D up, k_V down,
+        // Appendix C).
+        let slow = vec![1.0, 1.0, 0.5, 0.5, 0.7, 1.0];
+        let recoil = vec![2.0, 0.5, 1.0, 0.5, 0.7, 1.0];
+        Self {
+            rings: 7,
+            closure_dt: Some(20.0),
+            base,
+            start_factors: vec![one, slow, recoil],
+            base_steps: 24,
+            candidate_steps: 10,
+            noise: NoiseModel::default(),
+            delta_bic: 6.0,
+            candidates: library(),
+        }
+    }
+}
+
+/// The fit of one model (base or base + candidate) with its scores.
+#[derive(Clone, Debug)]
+pub struct ModelFit {
+    pub name: String,
+    pub fit: FitResult,
+    pub stats: ResidualStats,
+    pub ident: Identifiability,
+    pub k: usize,
+    pub aic: f64,
+    pub bic: f64,
+    pub seconds: f64,
+}
+
+impl ModelFit {
+    fn new(name: &str, obj: &Objective, fit: FitResult, seconds: f64) -> Self {
+        let stats = analyse(obj, &fit);
+        let ident = identifiability(&fit);
+        let k = fit.specs.len();
+        let n = stats.n as f64;
+        let chi2 = fit.chi2();
+        Self {
+            name: name.into(),
+            aic: chi2 + 2.0 * k as f64,
+            bic: chi2 + k as f64 * n.ln(),
+            fit,
+            stats,
+            ident,
+            k,
+            seconds,
+        }
+    }
+}
+
+/// What the loop concluded.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Verdict {
+    /// The base residual is consistent with noise.
+    NoneNeeded,
+    /// This candidate beats the base by the margin and leaves an unstructured residual.
+    Explained(usize),
+    /// This candidate beats the base by the margin, but the residual it leaves is still
+    /// structured: it helps, it does not explain.
+    Improves(usize),
+    /// No candidate beats the base by the margin.
+    NoCandidate,
+}
+
+#[derive(Clone, Debug)]
+pub struct Diagnosis {
+    pub base: ModelFit,
+    pub candidates: Vec<ModelFit>,
+    pub verdict: Verdict,
+    pub simulations: usize,
+    pub sim_seconds: f64,
+    pub wall_seconds: f64,
+    pub options: LoopOptions,
+    pub objective: Objective,
+}
+
+impl Diagnosis {
+    /// The candidate the verdict names, if any.
+    pub fn chosen(&self) -> Option<&ModelFit> {
+        match self.verdict {
+            Verdict::Explained(i) | Verdict::Improves(i) => self.candidates.get(i),
+            _ => None,
+        }
+    }
+}
+
+/// The configuration every trial of the loop starts from.
+pub fn fit_config(config: &Config, data: &Series, opts: &LoopOptions) -> Config {
+    let mut c = config.clone();
+    c.tissue.rings = opts.rings;
+    let max_offset = opts
+        .base
+        .iter()
+        .filter(|s| s.is_offset())
+        .fold(0.0f64, |m, s| m.max(s.hi));
+    let last = data.times_s.last().copied().unwrap_or(0.0);
+    c.protocol.t_end = last + max_offset + 2.0 * c.protocol.closure_dt.max(1.0);
+    if let Some(dt) = opts.closure_dt {
+        c.protocol.closure_dt = dt;
+        c.protocol.t_end = last + max_offset + 2.0 * dt;
+    }
+    c
+}
+
+/// Fits the base parameters only.
+pub fn fit_base(obj: &Objective, cache: &SimCache, opts: &LoopOptions) -> ModelFit {
+    let t = Instant::now();
+    let starts: Vec<Vec<f64>> = opts
+        .start_factors
+        .iter()
+        .map(|f| {
+            opts.base
+                .iter()
+                .zip(f)
+                .map(|(s, &k)| {
+                    let v = s.read(&obj.config).unwrap_or(0.5 * (s.lo + s.hi)) * k;
+                    v.clamp(s.lo, s.hi)
+                })
+                .collect()
+        })
+        .collect();
+    let f = fit(
+        obj,
+        cache,
+        &opts.base,
+        &starts,
+        LmOptions {
+            max_steps: opts.base_steps,
+        },
+    );
+    ModelFit::new("base", obj, f, t.elapsed().as_secs_f64())
+}
+
+/// Refits base + candidate from the base optimum: the extra parameters start at the best
+/// of their screening values.
+pub fn fit_candidate(
+    obj: &Objective,
+    cache: &SimCache,
+    base: &FitResult,
+    cand: &Candidate,
+    steps: usize,
+) -> ModelFit {
+    let t = Instant::now();
+    let mut specs = base.specs.clone();
+    specs.extend(cand.params.iter().cloned());
+    let starts: Vec<Vec<f64>> = cand
+        .screen
+        .iter()
+        .map(|extra| base.values().iter().chain(extra).copied().collect())
+        .collect();
+    let screened: Vec<(f64, Vec<f64>)> = starts
+        .par_iter()
+        .map(|s| (evaluate(obj, cache, &specs, s).chi2(), s.clone()))
+        .collect();
+    let start = screened
+        .into_iter()
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, s)| s)
+        .expect("every candidate has a screening value");
+    let f = fit(obj, cache, &specs, &[start], LmOptions { max_steps: steps });
+    ModelFit::new(&cand.name, obj, f, t.elapsed().as_secs_f64())
+}
+
+/// The whole loop.
+pub fn diagnose(data: &Series, config: &Config, opts: &LoopOptions) -> Diagnosis {
+    let wall = Instant::now();
+    let obj = Objective::new(fit_config(config, data, opts), data.clone(), opts.noise);
+    let cache = SimCache::default();
+    let base = fit_base(&obj, &cache, opts);
+    let candidates: Vec<ModelFit> = opts
+        .candidates
+        .par_iter()
+        .map(|c| fit_candidate(&obj, &cache, &base.fit, c, opts.candidate_steps))
+        .collect();
+    let verdict = select(&base, &candidates, opts.delta_bic);
+    Diagnosis {
+        base,
+        candidates,
+        verdict,
+        simulations: cache.count(),
+        sim_seconds: *cache.seconds.lock().expect("timer lock"),
+        wall_seconds: wall.elapsed().as_secs_f64(),
+        options: opts.clone(),
+        objective: obj,
+    }
+}
+
+/// BIC (χ² + k ln n, χ² under the fixed Gaussian σ of the noise model) decides; the
+/// runs test and lag-1 autocorrelation decide whether what is left is noise.
+pub fn select(base: &ModelFit, candidates: &[ModelFit], delta_bic: f64) -> Verdict {
+    let best = candidates
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
+    match best {
+        Some((i, c)) if base.bic - c.bic > delta_bic => {
+            if c.stats.structured() {
+                Verdict::Improves(i)
+            } else {
+                Verdict::Explained(i)
+            }
+        }
+        _ if !base.stats.structured() => Verdict::NoneNeeded,
+        _ => Verdict::NoCandidate,
+    }
+}
