@@ -39,7 +39,7 @@ impl<M: Material> Bar<M> {
         check_finite(points)?;
         let d = points[1] - points[0];
         let l = d.norm();
-        if !(l > f64::MIN_POSITIVE) {
+        if l.is_nan() || l <= f64::MIN_POSITIVE {
             return Err(ElementError::ZeroLength(l));
         }
         let resp = self.material.response(&self.state, l, dt)?;

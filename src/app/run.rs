@@ -12,6 +12,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+/// Called with each record, e.g. to move a progress bar.
+pub type Progress = Box<dyn FnMut(&StepRecord)>;
+
 /// Writes every step to `timeseries.csv` as it comes, VTK every `snapshot_every` steps, and
 /// keeps the four snapshots of Fig 6 for pictures.
 pub struct RunOutputs {
@@ -26,8 +29,7 @@ pub struct RunOutputs {
     ten_min: Option<Snapshot>,
     last: Option<Snapshot>,
     keep_pictures: bool,
-    /// Called with each record, e.g. to move a progress bar.
-    pub progress: Option<Box<dyn FnMut(&StepRecord)>>,
+    pub progress: Option<Progress>,
 }
 
 impl RunOutputs {
@@ -190,7 +192,7 @@ pub fn run_to_dir(
     config: &Config,
     dir: &Path,
     cancel: &AtomicBool,
-    progress: Option<Box<dyn FnMut(&StepRecord)>>,
+    progress: Option<Progress>,
 ) -> Result<(Summary, Vec<String>), RunError> {
     let start = Instant::now();
     let mut out = RunOutputs::new(dir, config)?;

@@ -114,10 +114,20 @@ impl Tissue {
             let cell = nodes[k];
             let (a, b) = (prim_pos[(k + n - 1) % n], prim_pos[k]);
             let fixed = fan_vertices(&tris, &x, cell, Some(nodes[(k + 1) % n]))?;
-            // At least one secondary vertex, so that the arc can carry the area target.
-            let count = ((self.params.arc_density * (b - a).norm()).round() as usize).max(1);
-            let outward = (a + b) * 0.5 - x[cell];
-            let (pts, area) = fit_arc(&fixed, a, b, outward, count, target(cell));
+            // At least one secondary vertex, so that the arc can carry the area target, and
+            // more where α gives too few to reach it (a hexagonal disc's corner cells).
+            let mut count = ((self.params.arc_density * (b - a).norm()).round() as usize).max(1);
+            // The cell polygon is counter-clockwise and runs a → b along the arc, so the
+            // outside is to the right of the chord. The chord midpoint minus the centre is
+            // no substitute: at a corner cell it vanishes and its sign is round-off.
+            let outward = Vector2::new(b.y - a.y, a.x - b.x);
+            let want = target(cell);
+            let (mut pts, mut area) = fit_arc(&fixed, a, b, outward, count, want);
+            // Only a clipped sagitta leaves a visible gap; bisection's own error is ~1e-15.
+            while (area - want).abs() > 1e-6 * want.abs() && count < 16 {
+                count += 1;
+                (pts, area) = fit_arc(&fixed, a, b, outward, count, want);
+            }
             let ids: Vec<_> = pts
                 .into_iter()
                 .map(|p| {

@@ -307,12 +307,12 @@ impl Built {
         }
         // Cells: the fan of vertices, closed by the boundary side on a boundary.
         let mut cells = Group::new();
-        for i in 0..nc {
+        for (i, fan) in inc.iter().enumerate() {
             let mut pts: Vec<PointRef> = match on_loop.get(&i) {
-                None => order_fan(&inc[i], None).map_err(geo)?,
+                None => order_fan(fan, None).map_err(geo)?,
                 Some(&(li, k)) => {
                     let l: &Loop = &t.loops[li];
-                    order_fan(&inc[i], Some(l.nodes[(k + 1) % l.len()])).map_err(geo)?
+                    order_fan(fan, Some(l.nodes[(k + 1) % l.len()])).map_err(geo)?
                 }
             }
             .into_iter()
