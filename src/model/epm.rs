@@ -20,15 +20,16 @@ use std::collections::BTreeMap;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpmReport {
     pub bars: usize,
-    /// ‖R‖∞ over the free DOFs with the new bars stress-free, and after the mapping.
+    /// ‖R‖₂ over the free DOFs with the new bars stress-free, and after the mapping: the
+    /// norm the mapping minimises.
     pub residual_stress_free: f64,
     pub residual_mapped: f64,
     /// Bars whose tension could not be reached and stay stress-free.
     pub unreachable: usize,
 }
 
-fn norm_inf(v: &[f64]) -> f64 {
-    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+fn norm2(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 /// Equation-space gradient of the length of bar `bar` whose stencil is `stencil`.
@@ -75,8 +76,8 @@ pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
     let r0 = residual(built)?;
     let mut report = EpmReport {
         bars: built.new_nodal.len() + built.new_vertex.len(),
-        residual_stress_free: norm_inf(&r0),
-        residual_mapped: norm_inf(&r0),
+        residual_stress_free: norm2(&r0),
+        residual_mapped: norm2(&r0),
         unreachable: 0,
     };
     if report.bars == 0 {
@@ -117,16 +118,60 @@ pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
             g[(rows[&e], j)] += v;
         }
     }
-    let r_local = DVector::from_iterator(m, rows.keys().map(|&e| r0[e]));
+    let mut r_local = DVector::<f64>::zeros(m);
+    for (&e, &row) in &rows {
+        r_local[row] = r0[e];
+    }
+    let t_hat = DVector::from_iterator(n, cols.iter().map(|c| c.3));
     let gtg = g.transpose() * &g;
     let mu = 1e-4 * (gtg.trace() / n as f64).max(f64::MIN_POSITIVE);
-    let t_hat = DVector::from_iterator(n, cols.iter().map(|c| c.3));
-    let lhs = &gtg + DMatrix::identity(n, n) * mu;
-    let rhs = -(g.transpose() * r_local) + t_hat * mu;
-    let t = lhs
-        .cholesky()
-        .map(|ch| ch.solve(&rhs))
-        .ok_or_else(|| ModelError::Geometry("EPM normal equations are singular".into()))?;
+    let gtr = g.transpose() * r_local;
+    // Active set for the reachable range t ≥ t_min (the largest compression the law can
+    // carry, at L = 2l): solve on the free bars, pin the violating ones at their bound.
+    let t_min: Vec<f64> = cols
+        .iter()
+        .map(|c| {
+            let group = if c.0 == 0 {
+                &built.nodal
+            } else {
+                &built.vertex
+            };
+            -(1.0 - 1e-9) * group.elements[c.1].material.stiffness / (4.0 * c.2)
+        })
+        .collect();
+    let mut pinned = vec![false; n];
+    let mut t = DVector::<f64>::zeros(n);
+    for _ in 0..=n {
+        for j in 0..n {
+            t[j] = if pinned[j] { t_min[j] } else { 0.0 };
+        }
+        let idx: Vec<usize> = (0..n).filter(|&j| !pinned[j]).collect();
+        if idx.is_empty() {
+            break;
+        }
+        let fixed = &gtg * &t;
+        let k = idx.len();
+        let lhs = DMatrix::from_fn(k, k, |a, b| {
+            gtg[(idx[a], idx[b])] + if a == b { mu } else { 0.0 }
+        });
+        let rhs = DVector::from_fn(k, |a, _| -gtr[idx[a]] - fixed[idx[a]] + mu * t_hat[idx[a]]);
+        let sol = lhs
+            .cholesky()
+            .map(|ch| ch.solve(&rhs))
+            .ok_or_else(|| ModelError::Geometry("EPM normal equations are singular".into()))?;
+        let mut changed = false;
+        for (a, &j) in idx.iter().enumerate() {
+            if sol[a] < t_min[j] {
+                pinned[j] = true;
+                changed = true;
+            } else {
+                t[j] = sol[a];
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
     for (j, c) in cols.iter().enumerate() {
         let g = if c.0 == 0 {
             &mut built.nodal
@@ -139,6 +184,6 @@ pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
             None => report.unreachable += 1,
         }
     }
-    report.residual_mapped = norm_inf(&residual(built)?);
+    report.residual_mapped = norm2(&residual(built)?);
     Ok(report)
 }
