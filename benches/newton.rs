@@ -11,7 +11,7 @@ mod tissue;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use epimech::assembly::Assembler;
 use epimech::dofs::DofMap;
-use epimech::linsolve::LinearSolver;
+use epimech::linsolve::{Factorization, LinearSolver};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
@@ -24,8 +24,8 @@ struct Case {
     x: Vec<epimech::elements::Vector2<f64>>,
 }
 
-/// `strain` scales the prestrain, shear and noise. At 1 the tangent is positive definite
-/// (as near a converged step); at 5 the area terms (λ_A = 200, |A − A₀|/A₀ of a few %)
+/// `strain` scales the prestrain, shear and noise. At 0.2 the tangent is positive definite
+/// (as near a converged step); at 5 (10³–10⁴ cells) or already at 1 (10⁵) the area terms (λ_A = 200, |A − A₀|/A₀ of a few %)
 /// make it indefinite and the solver falls back to LU, as early in a step.
 fn case(cells: usize, strain: f64) -> Case {
     let side = (cells as f64).sqrt().ceil() as usize + 2;
@@ -47,7 +47,7 @@ fn secs(t: Instant) -> f64 {
 
 /// One-off timings of the stages, printed once per size, so that the criterion figures
 /// can be split into where the time goes.
-fn split(c: &Case) {
+fn split(c: &Case) -> Factorization {
     let bodies = c.model.bodies();
     let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary);
     let t = Instant::now();
@@ -85,6 +85,7 @@ fn split(c: &Case) {
         t_first,
         t_numeric
     );
+    f
 }
 
 fn bench(cr: &mut Criterion) {
@@ -101,9 +102,9 @@ fn bench(cr: &mut Criterion) {
     let mut group = cr.benchmark_group("newton");
     for &n in &sizes {
         let t = Instant::now();
-        let c = case(n, 1.0);
+        let c = case(n, 0.2);
         println!("built {} cells in {:.3} s", c.cells, secs(t));
-        split(&c);
+        let f = split(&c);
         if n >= 100_000 {
             group.sample_size(10);
             group.warm_up_time(Duration::from_secs(1));
@@ -123,6 +124,10 @@ fn bench(cr: &mut Criterion) {
                 std::hint::black_box((e, k.compute_nnz()));
             })
         });
+        if f == Factorization::Lu && n >= 100_000 {
+            println!("tangent indefinite at {n} cells: LU iterations take minutes, skipped");
+            continue;
+        }
         let mut linear = LinearSolver::new();
         let pattern = asm.pattern_id();
         group.bench_function(BenchmarkId::new("iteration", c.cells), |b| {

@@ -38,6 +38,10 @@ pub struct NewtonOptions {
     pub line_search_steps: usize,
     /// Sufficient-decrease constant c of ‖R(u + αΔu)‖ ≤ (1 − cα)‖R(u)‖.
     pub armijo: f64,
+    /// Full Newton steps that may be taken without decrease when the line search finds
+    /// none (a watchdog): near a degenerate geometry the residual often has to rise once
+    /// before the quadratic phase.
+    pub nonmonotone_steps: usize,
 }
 
 impl Default for NewtonOptions {
@@ -49,6 +53,7 @@ impl Default for NewtonOptions {
             max_iterations: 30,
             line_search_steps: 12,
             armijo: 1e-4,
+            nonmonotone_steps: 1,
         }
     }
 }
@@ -148,6 +153,7 @@ pub fn solve<S: System + ?Sized>(
     let mut trial = vec![0.0; n];
     let mut report = NewtonReport::default();
     let pattern = system.pattern_id();
+    let mut nonmonotone_left = options.nonmonotone_steps;
     for iteration in 0..=options.max_iterations {
         let (du, factorization) = match system.tangent(u, &mut r) {
             Ok((energy, k)) => {
@@ -209,6 +215,16 @@ pub fn solve<S: System + ?Sized>(
                 }
             }
             step *= 0.5;
+        }
+        if !accepted && nonmonotone_left > 0 {
+            step = 1.0;
+            for ((t, &ui), &d) in trial.iter_mut().zip(u.iter()).zip(&du) {
+                *t = ui + d;
+            }
+            if system.residual(&trial, &mut trial_r).is_ok() && norm2(&trial_r).is_finite() {
+                nonmonotone_left -= 1;
+                accepted = true;
+            }
         }
         if !accepted {
             return Err(NewtonError::LineSearch {

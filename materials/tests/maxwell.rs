@@ -118,7 +118,8 @@ fn backward_euler_rest_length_converges_at_first_order() {
         })
         .collect();
     let ratios: Vec<f64> = errors.windows(2).map(|w| w[0] / w[1]).collect();
-    println!("errors {errors:.3?}\nratios {ratios:.4?}");
+    let shown: Vec<String> = errors.iter().map(|e| format!("{e:.3e}")).collect();
+    println!("errors {shown:?}\nratios {ratios:.4?}");
     assert_eq!(ratios.len(), 4);
     for r in &ratios {
         assert!((1.85..2.15).contains(r), "ratio {r}: not first order");

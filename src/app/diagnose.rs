@@ -1,16 +1,65 @@
-//! `epimech fit` and `epimech diagnose`: the loop with measured data (in progress).
+//! `epimech fit` and `epimech diagnose`: the loop with measured data (docs/DATA_LOOP.md).
+
+mod report;
 
 use super::JobError;
+use crate::config::Config;
+use crate::data::Series;
+use crate::fit::selection::{fit_base, fit_config, LoopOptions};
+use crate::fit::{diagnose, Objective, SimCache};
 use std::path::Path;
+use std::time::Instant;
 
-/// Fits the base model to `data` and reports the residual.
-pub fn run_fit(data: &Path, config: Option<&Path>, out: &Path) -> Result<(), JobError> {
-    let _ = (data, config, out);
-    Err("fit is not implemented yet".into())
+pub use report::{write_diagnosis, write_fit_figure};
+
+fn inputs(data: &Path, config: Option<&Path>) -> Result<(Series, Config), JobError> {
+    let series = Series::read(data)?;
+    let config = match config {
+        Some(p) => Config::from_file(p)?,
+        None => Config::default(),
+    };
+    Ok((series, config))
 }
 
-/// Fit, residual analysis, candidate effects and model selection, with a report.
+/// Fits the base model to `data` and reports the residual: `out/fit.md`, `out/fit.csv`
+/// and the picture `out/fit_base.{svg,png}`.
+pub fn run_fit(data: &Path, config: Option<&Path>, out: &Path) -> Result<(), JobError> {
+    let (series, config) = inputs(data, config)?;
+    std::fs::create_dir_all(out)?;
+    let wall = Instant::now();
+    let opts = LoopOptions::shipped();
+    let obj = Objective::new(fit_config(&config, &series, &opts), series, opts.noise);
+    let cache = SimCache::default();
+    let base = fit_base(&obj, &cache, &opts);
+    write_fit_figure(&obj, &base, &out.join("fit_base"), "base model")?;
+    let mut text = String::from("# Base fit\n\n");
+    report::fit_section(&mut text, &obj, &base, &config);
+    report::timing(
+        &mut text,
+        wall.elapsed().as_secs_f64(),
+        cache.count(),
+        cache.sim_seconds(),
+    );
+    std::fs::write(out.join("fit.md"), text)?;
+    report::write_csv(&obj, &base, &out.join("fit.csv"))?;
+    println!("{}", report::one_line(&base));
+    println!("report in {}", out.join("fit.md").display());
+    Ok(())
+}
+
+/// Fit, residual analysis, candidate effects and model selection, with a report:
+/// `out/report.md` and pictures.
 pub fn run_diagnose(data: &Path, config: Option<&Path>, out: &Path) -> Result<(), JobError> {
-    let _ = (data, config, out);
-    Err("diagnose is not implemented yet".into())
+    let (series, config) = inputs(data, config)?;
+    std::fs::create_dir_all(out)?;
+    let d = diagnose(&series, &config, &LoopOptions::shipped());
+    write_diagnosis(&d, &config, out)?;
+    println!("{}", report::verdict_text(&d));
+    println!(
+        "{} simulations, wall {:.0} s; report in {}",
+        d.simulations,
+        d.wall_seconds,
+        out.join("report.md").display()
+    );
+    Ok(())
 }

@@ -65,7 +65,8 @@ pub fn library() -> Vec<Candidate> {
                     "decay length of the fluidisation [cell sizes]",
                 ),
             ],
-            screen: vec![vec![3.0, 2.0], vec![10.0, 2.0], vec![30.0, 2.0]],
+            // Strong fluidisation makes the small test tissues fail within minutes.
+            screen: vec![vec![1.3, 2.0], vec![1.8, 2.0], vec![2.5, 2.0]],
         },
         Candidate {
             name: "area_growth".into(),

@@ -20,4 +20,6 @@ pub use observation::{simulate, NoiseModel, Trajectory};
 pub use optimise::{evaluate, fit, FitResult, LmOptions, Objective, SimCache};
 pub use params::{base_params, offset_param, ParamSpec, Scale, TIME_OFFSET};
 pub use residual::{analyse, identifiability, Identifiability, ResidualStats, PHASES};
-pub use selection::{diagnose, fit_base, fit_candidate, fit_config, Diagnosis, LoopOptions, ModelFit, Verdict};
+pub use selection::{
+    diagnose, fit_base, fit_candidate, fit_config, Diagnosis, LoopOptions, ModelFit, Verdict,
+};

@@ -41,8 +41,8 @@ impl Trajectory {
         Some(vs[k - 1] + w * (vs[k] - vs[k - 1]))
     }
 
-    /// The prediction at data times `times_s` for a time offset τ (model time = data time
-    /// + τ), renormalised so that the data's first frame is 100 % as the measured series
+    /// The prediction at data times `times_s` for a time offset τ (model time is data
+    /// time plus τ), renormalised so that the data's first frame is 100 % as the measured series
     /// is. None where the run did not reach.
     pub fn observe(&self, times_s: &[f64], offset_s: f64) -> Vec<Option<f64>> {
         let t0 = times_s.first().copied().unwrap_or(0.0);

@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// Everything a fit needs besides the parameters.
-#[derive(Clone)]
+#[derive(Clone, Debug)]
 pub struct Objective {
     /// The configuration every trial starts from (resolution, protocol, fixed parameters).
     pub config: Config,
@@ -60,11 +60,13 @@ impl SimCache {
         let t = Arc::new(simulate(config));
         *self.seconds.lock().expect("timer lock") += start.elapsed().as_secs_f64();
         self.simulations.fetch_add(1, Ordering::Relaxed);
-        self.runs
-            .lock()
-            .expect("cache lock")
-            .insert(key, t.clone());
+        self.runs.lock().expect("cache lock").insert(key, t.clone());
         t
+    }
+
+    /// Total wall time spent inside simulations, summed over threads [s].
+    pub fn sim_seconds(&self) -> f64 {
+        *self.seconds.lock().expect("timer lock")
     }
 
     pub fn count(&self) -> usize {
@@ -94,7 +96,12 @@ impl Evaluation {
 }
 
 /// Simulates `values` of `specs` and compares with the data.
-pub fn evaluate(obj: &Objective, cache: &SimCache, specs: &[ParamSpec], values: &[f64]) -> Evaluation {
+pub fn evaluate(
+    obj: &Objective,
+    cache: &SimCache,
+    specs: &[ParamSpec],
+    values: &[f64],
+) -> Evaluation {
     let offset = specs
         .iter()
         .zip(values)
@@ -136,7 +143,11 @@ struct Problem<'a> {
 
 impl Problem<'_> {
     fn values(&self, z: &DVector<f64>) -> Vec<f64> {
-        self.specs.iter().zip(z.iter()).map(|(s, &z)| s.from_z(z)).collect()
+        self.specs
+            .iter()
+            .zip(z.iter())
+            .map(|(s, &z)| s.from_z(z))
+            .collect()
     }
 
     fn eval_z(&self, z: &DVector<f64>) -> Evaluation {
@@ -266,14 +277,23 @@ pub fn fit(
 }
 
 /// Forward differences in u at an evaluated point (5 % for scale parameters).
-pub fn jacobian_u(obj: &Objective, cache: &SimCache, specs: &[ParamSpec], at: &Evaluation) -> DMatrix<f64> {
+pub fn jacobian_u(
+    obj: &Objective,
+    cache: &SimCache,
+    specs: &[ParamSpec],
+    at: &Evaluation,
+) -> DMatrix<f64> {
     let cols: Vec<Vec<f64>> = (0..specs.len())
         .into_par_iter()
         .map(|j| {
             let s = &specs[j];
             let u = s.to_u(at.values[j]);
             let (lo, hi) = (s.to_u(s.lo), s.to_u(s.hi));
-            let h0 = if s.scale == super::params::Scale::Log { 0.05 } else { 0.02 * (hi - lo) };
+            let h0 = if s.scale == super::params::Scale::Log {
+                0.05
+            } else {
+                0.02 * (hi - lo)
+            };
             // Step away from a bound rather than across it.
             let h = if u + h0 > hi { -h0 } else { h0 };
             let mut v = at.values.clone();
@@ -282,7 +302,10 @@ pub fn jacobian_u(obj: &Objective, cache: &SimCache, specs: &[ParamSpec], at: &E
                 super::params::Scale::Linear => u + h,
             };
             let r = evaluate(obj, cache, specs, &v).residuals;
-            r.iter().zip(&at.residuals).map(|(a, b)| (a - b) / h).collect()
+            r.iter()
+                .zip(&at.residuals)
+                .map(|(a, b)| (a - b) / h)
+                .collect()
         })
         .collect();
     DMatrix::from_fn(at.residuals.len(), specs.len(), |i, j| cols[j][i])

@@ -108,6 +108,16 @@ impl ParamSpec {
         h.min(1.0)
     }
 
+    /// The value that switches an effect off: 0 for a linear parameter whose range
+    /// contains it, else the lower bound (a factor of 1, a rate or time of ~0).
+    pub fn off_value(&self) -> f64 {
+        if self.scale == Scale::Linear && self.lo <= 0.0 && self.hi >= 0.0 {
+            0.0
+        } else {
+            self.lo
+        }
+    }
+
     /// The value in `config`, or 0 for the offset.
     pub fn read(&self, config: &Config) -> Option<f64> {
         if self.is_offset() {
@@ -204,7 +214,11 @@ mod tests {
             ParamSpec::log("material.k_v", 0.2, 20.0, ""),
             ParamSpec::linear("effects.area_rate", -1e-3, 1e-3, ""),
         ] {
-            for v in [s.lo * 1.01 + s.hi * 0.0, 0.5 * (s.lo + s.hi), s.hi * 0.99] {
+            for v in [
+                0.99 * s.lo + 0.01 * s.hi,
+                0.5 * (s.lo + s.hi),
+                0.01 * s.lo + 0.99 * s.hi,
+            ] {
                 let back = s.from_z(s.to_z(v));
                 assert!((back - v).abs() <= 1e-9 * v.abs().max(1e-12), "{v} {back}");
             }

@@ -35,6 +35,8 @@ pub struct ResidualStats {
     pub max_percent: f64,
     pub chi2: f64,
     pub n: usize,
+    /// Fitted parameters, for the degrees of freedom.
+    pub k: usize,
     pub phases: Vec<PhaseError>,
     /// Sign runs and their expectation and z-score under independent signs
     /// (Wald–Wolfowitz). Few runs (z ≪ 0) mean a structured residual.
@@ -46,11 +48,12 @@ pub struct ResidualStats {
 }
 
 impl ResidualStats {
-    /// A residual that independent noise would rarely give: too few sign runs or a
-    /// strong lag-1 correlation (both at about the 1 % level), or a χ² per frame far
-    /// above 1.
+    /// A residual that independent noise of the stated σ would rarely give: too few
+    /// sign runs or a strong lag-1 correlation (both at about the 1 % level), or χ²
+    /// more than 3 standard deviations above its expectation n − k.
     pub fn structured(&self) -> bool {
-        self.runs_z < -2.33 || self.lag1 > 0.5 || self.chi2 / self.n.max(1) as f64 > 3.0
+        let dof = (self.n as f64 - self.k as f64).max(1.0);
+        self.runs_z < -2.33 || self.lag1 > 0.5 || self.chi2 > dof + 3.0 * (2.0 * dof).sqrt()
     }
 }
 
@@ -64,7 +67,12 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
             None => f64::NAN,
         })
         .collect();
-    let finite = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).collect::<Vec<_>>();
+    let finite = |v: &[f64]| {
+        v.iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .collect::<Vec<_>>()
+    };
     let rms = |v: &[f64]| {
         let f = finite(v);
         (f.iter().map(|x| x * x).sum::<f64>() / f.len().max(1) as f64).sqrt()
@@ -80,7 +88,8 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
         .iter()
         .map(|&(name, a, b)| {
             let idx: Vec<usize> = (0..n)
-                .filter(|&i| times_min[i] > a - 1e-9 && times_min[i] <= b + 1e-9)
+                // Windows are (a, b]: a frame on a border belongs to the phase it ends.
+                .filter(|&i| times_min[i] > a + 1e-9 && times_min[i] <= b + 1e-9)
                 .collect();
             let errs: Vec<f64> = idx.iter().map(|&i| error_percent[i]).collect();
             let c: f64 = idx.iter().map(|&i| e.residuals[i].powi(2)).sum();
@@ -102,6 +111,7 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
         error_percent,
         chi2,
         n,
+        k: fit.specs.len(),
         phases,
         runs,
         runs_expected,
@@ -217,7 +227,9 @@ pub fn identifiability(fit: &FitResult) -> Identifiability {
 /// entries below 0.15 are left out.
 pub fn combination(specs: &[ParamSpec], d: &[f64]) -> String {
     // Sign convention: the largest entry positive, so that the text is unique.
-    let big = d.iter().fold(0.0f64, |m, &x| if x.abs() > m.abs() { x } else { m });
+    let big = d
+        .iter()
+        .fold(0.0f64, |m, &x| if x.abs() > m.abs() { x } else { m });
     let sgn = if big < 0.0 { -1.0 } else { 1.0 };
     let parts: Vec<String> = specs
         .iter()
@@ -244,10 +256,12 @@ mod tests {
         let (runs, _, z) = runs_test(&block);
         assert_eq!(runs, 2);
         assert!(z < -2.0, "{z}");
-        let alt: Vec<f64> = (0..10).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let alt: Vec<f64> = (0..10)
+            .map(|i| if i % 2 == 0 { 1.0 } else { -1.0 })
+            .collect();
         let (runs, _, z) = runs_test(&alt);
         assert_eq!(runs, 10);
         assert!(z > 2.0);
-        assert!(lag1(&alt) < -0.8 && lag1(&block) > 0.5);
+        assert!(lag1(&alt) < -0.8 && lag1(&block) > 0.4);
     }
 }

@@ -183,10 +183,21 @@ pub fn fit_candidate(
     let t = Instant::now();
     let mut specs = base.specs.clone();
     specs.extend(cand.params.iter().cloned());
-    let starts: Vec<Vec<f64>> = cand
-        .screen
+    // The base optimum has partly absorbed the effect, so the screen also starts the
+    // base parameters from the configuration.
+    let from_config: Vec<f64> = base
+        .specs
         .iter()
-        .map(|extra| base.values().iter().chain(extra).copied().collect())
+        .zip(base.values())
+        .map(|(s, &v)| s.read(&obj.config).map_or(v, |c| c.clamp(s.lo, s.hi)))
+        .collect();
+    let starts: Vec<Vec<f64>> = [base.values().to_vec(), from_config]
+        .iter()
+        .flat_map(|b| {
+            cand.screen
+                .iter()
+                .map(move |extra| b.iter().chain(extra).copied().collect::<Vec<f64>>())
+        })
         .collect();
     let screened: Vec<(f64, Vec<f64>)> = starts
         .par_iter()
@@ -197,7 +208,22 @@ pub fn fit_candidate(
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(_, s)| s)
         .expect("every candidate has a screening value");
-    let f = fit(obj, cache, &specs, &[start], LmOptions { max_steps: steps });
+    let mut f = fit(obj, cache, &specs, &[start], LmOptions { max_steps: steps });
+    // The base model is this model with the effect off (the extra parameters at their
+    // bound); when the refit ends worse than that, e.g. because every screened value
+    // made the simulator fail, the nested point is the honest optimum found.
+    let off: Vec<f64> = base
+        .values()
+        .iter()
+        .copied()
+        .chain(cand.params.iter().map(|p| p.off_value()))
+        .collect();
+    let at_off = evaluate(obj, cache, &specs, &off);
+    if at_off.chi2() < f.chi2() {
+        f.jacobian_u = super::optimise::jacobian_u(obj, cache, &specs, &at_off);
+        f.best = at_off;
+        f.termination = "refit ended above the base optimum: effect off".into();
+    }
     ModelFit::new(&cand.name, obj, f, t.elapsed().as_secs_f64())
 }
 
@@ -218,7 +244,7 @@ pub fn diagnose(data: &Series, config: &Config, opts: &LoopOptions) -> Diagnosis
         candidates,
         verdict,
         simulations: cache.count(),
-        sim_seconds: *cache.seconds.lock().expect("timer lock"),
+        sim_seconds: cache.sim_seconds(),
         wall_seconds: wall.elapsed().as_secs_f64(),
         options: opts.clone(),
         objective: obj,

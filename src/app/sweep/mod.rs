@@ -227,10 +227,19 @@ fn run_member(
     }));
     row.wall_s = start.elapsed().as_secs_f64();
     match outcome {
-        Ok(Ok((summary, _warnings))) => match RunResult::from_summary(&summary) {
-            Some(r) => set_result(&mut row, r),
-            None => row.reason = "summary could not be read".into(),
-        },
+        Ok(Ok((summary, _warnings))) => {
+            // Taken from the file when possible, so that this pass and a resumed one
+            // report the same numbers, wall time included.
+            let fresh = read_back(&dir, config)
+                .or_else(|| RunResult::from_summary(&summary).map(|r| (r, row.wall_s)));
+            match fresh {
+                Some((r, wall)) => {
+                    row.wall_s = wall;
+                    set_result(&mut row, r);
+                }
+                None => row.reason = "summary could not be read".into(),
+            }
+        }
         Ok(Err(e)) => row.reason = e.to_string(),
         Err(panic) => {
             let msg = panic

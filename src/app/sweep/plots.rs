@@ -108,7 +108,12 @@ fn maps(out: &Path, kx: &str, ky: &str, rows: &[SweepRow]) -> Result<(), String>
 fn closure_curve(out: &Path, key: &str, rows: &[SweepRow]) -> Result<(), String> {
     let pts: Vec<(f64, f64)> = rows
         .iter()
-        .filter_map(|r| Some((value_number(&r.assignments[0].1)?, r.closure_time_s()? / 60.0)))
+        .filter_map(|r| {
+            Some((
+                value_number(&r.assignments[0].1)?,
+                r.closure_time_s()? / 60.0,
+            ))
+        })
         .collect();
     if pts.is_empty() {
         return Ok(());

@@ -1,0 +1,222 @@
+//! Tests of `epimech sweep`: run order and table, resume, failed members, and one trend
+//! of the paper on a small tissue.
+//!
+//! Tissues are tiny (rings = 4) and runs short so the file stays well under a minute in
+//! release on two cores. Outputs go to Cargo's per-target temporary folder.
+
+use epimech::app::sweep::{run_sweep, run_sweep_spec, Status, SweepOptions};
+use epimech::config::SweepSpec;
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
+
+/// A fresh, empty folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("sweep-tests")
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A small base: 61 cells, a recoil of 60 s, and closure only if `t_end` > 60 s.
+fn spec(name: &str, t_end: f64, parameters: &str) -> String {
+    format!(
+        r#"
+name = "{name}"
+[base.tissue]
+rings = 4
+[base.protocol]
+recoil_duration = 60.0
+t_end = {t_end}
+[base.output]
+data_file = ""
+{parameters}
+"#
+    )
+}
+
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header = r.headers().unwrap().iter().map(str::to_owned).collect();
+    let rows = r
+        .records()
+        .map(|x| x.unwrap().iter().map(str::to_owned).collect())
+        .collect();
+    (header, rows)
+}
+
+fn column(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+#[test]
+fn grid_of_two_by_two_writes_four_rows_in_run_order() {
+    let out = scratch("grid");
+    let text = spec(
+        "grid",
+        60.0,
+        r#"
+[[parameter]]
+key = "material.k_d"
+values = [0.2, 0.1]
+[[parameter]]
+key = "material.k_v"
+values = [2.0, 3]
+"#,
+    );
+    let path = out.join("grid.toml");
+    std::fs::write(&path, text).unwrap();
+    run_sweep(&path, &out.join("result"), Some(2)).unwrap();
+    let (header, rows) = read_csv(&out.join("result/sweep.csv"));
+    assert_eq!(&header[..3], ["index", "material.k_d", "material.k_v"]);
+    let swept: Vec<(&str, &str, &str)> = rows
+        .iter()
+        .map(|r| (r[0].as_str(), r[1].as_str(), r[2].as_str()))
+        .collect();
+    // First key slowest, values in the order given (not sorted), integers kept as written.
+    assert_eq!(
+        swept,
+        [
+            ("0", "0.2", "2"),
+            ("1", "0.2", "3"),
+            ("2", "0.1", "2"),
+            ("3", "0.1", "3")
+        ]
+    );
+    let status = column(&header, "status");
+    let dir = column(&header, "dir");
+    for r in &rows {
+        assert_eq!(r[status], "ok", "{r:?}");
+        // Each run has its own folder, with its time series and the swept values applied.
+        let folder = out.join("result").join(&r[dir]);
+        assert!(folder.join("timeseries.csv").is_file());
+        let summary = std::fs::read_to_string(folder.join("summary.toml")).unwrap();
+        let root: toml::Table = toml::from_str(&summary).unwrap();
+        let material = root["config"]["material"].as_table().unwrap();
+        assert_eq!(material["k_d"].as_float().unwrap().to_string(), r[1]);
+        assert_eq!(material["k_v"].as_float().unwrap().to_string(), r[2]);
+        // Sweep members skip pictures and VTK.
+        assert!(!folder.join("vtk").exists() && !folder.join("energy.png").exists());
+    }
+    assert!(out.join("result/sweep.toml").is_file());
+    assert!(out.join("result/closure_time_map.png").is_file());
+    assert!(out.join("result/n_remodel_map.svg").is_file());
+}
+
+fn mtimes(out: &Path) -> Vec<(PathBuf, SystemTime)> {
+    let mut v: Vec<_> = std::fs::read_dir(out)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.unwrap().path().join("summary.toml");
+            let t = std::fs::metadata(&p).ok()?.modified().ok()?;
+            Some((p, t))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_resumed_sweep_reruns_nothing() {
+    let out = scratch("resume");
+    let s = SweepSpec::from_toml_str(&spec(
+        "resume",
+        60.0,
+        "[[parameter]]\nkey = \"material.eps_w\"\nvalues = [1.8, 2.4]\n",
+    ))
+    .unwrap();
+    let opts = SweepOptions {
+        jobs: Some(2),
+        ..SweepOptions::default()
+    };
+    let first = run_sweep_spec(&s, &out, &opts).unwrap();
+    assert_eq!(first.ran, 2);
+    let before = mtimes(&out);
+    assert_eq!(before.len(), 2);
+    let csv_before = std::fs::read(out.join("sweep.csv")).unwrap();
+    // Coarse file-system clocks would hide a rewrite done within the same tick.
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    let second = run_sweep_spec(&s, &out, &opts).unwrap();
+    assert_eq!(second.ran, 0);
+    assert!(second.rows.iter().all(|r| r.reused));
+    assert_eq!(mtimes(&out), before);
+    // Read-back rows give the same table, wall times included.
+    assert_eq!(std::fs::read(out.join("sweep.csv")).unwrap(), csv_before);
+
+    // A changed base is a different run: the folder is not trusted and the run redone.
+    let changed = SweepSpec::from_toml_str(
+        &spec(
+            "resume",
+            60.0,
+            "[[parameter]]\nkey = \"material.eps_w\"\nvalues = [1.8, 2.4]\n",
+        )
+        .replace("rings = 4", "rings = 4\njitter = 0.05"),
+    )
+    .unwrap();
+    let third = run_sweep_spec(&changed, &out, &opts).unwrap();
+    assert_eq!(third.ran, 2);
+}
+
+#[test]
+fn a_failing_member_is_a_failed_row_and_the_sweep_goes_on() {
+    let out = scratch("failing");
+    // The tissue of 4 rings has radius ≈ 3.5: a wound of radius 50 cannot be validated.
+    let s = SweepSpec::from_toml_str(&spec(
+        "failing",
+        60.0,
+        "[[parameter]]\nkey = \"wound.radius\"\nvalues = [50.0, 1.5, 2.5]\n",
+    ))
+    .unwrap();
+    let report = run_sweep_spec(&s, &out, &SweepOptions::default()).unwrap();
+    let status: Vec<Status> = report.rows.iter().map(|r| r.status).collect();
+    assert_eq!(status, [Status::Failed, Status::Ok, Status::Ok]);
+    assert!(
+        report.rows[0].reason.contains("wound.radius"),
+        "{}",
+        report.rows[0].reason
+    );
+    assert!(report.rows[0].result.is_none());
+    let (header, rows) = read_csv(&out.join("sweep.csv"));
+    assert_eq!(rows.len(), 3);
+    let (st, ct) = (column(&header, "status"), column(&header, "closure_time_s"));
+    assert_eq!(
+        (rows[0][st].as_str(), rows[0][ct].as_str()),
+        ("failed", "not_closed")
+    );
+    assert_eq!(rows[1][st], "ok");
+    assert!(report.rows[1].result.as_ref().unwrap().peak_recoil >= 1.0);
+}
+
+/// Paper (Results, Figs 7 and 9): a stronger purse string closes the wound sooner. On
+/// tissues of 4–6 rings the closure phase does not converge in the current model (see
+/// docs/REPRODUCTION.md), so this one test uses the default tissue of 10 rings.
+#[test]
+fn a_stronger_purse_string_closes_sooner() {
+    let out = scratch("eps_w_trend");
+    let text = r#"
+name = "eps_w_trend"
+[base.output]
+data_file = ""
+[[parameter]]
+key = "material.eps_w"
+values = [2.1, 3.0]
+"#;
+    let s = SweepSpec::from_toml_str(text).unwrap();
+    let opts = SweepOptions {
+        jobs: Some(2),
+        ..SweepOptions::default()
+    };
+    let report = run_sweep_spec(&s, &out, &opts).unwrap();
+    let times: Vec<Option<f64>> = report.rows.iter().map(|r| r.closure_time_s()).collect();
+    let (Some(weak), Some(strong)) = (times[0], times[1]) else {
+        panic!("both runs must close: {:?}", report.rows);
+    };
+    assert!(
+        strong < weak,
+        "ε_w = 3.0 closed at {strong} s, ε_w = 2.1 at {weak} s"
+    );
+}
