@@ -220,7 +220,6 @@ fn no_effect_needs_none() {
 }
 
 #[test]
-#[ignore = "not passing on this tissue (see docs/DATA_LOOP.md): the base residual is structured but drag is attributed (ΔBIC 25 vs 17)"]
 fn finds_purse_ramp() {
     let mut t = truth_config(LONG);
     t.effects.purse_ramp_time = 600.0;

@@ -114,17 +114,19 @@ pub struct MaterialConfig {
 }
 
 impl Default for MaterialConfig {
+    /// Table 1 as the model states it, so that the two never drift apart.
     fn default() -> Self {
+        let p = crate::model::Params::default();
         Self {
-            k_d: 0.2,
-            k_v: 2.0,
-            gamma_d: 0.001,
-            gamma_v: 0.004,
-            eps_d: 0.85,
-            eps_v: 1.0,
-            eps_w: 2.1,
-            delta: 1.0,
-            lambda_a: 200.0,
+            k_d: p.k_d,
+            k_v: p.k_v,
+            gamma_d: p.gamma_d,
+            gamma_v: p.gamma_v,
+            eps_d: p.eps_d,
+            eps_v: p.eps_v,
+            eps_w: p.eps_w,
+            delta: p.delta,
+            lambda_a: p.lambda_a,
         }
     }
 }

@@ -11,6 +11,16 @@ use crate::newton::{self, NewtonOptions};
 use crate::problem::ElementSystem;
 use std::collections::BTreeMap;
 
+fn keyed_rest<K: Ord + Copy>(
+    keys: &[K],
+    bars: &[crate::elements::Bar<crate::materials::MaxwellBar>],
+) -> BTreeMap<K, f64> {
+    keys.iter()
+        .zip(bars)
+        .map(|(&k, e)| (k, e.state.rest_length))
+        .collect()
+}
+
 /// What one (possibly subdivided) time step took.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StepReport {
@@ -85,18 +95,8 @@ impl Tissue {
         for (k, id) in b.boundary_ids.iter().enumerate() {
             self.boundary_positions.insert(*id, b.x[b.n_cells + k]);
         }
-        self.nodal_rest = b
-            .nodal_keys
-            .iter()
-            .zip(&b.nodal.elements)
-            .map(|(&k, e)| (k, e.state.rest_length))
-            .collect();
-        self.vertex_rest = b
-            .vertex_keys
-            .iter()
-            .zip(&b.vertex.elements)
-            .map(|(&k, e)| (k, e.state.rest_length))
-            .collect();
+        self.nodal_rest = keyed_rest(&b.nodal_keys, &b.nodal.elements);
+        self.vertex_rest = keyed_rest(&b.vertex_keys, &b.vertex.elements);
     }
 
     /// Rebuilds the groups after the keyed state or topology changed.
