@@ -168,7 +168,14 @@ pub fn solve<S: System + ?Sized>(
                     .history
                     .last()
                     .is_none_or(|h| h.increment <= options.increment_tol);
-                if res <= tol && (iteration == 0 || small_step) {
+                // An ill-conditioned tangent can keep the increments above their tolerance
+                // while R already sits at round-off: three iterates in a row inside the
+                // residual tolerance count as converged too.
+                let at_floor_run = report.history.len() >= 3
+                    && report.history[report.history.len() - 3..]
+                        .iter()
+                        .all(|h| h.residual <= tol);
+                if res <= tol && (iteration == 0 || small_step || at_floor_run) {
                     report.converged = true;
                     return Ok(report);
                 }
