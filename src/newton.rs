@@ -168,13 +168,14 @@ pub fn solve<S: System + ?Sized>(
                     .history
                     .last()
                     .is_none_or(|h| h.increment <= options.increment_tol);
-                // An ill-conditioned tangent can keep the increments above their tolerance
-                // while R already sits at round-off: three iterates in a row inside the
-                // residual tolerance count as converged too.
+                // An ill-conditioned tangent can keep the increments just above their
+                // tolerance while R already sits at round-off: three iterates in a row inside
+                // the residual tolerance, with increments below √(increment_tol), count as
+                // converged too. A singular tangent's null-space drift stays far above that.
                 let at_floor_run = report.history.len() >= 3
                     && report.history[report.history.len() - 3..]
                         .iter()
-                        .all(|h| h.residual <= tol);
+                        .all(|h| h.residual <= tol && h.increment <= options.increment_tol.sqrt());
                 if res <= tol && (iteration == 0 || small_step || at_floor_run) {
                     report.converged = true;
                     return Ok(report);
