@@ -77,10 +77,6 @@ impl Built {
         [&self.nodal, &self.vertex, &self.cells, &self.drag]
     }
 
-    pub fn positions(&self, _t: &Tissue) -> Vec<Vector2<f64>> {
-        self.x.clone()
-    }
-
     /// Vertex positions y = N x (triangles first, then boundary vertices).
     pub fn vertices(&self) -> Vec<Vector2<f64>> {
         self.interpolation.apply(&self.x)

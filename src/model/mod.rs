@@ -144,8 +144,9 @@ impl Tissue {
         self.next_boundary_id
     }
 
-    /// Positions of all DOF nodes in the order of the current build.
-    pub fn positions(&self) -> Vec<Vector2<f64>> {
-        self.built.positions(self)
+    /// Positions of all DOF nodes in the order of the current build: cell centres, then
+    /// boundary vertices.
+    pub fn positions(&self) -> &[Vector2<f64>] {
+        &self.built.x
     }
 }

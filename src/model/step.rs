@@ -1,7 +1,7 @@
 //! Construction, time steps with Δt cutting, commits and observables.
 
 use super::build::Built;
-use super::geometry::{loops_of, LoopKind};
+use super::geometry::loops_of;
 use super::{ModelError, Params, Tissue};
 use crate::assembly::Body;
 use crate::elements::{polygon_area, Vector2};
@@ -299,19 +299,5 @@ impl Tissue {
             }
         }
         worst
-    }
-
-    /// Whether the wound has closed (the hole is gone).
-    pub fn wound_closed(&self) -> bool {
-        self.wound.is_some() && self.wound_loop().is_none()
-    }
-
-    /// Number of cells on the wound edge.
-    pub fn wound_ring(&self) -> usize {
-        self.wound_loop().map_or(0, |l| l.len())
-    }
-
-    pub fn has_kind(&self, k: LoopKind) -> bool {
-        self.loops.iter().any(|l| l.kind == k)
     }
 }
