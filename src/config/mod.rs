@@ -226,13 +226,15 @@ pub struct SolverConfig {
 }
 
 impl Default for SolverConfig {
+    /// The Newton driver's own defaults, so that the two never drift apart.
     fn default() -> Self {
+        let n = crate::newton::NewtonOptions::default();
         Self {
-            rel_tol: 1e-8,
-            abs_tol: 1e-10,
-            increment_tol: 1e-10,
-            max_iterations: 30,
-            line_search_steps: 12,
+            rel_tol: n.rel_tol,
+            abs_tol: n.abs_tol,
+            increment_tol: n.increment_tol,
+            max_iterations: n.max_iterations,
+            line_search_steps: n.line_search_steps,
         }
     }
 }

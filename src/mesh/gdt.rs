@@ -156,22 +156,7 @@ impl Triangulation {
                 expect: "a finite intercalation restriction >= 0",
             });
         }
-        if points.len() != self.n_nodes {
-            return Err(MeshError::PointCount {
-                expected: self.n_nodes,
-                got: points.len(),
-            });
-        }
-        for (t, &tri) in self.triangles.iter().enumerate() {
-            let [a, b, c] = tri;
-            if orient(&points[a], &points[b], &points[c]) <= 0.0 {
-                return Err(MeshError::NonPositiveArea {
-                    triangle: t,
-                    nodes: tri,
-                    area: super::quality::signed_area(&points[a], &points[b], &points[c]),
-                });
-            }
-        }
+        super::quality::check_orientation(self.n_nodes, &self.triangles, points)?;
         let mut adj = self.adjacency()?;
         let max_sweeps = 100 + self.triangles.len();
         let mut flips = Vec::new();

@@ -31,6 +31,8 @@ mod triangulation;
 pub use error::MeshError;
 pub use gdt::{max_aspect_improves, Flip};
 pub use generate::{hex_disc, hex_rectangle, parse_centres_csv, read_centres_csv};
-pub use quality::{aspect_ratio, in_circle, orient, polygon_signed_area, signed_area};
+pub use quality::{
+    aspect_ratio, check_orientation, in_circle, orient, polygon_signed_area, signed_area,
+};
 pub use topology::Fan;
 pub use triangulation::{Adjacency, Triangulation};

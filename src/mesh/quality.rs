@@ -1,5 +1,6 @@
 //! Triangle shape measures and exact orientation predicates.
 
+use super::MeshError;
 use nalgebra::Vector2;
 use robust::Coord;
 
@@ -50,6 +51,32 @@ pub fn polygon_signed_area(points: &[Vector2<f64>], nodes: &[usize]) -> f64 {
         .map(|k| points[nodes[k]].perp(&points[nodes[(k + 1) % n]]))
         .sum::<f64>()
         * 0.5
+}
+
+/// Checks that there is one point per node and that every triangle has positive area
+/// (exact predicate), naming the first one that does not.
+pub fn check_orientation(
+    n_nodes: usize,
+    triangles: &[[usize; 3]],
+    points: &[Vector2<f64>],
+) -> Result<(), MeshError> {
+    if points.len() != n_nodes {
+        return Err(MeshError::PointCount {
+            expected: n_nodes,
+            got: points.len(),
+        });
+    }
+    for (t, &tri) in triangles.iter().enumerate() {
+        let [a, b, c] = tri;
+        if orient(&points[a], &points[b], &points[c]) <= 0.0 {
+            return Err(MeshError::NonPositiveArea {
+                triangle: t,
+                nodes: tri,
+                area: signed_area(&points[a], &points[b], &points[c]),
+            });
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

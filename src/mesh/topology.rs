@@ -1,7 +1,7 @@
 //! Fans around nodes, boundary loops and validity of a triangulation.
 
 use super::error::MeshError;
-use super::quality::{orient, polygon_signed_area, signed_area};
+use super::quality::{polygon_signed_area, signed_area};
 use super::triangulation::{Adjacency, Triangulation};
 use nalgebra::Vector2;
 use std::collections::BTreeMap;
@@ -237,22 +237,7 @@ impl Adjacency {
     /// triangle and its triangles form a single fan (the mesh is manifold, so boundary
     /// loops are simple and never touch); the triangles form one edge-connected piece.
     pub fn validate(&self, points: &[Vector2<f64>]) -> Result<(), MeshError> {
-        if points.len() != self.n_nodes {
-            return Err(MeshError::PointCount {
-                expected: self.n_nodes,
-                got: points.len(),
-            });
-        }
-        for (t, &tri) in self.triangles.iter().enumerate() {
-            let [a, b, c] = tri;
-            if orient(&points[a], &points[b], &points[c]) <= 0.0 {
-                return Err(MeshError::NonPositiveArea {
-                    triangle: t,
-                    nodes: tri,
-                    area: signed_area(&points[a], &points[b], &points[c]),
-                });
-            }
-        }
+        super::quality::check_orientation(self.n_nodes, &self.triangles, points)?;
         for (&(a, b), &(t, u)) in &self.edge_map {
             if let Some(u) = u {
                 // Consistently oriented neighbours traverse the shared edge in opposite

@@ -240,11 +240,11 @@ impl Tissue {
 
     /// The first cell-centre triangle with non-positive area at the current positions.
     pub fn inverted_triangle(&self) -> Option<usize> {
-        let x = &self.built.x;
-        self.mesh.triangles().iter().position(|t| {
-            let (a, b, c) = (x[t[0]], x[t[1]], x[t[2]]);
-            (b - a).perp(&(c - a)) <= 0.0
-        })
+        let x = &self.built.x[..self.built.n_cells];
+        match crate::mesh::check_orientation(self.mesh.n_nodes, self.mesh.triangles(), x) {
+            Err(crate::mesh::MeshError::NonPositiveArea { triangle, .. }) => Some(triangle),
+            _ => None,
+        }
     }
 
     /// Area enclosed by the wound's boundary vertices, A(t); zero once closed.
