@@ -111,7 +111,19 @@ fn progress(t_end: f64) -> Box<dyn FnMut(&StepRecord)> {
     }
 }
 
-fn main() -> Result<()> {
+/// Errors are printed as their chain of causes, one line, without a backtrace: they are
+/// messages for the user, not crashes.
+fn main() -> std::process::ExitCode {
+    match run_cli() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_cli() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Config => print!("{}", default_toml()),
