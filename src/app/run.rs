@@ -93,10 +93,6 @@ impl Observer for RunOutputs {
     }
 }
 
-fn measured(path: &str) -> Result<Series, String> {
-    Series::read(path).map_err(|e| e.to_string())
-}
-
 /// Pictures of a finished run: Fig 6-style snapshots, A(t)/A(t_ab) with the measured
 /// curve, and W_E(t). Returns warnings (e.g. a missing data file), never fails the run.
 pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
@@ -140,7 +136,7 @@ pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
         SeriesStyle::Line,
     )];
     if let Some(path) = &config.output.data_file {
-        match measured(path) {
+        match Series::read(path) {
             Ok(s) => {
                 let pts = s
                     .times_s

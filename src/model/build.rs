@@ -73,13 +73,13 @@ impl Built {
         }
     }
 
-    pub fn bodies(&self) -> [&dyn Body; 4] {
-        [&self.nodal, &self.vertex, &self.cells, &self.drag]
-    }
-
-    /// Vertex positions y = N x (triangles first, then boundary vertices).
-    pub fn vertices(&self) -> Vec<Vector2<f64>> {
-        self.interpolation.apply(&self.x)
+    /// The assembler and the element groups it assembles, borrowed apart so that a
+    /// solve can refill the assembler while it reads the groups.
+    pub fn split(&mut self) -> (&mut Assembler, [&dyn Body; 4]) {
+        (
+            &mut self.assembler,
+            [&self.nodal, &self.vertex, &self.cells, &self.drag],
+        )
     }
 }
 

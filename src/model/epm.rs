@@ -61,13 +61,9 @@ fn length_gradient(
 /// Residual at dt = 0 over the free DOFs.
 pub(crate) fn residual(built: &mut Built) -> Result<Vec<f64>, ModelError> {
     let mut r = vec![0.0; built.assembler.dofs().n_free()];
-    let bodies = [
-        &built.nodal as &dyn crate::assembly::Body,
-        &built.vertex,
-        &built.cells,
-        &built.drag,
-    ];
-    built.assembler.residual(&bodies, &built.x, 0.0, &mut r)?;
+    let x = built.x.clone();
+    let (assembler, bodies) = built.split();
+    assembler.residual(&bodies, &x, 0.0, &mut r)?;
     Ok(r)
 }
 

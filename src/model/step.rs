@@ -136,13 +136,14 @@ impl Tissue {
         options: &NewtonOptions,
         linear: &mut LinearSolver,
     ) -> Result<newton::NewtonReport, newton::NewtonError> {
-        let b = &mut self.built;
-        let bodies: [&dyn Body; 4] = [&b.nodal, &b.vertex, &b.cells, &b.drag];
-        let mut sys = ElementSystem::new(&mut b.assembler, &bodies, b.x.clone(), dt);
+        let x = self.built.x.clone();
+        let (assembler, bodies) = self.built.split();
+        let mut sys = ElementSystem::new(assembler, &bodies, x, dt);
         let mut u = sys.unknowns();
         let report = newton::solve(&mut sys, &mut u, options, linear)?;
         sys.assembler.dofs().scatter(&u, &mut sys.positions);
-        b.x = sys.positions;
+        let x = sys.positions;
+        self.built.x = x;
         Ok(report)
     }
 
