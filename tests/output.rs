@@ -17,7 +17,7 @@ mod fixture;
 use fixture::hex_patch;
 
 fn measured_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/wing_disc_wound_area.csv")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/wing_disc_wound_area.csv")
 }
 
 fn scratch(name: &str) -> PathBuf {
