@@ -2,9 +2,11 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use epimech::app::run::run_to_dir;
-use epimech::config::{default_toml, Config};
+use epimech::app::folder::Existing;
+use epimech::app::run::run_to_dir_with;
+use epimech::config::{default_toml, parse_assignment, Config, SizeEstimate};
 use epimech::output::StepRecord;
+use epimech::protocol;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -22,46 +24,72 @@ struct Cli {
     command: Command,
 }
 
+const DATA_HELP: &str = "Measured wound-area series (CSV). Header names carry the units: \
+    time_min or time_s (time after ablation, ≥ 0, increasing), area_percent or area_rel \
+    (area over the area at the first frame after ablation), optionally std_percent or \
+    std_rel; lines starting with # are comments. Example: data/wing_disc_wound_area.csv";
+
+const CONFIG_HELP: &str = "Base configuration (TOML, as `epimech config` prints it); without \
+    it the embedded default (paper Table 1). Relative paths inside it are relative to it";
+
 #[derive(Subcommand)]
 enum Command {
     /// Run the wound protocol: precondition, ablate, recoil, purse string, closure.
     Run {
         /// Configuration file (TOML); without it the embedded default (paper Table 1).
+        /// Relative paths inside it are relative to it.
         config: Option<PathBuf>,
-        /// Output folder.
+        /// Output folder; one that holds an earlier run is refused unless --force.
         #[arg(long, default_value = "out/run")]
         out: PathBuf,
-        /// Override a key, e.g. --set material.k_v=4 (repeatable).
+        /// Override a key, e.g. --set material.k_v=4 (repeatable; all are applied before
+        /// the result is validated; paths are relative to the working directory).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Replace the outputs of an earlier run in --out.
+        #[arg(long)]
+        force: bool,
+        /// Run a tissue above tissue.max_cells (up to the hard limit and the memory of
+        /// this machine).
+        #[arg(long)]
+        allow_large: bool,
+        /// Validate the configuration and the wound against the initial tissue, print the
+        /// size estimate, and stop without running.
+        #[arg(long)]
+        check: bool,
     },
     /// Print the full default configuration, every key commented.
     Config,
     /// Sweep one or two configuration keys; runs in parallel and resumes.
     Sweep {
-        /// Sweep file (TOML).
+        /// Sweep file (TOML, see examples/studies/); relative paths inside it are
+        /// relative to it.
         spec: PathBuf,
+        /// Output folder: a sub-folder per run, sweep.csv and pictures; running the same
+        /// sweep into it again resumes it.
         #[arg(long, default_value = "out/sweep")]
         out: PathBuf,
         /// Worker threads (default: all cores).
         #[arg(long)]
         jobs: Option<usize>,
     },
-    /// Fit the model to a measured wound-area series.
+    /// Fit the model to a measured wound-area series (docs/DATA_LOOP.md).
     Fit {
-        #[arg(long)]
+        #[arg(long, help = DATA_HELP)]
         data: PathBuf,
-        #[arg(long)]
+        #[arg(long, help = CONFIG_HELP)]
         config: Option<PathBuf>,
+        /// Output folder for the fit's table, report and pictures.
         #[arg(long, default_value = "out/fit")]
         out: PathBuf,
     },
-    /// Fit, analyse the residual, try candidate effects and report.
+    /// Fit, analyse the residual, try candidate effects and report (docs/DATA_LOOP.md).
     Diagnose {
-        #[arg(long)]
+        #[arg(long, help = DATA_HELP)]
         data: PathBuf,
-        #[arg(long)]
+        #[arg(long, help = CONFIG_HELP)]
         config: Option<PathBuf>,
+        /// Output folder for the report, tables and pictures.
         #[arg(long, default_value = "out/diagnose")]
         out: PathBuf,
     },
@@ -69,43 +97,84 @@ enum Command {
 
 fn load(config: Option<&PathBuf>, set: &[String]) -> Result<Config> {
     let mut c = match config {
-        Some(p) => Config::from_file(p).with_context(|| format!("reading {}", p.display()))?,
+        // The error names the file already.
+        Some(p) => Config::from_file(p)?,
         None => Config::default(),
     };
-    for s in set {
-        c = c.with_assignment(s).with_context(|| format!("--set {s}"))?;
+    let assignments = set
+        .iter()
+        .map(|s| parse_assignment(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    // All --set are applied before validating, so their order does not matter and only
+    // the final configuration has to be admissible.
+    if !assignments.is_empty() {
+        c = c
+            .with_values(&assignments)
+            .context("the configuration after --set")?;
     }
+    // Paths given on the command line are relative to the working directory.
+    c.resolve_paths(std::path::Path::new(""));
     Ok(c)
 }
 
 fn cancel_flag() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
-    // A second Ctrl-C is not caught, so a stuck run can still be killed.
-    let _ = ctrlc::set_handler(move || f.store(true, Ordering::Relaxed));
+    // The first Ctrl-C asks the run to stop at its next step and keep its outputs; a
+    // second one (a step can take long on a large tissue) ends the program at once.
+    let _ = ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::Relaxed) {
+            eprintln!("second interrupt: stopping now; rows written so far are kept");
+            std::process::exit(130);
+        }
+        eprintln!("interrupt: stopping after the current step (Ctrl-C again to stop now)");
+    });
     flag
 }
 
-fn progress(t_end: f64) -> Box<dyn FnMut(&StepRecord)> {
+/// Progress in every phase: a bar on a terminal, otherwise a line every 300 s of
+/// simulated time and at each change of phase. Preconditioning has its own clock (the
+/// time since it began, as in `timeseries.csv`) and no wound yet.
+fn progress(c: &Config) -> Box<dyn FnMut(&StepRecord)> {
+    let (t_end, pre_max) = (c.protocol.t_end, c.protocol.precondition_max);
+    let describe = move |r: &StepRecord| {
+        if r.phase == "precondition" {
+            format!(
+                "precondition t = {:.0} of at most {:.0} s, W_E = {:.4}",
+                r.time_s, pre_max, r.energy_elastic
+            )
+        } else {
+            format!(
+                "{} t = {:.0} s, A/A_ab = {:.4}, W_E = {:.4}, N_remodel = {}",
+                r.phase, r.time_s, r.wound_area_rel, r.energy_elastic, r.n_remodel
+            )
+        }
+    };
     if std::io::stderr().is_terminal() {
         let bar = ProgressBar::new(t_end as u64);
         bar.set_style(
-            ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {pos}/{len} s")
+            ProgressStyle::with_template("{spinner} [{bar:40}] {msg}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         Box::new(move |r: &StepRecord| {
-            bar.set_message(format!("{} A/A_ab={:.3}", r.phase, r.wound_area_rel));
+            if r.phase == "precondition" {
+                bar.set_length(pre_max.max(1.0) as u64);
+            } else {
+                bar.set_length(t_end.max(1.0) as u64);
+            }
             bar.set_position(r.time_s.max(0.0) as u64);
+            bar.set_message(describe(r));
         })
     } else {
-        let mut last = f64::NEG_INFINITY;
+        let mut last: Option<(String, f64)> = None;
         Box::new(move |r: &StepRecord| {
-            if r.time_s >= last + 300.0 || r.phase == "precondition" && r.time_s == 0.0 {
-                last = r.time_s;
-                eprintln!(
-                    "t = {:8.0} s  {:12}  A/A_ab = {:.4}  W_E = {:.4}  N_remodel = {}",
-                    r.time_s, r.phase, r.wound_area_rel, r.energy_elastic, r.n_remodel
-                );
+            let due = match &last {
+                Some((phase, t)) => *phase != r.phase || r.time_s >= t + 300.0,
+                None => true,
+            };
+            if due {
+                last = Some((r.phase.clone(), r.time_s));
+                eprintln!("{}", describe(r));
             }
         })
     }
@@ -117,10 +186,26 @@ fn main() -> std::process::ExitCode {
     match run_cli() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", message(&e));
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// The chain of causes, each once: our error types (thiserror) print their source in
+/// their own message, so a cause already quoted by the error above it is skipped.
+fn message(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string();
+        if !out.contains(&text) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&text);
+        }
+    }
+    out
 }
 
 fn run_cli() -> Result<()> {
@@ -138,26 +223,68 @@ fn run_cli() -> Result<()> {
             epimech::app::diagnose::run_diagnose(&data, config.as_deref(), &out)
                 .map_err(|e| anyhow::anyhow!(e))?
         }
-        Command::Run { config, out, set } => {
+        Command::Run {
+            config,
+            out,
+            mut set,
+            force,
+            allow_large,
+            check,
+        } => {
+            if allow_large {
+                set.push(format!(
+                    "tissue.max_cells={}",
+                    epimech::config::HARD_MAX_NODES as u64
+                ));
+            }
             let c = load(config.as_ref(), &set)?;
+            if let Some(size) = SizeEstimate::of_config(&c) {
+                eprintln!("size: {size}");
+            }
+            if check {
+                let (centres, tri) = protocol::initial_mesh(&c)?;
+                protocol::check_wound(&c, &centres, &tri)?;
+                println!(
+                    "configuration accepted: {} cells; the wound fits the tissue",
+                    centres.len()
+                );
+                return Ok(());
+            }
             let cancel = cancel_flag();
             let start = std::time::Instant::now();
-            let (s, warnings) = run_to_dir(&c, &out, &cancel, Some(progress(c.protocol.t_end)))?;
+            let existing = if force {
+                Existing::Replace
+            } else {
+                Existing::Refuse
+            };
+            let (s, warnings) = run_to_dir_with(&c, &out, &cancel, Some(progress(&c)), existing)?;
             for w in warnings {
                 eprintln!("warning: {w}");
             }
             println!("outputs in {}", out.display());
             println!("cells: {} ({} ablated)", s.cells, s.ablated_cells);
-            println!(
-                "preconditioning: {:.0} s, strain deviation {:.2e} ({})",
-                s.precondition_time_s,
-                s.precondition_strain_deviation,
-                if s.precondition_converged {
-                    "steady"
-                } else {
-                    "NOT steady"
-                }
-            );
+            if s.steps == 0 || c.protocol.precondition_max == 0.0 {
+                println!("preconditioning: none");
+            } else {
+                println!(
+                    "preconditioning: {:.0} s, strain deviation {:.2e} ({})",
+                    s.precondition_time_s,
+                    s.precondition_strain_deviation,
+                    if s.precondition_converged {
+                        "steady"
+                    } else {
+                        "NOT steady"
+                    }
+                );
+            }
+            if !s.precondition_converged && s.ablated_cells > 0 {
+                eprintln!(
+                    "warning: preconditioning did not reach a steady state within \
+                     protocol.precondition_max = {} s; the wound was made in a tissue that \
+                     was still relaxing (summary.toml: precondition_converged = false)",
+                    c.protocol.precondition_max
+                );
+            }
             println!(
                 "peak recoil: {:.3} at {:.0} s",
                 s.peak_recoil, s.peak_recoil_time_s

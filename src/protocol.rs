@@ -1,8 +1,9 @@
 //! The wound protocol in time (Fig 4): precondition, ablate, recoil, purse string, closure.
 //!
-//! Time is measured from ablation: preconditioning happens at t < 0 (its rows are reported
-//! once it ends, when t = 0 is known), the purse string switches on at t_c = recoil
-//! duration, and the run ends at closure or at `t_end`.
+//! Time is measured from ablation, except during preconditioning, whose rows carry the
+//! time since preconditioning began: its length is known only once it ends, and the rows
+//! are written as they are computed so that a stopped run keeps them. The purse string
+//! switches on at t_c = recoil duration, and the run ends at closure or at `t_end`.
 
 use crate::config::{Config, OuterBoundary, TissueShape};
 use crate::elements::Vector2;
@@ -24,6 +25,15 @@ pub enum RunError {
     Model(#[from] ModelError),
     #[error("output: {0}")]
     Observer(String),
+    /// An energy, residual or area that is not a number: the configuration has no finite
+    /// equilibrium, and every later row would be meaningless.
+    #[error("{quantity} = {value} at t = {time_s} s ({phase}): not finite")]
+    NonFinite {
+        quantity: &'static str,
+        value: f64,
+        time_s: f64,
+        phase: &'static str,
+    },
 }
 
 /// The phases of Fig 4.
@@ -124,6 +134,14 @@ pub fn newton_options(c: &Config) -> NewtonOptions {
 /// The initial tissue of a configuration: cell centres, Delaunay triangulation with the
 /// hull's slivers trimmed, boundary cells dressed.
 pub fn build_tissue(c: &Config) -> Result<Tissue, RunError> {
+    let (centres, tri) = initial_mesh(c)?;
+    Ok(Tissue::new(params(c), centres, tri)?)
+}
+
+/// The cell centres and their trimmed triangulation; with a centres file, its size is
+/// checked before the tissue is dressed with boundary vertices (the allocation that a
+/// point far away would make impossible).
+pub fn initial_mesh(c: &Config) -> Result<(Vec<Vector2<f64>>, Triangulation), RunError> {
     c.validate()?;
     let t = &c.tissue;
     let centres: Vec<Vector2<f64>> = match &t.centres_file {
@@ -135,9 +153,42 @@ pub fn build_tissue(c: &Config) -> Result<Tissue, RunError> {
             }
         },
     };
+    if t.centres_file.is_some() {
+        crate::config::SizeEstimate::new(centres.len() as f64, 0.0, 0.0).check(c)?;
+    }
     let mut tri = Triangulation::delaunay(&centres)?;
     tri.trim_hull(&centres, 4.0)?;
-    Ok(Tissue::new(params(c), centres, tri)?)
+    if t.centres_file.is_some() {
+        let outline: f64 = tri
+            .boundary_loops()?
+            .iter()
+            .flat_map(|l| (0..l.len()).map(|k| (l[k], l[(k + 1) % l.len()])))
+            .map(|(a, b)| (centres[a] - centres[b]).norm())
+            .sum();
+        let arc_density = t.boundary_arc_vertices / t.cell_size;
+        crate::config::SizeEstimate::new(centres.len() as f64, outline, arc_density).check(c)?;
+    }
+    Ok((centres, tri))
+}
+
+/// Refuses a wound that the actual tissue cannot take before preconditioning: the same
+/// ablation (the surgery, which is where such wounds fail) on a throw-away copy of the
+/// initial tissue. Preconditioning moves centres little, so the cells inside the circle
+/// are the same; a convergence failure later is the run's, not the wound's.
+pub fn check_wound(
+    c: &Config,
+    centres: &[Vector2<f64>],
+    tri: &Triangulation,
+) -> Result<(), RunError> {
+    let w = &c.wound;
+    let refuse = |e: &dyn std::fmt::Display| {
+        RunError::Config(crate::config::ConfigError::invalid_wound(w, e.to_string()))
+    };
+    let mut trial = Tissue::new(params(c), centres.to_vec(), tri.clone())?;
+    trial
+        .ablate(Vector2::new(w.centre[0], w.centre[1]), w.radius)
+        .map_err(|e| refuse(&e))?;
+    Ok(())
 }
 
 /// Contractility of the purse string at time t after ablation (None before t_c).
@@ -176,15 +227,35 @@ impl Runner<'_> {
     ) -> Result<StepRecord, RunError> {
         let (we, wa) = self.tissue.energies()?;
         let a = self.tissue.wound_area();
+        let rel = if self.a_ab > 0.0 {
+            a / self.a_ab
+        } else {
+            f64::NAN
+        };
+        let mut checked = vec![
+            ("energy_elastic", we),
+            ("energy_area", wa),
+            ("residual_norm", res),
+            ("wound_area", a),
+            ("max_area_change", self.tissue.max_area_change()),
+        ];
+        // Before ablation there is no wound to normalise by: NaN there means "none".
+        if phase != Phase::Precondition {
+            checked.push(("wound_area_rel", rel));
+        }
+        if let Some(&(quantity, value)) = checked.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(RunError::NonFinite {
+                quantity,
+                value,
+                time_s: time,
+                phase: phase.name(),
+            });
+        }
         Ok(StepRecord {
             time_s: time,
             phase: phase.name().to_owned(),
             wound_area: a,
-            wound_area_rel: if self.a_ab > 0.0 {
-                a / self.a_ab
-            } else {
-                f64::NAN
-            },
+            wound_area_rel: rel,
             energy_total: we + wa,
             energy_elastic: we,
             energy_area: wa,
@@ -222,7 +293,9 @@ pub fn run(
     observer: &mut dyn Observer,
     cancel: &AtomicBool,
 ) -> Result<Summary, RunError> {
-    let tissue = build_tissue(config)?;
+    let (centres, tri) = initial_mesh(config)?;
+    check_wound(config, &centres, &tri)?;
+    let tissue = Tissue::new(params(config), centres, tri)?;
     let mut r = Runner {
         c: config,
         summary: Summary {
@@ -237,6 +310,9 @@ pub fn run(
     match run_phases(&mut r, observer, cancel) {
         Ok(()) => {}
         Err(RunError::Model(e)) => {
+            r.summary.stop_reason = format!("stopped: {e}");
+        }
+        Err(e @ RunError::NonFinite { .. }) => {
             r.summary.stop_reason = format!("stopped: {e}");
         }
         Err(e) => return Err(e),
@@ -261,15 +337,9 @@ fn run_phases(r: &mut Runner, obs: &mut dyn Observer, cancel: &AtomicBool) -> Re
     // Preconditioning: steps of precondition_dt until every strain is within the tolerance
     // of its contractility, then one relaxation time of the vertex network at the recoil
     // step, so that ablation starts from a state that is steady at the Δt used after it.
-    let mut pre = Vec::new();
     let mut t = 0.0;
-    let outcome = precondition(r, cancel, &mut pre, &mut t);
+    let outcome = precondition(r, obs, cancel, &mut t);
     r.summary.precondition_time_s = t;
-    // Rows are written even when preconditioning failed, so nothing computed is lost.
-    for mut rec in pre {
-        rec.time_s -= t;
-        emit(obs, &rec, &r.tissue)?;
-    }
     outcome?;
     if !r.summary.stop_reason.is_empty() {
         return Ok(());
@@ -354,8 +424,8 @@ fn run_phases(r: &mut Runner, obs: &mut dyn Observer, cancel: &AtomicBool) -> Re
 /// that ablation starts from a state that is steady at the Δt used after it.
 fn precondition(
     r: &mut Runner,
+    obs: &mut dyn Observer,
     cancel: &AtomicBool,
-    pre: &mut Vec<StepRecord>,
     t: &mut f64,
 ) -> Result<(), RunError> {
     let p = &r.c.protocol;
@@ -374,7 +444,8 @@ fn precondition(
         *t += dt;
         // The connectivity follows the GDT at every step (Fig 1), also before ablation.
         r.tissue.remodel()?;
-        pre.push(r.record(*t, Phase::Precondition, s.newton_iterations, s.residual, dt)?);
+        let rec = r.record(*t, Phase::Precondition, s.newton_iterations, s.residual, dt)?;
+        obs.record(&rec, &r.tissue).map_err(RunError::Observer)?;
         let dev = r.tissue.max_strain_deviation();
         r.summary.precondition_strain_deviation = dev;
         match settled_from {

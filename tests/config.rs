@@ -22,6 +22,7 @@ fn table1() -> Config {
             seed: 1,
             centres_file: None,
             boundary_arc_vertices: 1.0,
+            max_cells: 20_000,
         },
         material: MaterialConfig {
             k_d: 0.2,
@@ -63,7 +64,7 @@ fn table1() -> Config {
             snapshot_every: 30,
             vtk: true,
             pictures: true,
-            data_file: Some("../shared/data/wing_disc_wound_area.csv".to_owned()),
+            data_file: Some(epimech::config::DEFAULT_DATA_FILE.to_owned()),
         },
         effects: EffectsConfig {
             purse_ramp_time: 0.0,

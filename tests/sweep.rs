@@ -154,7 +154,7 @@ fn a_resumed_sweep_reruns_nothing() {
             60.0,
             "[[parameter]]\nkey = \"material.eps_w\"\nvalues = [1.8, 2.4]\n",
         )
-        .replace("rings = 4", "rings = 4\njitter = 0.05"),
+        .replace("rings = 4", "rings = 4\nseed = 7"),
     )
     .unwrap();
     let third = run_sweep_spec(&changed, &out, &opts).unwrap();

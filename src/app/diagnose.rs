@@ -5,7 +5,7 @@ mod report;
 use super::JobError;
 use crate::config::Config;
 use crate::data::Series;
-use crate::fit::selection::{fit_base, fit_config, LoopOptions};
+use crate::fit::selection::{check_data, fit_base, fit_config, max_parameters, LoopOptions};
 use crate::fit::{diagnose, Objective, SimCache};
 use std::path::Path;
 use std::time::Instant;
@@ -21,13 +21,20 @@ fn inputs(data: &Path, config: Option<&Path>) -> Result<(Series, Config), JobErr
     Ok((series, config))
 }
 
+/// The output folder, with its path in the error (`create_dir_all` names none).
+fn create_out(out: &Path) -> Result<(), JobError> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| format!("cannot create the output folder {}: {e}", out.display()).into())
+}
+
 /// Fits the base model to `data` and reports the residual: `out/fit.md`, `out/fit.csv`
 /// and the picture `out/fit_base.{svg,png}`.
 pub fn run_fit(data: &Path, config: Option<&Path>, out: &Path) -> Result<(), JobError> {
     let (series, config) = inputs(data, config)?;
-    std::fs::create_dir_all(out)?;
-    let wall = Instant::now();
     let opts = LoopOptions::shipped();
+    check_data(&series, opts.base.len())?;
+    create_out(out)?;
+    let wall = Instant::now();
     let obj = Objective::new(fit_config(&config, &series, &opts), series, opts.noise);
     let cache = SimCache::default();
     let base = fit_base(&obj, &cache, &opts);
@@ -51,8 +58,10 @@ pub fn run_fit(data: &Path, config: Option<&Path>, out: &Path) -> Result<(), Job
 /// `out/report.md` and pictures.
 pub fn run_diagnose(data: &Path, config: Option<&Path>, out: &Path) -> Result<(), JobError> {
     let (series, config) = inputs(data, config)?;
-    std::fs::create_dir_all(out)?;
-    let d = diagnose(&series, &config, &LoopOptions::shipped());
+    let opts = LoopOptions::shipped();
+    check_data(&series, max_parameters(&opts))?;
+    create_out(out)?;
+    let d = diagnose(&series, &config, &opts);
     write_diagnosis(&d, &config, out)?;
     println!("{}", report::verdict_text(&d));
     println!(

@@ -2,6 +2,7 @@
 //! call them: a wound run with its outputs, parameter sweeps, and the data loop.
 
 pub mod diagnose;
+pub mod folder;
 pub mod run;
 pub mod sweep;
 

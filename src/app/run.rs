@@ -1,5 +1,6 @@
 //! `epimech run`: the wound protocol with time series, VTK snapshots and pictures.
 
+use super::folder::{claim, Existing};
 use crate::config::Config;
 use crate::data::Series;
 use crate::model::Tissue;
@@ -184,13 +185,27 @@ pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
 }
 
 /// Runs `config` into `dir` with every output; returns the summary and any warnings.
+/// A folder holding an earlier run is refused (see [`run_to_dir_with`]).
 pub fn run_to_dir(
     config: &Config,
     dir: &Path,
     cancel: &AtomicBool,
     progress: Option<Progress>,
 ) -> Result<(Summary, Vec<String>), RunError> {
+    run_to_dir_with(config, dir, cancel, progress, Existing::Refuse)
+}
+
+/// [`run_to_dir`], with what to do about an earlier run in `dir`. The run holds the
+/// folder's lock until it returns.
+pub fn run_to_dir_with(
+    config: &Config,
+    dir: &Path,
+    cancel: &AtomicBool,
+    progress: Option<Progress>,
+    existing: Existing,
+) -> Result<(Summary, Vec<String>), RunError> {
     let start = Instant::now();
+    let _lock = claim(dir, existing).map_err(RunError::Observer)?;
     let mut out = RunOutputs::new(dir, config)?;
     out.progress = progress;
     std::fs::write(dir.join("config.toml"), config.to_commented_toml())

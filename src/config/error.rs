@@ -64,6 +64,21 @@ impl ConfigError {
         }
     }
 
+    /// A wound the actual tissue cannot take, with the model's reason.
+    pub fn invalid_wound(w: &crate::config::WoundConfig, reason: String) -> Self {
+        use crate::config::template::render_float;
+        ConfigError::Invalid {
+            key: "wound".to_owned(),
+            value: format!(
+                "{{ centre = [{}, {}], radius = {} }}",
+                render_float(w.centre[0]),
+                render_float(w.centre[1]),
+                render_float(w.radius)
+            ),
+            reason: format!("does not fit the tissue (tried before preconditioning): {reason}"),
+        }
+    }
+
     pub(crate) fn invalid(key: &str, value: impl Into<String>, reason: impl Into<String>) -> Self {
         ConfigError::Invalid {
             key: key.to_owned(),

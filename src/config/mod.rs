@@ -7,19 +7,37 @@
 //!
 //! Optional paths are TOML strings in which `""` means "none": TOML has no null, and an
 //! absent key means "default", which for `output.data_file` is a path.
+//!
+//! One rule for relative paths: they are relative to the file that names them. A
+//! configuration file's `tissue.centres_file` and `output.data_file` are relative to that
+//! file ([`Config::from_file`]), a sweep's `base_file`, `[base]` paths and swept path
+//! values to the sweep file, and `--set` values to the working directory (the command
+//! line names them). Loading makes them absolute, so the `config.toml` a run writes
+//! into its folder reads back the same files from anywhere. The embedded default
+//! ([`DEFAULT_DATA_FILE`]) is the project's own `data/` file, located at compile time.
 
 mod error;
+mod size;
 mod sweep;
 mod template;
 mod validate;
 
 pub use error::ConfigError;
+pub use size::{SizeEstimate, BYTES_PER_NODE, DEFAULT_MAX_CELLS, HARD_MAX_NODES};
 pub use sweep::{describe_assignments, SweepParam, SweepRun, SweepSpec};
 pub use template::default_toml;
 pub use validate::TissueExtent;
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The measured series shipped with the project (`data/README.md`), by absolute path
+/// fixed at compile time, so that the default run finds it from any working directory.
+pub const DEFAULT_DATA_FILE: &str =
+    concat!(env!("CARGO_MANIFEST_DIR"), "/data/wing_disc_wound_area.csv");
+
+/// The keys whose values are paths, resolved by [`Config::resolve_paths`].
+pub const PATH_KEYS: [&str; 2] = ["tissue.centres_file", "output.data_file"];
 
 /// Everything a run needs besides the measured data.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -71,6 +89,9 @@ pub struct TissueConfig {
     pub centres_file: Option<String>,
     /// Appendix A parameter α: secondary boundary vertices per unit arc length [1/length].
     pub boundary_arc_vertices: f64,
+    /// Refuse a tissue with more cells (or boundary vertices) than this: a typo must not
+    /// cost hours and gigabytes. Raise it to run a large tissue on purpose.
+    pub max_cells: usize,
 }
 
 impl Default for TissueConfig {
@@ -85,6 +106,7 @@ impl Default for TissueConfig {
             seed: 1,
             centres_file: None,
             boundary_arc_vertices: 1.0,
+            max_cells: DEFAULT_MAX_CELLS,
         }
     }
 }
@@ -136,6 +158,7 @@ impl Default for MaterialConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct WoundConfig {
     /// Centre of the circle [length].
+    #[serde(deserialize_with = "exactly_two")]
     pub centre: [f64; 2],
     /// Radius of the circle [length]; 1.5 takes the centre cell and its first ring.
     pub radius: f64,
@@ -258,7 +281,7 @@ impl Default for OutputConfig {
             snapshot_every: 30,
             vtk: true,
             pictures: true,
-            data_file: Some("../shared/data/wing_disc_wound_area.csv".to_owned()),
+            data_file: Some(DEFAULT_DATA_FILE.to_owned()),
         }
     }
 }
@@ -309,10 +332,23 @@ impl Config {
             path: path.to_owned(),
             source,
         })?;
-        Config::from_toml_str(&text).map_err(|e| ConfigError::File {
+        let mut config = Config::from_toml_str(&text).map_err(|e| ConfigError::File {
             path: path.to_owned(),
             source: Box::new(e),
-        })
+        })?;
+        config.resolve_paths(path.parent().unwrap_or(Path::new("")));
+        Ok(config)
+    }
+
+    /// Makes every relative path absolute, taking it relative to `base` (the directory
+    /// of the file that named it, `""` for the working directory).
+    pub fn resolve_paths(&mut self, base: &Path) {
+        for p in [&mut self.tissue.centres_file, &mut self.output.data_file]
+            .into_iter()
+            .flatten()
+        {
+            *p = resolve_path(base, p);
+        }
     }
 
     /// The configuration as plain TOML (no comments); parses back to `self`.
@@ -371,6 +407,16 @@ impl Config {
         let (key, value) = parse_assignment(assignment)?;
         self.with_value(&key, value)
     }
+}
+
+/// `path` made absolute relative to `base`; unchanged if already absolute, or if the
+/// working directory is unknown (then it stays relative to it, which is what it meant).
+pub fn resolve_path(base: &Path, path: &str) -> String {
+    let joined = base.join(path);
+    std::path::absolute(&joined)
+        .unwrap_or(joined)
+        .to_string_lossy()
+        .into_owned()
 }
 
 /// Splits `key=value` into the key and its TOML value (see [`Config::with_assignment`]).
@@ -441,6 +487,18 @@ fn leaf_keys(root: &toml::Value) -> Vec<String> {
     // toml's map order depends on its `preserve_order` feature; sort for determinism.
     keys.sort();
     keys
+}
+
+/// `[x, y]`, refusing any other number of values: serde's fixed-size arrays ignore
+/// trailing elements, which would drop a third coordinate without a word.
+fn exactly_two<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    <[f64; 2]>::try_from(v.as_slice()).map_err(|_| {
+        serde::de::Error::custom(format!(
+            "expected 2 values [x, y], found {}: {v:?}",
+            v.len()
+        ))
+    })
 }
 
 /// `Option<String>` as a TOML string where `""` is `None`, so that `None` survives a

@@ -2,7 +2,7 @@
 //! expanded into the validated configurations of their cartesian product.
 
 use super::template::render_value;
-use super::{check_key, Config, ConfigError};
+use super::{check_key, resolve_path, Config, ConfigError, PATH_KEYS};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -52,6 +52,15 @@ pub fn describe_assignments(assignments: &[(String, toml::Value)]) -> String {
     parts.join(", ")
 }
 
+/// Equal as configuration values: `1` and `1.0` set a float key to the same number.
+fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
+    use toml::Value::{Float, Integer};
+    match (a, b) {
+        (Integer(i), Float(f)) | (Float(f), Integer(i)) => *i as f64 == *f,
+        _ => a == b,
+    }
+}
+
 impl SweepSpec {
     /// Parses a sweep and checks its structure (not yet the configurations of its runs).
     pub fn from_toml_str(s: &str) -> Result<SweepSpec, ConfigError> {
@@ -71,9 +80,23 @@ impl SweepSpec {
             path: path.to_owned(),
             source: Box::new(e),
         })?;
-        if let (Some(base), Some(dir)) = (&spec.base, path.parent()) {
-            if Path::new(base).is_relative() {
-                spec.base = Some(dir.join(base).to_string_lossy().into_owned());
+        // Paths are relative to the file that names them: here, the sweep file.
+        let dir = path.parent().unwrap_or(Path::new(""));
+        if let Some(base) = &spec.base {
+            spec.base = Some(resolve_path(dir, base));
+        }
+        if let Some(inline) = spec.base_inline.as_mut() {
+            inline.resolve_paths(dir);
+        }
+        for p in spec.parameters.iter_mut() {
+            if PATH_KEYS.contains(&p.key.as_str()) {
+                for v in p.values.iter_mut() {
+                    if let toml::Value::String(s) = v {
+                        if !s.is_empty() {
+                            *s = resolve_path(dir, s);
+                        }
+                    }
+                }
             }
         }
         Ok(spec)
@@ -106,7 +129,7 @@ impl SweepSpec {
                 return err(format!("parameter {} has an empty list of values", p.key));
             }
             for (j, v) in p.values.iter().enumerate() {
-                if p.values[..j].contains(v) {
+                if p.values[..j].iter().any(|w| same_value(v, w)) {
                     return err(format!(
                         "parameter {} repeats the value {}",
                         p.key,

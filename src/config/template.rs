@@ -50,12 +50,20 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     ("tissue.seed", "Seed of the jitter random-number generator."),
     (
         "tissue.centres_file",
-        "CSV of cell centres, columns x,y [length]; overrides shape. \"\" = none.",
+        "CSV of cell centres, columns x,y [length]; overrides shape. \"\" = none.\n\
+         A relative path is relative to the file that names it.",
     ),
     (
         "tissue.boundary_arc_vertices",
         "α of Appendix A: secondary vertices per unit arc length of a curved boundary cell\n\
          [1/length], ≥ 0.",
+    ),
+    (
+        "tissue.max_cells",
+        "Refuse a tissue with more cells or boundary vertices than this, ≥ 1 (a guard against\n\
+         a typo costing hours and gigabytes; ~20 kB of memory per cell). Raise it, or pass\n\
+         --allow-large, to run a larger tissue; 2·10⁶ nodes or the machine's memory is the\n\
+         hard limit.",
     ),
     (
         "material.k_d",
@@ -168,7 +176,8 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "output.data_file",
         "Measured A(t) overlaid on the A(t) plot (CSV time_min, area_percent); \"\" = none.\n\
-         A missing file gives a warning, not a failure.",
+         Default: the project's data/wing_disc_wound_area.csv. A relative path is relative\n\
+         to the file that names it. A missing file gives a warning, not a failure.",
     ),
     (
         "effects.purse_ramp_time",

@@ -9,6 +9,20 @@ use crate::config::template::render_float;
 
 type Check = Result<(), ConfigError>;
 
+/// Largest `tissue.jitter` with which the default protocol is known to run through
+/// preconditioning; raise it once disordered lattices work (the robustness issue).
+pub const JITTER_WORKS_UP_TO: f64 = 0.0;
+
+/// Upper bounds of the Newton tolerances: above them a "converged" step can be far from
+/// equilibrium (`solver.abs_tol = 10` leaves the wound where it was).
+pub const MAX_REL_TOL: f64 = 1e-3;
+pub const MAX_ABS_TOL: f64 = 1e-4;
+pub const MAX_INCREMENT_TOL: f64 = 1e-3;
+/// Beyond these the counts buy nothing but time (2⁻⁶⁰ of a step, 2⁻³⁰ of Δt).
+pub const MAX_ITERATIONS: usize = 1000;
+pub const MAX_LINE_SEARCH_STEPS: usize = 60;
+pub const MAX_DT_CUTS: usize = 30;
+
 fn finite(key: &str, v: f64) -> Check {
     if v.is_finite() {
         Ok(())
@@ -72,6 +86,49 @@ fn count_at_least(key: &str, v: usize, lo: usize) -> Check {
             v.to_string(),
             format!("must be ≥ {lo}"),
         ))
+    }
+}
+
+/// lo ≤ v ≤ hi.
+fn at_most(key: &str, v: f64, lo: f64, hi: f64) -> Check {
+    at_least(key, v, lo)?;
+    if v <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            render_float(v),
+            format!("must be ≤ {}", render_float(hi)),
+        ))
+    }
+}
+
+fn count_at_most(key: &str, v: usize, hi: usize) -> Check {
+    if v <= hi {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            key,
+            v.to_string(),
+            format!("must be ≤ {hi}"),
+        ))
+    }
+}
+
+/// A step may not be longer than the phase it steps through: one recoil step of 240 s
+/// takes A/A(t_ab) from 1.0 to 0.19, and the step is otherwise silently cut.
+fn step_fits(key: &str, dt: f64, phase_key: &str, phase: f64) -> Check {
+    if phase > 0.0 && dt > phase {
+        Err(ConfigError::invalid(
+            key,
+            render_float(dt),
+            format!(
+                "is longer than its phase, {phase_key} = {}",
+                render_float(phase)
+            ),
+        ))
+    } else {
+        Ok(())
     }
 }
 
@@ -181,12 +238,25 @@ impl TissueConfig {
         count_at_least("tissue.ny", self.ny, 2)?;
         above("tissue.cell_size", self.cell_size, 0.0)?;
         between("tissue.jitter", self.jitter, 0.0, 0.5, true)?;
+        if self.jitter > JITTER_WORKS_UP_TO {
+            return Err(ConfigError::invalid(
+                "tissue.jitter",
+                render_float(self.jitter),
+                format!(
+                    "is refused: only jitter ≤ {} works at present (0.01, 0.03, 0.05, 0.1, \
+                     0.3 and 0.49 all fail in preconditioning with a triangle turned inside \
+                     out; docs/MODEL.md)",
+                    render_float(JITTER_WORKS_UP_TO)
+                ),
+            ));
+        }
         path("tissue.centres_file", &self.centres_file)?;
         at_least(
             "tissue.boundary_arc_vertices",
             self.boundary_arc_vertices,
             0.0,
-        )
+        )?;
+        count_at_least("tissue.max_cells", self.max_cells, 1)
     }
 }
 
@@ -250,6 +320,25 @@ impl ProtocolConfig {
                 ),
             ));
         }
+        step_fits(
+            "protocol.precondition_dt",
+            self.precondition_dt,
+            "protocol.precondition_max",
+            self.precondition_max,
+        )?;
+        step_fits(
+            "protocol.recoil_dt",
+            self.recoil_dt,
+            "protocol.recoil_duration",
+            self.recoil_duration,
+        )?;
+        step_fits(
+            "protocol.closure_dt",
+            self.closure_dt,
+            "protocol.t_end − protocol.recoil_duration",
+            self.t_end - self.recoil_duration,
+        )?;
+        count_at_most("protocol.max_dt_cuts", self.max_dt_cuts, MAX_DT_CUTS)?;
         between(
             "protocol.closure_fraction",
             self.closure_fraction,
@@ -262,8 +351,8 @@ impl ProtocolConfig {
 
 impl SolverConfig {
     fn validate(&self) -> Check {
-        between("solver.rel_tol", self.rel_tol, 0.0, 1.0, true)?;
-        at_least("solver.abs_tol", self.abs_tol, 0.0)?;
+        at_most("solver.rel_tol", self.rel_tol, 0.0, MAX_REL_TOL)?;
+        at_most("solver.abs_tol", self.abs_tol, 0.0, MAX_ABS_TOL)?;
         if self.rel_tol == 0.0 && self.abs_tol == 0.0 {
             return Err(ConfigError::invalid(
                 "solver.abs_tol",
@@ -271,8 +360,19 @@ impl SolverConfig {
                 "and solver.rel_tol = 0.0 leave Newton no way to converge",
             ));
         }
-        at_least("solver.increment_tol", self.increment_tol, 0.0)?;
-        count_at_least("solver.max_iterations", self.max_iterations, 1)
+        at_most(
+            "solver.increment_tol",
+            self.increment_tol,
+            0.0,
+            MAX_INCREMENT_TOL,
+        )?;
+        count_at_least("solver.max_iterations", self.max_iterations, 1)?;
+        count_at_most("solver.max_iterations", self.max_iterations, MAX_ITERATIONS)?;
+        count_at_most(
+            "solver.line_search_steps",
+            self.line_search_steps,
+            MAX_LINE_SEARCH_STEPS,
+        )
     }
 }
 
@@ -300,6 +400,10 @@ impl Config {
     /// [`TissueExtent::check_wound`] once the centres are read).
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.tissue.validate()?;
+        // Before anything is generated: a size typo must be refused, not allocated.
+        if let Some(size) = super::SizeEstimate::of_config(self) {
+            size.check(self)?;
+        }
         self.material.validate()?;
         self.wound.validate()?;
         if let Some(extent) = self.tissue.extent() {
@@ -320,6 +424,7 @@ impl Config {
             ("tissue.rings", self.tissue.rings as u64),
             ("tissue.nx", self.tissue.nx as u64),
             ("tissue.ny", self.tissue.ny as u64),
+            ("tissue.max_cells", self.tissue.max_cells as u64),
             ("protocol.max_dt_cuts", self.protocol.max_dt_cuts as u64),
             ("solver.max_iterations", self.solver.max_iterations as u64),
             (

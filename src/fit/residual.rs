@@ -24,6 +24,8 @@ pub struct PhaseError {
     pub chi2_share: f64,
     /// Mean signed error (model − data) [%]: the direction of the misfit.
     pub bias_percent: f64,
+    /// Frames in this phase; the figures above mean nothing when it is 0.
+    pub frames: usize,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -100,6 +102,7 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
                 max_percent: maxabs(&errs),
                 chi2_share: if chi2 > 0.0 { c / chi2 } else { 0.0 },
                 bias_percent: f.iter().sum::<f64>() / f.len().max(1) as f64,
+                frames: idx.len(),
             }
         })
         .collect();

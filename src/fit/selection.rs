@@ -270,3 +270,50 @@ pub fn select(base: &ModelFit, candidates: &[ModelFit], delta_bic: f64) -> Verdi
         _ => Verdict::NoCandidate,
     }
 }
+
+/// Refuses a series the loop cannot use, before any simulation: frames before ablation
+/// (the first frame is the reference A(t_ab)), a reference area that is not positive, and
+/// fewer residuals (every frame after the first) than the `k` fitted parameters plus
+/// one, since χ²/(n − k) and the residual tests need a positive number of degrees of
+/// freedom (and the Jacobian's SVD a non-empty matrix).
+pub fn check_data(data: &Series, k: usize) -> Result<(), String> {
+    let src = &data.source;
+    let Some(&t0) = data.times_s.first() else {
+        return Err(format!("{src}: no frames"));
+    };
+    if t0 < 0.0 {
+        return Err(format!(
+            "{src}: the first frame is at {} min, before ablation; times are after \
+             ablation (≥ 0), and the first frame is the reference area A(t_ab)",
+            t0 / 60.0
+        ));
+    }
+    if data.values[0] <= 0.0 {
+        return Err(format!(
+            "{src}: the first frame's area is {} %, but every frame is compared relative \
+             to it; it must be > 0",
+            100.0 * data.values[0]
+        ));
+    }
+    let n = data.times_s.len() - 1;
+    if n <= k {
+        return Err(format!(
+            "{src}: {} frames give n = {n} residuals (the first frame is the reference) for \
+             k = {k} fitted parameters; the fit needs n > k, i.e. at least {} frames",
+            data.times_s.len(),
+            k + 2
+        ));
+    }
+    Ok(())
+}
+
+/// The most parameters any fit of the loop has: the base, plus the largest candidate.
+pub fn max_parameters(opts: &LoopOptions) -> usize {
+    opts.base.len()
+        + opts
+            .candidates
+            .iter()
+            .map(|c| c.params.len())
+            .max()
+            .unwrap_or(0)
+}

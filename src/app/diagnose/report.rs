@@ -148,7 +148,8 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
         st.chi2,
         st.n,
         m.k,
-        st.chi2 / (st.n as f64 - m.k as f64).max(1.0),
+        // check_data guarantees n > k.
+        st.chi2 / (st.n as f64 - m.k as f64),
         m.aic,
         m.bic,
         st.rms_percent,
@@ -169,6 +170,10 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
         "| phase | RMS [%] | max [%] | mean model − data [%] | share of χ² |\n|---|---|---|---|---|"
     );
     for p in &st.phases {
+        if p.frames == 0 {
+            let _ = writeln!(s, "| {} | no frames | | | |", p.name);
+            continue;
+        }
         let _ = writeln!(
             s,
             "| {} | {:.2} | {:.2} | {:+.2} | {:.0} % |",
@@ -351,6 +356,10 @@ pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(),
             c.name, d.base.stats.rms_percent, c.stats.rms_percent, d.base.stats.max_percent, c.stats.max_percent
         );
         for (a, b) in d.base.stats.phases.iter().zip(&c.stats.phases) {
+            if a.frames == 0 {
+                let _ = writeln!(s, "| {} RMS [%] | no frames | no frames |", a.name);
+                continue;
+            }
             let _ = writeln!(
                 s,
                 "| {} RMS [%] | {:.2} | {:.2} |",

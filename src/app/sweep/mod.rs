@@ -20,7 +20,8 @@ mod table;
 pub use plots::write_pictures;
 pub use table::{dir_name, read_back, value_number, value_text, RunResult, Status, SweepRow};
 
-use super::run::run_to_dir;
+use super::folder::Existing;
+use super::run::run_to_dir_with;
 use super::JobError;
 use crate::config::{describe_assignments, Config, SweepSpec};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -115,18 +116,30 @@ pub fn run_sweep(spec: &Path, out: &Path, jobs: Option<usize>) -> Result<(), Job
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
+    let reused = report.rows.iter().filter(|r| r.reused).count();
+    let not_started = report.rows.len() - report.ran - reused;
     println!(
-        "sweep {}: {} runs ({} computed, {} read back, {} failed) in {:.1} s; results in {}",
+        "sweep {}: {} runs ({} computed, {} read back, {} not run; {} failed) in {:.1} s; \
+         results in {}",
         spec.name,
         report.rows.len(),
         report.ran,
-        report.rows.len() - report.ran,
+        reused,
+        not_started,
         report.failed(),
         report.wall_s,
         out.join("sweep.csv").display()
     );
     if report.interrupted {
         return Err("sweep interrupted; run the same command again to resume".into());
+    }
+    if report.failed() == report.rows.len() {
+        return Err(format!(
+            "every run of the sweep failed ({} runs); see the reasons in {}",
+            report.rows.len(),
+            out.join("sweep.csv").display()
+        )
+        .into());
     }
     Ok(())
 }
@@ -172,7 +185,7 @@ pub fn run_sweep_spec(
     table::write_csv(&out.join("sweep.csv"), &keys, &rows)?;
     let warnings = write_pictures(out, &keys, &rows);
     Ok(SweepReport {
-        ran: rows.iter().filter(|r| !r.reused).count(),
+        ran: rows.iter().filter(|r| r.started).count(),
         interrupted: cancel.load(Ordering::Relaxed),
         rows,
         wall_s: start.elapsed().as_secs_f64(),
@@ -198,6 +211,7 @@ fn run_member(
         result: None,
         wall_s: 0.0,
         reused: false,
+        started: false,
     };
     let config = match config {
         Ok(c) => c,
@@ -220,10 +234,12 @@ fn run_member(
         return row;
     }
     let start = Instant::now();
+    row.started = true;
     // A panic inside one run (a model bug met at some corner of the grid) must not take
     // the other runs down with it.
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_to_dir(config, &dir, cancel, None)
+        // The sweep owns its members' folders: one that is not reusable is redone.
+        run_to_dir_with(config, &dir, cancel, None, Existing::Replace)
     }));
     row.wall_s = start.elapsed().as_secs_f64();
     match outcome {

@@ -108,6 +108,9 @@ pub struct SweepRow {
     pub wall_s: f64,
     /// Read back from an earlier pass rather than run.
     pub reused: bool,
+    /// Started in this pass (false when read back, invalid, or not started because the
+    /// sweep was interrupted).
+    pub started: bool,
 }
 
 impl SweepRow {

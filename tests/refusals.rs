@@ -1,0 +1,311 @@
+//! Issue 9: every input found on a fresh clone to panic, abort, run for nothing or give a
+//! wrong answer is refused before the run starts, naming the key and the value; the
+//! project's data are its own.
+
+use epimech::config::{Config, SweepSpec, DEFAULT_DATA_FILE};
+use epimech::data::Series;
+use epimech::fit::selection::{check_data, max_parameters, LoopOptions};
+use epimech::protocol::{run, Collect, RunError};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("refusals-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The error of setting `assignments` on the default, which must name `key` and `value`.
+fn refused(assignments: &[(&str, toml::Value)], key: &str, value: &str) -> String {
+    let a: Vec<(String, toml::Value)> = assignments
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.clone()))
+        .collect();
+    let msg = Config::default()
+        .with_values(&a)
+        .expect_err("must be refused")
+        .to_string();
+    assert!(
+        msg.contains(key) && msg.contains(value),
+        "`{msg}` should name {key} and {value}"
+    );
+    msg
+}
+
+/// The run of `c` must fail before its first row, with a message naming `what`.
+fn refused_before_running(c: &Config, what: &[&str]) -> String {
+    let mut obs = Collect::default();
+    let e = run(c, &mut obs, &AtomicBool::new(false)).expect_err("must be refused");
+    assert!(obs.0.is_empty(), "{} rows were computed first", obs.0.len());
+    let msg = e.to_string();
+    for w in what {
+        assert!(msg.contains(w), "`{msg}` should name {w}");
+    }
+    msg
+}
+
+#[test]
+fn the_measured_data_are_in_the_project() {
+    let default = Config::default().output.data_file.unwrap();
+    assert_eq!(default, DEFAULT_DATA_FILE);
+    let path = Path::new(&default);
+    assert!(path.starts_with(env!("CARGO_MANIFEST_DIR")), "{default}");
+    let s = Series::read(path).unwrap();
+    assert_eq!(s.len(), 21);
+    let readme = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/README.md");
+    let text = std::fs::read_to_string(readme).unwrap();
+    assert!(text.contains("wing_disc_wound_area.csv") && text.contains("MIT"));
+}
+
+#[test]
+fn paths_are_relative_to_the_file_that_names_them() {
+    let dir = scratch("paths");
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    std::fs::write(
+        dir.join("sub/base.toml"),
+        "[output]\ndata_file = \"d.csv\"\n[tissue]\ncentres_file = \"../c.csv\"\n",
+    )
+    .unwrap();
+    let c = Config::from_file(dir.join("sub/base.toml")).unwrap();
+    let abs = |p: &Path| std::path::absolute(p).unwrap();
+    assert_eq!(
+        Path::new(c.output.data_file.as_deref().unwrap()),
+        abs(&dir.join("sub/d.csv"))
+    );
+    assert_eq!(
+        Path::new(c.tissue.centres_file.as_deref().unwrap()),
+        abs(&dir.join("sub/../c.csv"))
+    );
+    // An absent data_file keeps the project's file, whatever the file's folder.
+    std::fs::write(dir.join("sub/empty.toml"), "").unwrap();
+    let c = Config::from_file(dir.join("sub/empty.toml")).unwrap();
+    assert_eq!(c.output.data_file.as_deref(), Some(DEFAULT_DATA_FILE));
+    // A sweep's base file, its inline base and its swept paths: relative to the sweep.
+    std::fs::write(
+        dir.join("sub/s.toml"),
+        "name = \"s\"\n[base.output]\ndata_file = \"e.csv\"\n[[parameter]]\n\
+         key = \"tissue.centres_file\"\nvalues = [\"a.csv\", \"\"]\n",
+    )
+    .unwrap();
+    let s = SweepSpec::from_file(dir.join("sub/s.toml")).unwrap();
+    let base = s.base_inline.as_ref().unwrap();
+    assert_eq!(
+        Path::new(base.output.data_file.as_deref().unwrap()),
+        abs(&dir.join("sub/e.csv"))
+    );
+    assert_eq!(
+        s.parameters[0].values[0].as_str().map(PathBuf::from),
+        Some(abs(&dir.join("sub/a.csv")))
+    );
+    assert_eq!(s.parameters[0].values[1].as_str(), Some(""));
+}
+
+#[test]
+fn sizes_that_panicked_or_aborted_are_refused_with_key_and_value() {
+    let big = toml::Value::Integer(1_000_000_000_000_000_000);
+    refused(
+        &[("tissue.rings", big.clone())],
+        "tissue.rings",
+        "1000000000000000000",
+    );
+    refused(
+        &[
+            ("tissue.shape", "rectangle".into()),
+            ("tissue.nx", big.clone()),
+        ],
+        "tissue.nx",
+        "1000000000000000000",
+    );
+    let msg = refused(
+        &[("tissue.boundary_arc_vertices", 1e300.into())],
+        "tissue.boundary_arc_vertices",
+        "1e300",
+    );
+    assert!(msg.contains("hard limit"), "{msg}");
+    let msg = refused(
+        &[("tissue.rings", 100_000.into())],
+        "tissue.rings",
+        "100000",
+    );
+    assert!(msg.contains("hard limit"), "{msg}");
+    // Above the soft limit: refused with the estimate, accepted once asked for.
+    let msg = refused(&[("tissue.rings", 200.into())], "tissue.rings", "200");
+    assert!(
+        msg.contains("tissue.max_cells") && msg.contains("GB"),
+        "{msg}"
+    );
+    let c = Config::default()
+        .with_values(&[
+            ("tissue.rings".into(), 200.into()),
+            ("tissue.max_cells".into(), 200_000.into()),
+        ])
+        .unwrap();
+    assert_eq!(c.tissue.rings, 200);
+}
+
+/// A file of a small hexagonal patch of centres, plus `extra` lines.
+fn centres_file(dir: &Path, extra: &str) -> String {
+    let mut text = String::from("x,y\n");
+    for p in epimech::mesh::hex_disc(4, 1.0, 0.0, 1).unwrap() {
+        text.push_str(&format!("{},{}\n", p.x, p.y));
+    }
+    text.push_str(extra);
+    let path = dir.join("centres.csv");
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn quick() -> Config {
+    let mut c = Config::default();
+    c.tissue.rings = 4;
+    c.output.data_file = None;
+    c.protocol.precondition_max = 1000.0;
+    c.protocol.t_end = 300.0;
+    c
+}
+
+#[test]
+fn a_centres_point_far_away_is_refused_before_allocating() {
+    let dir = scratch("far");
+    let mut c = quick();
+    c.tissue.centres_file = Some(centres_file(&dir, "1e12,0\n"));
+    refused_before_running(&c, &["tissue.centres_file", "boundary vertices"]);
+}
+
+#[test]
+fn wounds_the_tissue_cannot_take_are_refused_before_preconditioning() {
+    let mut c = Config::default();
+    c.output.data_file = None;
+    c.wound.radius = 8.6;
+    refused_before_running(&c, &["wound", "8.6"]);
+    let mut c = quick();
+    c.tissue.rings = 2;
+    refused_before_running(&c, &["wound", "1.5"]);
+    let mut c = quick();
+    c.wound.centre = [0.5, 0.0];
+    c.wound.radius = 0.3;
+    refused_before_running(&c, &["wound", "0.3", "no cell"]);
+    let dir = scratch("wound-file");
+    let mut c = quick();
+    c.tissue.centres_file = Some(centres_file(&dir, ""));
+    c.wound.centre = [50.0, 0.0];
+    refused_before_running(&c, &["wound", "50"]);
+    c.wound.centre = [0.0, 0.0];
+    c.wound.radius = 50.0;
+    refused_before_running(&c, &["wound", "50"]);
+}
+
+#[test]
+fn a_third_wound_coordinate_is_refused() {
+    let e = Config::from_toml_str("[wound]\ncentre = [0.0, 0.0, 1.0]\n").unwrap_err();
+    assert!(e.to_string().contains("expected 2 values"), "{e}");
+    refused(
+        &[(
+            "wound.centre",
+            toml::Value::Array(vec![0.0.into(), 0.0.into(), 1.0.into()]),
+        )],
+        "wound.centre",
+        "[0.0, 0.0, 1.0]",
+    );
+}
+
+#[test]
+fn the_final_configuration_is_validated_whatever_the_order() {
+    let a = ("wound.radius".to_owned(), toml::Value::from(10.0));
+    let b = ("tissue.rings".to_owned(), toml::Value::from(20));
+    let one = Config::default().with_values(&[a.clone(), b.clone()]);
+    let other = Config::default().with_values(&[b, a]);
+    assert_eq!(one.unwrap(), other.unwrap());
+}
+
+#[test]
+fn tolerances_and_steps_that_give_wrong_answers_are_refused() {
+    refused(&[("solver.abs_tol", 10.0.into())], "solver.abs_tol", "10.0");
+    refused(
+        &[("solver.abs_tol", 1e300.into())],
+        "solver.abs_tol",
+        "1e300",
+    );
+    refused(&[("solver.rel_tol", 0.5.into())], "solver.rel_tol", "0.5");
+    refused(
+        &[("solver.increment_tol", 1.0.into())],
+        "solver.increment_tol",
+        "1.0",
+    );
+    refused(
+        &[("protocol.recoil_dt", 1000.0.into())],
+        "protocol.recoil_dt",
+        "1000.0",
+    );
+    refused(
+        &[("protocol.precondition_dt", 50000.0.into())],
+        "protocol.precondition_dt",
+        "50000.0",
+    );
+    for j in [0.1, 0.3, 0.49] {
+        let msg = refused(
+            &[("tissue.jitter", j.into())],
+            "tissue.jitter",
+            &j.to_string(),
+        );
+        assert!(msg.contains("works"), "{msg}");
+    }
+}
+
+#[test]
+fn a_non_finite_energy_stops_the_run_at_its_step() {
+    for key in ["material.eps_v", "material.eps_w", "effects.area_rate"] {
+        let c = quick().with_value(key, 1e300.into()).unwrap();
+        let mut obs = Collect::default();
+        let s = run(&c, &mut obs, &AtomicBool::new(false)).unwrap();
+        println!("{key} = 1e300: {} rows, {}", obs.0.len(), s.stop_reason);
+        assert!(!s.completed, "{key}: {}", s.stop_reason);
+        assert!(s.stop_reason.contains("not finite") || s.stop_reason.contains("stopped"));
+        for r in &obs.0 {
+            for v in [
+                r.energy_total,
+                r.energy_elastic,
+                r.energy_area,
+                r.residual_norm,
+            ] {
+                assert!(v.is_finite(), "{key}: a row with {v} was written: {r:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_fit_refuses_data_it_cannot_use() {
+    let opts = LoopOptions::shipped();
+    let k = opts.base.len();
+    let series = |times_min: &[f64]| Series {
+        times_s: times_min.iter().map(|t| t * 60.0).collect(),
+        values: times_min.iter().map(|_| 1.0).collect(),
+        std: None,
+        source: "test".into(),
+    };
+    let one = check_data(&series(&[0.0]), k).unwrap_err();
+    assert!(one.contains("n = 0"), "{one}");
+    let before = check_data(&series(&[-5.0, 0.0]), k).unwrap_err();
+    assert!(before.contains("-5 min"), "{before}");
+    let times: Vec<f64> = (0..=k).map(|i| 3.0 * i as f64).collect();
+    let equal = check_data(&series(&times), k).unwrap_err();
+    assert!(equal.contains(&format!("n = {k}")), "{equal}");
+    let times: Vec<f64> = (0..=k + 1).map(|i| 3.0 * i as f64).collect();
+    check_data(&series(&times), k).unwrap();
+    assert!(max_parameters(&opts) > k);
+    let measured = Series::read(DEFAULT_DATA_FILE).unwrap();
+    check_data(&measured, max_parameters(&opts)).unwrap();
+}
+
+#[test]
+fn errors_stay_run_errors_of_the_configuration() {
+    let mut c = quick();
+    c.tissue.rings = 100_000;
+    let mut obs = Collect::default();
+    match run(&c, &mut obs, &AtomicBool::new(false)) {
+        Err(RunError::Config(e)) => assert!(e.to_string().contains("tissue.rings")),
+        other => panic!("{:?}", other.map(|s| s.stop_reason)),
+    }
+}
