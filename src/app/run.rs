@@ -5,8 +5,8 @@ use crate::config::Config;
 use crate::data::Series;
 use crate::model::Tissue;
 use crate::output::{
-    draw_tissue, plot_lines, LineSeries, SeriesStyle, Snapshot, StepRecord, TimeSeriesWriter,
-    VtkSeries,
+    draw_tissue_scaled, plot_lines, LineSeries, SeriesStyle, Snapshot, StepRecord, TensionScale,
+    TimeSeriesWriter, VtkSeries,
 };
 use crate::protocol::{self, Observer, RunError, Summary};
 use std::path::{Path, PathBuf};
@@ -54,6 +54,37 @@ impl RunOutputs {
             keep_pictures: o.pictures,
             progress: None,
         })
+    }
+}
+
+impl RunOutputs {
+    /// The Fig 6 pictures that a run cannot have, and why: the README lists all four.
+    pub fn picture_notes(&self, s: &Summary) -> Vec<(String, String)> {
+        let end = match s.closure_time_s {
+            Some(t) => format!("the wound closed at {t:.0} s"),
+            None => format!("the run ended ({})", s.stop_reason),
+        };
+        let mut notes = Vec::new();
+        let mut missing = |name: &str, why: String| notes.push((name.to_owned(), why));
+        if self.after_ablation.is_none() {
+            missing("tissue_after_ablation", format!("{end} before ablation"));
+        }
+        if self.peak.is_none() {
+            missing(
+                "tissue_peak_recoil",
+                format!("{end} before any recoil step"),
+            );
+        }
+        if self.ten_min.is_none() {
+            missing("tissue_10min", format!("{end}, before t = 10 min"));
+        }
+        if self.last.is_none() {
+            missing(
+                "tissue_before_closure",
+                format!("{end} with no wound drawn"),
+            );
+        }
+        notes
     }
 }
 
@@ -118,10 +149,14 @@ pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
         ("tissue_10min", "at 10 min", &out.ten_min),
         ("tissue_before_closure", "just before closure", &out.last),
     ];
-    for (name, what, snap) in shots {
+    // One tension scale for the run's pictures, so that their colours compare.
+    let scale = TensionScale::of(shots.iter().filter_map(|(_, _, s)| s.as_ref()));
+    for (name, what, snap) in &shots {
         if let Some(s) = snap {
-            let title = format!("{what}, t = {:.0} s", s.time_s);
-            warn(&mut warnings, draw_tissue(s, d.join(name), &title));
+            warn(
+                &mut warnings,
+                draw_tissue_scaled(s, d.join(name), what, scale),
+            );
         }
     }
     let post: Vec<&StepRecord> = out
@@ -223,23 +258,41 @@ pub fn run_to_dir_with(
     }
     let summary = summary?;
     let wall = start.elapsed().as_secs_f64();
-    write_summary(dir, config, &summary, wall).map_err(RunError::Observer)?;
+    let notes = if config.output.pictures {
+        out.picture_notes(&summary)
+    } else {
+        Vec::new()
+    };
+    write_summary(dir, config, &summary, wall, &notes).map_err(RunError::Observer)?;
     Ok((summary, warnings))
 }
 
 /// `summary.toml`: parameters used, outcome and counts.
-pub fn write_summary(dir: &Path, config: &Config, s: &Summary, wall: f64) -> Result<(), String> {
+/// `pictures` names each picture that was not drawn, with the reason.
+pub fn write_summary(
+    dir: &Path,
+    config: &Config,
+    s: &Summary,
+    wall: f64,
+    pictures: &[(String, String)],
+) -> Result<(), String> {
     #[derive(serde::Serialize)]
     struct File<'a> {
         version: &'a str,
         wall_time_s: f64,
         result: &'a Summary,
+        #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+        pictures_not_drawn: std::collections::BTreeMap<&'a str, &'a str>,
         config: &'a Config,
     }
     let text = toml::to_string_pretty(&File {
         version: env!("CARGO_PKG_VERSION"),
         wall_time_s: wall,
         result: s,
+        pictures_not_drawn: pictures
+            .iter()
+            .map(|(k, v)| (k.as_str(), v.as_str()))
+            .collect(),
         config,
     })
     .map_err(|e| e.to_string())?;

@@ -14,8 +14,8 @@ pub mod snapshot;
 pub mod vtk;
 
 pub use picture::{
-    contour_map, draw_tissue, plot_lines, plot_with_residual, plot_with_residual_labelled,
-    LineSeries, SeriesStyle,
+    contour_map, draw_tissue, draw_tissue_scaled, plot_lines, plot_with_residual,
+    plot_with_residual_labelled, LineSeries, SeriesStyle, TensionScale,
 };
 pub use series::{read_timeseries, StepRecord, TimeSeriesWriter, TIMESERIES_HEADER};
 pub use snapshot::{BarKind, BarSample, Snapshot};

@@ -23,7 +23,7 @@ pub use contour::contour_map;
 pub use lines::{
     plot_lines, plot_with_residual, plot_with_residual_labelled, LineSeries, SeriesStyle,
 };
-pub use tissue::draw_tissue;
+pub use tissue::{draw_tissue, draw_tissue_scaled, TensionScale};
 
 const FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 const FONT: &str = "sans-serif";
@@ -206,7 +206,8 @@ pub(crate) fn colour_bar<DB: DrawingBackend>(
     // Ticks on the left of the bar: plotters' right-hand label area draws its text
     // over the bar edge.
     let (w, _) = area.dim_in_pixel();
-    let (bar_w, label_w) = (26, 62);
+    // Wide enough for a label such as "-1.25e-3" at 14 px.
+    let (bar_w, label_w) = (26, 84);
     let left = ((w as i32 - label_w - bar_w) / 2).max(0);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, font(16.0))
@@ -226,15 +227,46 @@ pub(crate) fn colour_bar<DB: DrawingBackend>(
         [(0.0, lo), (1.0, hi)],
         BLACK.mix(0.6).stroke_width(1),
     )))?;
+    // Tick labels drawn by hand, right-aligned to the bar's left edge: plotters' own
+    // labels were cut off where its estimate of their width fell short.
     chart
         .configure_mesh()
         .disable_mesh()
         .disable_x_axis()
-        .y_labels(6)
-        .y_label_formatter(label)
-        .label_style(font(14.0))
+        .y_labels(0)
         .draw()?;
+    let (bx, by) = area.get_base_pixel();
+    for v in nice_ticks(lo, hi, 5) {
+        let (px, py) = chart.backend_coord(&(0.0, v));
+        area.draw(&PathElement::new(
+            vec![(px - bx - 5, py - by), (px - bx, py - by)],
+            BLACK.stroke_width(1),
+        ))?;
+        area.draw(&Text::new(
+            label(&v),
+            (px - bx - 8, py - by),
+            font_at(14.0, HPos::Right, VPos::Center),
+        ))?;
+    }
     Ok(())
+}
+
+/// About `n` round tick values (steps of 1, 2 or 5 × 10^k) within [lo, hi].
+pub(crate) fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Vec::new();
+    }
+    let raw = (hi - lo) / n.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    // A tick at -0 would print as "-0".
+    (first..=last).map(|k| k as f64 * step + 0.0).collect()
 }
 
 /// A legend entry drawn by hand in a side panel: a sample glyph and its text.

@@ -26,29 +26,75 @@ struct Tissue<'a> {
     has_compression: bool,
 }
 
+/// The tension colour scale of a picture. Pictures of one run share one, so that their
+/// colours can be compared (see [`TensionScale::of`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TensionScale {
+    /// Tension magnitude that saturates the scale.
+    pub max: f64,
+    /// Whether the scale shows compression (blue) below zero.
+    pub compression: bool,
+}
+
+impl TensionScale {
+    /// The scale that covers the coloured (vertex and wound-edge) bars of every snapshot.
+    pub fn of<'a>(snapshots: impl IntoIterator<Item = &'a Snapshot>) -> TensionScale {
+        let mut max = 0.0f64;
+        let mut compression = false;
+        for s in snapshots {
+            for b in s
+                .bars
+                .iter()
+                .filter(|b| b.kind != BarKind::Nodal && b.tension.is_finite())
+            {
+                max = max.max(b.tension.abs());
+                compression |= b.tension < 0.0;
+            }
+        }
+        TensionScale {
+            max: if max > 0.0 { max } else { 1.0 },
+            compression,
+        }
+    }
+}
+
 /// Draws `snapshot` to `base.svg` and `base.png`: cells lightly filled by A/A0, vertex
 /// and wound-edge bars coloured by tension (wound edge thicker), nodal bars faint, cell
-/// centres as dots, wound outlined; equal aspect ratio; `title` plus the time.
+/// centres as dots, wound outlined; equal aspect ratio; `title` plus the time. The tension
+/// scale is the snapshot's own; [`draw_tissue_scaled`] takes a shared one.
 pub fn draw_tissue(
     snapshot: &Snapshot,
     path_without_ext: impl AsRef<Path>,
     title: &str,
+) -> Result<(), OutputError> {
+    draw_tissue_scaled(
+        snapshot,
+        path_without_ext,
+        title,
+        TensionScale::of([snapshot]),
+    )
+}
+
+/// [`draw_tissue`] with a given tension scale; `title` should not state the time, which
+/// is added from the snapshot.
+pub fn draw_tissue_scaled(
+    snapshot: &Snapshot,
+    path_without_ext: impl AsRef<Path>,
+    title: &str,
+    scale: TensionScale,
 ) -> Result<(), OutputError> {
     let base = path_without_ext.as_ref();
     snapshot.check().map_err(|m| OutputError::input(base, m))?;
     if snapshot.bounds().is_none() {
         return Err(OutputError::input(base, "snapshot has nothing to draw"));
     }
-    let coloured = snapshot
-        .bars
-        .iter()
-        .filter(|b| b.kind != BarKind::Nodal && b.tension.is_finite());
-    let t_max = coloured
-        .clone()
-        .map(|b| b.tension.abs())
-        .fold(0.0, f64::max);
-    let has_compression = coloured.clone().any(|b| b.tension < 0.0);
-    let t_max = if t_max > 0.0 { t_max } else { 1.0 };
+    if !(scale.max.is_finite() && scale.max > 0.0) {
+        return Err(OutputError::input(
+            base,
+            format!("tension scale {} is not finite and positive", scale.max),
+        ));
+    }
+    let (t_max, has_compression) = (scale.max, scale.compression);
     let time = format_time(snapshot.time_s);
     let title = match (title.is_empty(), snapshot.phase.is_empty()) {
         (true, true) => time,
