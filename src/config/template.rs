@@ -41,11 +41,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "tissue.cell_size",
-        "Centre-to-centre spacing of the initial lattice [length], > 0.",
+        "Centre-to-centre spacing of the initial lattice [length], 0.01 ≤ cell_size ≤ 1000\n\
+         (results are independent of the unit there; below, Newton stalls on round-off).\n\
+         Give lengths in cell sizes: 1.",
     ),
     (
         "tissue.jitter",
-        "Random displacement of each centre [fraction of cell_size], 0 ≤ jitter < 0.5. Default 0: the contractile network is unstable to lattice disorder (docs/MODEL.md).",
+        "Random displacement of each centre [fraction of cell_size]. Only 0 is accepted at\n\
+         present: every jitter tried (0.01 to 0.49) fails in preconditioning (docs/MODEL.md).",
     ),
     ("tissue.seed", "Seed of the jitter random-number generator."),
     (

@@ -13,6 +13,11 @@ type Check = Result<(), ConfigError>;
 /// preconditioning; raise it once disordered lattices work (the robustness issue).
 pub const JITTER_WORKS_UP_TO: f64 = 0.0;
 
+/// The range of `tissue.cell_size` over which the results were measured to be identical
+/// (0.01, 0.1, 1, 10 and 1000 give the same A(t) and energies); at 1e-3 and 3e-6 the first
+/// preconditioning step stalls on round-off. Lengths are best given in cell sizes.
+pub const CELL_SIZE_RANGE: (f64, f64) = (0.01, 1000.0);
+
 /// Upper bounds of the Newton tolerances: above them a "converged" step can be far from
 /// equilibrium (`solver.abs_tol = 10` leaves the wound where it was).
 pub const MAX_REL_TOL: f64 = 1e-3;
@@ -22,6 +27,9 @@ pub const MAX_INCREMENT_TOL: f64 = 1e-3;
 pub const MAX_ITERATIONS: usize = 1000;
 pub const MAX_LINE_SEARCH_STEPS: usize = 60;
 pub const MAX_DT_CUTS: usize = 30;
+/// Most steps a phase may take (the default run takes about 1000 in all): a tiny Δt
+/// typed by mistake would otherwise run for days.
+pub const MAX_STEPS_PER_PHASE: f64 = 1e6;
 
 fn finite(key: &str, v: f64) -> Check {
     if v.is_finite() {
@@ -124,6 +132,23 @@ fn step_fits(key: &str, dt: f64, phase_key: &str, phase: f64) -> Check {
             render_float(dt),
             format!(
                 "is longer than its phase, {phase_key} = {}",
+                render_float(phase)
+            ),
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+fn steps_bounded(key: &str, dt: f64, phase_key: &str, phase: f64) -> Check {
+    let steps = phase / dt;
+    if steps > MAX_STEPS_PER_PHASE {
+        Err(ConfigError::invalid(
+            key,
+            render_float(dt),
+            format!(
+                "gives {steps:.3e} steps over {phase_key} = {}; at most {MAX_STEPS_PER_PHASE:e} \
+                 per phase",
                 render_float(phase)
             ),
         ))
@@ -237,6 +262,20 @@ impl TissueConfig {
         count_at_least("tissue.nx", self.nx, 2)?;
         count_at_least("tissue.ny", self.ny, 2)?;
         above("tissue.cell_size", self.cell_size, 0.0)?;
+        let (lo, hi) = CELL_SIZE_RANGE;
+        if !(lo..=hi).contains(&self.cell_size) {
+            return Err(ConfigError::invalid(
+                "tissue.cell_size",
+                render_float(self.cell_size),
+                format!(
+                    "must lie in [{}, {}], where the model was checked to be independent of \
+                     the unit of length (below it Newton stalls on round-off); give lengths \
+                     in cell sizes (cell_size = 1)",
+                    render_float(lo),
+                    render_float(hi)
+                ),
+            ));
+        }
         between("tissue.jitter", self.jitter, 0.0, 0.5, true)?;
         if self.jitter > JITTER_WORKS_UP_TO {
             return Err(ConfigError::invalid(
@@ -339,6 +378,24 @@ impl ProtocolConfig {
             self.t_end - self.recoil_duration,
         )?;
         count_at_most("protocol.max_dt_cuts", self.max_dt_cuts, MAX_DT_CUTS)?;
+        steps_bounded(
+            "protocol.precondition_dt",
+            self.precondition_dt,
+            "protocol.precondition_max",
+            self.precondition_max,
+        )?;
+        steps_bounded(
+            "protocol.recoil_dt",
+            self.recoil_dt,
+            "protocol.recoil_duration",
+            self.recoil_duration,
+        )?;
+        steps_bounded(
+            "protocol.closure_dt",
+            self.closure_dt,
+            "protocol.t_end − protocol.recoil_duration",
+            self.t_end - self.recoil_duration,
+        )?;
         between(
             "protocol.closure_fraction",
             self.closure_fraction,
