@@ -5,8 +5,10 @@ mod report;
 use super::JobError;
 use crate::config::Config;
 use crate::data::Series;
-use crate::fit::selection::{check_data, fit_base, fit_config, max_parameters, LoopOptions};
-use crate::fit::{diagnose, Objective, SimCache};
+use crate::fit::selection::{
+    check_data, diagnose_with, fit_base, fit_config, max_parameters, LoopOptions,
+};
+use crate::fit::{Objective, SimCache};
 use std::path::Path;
 use std::time::Instant;
 
@@ -36,7 +38,7 @@ pub fn run_fit(data: &Path, config: Option<&Path>, out: &Path) -> Result<(), Job
     create_out(out)?;
     let wall = Instant::now();
     let obj = Objective::new(fit_config(&config, &series, &opts), series, opts.noise);
-    let cache = SimCache::default();
+    let cache = SimCache::reporting();
     let base = fit_base(&obj, &cache, &opts);
     write_fit_figure(&obj, &base, &out.join("fit_base"), "base model")?;
     let mut text = String::from("# Base fit\n\n");
@@ -61,7 +63,7 @@ pub fn run_diagnose(data: &Path, config: Option<&Path>, out: &Path) -> Result<()
     let opts = LoopOptions::shipped();
     check_data(&series, max_parameters(&opts))?;
     create_out(out)?;
-    let d = diagnose(&series, &config, &opts);
+    let d = diagnose_with(&series, &config, &opts, &SimCache::reporting());
     write_diagnosis(&d, &config, out)?;
     println!("{}", report::verdict_text(&d));
     println!(

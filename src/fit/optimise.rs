@@ -48,9 +48,58 @@ pub struct SimCache {
     runs: Mutex<HashMap<String, Arc<Result<Trajectory, String>>>>,
     pub simulations: AtomicUsize,
     pub seconds: Mutex<f64>,
+    /// Best χ² evaluated so far and, when reporting, the start and last report time.
+    progress: Mutex<Progress>,
+}
+
+#[derive(Default)]
+struct Progress {
+    report: bool,
+    best_chi2: Option<f64>,
+    started: Option<std::time::Instant>,
+    last: Option<std::time::Instant>,
 }
 
 impl SimCache {
+    /// A cache that prints a line to stderr every few seconds while the loop runs:
+    /// simulations done and the best χ² so far, so a minutes-long loop is not silent.
+    pub fn reporting() -> SimCache {
+        let c = SimCache::default();
+        let mut p = c.progress.lock().expect("progress lock");
+        p.report = true;
+        p.started = Some(std::time::Instant::now());
+        drop(p);
+        c
+    }
+
+    /// Records an evaluated χ², and reports if due.
+    pub fn note_chi2(&self, chi2: f64) {
+        let mut p = self.progress.lock().expect("progress lock");
+        if chi2.is_finite() && p.best_chi2.is_none_or(|b| chi2 < b) {
+            p.best_chi2 = Some(chi2);
+        }
+        if !p.report {
+            return;
+        }
+        let now = std::time::Instant::now();
+        if p.last
+            .is_some_and(|l| now.duration_since(l).as_secs_f64() < 5.0)
+        {
+            return;
+        }
+        p.last = Some(now);
+        let elapsed = p
+            .started
+            .map_or(0.0, |s| now.duration_since(s).as_secs_f64());
+        let best = p
+            .best_chi2
+            .map_or("none yet".to_owned(), |b| format!("{b:.1}"));
+        eprintln!(
+            "{} simulations in {elapsed:.0} s, best χ² so far {best}",
+            self.count()
+        );
+    }
+
     pub fn trajectory(&self, config: &Config) -> Arc<Result<Trajectory, String>> {
         let key = config_key(config);
         if let Some(t) = self.runs.lock().expect("cache lock").get(&key) {
@@ -122,9 +171,11 @@ pub fn evaluate(
         Err(e) => failed(e.clone()),
         Ok(t) => {
             let prediction = t.observe(&obj.data.times_s, offset);
+            let residuals = weighted_residuals(&prediction, &obj.data, &obj.sigma);
+            cache.note_chi2(residuals.iter().map(|r| r * r).sum());
             Evaluation {
                 values: values.to_vec(),
-                residuals: weighted_residuals(&prediction, &obj.data, &obj.sigma),
+                residuals,
                 prediction,
                 trajectory: Some(Arc::new(t.clone())),
                 failure: t.failure.clone(),

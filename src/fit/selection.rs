@@ -229,14 +229,23 @@ pub fn fit_candidate(
 
 /// The whole loop.
 pub fn diagnose(data: &Series, config: &Config, opts: &LoopOptions) -> Diagnosis {
+    diagnose_with(data, config, opts, &SimCache::default())
+}
+
+/// [`diagnose`] with a given cache, e.g. [`SimCache::reporting`] for progress lines.
+pub fn diagnose_with(
+    data: &Series,
+    config: &Config,
+    opts: &LoopOptions,
+    cache: &SimCache,
+) -> Diagnosis {
     let wall = Instant::now();
     let obj = Objective::new(fit_config(config, data, opts), data.clone(), opts.noise);
-    let cache = SimCache::default();
-    let base = fit_base(&obj, &cache, opts);
+    let base = fit_base(&obj, cache, opts);
     let candidates: Vec<ModelFit> = opts
         .candidates
         .par_iter()
-        .map(|c| fit_candidate(&obj, &cache, &base.fit, c, opts.candidate_steps))
+        .map(|c| fit_candidate(&obj, cache, &base.fit, c, opts.candidate_steps))
         .collect();
     let verdict = select(&base, &candidates, opts.delta_bic);
     Diagnosis {
