@@ -309,3 +309,74 @@ fn errors_stay_run_errors_of_the_configuration() {
         other => panic!("{:?}", other.map(|s| s.stop_reason)),
     }
 }
+
+fn epimech(args: &[&str]) -> (bool, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_epimech"))
+        .args(args)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_program_prints_each_cause_once_and_names_paths() {
+    let dir = scratch("messages");
+    let missing = dir.join("missing.toml");
+    let (ok, err) = epimech(&["run", missing.to_str().unwrap()]);
+    assert!(!ok);
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    assert_eq!(err.matches(missing.to_str().unwrap()).count(), 1, "{err}");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[material]\nk_v = = 2\n").unwrap();
+    let (ok, err) = epimech(&["run", bad.to_str().unwrap()]);
+    assert!(!ok);
+    assert_eq!(err.matches("TOML parse error").count(), 1, "{err}");
+    // fit: a file where the output folder should be, and a single row of data.
+    let afile = dir.join("afile");
+    std::fs::write(&afile, "").unwrap();
+    let (ok, err) = epimech(&[
+        "fit",
+        "--data",
+        DEFAULT_DATA_FILE,
+        "--out",
+        afile.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains(afile.to_str().unwrap()), "{err}");
+    let one = dir.join("one.csv");
+    std::fs::write(&one, "time_min,area_percent\n0,100\n").unwrap();
+    let (ok, err) = epimech(&["fit", "--data", one.to_str().unwrap()]);
+    assert!(
+        !ok && !err.contains("panicked") && err.contains("n = 0"),
+        "{err}"
+    );
+    let (ok, _) = epimech(&["fit", "--help"]);
+    assert!(ok);
+}
+
+#[test]
+fn the_help_describes_every_option() {
+    for cmd in ["fit", "diagnose", "sweep", "run"] {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_epimech"))
+            .args([cmd, "--help"])
+            .output()
+            .unwrap();
+        let help = String::from_utf8_lossy(&o.stdout);
+        // Every option line carries a description after the flag.
+        for line in help.lines().filter(|l| l.trim_start().starts_with("--")) {
+            let described = line
+                .trim_start()
+                .split("  ")
+                .filter(|s| !s.is_empty())
+                .count()
+                > 1;
+            assert!(described, "{cmd}: `{line}` has no description");
+        }
+        if cmd != "sweep" && cmd != "run" {
+            assert!(help.contains("time_min") && help.contains("TOML"), "{help}");
+        }
+    }
+}

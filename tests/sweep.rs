@@ -220,3 +220,56 @@ values = [2.1, 3.0]
         "ε_w = 3.0 closed at {strong} s, ε_w = 2.1 at {weak} s"
     );
 }
+
+/// Issue 9: an interrupted sweep counts only what it ran, and a sweep whose every run
+/// failed is a failure of the program.
+#[test]
+fn counts_after_an_interrupt_and_the_exit_code_of_an_all_failed_sweep() {
+    let out = scratch("interrupted");
+    let s = SweepSpec::from_toml_str(&spec(
+        "interrupted",
+        60.0,
+        "[[parameter]]\nkey = \"material.eps_w\"\nvalues = [1.8, 2.4, 3.0]\n",
+    ))
+    .unwrap();
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let opts = SweepOptions {
+        jobs: Some(1),
+        cancel: Some(cancel),
+    };
+    let report = run_sweep_spec(&s, &out, &opts).unwrap();
+    assert!(report.interrupted);
+    assert_eq!(report.ran, 0, "no run started");
+    assert!(report.rows.iter().all(|r| !r.started && !r.reused));
+
+    let dir = scratch("all-failed");
+    let file = dir.join("sweep.toml");
+    std::fs::write(
+        &file,
+        spec(
+            "all_failed",
+            60.0,
+            "[[parameter]]\nkey = \"wound.radius\"\nvalues = [50.0, 60.0]\n",
+        ),
+    )
+    .unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_epimech"))
+        .args(["sweep", file.to_str().unwrap(), "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("every run of the sweep failed"), "{err}");
+}
+
+#[test]
+fn the_same_number_written_twice_is_a_repeated_value() {
+    let e = SweepSpec::from_toml_str(&spec(
+        "dup",
+        60.0,
+        "[[parameter]]\nkey = \"material.k_v\"\nvalues = [1.0, 1]\n",
+    ))
+    .unwrap_err();
+    assert!(e.to_string().contains("repeats the value"), "{e}");
+}
