@@ -9,16 +9,18 @@
 use super::{Config, ConfigError, TissueShape};
 use crate::config::template::render_float;
 
-/// Default of `tissue.max_cells`: about 60 rings, a few minutes and under 0.5 GB.
+/// Default of `tissue.max_cells`: about 80 rings, about 0.5 GB.
 pub const DEFAULT_MAX_CELLS: usize = 20_000;
 
 /// No run may have more cells plus boundary vertices than this, whatever it asks for: the
 /// memory estimate is then tens of gigabytes.
 pub const HARD_MAX_NODES: f64 = 2.0e6;
 
-/// Measured peak resident memory per cell of a run (2.4 GB at 120 601 cells, issue 9; a
-/// boundary vertex is counted as a cell, which overestimates it).
-pub const BYTES_PER_NODE: f64 = 20.0e3;
+/// Peak resident memory per cell or boundary vertex, and of the program itself, fitted
+/// to measured peaks: 49 MB at 1261 cells, 151 MB at 4921 (`/usr/bin/time`), 2.4 GB at
+/// 120 601 (issue 9), which this overestimates by 30 %.
+pub const BYTES_PER_NODE: f64 = 25.0e3;
+pub const BYTES_BASE: f64 = 20.0e6;
 
 /// What a run will hold, from the configuration (generated tissue) or from the centres
 /// read from a file.
@@ -70,7 +72,7 @@ impl SizeEstimate {
     }
 
     pub fn bytes(&self) -> f64 {
-        self.nodes() * BYTES_PER_NODE
+        BYTES_BASE + self.nodes() * BYTES_PER_NODE
     }
 
     /// Errors when the run exceeds `max_cells` (the key is named so the user can raise
