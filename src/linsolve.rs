@@ -12,6 +12,9 @@ use thiserror::Error;
 pub enum Factorization {
     Cholesky,
     Lu,
+    /// Cholesky of the tangent plus a multiple of the identity, where the tangent itself is
+    /// not positive definite (a descent direction for a minimisation).
+    ShiftedCholesky,
 }
 
 #[derive(Debug, Error, Clone)]
@@ -33,11 +36,110 @@ pub struct LinearSolver {
     pub lu_only: bool,
     /// How many symbolic analyses were done (for tests and benches).
     pub symbolic_count: usize,
+    /// Position of each diagonal entry in the value array, per pattern (for shifts).
+    diagonal: Option<(u64, Vec<usize>)>,
 }
 
 impl LinearSolver {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    fn llt_symbolic(
+        &mut self,
+        pattern: u64,
+        a: SparseColMatRef<'_, usize, f64>,
+    ) -> Result<SymbolicLlt<usize>, LinearError> {
+        if self.llt.as_ref().map(|s| s.0) != Some(pattern) {
+            let s = SymbolicLlt::try_new(a.symbolic(), Side::Lower)
+                .map_err(|e| LinearError::Symbolic(format!("{e:?}")))?;
+            self.symbolic_count += 1;
+            self.llt = Some((pattern, s));
+        }
+        Ok(self.llt.as_ref().map(|s| s.1.clone()).expect("set above"))
+    }
+
+    /// Solves `(a + τ D) x = rhs` in place, D = |diag(a)|, with the smallest τ of 0, τ₀,
+    /// 2τ₀, … for which Cholesky succeeds (Nocedal & Wright, Algorithm 3.3, with the shift
+    /// scaled by the diagonal), and returns τ. For the Hessian of
+    /// an energy this gives a descent direction even where the Hessian is indefinite, and the
+    /// plain Newton step wherever it is positive definite. `a` must hold both triangles and
+    /// every diagonal entry.
+    pub fn solve_positive(
+        &mut self,
+        pattern: u64,
+        a: SparseColMatRef<'_, usize, f64>,
+        rhs: &mut [f64],
+    ) -> Result<(Factorization, f64), LinearError> {
+        let sym = self.llt_symbolic(pattern, a)?;
+        if self.diagonal.as_ref().map(|d| d.0) != Some(pattern) {
+            let (cp, ri) = (a.col_ptr(), a.row_idx());
+            let mut diag = Vec::with_capacity(a.ncols());
+            for j in 0..a.ncols() {
+                let k = (cp[j]..cp[j + 1]).find(|&k| ri[k] == j).ok_or_else(|| {
+                    LinearError::Symbolic(format!("column {j} has no diagonal entry"))
+                })?;
+                diag.push(k);
+            }
+            self.diagonal = Some((pattern, diag));
+        }
+        let diag = &self.diagonal.as_ref().expect("set above").1;
+        let d: Vec<f64> = diag.iter().map(|&k| a.val()[k]).collect();
+        let scale = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(LinearError::Singular(format!(
+                "the tangent's largest diagonal entry is {scale}"
+            )));
+        }
+        let beta = 1e-3;
+        // The smallest relative shift that makes every diagonal entry positive.
+        let min_d = d
+            .iter()
+            .map(|&v| v / v.abs().max(1e-8 * scale))
+            .fold(f64::INFINITY, f64::min);
+        let mut values = a.val().to_vec();
+        let mut tau = 0.0;
+        // 60 doublings of β reach 1e15·scale: far beyond any indefiniteness of a finite
+        // tangent, so failing them means the values are not finite.
+        for _ in 0..60 {
+            // The shift is scaled by each diagonal entry: a tangent whose stiffness spans
+            // decades (a short bar beside soft cells) is not damped everywhere by its
+            // stiffest entry.
+            for (&k, &dk) in diag.iter().zip(&d) {
+                values[k] = dk + tau * dk.abs().max(1e-8 * scale);
+            }
+            let m = SparseColMatRef::new(a.symbolic(), &values);
+            match Llt::try_new_with_symbolic(sym.clone(), m, Side::Lower) {
+                Ok(llt) => {
+                    let mut b = rhs.to_vec();
+                    let col = faer::ColMut::from_slice_mut(&mut b);
+                    llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut());
+                    if b.iter().all(|v| v.is_finite()) {
+                        rhs.copy_from_slice(&b);
+                        let f = if tau == 0.0 {
+                            Factorization::Cholesky
+                        } else {
+                            Factorization::ShiftedCholesky
+                        };
+                        return Ok((f, tau));
+                    }
+                }
+                Err(LltError::Numeric(_)) => {}
+                Err(LltError::Generic(e)) => return Err(LinearError::Singular(format!("{e:?}"))),
+            }
+            tau = if tau == 0.0 {
+                if min_d > 0.0 {
+                    beta
+                } else {
+                    beta - min_d
+                }
+            } else {
+                (2.0 * tau).max(beta)
+            };
+        }
+        Err(LinearError::Singular(
+            "no shift made the tangent positive definite".into(),
+        ))
     }
 
     /// Solves `a x = rhs` in place. `a` must hold both triangles.
@@ -49,13 +151,7 @@ impl LinearSolver {
     ) -> Result<Factorization, LinearError> {
         let mut b = rhs.to_vec();
         if !self.lu_only {
-            if self.llt.as_ref().map(|s| s.0) != Some(pattern) {
-                let s = SymbolicLlt::try_new(a.symbolic(), Side::Lower)
-                    .map_err(|e| LinearError::Symbolic(format!("{e:?}")))?;
-                self.symbolic_count += 1;
-                self.llt = Some((pattern, s));
-            }
-            let sym = self.llt.as_ref().map(|s| s.1.clone()).expect("set above");
+            let sym = self.llt_symbolic(pattern, a)?;
             match Llt::try_new_with_symbolic(sym, a, Side::Lower) {
                 Ok(llt) => {
                     let col = faer::ColMut::from_slice_mut(&mut b);

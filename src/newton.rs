@@ -26,6 +26,21 @@ pub trait System {
     fn pattern_id(&self) -> u64;
 }
 
+/// What a Newton step must decrease to be accepted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Globalisation {
+    /// The energy the system returns (Armijo on W), with the direction from Cholesky of the
+    /// tangent shifted until positive definite: every step is a descent step, so the
+    /// iteration cannot stall at a point where ‖R‖ has a local minimum but W does not, and
+    /// it does not converge to saddles. Falls back to `Residual` when the energy is NaN.
+    #[default]
+    Energy,
+    /// ‖R‖₂ (Armijo on the residual norm), Cholesky or LU of the tangent as it is: a root
+    /// finder for systems that are not the gradient of an energy.
+    Residual,
+}
+
 /// Tolerances. Converged when ‖R‖∞ ≤ `abs_tol` + `rel_tol`·‖R₀‖∞ and the last Newton
 /// increment has ‖Δu‖∞ ≤ `increment_tol` (or at once, if R₀ already meets the first test).
 #[derive(Clone, Debug, PartialEq)]
@@ -42,6 +57,7 @@ pub struct NewtonOptions {
     /// none (a watchdog): near a degenerate geometry the residual often has to rise once
     /// before the quadratic phase.
     pub nonmonotone_steps: usize,
+    pub globalisation: Globalisation,
 }
 
 impl Default for NewtonOptions {
@@ -54,6 +70,7 @@ impl Default for NewtonOptions {
             line_search_steps: 12,
             armijo: 1e-4,
             nonmonotone_steps: 1,
+            globalisation: Globalisation::Energy,
         }
     }
 }
@@ -118,6 +135,10 @@ pub enum NewtonError {
     },
     #[error("no convergence in {} iterations (‖R‖ = {:.3e})", report.iterations(), report.final_residual)]
     MaxIterations { report: NewtonReport },
+    /// R = 0 was reached, but the tangent was still not positive definite in the last step:
+    /// a saddle of the energy, or rigid-body modes that were not removed.
+    #[error("converged to a point where the tangent is not positive definite (a saddle, or rigid-body modes not removed; ‖R‖ = {:.3e})", report.final_residual)]
+    NotAMinimum { report: NewtonReport },
 }
 
 impl NewtonError {
@@ -126,7 +147,8 @@ impl NewtonError {
             Self::Evaluation { report, .. }
             | Self::Linear { report, .. }
             | Self::LineSearch { report, .. }
-            | Self::MaxIterations { report } => report,
+            | Self::MaxIterations { report }
+            | Self::NotAMinimum { report } => report,
         }
     }
 }
@@ -154,6 +176,8 @@ pub fn solve<S: System + ?Sized>(
     let mut report = NewtonReport::default();
     let pattern = system.pattern_id();
     let mut nonmonotone_left = options.nonmonotone_steps;
+    // −Rᵀ Δu of the last accepted step: the energy decrease its quadratic model predicted.
+    let mut last_decrement = f64::INFINITY;
     for iteration in 0..=options.max_iterations {
         let (du, factorization) = match system.tangent(u, &mut r) {
             Ok((energy, k)) => {
@@ -176,22 +200,40 @@ pub fn solve<S: System + ?Sized>(
                     && report.history[report.history.len() - 3..]
                         .iter()
                         .all(|h| h.residual <= tol && h.increment <= options.increment_tol.sqrt());
-                if res <= tol && (iteration == 0 || small_step || at_floor_run) {
+                // In an energy minimisation the predicted decrease is the natural test: once it
+                // is below the round-off of W, no step can lower W measurably, whatever the
+                // conditioning of the tangent does to the size of the increment.
+                let flat = options.globalisation == Globalisation::Energy
+                    && energy.is_finite()
+                    && last_decrement <= 64.0 * f64::EPSILON * energy.abs().max(1.0);
+                if res <= tol && (iteration == 0 || small_step || at_floor_run || flat) {
                     report.converged = true;
+                    let shifted = report
+                        .history
+                        .last()
+                        .is_some_and(|h| h.factorization == Factorization::ShiftedCholesky);
+                    if shifted {
+                        return Err(NewtonError::NotAMinimum { report });
+                    }
                     return Ok(report);
                 }
                 if iteration == options.max_iterations {
                     break;
                 }
                 let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
-                let f =
+                let lin_err = |source| NewtonError::Linear {
+                    iteration,
+                    source,
+                    report: report.clone(),
+                };
+                let f = if options.globalisation == Globalisation::Energy && energy.is_finite() {
                     linear
-                        .solve(pattern, k, &mut du)
-                        .map_err(|source| NewtonError::Linear {
-                            iteration,
-                            source,
-                            report: report.clone(),
-                        })?;
+                        .solve_positive(pattern, k, &mut du)
+                        .map_err(lin_err)?
+                        .0
+                } else {
+                    linear.solve(pattern, k, &mut du).map_err(lin_err)?
+                };
                 (du, f)
             }
             Err(source) => {
@@ -208,15 +250,27 @@ pub fn solve<S: System + ?Sized>(
         // keeps it within tolerance instead of failing the line search.
         let tol = options.abs_tol + options.rel_tol * report.initial_residual;
         let at_floor = report.final_residual <= tol;
+        let w0 = report.energy;
+        let slope: f64 = r.iter().zip(&du).map(|(a, b)| a * b).sum();
+        let on_energy = options.globalisation == Globalisation::Energy && w0.is_finite();
+        // Below this the change of W is lost in the round-off of a sum of many element
+        // energies (measured: Armijo on W then fails at ‖R‖ ~ 1e-5 on a 331-cell tissue),
+        // and only ‖R‖ can tell a better point.
+        let w_floor = 1e-10 * w0.abs().max(1.0);
         let mut step = 1.0;
         let mut accepted = false;
         for _ in 0..=options.line_search_steps {
             for ((t, &ui), &d) in trial.iter_mut().zip(u.iter()).zip(&du) {
                 *t = ui + step * d;
             }
-            if system.residual(&trial, &mut trial_r).is_ok() {
+            if let Ok(wt) = system.residual(&trial, &mut trial_r) {
                 let rt = norm2(&trial_r);
-                let decrease = rt <= (1.0 - options.armijo * step) * r0;
+                let residual_decrease = rt <= (1.0 - options.armijo * step) * r0;
+                let decrease = if on_energy && (step * slope).abs() > w_floor {
+                    wt.is_finite() && wt <= w0 + options.armijo * step * slope
+                } else {
+                    residual_decrease
+                };
                 if rt.is_finite() && (decrease || (at_floor && norm_inf(&trial_r) <= tol)) {
                     accepted = true;
                     break;
@@ -242,6 +296,7 @@ pub fn solve<S: System + ?Sized>(
             });
         }
         u.copy_from_slice(&trial);
+        last_decrement = -step * slope;
         report.history.push(Iteration {
             residual: norm_inf(&trial_r),
             increment: step * norm_inf(&du),

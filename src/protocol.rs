@@ -117,6 +117,7 @@ pub fn newton_options(c: &Config) -> NewtonOptions {
         increment_tol: s.increment_tol * c.tissue.cell_size,
         max_iterations: s.max_iterations,
         line_search_steps: s.line_search_steps,
+        globalisation: s.globalisation,
         ..NewtonOptions::default()
     }
 }
@@ -140,10 +141,11 @@ pub fn build_tissue(c: &Config) -> Result<Tissue, RunError> {
     Ok(Tissue::new(params(c), centres, tri)?)
 }
 
-/// Contractility of the purse string at time t after ablation (None before t_c).
+/// Contractility of the purse string in the step that ends at time t after ablation: None
+/// up to and including t_c, so that the step ending at t_c is still pure recoil (Fig 4).
 pub fn purse_contractility(c: &Config, t: f64) -> Option<f64> {
     let tc = c.protocol.recoil_duration;
-    if t < tc {
+    if t <= tc + 1e-9 {
         return None;
     }
     let (ev, ew) = (c.material.eps_v, c.material.eps_w);

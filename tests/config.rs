@@ -58,6 +58,7 @@ fn table1() -> Config {
             increment_tol: 1e-10,
             max_iterations: 30,
             line_search_steps: 12,
+            globalisation: epimech::newton::Globalisation::Energy,
         },
         output: OutputConfig {
             snapshot_every: 30,

@@ -11,7 +11,7 @@ use epimech::elements::{AreaCell, Bar, Drag, Stencil, Vector2};
 use epimech::fdcheck::{check_element, check_system};
 use epimech::linsolve::{Factorization, LinearSolver};
 use epimech::materials::{LinearSpring, MaxwellBar, MaxwellState};
-use epimech::newton::{solve, NewtonError, NewtonOptions, NewtonReport};
+use epimech::newton::{solve, Globalisation, NewtonError, NewtonOptions, NewtonReport};
 use epimech::problem::ElementSystem;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
@@ -330,7 +330,12 @@ fn indefinite_tangent_falls_back_to_lu() {
     let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
     let mut u = sys.unknowns();
     let mut linear = LinearSolver::new();
-    let report = solve(&mut sys, &mut u, &NewtonOptions::default(), &mut linear).unwrap();
+    // The root finder: the energy globalisation would not take LU's steps.
+    let options = NewtonOptions {
+        globalisation: Globalisation::Residual,
+        ..NewtonOptions::default()
+    };
+    let report = solve(&mut sys, &mut u, &options, &mut linear).unwrap();
     print_history(&report);
     assert!(report.converged && report.iterations() >= 1);
     assert!(report
@@ -345,6 +350,66 @@ fn indefinite_tangent_falls_back_to_lu() {
         let want = a + spacing * i as f64;
         assert!((p.x - want).abs() < 1e-9 && p.y.abs() < 1e-12, "{i}: {p:?}");
     }
+}
+
+/// The compressed chain again, started slightly off its line: the straight chain is a
+/// saddle of the energy. The energy globalisation only takes descent steps (the tangent
+/// shifted until positive definite), so it leaves the saddle and ends at a buckled chain of
+/// lower energy, with a positive definite tangent; the residual globalisation, from the
+/// same start, is free to end on the saddle.
+#[test]
+fn energy_globalisation_descends_past_a_saddle() {
+    let n = 8;
+    let x: Vec<_> = (0..n)
+        .map(|i| {
+            let wobble = if i == 0 || i == n - 1 { 0.0 } else { 0.01 };
+            v(
+                i as f64 + if i % 2 == 1 { 0.2 } else { 0.0 },
+                wobble * (i as f64).sin(),
+            )
+        })
+        .collect();
+    let mut chain = Group::new();
+    for i in 0..n - 1 {
+        let spring = LinearSpring {
+            stiffness: 1.0,
+            rest_length: 1.5,
+        };
+        chain.push(Bar::new(spring, ()).unwrap(), Stencil::direct(&[i, i + 1]));
+    }
+    let bodies: [&dyn Body; 1] = [&chain];
+    // Evenly spaced on the line between the pinned ends: the saddle.
+    let straight_energy = {
+        let spacing = (x[n - 1].x - x[0].x) / (n - 1) as f64;
+        let strain: f64 = (spacing - 1.5) / 1.5;
+        (n - 1) as f64 * 0.5 * strain * strain
+    };
+    let mut asm = Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]), &bodies).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
+    let mut u = sys.unknowns();
+    let mut linear = LinearSolver::new();
+    let options = NewtonOptions {
+        max_iterations: 200,
+        ..NewtonOptions::default()
+    };
+    let report = solve(&mut sys, &mut u, &options, &mut linear)
+        .unwrap_or_else(|e| panic!("{e}: {:?}", e.report()));
+    print_history(&report);
+    assert!(report.converged);
+    assert!(report
+        .history
+        .iter()
+        .any(|h| h.factorization == Factorization::ShiftedCholesky));
+    assert!(
+        report.energy < straight_energy - 1e-3,
+        "energy {} vs the straight chain's {straight_energy}",
+        report.energy
+    );
+    // A minimum: the last tangent took plain Cholesky.
+    assert_eq!(
+        report.history.last().unwrap().factorization,
+        Factorization::Cholesky
+    );
 }
 
 #[test]
@@ -368,13 +433,15 @@ fn singular_tangent_is_an_error_not_a_panic() {
         }
     }
     // Whatever the route (a failed factorisation, a line search that finds no decrease,
-    // or increments that never settle because of the null-space component), it must
+    // increments that never settle because of the null-space component, or an energy
+    // minimisation that reaches R = 0 with a tangent that is still singular), it must
     // arrive as a value.
     assert!(matches!(
         result,
         Err(NewtonError::Linear { .. }
             | NewtonError::LineSearch { .. }
-            | NewtonError::MaxIterations { .. })
+            | NewtonError::MaxIterations { .. }
+            | NewtonError::NotAMinimum { .. })
     ));
 }
 

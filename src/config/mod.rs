@@ -223,6 +223,8 @@ pub struct SolverConfig {
     pub max_iterations: usize,
     /// Backtracking steps of the line search (0 = full Newton steps).
     pub line_search_steps: usize,
+    /// What a Newton step must decrease: "energy" or "residual".
+    pub globalisation: crate::newton::Globalisation,
 }
 
 impl Default for SolverConfig {
@@ -235,6 +237,7 @@ impl Default for SolverConfig {
             increment_tol: n.increment_tol,
             max_iterations: n.max_iterations,
             line_search_steps: n.line_search_steps,
+            globalisation: n.globalisation,
         }
     }
 }

@@ -160,6 +160,12 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Backtracking steps of the line search (0 = full Newton steps).",
     ),
     (
+        "solver.globalisation",
+        "What an accepted Newton step must decrease: \"energy\" (Armijo on the incremental\n\
+         potential W, tangent shifted until positive definite; default) or \"residual\"\n\
+         (Armijo on ‖R‖, Cholesky or LU of the tangent as it is). docs/ROBUSTNESS.md.",
+    ),
+    (
         "output.snapshot_every",
         "Write a snapshot every this many steps (0 = none).",
     ),

@@ -1,0 +1,82 @@
+//! Former numerical stops that now run, and protocol timing (issue 10). Each test
+//! reproduces a configuration that stopped on the solver before this round.
+
+use epimech::config::Config;
+use epimech::newton::Globalisation;
+use epimech::output::StepRecord;
+use epimech::protocol::{run, Collect, Summary};
+use std::sync::atomic::AtomicBool;
+
+fn config(rings: usize) -> Config {
+    let mut c = Config::default();
+    c.tissue.rings = rings;
+    c.output.pictures = false;
+    c.output.vtk = false;
+    c.output.data_file = None;
+    c
+}
+
+fn simulate(c: &Config) -> (Summary, Vec<StepRecord>) {
+    let mut obs = Collect::default();
+    let s = run(c, &mut obs, &AtomicBool::new(false)).expect("run");
+    (s, obs.0)
+}
+
+/// The purse string acts from t_c on: every row up to and including t = t_c is the same
+/// with and without it, and the first row after t_c differs. (It used to act in the step
+/// that ends at t_c, so the peak recoil was always reported one step early.)
+#[test]
+fn purse_string_starts_at_t_c() {
+    let mut with = config(10);
+    with.protocol.t_end = 300.0;
+    let mut without = with.clone();
+    without.material.eps_w = without.material.eps_v;
+    let (_, a) = simulate(&with);
+    let (_, b) = simulate(&without);
+    let tc = with.protocol.recoil_duration;
+    let mut after = 0;
+    for (ra, rb) in a.iter().zip(&b) {
+        assert_eq!(ra.time_s, rb.time_s);
+        if ra.time_s <= tc + 1e-9 {
+            assert_eq!(
+                ra.wound_area_rel.to_bits(),
+                rb.wound_area_rel.to_bits(),
+                "t = {}",
+                ra.time_s
+            );
+        } else {
+            after += 1;
+            if after == 1 {
+                assert!(
+                    (ra.wound_area_rel - rb.wound_area_rel).abs() > 1e-6,
+                    "the purse string did not act in the first step after t_c"
+                );
+            }
+        }
+    }
+    assert!(after >= 1);
+}
+
+/// Closure Δt 2.5 s on the default disc stopped at 456 s ("line search found no decrease
+/// at iteration 20, ‖R‖ = 2.3e-3", after 5 cuts) with the residual globalisation: the
+/// direction was not a descent direction for ‖R‖ near a degenerate wound. Globalised on the
+/// energy it closes; the residual globalisation is checked to still stop, so that this
+/// test keeps guarding the difference.
+#[test]
+fn small_closure_step_closes_with_the_energy_globalisation() {
+    let mut c = config(10);
+    c.protocol.closure_dt = 2.5;
+    c.protocol.recoil_dt = 1.25;
+    c.protocol.t_end = 900.0;
+    let (s, rows) = simulate(&c);
+    println!("energy: {} at {:?} s", s.stop_reason, s.closure_time_s);
+    assert!(s.closed, "{}", s.stop_reason);
+    assert!(rows
+        .iter()
+        .filter(|r| r.phase != "precondition")
+        .all(|r| r.wound_area_rel.is_finite()));
+    c.solver.globalisation = Globalisation::Residual;
+    let (s, _) = simulate(&c);
+    println!("residual: {}", s.stop_reason);
+    assert!(!s.completed, "{}", s.stop_reason);
+}
