@@ -46,6 +46,12 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         jobs: Option<usize>,
+        /// Run only members I, I+N, I+2N, … (0 ≤ I < N), e.g. one task of a job array.
+        #[arg(long, value_name = "I/N", value_parser = epimech::app::sweep::Shard::parse)]
+        shard: Option<epimech::app::sweep::Shard>,
+        /// Join the shards' output folders into --out instead of running.
+        #[arg(long, value_name = "DIR", num_args = 1.., conflicts_with = "shard")]
+        merge: Vec<PathBuf>,
     },
     /// Fit the model to a measured wound-area series.
     Fit {
@@ -127,9 +133,18 @@ fn run_cli() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Config => print!("{}", default_toml()),
-        Command::Sweep { spec, out, jobs } => {
-            epimech::app::sweep::run_sweep(&spec, &out, jobs).map_err(|e| anyhow::anyhow!(e))?
+        Command::Sweep {
+            spec,
+            out,
+            jobs,
+            shard,
+            merge,
+        } => if merge.is_empty() {
+            epimech::app::sweep::run_sweep_shard(&spec, &out, jobs, shard)
+        } else {
+            epimech::app::sweep::run_merge(&spec, &merge, &out)
         }
+        .map_err(|e| anyhow::anyhow!(e))?,
         Command::Fit { data, config, out } => {
             epimech::app::diagnose::run_fit(&data, config.as_deref(), &out)
                 .map_err(|e| anyhow::anyhow!(e))?

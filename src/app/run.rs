@@ -4,8 +4,8 @@ use crate::config::Config;
 use crate::data::Series;
 use crate::model::Tissue;
 use crate::output::{
-    draw_tissue, plot_lines, LineSeries, SeriesStyle, Snapshot, StepRecord, TimeSeriesWriter,
-    VtkSeries,
+    draw_tissue, plot_lines, write_movie, LineSeries, SeriesStyle, MovieRecorder, Snapshot,
+    StepRecord, TimeSeriesWriter, VtkSeries,
 };
 use crate::protocol::{self, Observer, RunError, Summary};
 use std::path::{Path, PathBuf};
@@ -29,6 +29,7 @@ pub struct RunOutputs {
     ten_min: Option<Snapshot>,
     last: Option<Snapshot>,
     keep_pictures: bool,
+    movie: Option<MovieRecorder>,
     pub progress: Option<Progress>,
 }
 
@@ -51,6 +52,7 @@ impl RunOutputs {
             ten_min: None,
             last: None,
             keep_pictures: o.pictures,
+            movie: o.movie.then(|| MovieRecorder::new(o.movie_frames)),
             progress: None,
         })
     }
@@ -63,8 +65,12 @@ impl Observer for RunOutputs {
         self.steps += 1;
         let post = r.phase != "precondition";
         let want_vtk = self.vtk.is_some() && self.every > 0 && self.steps % self.every == 0;
-        if want_vtk || (post && self.keep_pictures) {
+        let want_movie = post && self.movie.is_some();
+        if want_vtk || want_movie || (post && self.keep_pictures) {
             let snap = tissue.snapshot(r.time_s, &r.phase);
+            if let Some(m) = self.movie.as_mut().filter(|_| post) {
+                m.offer(snap.clone());
+            }
             if want_vtk {
                 if let Some(v) = self.vtk.as_mut() {
                     v.write(&snap).map_err(|e| e.to_string())?;
@@ -190,12 +196,31 @@ pub fn run_to_dir(
     cancel: &AtomicBool,
     progress: Option<Progress>,
 ) -> Result<(Summary, Vec<String>), RunError> {
+    run_to_dir_with(config, dir, cancel, progress, &mut protocol::Collect::default())
+}
+
+/// [`run_to_dir`] that also passes every step to `extra` (e.g. to keep snapshots in
+/// memory for the Python package).
+pub fn run_to_dir_with(
+    config: &Config,
+    dir: &Path,
+    cancel: &AtomicBool,
+    progress: Option<Progress>,
+    extra: &mut dyn Observer,
+) -> Result<(Summary, Vec<String>), RunError> {
+    struct Tee<'a>(&'a mut RunOutputs, &'a mut dyn Observer);
+    impl Observer for Tee<'_> {
+        fn record(&mut self, r: &StepRecord, tissue: &Tissue) -> Result<(), String> {
+            self.0.record(r, tissue)?;
+            self.1.record(r, tissue)
+        }
+    }
     let start = Instant::now();
     let mut out = RunOutputs::new(dir, config)?;
     out.progress = progress;
     std::fs::write(dir.join("config.toml"), config.to_commented_toml())
         .map_err(|e| RunError::Observer(e.to_string()))?;
-    let summary = protocol::run(config, &mut out, cancel);
+    let summary = protocol::run(config, &mut Tee(&mut out, extra), cancel);
     // Whatever happened, the VTK collection and pictures of what was computed are written.
     let mut warnings = Vec::new();
     if let Some(v) = &out.vtk {
@@ -205,6 +230,16 @@ pub fn run_to_dir(
     }
     if config.output.pictures {
         warnings.extend(write_pictures(&out, config));
+    }
+    if let Some(m) = &out.movie {
+        let frames = m.frames();
+        let size = (config.output.movie_width, config.output.movie_height);
+        if let Err(e) = (!frames.is_empty())
+            .then(|| write_movie(dir.join("closure.gif"), &frames, size))
+            .transpose()
+        {
+            warnings.push(e.to_string());
+        }
     }
     let summary = summary?;
     let wall = start.elapsed().as_secs_f64();

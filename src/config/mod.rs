@@ -250,6 +250,13 @@ pub struct OutputConfig {
     /// a run never fails for want of a figure.
     #[serde(with = "opt_path")]
     pub data_file: Option<String>,
+    /// Write `closure.gif`, the run after ablation as an animation.
+    pub movie: bool,
+    /// Frames of `closure.gif` (fewer if the run has fewer steps).
+    pub movie_frames: usize,
+    /// Size of `closure.gif` [pixels].
+    pub movie_width: u32,
+    pub movie_height: u32,
 }
 
 impl Default for OutputConfig {
@@ -259,6 +266,10 @@ impl Default for OutputConfig {
             vtk: true,
             pictures: true,
             data_file: Some("../shared/data/wing_disc_wound_area.csv".to_owned()),
+            movie: true,
+            movie_frames: 40,
+            movie_width: 480,
+            movie_height: 480,
         }
     }
 }

@@ -171,6 +171,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          A missing file gives a warning, not a failure.",
     ),
     (
+        "output.movie",
+        "Write closure.gif: the run after ablation, cells coloured by junction tension.",
+    ),
+    ("output.movie_frames", "Frames of closure.gif, 2 to 1000."),
+    ("output.movie_width", "Width of closure.gif [pixels], 64 to 4096."),
+    ("output.movie_height", "Height of closure.gif [pixels], 64 to 4096."),
+    (
         "effects.purse_ramp_time",
         "Purse-string contractility ramps linearly from eps_v to eps_w over this time\n\
          after t_c [s], ≥ 0; 0 = step.",

@@ -278,7 +278,22 @@ impl SolverConfig {
 
 impl OutputConfig {
     fn validate(&self) -> Check {
-        path("output.data_file", &self.data_file)
+        path("output.data_file", &self.data_file)?;
+        // Bounds keep a typo from asking for gigabytes of frame buffers.
+        let within = |key: &str, v: u64, lo: u64, hi: u64| {
+            if (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(ConfigError::invalid(
+                    key,
+                    v.to_string(),
+                    format!("must be from {lo} to {hi}"),
+                ))
+            }
+        };
+        within("output.movie_frames", self.movie_frames as u64, 2, 1000)?;
+        within("output.movie_width", self.movie_width.into(), 64, 4096)?;
+        within("output.movie_height", self.movie_height.into(), 64, 4096)
     }
 }
 

@@ -1,5 +1,6 @@
 //! Everything the simulation writes: the per-step time series (CSV), tissue snapshots
-//! for ParaView (VTK XML) and pictures (SVG and PNG, drawn with plotters).
+//! for ParaView (VTK XML), pictures (SVG and PNG, drawn with plotters) and the movie
+//! `closure.gif`.
 //!
 //! The writers take plain data ([`Snapshot`], [`StepRecord`], point lists) rather than
 //! model types, so output can be tested, and the model changed, independently.
@@ -8,11 +9,13 @@ use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
+pub mod movie;
 pub mod picture;
 pub mod series;
 pub mod snapshot;
 pub mod vtk;
 
+pub use movie::{write_movie, MovieRecorder};
 pub use picture::{
     contour_map, draw_tissue, plot_lines, plot_with_residual, plot_with_residual_labelled,
     LineSeries, SeriesStyle,

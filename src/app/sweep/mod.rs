@@ -9,15 +9,20 @@
 //! - pictures: closure time and N_remodel maps (two keys), or W_E against time and
 //!   against wound area (one key).
 //!
+//! With `--shard I/N` only a part of the members runs and the table is
+//! `shard_I_of_N.csv`; `--merge` joins shards ([`shard`]).
+//!
 //! A run whose folder holds a complete `summary.toml` written for the same configuration
 //! is read back instead of run, so an interrupted or extended sweep only runs what is
 //! missing. A run that fails (invalid configuration, a step that does not converge, a
 //! panic) is a `failed` row; the other runs go on.
 
 mod plots;
+mod shard;
 mod table;
 
 pub use plots::write_pictures;
+pub use shard::{merge_sweep, Shard};
 pub use table::{dir_name, read_back, value_number, value_text, RunResult, Status, SweepRow};
 
 use super::run::run_to_dir;
@@ -38,6 +43,8 @@ pub struct SweepOptions {
     pub jobs: Option<usize>,
     /// Set to stop: running members stop at their next step, the rest are not started.
     pub cancel: Option<Arc<AtomicBool>>,
+    /// Run only this part of the members (see [`Shard`]).
+    pub shard: Option<Shard>,
 }
 
 /// What a sweep did.
@@ -90,6 +97,7 @@ pub fn members(spec: &SweepSpec) -> Result<Vec<Member>, JobError> {
             let config = base.with_values(&a).map(|mut c| {
                 c.output.pictures = false;
                 c.output.vtk = false;
+                c.output.movie = false;
                 c
             });
             let config = config.map_err(|e| format!("configuration: {e}"));
@@ -98,9 +106,42 @@ pub fn members(spec: &SweepSpec) -> Result<Vec<Member>, JobError> {
         .collect())
 }
 
+/// `epimech sweep SPEC --merge DIR…`: joins the shards in `dirs` into `out`; fails (after
+/// writing everything) when a member is in none of them.
+pub fn run_merge(spec: &Path, dirs: &[std::path::PathBuf], out: &Path) -> Result<(), JobError> {
+    let spec = SweepSpec::from_file(spec)?;
+    let (report, missing) = merge_sweep(&spec, dirs, out)?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "sweep {}: {} runs merged from {} folders ({} failed, {} missing); results in {}",
+        spec.name,
+        report.rows.len(),
+        dirs.len(),
+        report.failed() - missing,
+        missing,
+        out.join("sweep.csv").display()
+    );
+    if missing > 0 {
+        return Err(format!("{missing} members are in none of the merged folders").into());
+    }
+    Ok(())
+}
+
 /// The `epimech sweep` job: reads `spec`, runs it into `out` on `jobs` threads and prints
 /// a short account; Ctrl-C stops it, and running it again resumes.
 pub fn run_sweep(spec: &Path, out: &Path, jobs: Option<usize>) -> Result<(), JobError> {
+    run_sweep_shard(spec, out, jobs, None)
+}
+
+/// [`run_sweep`] of one shard only (`--shard I/N`).
+pub fn run_sweep_shard(
+    spec: &Path,
+    out: &Path,
+    jobs: Option<usize>,
+    shard: Option<Shard>,
+) -> Result<(), JobError> {
     let spec = SweepSpec::from_file(spec)?;
     let cancel = Arc::new(AtomicBool::new(false));
     let flag = cancel.clone();
@@ -110,8 +151,10 @@ pub fn run_sweep(spec: &Path, out: &Path, jobs: Option<usize>) -> Result<(), Job
     let opts = SweepOptions {
         jobs,
         cancel: Some(cancel),
+        shard,
     };
     let report = run_sweep_spec(&spec, out, &opts)?;
+    let table = shard.map_or_else(|| "sweep.csv".to_owned(), |s| s.file_name());
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
@@ -123,7 +166,7 @@ pub fn run_sweep(spec: &Path, out: &Path, jobs: Option<usize>) -> Result<(), Job
         report.rows.len() - report.ran,
         report.failed(),
         report.wall_s,
-        out.join("sweep.csv").display()
+        out.join(table).display()
     );
     if report.interrupted {
         return Err("sweep interrupted; run the same command again to resume".into());
@@ -152,15 +195,19 @@ pub fn run_sweep_spec(
         .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
     let never = Arc::new(AtomicBool::new(false));
     let cancel = opts.cancel.as_ref().unwrap_or(&never);
-    let progress = Progress::new(members.len());
     let n = members.len();
+    let chosen: Vec<(usize, &Member)> = members
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| opts.shard.is_none_or(|s| s.contains(*i)))
+        .collect();
+    let progress = Progress::new(chosen.len());
     // The assembly's own parallel loops run inside this pool too, so `jobs` bounds the
     // threads of the whole sweep.
     let rows: Vec<SweepRow> = pool.install(|| {
-        members
+        chosen
             .par_iter()
-            .enumerate()
-            .map(|(i, m)| {
+            .map(|&(i, m)| {
                 let row = run_member(i, n, m, out, cancel);
                 progress.done(&row);
                 row
@@ -169,8 +216,17 @@ pub fn run_sweep_spec(
     });
     progress.finish();
     let keys: Vec<String> = spec.parameters.iter().map(|p| p.key.clone()).collect();
-    table::write_csv(&out.join("sweep.csv"), &keys, &rows)?;
-    let warnings = write_pictures(out, &keys, &rows);
+    // A shard's pictures would show only its part; `--merge` draws them.
+    let warnings = match opts.shard {
+        Some(s) => {
+            table::write_csv(&out.join(s.file_name()), &keys, &rows)?;
+            Vec::new()
+        }
+        None => {
+            table::write_csv(&out.join("sweep.csv"), &keys, &rows)?;
+            write_pictures(out, &keys, &rows)
+        }
+    };
     Ok(SweepReport {
         ran: rows.iter().filter(|r| !r.reused).count(),
         interrupted: cancel.load(Ordering::Relaxed),

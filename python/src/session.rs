@@ -1,0 +1,413 @@
+//! `Session`: the tissue of a configuration, stepped by the caller.
+//!
+//! It offers the protocol's pieces (preconditioning, ablation, steps, remodelling, the
+//! purse string) one at a time, so that a notebook can change a parameter between steps
+//! or drive its own protocol. Preconditioning and ablation follow `protocol::run`
+//! exactly; the test `stepping_session_reproduces_the_protocol` checks that.
+
+use crate::convert::{config_from, rows_f64, run_err, serde_to_py};
+use crate::runs::{check_input_files, snapshot_to_py};
+use epimech::config::Config;
+use epimech::elements::{polygon_area, Vector2};
+use epimech::linsolve::LinearSolver;
+use epimech::model::{ModelError, Tissue};
+use epimech::newton::NewtonOptions;
+use epimech::output::{BarKind, Snapshot};
+use epimech::protocol::{self, RunError};
+use numpy::IntoPyArray;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use pyo3::IntoPyObjectExt;
+use std::path::PathBuf;
+
+fn model_err(e: ModelError) -> PyErr {
+    run_err(RunError::Model(e))
+}
+
+fn finite_nonneg(name: &str, v: f64) -> PyResult<()> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "{name} = {v} must be finite and ≥ 0"
+        )))
+    }
+}
+
+#[pyclass(module = "epimech._epimech")]
+pub struct Session {
+    config: Config,
+    tissue: Tissue,
+    linear: LinearSolver,
+    opts: NewtonOptions,
+    /// Time after ablation [s]; negative before ablation once preconditioned.
+    time: f64,
+    /// Wound area just after ablation, A(t_ab).
+    a_ab: Option<f64>,
+}
+
+impl Session {
+    fn step_inner(&mut self, dt: f64) -> Result<epimech::model::StepReport, ModelError> {
+        let max_cuts = self.config.protocol.max_dt_cuts;
+        let r = self
+            .tissue
+            .step(self.time, dt, &self.opts, &mut self.linear, max_cuts)?;
+        self.time += dt;
+        Ok(r)
+    }
+
+    fn snap(&self) -> Snapshot {
+        let phase = match (self.a_ab, self.tissue.purse_contractility) {
+            (None, _) => "precondition",
+            (Some(_), None) => "recoil",
+            (Some(_), Some(_)) => "closure",
+        };
+        self.tissue.snapshot(self.time, phase)
+    }
+}
+
+fn report_dict(py: Python<'_>, r: &epimech::model::StepReport) -> PyResult<PyObject> {
+    let d = PyDict::new(py);
+    d.set_item("newton_iterations", r.newton_iterations)?;
+    d.set_item("residual", r.residual)?;
+    d.set_item("substeps", r.substeps)?;
+    d.set_item("cuts", r.cuts)?;
+    d.into_py_any(py)
+}
+
+#[pymethods]
+impl Session {
+    /// Builds the tissue of the configuration (`file`, then `assignments` of dotted key
+    /// and value), validated first.
+    #[new]
+    #[pyo3(signature = (file=None, assignments=Vec::new()))]
+    fn new(
+        py: Python<'_>,
+        file: Option<PathBuf>,
+        assignments: Vec<(String, Bound<'_, PyAny>)>,
+    ) -> PyResult<Self> {
+        let config = config_from(file.as_deref(), &assignments)?;
+        check_input_files(&config)?;
+        let tissue = py
+            .allow_threads(|| protocol::build_tissue(&config))
+            .map_err(run_err)?;
+        Ok(Session {
+            opts: protocol::newton_options(&config),
+            config,
+            tissue,
+            linear: LinearSolver::new(),
+            time: 0.0,
+            a_ab: None,
+        })
+    }
+
+    /// Relaxes the intact tissue to its homeostatic state as the protocol does: steps of
+    /// `protocol.precondition_dt` until every strain is within
+    /// `protocol.precondition_strain_tol` of its contractility, then one relaxation time
+    /// 1/γ_V at `protocol.recoil_dt`. Returns a dict: time_s, steps, converged,
+    /// strain_deviation. Time is then counted from the end, so ablation is at t = 0.
+    fn precondition(&mut self, py: Python<'_>) -> PyResult<PyObject> {
+        if self.a_ab.is_some() {
+            return Err(PyRuntimeError::new_err(
+                "precondition() must come before ablate()",
+            ));
+        }
+        let p = self.config.protocol.clone();
+        let settle = 1.0 / self.config.material.gamma_v.max(1e-12);
+        let (mut t, mut steps, mut dev) = (0.0, 0usize, f64::NAN);
+        let mut settled_from: Option<f64> = None;
+        let mut converged = false;
+        self.time = 0.0;
+        while t < p.precondition_max {
+            py.check_signals()?;
+            let dt = if settled_from.is_some() {
+                p.recoil_dt
+            } else {
+                p.precondition_dt
+            };
+            py.allow_threads(|| {
+                self.step_inner(dt)?;
+                self.tissue.remodel().map(|_| ())
+            })
+            .map_err(model_err)?;
+            t += dt;
+            steps += 1;
+            dev = self.tissue.max_strain_deviation();
+            match settled_from {
+                None if dev <= p.precondition_strain_tol => settled_from = Some(t),
+                Some(t0) if t - t0 >= settle => {
+                    converged = dev <= p.precondition_strain_tol;
+                    break;
+                }
+                _ => {}
+            }
+        }
+        self.time = 0.0;
+        let d = PyDict::new(py);
+        d.set_item("time_s", t)?;
+        d.set_item("steps", steps)?;
+        d.set_item("converged", converged)?;
+        d.set_item("strain_deviation", dev)?;
+        d.into_py_any(py)
+    }
+
+    /// Ablates the cells whose centres lie in the circle (default: `wound.centre`,
+    /// `wound.radius`) and solves the instantaneous elastic response (Δt = 0); the wound
+    /// area then is A(t_ab). Returns the number of cells removed.
+    #[pyo3(signature = (centre=None, radius=None))]
+    fn ablate(
+        &mut self,
+        py: Python<'_>,
+        centre: Option<(f64, f64)>,
+        radius: Option<f64>,
+    ) -> PyResult<usize> {
+        if self.a_ab.is_some() {
+            return Err(PyRuntimeError::new_err("the tissue is already ablated"));
+        }
+        let w = &self.config.wound;
+        let (cx, cy) = centre.unwrap_or((w.centre[0], w.centre[1]));
+        let r = radius.unwrap_or(w.radius);
+        if !(cx.is_finite() && cy.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "centre = ({cx}, {cy}) must be finite"
+            )));
+        }
+        if !(r.is_finite() && r > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "radius = {r} must be finite and > 0"
+            )));
+        }
+        self.time = 0.0;
+        let n = py
+            .allow_threads(|| {
+                let n = self.tissue.ablate(Vector2::new(cx, cy), r)?;
+                self.step_inner(0.0)?;
+                Ok(n)
+            })
+            .map_err(model_err)?;
+        self.a_ab = Some(self.tissue.wound_area());
+        Ok(n)
+    }
+
+    /// Advances by `dt` seconds (Newton solve, then the rest lengths; Δt is cut up to
+    /// `protocol.max_dt_cuts` times if needed). With `remodel`, the connectivity follows
+    /// (GDT flips and wound-edge intercalation) as in the protocol's closure phase.
+    /// Returns a dict: newton_iterations, residual, substeps, cuts (and closed, changes
+    /// with `remodel`). Raises SimulationError if the step cannot be taken.
+    #[pyo3(signature = (dt, remodel=false))]
+    fn step(&mut self, py: Python<'_>, dt: f64, remodel: bool) -> PyResult<PyObject> {
+        finite_nonneg("dt", dt)?;
+        py.check_signals()?;
+        let (r, rem) = py
+            .allow_threads(|| {
+                let r = self.step_inner(dt)?;
+                let rem = if remodel {
+                    Some(self.tissue.remodel()?)
+                } else {
+                    None
+                };
+                Ok((r, rem))
+            })
+            .map_err(model_err)?;
+        let d = report_dict(py, &r)?;
+        if let Some(rem) = rem {
+            let dict = d.bind(py).downcast::<PyDict>()?;
+            dict.set_item("closed", rem.closed)?;
+            dict.set_item("changes", rem.changes())?;
+        }
+        Ok(d)
+    }
+
+    /// Updates the connectivity: GDT flips, then intercalation at the wound edge. Returns
+    /// a dict: closed (the wound's last three cells met), changes.
+    fn remodel(&mut self, py: Python<'_>) -> PyResult<PyObject> {
+        let r = py
+            .allow_threads(|| self.tissue.remodel())
+            .map_err(model_err)?;
+        let d = PyDict::new(py);
+        d.set_item("closed", r.closed)?;
+        d.set_item("changes", r.changes())?;
+        d.into_py_any(py)
+    }
+
+    /// Switches the purse string on at ε_w (`material.eps_w` or `eps`), or off with
+    /// `on=False` (the wound edge then contracts like any junction, ε_V).
+    #[pyo3(signature = (on=true, eps=None))]
+    fn purse_string(&mut self, on: bool, eps: Option<f64>) -> PyResult<()> {
+        if let Some(e) = eps {
+            self.set_eps_w(e)?;
+        }
+        let c = on.then_some(self.tissue.params.eps_w);
+        self.tissue.set_purse_contractility(c);
+        Ok(())
+    }
+
+    /// Purse-string contractility ε_w. Setting it takes effect at the next step when the
+    /// purse string is on (and is used when it is switched on).
+    #[getter]
+    fn eps_w(&self) -> f64 {
+        self.tissue.params.eps_w
+    }
+
+    #[setter]
+    fn set_eps_w(&mut self, eps: f64) -> PyResult<()> {
+        if !(eps.is_finite() && eps > -1.0) {
+            return Err(PyValueError::new_err(format!(
+                "eps_w = {eps} must be finite and > -1"
+            )));
+        }
+        self.tissue.params.eps_w = eps;
+        self.config.material.eps_w = eps;
+        if self.tissue.purse_contractility.is_some() {
+            self.tissue.set_purse_contractility(Some(eps));
+        }
+        Ok(())
+    }
+
+    /// Contractility now on the wound edge, or None while the purse string is off.
+    #[getter]
+    fn purse_contractility(&self) -> Option<f64> {
+        self.tissue.purse_contractility
+    }
+
+    /// Multiplies every cell's reference area A₀ (1 = as built).
+    fn set_area_scale(&mut self, scale: f64) -> PyResult<()> {
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "scale = {scale} must be finite and > 0"
+            )));
+        }
+        self.tissue.set_area_scale(scale);
+        Ok(())
+    }
+
+    /// Time after ablation [s] (before ablation: since the end of preconditioning).
+    #[getter]
+    fn time(&self) -> f64 {
+        self.time
+    }
+
+    #[getter]
+    fn ablated(&self) -> bool {
+        self.a_ab.is_some()
+    }
+
+    /// Area of the wound A(t), 0 before ablation and once closed.
+    #[getter]
+    fn wound_area(&self) -> f64 {
+        self.tissue.wound_area()
+    }
+
+    /// A(t)/A(t_ab), NaN before ablation.
+    #[getter]
+    fn wound_area_rel(&self) -> f64 {
+        match self.a_ab {
+            Some(a) if a > 0.0 => self.tissue.wound_area() / a,
+            _ => f64::NAN,
+        }
+    }
+
+    #[getter]
+    fn n_remodel(&self) -> usize {
+        self.tissue.n_remodel
+    }
+
+    #[getter]
+    fn n_cells(&self) -> usize {
+        self.tissue.built.n_cells
+    }
+
+    /// (elastic W_E, area W_A) energies at the current state.
+    fn energies(&self) -> PyResult<(f64, f64)> {
+        self.tissue.energies().map_err(model_err)
+    }
+
+    /// Every position the solver moves, (n, 2): cell centres, then boundary vertices.
+    #[getter]
+    fn positions(&self, py: Python<'_>) -> PyResult<PyObject> {
+        let p: Vec<[f64; 2]> = self.tissue.positions().iter().map(|v| [v.x, v.y]).collect();
+        rows_f64(py, &p)
+    }
+
+    /// Cell centres, (n_cells, 2).
+    #[getter]
+    fn centres(&self, py: Python<'_>) -> PyResult<PyObject> {
+        let b = &self.tissue.built;
+        let p: Vec<[f64; 2]> = b.x[..b.n_cells].iter().map(|v| [v.x, v.y]).collect();
+        rows_f64(py, &p)
+    }
+
+    /// Cell areas, (n_cells,).
+    #[getter]
+    fn areas(&self, py: Python<'_>) -> PyResult<PyObject> {
+        let s = self.snap();
+        let a: Vec<f64> = s
+            .cells
+            .iter()
+            .map(|c| polygon_area(&c.iter().map(|p| Vector2::new(p[0], p[1])).collect::<Vec<_>>()))
+            .collect();
+        a.into_pyarray(py).into_py_any(py)
+    }
+
+    /// Axial force of every bar, (n_bars,), in the order of `bar_kind` and of the
+    /// snapshot's `bar_endpoints`.
+    #[getter]
+    fn tensions(&self, py: Python<'_>) -> PyResult<PyObject> {
+        let t: Vec<f64> = self.snap().bars.iter().map(|b| b.tension).collect();
+        t.into_pyarray(py).into_py_any(py)
+    }
+
+    /// Kind of every bar: 0 nodal (centre to centre), 1 vertex (junction), 2 wound edge.
+    #[getter]
+    fn bar_kind(&self, py: Python<'_>) -> PyResult<PyObject> {
+        let k: Vec<i64> = self
+            .snap()
+            .bars
+            .iter()
+            .map(|b| i64::from(b.kind.code()))
+            .collect();
+        k.into_pyarray(py).into_py_any(py)
+    }
+
+    /// Mean tension of the wound-edge bars (NaN without a wound).
+    #[getter]
+    fn wound_edge_tension(&self) -> f64 {
+        let s = self.snap();
+        let t: Vec<f64> = s
+            .bars
+            .iter()
+            .filter(|b| b.kind == BarKind::WoundEdge)
+            .map(|b| b.tension)
+            .collect();
+        if t.is_empty() {
+            f64::NAN
+        } else {
+            t.iter().sum::<f64>() / t.len() as f64
+        }
+    }
+
+    /// Everything a picture shows, as in `Run.snapshots`.
+    fn snapshot(&self, py: Python<'_>) -> PyResult<PyObject> {
+        snapshot_to_py(py, &self.snap())
+    }
+
+    /// The configuration the session was built from, as a nested dict.
+    fn config(&self, py: Python<'_>) -> PyResult<PyObject> {
+        serde_to_py(py, &self.config)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Session({} cells, t = {} s, {}, A/A_ab = {:.4})",
+            self.tissue.built.n_cells,
+            self.time,
+            if self.a_ab.is_some() {
+                "ablated"
+            } else {
+                "intact"
+            },
+            self.wound_area_rel()
+        )
+    }
+}

@@ -1,0 +1,252 @@
+//! `closure.gif`: the run after ablation as an animation, drawn like the tissue pictures
+//! (junctions coloured by tension, cells faintly by A/A0, the wound shaded) with the time
+//! in each frame.
+//!
+//! A run's length is not known in advance (it ends at closure), so [`MovieRecorder`]
+//! keeps a bounded, evenly thinned set of snapshots as the run goes: memory stays at
+//! about twice the number of frames whatever the number of steps.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::picture::{area_colour, font, font_ready, tension_colour, tick_label, DrawResult};
+use super::snapshot::{BarKind, Snapshot};
+use super::{ensure_parent, OutputError};
+
+/// Display time of one frame [ms]; 40 frames make a movie of about five seconds.
+const FRAME_MS: u32 = 120;
+/// Height of the caption strip above the tissue [pixels].
+const CAPTION: u32 = 44;
+
+/// Snapshots for a movie of at most `frames` frames, offered one per step.
+#[derive(Debug, Clone)]
+pub struct MovieRecorder {
+    frames: usize,
+    /// Every `every`-th offered snapshot is kept; doubled whenever the store is full.
+    every: usize,
+    offered: usize,
+    kept: Vec<Snapshot>,
+    /// The latest snapshot that was not kept, so the movie ends where the run ended.
+    last: Option<Snapshot>,
+}
+
+impl MovieRecorder {
+    pub fn new(frames: usize) -> Self {
+        Self {
+            frames: frames.max(2),
+            every: 1,
+            offered: 0,
+            kept: Vec::new(),
+            last: None,
+        }
+    }
+
+    /// Takes the snapshot of one step.
+    pub fn offer(&mut self, snapshot: Snapshot) {
+        let on_schedule = self.offered % self.every == 0;
+        self.offered += 1;
+        if !on_schedule {
+            self.last = Some(snapshot);
+            return;
+        }
+        self.last = None;
+        self.kept.push(snapshot);
+        if self.kept.len() >= 2 * self.frames {
+            // The newest one is off the thinned schedule but may be the run's last step.
+            self.last = self.kept.pop();
+            // Keeping every other one leaves snapshots spaced 2·every steps apart.
+            let mut k = 0;
+            self.kept.retain(|_| {
+                k += 1;
+                k % 2 == 1
+            });
+            self.every *= 2;
+        }
+    }
+
+    /// The frames of the movie: `frames` snapshots evenly spaced in steps, from the first
+    /// to the last offered (all of them when fewer were offered).
+    pub fn frames(&self) -> Vec<&Snapshot> {
+        let all: Vec<&Snapshot> = self.kept.iter().chain(self.last.as_ref()).collect();
+        if all.len() <= self.frames {
+            return all;
+        }
+        let n = self.frames;
+        (0..n)
+            .map(|j| all[(j * (all.len() - 1) + (n - 1) / 2) / (n - 1)])
+            .collect()
+    }
+}
+
+/// Writes `frames` to the GIF `path`, `size` pixels, with one colour scale and one view
+/// for the whole movie so that colours and positions compare between frames. Returns the
+/// number of frames written.
+pub fn write_movie(
+    path: impl AsRef<Path>,
+    frames: &[&Snapshot],
+    size: (u32, u32),
+) -> Result<usize, OutputError> {
+    let path = path.as_ref();
+    if frames.is_empty() {
+        return Err(OutputError::input(path, "no snapshot to animate"));
+    }
+    for s in frames {
+        s.check().map_err(|m| OutputError::input(path, m))?;
+    }
+    if !font_ready() {
+        return Err(draw_error(path, "the embedded font could not be registered"));
+    }
+    let view = View::of(frames, size).ok_or_else(|| OutputError::input(path, "nothing to draw"))?;
+    ensure_parent(path)?;
+    let root = BitMapBackend::gif(path, size, FRAME_MS)
+        .map_err(|e| draw_error(path, e))?
+        .into_drawing_area();
+    for s in frames {
+        root.fill(&WHITE).map_err(|e| draw_error(path, e))?;
+        view.paint(&root, s).map_err(|e| draw_error(path, e))?;
+        // Each present() appends one frame to the GIF.
+        root.present().map_err(|e| draw_error(path, e))?;
+    }
+    Ok(frames.len())
+}
+
+fn draw_error(path: &Path, e: impl std::fmt::Display) -> OutputError {
+    OutputError::Draw {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// What stays fixed across the frames: the pixel mapping and the tension scale.
+struct View {
+    centre: [f64; 2],
+    /// Pixels per unit length.
+    scale: f64,
+    origin: (i32, i32),
+    t_max: f64,
+}
+
+impl View {
+    fn of(frames: &[&Snapshot], (w, h): (u32, u32)) -> Option<Self> {
+        let mut lo = [f64::INFINITY; 2];
+        let mut hi = [f64::NEG_INFINITY; 2];
+        for (a, b) in frames.iter().filter_map(|s| s.bounds()) {
+            for k in 0..2 {
+                lo[k] = lo[k].min(a[k]);
+                hi[k] = hi[k].max(b[k]);
+            }
+        }
+        if !(lo[0] <= hi[0] && lo[1] <= hi[1]) {
+            return None;
+        }
+        let (pw, ph) = (w as f64 - 16.0, h.saturating_sub(CAPTION) as f64 - 16.0);
+        let scale = (pw / (hi[0] - lo[0]).max(1e-12)).min(ph / (hi[1] - lo[1]).max(1e-12));
+        // One saturating tension for the whole movie: the purse string's rise after t_c
+        // is what the colours should show.
+        let t_max = frames
+            .iter()
+            .flat_map(|s| &s.bars)
+            .filter(|b| b.kind != BarKind::Nodal && b.tension.is_finite())
+            .map(|b| b.tension.abs())
+            .fold(0.0, f64::max);
+        Some(View {
+            centre: [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])],
+            scale: scale.max(1e-12),
+            origin: ((w / 2) as i32, (CAPTION + (h - CAPTION.min(h)) / 2) as i32),
+            t_max: if t_max > 0.0 { t_max } else { 1.0 },
+        })
+    }
+
+    /// Pixel of a point; y points up in the tissue and down on the screen.
+    fn px(&self, p: &[f64; 2]) -> (i32, i32) {
+        (
+            self.origin.0 + ((p[0] - self.centre[0]) * self.scale).round() as i32,
+            self.origin.1 - ((p[1] - self.centre[1]) * self.scale).round() as i32,
+        )
+    }
+
+    fn paint<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        s: &Snapshot,
+    ) -> DrawResult<DB> {
+        let poly = |pts: &[[f64; 2]]| pts.iter().map(|p| self.px(p)).collect::<Vec<_>>();
+        if let Some(w) = s.wound.as_ref().filter(|w| w.len() >= 3) {
+            root.draw(&Polygon::new(poly(w), RGBColor(214, 226, 238).filled()))?;
+        }
+        for (c, &r) in s.cells.iter().zip(&s.cell_area_ratio) {
+            root.draw(&Polygon::new(poly(c), area_colour(r).filled()))?;
+        }
+        for (kind, width) in [(BarKind::Vertex, 2), (BarKind::WoundEdge, 4)] {
+            for b in s.bars.iter().filter(|b| b.kind == kind) {
+                let colour = tension_colour(b.tension, self.t_max);
+                root.draw(&PathElement::new(
+                    vec![self.px(&b.a), self.px(&b.b)],
+                    colour.stroke_width(width),
+                ))?;
+            }
+        }
+        let minutes = s.time_s / 60.0;
+        let time = if s.time_s.abs() < 120.0 {
+            format!("t = {:.0} s", s.time_s)
+        } else {
+            format!("t = {minutes:.1} min")
+        };
+        let size = f64::from(CAPTION) * 0.42;
+        root.draw(&Text::new(
+            format!("{time}  ({})", s.phase),
+            (8, 4),
+            font(size),
+        ))?;
+        root.draw(&Text::new(
+            format!(
+                "junction tension: white 0 → red {}",
+                tick_label(&self.t_max)
+            ),
+            (8, 4 + size as i32 + 2),
+            font(size * 0.7),
+        ))?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn snap(t: f64) -> Snapshot {
+        Snapshot {
+            time_s: t,
+            ..Snapshot::default()
+        }
+    }
+
+    #[test]
+    fn recorder_keeps_bounded_evenly_spaced_frames_ending_at_the_last_step() {
+        let mut r = MovieRecorder::new(5);
+        for k in 0..1000 {
+            r.offer(snap(k as f64));
+            assert!(r.kept.len() < 10, "store grew to {}", r.kept.len());
+        }
+        let f: Vec<f64> = r.frames().iter().map(|s| s.time_s).collect();
+        assert_eq!(f.len(), 5);
+        assert_eq!((f[0], f[4]), (0.0, 999.0));
+        assert!(f.windows(2).all(|w| w[1] > w[0]), "{f:?}");
+        let gaps: Vec<f64> = f.windows(2).map(|w| w[1] - w[0]).collect();
+        let (lo, hi) = gaps
+            .iter()
+            .fold((f64::MAX, 0.0_f64), |(a, b), &g| (a.min(g), b.max(g)));
+        assert!(hi < 2.5 * lo, "uneven spacing {gaps:?}");
+    }
+
+    #[test]
+    fn recorder_with_few_steps_gives_them_all() {
+        let mut r = MovieRecorder::new(40);
+        for k in 0..7 {
+            r.offer(snap(k as f64));
+        }
+        assert_eq!(r.frames().len(), 7);
+    }
+}
