@@ -64,6 +64,10 @@ fn table1() -> Config {
             vtk: true,
             pictures: true,
             data_file: Some("../shared/data/wing_disc_wound_area.csv".to_owned()),
+            movie: true,
+            movie_frames: 40,
+            movie_width: 480,
+            movie_height: 480,
         },
         effects: EffectsConfig {
             purse_ramp_time: 0.0,

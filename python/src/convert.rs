@@ -47,7 +47,9 @@ pub fn to_toml(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if let Ok(d) = v.downcast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, x) in d.iter() {
-            let k: String = k.extract().map_err(|_| wrong("a dict with a non-string key"))?;
+            let k: String = k
+                .extract()
+                .map_err(|_| wrong("a dict with a non-string key"))?;
             let sub = format!("{key}.{k}");
             t.insert(k, to_toml(&sub, &x)?);
         }
@@ -90,7 +92,10 @@ pub fn to_py(py: Python<'_>, v: &toml::Value) -> PyResult<PyObject> {
         toml::Value::Boolean(b) => b.into_py_any(py)?,
         toml::Value::Datetime(d) => d.to_string().into_py_any(py)?,
         toml::Value::Array(a) => {
-            let items = a.iter().map(|x| to_py(py, x)).collect::<PyResult<Vec<_>>>()?;
+            let items = a
+                .iter()
+                .map(|x| to_py(py, x))
+                .collect::<PyResult<Vec<_>>>()?;
             PyList::new(py, items)?.into_py_any(py)?
         }
         toml::Value::Table(t) => {
@@ -133,9 +138,7 @@ pub fn config_err(e: ConfigError) -> PyErr {
     let mut cur: &ConfigError = &e;
     loop {
         match cur {
-            ConfigError::File { source, .. } | ConfigError::SweepRun { source, .. } => {
-                cur = source
-            }
+            ConfigError::File { source, .. } | ConfigError::SweepRun { source, .. } => cur = source,
             ConfigError::Io { path, source } => return io_err(path, source, msg),
             _ => return PyValueError::new_err(msg),
         }

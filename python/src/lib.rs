@@ -106,7 +106,9 @@ fn sweep_spec(spec: &Bound<'_, PyAny>) -> PyResult<SweepSpec> {
         return SweepSpec::from_file(&p).map_err(config_err);
     }
     let v = to_toml("sweep", spec)?;
-    let s: SweepSpec = v.try_into().map_err(|e| PyValueError::new_err(format!("sweep: {e}")))?;
+    let s: SweepSpec = v
+        .try_into()
+        .map_err(|e| PyValueError::new_err(format!("sweep: {e}")))?;
     s.check().map_err(config_err)?;
     Ok(s)
 }

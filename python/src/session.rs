@@ -180,13 +180,13 @@ impl Session {
         }
         self.time = 0.0;
         let n = py
-            .allow_threads(|| {
-                let n = self.tissue.ablate(Vector2::new(cx, cy), r)?;
-                self.step_inner(0.0)?;
-                Ok(n)
-            })
+            .allow_threads(|| self.tissue.ablate(Vector2::new(cx, cy), r))
             .map_err(model_err)?;
+        // The cells are gone even if the elastic response fails to converge: the session
+        // counts as ablated either way, so that its state and `ablated` agree.
+        let response = py.allow_threads(|| self.step_inner(0.0));
         self.a_ab = Some(self.tissue.wound_area());
+        response.map_err(model_err)?;
         Ok(n)
     }
 
@@ -345,7 +345,13 @@ impl Session {
         let a: Vec<f64> = s
             .cells
             .iter()
-            .map(|c| polygon_area(&c.iter().map(|p| Vector2::new(p[0], p[1])).collect::<Vec<_>>()))
+            .map(|c| {
+                polygon_area(
+                    &c.iter()
+                        .map(|p| Vector2::new(p[0], p[1]))
+                        .collect::<Vec<_>>(),
+                )
+            })
             .collect();
         a.into_pyarray(py).into_py_any(py)
     }

@@ -4,7 +4,7 @@ use crate::config::Config;
 use crate::data::Series;
 use crate::model::Tissue;
 use crate::output::{
-    draw_tissue, plot_lines, write_movie, LineSeries, SeriesStyle, MovieRecorder, Snapshot,
+    draw_tissue, plot_lines, write_movie, LineSeries, MovieRecorder, SeriesStyle, Snapshot,
     StepRecord, TimeSeriesWriter, VtkSeries,
 };
 use crate::protocol::{self, Observer, RunError, Summary};
@@ -196,7 +196,13 @@ pub fn run_to_dir(
     cancel: &AtomicBool,
     progress: Option<Progress>,
 ) -> Result<(Summary, Vec<String>), RunError> {
-    run_to_dir_with(config, dir, cancel, progress, &mut protocol::Collect::default())
+    run_to_dir_with(
+        config,
+        dir,
+        cancel,
+        progress,
+        &mut protocol::Collect::default(),
+    )
 }
 
 /// [`run_to_dir`] that also passes every step to `extra` (e.g. to keep snapshots in

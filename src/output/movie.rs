@@ -96,7 +96,10 @@ pub fn write_movie(
         s.check().map_err(|m| OutputError::input(path, m))?;
     }
     if !font_ready() {
-        return Err(draw_error(path, "the embedded font could not be registered"));
+        return Err(draw_error(
+            path,
+            "the embedded font could not be registered",
+        ));
     }
     let view = View::of(frames, size).ok_or_else(|| OutputError::input(path, "nothing to draw"))?;
     ensure_parent(path)?;
