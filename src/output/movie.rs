@@ -2,6 +2,10 @@
 //! (junctions coloured by tension, cells faintly by A/A0, the wound shaded) with the time
 //! in each frame.
 //!
+//! Frames are drawn with plotters' bitmap backend and encoded with the `gif` crate (the
+//! encoder behind plotters' GIF backend) directly, so that they can be drawn and
+//! quantised in parallel: that halves the movie's cost on two cores.
+//!
 //! A run's length is not known in advance (it ends at closure), so [`MovieRecorder`]
 //! keeps a bounded, evenly thinned set of snapshots as the run goes: memory stays at
 //! about twice the number of frames whatever the number of steps.
@@ -10,6 +14,7 @@ use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use rayon::prelude::*;
 
 use super::picture::{area_colour, font, font_ready, tension_colour, tick_label, DrawResult};
 use super::snapshot::{BarKind, Snapshot};
@@ -103,14 +108,32 @@ pub fn write_movie(
     }
     let view = View::of(frames, size).ok_or_else(|| OutputError::input(path, "nothing to draw"))?;
     ensure_parent(path)?;
-    let root = BitMapBackend::gif(path, size, FRAME_MS)
-        .map_err(|e| draw_error(path, e))?
-        .into_drawing_area();
-    for s in frames {
-        root.fill(&WHITE).map_err(|e| draw_error(path, e))?;
-        view.paint(&root, s).map_err(|e| draw_error(path, e))?;
-        // Each present() appends one frame to the GIF.
-        root.present().map_err(|e| draw_error(path, e))?;
+    let (w, h) = (size.0 as u16, size.1 as u16);
+    // Frames are drawn and quantised in parallel (most of the cost), then written in order.
+    let encoded = frames
+        .par_iter()
+        .map(|s| {
+            let mut rgb = vec![0u8; 3 * size.0 as usize * size.1 as usize];
+            {
+                let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+                root.fill(&WHITE).map_err(|e| draw_error(path, e))?;
+                view.paint(&root, s).map_err(|e| draw_error(path, e))?;
+                root.present().map_err(|e| draw_error(path, e))?;
+            }
+            // The frames are flat colours, for which the fastest quantiser setting (30)
+            // looks the same as plotters' own GIF backend's 10 at a fraction of the cost.
+            let mut frame = gif::Frame::from_rgb_speed(w, h, &rgb, 30);
+            frame.delay = (FRAME_MS / 10) as u16;
+            Ok(frame)
+        })
+        .collect::<Result<Vec<_>, OutputError>>()?;
+    let file = std::fs::File::create(path).map_err(|e| OutputError::io(path, e))?;
+    let mut gif = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[])
+        .map_err(|e| draw_error(path, e))?;
+    gif.set_repeat(gif::Repeat::Infinite)
+        .map_err(|e| draw_error(path, e))?;
+    for frame in &encoded {
+        gif.write_frame(frame).map_err(|e| draw_error(path, e))?;
     }
     Ok(frames.len())
 }
