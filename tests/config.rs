@@ -66,6 +66,10 @@ fn table1() -> Config {
             vtk: true,
             pictures: true,
             data_file: Some(epimech::config::DEFAULT_DATA_FILE.to_owned()),
+            movie: true,
+            movie_frames: 40,
+            movie_width: 480,
+            movie_height: 480,
         },
         effects: EffectsConfig {
             purse_ramp_time: 0.0,
