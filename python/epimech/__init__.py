@@ -335,7 +335,8 @@ def diagnose(
 ) -> Dict[str, Any]:
     """The data loop of ``epimech diagnose``: fit to ``data``, residual analysis,
     candidate effects and model selection (minutes: it runs many simulations). Writes
-    ``out/report.md``; returns its figures and ``report_text``."""
+    ``out/report.md``; returns its figures and ``report_text``. The GIL is released, but
+    the loop has no stopping point: Ctrl-C is raised when it has finished."""
     path = os.fspath(data)
     if not os.path.isfile(path):
         raise FileNotFoundError(2, f"data = {path!r}: no such file", path)

@@ -14,8 +14,8 @@ def drive(s, cfg, eps_w_at_tc=None):
     while s.time < p["t_end"] - 1e-9:
         recoil = s.time + 1e-9 < p["recoil_duration"]
         dt = min(p["recoil_dt"], p["recoil_duration"] - s.time) if recoil else p["closure_dt"]
-        # The protocol switches the purse string on for the step that ends at t_c.
-        if s.time + dt >= p["recoil_duration"] and s.purse_contractility is None:
+        # The protocol switches the purse string on for the first step after t_c.
+        if not recoil and s.purse_contractility is None:
             if eps_w_at_tc is not None:
                 s.eps_w = eps_w_at_tc
             s.purse_string()
