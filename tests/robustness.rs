@@ -35,6 +35,15 @@ fn purse_string_starts_at_t_c() {
     let (_, b) = simulate(&without);
     let tc = with.protocol.recoil_duration;
     let mut after = 0;
+    // Preconditioning rows keep their own clock (README): only rows after ablation count.
+    let after_ablation = |rows: &[StepRecord]| -> Vec<StepRecord> {
+        rows.iter()
+            .filter(|r| r.phase != "precondition")
+            .cloned()
+            .collect()
+    };
+    let (a, b) = (after_ablation(&a), after_ablation(&b));
+    assert!(!a.is_empty() && a.len() == b.len());
     for (ra, rb) in a.iter().zip(&b) {
         assert_eq!(ra.time_s, rb.time_s);
         if ra.time_s <= tc + 1e-9 {
