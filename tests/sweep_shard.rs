@@ -37,8 +37,12 @@ fn epimech(args: &[&str]) -> std::process::Output {
         .args(args)
         .output()
         .expect("the binary runs");
+    // A shard whose members are all inadmissible (k_v = -1 here) fails as a whole, like
+    // any sweep whose every run failed (exit 1); its rows are still written for the merge.
+    let all_failed = out.status.code() == Some(1)
+        && String::from_utf8_lossy(&out.stderr).contains("every run of the sweep failed");
     assert!(
-        out.status.success() || args.contains(&"--merge"),
+        out.status.success() || args.contains(&"--merge") || all_failed,
         "{args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
