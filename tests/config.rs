@@ -59,12 +59,17 @@ fn table1() -> Config {
             increment_tol: 1e-10,
             max_iterations: 30,
             line_search_steps: 12,
+            globalisation: epimech::newton::Globalisation::Energy,
         },
         output: OutputConfig {
             snapshot_every: 30,
             vtk: true,
             pictures: true,
             data_file: Some(epimech::config::DEFAULT_DATA_FILE.to_owned()),
+            movie: true,
+            movie_frames: 40,
+            movie_width: 480,
+            movie_height: 480,
         },
         effects: EffectsConfig {
             purse_ramp_time: 0.0,

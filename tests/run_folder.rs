@@ -65,7 +65,15 @@ fn an_earlier_run_is_refused_or_replaced_as_a_whole() {
         msg.contains("earlier run") && msg.contains("--force"),
         "{msg}"
     );
-    run_to_dir_with(&c, &dir, &AtomicBool::new(false), None, Existing::Replace).unwrap();
+    run_to_dir_with(
+        &c,
+        &dir,
+        &AtomicBool::new(false),
+        None,
+        Existing::Replace,
+        &mut epimech::protocol::Collect::default(),
+    )
+    .unwrap();
     assert!(!dir.join("tissue_10min.png").exists());
     assert!(
         !dir.join("vtk").exists(),

@@ -236,6 +236,7 @@ fn counts_after_an_interrupt_and_the_exit_code_of_an_all_failed_sweep() {
     let opts = SweepOptions {
         jobs: Some(1),
         cancel: Some(cancel),
+        ..SweepOptions::default()
     };
     let report = run_sweep_spec(&s, &out, &opts).unwrap();
     assert!(report.interrupted);

@@ -246,6 +246,8 @@ pub struct SolverConfig {
     pub max_iterations: usize,
     /// Backtracking steps of the line search (0 = full Newton steps).
     pub line_search_steps: usize,
+    /// What a Newton step must decrease: "energy" or "residual".
+    pub globalisation: crate::newton::Globalisation,
 }
 
 impl Default for SolverConfig {
@@ -258,6 +260,7 @@ impl Default for SolverConfig {
             increment_tol: n.increment_tol,
             max_iterations: n.max_iterations,
             line_search_steps: n.line_search_steps,
+            globalisation: n.globalisation,
         }
     }
 }
@@ -273,6 +276,13 @@ pub struct OutputConfig {
     /// a run never fails for want of a figure.
     #[serde(with = "opt_path")]
     pub data_file: Option<String>,
+    /// Write `closure.gif`, the run after ablation as an animation.
+    pub movie: bool,
+    /// Frames of `closure.gif` (fewer if the run has fewer steps).
+    pub movie_frames: usize,
+    /// Size of `closure.gif` [pixels].
+    pub movie_width: u32,
+    pub movie_height: u32,
 }
 
 impl Default for OutputConfig {
@@ -282,6 +292,10 @@ impl Default for OutputConfig {
             vtk: true,
             pictures: true,
             data_file: Some(DEFAULT_DATA_FILE.to_owned()),
+            movie: true,
+            movie_frames: 40,
+            movie_width: 480,
+            movie_height: 480,
         }
     }
 }

@@ -171,6 +171,12 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Backtracking steps of the line search (0 = full Newton steps).",
     ),
     (
+        "solver.globalisation",
+        "What an accepted Newton step must decrease: \"energy\" (Armijo on the incremental\n\
+         potential W, tangent shifted until positive definite; default) or \"residual\"\n\
+         (Armijo on ‖R‖, Cholesky or LU of the tangent as it is). docs/ROBUSTNESS.md.",
+    ),
+    (
         "output.snapshot_every",
         "Write a snapshot every this many steps (0 = none).",
     ),
@@ -181,6 +187,19 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Measured A(t) overlaid on the A(t) plot (CSV time_min, area_percent); \"\" = none.\n\
          Default: the project's data/wing_disc_wound_area.csv. A relative path is relative\n\
          to the file that names it. A missing file gives a warning, not a failure.",
+    ),
+    (
+        "output.movie",
+        "Write closure.gif: the run after ablation, cells coloured by junction tension.",
+    ),
+    ("output.movie_frames", "Frames of closure.gif, 2 to 1000."),
+    (
+        "output.movie_width",
+        "Width of closure.gif [pixels], 64 to 4096.",
+    ),
+    (
+        "output.movie_height",
+        "Height of closure.gif [pixels], 64 to 4096.",
     ),
     (
         "effects.purse_ramp_time",
