@@ -51,11 +51,13 @@ fn a_locked_folder_is_refused_and_a_stale_lock_is_taken_over() {
 #[test]
 fn an_earlier_run_is_refused_or_replaced_as_a_whole() {
     let dir = scratch("earlier");
-    let c = quick();
+    let mut c = quick();
+    c.output.movie = false;
     run_to_dir(&c, &dir, &AtomicBool::new(false), None).unwrap();
     // Files a different earlier run would have left: a picture this run does not draw
     // and an extra VTK file.
     std::fs::write(dir.join("tissue_10min.png"), b"old").unwrap();
+    std::fs::write(dir.join("closure.gif"), b"old").unwrap();
     std::fs::create_dir_all(dir.join("vtk")).unwrap();
     std::fs::write(dir.join("vtk/tissue_0099.vtu"), b"old").unwrap();
     std::fs::write(dir.join("notes.txt"), b"mine").unwrap();
@@ -75,6 +77,7 @@ fn an_earlier_run_is_refused_or_replaced_as_a_whole() {
     )
     .unwrap();
     assert!(!dir.join("tissue_10min.png").exists());
+    assert!(!dir.join("closure.gif").exists(), "the movie is off here");
     assert!(
         !dir.join("vtk").exists(),
         "vtk is off: the old series is gone"

@@ -25,7 +25,13 @@ pub const LOCK_FILE: &str = ".epimech.lock";
 /// Files and folders a run writes, which mark a folder as used and are removed by
 /// [`Existing::Replace`].
 fn is_run_output(name: &str) -> bool {
-    const EXACT: [&str; 4] = ["timeseries.csv", "summary.toml", "config.toml", "vtk"];
+    const EXACT: [&str; 5] = [
+        "timeseries.csv",
+        "summary.toml",
+        "config.toml",
+        "vtk",
+        "closure.gif",
+    ];
     const PICTURES: [&str; 3] = ["tissue_", "wound_area.", "energy."];
     EXACT.contains(&name)
         || PICTURES.iter().any(|p| name.starts_with(p))
