@@ -114,6 +114,7 @@ pub fn params(c: &Config) -> Params {
         drag: c.effects.drag,
         fluidisation: c.effects.fluidisation,
         fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,
+        area_target: c.remodel.area_target,
     }
 }
 

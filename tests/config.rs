@@ -71,6 +71,9 @@ fn table1() -> Config {
             movie_width: 480,
             movie_height: 480,
         },
+        remodel: epimech::config::RemodelConfig {
+            area_target: epimech::model::AreaTarget::Keep,
+        },
         effects: EffectsConfig {
             purse_ramp_time: 0.0,
             drag: 0.0,

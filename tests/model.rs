@@ -521,3 +521,73 @@ fn free_boundary_result_does_not_depend_on_the_pinned_dofs() {
         assert!(worst <= 1e-6, "{name}: {worst:e}");
     }
 }
+
+/// Area pressures (A − A₀)/A₀² of every cell at the current state.
+fn area_pressures(t: &Tissue) -> Vec<f64> {
+    let b = &t.built;
+    (0..b.cells.elements.len())
+        .map(|i| {
+            let a0 = b.cells.elements[i].reference_area;
+            (polygon_area(&b.cells.points(i, &b.x)) - a0) / (a0 * a0)
+        })
+        .collect()
+}
+
+/// Flips redraw the polygons of the cells around the flipped edge. With
+/// `remodel.area_target = "pressure"` every cell's area pressure is the same after the flip
+/// as before it (to round-off); with "keep" some change, which is what made the step after
+/// a topology change start far from equilibrium (docs/ROBUSTNESS.md).
+#[test]
+fn flips_preserve_area_pressures_when_asked() {
+    use epimech::model::AreaTarget;
+    use rand::{Rng, SeedableRng};
+    let mut worst = [0.0f64; 2];
+    for (k, target) in [AreaTarget::Pressure, AreaTarget::Keep]
+        .into_iter()
+        .enumerate()
+    {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let centres: Vec<Vector2<f64>> = (0..64)
+            .map(|k| {
+                v((k % 8) as f64, (k / 8) as f64)
+                    + v(rng.gen_range(-0.03..0.03), rng.gen_range(-0.03..0.03))
+            })
+            .collect();
+        let mut t = tissue_on(centres, true);
+        t.params.delta = 0.0;
+        t.params.area_target = target;
+        let d = &mut Drive::new();
+        let mut events = 0;
+        for _ in 0..20 {
+            if t.step(d.time, 100.0, &d.opts, &mut d.linear, 5).is_err() {
+                break;
+            }
+            d.time += 100.0;
+            let before = area_pressures(&t);
+            let scale = before.iter().fold(1e-6f64, |m, p| m.max(p.abs()));
+            match t.remodel() {
+                Ok(r) if r.flips > 0 => {
+                    events += 1;
+                    let after = area_pressures(&t);
+                    for (p, q) in before.iter().zip(&after) {
+                        worst[k] = worst[k].max((p - q).abs() / scale);
+                    }
+                }
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+        println!(
+            "{target:?}: {events} flip events, worst relative pressure change {:.3e}",
+            worst[k]
+        );
+        // With "keep" the step after the first flips may fail; one event is enough there.
+        assert!(events >= 1, "{target:?}: no flip event to test");
+    }
+    assert!(worst[0] < 1e-9, "pressure mapping: {:.3e}", worst[0]);
+    assert!(
+        worst[1] > 1e-3,
+        "keep: flips did not move any pressure ({:.3e})",
+        worst[1]
+    );
+}

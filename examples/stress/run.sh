@@ -185,12 +185,14 @@ for sw in sweeps:
     name = sw["sweep"]
     d = os.path.join(out, name)
     scsv = os.path.join(d, "sweep.csv")
-    if sw["exit"] != "0" or not os.path.exists(scsv):
-        try:
-            with open(os.path.join(out, name + ".log")) as f:
-                last = [l.strip() for l in f if l.strip()][-1:]
-        except OSError:
-            last = []
+    try:
+        with open(os.path.join(out, name + ".log")) as f:
+            last = [l.strip() for l in f if l.strip()][-1:]
+    except OSError:
+        last = []
+    # A sweep whose every member failed exits 1 but has written its rows: read them.
+    all_failed = sw["exit"] == "1" and last and "every run of the sweep failed" in last[0]
+    if (sw["exit"] != "0" and not all_failed) or not os.path.exists(scsv):
         rows.append({"sweep": name, "index": "", "config": "", "outcome": "sweep error",
                      "stop_reason": last[0] if last else f"exit {sw['exit']}",
                      "wall_s": fnum(sw["wall_s"])})

@@ -47,6 +47,7 @@ pub struct Config {
     pub material: MaterialConfig,
     pub wound: WoundConfig,
     pub boundary: BoundaryConfig,
+    pub remodel: RemodelConfig,
     pub protocol: ProtocolConfig,
     pub solver: SolverConfig,
     pub output: OutputConfig,
@@ -298,6 +299,14 @@ impl Default for OutputConfig {
             movie_height: 480,
         }
     }
+}
+
+/// Readings of the topology changes that the paper leaves open.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RemodelConfig {
+    /// Reference areas of cells whose polygons a topology change redraws.
+    pub area_target: crate::model::AreaTarget,
 }
 
 /// Candidate extensions beyond the paper's model; the defaults switch every one off.

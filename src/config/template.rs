@@ -14,6 +14,10 @@ pub(crate) const SECTION_DOCS: &[(&str, &str)] = &[
     ),
     ("wound", "Laser ablation at t_ab: cells whose centres lie inside the circle are removed."),
     ("boundary", "Condition on the outer edge of the tissue (the paper states none)."),
+    (
+        "remodel",
+        "Topology changes (GDT flips, Eq 3 intercalation): readings the paper leaves open.",
+    ),
     ("protocol", "Time stepping: preconditioning, ablation at t_ab, recoil until t_c, closure."),
     ("solver", "Newton–Raphson controls of every time step."),
     ("output", "What the run writes besides its log."),
@@ -118,6 +122,12 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "boundary.outer",
         "\"clamped\": outer boundary vertices and outermost cell centres held fixed (a patch\n\
          of a larger tissue under tension); \"free\": only the rigid-body modes are removed.",
+    ),
+    (
+        "remodel.area_target",
+        "\"pressure\": a cell whose polygon a flip or intercalation redraws gets the\n\
+         reference area that keeps its area pressure λ_A (A − A₀)/A₀² (fewer numerical stops,\n\
+         docs/ROBUSTNESS.md); \"keep\" (default): A₀ unchanged (docs/MODEL.md §6).",
     ),
     (
         "protocol.precondition_dt",

@@ -28,6 +28,20 @@ use crate::mesh::Triangulation;
 use std::collections::BTreeMap;
 use thiserror::Error;
 
+/// What a topology change does to the reference area A₀ of a cell whose polygon it redraws
+/// (docs/MODEL.md §6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AreaTarget {
+    /// A₀ is mapped so that the cell's area pressure λ_A (A − A₀)/A₀² is what it was before
+    /// the change: the area part of the equilibrium-preserving mapping.
+    Pressure,
+    /// A₀ is kept: the redrawn polygon starts off its target (the default until the
+    /// studies and the data loop have been redone with `Pressure`; docs/MODEL.md §6).
+    #[default]
+    Keep,
+}
+
 /// Material and model parameters (Table 1 of the paper plus our choices).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
@@ -49,6 +63,7 @@ pub struct Params {
     /// Factor on γ near the wound (1 = none) and its decay length.
     pub fluidisation: f64,
     pub fluidisation_length: f64,
+    pub area_target: AreaTarget,
 }
 
 impl Default for Params {
@@ -68,6 +83,7 @@ impl Default for Params {
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
+            area_target: AreaTarget::Keep,
         }
     }
 }

@@ -189,7 +189,11 @@ impl Tissue {
 
     fn apply_change(&mut self, report: &mut RemodelReport, n: usize) -> Result<(), ModelError> {
         self.n_remodel += n;
+        let before = self.cell_areas();
         self.rebuild()?;
+        if self.params.area_target == super::AreaTarget::Pressure {
+            self.preserve_pressures(&before);
+        }
         let e = epm::map(&mut self.built)?;
         self.built.new_nodal.clear();
         self.built.new_vertex.clear();
@@ -199,6 +203,41 @@ impl Tissue {
         total.residual_stress_free = total.residual_stress_free.max(e.residual_stress_free);
         total.residual_mapped = total.residual_mapped.max(e.residual_mapped);
         Ok(())
+    }
+
+    /// (A, A₀) of every cell in the current build.
+    fn cell_areas(&self) -> Vec<(f64, f64)> {
+        let b = &self.built;
+        (0..b.cells.elements.len())
+            .map(|i| {
+                (
+                    polygon_area(&b.cells.points(i, &b.x)),
+                    b.cells.elements[i].reference_area,
+                )
+            })
+            .collect()
+    }
+
+    /// A topology change redraws the polygons of the cells it touches (their vertices are
+    /// barycentres of other triangles), which moves their areas away from the targets
+    /// without any deformation of the tissue. For each such cell the reference area is
+    /// mapped so that the area pressure dW_A/dA = λ_A (A − A₀)/A₀² is what it was before
+    /// the change: the area part of the equilibrium-preserving mapping.
+    fn preserve_pressures(&mut self, before: &[(f64, f64)]) {
+        let after = self.cell_areas();
+        for (i, (&(a, a0), &(a_new, _))) in before.iter().zip(&after).enumerate() {
+            if (a_new - a).abs() <= 1e-12 * a.abs() {
+                continue;
+            }
+            let q = (a - a0) / (a0 * a0);
+            // The root of q A₀² + A₀ − A = 0 that tends to A as q → 0, in the form without
+            // cancellation.
+            let a0_new = 2.0 * a_new / (1.0 + (1.0 + 4.0 * q * a_new).sqrt());
+            if a0_new.is_finite() && a0_new > 0.0 {
+                self.reference_area[i] = a0_new / self.area_scale;
+                self.built.cells.elements[i].reference_area = a0_new;
+            }
+        }
     }
 
     /// Wound-edge cells whose boundary-side/perimeter ratio is under the threshold and whose
