@@ -114,7 +114,8 @@ class Run:
     """A finished (or stopped) run of the wound protocol.
 
     ``timeseries``: dict of numpy arrays, one entry per step (the columns of
-    ``timeseries.csv``; preconditioning rows have negative ``time_s``). ``summary``: dict
+    ``timeseries.csv``; preconditioning rows have their own clock, ``time_s`` from the start of
+    preconditioning, and ``phase`` = "precondition"). ``summary``: dict
     (as ``summary.toml``'s ``[result]``). ``snapshots``: list of dicts of arrays (see
     ``Session.snapshot``). ``config``: the configuration used. ``out``: the output folder
     or None. ``warnings``: what did not fail the run (e.g. a picture not drawn).

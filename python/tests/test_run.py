@@ -18,7 +18,9 @@ def test_small_run_in_memory(tiny):
     assert all(len(v) == n for v in ts.values())
     assert ts["wound_area"].dtype == np.float64 and ts["n_remodel"].dtype == np.int64
     pre = ts["phase"] == "precondition"
-    assert pre.any() and (ts["time_s"][pre] <= 0).all()
+    # Preconditioning rows keep their own clock, from the start of preconditioning.
+    assert pre.any() and (ts["time_s"][pre] > 0).all()
+    assert (np.diff(ts["time_s"][pre]) > 0).all()
     t, a = r.closure_curve()
     assert t[0] == 0.0 and a[0] == 1.0 and t[-1] == pytest.approx(300.0)
     assert r.summary["cells"] == 61 and r.summary["ablated_cells"] == 7

@@ -106,6 +106,6 @@ def test_a_step_that_fails_raises_simulation_error(tiny):
     s = epimech.Session(tiny)
     s.precondition()
     # The elastic response to ablation needs more than one Newton iteration.
-    with pytest.raises(epimech.SimulationError, match="dt = 0 s"):
+    with pytest.raises(epimech.SimulationError, match="Δt = 0"):
         s.ablate()
     assert s.ablated

@@ -105,13 +105,21 @@ pub enum ModelError {
     },
     #[error("{0}")]
     Geometry(String),
-    #[error("step at t = {time} s with dt = {dt} s failed after {cuts} cuts: {reason}")]
+    #[error("{}: {reason}", describe_step(*time, *dt, *cuts))]
     Step {
         time: f64,
         dt: f64,
         cuts: usize,
         reason: String,
     },
+}
+
+fn describe_step(time: f64, dt: f64, cuts: usize) -> String {
+    if dt == 0.0 {
+        format!("the instantaneous (Δt = 0) solve at t = {time} s failed")
+    } else {
+        format!("step at t = {time} s with dt = {dt} s failed after {cuts} cuts")
+    }
 }
 
 /// Where the ablation was, for effects that depend on the distance to the wound.

@@ -212,7 +212,9 @@ impl Tissue {
             }
             Err(e) => {
                 self.built.x = saved;
-                if depth >= max_cuts {
+                // Halving Δt = 0 (the instantaneous response after ablation) gives the same
+                // problem again: report it at once instead of as "failed after 5 cuts".
+                if depth >= max_cuts || dt == 0.0 {
                     return Err(ModelError::Step {
                         time,
                         dt,
