@@ -195,3 +195,45 @@ fn the_program_refuses_a_used_folder_and_replaces_it_with_force() {
     assert!(stdout.contains("1261 cells"), "{stdout}");
     assert!(!dir.join("none").exists());
 }
+
+/// Timesteps of a `.pvd` collection, in file order.
+fn pvd_times(path: &Path) -> Vec<f64> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.split("timestep=\"")
+        .skip(1)
+        .map(|s| s[..s.find('"').unwrap()].parse().unwrap())
+        .collect()
+}
+
+/// Preconditioning snapshots hold the state of their own time (they used to be written
+/// after preconditioning, all with the final state) and form their own series, because
+/// their clock (time from the start of preconditioning) would sort them after the recoil
+/// in one collection. Both collections list increasing times.
+#[test]
+fn preconditioning_snapshots_are_their_own_series_with_their_own_states() {
+    let dir = scratch("vtk-series");
+    let mut c = quick();
+    c.output.vtk = true;
+    c.output.snapshot_every = 1;
+    c.output.movie = false;
+    run_to_dir(&c, &dir, &AtomicBool::new(false), None).unwrap();
+    let vtk = dir.join("vtk");
+    let pre = pvd_times(&vtk.join("precondition.pvd"));
+    let post = pvd_times(&vtk.join("snapshots.pvd"));
+    println!(
+        "{} preconditioning and {} later snapshots",
+        pre.len(),
+        post.len()
+    );
+    assert!(pre.len() >= 3 && post.len() >= 3);
+    assert!(pre.windows(2).all(|w| w[0] < w[1]), "{pre:?}");
+    assert!(post.windows(2).all(|w| w[0] < w[1]), "{post:?}");
+    // On the clamped regular lattice the geometry stays put while the rest lengths relax,
+    // so the states differ in their bar tensions and strains.
+    let read = |k: usize| std::fs::read_to_string(vtk.join(format!("precondition_{k:05}.vtu")));
+    assert_ne!(
+        read(0).unwrap(),
+        read(pre.len() - 1).unwrap(),
+        "every preconditioning snapshot holds the same state"
+    );
+}

@@ -22,6 +22,9 @@ pub struct RunOutputs {
     pub dir: PathBuf,
     series: TimeSeriesWriter,
     vtk: Option<VtkSeries>,
+    /// Preconditioning snapshots: their own series, because they keep the preconditioning
+    /// clock (time from its start), which one `.pvd` would sort after the recoil.
+    vtk_pre: Option<VtkSeries>,
     every: usize,
     steps: usize,
     pub records: Vec<StepRecord>,
@@ -45,6 +48,9 @@ impl RunOutputs {
             dir: dir.to_path_buf(),
             series,
             vtk: (o.vtk && o.snapshot_every > 0).then(|| VtkSeries::new(dir.join("vtk"), "tissue")),
+            vtk_pre: (o.vtk && o.snapshot_every > 0).then(|| {
+                VtkSeries::with_collection(dir.join("vtk"), "precondition", "precondition.pvd")
+            }),
             every: o.snapshot_every,
             steps: 0,
             records: Vec::new(),
@@ -104,7 +110,12 @@ impl Observer for RunOutputs {
                 m.offer(snap.clone());
             }
             if want_vtk {
-                if let Some(v) = self.vtk.as_mut() {
+                let series = if post {
+                    self.vtk.as_mut()
+                } else {
+                    self.vtk_pre.as_mut()
+                };
+                if let Some(v) = series {
                     v.write(&snap).map_err(|e| e.to_string())?;
                 }
             }
@@ -270,8 +281,8 @@ pub fn run_to_dir_with(
     let summary = protocol::run(config, &mut Tee(&mut out, extra), cancel);
     // Whatever happened, the VTK collection and pictures of what was computed are written.
     let mut warnings = Vec::new();
-    if let Some(v) = &out.vtk {
-        if let Err(e) = crate::output::write_pvd(dir.join("vtk"), v.entries()) {
+    for v in [&out.vtk, &out.vtk_pre].into_iter().flatten() {
+        if let Err(e) = v.write_collection() {
             warnings.push(e.to_string());
         }
     }

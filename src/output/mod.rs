@@ -22,7 +22,7 @@ pub use picture::{
 };
 pub use series::{read_timeseries, StepRecord, TimeSeriesWriter, TIMESERIES_HEADER};
 pub use snapshot::{BarKind, BarSample, Snapshot};
-pub use vtk::{write_pvd, write_vtu, VtkSeries};
+pub use vtk::{write_collection, write_pvd, write_vtu, VtkSeries};
 
 /// A failure to write (or read back) an output file; always names the file.
 #[derive(Debug, Error)]

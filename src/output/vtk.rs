@@ -214,7 +214,15 @@ pub fn write_vtu(path: impl AsRef<Path>, snapshot: &Snapshot) -> Result<(), Outp
 /// path. The file is written whole each time, so it can be refreshed after every
 /// snapshot and stays valid if the run stops.
 pub fn write_pvd(dir: impl AsRef<Path>, entries: &[(f64, String)]) -> Result<PathBuf, OutputError> {
-    let path = dir.as_ref().join("snapshots.pvd");
+    write_collection(dir.as_ref().join("snapshots.pvd"), entries)
+}
+
+/// Writes the `.pvd` collection `path` listing `(time, file name relative to its folder)`.
+pub fn write_collection(
+    path: impl AsRef<Path>,
+    entries: &[(f64, String)],
+) -> Result<PathBuf, OutputError> {
+    let path = path.as_ref().to_path_buf();
     if let Some((t, name)) = entries.iter().find(|(t, _)| !t.is_finite()) {
         return Err(OutputError::input(
             &path,
@@ -244,17 +252,31 @@ pub fn write_pvd(dir: impl AsRef<Path>, entries: &[(f64, String)]) -> Result<Pat
 pub struct VtkSeries {
     dir: PathBuf,
     stem: String,
+    collection: String,
     entries: Vec<(f64, String)>,
 }
 
 impl VtkSeries {
     /// Files will be `dir/{stem}_00000.vtu`, `dir/{stem}_00001.vtu`, ….
+    /// The collection is `dir/snapshots.pvd`.
     pub fn new(dir: impl AsRef<Path>, stem: &str) -> Self {
+        Self::with_collection(dir, stem, "snapshots.pvd")
+    }
+
+    /// A series with its own collection file, e.g. for snapshots on another clock, which a
+    /// single `.pvd` would sort into the wrong order.
+    pub fn with_collection(dir: impl AsRef<Path>, stem: &str, collection: &str) -> Self {
         VtkSeries {
             dir: dir.as_ref().to_path_buf(),
             stem: stem.to_string(),
+            collection: collection.to_string(),
             entries: Vec::new(),
         }
+    }
+
+    /// Rewrites the `.pvd` of what has been written so far.
+    pub fn write_collection(&self) -> Result<PathBuf, OutputError> {
+        write_collection(self.dir.join(&self.collection), &self.entries)
     }
 
     /// Writes the snapshot and the updated `.pvd`; returns the `.vtu` path.
@@ -263,7 +285,7 @@ impl VtkSeries {
         let path = self.dir.join(&name);
         write_vtu(&path, snapshot)?;
         self.entries.push((snapshot.time_s, name));
-        write_pvd(&self.dir, &self.entries)?;
+        self.write_collection()?;
         Ok(path)
     }
 
