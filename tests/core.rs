@@ -314,6 +314,20 @@ fn assembling_twice_gives_identical_matrices() {
     }
 }
 
+/// `n − 1` linear springs of rest length 1.5 joining nodes i and i + 1: squeezed when the
+/// nodes are about one apart.
+fn compressed_chain(n: usize) -> Group<Bar<LinearSpring>> {
+    let mut chain = Group::new();
+    for i in 0..n - 1 {
+        let spring = LinearSpring {
+            stiffness: 1.0,
+            rest_length: 1.5,
+        };
+        chain.push(Bar::new(spring, ()).unwrap(), Stencil::direct(&[i, i + 1]));
+    }
+    chain
+}
+
 /// A straight chain of springs squeezed between two pinned ends: every bar is in
 /// compression, so the transverse stiffness (T/l)(I − nnᵀ) is negative and the tangent
 /// is indefinite at every iterate, including the (unstable) equilibrium Newton finds.
@@ -323,14 +337,7 @@ fn indefinite_tangent_falls_back_to_lu() {
     let x: Vec<_> = (0..n)
         .map(|i| v(i as f64 + if i % 2 == 1 { 0.2 } else { 0.0 }, 0.0))
         .collect();
-    let mut chain = Group::new();
-    for i in 0..n - 1 {
-        let spring = LinearSpring {
-            stiffness: 1.0,
-            rest_length: 1.5,
-        };
-        chain.push(Bar::new(spring, ()).unwrap(), Stencil::direct(&[i, i + 1]));
-    }
+    let chain = compressed_chain(n);
     let bodies: [&dyn Body; 1] = [&chain];
     let mut asm = Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]), &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
@@ -375,14 +382,7 @@ fn energy_globalisation_descends_past_a_saddle() {
             )
         })
         .collect();
-    let mut chain = Group::new();
-    for i in 0..n - 1 {
-        let spring = LinearSpring {
-            stiffness: 1.0,
-            rest_length: 1.5,
-        };
-        chain.push(Bar::new(spring, ()).unwrap(), Stencil::direct(&[i, i + 1]));
-    }
+    let chain = compressed_chain(n);
     let bodies: [&dyn Body; 1] = [&chain];
     // Evenly spaced on the line between the pinned ends: the saddle.
     let straight_energy = {

@@ -311,10 +311,9 @@ fn ablation_rejects_empty_and_edge_circles() {
     }
 }
 
-/// Flip-only remodelling events of a square lattice of cells, jittered, with δ = 0: its
-/// quadrilaterals are nearly cocircular, so the contraction of preconditioning flips
-/// diagonals here and there, each right after a converged step, i.e. at equilibrium.
-fn flip_events(seed: u64) -> Vec<EpmReport> {
+/// An 8 × 8 square lattice jittered by ±0.03, clamped, at δ = 0: its quadrilaterals are
+/// nearly cocircular, so preconditioning flips diagonals here and there.
+fn nearly_square_tissue(seed: u64) -> Tissue {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let centres: Vec<Vector2<f64>> = (0..64)
@@ -325,6 +324,14 @@ fn flip_events(seed: u64) -> Vec<EpmReport> {
         .collect();
     let mut t = tissue_on(centres, true);
     t.params.delta = 0.0;
+    t
+}
+
+/// Flip-only remodelling events of a square lattice of cells, jittered, with δ = 0: its
+/// quadrilaterals are nearly cocircular, so the contraction of preconditioning flips
+/// diagonals here and there, each right after a converged step, i.e. at equilibrium.
+fn flip_events(seed: u64) -> Vec<EpmReport> {
+    let mut t = nearly_square_tissue(seed);
     let d = &mut Drive::new();
     let mut out = Vec::new();
     // A solve can fail after many flips at once (the model's robustness, not the EPM's
@@ -540,21 +547,12 @@ fn area_pressures(t: &Tissue) -> Vec<f64> {
 #[test]
 fn flips_preserve_area_pressures_when_asked() {
     use epimech::model::AreaTarget;
-    use rand::{Rng, SeedableRng};
     let mut worst = [0.0f64; 2];
     for (k, target) in [AreaTarget::Pressure, AreaTarget::Keep]
         .into_iter()
         .enumerate()
     {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let centres: Vec<Vector2<f64>> = (0..64)
-            .map(|k| {
-                v((k % 8) as f64, (k / 8) as f64)
-                    + v(rng.gen_range(-0.03..0.03), rng.gen_range(-0.03..0.03))
-            })
-            .collect();
-        let mut t = tissue_on(centres, true);
-        t.params.delta = 0.0;
+        let mut t = nearly_square_tissue(7);
         t.params.area_target = target;
         let d = &mut Drive::new();
         let mut events = 0;
