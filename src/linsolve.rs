@@ -25,6 +25,25 @@ pub enum LinearError {
     Singular(String),
 }
 
+/// Cholesky of `a` and the solution of `a x = rhs`; None when `a` is not numerically
+/// positive definite (a pivot is not positive, or the solution is not finite).
+fn cholesky_solve(
+    sym: SymbolicLlt<usize>,
+    a: SparseColMatRef<'_, usize, f64>,
+    rhs: &[f64],
+) -> Result<Option<Vec<f64>>, LinearError> {
+    match Llt::try_new_with_symbolic(sym, a, Side::Lower) {
+        Ok(llt) => {
+            let mut b = rhs.to_vec();
+            let col = faer::ColMut::from_slice_mut(&mut b);
+            llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut());
+            Ok(b.iter().all(|v| v.is_finite()).then_some(b))
+        }
+        Err(LltError::Numeric(_)) => Ok(None),
+        Err(LltError::Generic(e)) => Err(LinearError::Singular(format!("{e:?}"))),
+    }
+}
+
 /// Cholesky first (the tangent of a potential is symmetric), LU when a pivot is not
 /// positive. Both symbolic analyses are cached under the pattern identifier that the
 /// caller supplies, and redone only when it changes (a topology change).
@@ -72,6 +91,11 @@ impl LinearSolver {
         rhs: &mut [f64],
     ) -> Result<(Factorization, f64), LinearError> {
         let sym = self.llt_symbolic(pattern, a)?;
+        // τ = 0 first, on the tangent itself: the common case costs no copy of its values.
+        if let Some(x) = cholesky_solve(sym.clone(), a, rhs)? {
+            rhs.copy_from_slice(&x);
+            return Ok((Factorization::Cholesky, 0.0));
+        }
         if self.diagonal.as_ref().map(|d| d.0) != Some(pattern) {
             let (cp, ri) = (a.col_ptr(), a.row_idx());
             let mut diag = Vec::with_capacity(a.ncols());
@@ -98,7 +122,7 @@ impl LinearSolver {
             .map(|&v| v / v.abs().max(1e-8 * scale))
             .fold(f64::INFINITY, f64::min);
         let mut values = a.val().to_vec();
-        let mut tau = 0.0;
+        let mut tau = if min_d > 0.0 { beta } else { beta - min_d };
         // 60 doublings of β reach 1e15·scale: far beyond any indefiniteness of a finite
         // tangent, so failing them means the values are not finite.
         for _ in 0..60 {
@@ -109,33 +133,11 @@ impl LinearSolver {
                 values[k] = dk + tau * dk.abs().max(1e-8 * scale);
             }
             let m = SparseColMatRef::new(a.symbolic(), &values);
-            match Llt::try_new_with_symbolic(sym.clone(), m, Side::Lower) {
-                Ok(llt) => {
-                    let mut b = rhs.to_vec();
-                    let col = faer::ColMut::from_slice_mut(&mut b);
-                    llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut());
-                    if b.iter().all(|v| v.is_finite()) {
-                        rhs.copy_from_slice(&b);
-                        let f = if tau == 0.0 {
-                            Factorization::Cholesky
-                        } else {
-                            Factorization::ShiftedCholesky
-                        };
-                        return Ok((f, tau));
-                    }
-                }
-                Err(LltError::Numeric(_)) => {}
-                Err(LltError::Generic(e)) => return Err(LinearError::Singular(format!("{e:?}"))),
+            if let Some(x) = cholesky_solve(sym.clone(), m, rhs)? {
+                rhs.copy_from_slice(&x);
+                return Ok((Factorization::ShiftedCholesky, tau));
             }
-            tau = if tau == 0.0 {
-                if min_d > 0.0 {
-                    beta
-                } else {
-                    beta - min_d
-                }
-            } else {
-                (2.0 * tau).max(beta)
-            };
+            tau = (2.0 * tau).max(beta);
         }
         Err(LinearError::Singular(
             "no shift made the tangent positive definite".into(),
@@ -149,23 +151,14 @@ impl LinearSolver {
         a: SparseColMatRef<'_, usize, f64>,
         rhs: &mut [f64],
     ) -> Result<Factorization, LinearError> {
-        let mut b = rhs.to_vec();
         if !self.lu_only {
             let sym = self.llt_symbolic(pattern, a)?;
-            match Llt::try_new_with_symbolic(sym, a, Side::Lower) {
-                Ok(llt) => {
-                    let col = faer::ColMut::from_slice_mut(&mut b);
-                    llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut());
-                    if b.iter().all(|v| v.is_finite()) {
-                        rhs.copy_from_slice(&b);
-                        return Ok(Factorization::Cholesky);
-                    }
-                    b.copy_from_slice(rhs);
-                }
-                Err(LltError::Numeric(_)) => {}
-                Err(LltError::Generic(e)) => return Err(LinearError::Singular(format!("{e:?}"))),
+            if let Some(x) = cholesky_solve(sym, a, rhs)? {
+                rhs.copy_from_slice(&x);
+                return Ok(Factorization::Cholesky);
             }
         }
+        let mut b = rhs.to_vec();
         if self.lu.as_ref().map(|s| s.0) != Some(pattern) {
             let s = SymbolicLu::try_new(a.symbolic())
                 .map_err(|e| LinearError::Symbolic(format!("{e:?}")))?;
