@@ -41,6 +41,15 @@ pub enum Globalisation {
     Residual,
 }
 
+/// Relative change of W below which the line search judges a step on ‖R‖ instead: the
+/// round-off of a sum of many element energies (measured: Armijo on W fails at ‖R‖ ~ 1e-5
+/// on a 331-cell tissue with a floor at machine precision).
+const ENERGY_NOISE: f64 = 1e-10;
+
+/// Predicted decrease, relative to W, below which a solve whose residual is within
+/// tolerance is converged: no step can lower W measurably at this level.
+const FLAT_DECREMENT: f64 = 64.0 * f64::EPSILON;
+
 /// Tolerances. Converged when ‖R‖∞ ≤ `abs_tol` + `rel_tol`·‖R₀‖∞ and the last Newton
 /// increment has ‖Δu‖∞ ≤ `increment_tol` (or at once, if R₀ already meets the first test).
 #[derive(Clone, Debug, PartialEq)]
@@ -179,7 +188,7 @@ pub fn solve<S: System + ?Sized>(
     // −Rᵀ Δu of the last accepted step: the energy decrease its quadratic model predicted.
     let mut last_decrement = f64::INFINITY;
     for iteration in 0..=options.max_iterations {
-        let (du, factorization) = match system.tangent(u, &mut r) {
+        let (du, factorization, on_energy, tol) = match system.tangent(u, &mut r) {
             Ok((energy, k)) => {
                 let res = norm_inf(&r);
                 if iteration == 0 {
@@ -188,6 +197,8 @@ pub fn solve<S: System + ?Sized>(
                 report.final_residual = res;
                 report.energy = energy;
                 let tol = options.abs_tol + options.rel_tol * report.initial_residual;
+                let on_energy =
+                    options.globalisation == Globalisation::Energy && energy.is_finite();
                 let small_step = report
                     .history
                     .last()
@@ -203,9 +214,7 @@ pub fn solve<S: System + ?Sized>(
                 // In an energy minimisation the predicted decrease is the natural test: once it
                 // is below the round-off of W, no step can lower W measurably, whatever the
                 // conditioning of the tangent does to the size of the increment.
-                let flat = options.globalisation == Globalisation::Energy
-                    && energy.is_finite()
-                    && last_decrement <= 64.0 * f64::EPSILON * energy.abs().max(1.0);
+                let flat = on_energy && last_decrement <= FLAT_DECREMENT * energy.abs().max(1.0);
                 if res <= tol && (iteration == 0 || small_step || at_floor_run || flat) {
                     report.converged = true;
                     let shifted = report
@@ -226,7 +235,7 @@ pub fn solve<S: System + ?Sized>(
                     source,
                     report: report.clone(),
                 };
-                let f = if options.globalisation == Globalisation::Energy && energy.is_finite() {
+                let f = if on_energy {
                     linear
                         .solve_positive(pattern, k, &mut du)
                         .map_err(lin_err)?
@@ -234,7 +243,7 @@ pub fn solve<S: System + ?Sized>(
                 } else {
                     linear.solve(pattern, k, &mut du).map_err(lin_err)?
                 };
-                (du, f)
+                (du, f, on_energy, tol)
             }
             Err(source) => {
                 return Err(NewtonError::Evaluation {
@@ -248,15 +257,10 @@ pub fn solve<S: System + ?Sized>(
         // Once the residual test is met and only the increment test is pending, R sits at
         // its round-off floor and cannot be expected to decrease: accept any step that
         // keeps it within tolerance instead of failing the line search.
-        let tol = options.abs_tol + options.rel_tol * report.initial_residual;
         let at_floor = report.final_residual <= tol;
         let w0 = report.energy;
         let slope: f64 = r.iter().zip(&du).map(|(a, b)| a * b).sum();
-        let on_energy = options.globalisation == Globalisation::Energy && w0.is_finite();
-        // Below this the change of W is lost in the round-off of a sum of many element
-        // energies (measured: Armijo on W then fails at ‖R‖ ~ 1e-5 on a 331-cell tissue),
-        // and only ‖R‖ can tell a better point.
-        let w_floor = 1e-10 * w0.abs().max(1.0);
+        let w_floor = ENERGY_NOISE * w0.abs().max(1.0);
         let mut step = 1.0;
         let mut accepted = false;
         for _ in 0..=options.line_search_steps {

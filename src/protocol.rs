@@ -230,6 +230,7 @@ impl Runner<'_> {
     ) -> Result<StepRecord, RunError> {
         let (we, wa) = self.tissue.energies()?;
         let a = self.tissue.wound_area();
+        let max_area_change = self.tissue.max_area_change();
         let rel = if self.a_ab > 0.0 {
             a / self.a_ab
         } else {
@@ -240,7 +241,7 @@ impl Runner<'_> {
             ("energy_area", wa),
             ("residual_norm", res),
             ("wound_area", a),
-            ("max_area_change", self.tissue.max_area_change()),
+            ("max_area_change", max_area_change),
         ];
         // Before ablation there is no wound to normalise by: NaN there means "none".
         if phase != Phase::Precondition {
@@ -266,7 +267,7 @@ impl Runner<'_> {
             newton_iterations: iters,
             residual_norm: res,
             dt_s: dt,
-            max_area_change: self.tissue.max_area_change(),
+            max_area_change,
         })
     }
 

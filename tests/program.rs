@@ -4,20 +4,13 @@
 
 use epimech::app::run::run_to_dir;
 use epimech::config::Config;
-use epimech::output::StepRecord;
-use epimech::protocol::{run, Collect, Summary};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::AtomicBool;
 
-fn config(rings: usize) -> Config {
-    let mut c = Config::default();
-    c.tissue.rings = rings;
-    c.output.pictures = false;
-    c.output.vtk = false;
-    c.output.data_file = None;
-    c
-}
+#[path = "common/protocol.rs"]
+mod common;
+use common::{config, simulate};
 
 /// The smallest disc on which the clamped wound opens after ablation (below about nine
 /// rings A/A(t_ab) only falls; see the report of the model tests).
@@ -33,17 +26,6 @@ fn quick() -> Config {
     c.wound.radius = 0.5;
     c.protocol.t_end = 1200.0;
     c
-}
-
-fn simulate(c: &Config) -> (Summary, Vec<StepRecord>) {
-    let mut obs = Collect::default();
-    let s = run(c, &mut obs, &AtomicBool::new(false)).expect("run");
-    let post = obs
-        .0
-        .into_iter()
-        .filter(|r| r.phase != "precondition")
-        .collect();
-    (s, post)
 }
 
 fn scratch(name: &str) -> PathBuf {

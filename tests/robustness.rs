@@ -1,26 +1,10 @@
 //! Former numerical stops that now run, and protocol timing (issue 10). Each test
 //! reproduces a configuration that stopped on the solver before this round.
 
-use epimech::config::Config;
+#[path = "common/protocol.rs"]
+mod common;
+use common::{config, simulate};
 use epimech::newton::Globalisation;
-use epimech::output::StepRecord;
-use epimech::protocol::{run, Collect, Summary};
-use std::sync::atomic::AtomicBool;
-
-fn config(rings: usize) -> Config {
-    let mut c = Config::default();
-    c.tissue.rings = rings;
-    c.output.pictures = false;
-    c.output.vtk = false;
-    c.output.data_file = None;
-    c
-}
-
-fn simulate(c: &Config) -> (Summary, Vec<StepRecord>) {
-    let mut obs = Collect::default();
-    let s = run(c, &mut obs, &AtomicBool::new(false)).expect("run");
-    (s, obs.0)
-}
 
 /// The purse string acts from t_c on: every row up to and including t = t_c is the same
 /// with and without it, and the first row after t_c differs. (It used to act in the step
@@ -35,14 +19,6 @@ fn purse_string_starts_at_t_c() {
     let (_, b) = simulate(&without);
     let tc = with.protocol.recoil_duration;
     let mut after = 0;
-    // Preconditioning rows keep their own clock (README): only rows after ablation count.
-    let after_ablation = |rows: &[StepRecord]| -> Vec<StepRecord> {
-        rows.iter()
-            .filter(|r| r.phase != "precondition")
-            .cloned()
-            .collect()
-    };
-    let (a, b) = (after_ablation(&a), after_ablation(&b));
     assert!(!a.is_empty() && a.len() == b.len());
     for (ra, rb) in a.iter().zip(&b) {
         assert_eq!(ra.time_s, rb.time_s);
@@ -80,10 +56,7 @@ fn small_closure_step_closes_with_the_energy_globalisation() {
     let (s, rows) = simulate(&c);
     println!("energy: {} at {:?} s", s.stop_reason, s.closure_time_s);
     assert!(s.closed, "{}", s.stop_reason);
-    assert!(rows
-        .iter()
-        .filter(|r| r.phase != "precondition")
-        .all(|r| r.wound_area_rel.is_finite()));
+    assert!(rows.iter().all(|r| r.wound_area_rel.is_finite()));
     c.solver.globalisation = Globalisation::Residual;
     let (s, _) = simulate(&c);
     println!("residual: {}", s.stop_reason);

@@ -189,10 +189,11 @@ impl Tissue {
 
     fn apply_change(&mut self, report: &mut RemodelReport, n: usize) -> Result<(), ModelError> {
         self.n_remodel += n;
-        let before = self.cell_areas();
+        let pressure = self.params.area_target == super::AreaTarget::Pressure;
+        let before = pressure.then(|| self.cell_areas());
         self.rebuild()?;
-        if self.params.area_target == super::AreaTarget::Pressure {
-            self.preserve_pressures(&before);
+        if let Some(before) = before {
+            self.preserve_pressures(&before)?;
         }
         let e = epm::map(&mut self.built)?;
         self.built.new_nodal.clear();
@@ -223,7 +224,7 @@ impl Tissue {
     /// without any deformation of the tissue. For each such cell the reference area is
     /// mapped so that the area pressure dW_A/dA = λ_A (A − A₀)/A₀² is what it was before
     /// the change: the area part of the equilibrium-preserving mapping.
-    fn preserve_pressures(&mut self, before: &[(f64, f64)]) {
+    fn preserve_pressures(&mut self, before: &[(f64, f64)]) -> Result<(), ModelError> {
         let after = self.cell_areas();
         for (i, (&(a, a0), &(a_new, _))) in before.iter().zip(&after).enumerate() {
             if (a_new - a).abs() <= 1e-12 * a.abs() {
@@ -233,11 +234,18 @@ impl Tissue {
             // The root of q A₀² + A₀ − A = 0 that tends to A as q → 0, in the form without
             // cancellation.
             let a0_new = 2.0 * a_new / (1.0 + (1.0 + 4.0 * q * a_new).sqrt());
-            if a0_new.is_finite() && a0_new > 0.0 {
-                self.reference_area[i] = a0_new / self.area_scale;
-                self.built.cells.elements[i].reference_area = a0_new;
+            // No root when the cell was so compressed that no target keeps its pressure
+            // at the redrawn area: say so rather than leave the target as it was.
+            if !(a0_new.is_finite() && a0_new > 0.0) {
+                return Err(ModelError::Geometry(format!(
+                    "cell {i}: no reference area keeps its area pressure after a topology \
+                     change (area {a} → {a_new}, reference area {a0})"
+                )));
             }
+            self.reference_area[i] = a0_new / self.area_scale;
+            self.built.cells.elements[i].reference_area = a0_new;
         }
+        Ok(())
     }
 
     /// Wound-edge cells whose boundary-side/perimeter ratio is under the threshold and whose

@@ -1,0 +1,30 @@
+//! Shared by the protocol-level tests: a small disc without files, and a run that keeps
+//! the rows after ablation.
+
+use epimech::config::Config;
+use epimech::output::StepRecord;
+use epimech::protocol::{run, Collect, Summary};
+use std::sync::atomic::AtomicBool;
+
+/// A disc of `rings` rings with no pictures, VTK or data file.
+pub fn config(rings: usize) -> Config {
+    let mut c = Config::default();
+    c.tissue.rings = rings;
+    c.output.pictures = false;
+    c.output.vtk = false;
+    c.output.data_file = None;
+    c
+}
+
+/// Runs `c` in memory; returns the summary and the rows after ablation (preconditioning
+/// rows keep their own clock and have no A(t_ab) to be normalised by).
+pub fn simulate(c: &Config) -> (Summary, Vec<StepRecord>) {
+    let mut obs = Collect::default();
+    let s = run(c, &mut obs, &AtomicBool::new(false)).expect("run");
+    let post = obs
+        .0
+        .into_iter()
+        .filter(|r| r.phase != "precondition")
+        .collect();
+    (s, post)
+}
