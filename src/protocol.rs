@@ -5,7 +5,7 @@
 //! are written as they are computed so that a stopped run keeps them. The purse string
 //! switches on at t_c = recoil duration, and the run ends at closure or at `t_end`.
 
-use crate::config::{Config, OuterBoundary, TissueShape};
+use crate::config::{Config, TissueShape};
 use crate::elements::Vector2;
 use crate::linsolve::LinearSolver;
 use crate::mesh::{self, Triangulation};
@@ -110,7 +110,7 @@ pub fn params(c: &Config) -> Params {
         delta: m.delta,
         lambda_a: m.lambda_a,
         arc_density: c.tissue.boundary_arc_vertices / c.tissue.cell_size,
-        clamped: c.boundary.outer == OuterBoundary::Clamped,
+        outer: c.boundary.outer,
         drag: c.effects.drag,
         fluidisation: c.effects.fluidisation,
         fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,

@@ -8,7 +8,7 @@ use epimech::elements::{polygon_area, Vector2};
 use epimech::fdcheck::check_system;
 use epimech::linsolve::LinearSolver;
 use epimech::mesh::{self, Triangulation};
-use epimech::model::{EpmReport, LoopKind, ModelError, Params, Tissue};
+use epimech::model::{EpmReport, LoopKind, ModelError, OuterBoundary, Params, Tissue};
 use epimech::newton::{NewtonOptions, System};
 use epimech::problem::ElementSystem;
 use epimech::protocol::{build_tissue, newton_options, params};
@@ -455,7 +455,11 @@ fn tissue_on(centres: Vec<Vector2<f64>>, clamped: bool) -> Tissue {
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
     let mut p = params(&Config::default());
-    p.clamped = clamped;
+    p.outer = if clamped {
+        OuterBoundary::Clamped
+    } else {
+        OuterBoundary::Free
+    };
     Tissue::new(p, centres, tri).unwrap()
 }
 

@@ -5,7 +5,8 @@
 //! local points, the interpolation operator N, stencils) are re-exported; [`dofs`] numbers
 //! the unknowns, [`assembly`] builds the global residual and sparse tangent from groups of
 //! elements, [`problem`] turns element groups into a [`newton::System`], [`linsolve`]
-//! factorises, [`newton`] solves, and [`fdcheck`] checks tangents by finite differences.
+//! factorises, [`newton`] solves, [`nodal`] gives reactions and second variations over all
+//! nodes, and [`fdcheck`] checks tangents by finite differences.
 
 pub use epimech_elements as elements;
 pub use epimech_materials as materials;
@@ -15,4 +16,5 @@ pub mod dofs;
 pub mod fdcheck;
 pub mod linsolve;
 pub mod newton;
+pub mod nodal;
 pub mod problem;

@@ -15,6 +15,7 @@ mod edge;
 mod error;
 mod interpolation;
 mod stencil;
+mod support;
 
 pub use area::{polygon_area, AreaCell};
 pub use bar::Bar;
@@ -23,6 +24,7 @@ pub use edge::{LineTension, PerimeterCell};
 pub use error::ElementError;
 pub use interpolation::{Interpolation, PointRef};
 pub use stencil::Stencil;
+pub use support::{MaxwellSupport, SupportBranch};
 
 pub use epimech_materials as materials;
 pub use nalgebra::Vector2;

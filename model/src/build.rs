@@ -1,11 +1,13 @@
 //! Element groups from the tissue's geometry, topology and keyed state.
 
+use super::far_field::SupportKey;
 use super::geometry::{Loop, LoopKind};
 use super::law::BarLaw;
+use super::OuterBoundary;
 use super::{BoundaryId, ModelError, Params, Tissue};
 use crate::assembly::{Assembler, Body, Group};
 use crate::dofs::DofMap;
-use crate::elements::{AreaCell, Bar, Drag, Interpolation, PointRef, Vector2};
+use crate::elements::{AreaCell, Bar, Drag, Interpolation, MaxwellSupport, PointRef, Vector2};
 use crate::materials::{MaxwellBar, MaxwellState};
 use std::collections::BTreeMap;
 
@@ -42,6 +44,9 @@ pub struct Built {
     pub vertex_roles: Vec<BarRole>,
     pub cells: Group<AreaCell>,
     pub drag: Group<Drag>,
+    /// The far field's supports, once attached (`boundary.outer = "far_field"`).
+    pub support: Group<MaxwellSupport>,
+    pub support_keys: Vec<SupportKey>,
     pub assembler: Assembler,
     /// Positions of every DOF node: cell centres first, then boundary vertices.
     pub x: Vec<Vector2<f64>>,
@@ -67,6 +72,8 @@ impl Built {
             vertex_roles: Vec::new(),
             cells: Group::new(),
             drag: Group::new(),
+            support: Group::new(),
+            support_keys: Vec::new(),
             assembler,
             x: Vec::new(),
             new_nodal: Vec::new(),
@@ -76,11 +83,28 @@ impl Built {
 
     /// The assembler and the element groups it assembles, borrowed apart so that a
     /// solve can refill the assembler while it reads the groups.
-    pub fn split(&mut self) -> (&mut Assembler, [&dyn Body; 4]) {
+    pub fn split(&mut self) -> (&mut Assembler, [&dyn Body; 5]) {
         (
             &mut self.assembler,
-            [&self.nodal, &self.vertex, &self.cells, &self.drag],
+            [
+                &self.nodal,
+                &self.vertex,
+                &self.cells,
+                &self.drag,
+                &self.support,
+            ],
         )
+    }
+
+    /// Every element group, in the order the assembler sees them.
+    pub fn bodies(&self) -> [&dyn Body; 5] {
+        [
+            &self.nodal,
+            &self.vertex,
+            &self.cells,
+            &self.drag,
+            &self.support,
+        ]
     }
 }
 
@@ -333,8 +357,22 @@ impl Built {
                 );
             }
         }
+        let mut support = Group::new();
+        let mut support_keys = Vec::new();
+        for (&key, s) in &t.far_field {
+            let node = match key {
+                SupportKey::Centre(i) => i,
+                SupportKey::Free(id) => *node_of.get(&id).ok_or_else(|| {
+                    geo(format!(
+                        "far-field support on boundary vertex {id}, which is gone"
+                    ))
+                })?,
+            };
+            support.push(s.clone(), crate::elements::Stencil::direct(&[node]));
+            support_keys.push(key);
+        }
         let dofs = dof_map(t, &node_of, n_nodes);
-        let assembler = Assembler::new(dofs, &[&nodal, &vertex, &cells, &drag])?;
+        let assembler = Assembler::new(dofs, &[&nodal, &vertex, &cells, &drag, &support])?;
         Ok(Self {
             n_cells: nc,
             node_of,
@@ -347,6 +385,8 @@ impl Built {
             vertex_roles,
             cells,
             drag,
+            support,
+            support_keys,
             assembler,
             x,
             new_nodal,
@@ -355,14 +395,18 @@ impl Built {
     }
 }
 
-/// Clamped: the outer loop's cells and boundary vertices are fixed. Free: three
-/// components are pinned (two of one outer cell, one of the outer cell farthest from it)
-/// to remove the rigid-body modes and nothing else.
+/// Clamped (and far field before its supports are attached, at ablation): the outer
+/// loop's cells and boundary vertices are fixed. Free: three components are pinned (two of
+/// one outer cell, one of the outer cell farthest from it) to remove the rigid-body modes
+/// and nothing else. Far field with supports: nothing is fixed, the supports hold.
 fn dof_map(t: &Tissue, node_of: &BTreeMap<BoundaryId, usize>, n_nodes: usize) -> DofMap {
     let mut fixed = vec![false; 2 * n_nodes];
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer);
-    if let Some(l) = outer {
-        if t.params.clamped {
+    let Some(l) = outer else {
+        return DofMap::new(n_nodes, &fixed);
+    };
+    match (t.params.outer, t.far_field.is_empty()) {
+        (OuterBoundary::Clamped, _) | (OuterBoundary::FarField, true) => {
             let fix = |f: &mut Vec<bool>, n: usize| {
                 f[2 * n] = true;
                 f[2 * n + 1] = true;
@@ -373,7 +417,8 @@ fn dof_map(t: &Tissue, node_of: &BTreeMap<BoundaryId, usize>, n_nodes: usize) ->
             for id in l.polygon() {
                 fix(&mut fixed, node_of[&id]);
             }
-        } else {
+        }
+        (OuterBoundary::Free, _) => {
             let a = l.nodes[0];
             let b = *l
                 .nodes
@@ -389,6 +434,7 @@ fn dof_map(t: &Tissue, node_of: &BTreeMap<BoundaryId, usize>, n_nodes: usize) ->
             let d = t.centres[b] - t.centres[a];
             fixed[2 * b + usize::from(d.x.abs() >= d.y.abs())] = true;
         }
+        (OuterBoundary::FarField, false) => {}
     }
     DofMap::new(n_nodes, &fixed)
 }

@@ -11,7 +11,7 @@
 //! the equilibrium-preserving mapping ([`epm`]).
 
 // The framework this model is built on, under the paths the model's modules use.
-use epimech_core::{assembly, dofs, linsolve, newton, problem};
+use epimech_core::{assembly, dofs, linsolve, newton, nodal, problem};
 pub use epimech_core::{elements, materials};
 
 pub mod mesh;
@@ -20,6 +20,7 @@ pub mod snapshot;
 mod boundary;
 mod build;
 mod epm;
+mod far_field;
 mod geometry;
 mod law;
 mod observe;
@@ -28,6 +29,7 @@ mod step;
 
 pub use build::{BarRole, Built, VertexKey};
 pub use epm::EpmReport;
+pub use far_field::{FarFieldModuli, Modulus, SupportKey};
 pub use geometry::{loops_of, Loop, LoopKind};
 pub use law::{BarEnergy, BarLaw};
 pub use remodel::RemodelReport;
@@ -64,6 +66,21 @@ pub enum IntercalationVertex {
     SideMidpoint,
 }
 
+/// Condition on the outer edge of the tissue (docs/MODEL.md §2b).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OuterBoundary {
+    /// Outer boundary vertices and outermost cell centres held fixed: the simulated patch
+    /// is part of a larger tissue under tension, which is what lets the wound recoil.
+    #[default]
+    Clamped,
+    /// Only the rigid-body modes are removed.
+    Free,
+    /// Clamped until ablation, then held by the far field: one viscoelastic support per
+    /// outer node for the tissue beyond the patch, loaded with the clamp's reaction.
+    FarField,
+}
+
 /// Material and model parameters (Table 1 of the paper plus our choices).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
@@ -78,8 +95,8 @@ pub struct Params {
     pub lambda_a: f64,
     /// α of Appendix A: secondary boundary vertices per unit arc length.
     pub arc_density: f64,
-    /// Hold the outer boundary (its cell centres and boundary vertices) fixed.
-    pub clamped: bool,
+    /// What holds the outer boundary.
+    pub outer: OuterBoundary,
     /// Viscous friction of every cell centre with the surroundings (0 = none).
     pub drag: f64,
     /// Factor on γ near the wound (1 = none) and its decay length.
@@ -127,7 +144,7 @@ impl Default for Params {
             delta: 1.0,
             lambda_a: 200.0,
             arc_density: 1.0,
-            clamped: true,
+            outer: OuterBoundary::Clamped,
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
@@ -204,6 +221,8 @@ pub struct Tissue {
     pub wound: Option<WoundSite>,
     /// Topology changes so far (GDT flips and boundary intercalations).
     pub n_remodel: usize,
+    /// The far field's supports by outer node, attached at ablation.
+    pub far_field: BTreeMap<SupportKey, crate::elements::MaxwellSupport>,
     /// The element groups built from the state above.
     pub built: Built,
 }

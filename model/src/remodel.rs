@@ -69,6 +69,11 @@ impl Tissue {
             return Err(err("is a second ablation: one wound per tissue".into()));
         }
         self.sync_state();
+        // The far field stands for intact tissue: its moduli come from the patch before the cut.
+        let far_field = match self.params.outer {
+            super::OuterBoundary::FarField => Some(self.far_field_moduli()?),
+            _ => None,
+        };
         let nc = self.centres.len();
         let remove: Vec<bool> = self
             .centres
@@ -166,6 +171,9 @@ impl Tissue {
             };
         }
         b.new_vertex.clear();
+        if let Some(m) = far_field {
+            self.attach_far_field(&m)?;
+        }
         Ok(n_removed)
     }
 

@@ -58,6 +58,7 @@ impl Tissue {
             purse_contractility: None,
             wound: None,
             n_remodel: 0,
+            far_field: BTreeMap::new(),
             built: Built::placeholder(),
         };
         let on_boundary: std::collections::BTreeSet<usize> =
@@ -97,6 +98,9 @@ impl Tissue {
         }
         self.nodal_rest = keyed_rest(&b.nodal_keys, &b.nodal.elements);
         self.vertex_rest = keyed_rest(&b.vertex_keys, &b.vertex.elements);
+        for (key, s) in b.support_keys.iter().zip(&b.support.elements) {
+            self.far_field.insert(*key, s.clone());
+        }
     }
 
     /// Rebuilds the groups after the keyed state or topology changed.
@@ -153,6 +157,7 @@ impl Tissue {
         b.vertex.commit(&b.x, dt)?;
         b.cells.commit(&b.x, dt)?;
         b.drag.commit(&b.x, dt)?;
+        b.support.commit(&b.x, dt)?;
         Ok(())
     }
 

@@ -178,17 +178,8 @@ impl Default for WoundConfig {
     }
 }
 
-/// Condition on the outer edge of the tissue.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum OuterBoundary {
-    /// Outer boundary vertices and outermost cell centres held fixed: the simulated patch
-    /// is part of a larger tissue under tension, which is what lets the wound recoil.
-    #[default]
-    Clamped,
-    /// Only the rigid-body modes are removed.
-    Free,
-}
+/// Condition on the outer edge of the tissue: the model's own type (docs/MODEL.md §2b).
+pub use crate::model::OuterBoundary;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]

@@ -128,7 +128,9 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "boundary.outer",
         "\"clamped\": outer boundary vertices and outermost cell centres held fixed (a patch\n\
-         of a larger tissue under tension); \"free\": only the rigid-body modes are removed.",
+         of a larger tissue under tension); \"free\": only the rigid-body modes are removed;\n\
+         \"far_field\": clamped until ablation, then one viscoelastic support per outer node\n\
+         for the tissue beyond the patch, loaded with the clamp's reaction (docs/MODEL.md §2b).",
     ),
     (
         "remodel.area_target",

@@ -1,0 +1,60 @@
+//! Quantities over every node, the fixed ones included: the reactions a constraint
+//! carries, and the second variation of the energy along a prescribed nodal field (an
+//! affine shear, say, to measure a network's modulus). Both are what a user needs to
+//! replace a constraint by an equivalent load or spring.
+
+use crate::assembly::Body;
+use crate::elements::{ElementError, LocalEval, Vector2};
+
+/// ∂W/∂x at every node of `x` over all `bodies` at step `dt`; at a fixed node it is minus
+/// the force the constraint exerts.
+pub fn nodal_gradient(
+    bodies: &[&dyn Body],
+    x: &[Vector2<f64>],
+    dt: f64,
+) -> Result<Vec<Vector2<f64>>, ElementError> {
+    let mut out = vec![Vector2::zeros(); x.len()];
+    let (mut pts, mut local, mut grad) = (Vec::new(), LocalEval::default(), Vec::new());
+    for body in bodies {
+        for i in 0..body.len() {
+            let (stencil, element) = (body.stencil(i), body.element(i));
+            stencil.gather(x, &mut pts);
+            local.reset(element.n_points());
+            element.evaluate(&pts, dt, &mut local)?;
+            stencil.scatter_gradient(&local, &mut grad);
+            for (a, &node) in stencil.nodes().iter().enumerate() {
+                out[node] += Vector2::new(grad[2 * a], grad[2 * a + 1]);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// uᵀ H u: the second variation of the energy of `bodies` at `x` and step `dt` along the
+/// nodal field `u` (one vector per node of `x`).
+pub fn second_variation(
+    bodies: &[&dyn Body],
+    x: &[Vector2<f64>],
+    dt: f64,
+    u: &[Vector2<f64>],
+) -> Result<f64, ElementError> {
+    let mut total = 0.0;
+    let (mut pts, mut local) = (Vec::new(), LocalEval::default());
+    let (mut grad, mut hess, mut du) = (Vec::new(), Vec::new(), Vec::new());
+    for body in bodies {
+        for i in 0..body.len() {
+            let (stencil, element) = (body.stencil(i), body.element(i));
+            stencil.gather(x, &mut pts);
+            local.reset(element.n_points());
+            element.evaluate(&pts, dt, &mut local)?;
+            stencil.scatter(&local, &mut grad, &mut hess);
+            du.clear();
+            du.extend(stencil.nodes().iter().flat_map(|&n| [u[n].x, u[n].y]));
+            let m = du.len();
+            for r in 0..m {
+                total += du[r] * (0..m).map(|c| hess[r * m + c] * du[c]).sum::<f64>();
+            }
+        }
+    }
+    Ok(total)
+}

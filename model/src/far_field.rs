@@ -1,0 +1,185 @@
+//! The far field (`boundary.outer = "far_field"`, docs/MODEL.md §2b): the tissue beyond the
+//! patch, as one viscoelastic support per outer node that replaces the clamp at ablation.
+//!
+//! The exterior r > R of a sheet with shear modulus μ answers a radial (or rigid
+//! tangential) displacement u of its rim by the traction 2μ u/R, so a rim node with a
+//! share Δs of the rim gets the stiffness 2μ Δs/R. μ is measured on the patch itself, by
+//! an affine shear at Δt = 0, and split into the part that relaxes (a bar's stretch, at
+//! the rate γ(1 + ε_c) at which Eq (10) returns its strain to ε_c) and the part that does
+//! not (a bar's tension turning with it, which the homeostatic tension keeps; the cells'
+//! area pressure). The nodal network holds the outer cell centres, the vertex network and
+//! the cells the outer boundary vertices. Each support also carries the constant load the
+//! clamp exerted at ablation, so that attaching it keeps the equilibrium.
+
+use super::build::Built;
+use super::geometry::LoopKind;
+use super::{BoundaryId, ModelError, Tissue};
+use crate::assembly::{Body, Group};
+use crate::elements::{Bar, MaxwellSupport, SupportBranch, Vector2};
+use crate::materials::Material;
+use crate::nodal::{nodal_gradient, second_variation};
+
+/// Which outer DOF node a support holds; stable across rebuilds after ablation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum SupportKey {
+    Centre(usize),
+    Free(BoundaryId),
+}
+
+/// The shear modulus of one network of the patch, split by what relaxes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Modulus {
+    /// The part a bar's stretch carries, which relaxes at `rate`.
+    pub relaxing: f64,
+    /// The part that stays: tension turning with its bar, and area pressure.
+    pub persistent: f64,
+    /// 1/s.
+    pub rate: f64,
+}
+
+/// The far field's moduli, measured on the intact patch before ablation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FarFieldModuli {
+    /// Acts on the outer cell centres.
+    pub nodal: Modulus,
+    /// Acts on the outer boundary vertices (vertex bars and cells).
+    pub vertex: Modulus,
+}
+
+/// The two independent shears of the plane, each with E:E = 2.
+const SHEARS: [[[f64; 2]; 2]; 2] = [[[1.0, 0.0], [0.0, -1.0]], [[0.0, 1.0], [1.0, 0.0]]];
+
+fn apply(e: &[[f64; 2]; 2], p: Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(e[0][0] * p.x + e[0][1] * p.y, e[1][0] * p.x + e[1][1] * p.y)
+}
+
+/// Σ over the bars of (T/l)(|Δu|² − (n·Δu)²): the second variation of a bar whose tension
+/// stays T while it turns, along the affine field of `e`.
+fn turning_variation<M: Material>(
+    group: &Group<Bar<M>>,
+    x: &[Vector2<f64>],
+    e: &[[f64; 2]; 2],
+) -> Result<f64, ModelError> {
+    let mut total = 0.0;
+    for (i, bar) in group.elements.iter().enumerate() {
+        let p = group.points(i, x);
+        let d = p[1] - p[0];
+        let (l, _, response) = bar.response(&p, 0.0)?;
+        let tension = response.force;
+        let du = apply(e, d);
+        let axial = du.dot(&d) / l;
+        total += tension / l * (du.norm_squared() - axial * axial);
+    }
+    Ok(total)
+}
+
+/// Total area of the tissue's cells.
+fn tissue_area(b: &Built) -> f64 {
+    (0..b.cells.len())
+        .map(|i| crate::elements::polygon_area(&b.cells.points(i, &b.x)))
+        .sum()
+}
+
+impl Tissue {
+    /// The patch's shear moduli by an affine shear at Δt = 0 (mean of the two shears).
+    pub fn far_field_moduli(&self) -> Result<FarFieldModuli, ModelError> {
+        let b = &self.built;
+        let area = tissue_area(b);
+        let p = &self.params;
+        let mut m = FarFieldModuli {
+            nodal: Modulus {
+                rate: p.gamma_d * (1.0 + p.eps_d),
+                ..Modulus::default()
+            },
+            vertex: Modulus {
+                rate: p.gamma_v * (1.0 + p.eps_v),
+                ..Modulus::default()
+            },
+        };
+        // w = μ E:E per unit area, and ½ uᵀHu = w·area: μ = uᵀHu / (2 · 2 · area) per
+        // shear, averaged over the two.
+        let scale = 1.0 / (4.0 * area * SHEARS.len() as f64);
+        for e in &SHEARS {
+            let u: Vec<Vector2<f64>> = b.x.iter().map(|&q| apply(e, q)).collect();
+            let var = |g: &dyn Body| second_variation(&[g], &b.x, 0.0, &u);
+            let turning_d = turning_variation(&b.nodal, &b.x, e)?;
+            let turning_v = turning_variation(&b.vertex, &b.x, e)?;
+            m.nodal.relaxing += (var(&b.nodal)? - turning_d) * scale;
+            m.nodal.persistent += turning_d * scale;
+            m.vertex.relaxing += (var(&b.vertex)? - turning_v) * scale;
+            m.vertex.persistent += (turning_v + var(&b.cells)?) * scale;
+        }
+        // A stress-free patch (the initial tissue, checked by `run --check`) has no turning
+        // part: it sums to zero up to round-off, which counts as zero. Anything below that
+        // would make the far field pull the rim outwards, and is refused.
+        let roundoff = 1e-9 * (m.nodal.relaxing.abs() + m.vertex.relaxing.abs());
+        for (name, value) in [
+            ("nodal relaxing", &mut m.nodal.relaxing),
+            ("nodal persistent", &mut m.nodal.persistent),
+            ("vertex relaxing", &mut m.vertex.relaxing),
+            ("vertex persistent", &mut m.vertex.persistent),
+        ] {
+            if !(value.is_finite() && *value >= -roundoff) {
+                return Err(ModelError::Geometry(format!(
+                    "the far field needs a stable patch: its {name} shear modulus is {value}"
+                )));
+            }
+            *value = value.max(0.0);
+        }
+        Ok(m)
+    }
+
+    /// Replaces the clamp of the outer boundary by the far-field supports, each loaded
+    /// with the clamp's reaction at the current state (Δt = 0).
+    pub(crate) fn attach_far_field(&mut self, m: &FarFieldModuli) -> Result<(), ModelError> {
+        let b = &self.built;
+        let outer = self
+            .loops
+            .iter()
+            .find(|l| l.kind == LoopKind::Outer)
+            .ok_or_else(|| ModelError::Geometry("the far field needs an outer boundary".into()))?;
+        let gradient = nodal_gradient(&b.bodies(), &b.x, 0.0)?;
+        let centres: Vec<(SupportKey, usize)> = outer
+            .nodes
+            .iter()
+            .map(|&n| (SupportKey::Centre(n), n))
+            .collect();
+        let vertices: Vec<(SupportKey, usize)> = outer
+            .polygon()
+            .iter()
+            .map(|&id| (SupportKey::Free(id), b.node_of[&id]))
+            .collect();
+        let mut supports = std::collections::BTreeMap::new();
+        for (rim, modulus) in [(&centres, &m.nodal), (&vertices, &m.vertex)] {
+            let pts: Vec<Vector2<f64>> = rim.iter().map(|&(_, n)| b.x[n]).collect();
+            let shares = rim_shares(&pts);
+            let perimeter: f64 = shares.iter().sum();
+            let radius = perimeter / std::f64::consts::TAU;
+            for (k, &(key, node)) in rim.iter().enumerate() {
+                let per_modulus = 2.0 * shares[k] / radius;
+                let branch = |mu: f64, rate: f64| SupportBranch {
+                    stiffness: mu * per_modulus,
+                    rate,
+                    anchor: b.x[node],
+                };
+                let branches = vec![
+                    branch(modulus.relaxing, modulus.rate),
+                    branch(modulus.persistent, 0.0),
+                ];
+                supports.insert(key, MaxwellSupport::new(branches, gradient[node])?);
+            }
+        }
+        self.far_field = supports;
+        self.rebuild()
+    }
+}
+
+/// Half the two rim segments at each point of a closed polygon: each point's share Δs.
+fn rim_shares(pts: &[Vector2<f64>]) -> Vec<f64> {
+    let n = pts.len();
+    (0..n)
+        .map(|k| {
+            0.5 * ((pts[k] - pts[(k + n - 1) % n]).norm() + (pts[(k + 1) % n] - pts[k]).norm())
+        })
+        .collect()
+}

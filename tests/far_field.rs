@@ -1,0 +1,137 @@
+//! The far-field outer boundary (issue 18 item 4, docs/MODEL.md §2b): its moduli against
+//! the lattice formulas, equilibrium when it replaces the clamp, and patch-size
+//! convergence where the clamp drifts. Every test prints what it measured (`--nocapture`).
+
+#[path = "common/protocol.rs"]
+mod common;
+
+use common::{config, simulate};
+use epimech::config::Config;
+use epimech::linsolve::LinearSolver;
+use epimech::model::{LoopKind, OuterBoundary, SupportKey};
+use epimech::nodal::nodal_gradient;
+use epimech::output::StepRecord;
+use epimech::protocol::{build_tissue, newton_options};
+
+/// Relative errors of the nodal and vertex relaxing moduli of a stress-free regular disc
+/// against the infinite lattice: μ_D = (√3/4) κ_D for the triangular network of spacing s,
+/// μ_V = κ_V / (4√3) for the honeycomb of its triangles' barycentres, with κ = dT/dl the
+/// axial stiffness of a stress-free bar under the per-length law, k / (ℓ₀ l).
+fn lattice_errors(rings: usize) -> (f64, f64, f64) {
+    let c = config(rings);
+    let t = build_tissue(&c).unwrap();
+    let m = t.far_field_moduli().unwrap();
+    let p = &t.params;
+    let ell = p.reference_lengths();
+    let (s, sv) = (p.cell_size, p.cell_size / 3f64.sqrt());
+    let mu_d = 3f64.sqrt() / 4.0 * p.k_d / (ell.nodal * s);
+    let mu_v = p.k_v / (ell.vertex * sv) / (4.0 * 3f64.sqrt());
+    let persistent = m.nodal.persistent.max(m.vertex.persistent);
+    println!(
+        "{rings} rings: μ_D {:.5} (lattice {mu_d:.5}), μ_V {:.5} (lattice {mu_v:.5}), persistent {persistent:.1e}",
+        m.nodal.relaxing, m.vertex.relaxing
+    );
+    (
+        (m.nodal.relaxing - mu_d).abs() / mu_d,
+        (m.vertex.relaxing - mu_v).abs() / mu_v,
+        persistent / mu_d,
+    )
+}
+
+#[test]
+fn moduli_of_a_regular_disc_approach_the_lattice_formulas() {
+    let (d10, v10, p10) = lattice_errors(10);
+    let (d20, v20, p20) = lattice_errors(20);
+    println!("errors: nodal {d10:.4} → {d20:.4}, vertex {v10:.4} → {v20:.4}");
+    // The patch's edge lacks bars (nodal) or adds arcs and spokes (vertex): an O(1/rings)
+    // error that halves with the rings.
+    assert!(d20 < 0.1 && v20 < 0.1, "nodal {d20}, vertex {v20}");
+    assert!(d20 < 0.7 * d10 && v20 < 0.7 * v10);
+    // A stress-free network has no tension to turn and no area pressure.
+    assert!(p10 < 1e-9 && p20 < 1e-9);
+}
+
+#[test]
+fn the_far_field_replaces_the_clamp_in_equilibrium() {
+    let mut c = config(6);
+    c.boundary.outer = OuterBoundary::FarField;
+    let mut t = build_tissue(&c).unwrap();
+    let (opts, mut linear) = (newton_options(&c), LinearSolver::new());
+    for k in 0..5 {
+        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
+            .unwrap();
+    }
+    let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer).unwrap();
+    let rim = outer.nodes.clone();
+    let n_rim = rim.len() + outer.polygon().len();
+    let b = &t.built;
+    let before = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
+    let reaction = rim.iter().map(|&n| before[n].norm()).fold(0.0, f64::max);
+    t.ablate(epimech::elements::Vector2::new(0.0, 0.0), 1.5)
+        .unwrap();
+    let b = &t.built;
+    assert!(
+        b.assembler.dofs().n_free() == 2 * b.x.len(),
+        "every node is free"
+    );
+    assert_eq!(t.far_field.len(), n_rim);
+    let after = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
+    let worst = t
+        .far_field
+        .keys()
+        .map(|k| match *k {
+            SupportKey::Centre(i) => i,
+            SupportKey::Free(id) => b.node_of[&id],
+        })
+        .map(|n| after[n].norm())
+        .fold(0.0, f64::max);
+    println!("clamp reaction up to {reaction:.3e}; residual at the supports {worst:.3e}");
+    assert!(
+        reaction > 1e-3,
+        "the clamp carried no load: the test would be empty"
+    );
+    assert!(
+        worst <= 1e-9 * reaction,
+        "attaching moved the equilibrium: {worst}"
+    );
+}
+
+/// max |A/A(t_ab)| difference between two runs at the times of the first.
+fn worst_difference(a: &[StepRecord], b: &[StepRecord]) -> f64 {
+    let at = |rows: &[StepRecord], t: f64| {
+        let k = rows.partition_point(|r| r.time_s < t - 1e-9);
+        rows.get(k).map_or(f64::NAN, |r| r.wound_area_rel)
+    };
+    a.iter()
+        .map(|r| (r.wound_area_rel - at(b, r.time_s)).abs())
+        .fold(0.0, f64::max)
+}
+
+fn patch_run(outer: OuterBoundary, rings: usize) -> Vec<StepRecord> {
+    let mut c: Config = config(rings);
+    c.boundary.outer = outer;
+    c.protocol.t_end = 1200.0;
+    c.protocol.stall_window = 0.0;
+    let (s, rows) = simulate(&c);
+    let last = rows.last().unwrap();
+    println!(
+        "{outer:?}, {rings} rings: {} (A/A(t_ab) = {:.4} at {} s)",
+        s.stop_reason, last.wound_area_rel, last.time_s
+    );
+    rows
+}
+
+#[test]
+fn far_field_answers_do_not_depend_on_the_patch_size_where_the_clamp_does() {
+    let far = worst_difference(
+        &patch_run(OuterBoundary::FarField, 8),
+        &patch_run(OuterBoundary::FarField, 16),
+    );
+    let clamped = worst_difference(
+        &patch_run(OuterBoundary::Clamped, 8),
+        &patch_run(OuterBoundary::Clamped, 16),
+    );
+    println!("8 vs 16 rings, worst |ΔA/A(t_ab)|: far field {far:.4}, clamped {clamped:.4}");
+    assert!(far <= 0.03, "far field 8 vs 16 rings: {far}");
+    assert!(clamped > 3.0 * far, "clamped {clamped} vs far field {far}");
+}
