@@ -177,9 +177,9 @@ impl Tissue {
         Ok(n_removed)
     }
 
-    /// Graded-Delaunay flips of the cell-centre triangulation and, on the wound edge, the
-    /// boundary intercalation of Eq (3): at most one wound-edge cell, the one with the
-    /// smallest l/P below 0.1 (1.5 − δ), leaves the ring per call, because several at once
+    /// Graded-Delaunay flips of the cell-centre triangulation and, on the wound edge and a
+    /// free outer edge, the boundary intercalation of Eq (3): at most one cell per loop,
+    /// the one with the smallest l/P below 0.1 (1.5 − δ), leaves it per call, because several at once
     /// move the new boundary vertices too far from equilibrium for the next solve (and an
     /// elastic Δt = 0 re-equilibration in between does not converge). After each change
     /// the groups are rebuilt and the new bars mapped (EPM).
@@ -202,8 +202,20 @@ impl Tissue {
             } else if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
                 self.sync_state();
                 self.intercalate(li, k)?;
-                report.intercalations = 1;
+                report.intercalations += 1;
                 self.apply_change(&mut report, 1)?;
+            }
+        }
+        // Eq (3) holds on every free edge: on a free outer boundary too. A clamped or
+        // far-field edge is held node by node, so its cells stay where they are.
+        if self.params.outer == super::OuterBoundary::Free {
+            if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Outer) {
+                if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
+                    self.sync_state();
+                    self.intercalate(li, k)?;
+                    report.intercalations += 1;
+                    self.apply_change(&mut report, 1)?;
+                }
             }
         }
         Ok(report)
@@ -270,23 +282,33 @@ impl Tissue {
         Ok(())
     }
 
-    /// Wound-edge cells whose boundary-side/perimeter ratio is under the threshold and whose
-    /// closing triangle would be positively oriented, smallest ratio first, no two
-    /// neighbours on the ring.
+    /// l/P of Eq (3) for boundary cell k of loop `li`: the length of its free side over its
+    /// perimeter, at the positions of the last sync (the committed state).
+    pub fn side_ratio(&self, li: usize, k: usize) -> f64 {
+        let l = &self.loops[li];
+        let side: Vec<Vector2<f64>> = l
+            .side(k)
+            .iter()
+            .map(|id| self.boundary_positions[id])
+            .collect();
+        let side_len: f64 = side.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let poly = self.built.cells.points(l.nodes[k], &self.built.x);
+        let perim: f64 = (0..poly.len())
+            .map(|i| (poly[(i + 1) % poly.len()] - poly[i]).norm())
+            .sum();
+        side_len / perim
+    }
+
+    /// Boundary cells of loop `li` whose boundary-side/perimeter ratio is under the
+    /// threshold and whose closing triangle would be positively oriented, smallest ratio
+    /// first, no two neighbours on the loop.
     fn intercalation_candidates(&self, li: usize, threshold: f64) -> Vec<usize> {
         let l = &self.loops[li];
         let n = l.len();
-        let pos = |id: &u64| self.boundary_positions[id];
         let mut found: Vec<(f64, usize)> = Vec::new();
         for k in 0..n {
             let cell = l.nodes[k];
-            let side: Vec<Vector2<f64>> = l.side(k).iter().map(pos).collect();
-            let side_len: f64 = side.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-            let poly = self.built.cells.points(cell, &self.built.x);
-            let perim: f64 = (0..poly.len())
-                .map(|i| (poly[(i + 1) % poly.len()] - poly[i]).norm())
-                .sum();
-            let ratio = side_len / perim;
+            let ratio = self.side_ratio(li, k);
             let (prev, next) = (l.nodes[(k + n - 1) % n], l.nodes[(k + 1) % n]);
             let ok = orient(self.centres[cell], self.centres[prev], self.centres[next]) > 0.0;
             if ratio < threshold && ok {
@@ -304,8 +326,10 @@ impl Tissue {
         taken
     }
 
-    /// Closes wound-edge cell k out of the ring (Fig 2): triangle (cell, prev, next), a new
-    /// primary vertex on the new edge, the old primaries and the cell's arc removed.
+    /// Closes boundary cell k of loop `li` out of the loop (Fig 2): triangle (cell, prev,
+    /// next), a new primary vertex on the new edge, the old primaries and the cell's arc
+    /// removed. Both kinds of loop run with the tissue on their left, so the same triangle
+    /// is positively oriented on either.
     fn intercalate(&mut self, li: usize, k: usize) -> Result<(), ModelError> {
         let l = &self.loops[li];
         let n = l.len();
