@@ -116,6 +116,7 @@ pub fn params(c: &Config) -> Params {
         fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,
         area_target: c.remodel.area_target,
         bar_energy: m.bar_energy,
+        step_force: m.step_force,
         cell_size: c.tissue.cell_size,
         intercalation_vertex: c.remodel.intercalation_vertex,
     }

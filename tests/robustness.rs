@@ -119,6 +119,24 @@ fn a_free_disc_reaches_ablation_and_closes() {
     assert!(s.closed, "{}", s.stop_reason);
 }
 
+/// A free rectangle has corners and straight sides that Eq (3) acts on once the tissue
+/// contracts (it stopped at 1200 s of preconditioning, a triangle inside out).
+#[test]
+fn a_free_rectangle_reaches_ablation_and_closes() {
+    let mut c = config(7);
+    c.boundary.outer = epimech::config::OuterBoundary::Free;
+    c.tissue.shape = epimech::config::TissueShape::Rectangle;
+    c.tissue.nx = 14;
+    c.tissue.ny = 14;
+    let (s, _) = simulate(&c);
+    println!(
+        "free rectangle: {} at {:?} s, N_remodel {}",
+        s.stop_reason, s.closure_time_s, s.n_remodel
+    );
+    assert!(s.precondition_converged);
+    assert!(s.closed, "{}", s.stop_reason);
+}
+
 /// Fig 6 (a)–(d), (k_D, k_V, ε_w, δ) = (2.0, 1.0, 2.1, 1.0), stopped at 2250 s ("no
 /// convergence", ‖R‖ = 0.18); now it runs through, the wound stalled open.
 #[test]

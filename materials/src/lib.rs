@@ -13,11 +13,13 @@ mod error;
 mod line;
 mod maxwell;
 mod spring;
+mod tension;
 
 pub use error::MaterialError;
 pub use line::MaxwellLine;
 pub use maxwell::{MaxwellBar, MaxwellState};
 pub use spring::LinearSpring;
+pub use tension::StepTension;
 
 use num_traits::Float;
 

@@ -175,7 +175,12 @@ pub(crate) fn nodal_law(p: &Params, factor: f64) -> BarLaw {
         rate: p.gamma_d * factor,
         contractility: p.eps_d,
     };
-    BarLaw::new(p.bar_energy, maxwell, p.reference_lengths().nodal)
+    BarLaw::new(
+        p.bar_energy,
+        p.step_force,
+        maxwell,
+        p.reference_lengths().nodal,
+    )
 }
 
 pub(crate) fn vertex_law(p: &Params, factor: f64, contractility: f64) -> BarLaw {
@@ -184,7 +189,12 @@ pub(crate) fn vertex_law(p: &Params, factor: f64, contractility: f64) -> BarLaw 
         rate: p.gamma_v * factor,
         contractility,
     };
-    BarLaw::new(p.bar_energy, maxwell, p.reference_lengths().vertex)
+    BarLaw::new(
+        p.bar_energy,
+        p.step_force,
+        maxwell,
+        p.reference_lengths().vertex,
+    )
 }
 
 impl Built {

@@ -1,7 +1,9 @@
 //! The bar law of the tissue's bars: Eq (7) as written, or its per-unit-length reading
 //! (`material.bar_energy`, docs/MODEL.md §2).
 
-use crate::materials::{Material, MaterialError, MaxwellBar, MaxwellLine, MaxwellState, Response};
+use crate::materials::{
+    Material, MaterialError, MaxwellBar, MaxwellLine, MaxwellState, Response, StepTension,
+};
 
 /// How a bar's energy depends on its length (docs/MODEL.md §2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -16,37 +18,63 @@ pub enum BarEnergy {
     PerBar,
 }
 
-/// One bar's law, under either reading of Eq (7).
+/// What a step's equilibrium equation is made of (docs/MODEL.md §2c).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepForce {
+    /// The bar's tension ∂W/∂l at the end-of-step rest length L_{n+1}(l), the paper's
+    /// reading of Eq (5) ([`StepTension`]): the homeostatic state is steady at every Δt.
+    #[default]
+    Tension,
+    /// The derivative of W(l, L_{n+1}(l)): adds ∂W/∂L · dL/dl, of order γΔt, to the
+    /// tension (sessions 1–3).
+    UpdatedEnergy,
+}
+
+/// One bar's law, under either reading of Eq (7) and of the step force.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BarLaw {
     PerBar(MaxwellBar),
     PerLength(MaxwellLine),
+    PerBarTension(StepTension<MaxwellBar>),
+    PerLengthTension(StepTension<MaxwellLine>),
 }
 
 impl BarLaw {
-    /// The law under `energy`, with ℓ₀ = `reference_length` for the per-length reading.
-    pub fn new(energy: BarEnergy, maxwell: MaxwellBar, reference_length: f64) -> Self {
-        match energy {
-            BarEnergy::PerBar => BarLaw::PerBar(maxwell),
-            BarEnergy::PerLength => BarLaw::PerLength(MaxwellLine {
-                law: maxwell,
-                reference_length,
-            }),
+    /// The law under `energy` and `force`, with ℓ₀ = `reference_length` for the
+    /// per-length reading.
+    pub fn new(
+        energy: BarEnergy,
+        force: StepForce,
+        maxwell: MaxwellBar,
+        reference_length: f64,
+    ) -> Self {
+        let line = MaxwellLine {
+            law: maxwell,
+            reference_length,
+        };
+        match (energy, force) {
+            (BarEnergy::PerBar, StepForce::UpdatedEnergy) => BarLaw::PerBar(maxwell),
+            (BarEnergy::PerLength, StepForce::UpdatedEnergy) => BarLaw::PerLength(line),
+            (BarEnergy::PerBar, StepForce::Tension) => BarLaw::PerBarTension(StepTension(maxwell)),
+            (BarEnergy::PerLength, StepForce::Tension) => {
+                BarLaw::PerLengthTension(StepTension(line))
+            }
         }
     }
 
     /// Stiffness, rate and contractility (Eq 10).
     pub fn maxwell(&self) -> &MaxwellBar {
         match self {
-            BarLaw::PerBar(m) => m,
-            BarLaw::PerLength(m) => &m.law,
+            BarLaw::PerBar(m) | BarLaw::PerBarTension(StepTension(m)) => m,
+            BarLaw::PerLength(m) | BarLaw::PerLengthTension(StepTension(m)) => &m.law,
         }
     }
 
     pub fn maxwell_mut(&mut self) -> &mut MaxwellBar {
         match self {
-            BarLaw::PerBar(m) => m,
-            BarLaw::PerLength(m) => &mut m.law,
+            BarLaw::PerBar(m) | BarLaw::PerBarTension(StepTension(m)) => m,
+            BarLaw::PerLength(m) | BarLaw::PerLengthTension(StepTension(m)) => &mut m.law,
         }
     }
 }
@@ -57,6 +85,8 @@ macro_rules! on_law {
         match $law {
             BarLaw::PerBar($m) => $call,
             BarLaw::PerLength($m) => $call,
+            BarLaw::PerBarTension($m) => $call,
+            BarLaw::PerLengthTension($m) => $call,
         }
     };
 }

@@ -31,7 +31,7 @@ pub use build::{BarRole, Built, VertexKey};
 pub use epm::EpmReport;
 pub use far_field::{FarFieldModuli, Modulus, SupportKey};
 pub use geometry::{loops_of, Loop, LoopKind};
-pub use law::{BarEnergy, BarLaw};
+pub use law::{BarEnergy, BarLaw, StepForce};
 pub use remodel::RemodelReport;
 pub use step::StepReport;
 
@@ -72,12 +72,13 @@ pub enum IntercalationVertex {
 pub enum OuterBoundary {
     /// Outer boundary vertices and outermost cell centres held fixed: the simulated patch
     /// is part of a larger tissue under tension, which is what lets the wound recoil.
-    #[default]
     Clamped,
     /// Only the rigid-body modes are removed.
     Free,
     /// Clamped until ablation, then held by the far field: one viscoelastic support per
-    /// outer node for the tissue beyond the patch, loaded with the clamp's reaction.
+    /// outer node for the tissue beyond the patch, loaded with the clamp's reaction (the
+    /// default: its answers do not depend on the patch size).
+    #[default]
     FarField,
 }
 
@@ -105,6 +106,8 @@ pub struct Params {
     pub area_target: AreaTarget,
     /// How a bar's energy depends on its length (docs/MODEL.md §2).
     pub bar_energy: BarEnergy,
+    /// What a step's equilibrium equation is made of (docs/MODEL.md §2c).
+    pub step_force: StepForce,
     /// Nearest-neighbour spacing of the lattice the tissue was made from: sets ℓ₀ of the
     /// per-length law.
     pub cell_size: f64,
@@ -144,12 +147,13 @@ impl Default for Params {
             delta: 1.0,
             lambda_a: 200.0,
             arc_density: 1.0,
-            outer: OuterBoundary::Clamped,
+            outer: OuterBoundary::FarField,
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
             area_target: AreaTarget::Pressure,
             bar_energy: BarEnergy::PerLength,
+            step_force: StepForce::Tension,
             cell_size: 1.0,
             intercalation_vertex: IntercalationVertex::Reflection,
         }

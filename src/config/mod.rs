@@ -137,6 +137,8 @@ pub struct MaterialConfig {
     pub lambda_a: f64,
     /// Reading of Eq (7): energy per bar or per unit rest length (docs/MODEL.md §2).
     pub bar_energy: crate::model::BarEnergy,
+    /// What a step's equilibrium equation is made of (docs/MODEL.md §2c).
+    pub step_force: crate::model::StepForce,
 }
 
 impl Default for MaterialConfig {
@@ -154,6 +156,7 @@ impl Default for MaterialConfig {
             delta: p.delta,
             lambda_a: p.lambda_a,
             bar_energy: p.bar_energy,
+            step_force: p.step_force,
         }
     }
 }

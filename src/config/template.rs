@@ -117,6 +117,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          \"per_bar\": W = ½ k ε² per bar as written, a shorter bar pulls harder.",
     ),
     (
+        "material.step_force",
+        "What a step's equilibrium equation is made of (docs/MODEL.md §2c): \"tension\"\n\
+         (default), the bar tension ∂W/∂l at the backward-Euler rest length L_{n+1}(l), as\n\
+         the paper inserts L_{n+1} into Eq (5); \"updated_energy\": the derivative of\n\
+         W(l, L_{n+1}(l)), which adds a term of order γΔt (sessions 1–3).",
+    ),
+    (
         "wound.centre",
         "Centre [x, y] of the ablated circle [length].",
     ),
@@ -127,10 +134,11 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     ),
     (
         "boundary.outer",
-        "\"clamped\": outer boundary vertices and outermost cell centres held fixed (a patch\n\
-         of a larger tissue under tension); \"free\": only the rigid-body modes are removed;\n\
-         \"far_field\": clamped until ablation, then one viscoelastic support per outer node\n\
-         for the tissue beyond the patch, loaded with the clamp's reaction (docs/MODEL.md §2b).",
+        "\"far_field\" (default): clamped until ablation, then one viscoelastic support per\n\
+         outer node for the tissue beyond the patch, loaded with the clamp's reaction, so\n\
+         that the answers do not depend on the patch size (docs/MODEL.md §2b);\n\
+         \"clamped\": outer boundary vertices and outermost cell centres held fixed (the\n\
+         recoil then grows with the patch); \"free\": only the rigid-body modes are removed.",
     ),
     (
         "remodel.area_target",
