@@ -35,13 +35,14 @@ fn table1() -> Config {
             delta: 1.0,
             lambda_a: 200.0,
             bar_energy: epimech::model::BarEnergy::PerLength,
+            step_force: epimech::model::StepForce::Tension,
         },
         wound: WoundConfig {
             centre: [0.0, 0.0],
             radius: 1.5,
         },
         boundary: BoundaryConfig {
-            outer: OuterBoundary::Clamped,
+            outer: OuterBoundary::FarField,
         },
         protocol: ProtocolConfig {
             precondition_dt: 100.0,
