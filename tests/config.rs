@@ -77,7 +77,7 @@ fn table1() -> Config {
         },
         remodel: epimech::config::RemodelConfig {
             area_target: epimech::model::AreaTarget::Pressure,
-            intercalation_vertex: epimech::model::IntercalationVertex::Reflection,
+            intercalation_vertex: epimech::model::IntercalationVertex::SideMidpoint,
         },
         effects: EffectsConfig {
             purse_ramp_time: 0.0,

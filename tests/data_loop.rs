@@ -45,8 +45,13 @@ fn base_config() -> Config {
     // areas. The loop's machinery does not depend on the reading; under the per-length
     // reading the purse string of this 4-ring disc is too weak for the ramp to leave a
     // structured residual in 15 min.
+    // Session 4 changed the defaults (step tension, far field, side-midpoint Eq 3); the
+    // loop keeps the reading its series were calibrated on until it is recalibrated.
     c.material.bar_energy = epimech::model::BarEnergy::PerBar;
+    c.material.step_force = epimech::model::StepForce::UpdatedEnergy;
+    c.boundary.outer = epimech::config::OuterBoundary::Clamped;
     c.remodel.area_target = epimech::model::AreaTarget::Keep;
+    c.remodel.intercalation_vertex = epimech::model::IntercalationVertex::Reflection;
     c.tissue.rings = 4;
     // The loop tests fit ε_w and γ_V only; k_V is the truth's.
     c.material.k_v = 2.5;

@@ -2,7 +2,6 @@
 //! equilibrium-preserving mapping, and the outer boundary condition. Every test prints
 //! what it measured (`--nocapture`).
 
-use epimech::assembly::Body;
 use epimech::config::Config;
 use epimech::elements::{polygon_area, Vector2};
 use epimech::fdcheck::check_system;
@@ -64,8 +63,9 @@ impl Drive {
 
 fn residual(t: &mut Tissue, dt: f64) -> Vec<f64> {
     let b = &mut t.built;
-    let bodies: [&dyn Body; 4] = [&b.nodal, &b.vertex, &b.cells, &b.drag];
-    let mut sys = ElementSystem::new(&mut b.assembler, &bodies, b.x.clone(), dt);
+    let x = b.x.clone();
+    let (assembler, bodies) = b.split();
+    let mut sys = ElementSystem::new(assembler, &bodies, x, dt);
     let u = sys.unknowns();
     let mut r = vec![0.0; sys.dim()];
     sys.residual(&u, &mut r).expect("residual");
@@ -201,8 +201,9 @@ fn tangent_matches_finite_differences_with_wound_and_boundary_vertices() {
         .filter(|&n| dofs.equation(n, 0).is_some())
         .count();
     let dt = 10.0;
-    let bodies: [&dyn Body; 4] = [&b.nodal, &b.vertex, &b.cells, &b.drag];
-    let mut sys = ElementSystem::new(&mut b.assembler, &bodies, b.x.clone(), dt);
+    let x = b.x.clone();
+    let (assembler, bodies) = b.split();
+    let mut sys = ElementSystem::new(assembler, &bodies, x, dt);
     // Off equilibrium, so that the residual is O(1) and the gradient check means something
     // (at a converged state the residual is round-off).
     let u: Vec<f64> = sys

@@ -26,6 +26,10 @@ fn opening(t_end: f64) -> Config {
 /// of Eq (7), docs/MODEL.md §2a).
 fn quick() -> Config {
     let mut c = config(7);
+    // Under the far field the Δt = 0 solve after this one-cell wound stops in the energy
+    // line search at ‖R‖ ≈ 1e-6 (docs/ROBUSTNESS.md, class L-ff; the residual globalisation
+    // runs it): these statements are checked on the clamped patch they were written for.
+    c.boundary.outer = epimech::config::OuterBoundary::Clamped;
     c.material.delta = 0.2;
     c.wound.radius = 0.5;
     c.protocol.t_end = 1200.0;

@@ -64,9 +64,13 @@ fn small_closure_step_closes_with_the_energy_globalisation() {
     );
     assert!(s.closed, "{}", s.stop_reason);
     assert!(rows.iter().all(|r| r.wound_area_rel.is_finite()));
+    // The reading of 5d85ed4, where the residual globalisation stopped.
     let mut c = small_steps(config(10));
     c.material.bar_energy = epimech::model::BarEnergy::PerBar;
+    c.material.step_force = epimech::model::StepForce::UpdatedEnergy;
+    c.boundary.outer = epimech::config::OuterBoundary::Clamped;
     c.remodel.area_target = epimech::model::AreaTarget::Keep;
+    c.remodel.intercalation_vertex = epimech::model::IntercalationVertex::Reflection;
     let (s, _) = simulate(&c);
     println!(
         "per bar, keep, energy: {} at {:?} s",
@@ -160,7 +164,9 @@ fn fig6_a_runs_through() {
 /// window; with a window of 0 the same run goes on to t_end.
 #[test]
 fn a_stalled_wound_ends_with_its_reason() {
+    // Table 1 on a clamped patch: the purse string stalls (the far field lets it close).
     let mut c = config(7);
+    c.boundary.outer = epimech::config::OuterBoundary::Clamped;
     c.protocol.closure_dt = 20.0;
     let (s, rows) = simulate(&c);
     println!("{} after {} rows", s.stop_reason, rows.len());

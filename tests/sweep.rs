@@ -194,7 +194,8 @@ fn a_failing_member_is_a_failed_row_and_the_sweep_goes_on() {
 /// Paper (Results, Figs 7 and 9): a stronger purse string closes the wound sooner. On
 /// tissues of 4–6 rings the closure phase does not converge in the current model (see
 /// docs/REPRODUCTION.md), so this one test uses the default tissue of 10 rings, with the
-/// δ of Fig 6 (e)–(h) (at δ = 1 and ε_w = 2.1 the wound stalls open, docs/MODEL.md §2a).
+/// δ of Fig 6 (e)–(h), with ε_w = 3 and 4: at ε_w = 2.1 and this δ the wound is still open
+/// at 2 h under the far field (docs/MODEL.md §2b).
 #[test]
 fn a_stronger_purse_string_closes_sooner() {
     let out = scratch("eps_w_trend");
@@ -206,7 +207,7 @@ data_file = ""
 delta = 0.2
 [[parameter]]
 key = "material.eps_w"
-values = [2.1, 3.0]
+values = [3.0, 4.0]
 "#;
     let s = SweepSpec::from_toml_str(text).unwrap();
     let opts = SweepOptions {
@@ -220,7 +221,7 @@ values = [2.1, 3.0]
     };
     assert!(
         strong < weak,
-        "ε_w = 3.0 closed at {strong} s, ε_w = 2.1 at {weak} s"
+        "ε_w = 4.0 closed at {strong} s, ε_w = 3.0 at {weak} s"
     );
 }
 

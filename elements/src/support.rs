@@ -25,12 +25,16 @@ impl SupportBranch {
 /// A point held by the material beyond the simulated region: a constant load f (the
 /// traction that region carried when the support was attached) plus linear viscoelastic
 /// springs for the response to any displacement since. The step's incremental potential is
-/// W = Σ_b k_b/(2(1 + γ_b Δt)) |p − a_b|² − f·p, and the anchors are advanced on commit.
+/// W = Σ_b k_b/(2(1 + γ_b Δt)) |p − a_b|² − f·(p − p_n), and the anchors are advanced on
+/// commit.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MaxwellSupport {
     pub branches: Vec<SupportBranch>,
     /// f: constant force on the point.
     pub load: Vector2<f64>,
+    /// The point at the start of the step: the load's work is measured from it, so that
+    /// the energy stays small near equilibrium (a constant per step changes nothing else).
+    pub origin: Vector2<f64>,
 }
 
 impl MaxwellSupport {
@@ -64,7 +68,12 @@ impl MaxwellSupport {
                 });
             }
         }
-        Ok(Self { branches, load })
+        let origin = branches.first().map_or(Vector2::zeros(), |b| b.anchor);
+        Ok(Self {
+            branches,
+            load,
+            origin,
+        })
     }
 
     /// The instantaneous stiffness Σ k_b.
@@ -86,7 +95,7 @@ impl Element for MaxwellSupport {
             .iter()
             .map(|b| 0.5 * b.effective_stiffness(dt) * (p - b.anchor).norm_squared())
             .sum();
-        Ok(springs - self.load.dot(&p))
+        Ok(springs - self.load.dot(&(p - self.origin)))
     }
 
     fn evaluate(
@@ -97,7 +106,7 @@ impl Element for MaxwellSupport {
     ) -> Result<(), ElementError> {
         check_evaluation(points, 1, out)?;
         let p = points[0];
-        let mut energy = -self.load.dot(&p);
+        let mut energy = -self.load.dot(&(p - self.origin));
         let mut force = -self.load;
         let mut k = 0.0;
         for b in &self.branches {
@@ -121,6 +130,7 @@ impl Element for MaxwellSupport {
             let g = b.rate * dt;
             b.anchor = (b.anchor + g * p) / (1.0 + g);
         }
+        self.origin = p;
         Ok(())
     }
 }

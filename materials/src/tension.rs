@@ -14,57 +14,74 @@ use num_traits::Float;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepTension<M>(pub M);
 
-/// The end-of-step rest length is L(s) = c (L_n + g s) with g = γΔt, c = 1/(1 + g(1+ε_c)).
+/// The end-of-step rest length is L(s) = c (L_n + g s), g = γΔt, c = 1/(1 + g(1+ε_c)): the
+/// bar is stress-free at s₀ = c L_n/(1 − cg), where s₀ = L(s₀), and with s = s₀ + t,
+/// s − L(s) = (1 − cg) t and L(s) = s₀ + cg t. Measuring Φ from s₀ keeps it free of
+/// cancellation: it is a multiple of τ² = (l − s₀)², like W.
 struct Update<T> {
+    g: T,
     c: T,
-    /// u = g l / L_n ≥ 0.
-    u: T,
     rest_n: T,
+    /// 1 − cg = 1 − dL/dl: in (0, 1] for ε_c ≥ 0.
+    slack: T,
+    /// s₀.
+    free: T,
+    /// τ = l − s₀.
+    tau: T,
+    /// v = cg τ / s₀ > −1.
+    v: T,
 }
 
 impl<T: Float> Update<T> {
     fn new(law: &MaxwellBar<T>, state: &MaxwellState<T>, l: T, dt: T) -> Self {
         let g = dt * law.rate;
         let c = T::one() / (T::one() + g * (T::one() + law.contractility));
+        let slack = T::one() - c * g;
+        let free = c * state.rest_length / slack;
+        let tau = l - free;
         Self {
+            g,
             c,
-            u: g * l / state.rest_length,
             rest_n: state.rest_length,
+            slack,
+            free,
+            tau,
+            v: c * g * tau / free,
         }
     }
 }
 
-/// Σ_{n ≥ 0} (−u)^n · term(n), to round-off for 0 ≤ u < 0.1.
-fn series<T: Float>(u: T, term: impl Fn(f64) -> f64) -> T {
+/// Σ_{n ≥ 0} (−v)^n · term(n), to round-off for |v| < 0.1.
+fn series<T: Float>(v: T, term: impl Fn(f64) -> f64) -> T {
     let mut sum = T::zero();
     let mut power = T::one();
     for n in 0..20 {
         sum = sum + power * T::from(term(f64::from(n))).unwrap_or_else(T::nan);
-        power = power * (-u);
+        power = power * (-v);
     }
     sum
 }
 
-/// Below this u the closed forms lose digits to cancellation; the series are used.
-fn small<T: Float>(u: T) -> bool {
-    u < T::from(0.1).unwrap_or_else(T::zero)
+/// Below this |v| the closed forms lose digits to cancellation; the series are used.
+fn small<T: Float>(v: T) -> bool {
+    v.abs() < T::from(0.1).unwrap_or_else(T::zero)
 }
 
-/// ψ(u) = (u − ln(1+u))/u², ψ(0) = 1/2.
-fn psi<T: Float>(u: T) -> T {
-    if small(u) {
-        series(u, |n| 1.0 / (n + 2.0))
+/// ψ(v) = (v − ln(1+v))/v², ψ(0) = 1/2: ∫₀^τ t/(s₀ + cg t) dt = (τ²/s₀) ψ(v).
+fn psi<T: Float>(v: T) -> T {
+    if small(v) {
+        series(v, |n| 1.0 / (n + 2.0))
     } else {
-        (u - u.ln_1p()) / (u * u)
+        (v - v.ln_1p()) / (v * v)
     }
 }
 
-/// χ(u) = (ln(1+u) − u/(1+u))/u², χ(0) = 1/2.
-fn chi<T: Float>(u: T) -> T {
-    if small(u) {
-        series(u, |n| (n + 1.0) / (n + 2.0))
+/// χ(v) = (ln(1+v) − v/(1+v))/v², χ(0) = 1/2: ∫₀^τ t/(s₀ + cg t)² dt = (τ²/s₀²) χ(v).
+fn chi<T: Float>(v: T) -> T {
+    if small(v) {
+        series(v, |n| (n + 1.0) / (n + 2.0))
     } else {
-        (u.ln_1p() - u / (T::one() + u)) / (u * u)
+        (v.ln_1p() - v / (T::one() + v)) / (v * v)
     }
 }
 
@@ -77,6 +94,13 @@ fn log_ratio<T: Float>(u: T) -> T {
     }
 }
 
+/// With ε_c < 0 and a long step, dL/dl = cg reaches 1 and the bar has no stress-free
+/// length (slack ≤ 0): Φ is then measured from s = 0 instead, with u = g l/L_n ≥ 0. The
+/// branch depends on the state and Δt only, so within a step Φ is one function of l.
+fn has_free_length<T: Float>(p: &Update<T>) -> bool {
+    p.slack > T::zero() && p.free.is_finite()
+}
+
 impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for StepTension<MaxwellBar<T>> {
     type State = MaxwellState<T>;
 
@@ -84,19 +108,26 @@ impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for StepTension<Maxwe
         self.0.validate()
     }
 
-    /// T = k ε / L = k (l − L)/L², and Φ = k [∫₀ˡ s/L(s)² ds − ∫₀ˡ ds/L(s) + ½], whose
-    /// constant makes Φ = ½ k ε² at Δt = 0.
+    /// T = k ε / L = k (l − L)/L², and Φ = ∫_{s₀}^l T ds = k (1 − cg) (τ/s₀)² χ(v), which
+    /// is ½ k ε² at Δt = 0.
     fn response(&self, state: &Self::State, l: T, dt: T) -> Result<Response<T>, MaterialError> {
         let law = &self.0;
         let s = law.strain_at(state, l, dt)?;
         let p = Update::new(law, state, l, dt);
         let k = law.stiffness;
         let (rest, a) = (s.rest, s.slope);
-        let half = T::one() / (T::one() + T::one());
         let two = T::one() + T::one();
-        let x = l / (p.c * p.rest_n);
+        let energy = if has_free_length(&p) {
+            let x = p.tau / p.free;
+            k * p.slack * x * x * chi(p.v)
+        } else {
+            // ∫₀ˡ s/L² ds − ∫₀ˡ ds/L, both in closed form, plus ½.
+            let u = p.g * l / p.rest_n;
+            let x = l / (p.c * p.rest_n);
+            k * (x * x * chi(u) - x * log_ratio(u) + T::one() / two)
+        };
         Ok(Response {
-            energy: k * (x * x * chi(p.u) - x * log_ratio(p.u) + half),
+            energy,
             force: k * (l - rest) / (rest * rest),
             stiffness: k
                 * ((T::one() - a) / (rest * rest) - two * a * (l - rest) / (rest * rest * rest)),
@@ -132,16 +163,21 @@ impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for StepTension<Maxwe
         self.0.validate()
     }
 
-    /// T = (k/ℓ₀) ε, and Φ = (k/ℓ₀) [∫₀ˡ s/L(s) ds − l + L_n/2], whose constant makes
-    /// Φ = ½ (k/ℓ₀) L ε² at Δt = 0.
+    /// T = (k/ℓ₀) ε, and Φ = ∫_{s₀}^l T ds = (k/ℓ₀) (1 − cg) (τ²/s₀) ψ(v), which is
+    /// ½ (k/ℓ₀) L ε² at Δt = 0.
     fn response(&self, state: &Self::State, l: T, dt: T) -> Result<Response<T>, MaterialError> {
         let law = &self.0.law;
         let s = law.strain_at(state, l, dt)?;
         let p = Update::new(law, state, l, dt);
         let line = law.stiffness / self.0.reference_length;
-        let half = T::one() / (T::one() + T::one());
+        let energy = if has_free_length(&p) {
+            line * p.slack * p.tau * p.tau / p.free * psi(p.v)
+        } else {
+            let u = p.g * l / p.rest_n;
+            line * (l * l / (p.c * p.rest_n) * psi(u) - l + p.rest_n / (T::one() + T::one()))
+        };
         Ok(Response {
-            energy: line * (l * l / (p.c * p.rest_n) * psi(p.u) - l + half * p.rest_n),
+            energy,
             force: line * s.strain,
             stiffness: line * s.d_strain,
             strain: s.strain,

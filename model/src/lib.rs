@@ -59,10 +59,11 @@ pub enum AreaTarget {
 #[serde(rename_all = "snake_case")]
 pub enum IntercalationVertex {
     /// The reflection of the new triangle's barycentre across the new boundary edge, as
-    /// Appendix A places every primary vertex (the default).
-    #[default]
+    /// Appendix A places every primary vertex.
     Reflection,
-    /// Halfway along the leaving cell's free side.
+    /// Halfway along the leaving cell's free side: the new edge starts where the old one
+    /// was, with no outward jump (the default).
+    #[default]
     SideMidpoint,
 }
 
@@ -155,7 +156,7 @@ impl Default for Params {
             bar_energy: BarEnergy::PerLength,
             step_force: StepForce::Tension,
             cell_size: 1.0,
-            intercalation_vertex: IntercalationVertex::Reflection,
+            intercalation_vertex: IntercalationVertex::SideMidpoint,
         }
     }
 }

@@ -149,9 +149,10 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "remodel.intercalation_vertex",
         "Where Eq (3) puts the new primary vertex when a wound-edge cell leaves the ring:\n\
-         \"reflection\" (default), the new triangle's barycentre reflected across the new\n\
-         boundary edge, as Appendix A places every primary; \"side_midpoint\": halfway\n\
-         along the leaving cell's free side (docs/MODEL.md §5).",
+         \"side_midpoint\" (default), halfway along the leaving cell's free side, so that\n\
+         the edge does not jump outwards; \"reflection\": the new triangle's barycentre\n\
+         reflected across the new boundary edge, as Appendix A places every primary\n\
+         (docs/MODEL.md §5).",
     ),
     (
         "protocol.precondition_dt",
