@@ -49,7 +49,7 @@ fn secs(t: Instant) -> f64 {
 /// can be split into where the time goes.
 fn split(c: &Case) -> Factorization {
     let bodies = c.model.bodies();
-    let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary);
+    let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
     let t = Instant::now();
     let mut asm = Assembler::new(dofs, &bodies).unwrap();
     let t_pattern = secs(t);
@@ -115,7 +115,7 @@ fn bench(cr: &mut Criterion) {
             group.measurement_time(Duration::from_secs(5));
         }
         let bodies = c.model.bodies();
-        let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary);
+        let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
         let mut asm = Assembler::new(dofs, &bodies).unwrap();
         let mut r = vec![0.0; asm.dofs().n_free()];
         group.bench_function(BenchmarkId::new("assembly", c.cells), |b| {
@@ -143,7 +143,7 @@ fn bench(cr: &mut Criterion) {
             let c = case(n, 5.0);
             split(&c);
             let bodies = c.model.bodies();
-            let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary);
+            let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
             let mut asm = Assembler::new(dofs, &bodies).unwrap();
             let mut r = vec![0.0; asm.dofs().n_free()];
             let mut linear = LinearSolver::new();

@@ -30,7 +30,7 @@ fn bench(cr: &mut Criterion) {
         let model =
             VertexModel::new(&sheet, &Parameters::from_sheet(&sheet, "S").unwrap()).unwrap();
         let bodies = model.bodies();
-        let mut asm = Assembler::new(sheet.rigid_body_dofs(), &bodies).unwrap();
+        let mut asm = Assembler::new(sheet.rigid_body_dofs().unwrap(), &bodies).unwrap();
         let x = &sheet.vertices;
         let mut r = vec![0.0; asm.dofs().n_free()];
         group.bench_function(BenchmarkId::new("energy", cells), |b| {

@@ -161,7 +161,7 @@ fn assembled_tangent_matches_finite_differences() {
     let bodies = model.bodies();
     for dofs in [
         DofMap::all_free(lat.n_nodes()),
-        DofMap::with_fixed_nodes(lat.n_nodes(), &lat.boundary),
+        DofMap::with_fixed_nodes(lat.n_nodes(), &lat.boundary).unwrap(),
     ] {
         let mut asm = Assembler::new(dofs, &bodies).unwrap();
         let mut sys = ElementSystem::new(&mut asm, &bodies, x.clone(), 10.0);
@@ -210,7 +210,7 @@ fn print_history(report: &NewtonReport) {
 fn newton_converges_quadratically_and_keeps_its_symbolic_analysis() {
     let (lat, model, x) = tissue(3);
     let bodies = model.bodies();
-    let dofs = DofMap::with_fixed_nodes(lat.n_nodes(), &lat.boundary);
+    let dofs = DofMap::with_fixed_nodes(lat.n_nodes(), &lat.boundary).unwrap();
     let mut asm = Assembler::new(dofs, &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, x, 10.0);
     let mut u = sys.unknowns();
@@ -339,7 +339,8 @@ fn indefinite_tangent_falls_back_to_lu() {
         .collect();
     let chain = compressed_chain(n);
     let bodies: [&dyn Body; 1] = [&chain];
-    let mut asm = Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]), &bodies).unwrap();
+    let mut asm =
+        Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]).unwrap(), &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
     let mut u = sys.unknowns();
     let mut linear = LinearSolver::new();
@@ -390,7 +391,8 @@ fn energy_globalisation_descends_past_a_saddle() {
         let strain: f64 = (spacing - 1.5) / 1.5;
         (n - 1) as f64 * 0.5 * strain * strain
     };
-    let mut asm = Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]), &bodies).unwrap();
+    let mut asm =
+        Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]).unwrap(), &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
     let mut u = sys.unknowns();
     let mut linear = LinearSolver::new();
@@ -455,7 +457,7 @@ fn singular_tangent_is_an_error_not_a_panic() {
 fn dof_map_round_trip_and_selection() {
     let n = 7;
     let fixed: Vec<bool> = (0..2 * n).map(|k| k % 3 == 0).collect();
-    let map = DofMap::new(n, &fixed);
+    let map = DofMap::new(n, &fixed).unwrap();
     assert_eq!(map.n_nodes(), n);
     assert_eq!(map.n_free(), fixed.iter().filter(|f| !**f).count());
     let x: Vec<_> = (0..n)
@@ -491,7 +493,7 @@ fn dof_map_round_trip_and_selection() {
     let ppt = &p * &p.transpose_view();
     assert_eq!(ppt.nnz(), map.n_free());
     assert!(ppt.iter().all(|(w, (i, j))| i == j && *w == 1.0));
-    let whole = DofMap::with_fixed_nodes(n, &[1, 4]);
+    let whole = DofMap::with_fixed_nodes(n, &[1, 4]).unwrap();
     assert_eq!(whole.n_free(), 2 * n - 4);
     assert!(whole.equation(4, 1).is_none() && whole.equation(5, 0) == Some(6));
 }

@@ -48,7 +48,7 @@ fn start_energy_matches_an_independent_sum_and_params() {
     let p = Parameters::from_sheet(&s, "S").unwrap();
     let model = VertexModel::new(&s, &p).unwrap();
     let bodies = model.bodies();
-    let asm = Assembler::new(s.rigid_body_dofs(), &bodies).unwrap();
+    let asm = Assembler::new(s.rigid_body_dofs().unwrap(), &bodies).unwrap();
     let e = asm.energy(&bodies, &s.vertices, 0.0).unwrap();
     let independent = independent_energy(&s, &p);
     assert!(
@@ -69,7 +69,7 @@ fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
     let p = Parameters::from_sheet(&s, "S").unwrap();
     let model = VertexModel::new(&s, &p).unwrap();
     let bodies = model.bodies();
-    let mut asm = Assembler::new(s.rigid_body_dofs(), &bodies).unwrap();
+    let mut asm = Assembler::new(s.rigid_body_dofs().unwrap(), &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, s.vertices.clone(), 0.0);
     let mut u = sys.unknowns();
     let e0 = sys.energy(&u).unwrap();

@@ -5,6 +5,8 @@ use crate::elements::Vector2;
 use sprs::{CsMat, TriMat};
 
 const FIXED: u32 = u32::MAX;
+/// The most nodes a map can number: two equations per node stay below the `FIXED` mark.
+pub const MAX_NODES: usize = (u32::MAX / 2) as usize;
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum DofError {
@@ -12,6 +14,11 @@ pub enum DofError {
     FlagCount { n_nodes: usize, found: usize },
     #[error("node {node} is fixed, the map has {n_nodes} nodes")]
     NodeOutOfRange { node: usize, n_nodes: usize },
+    #[error(
+        "{n_nodes} nodes: equation numbers are 32-bit, at most {} nodes",
+        MAX_NODES
+    )]
+    TooManyNodes { n_nodes: usize },
 }
 
 /// Numbering of the free degrees of freedom. Node `n` owns components `2n` (x) and
@@ -27,19 +34,12 @@ pub struct DofMap {
 }
 
 impl DofMap {
-    /// `fixed[2n + c]` says whether component `c` of node `n` is held fixed.
-    ///
-    /// # Panics
-    /// If `fixed.len() != 2 n_nodes`; [`DofMap::try_new`] returns that as an error.
-    pub fn new(n_nodes: usize, fixed: &[bool]) -> Self {
-        match Self::try_new(n_nodes, fixed) {
-            Ok(map) => map,
-            Err(e) => panic!("{e}"),
+    /// `fixed[2n + c]` says whether component `c` of node `n` is held fixed; a flag count
+    /// other than two per node is an error naming both counts.
+    pub fn new(n_nodes: usize, fixed: &[bool]) -> Result<Self, DofError> {
+        if n_nodes > MAX_NODES {
+            return Err(DofError::TooManyNodes { n_nodes });
         }
-    }
-
-    /// [`DofMap::new`], with a flag count other than two per node an error.
-    pub fn try_new(n_nodes: usize, fixed: &[bool]) -> Result<Self, DofError> {
         if fixed.len() != 2 * n_nodes {
             return Err(DofError::FlagCount {
                 n_nodes,
@@ -61,24 +61,20 @@ impl DofMap {
         Ok(Self { equation, n_free })
     }
 
-    /// Every component free.
+    /// Every component free. (Past [`MAX_NODES`] nodes, where [`DofMap::new`] refuses, the
+    /// map alone would take 16 GiB: that allocation fails first.)
     pub fn all_free(n_nodes: usize) -> Self {
-        Self::new(n_nodes, &vec![false; 2 * n_nodes])
-    }
-
-    /// Whole nodes fixed (both components).
-    ///
-    /// # Panics
-    /// If a node is past `n_nodes`; [`DofMap::try_with_fixed_nodes`] returns that as an error.
-    pub fn with_fixed_nodes(n_nodes: usize, nodes: &[usize]) -> Self {
-        match Self::try_with_fixed_nodes(n_nodes, nodes) {
-            Ok(map) => map,
-            Err(e) => panic!("{e}"),
+        Self {
+            equation: (0..2 * n_nodes).map(|k| k as u32).collect(),
+            n_free: 2 * n_nodes,
         }
     }
 
-    /// [`DofMap::with_fixed_nodes`], with a node past `n_nodes` an error.
-    pub fn try_with_fixed_nodes(n_nodes: usize, nodes: &[usize]) -> Result<Self, DofError> {
+    /// Whole nodes fixed (both components); a node past `n_nodes` is an error naming it.
+    pub fn with_fixed_nodes(n_nodes: usize, nodes: &[usize]) -> Result<Self, DofError> {
+        if n_nodes > MAX_NODES {
+            return Err(DofError::TooManyNodes { n_nodes });
+        }
         let mut fixed = vec![false; 2 * n_nodes];
         for &node in nodes {
             if node >= n_nodes {
@@ -87,7 +83,7 @@ impl DofMap {
             fixed[2 * node] = true;
             fixed[2 * node + 1] = true;
         }
-        Self::try_new(n_nodes, &fixed)
+        Self::new(n_nodes, &fixed)
     }
 
     pub fn n_nodes(&self) -> usize {

@@ -37,24 +37,43 @@ fn chain(n: usize) -> Group<Bar<LinearSpring>> {
 #[test]
 fn dof_map_flags_and_nodes_are_checked() {
     assert_eq!(
-        DofMap::try_new(3, &[false; 5]),
+        DofMap::new(3, &[false; 5]),
         Err(DofError::FlagCount {
             n_nodes: 3,
             found: 5
         })
     );
     assert_eq!(
-        DofMap::try_with_fixed_nodes(3, &[1, 3]),
+        DofMap::with_fixed_nodes(3, &[1, 3]),
         Err(DofError::NodeOutOfRange {
             node: 3,
             n_nodes: 3
         })
     );
     assert_eq!(
-        DofMap::try_new(2, &[true, false, false, true])
+        DofMap::with_fixed_nodes(usize::MAX, &[]),
+        Err(DofError::TooManyNodes {
+            n_nodes: usize::MAX
+        })
+    );
+    assert_eq!(
+        DofMap::new(2, &[true, false, false, true])
             .unwrap()
             .n_free(),
         2
+    );
+}
+
+#[test]
+fn a_stencil_past_the_positions_is_an_error() {
+    let x = [v(0.0, 0.0), v(1.0, 0.0)];
+    let err = Stencil::direct(&[1, 2]).energy(&spring(1.0), &x, 0.0);
+    assert_eq!(
+        err,
+        Err(ElementError::NodeOutOfRange {
+            node: 2,
+            n_nodes: 2
+        })
     );
 }
 
@@ -215,7 +234,7 @@ fn fd_checks_pass_at_a_stress_free_state() {
     };
     let bodies: [&dyn Body; 1] = [&g];
     let x: Vec<_> = (0..4).map(|i| v(i as f64, 0.1 * i as f64 * 0.0)).collect();
-    let mut asm = Assembler::new(DofMap::with_fixed_nodes(4, &[0]), &bodies).unwrap();
+    let mut asm = Assembler::new(DofMap::with_fixed_nodes(4, &[0]).unwrap(), &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
     let u = sys.unknowns();
     let report = check_system(&mut sys, &u, 1e-6).unwrap();

@@ -66,7 +66,7 @@ impl Rosette {
         fixed[6] = true; // vertex 3, x and y: level with vertex 0 (both on the x axis)
         fixed[7] = true;
         fixed[1] = true; // vertex 0, y
-        DofMap::new(7, &fixed)
+        DofMap::new(7, &fixed).unwrap()
     }
 }
 

@@ -22,6 +22,8 @@ pub enum ElementError {
     NonFinite { index: usize, x: f64, y: f64 },
     #[error("point reference {0} is outside the interpolation operator")]
     BadReference(usize),
+    #[error("the stencil reaches node {node}, the positions have {n_nodes}")]
+    NodeOutOfRange { node: usize, n_nodes: usize },
     #[error("{found} points given, the element has {expected}")]
     PointCount { expected: usize, found: usize },
     #[error("evaluation buffer sized for {found} points, the element has {expected} (call LocalEval::reset)")]

@@ -44,6 +44,11 @@ impl Stencil {
     }
 
     /// Local point positions from the global node positions.
+    ///
+    /// # Panics
+    /// If a node is past the end of `x`, as slice indexing does: this is the inner loop of
+    /// assembly, and [`crate::Stencil::energy`] and the core's assembler check the range
+    /// once instead.
     pub fn gather(&self, x: &[Vector2<f64>], out: &mut Vec<Vector2<f64>>) {
         out.clear();
         out.extend(self.points.iter().map(|row| {
@@ -97,13 +102,21 @@ impl Stencil {
         }
     }
 
-    /// Energy of `element` at global positions `x`.
+    /// Energy of `element` at global positions `x`; an error if the stencil reaches a node
+    /// past the end of `x`.
     pub fn energy<E: Element + ?Sized>(
         &self,
         element: &E,
         x: &[Vector2<f64>],
         dt: f64,
     ) -> Result<f64, ElementError> {
+        // `nodes` is sorted: the last one is the largest.
+        if let Some(&node) = self.nodes.last().filter(|&&n| n >= x.len()) {
+            return Err(ElementError::NodeOutOfRange {
+                node,
+                n_nodes: x.len(),
+            });
+        }
         let mut pts = Vec::with_capacity(self.points.len());
         self.gather(x, &mut pts);
         element.energy(&pts, dt)

@@ -89,7 +89,7 @@ struct Relaxation {
 fn relax(sheet: &Sheet, model: &VertexModel, opts: &NewtonOptions) -> Result<Relaxation, Error> {
     let bodies = model.bodies();
     let t = Instant::now();
-    let mut assembler = Assembler::new(sheet.rigid_body_dofs(), &bodies)?;
+    let mut assembler = Assembler::new(sheet.rigid_body_dofs()?, &bodies)?;
     let mut system = ElementSystem::new(&mut assembler, &bodies, sheet.vertices.clone(), 0.0);
     let mut u = system.unknowns();
     let mut linear = LinearSolver::new();
@@ -114,7 +114,7 @@ fn main() -> Result<(), Error> {
     let params = Parameters::from_sheet(&sheet, &args.set)?;
     let model = VertexModel::new(&sheet, &params)?;
     let bodies = model.bodies();
-    let dofs = sheet.rigid_body_dofs();
+    let dofs = sheet.rigid_body_dofs()?;
     let asm = Assembler::new(dofs.clone(), &bodies)?;
     let e0 = asm.energy(&bodies, &sheet.vertices, 0.0)?;
     println!(

@@ -4,7 +4,7 @@
 //! Shared by the `vertex_model` example, its test and its bench.
 
 use epimech_core::assembly::{Assembler, AssemblyError, Body, Group};
-use epimech_core::dofs::DofMap;
+use epimech_core::dofs::{DofError, DofMap};
 use epimech_core::elements::{
     AreaCell, ElementError, LineTension, PerimeterCell, Stencil, Vector2,
 };
@@ -151,7 +151,7 @@ impl Sheet {
     /// b level with a matters: the constraint y_b = const then holds at any size of the
     /// sheet, while a b far above or below a would stop the sheet from shrinking past the
     /// point where b sits straight above a (there the reaction on y_b cannot vanish).
-    pub fn rigid_body_dofs(&self) -> DofMap {
+    pub fn rigid_body_dofs(&self) -> Result<DofMap, DofError> {
         let v = &self.vertices;
         let n = v.len();
         let by =

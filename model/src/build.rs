@@ -333,7 +333,7 @@ impl Built {
                 );
             }
         }
-        let dofs = dof_map(t, &node_of, n_nodes);
+        let dofs = dof_map(t, &node_of, n_nodes).map_err(|e| geo(e.to_string()))?;
         let assembler = Assembler::new(dofs, &[&nodal, &vertex, &cells, &drag])?;
         Ok(Self {
             n_cells: nc,
@@ -358,7 +358,11 @@ impl Built {
 /// Clamped: the outer loop's cells and boundary vertices are fixed. Free: three
 /// components are pinned (two of one outer cell, one of the outer cell farthest from it)
 /// to remove the rigid-body modes and nothing else.
-fn dof_map(t: &Tissue, node_of: &BTreeMap<BoundaryId, usize>, n_nodes: usize) -> DofMap {
+fn dof_map(
+    t: &Tissue,
+    node_of: &BTreeMap<BoundaryId, usize>,
+    n_nodes: usize,
+) -> Result<DofMap, crate::dofs::DofError> {
     let mut fixed = vec![false; 2 * n_nodes];
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer);
     if let Some(l) = outer {
