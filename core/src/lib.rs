@@ -5,7 +5,8 @@
 //! local points, the interpolation operator N, stencils) are re-exported; [`dofs`] numbers
 //! the unknowns, [`assembly`] builds the global residual and sparse tangent from groups of
 //! elements, [`problem`] turns element groups into a [`newton::System`], [`linsolve`]
-//! factorises, [`newton`] solves, and [`fdcheck`] checks tangents by finite differences.
+//! factorises, [`newton`] solves, [`stepping`] advances an evolving system in time with
+//! cut-backs, and [`fdcheck`] checks tangents by finite differences.
 
 pub use epimech_elements as elements;
 pub use epimech_materials as materials;
@@ -16,3 +17,4 @@ pub mod fdcheck;
 pub mod linsolve;
 pub mod newton;
 pub mod problem;
+pub mod stepping;

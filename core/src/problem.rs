@@ -4,26 +4,30 @@ use crate::assembly::{Assembler, Body};
 use crate::elements::Vector2;
 use crate::newton::{System, SystemError};
 use faer::sparse::SparseColMatRef;
+use std::borrow::Cow;
 
 /// One time step of a set of bodies: unknowns u are the free components of `positions`;
 /// fixed components keep the values they have there.
 pub struct ElementSystem<'a> {
     pub assembler: &'a mut Assembler,
-    pub bodies: &'a [&'a dyn Body],
+    /// Borrowed from the caller, or owned (a `Vec`) when the system is returned from a
+    /// function that gathered the bodies itself, as [`crate::stepping::Evolving`] does.
+    pub bodies: Cow<'a, [&'a dyn Body]>,
     pub positions: Vec<Vector2<f64>>,
     pub dt: f64,
 }
 
 impl<'a> ElementSystem<'a> {
+    /// `bodies` is a slice, an array or a `Vec` of bodies.
     pub fn new(
         assembler: &'a mut Assembler,
-        bodies: &'a [&'a dyn Body],
+        bodies: impl Into<Cow<'a, [&'a dyn Body]>>,
         positions: Vec<Vector2<f64>>,
         dt: f64,
     ) -> Self {
         Self {
             assembler,
-            bodies,
+            bodies: bodies.into(),
             positions,
             dt,
         }
@@ -39,7 +43,7 @@ impl<'a> ElementSystem<'a> {
         self.assembler.dofs().scatter(u, &mut self.positions);
         Ok(self
             .assembler
-            .energy(self.bodies, &self.positions, self.dt)?)
+            .energy(&self.bodies, &self.positions, self.dt)?)
     }
 }
 
@@ -52,7 +56,7 @@ impl System for ElementSystem<'_> {
         self.assembler.dofs().scatter(u, &mut self.positions);
         Ok(self
             .assembler
-            .residual(self.bodies, &self.positions, self.dt, r)?)
+            .residual(&self.bodies, &self.positions, self.dt, r)?)
     }
 
     fn tangent(
@@ -63,7 +67,7 @@ impl System for ElementSystem<'_> {
         self.assembler.dofs().scatter(u, &mut self.positions);
         let (e, k) = self
             .assembler
-            .tangent(self.bodies, &self.positions, self.dt, r)?;
+            .tangent(&self.bodies, &self.positions, self.dt, r)?;
         Ok((e, k.as_ref()))
     }
 

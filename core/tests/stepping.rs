@@ -1,0 +1,275 @@
+//! The generic time stepper on a small evolving system: a chain of Maxwell bars of
+//! different stiffnesses and rates, held stretched between two fixed ends, creeping as its
+//! rest lengths relax. Backward Euler is first order, so halving Δt halves the error; a
+//! step that the system refuses is cut, gives what the same halves stepped by hand give,
+//! and the steps after it run at the full Δt again once the creep has slowed.
+
+use epimech_core::assembly::{Assembler, Body, Group};
+use epimech_core::dofs::DofMap;
+use epimech_core::elements::{Bar, Stencil, Vector2};
+use epimech_core::linsolve::LinearSolver;
+use epimech_core::materials::{Material, MaxwellBar, MaxwellState};
+use epimech_core::newton::SystemError;
+use epimech_core::problem::ElementSystem;
+use epimech_core::stepping::{advance, step, Evolving, StepError, StepOptions};
+
+/// n bars along the x axis between node 0 and node n, both held; every y held.
+struct Chain {
+    assembler: Assembler,
+    bars: Group<Bar<MaxwellBar>>,
+    x: Vec<Vector2<f64>>,
+    /// A step may change no rest length by more than this fraction (an accuracy limit
+    /// that the residual cannot see); infinite for no limit.
+    max_rest_change: f64,
+    /// End times of the remeshes the driver asked for.
+    remeshed_at: Vec<f64>,
+    /// The Δt of every committed (sub-)step.
+    committed: Vec<f64>,
+}
+
+impl Chain {
+    /// Rest lengths 1, stretched to spacing 1.5: every bar starts at ε = 0.5.
+    fn new(n: usize, max_rest_change: f64) -> Self {
+        let mut bars = Group::new();
+        for i in 0..n {
+            let law = MaxwellBar {
+                stiffness: 1.0 + i as f64,
+                rate: 1.0 / (1.0 + (i % 3) as f64),
+                contractility: 0.0,
+            };
+            let bar = Bar::new(law, MaxwellState { rest_length: 1.0 }).unwrap();
+            bars.push(bar, Stencil::direct(&[i, i + 1]));
+        }
+        let x = (0..=n).map(|i| Vector2::new(1.5 * i as f64, 0.0)).collect();
+        let mut fixed = vec![false; 2 * (n + 1)];
+        for (k, f) in fixed.iter_mut().enumerate() {
+            *f = k % 2 == 1 || k == 0 || k == 2 * n;
+        }
+        let dofs = DofMap::new(n + 1, &fixed).unwrap();
+        let assembler = Assembler::new(dofs, &[&bars as &dyn Body]).unwrap();
+        Self {
+            assembler,
+            bars,
+            x,
+            max_rest_change,
+            remeshed_at: Vec::new(),
+            committed: Vec::new(),
+        }
+    }
+
+    /// The tension of each bar at the current positions, for a step of `dt` from `states`.
+    fn tensions(&self, states: &[MaxwellState], dt: f64) -> Vec<f64> {
+        (0..self.bars.len())
+            .map(|i| {
+                let b = &self.bars.elements[i];
+                let p = self.bars.points(i, &self.x);
+                let l = (p[1] - p[0]).norm();
+                b.material.response(&states[i], l, dt).unwrap().force
+            })
+            .collect()
+    }
+
+    fn states(&self) -> Vec<MaxwellState> {
+        self.bars.elements.iter().map(|b| b.state).collect()
+    }
+}
+
+impl Evolving for Chain {
+    type Step<'a> = ElementSystem<'a>;
+    type Remesh = ();
+
+    fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
+        let bodies: Vec<&dyn Body> = vec![&self.bars];
+        let system = ElementSystem::new(&mut self.assembler, bodies, self.x.clone(), dt);
+        let u = system.unknowns();
+        Ok((system, u))
+    }
+
+    fn accept(&mut self, u: &[f64], dt: f64) -> Result<(), String> {
+        let mut x = self.x.clone();
+        self.assembler.dofs().scatter(u, &mut x);
+        for (i, bar) in self.bars.elements.iter().enumerate() {
+            let p = self.bars.points(i, &x);
+            let next = bar
+                .material
+                .advance(&bar.state, (p[1] - p[0]).norm(), dt)
+                .map_err(|e| e.to_string())?;
+            let change = (next.rest_length / bar.state.rest_length - 1.0).abs();
+            if change > self.max_rest_change {
+                return Err(format!(
+                    "bar {i} would change its rest length by {change:.3}"
+                ));
+            }
+        }
+        self.x = x;
+        Ok(())
+    }
+
+    fn commit(&mut self, dt: f64) -> Result<(), SystemError> {
+        self.committed.push(dt);
+        Ok(self.bars.commit(&self.x, dt)?)
+    }
+
+    fn remesh(&mut self, time: f64) -> Result<(), SystemError> {
+        self.remeshed_at.push(time);
+        Ok(())
+    }
+}
+
+const N: usize = 6;
+
+/// The interior positions at t = 2 s after stepping with `dt`.
+fn creep(dt: f64) -> Vec<f64> {
+    let mut chain = Chain::new(N, f64::INFINITY);
+    let done = advance(
+        &mut chain,
+        0.0,
+        2.0,
+        dt,
+        &StepOptions::default(),
+        &mut LinearSolver::new(),
+    )
+    .unwrap();
+    assert_eq!(done.time, 2.0);
+    assert_eq!(done.steps.len(), (2.0 / dt).round() as usize);
+    assert!(done.steps.iter().all(|(r, ())| r.cuts == 0));
+    chain.x[1..N].iter().map(|p| p.x).collect()
+}
+
+#[test]
+fn backward_euler_converges_at_first_order_in_dt() {
+    let reference = creep(0.2 / 64.0);
+    let error = |dt: f64| {
+        creep(dt)
+            .iter()
+            .zip(&reference)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()))
+    };
+    let errors = [error(0.2), error(0.1), error(0.05)];
+    // The interior does move (the bars relax at different rates), by more than the
+    // errors measured.
+    let start: Vec<f64> = (1..N).map(|i| 1.5 * i as f64).collect();
+    let moved = reference
+        .iter()
+        .zip(&start)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(moved > 5.0 * errors[0], "moved {moved}, errors {errors:?}");
+    for w in errors.windows(2) {
+        let ratio = w[0] / w[1];
+        // First order, with the reference's own error (Δt/64) in the ratio.
+        assert!((1.8..2.3).contains(&ratio), "errors {errors:?}");
+    }
+}
+
+#[test]
+fn the_tension_is_uniform_along_the_chain_and_relaxes() {
+    let mut chain = Chain::new(N, f64::INFINITY);
+    let (opts, mut linear) = (StepOptions::default(), LinearSolver::new());
+    let mut last = f64::INFINITY;
+    for k in 0..10 {
+        let before = chain.states();
+        step(&mut chain, k as f64 * 0.5, 0.5, &opts, &mut linear).unwrap();
+        // Equilibrium of the step's problem: one tension throughout the chain.
+        let t = chain.tensions(&before, 0.5);
+        assert!(t.iter().all(|f| (f - t[0]).abs() <= 1e-9 * t[0]), "{t:?}");
+        assert!(t[0] > 0.0 && t[0] < last, "{} after {last}", t[0]);
+        last = t[0];
+        // The committed state is the one the step ends in, at the step's Δt.
+        for (i, b) in chain.bars.elements.iter().enumerate() {
+            let p = chain.bars.points(i, &chain.x);
+            let end = b.material.advance(&before[i], (p[1] - p[0]).norm(), 0.5);
+            assert_eq!(end.unwrap(), b.state);
+        }
+    }
+}
+
+#[test]
+fn a_refused_step_is_cut_and_the_next_steps_recover_the_full_dt() {
+    let (opts, dt) = (StepOptions::default(), 0.5);
+    let mut cut = Chain::new(N, 0.05);
+    let mut linear = LinearSolver::new();
+    let first = step(&mut cut, 0.0, dt, &opts, &mut linear).unwrap();
+    assert!(first.cuts >= 1 && first.substeps >= 2, "{first:?}");
+    assert_eq!(cut.committed.len(), first.substeps);
+    assert_eq!(cut.committed.iter().sum::<f64>(), dt);
+    let smallest = cut.committed.iter().fold(dt, |m, &d| m.min(d));
+    assert_eq!(smallest, dt / (1 << first.cuts) as f64);
+    // The same sub-steps by hand, with no cut allowed, reach the same state bit for bit.
+    let mut by_hand = Chain::new(N, 0.05);
+    let no_cuts = StepOptions {
+        max_cuts: 0,
+        ..StepOptions::default()
+    };
+    let mut time = 0.0;
+    for &sub in &cut.committed {
+        step(&mut by_hand, time, sub, &no_cuts, &mut linear).unwrap();
+        time += sub;
+    }
+    assert_eq!(by_hand.x, cut.x);
+    // Once the creep has slowed, a full step passes uncut.
+    let mut time = dt;
+    let mut uncut_at = None;
+    for _ in 0..40 {
+        let r = step(&mut cut, time, dt, &opts, &mut linear).unwrap();
+        time += dt;
+        if r.cuts == 0 {
+            uncut_at = Some(time);
+            break;
+        }
+    }
+    assert!(
+        uncut_at.is_some(),
+        "every step needed a cut until t = {time}"
+    );
+}
+
+#[test]
+fn a_step_that_cannot_be_cut_enough_is_an_error_and_leaves_the_state() {
+    let mut chain = Chain::new(N, 1e-6);
+    let before = chain.x.clone();
+    let opts = StepOptions {
+        max_cuts: 3,
+        ..StepOptions::default()
+    };
+    let err = step(&mut chain, 1.0, 0.5, &opts, &mut LinearSolver::new()).unwrap_err();
+    match &err {
+        StepError::Failed {
+            cuts, dt, reason, ..
+        } => {
+            assert_eq!((*cuts, *dt), (3, 0.5 / 8.0));
+            assert!(reason.contains("rest length"), "{reason}");
+        }
+        e => panic!("{e}"),
+    }
+    assert!(err.to_string().contains("failed after 3 cuts"), "{err}");
+    assert_eq!(chain.x, before);
+    // Δt = 0 is not cut: halving it gives the same problem.
+    let mut frozen = Chain::new(N, -1.0);
+    let err = step(&mut frozen, 0.0, 0.0, &opts, &mut LinearSolver::new()).unwrap_err();
+    assert!(matches!(err, StepError::Failed { cuts: 0, .. }), "{err}");
+    assert!(err.to_string().contains("instantaneous"), "{err}");
+    // A Δt that is not a time is refused by name.
+    let err = step(&mut frozen, 0.0, f64::NAN, &opts, &mut LinearSolver::new()).unwrap_err();
+    assert!(err.to_string().contains("`dt` = NaN"), "{err}");
+}
+
+#[test]
+fn advance_remeshes_after_every_step_and_lands_on_the_end() {
+    let mut chain = Chain::new(N, f64::INFINITY);
+    let done = advance(
+        &mut chain,
+        1.0,
+        2.0,
+        0.3,
+        &StepOptions::default(),
+        &mut LinearSolver::new(),
+    )
+    .unwrap();
+    assert_eq!(done.steps.len(), 4);
+    assert_eq!(done.time, 2.0);
+    let want = [1.0 + 0.3, 1.0 + 0.6, 1.0 + 0.9, 2.0];
+    assert_eq!(chain.remeshed_at.len(), 4);
+    for (a, b) in chain.remeshed_at.iter().zip(want) {
+        assert!((a - b).abs() < 1e-12, "{:?}", chain.remeshed_at);
+    }
+}
