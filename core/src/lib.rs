@@ -18,3 +18,9 @@ pub mod linsolve;
 pub mod newton;
 pub mod problem;
 pub mod stepping;
+
+/// docs/FRAMEWORK.md, the guide to building a model on the core: its code blocks run as
+/// this crate's doctests, so the guide cannot fall behind the API.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/FRAMEWORK.md")]
+pub struct FrameworkGuide;
