@@ -2,6 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use epimech::app::check::check_run;
 use epimech::app::folder::Existing;
 use epimech::app::run::run_to_dir_with;
 use epimech::config::{default_toml, parse_assignment, Config, SizeEstimate};
@@ -33,32 +34,36 @@ const DATA_HELP: &str = "Measured wound-area series (CSV). Header names carry th
 const CONFIG_HELP: &str = "Base configuration (TOML, as `epimech config` prints it); without \
     it the embedded default (paper Table 1). Relative paths inside it are relative to it";
 
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Configuration file (TOML); without it the embedded default (paper Table 1).
+    /// Relative paths inside it are relative to it.
+    config: Option<PathBuf>,
+    /// Output folder; one that holds an earlier run is refused unless --force.
+    #[arg(long, default_value = "out/run")]
+    out: PathBuf,
+    /// Override a key, e.g. --set material.k_v=4 (repeatable; all are applied before
+    /// the result is validated; paths are relative to the working directory).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Replace the outputs of an earlier run in --out.
+    #[arg(long)]
+    force: bool,
+    /// Run a tissue above tissue.max_cells (up to the hard limit and the memory of
+    /// this machine).
+    #[arg(long)]
+    allow_large: bool,
+    /// Validate the configuration, then run up to the first frame after ablation
+    /// (preconditioning included) and stop, writing nothing: the wound is tried on the
+    /// tissue the run ablates. Ctrl-C ends the check after the initial tissue's.
+    #[arg(long)]
+    check: bool,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run the wound protocol: precondition, ablate, recoil, purse string, closure.
-    Run {
-        /// Configuration file (TOML); without it the embedded default (paper Table 1).
-        /// Relative paths inside it are relative to it.
-        config: Option<PathBuf>,
-        /// Output folder; one that holds an earlier run is refused unless --force.
-        #[arg(long, default_value = "out/run")]
-        out: PathBuf,
-        /// Override a key, e.g. --set material.k_v=4 (repeatable; all are applied before
-        /// the result is validated; paths are relative to the working directory).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Replace the outputs of an earlier run in --out.
-        #[arg(long)]
-        force: bool,
-        /// Run a tissue above tissue.max_cells (up to the hard limit and the memory of
-        /// this machine).
-        #[arg(long)]
-        allow_large: bool,
-        /// Validate the configuration and the wound against the initial tissue, print the
-        /// size estimate, and stop without running.
-        #[arg(long)]
-        check: bool,
-    },
+    Run(RunArgs),
     /// Print the full default configuration, every key commented.
     Config,
     /// Sweep one or two configuration keys; runs in parallel and resumes.
@@ -187,6 +192,113 @@ fn progress(c: &Config) -> Box<dyn FnMut(&StepRecord)> {
     }
 }
 
+/// `epimech run`: the protocol into `--out`, or with `--check` up to its first frame
+/// after ablation only.
+fn run_command(args: RunArgs) -> Result<()> {
+    let mut set = args.set;
+    if args.allow_large {
+        set.push(format!(
+            "tissue.max_cells={}",
+            epimech::config::HARD_MAX_NODES as u64
+        ));
+    }
+    let c = load(args.config.as_ref(), &set)?;
+    if let Some(size) = SizeEstimate::of_config(&c) {
+        eprintln!("size: {size}");
+    }
+    let cancel = cancel_flag();
+    if args.check {
+        return check(&c, &cancel);
+    }
+    let start = std::time::Instant::now();
+    let existing = if args.force {
+        Existing::Replace
+    } else {
+        Existing::Refuse
+    };
+    let (s, warnings) = run_to_dir_with(
+        &c,
+        &args.out,
+        &cancel,
+        Some(progress(&c)),
+        existing,
+        &mut epimech::protocol::Collect::default(),
+    )?;
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    println!("outputs in {}", args.out.display());
+    print_summary(&s, &c);
+    println!("wall time: {:.2} s", start.elapsed().as_secs_f64());
+    if !s.completed {
+        anyhow::bail!("run did not complete: {}", s.stop_reason);
+    }
+    Ok(())
+}
+
+/// `run --check`: what [`epimech::app::check::check_run`] found, in one line.
+fn check(c: &Config, cancel: &AtomicBool) -> Result<()> {
+    if c.protocol.precondition_max > 0.0 {
+        eprintln!("preconditioning, to try the wound on the tissue the run ablates");
+    }
+    let found = check_run(c, cancel, Some(progress(c)))?;
+    let tissue = match found.cells {
+        Some(n) => format!(
+            "{n} cells; the wound fits the tissue after {:.0} s of preconditioning",
+            found.preconditioning_s
+        ),
+        None => {
+            "the wound fits the initial tissue, the one ablated without preconditioning".to_owned()
+        }
+    };
+    println!(
+        "configuration accepted: {tissue} ({} cells left after ablation, wound area {:.3})",
+        found.cells_after_ablation, found.wound_area
+    );
+    Ok(())
+}
+
+/// The figures of a finished run a user asks for first.
+fn print_summary(s: &protocol::Summary, c: &Config) {
+    println!("cells: {} ({} ablated)", s.cells, s.ablated_cells);
+    if s.steps == 0 || c.protocol.precondition_max == 0.0 {
+        println!("preconditioning: none");
+    } else {
+        println!(
+            "preconditioning: {:.0} s, strain deviation {:.2e} ({})",
+            s.precondition_time_s,
+            s.precondition_strain_deviation,
+            if s.precondition_converged {
+                "steady"
+            } else {
+                "NOT steady"
+            }
+        );
+    }
+    if !s.precondition_converged && s.ablated_cells > 0 {
+        eprintln!(
+            "warning: preconditioning did not reach a steady state within \
+             protocol.precondition_max = {} s; the wound was made in a tissue that \
+             was still relaxing (summary.toml: precondition_converged = false)",
+            c.protocol.precondition_max
+        );
+    }
+    println!(
+        "peak recoil: {:.3} at {:.0} s",
+        s.peak_recoil, s.peak_recoil_time_s
+    );
+    match (s.closure_time_s, &s.closure_criterion) {
+        (Some(t), Some(c)) => println!("closure: {:.0} s ({:.1} min), by {c}", t, t / 60.0),
+        _ => println!("closure: none ({})", s.stop_reason),
+    }
+    println!("N_remodel: {}", s.n_remodel);
+    println!("max |A - A0|/A0: {:.3}", s.max_area_change);
+    println!(
+        "steps: {}, Newton iterations: {}",
+        s.steps, s.newton_iterations
+    );
+}
+
 /// Errors are printed as their chain of causes, one line, without a backtrace: they are
 /// messages for the user, not crashes.
 fn main() -> std::process::ExitCode {
@@ -239,94 +351,7 @@ fn run_cli() -> Result<()> {
             epimech::app::diagnose::run_diagnose(&data, config.as_deref(), &out)
                 .map_err(|e| anyhow::anyhow!(e))?
         }
-        Command::Run {
-            config,
-            out,
-            mut set,
-            force,
-            allow_large,
-            check,
-        } => {
-            if allow_large {
-                set.push(format!(
-                    "tissue.max_cells={}",
-                    epimech::config::HARD_MAX_NODES as u64
-                ));
-            }
-            let c = load(config.as_ref(), &set)?;
-            if let Some(size) = SizeEstimate::of_config(&c) {
-                eprintln!("size: {size}");
-            }
-            if check {
-                let (centres, tri) = protocol::initial_mesh(&c)?;
-                protocol::check_wound(&c, &centres, &tri)?;
-                println!(
-                    "configuration accepted: {} cells; the wound fits the tissue",
-                    centres.len()
-                );
-                return Ok(());
-            }
-            let cancel = cancel_flag();
-            let start = std::time::Instant::now();
-            let existing = if force {
-                Existing::Replace
-            } else {
-                Existing::Refuse
-            };
-            let (s, warnings) = run_to_dir_with(
-                &c,
-                &out,
-                &cancel,
-                Some(progress(&c)),
-                existing,
-                &mut epimech::protocol::Collect::default(),
-            )?;
-            for w in warnings {
-                eprintln!("warning: {w}");
-            }
-            println!("outputs in {}", out.display());
-            println!("cells: {} ({} ablated)", s.cells, s.ablated_cells);
-            if s.steps == 0 || c.protocol.precondition_max == 0.0 {
-                println!("preconditioning: none");
-            } else {
-                println!(
-                    "preconditioning: {:.0} s, strain deviation {:.2e} ({})",
-                    s.precondition_time_s,
-                    s.precondition_strain_deviation,
-                    if s.precondition_converged {
-                        "steady"
-                    } else {
-                        "NOT steady"
-                    }
-                );
-            }
-            if !s.precondition_converged && s.ablated_cells > 0 {
-                eprintln!(
-                    "warning: preconditioning did not reach a steady state within \
-                     protocol.precondition_max = {} s; the wound was made in a tissue that \
-                     was still relaxing (summary.toml: precondition_converged = false)",
-                    c.protocol.precondition_max
-                );
-            }
-            println!(
-                "peak recoil: {:.3} at {:.0} s",
-                s.peak_recoil, s.peak_recoil_time_s
-            );
-            match (s.closure_time_s, &s.closure_criterion) {
-                (Some(t), Some(c)) => println!("closure: {:.0} s ({:.1} min), by {c}", t, t / 60.0),
-                _ => println!("closure: none ({})", s.stop_reason),
-            }
-            println!("N_remodel: {}", s.n_remodel);
-            println!("max |A - A0|/A0: {:.3}", s.max_area_change);
-            println!(
-                "steps: {}, Newton iterations: {}",
-                s.steps, s.newton_iterations
-            );
-            println!("wall time: {:.2} s", start.elapsed().as_secs_f64());
-            if !s.completed {
-                anyhow::bail!("run did not complete: {}", s.stop_reason);
-            }
-        }
+        Command::Run(args) => run_command(args)?,
     }
     Ok(())
 }

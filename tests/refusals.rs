@@ -384,9 +384,9 @@ fn the_help_describes_every_option() {
 /// configuration error naming `wound` when the run comes to it, not reported as a model
 /// failure: a tiny circle around a cell centre displaced from the lattice, which
 /// preconditioning pulls back out of the circle.
-#[test]
-fn a_wound_that_the_preconditioned_tissue_cannot_take_is_refused() {
-    let dir = scratch("preconditioned-wound");
+/// A tissue with the cell at (1, 0) displaced to (1.3, 0) and a tiny wound around it:
+/// the wound fits the initial tissue, and preconditioning pulls the cell back out of it.
+fn wound_only_the_initial_tissue_takes(dir: &Path) -> Config {
     let mut centres = epimech::mesh::hex_disc(5, 1.0, 0.0, 1).unwrap();
     let moved = centres
         .iter()
@@ -403,6 +403,12 @@ fn a_wound_that_the_preconditioned_tissue_cannot_take_is_refused() {
     c.tissue.centres_file = Some(file.to_string_lossy().into_owned());
     c.wound.centre = [1.3, 0.0];
     c.wound.radius = 0.05;
+    c
+}
+
+#[test]
+fn a_wound_that_the_preconditioned_tissue_cannot_take_is_refused() {
+    let c = wound_only_the_initial_tissue_takes(&scratch("preconditioned-wound"));
     let (initial, tri) = epimech::protocol::initial_mesh(&c).unwrap();
     epimech::protocol::check_wound(&c, &initial, &tri).expect("fits the initial tissue");
     let mut obs = Collect::default();
@@ -417,6 +423,49 @@ fn a_wound_that_the_preconditioned_tissue_cannot_take_is_refused() {
         other => panic!("{:?}", other.map(|s| s.stop_reason)),
     }
     assert!(!obs.0.is_empty() && obs.0.iter().all(|r| r.phase == "precondition"));
+}
+
+/// `run --check` tries the wound on the tissue the run ablates: it refuses the wound that
+/// only the initial tissue takes, as the run does, and accepts the same tissue's wound at
+/// a cell that stays put, writing nothing. Ctrl-C ends it as a failed check.
+#[test]
+fn the_check_tries_the_wound_on_the_preconditioned_tissue() {
+    use epimech::app::check::{check_run, CheckError};
+    let dir = scratch("check-preconditioned");
+    let mut c = wound_only_the_initial_tissue_takes(&dir);
+    match check_run(&c, &AtomicBool::new(false), None) {
+        Err(CheckError::Run(RunError::Config(e))) => {
+            assert!(e.to_string().contains("preconditioned"), "{e}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let file = dir.join("config.toml");
+    std::fs::write(&file, toml::to_string(&c).unwrap()).unwrap();
+    let (ok, err) = epimech(&["run", file.to_str().unwrap(), "--check"]);
+    assert!(
+        !ok && err.contains("wound") && err.contains("preconditioned"),
+        "{err}"
+    );
+    // The same tissue, wounded at the centre cell, which preconditioning leaves inside.
+    c.wound.centre = [0.0, 0.0];
+    c.wound.radius = 1.2;
+    let found = check_run(&c, &AtomicBool::new(false), None).unwrap();
+    let cells = found.cells.expect("preconditioned");
+    assert!(
+        found.preconditioning_s > 0.0 && found.wound_area > 0.0,
+        "{found:?}"
+    );
+    assert!(found.cells_after_ablation < cells, "{found:?}");
+    let interrupted = check_run(&c, &AtomicBool::new(true), None);
+    assert!(
+        matches!(interrupted, Err(CheckError::Interrupted)),
+        "{interrupted:?}"
+    );
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        2,
+        "centres and config only"
+    );
 }
 
 /// Ctrl-C while the tissue is built stops the run before the next stage of building it:

@@ -1,6 +1,7 @@
 //! The `epimech` program's jobs, as library functions so that tests and other codes can
 //! call them: a wound run with its outputs, parameter sweeps, and the data loop.
 
+pub mod check;
 pub mod diagnose;
 pub mod folder;
 pub mod run;
