@@ -1,0 +1,63 @@
+//! Ctrl-C sent to the program (SIGINT, as a terminal sends it) in the middle of a job
+//! stops the job soon and says so, with nothing half-written left behind.
+
+#![cfg(unix)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("interrupt-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Starts `args`, sends SIGINT after `after`, and returns (success, stderr, seconds from
+/// the signal to the exit).
+fn interrupt(args: &[&str], after: Duration) -> (bool, String, f64) {
+    let child = Command::new(env!("CARGO_BIN_EXE_epimech"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(after);
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let sent = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        sent.elapsed().as_secs_f64(),
+    )
+}
+
+/// `diagnose` runs minutes of simulations; Ctrl-C ends it within a step or two of the
+/// simulation under way, as an error, with no report written.
+#[test]
+fn ctrl_c_stops_diagnose_mid_fit() {
+    let dir = scratch("diagnose");
+    let config = dir.join("small.toml");
+    std::fs::write(&config, "[tissue]\nrings = 6\n").unwrap();
+    let out = dir.join("d");
+    let args = [
+        "diagnose",
+        "--data",
+        "embedded",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let (ok, err, seconds) = interrupt(&args, Duration::from_millis(1500));
+    assert!(!ok, "{err}");
+    assert!(err.contains("interrupted: no report written"), "{err}");
+    assert!(seconds < 10.0, "{seconds} s from Ctrl-C to the exit");
+    assert!(!out.join("report.md").exists());
+}
