@@ -129,19 +129,45 @@ fn load(config: Option<&PathBuf>, set: &[String]) -> Result<Config> {
     Ok(c)
 }
 
-fn cancel_flag() -> Arc<AtomicBool> {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f = flag.clone();
-    // The first Ctrl-C asks the run to stop at its next step and keep its outputs; a
-    // second one (a step can take long on a large tissue) ends the program at once.
-    let _ = ctrlc::set_handler(move || {
-        if f.swap(true, Ordering::Relaxed) {
-            eprintln!("second interrupt: stopping now; rows written so far are kept");
-            std::process::exit(130);
-        }
-        eprintln!("interrupt: stopping after the current step (Ctrl-C again to stop now)");
-    });
-    flag
+/// Ctrl-C for a run: the flag the run polls, and whether it has computed a step yet.
+struct Interrupt {
+    cancel: Arc<AtomicBool>,
+    stepping: Arc<AtomicBool>,
+}
+
+impl Interrupt {
+    /// Installs the handler. Once the run steps, the first Ctrl-C asks it to stop at its
+    /// next step and keep its outputs, and a second one (a step can take long on a large
+    /// tissue) ends the program at once. While the tissue is still being built there is
+    /// nothing to keep, and a stage of the build (a Delaunay triangulation, the dressing
+    /// of a large tissue) can run for minutes without a point at which to stop: the
+    /// first Ctrl-C then ends the program at once.
+    fn install() -> Self {
+        let cancel = Arc::new(AtomicBool::new(false));
+        let stepping = Arc::new(AtomicBool::new(false));
+        let (f, started) = (cancel.clone(), stepping.clone());
+        let _ = ctrlc::set_handler(move || {
+            if !started.load(Ordering::Relaxed) {
+                eprintln!("interrupt: stopping now, while the tissue is built (no step computed)");
+                std::process::exit(130);
+            }
+            if f.swap(true, Ordering::Relaxed) {
+                eprintln!("second interrupt: stopping now; rows written so far are kept");
+                std::process::exit(130);
+            }
+            eprintln!("interrupt: stopping after the current step (Ctrl-C again to stop now)");
+        });
+        Self { cancel, stepping }
+    }
+
+    /// `progress`, marking the run as stepping at its first record.
+    fn watch(&self, mut progress: Box<dyn FnMut(&StepRecord)>) -> Box<dyn FnMut(&StepRecord)> {
+        let stepping = self.stepping.clone();
+        Box::new(move |r: &StepRecord| {
+            stepping.store(true, Ordering::Relaxed);
+            progress(r);
+        })
+    }
 }
 
 /// Progress in every phase: a bar on a terminal, otherwise a line every 300 s of
@@ -206,9 +232,9 @@ fn run_command(args: RunArgs) -> Result<()> {
     if let Some(size) = SizeEstimate::of_config(&c) {
         eprintln!("size: {size}");
     }
-    let cancel = cancel_flag();
+    let interrupt = Interrupt::install();
     if args.check {
-        return check(&c, &cancel);
+        return check(&c, &interrupt);
     }
     let start = std::time::Instant::now();
     let existing = if args.force {
@@ -219,8 +245,8 @@ fn run_command(args: RunArgs) -> Result<()> {
     let (s, warnings) = run_to_dir_with(
         &c,
         &args.out,
-        &cancel,
-        Some(progress(&c)),
+        &interrupt.cancel,
+        Some(interrupt.watch(progress(&c))),
         existing,
         &mut epimech::protocol::Collect::default(),
     )?;
@@ -237,11 +263,11 @@ fn run_command(args: RunArgs) -> Result<()> {
 }
 
 /// `run --check`: what [`epimech::app::check::check_run`] found, in one line.
-fn check(c: &Config, cancel: &AtomicBool) -> Result<()> {
+fn check(c: &Config, interrupt: &Interrupt) -> Result<()> {
     if c.protocol.precondition_max > 0.0 {
         eprintln!("preconditioning, to try the wound on the tissue the run ablates");
     }
-    let found = check_run(c, cancel, Some(progress(c)))?;
+    let found = check_run(c, &interrupt.cancel, Some(interrupt.watch(progress(c))))?;
     let tissue = match found.cells {
         Some(n) => format!(
             "{n} cells; the wound fits the tissue after {:.0} s of preconditioning",

@@ -15,7 +15,7 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// Starts `args`, sends SIGINT after `after`, and returns (success, stderr, seconds from
-/// the signal to the exit).
+/// the signal to the exit); success is false also for an exit by the signal itself.
 fn interrupt(args: &[&str], after: Duration) -> (bool, String, f64) {
     let child = Command::new(env!("CARGO_BIN_EXE_epimech"))
         .args(args)
@@ -60,4 +60,24 @@ fn ctrl_c_stops_diagnose_mid_fit() {
     assert!(err.contains("interrupted: no report written"), "{err}");
     assert!(seconds < 10.0, "{seconds} s from Ctrl-C to the exit");
     assert!(!out.join("report.md").exists());
+}
+
+/// While a large tissue is built (tens of seconds in one stage here: 68 000 cells,
+/// dressed twice, for the wound's trial ablation and for the run) there is nothing to
+/// keep: the first Ctrl-C ends the program at once, with the exit status of SIGINT.
+#[test]
+fn ctrl_c_while_a_large_tissue_is_built_stops_at_once() {
+    let out = scratch("build").join("run");
+    let args = [
+        "run",
+        "--allow-large",
+        "--set",
+        "tissue.rings=150",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let (ok, err, seconds) = interrupt(&args, Duration::from_millis(1000));
+    assert!(!ok, "{err}");
+    assert!(err.contains("while the tissue is built"), "{err}");
+    assert!(seconds < 3.0, "{seconds} s from Ctrl-C to the exit");
 }
