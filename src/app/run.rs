@@ -193,31 +193,8 @@ pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
         .iter()
         .filter(|r| r.phase != "precondition")
         .collect();
-    let mut series = vec![LineSeries::new(
-        "model",
-        post.iter()
-            .map(|r| (r.time_s / 60.0, 100.0 * r.wound_area_rel))
-            .collect(),
-        SeriesStyle::Line,
-    )];
-    if let Some(setting) = &config.output.data_file {
-        match Series::from_setting(setting) {
-            Ok(s) => {
-                let pts = s
-                    .times_s
-                    .iter()
-                    .zip(&s.values)
-                    .map(|(t, v)| (t / 60.0, 100.0 * v))
-                    .collect();
-                series.push(LineSeries::new(
-                    format!("measured ({})", s.source),
-                    pts,
-                    SeriesStyle::Points,
-                ));
-            }
-            Err(e) => warnings.push(format!("measured curve not drawn: {e}")),
-        }
-    }
+    let (area, measured) = wound_area_curves(&post, config);
+    warnings.extend(measured.err());
     warn(
         &mut warnings,
         plot_lines(
@@ -225,7 +202,7 @@ pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
             "Wound area",
             "time after ablation (min)",
             "A / A(t_ab) (%)",
-            &series,
+            &area,
         ),
     );
     let energy = vec![LineSeries::new(
@@ -246,6 +223,42 @@ pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
         ),
     );
     warnings
+}
+
+/// The model's A(t)/A(t_ab) after ablation in %, and the measured series of
+/// `output.data_file` when there is one; the error says why the measured curve is not
+/// drawn.
+fn wound_area_curves(
+    post: &[&StepRecord],
+    config: &Config,
+) -> (Vec<LineSeries>, Result<(), String>) {
+    let mut series = vec![LineSeries::new(
+        "model",
+        post.iter()
+            .map(|r| (r.time_s / 60.0, 100.0 * r.wound_area_rel))
+            .collect(),
+        SeriesStyle::Line,
+    )];
+    let Some(setting) = &config.output.data_file else {
+        return (series, Ok(()));
+    };
+    match Series::from_setting(setting) {
+        Ok(s) => {
+            let pts = s
+                .times_s
+                .iter()
+                .zip(&s.values)
+                .map(|(t, v)| (t / 60.0, 100.0 * v))
+                .collect();
+            series.push(LineSeries::new(
+                format!("measured ({})", s.source),
+                pts,
+                SeriesStyle::Points,
+            ));
+            (series, Ok(()))
+        }
+        Err(e) => (series, Err(format!("measured curve not drawn: {e}"))),
+    }
 }
 
 /// Runs `config` into `dir` with every output; returns the summary and any warnings.

@@ -3,7 +3,7 @@
 use crate::app::JobError;
 use crate::config::Config;
 use crate::fit::selection::{Diagnosis, ModelFit, Verdict};
-use crate::fit::{Objective, Scale};
+use crate::fit::{Objective, ResidualStats, Scale};
 use crate::output::{plot_lines, plot_with_residual_labelled, LineSeries, SeriesStyle};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -119,6 +119,16 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
          normalisation and carries no information).\n",
         obj.config.tissue.rings, obj.config.protocol.closure_dt, m.stats.n
     );
+    parameter_table(s, m, config);
+    statistics(s, m);
+    phase_table(s, &m.stats);
+    residual_structure(s, &m.stats);
+    identifiability(s, m);
+    s.push('\n');
+}
+
+/// Each fitted parameter with its start, its Table 1 value and its uncertainty.
+fn parameter_table(s: &mut String, m: &ModelFit, config: &Config) {
     let _ = writeln!(
         s,
         "| parameter | fitted | start config | Table 1 | ±1σ (factor or abs.) | meaning |\n|---|---|---|---|---|---|"
@@ -139,6 +149,10 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
             p.key, v, start, t1, unc, p.meaning
         );
     }
+}
+
+/// χ², the information criteria, the errors and how the fit ended.
+fn statistics(s: &mut String, m: &ModelFit) {
     let st = &m.stats;
     let _ = writeln!(
         s,
@@ -167,6 +181,10 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
     if let Some(f) = &m.fit.best.failure {
         let _ = writeln!(s, "**The best run did not reach the last frame:** {f}\n");
     }
+}
+
+/// The errors per phase of the protocol.
+fn phase_table(s: &mut String, st: &ResidualStats) {
     let _ = writeln!(
         s,
         "| phase | RMS [%] | max [%] | mean model − data [%] | share of χ² |\n|---|---|---|---|---|"
@@ -186,6 +204,10 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
             100.0 * p.chi2_share
         );
     }
+}
+
+/// Whether the residual looks like independent noise.
+fn residual_structure(s: &mut String, st: &ResidualStats) {
     let _ = writeln!(
         s,
         "\nResidual structure: {} sign runs (expected {:.1} for independent noise, z = {:.2}); \
@@ -200,6 +222,10 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
             "Consistent with independent noise."
         }
     );
+}
+
+/// What A(t) determines: singular values, zero columns, determined and ridge directions.
+fn identifiability(s: &mut String, m: &ModelFit) {
     let _ = writeln!(
         s,
         "Identifiability (Jacobian of the weighted residual in ln-parameters; a singular \
@@ -229,7 +255,6 @@ pub fn fit_section(s: &mut String, obj: &Objective, m: &ModelFit, config: &Confi
     for r in &m.ident.ridges {
         let _ = writeln!(s, "- **ridge (not determined by A(t))**: {r}");
     }
-    s.push('\n');
 }
 
 pub fn timing(s: &mut String, wall: f64, sims: usize, sim_seconds: f64) {
@@ -272,6 +297,33 @@ pub fn verdict_text(d: &Diagnosis) -> String {
 pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(), JobError> {
     let obj = &d.objective;
     let mut s = String::from("# Data loop: fit, residual, candidate effects\n\n");
+    method(&mut s, d);
+    let _ = writeln!(s, "**{}**\n", verdict_text(d));
+    timing(&mut s, d.wall_seconds, d.simulations, d.sim_seconds);
+    s.push_str("## Base fit\n\n![base fit](fit_base.png)\n\n");
+    fit_section(&mut s, obj, &d.base, config);
+    write_fit_figure(obj, &d.base, &out.join("fit_base"), "base model")?;
+    write_csv(obj, &d.base, &out.join("fit_base.csv"))?;
+    s.push_str("## Candidates\n\n");
+    candidate_table(&mut s, d);
+    s.push_str("\nΔ = base − candidate: positive favours the candidate.\n\n");
+    let overlay = candidate_sections(&mut s, d, out)?;
+    plot_lines(
+        out.join("fit_all"),
+        "A(t)/A(t_ab): data and every fitted model",
+        "time after ablation [min]",
+        "wound area [% of A(t_ab)]",
+        &overlay,
+    )?;
+    s.push_str("## All fits\n\n![all](fit_all.png)\n\n");
+    chosen_section(&mut s, d, config);
+    std::fs::write(out.join("report.md"), s)?;
+    Ok(())
+}
+
+/// The noise model, the selection rule and its calibration.
+fn method(s: &mut String, d: &Diagnosis) {
+    let obj = &d.objective;
     let _ = writeln!(
         s,
         "Data: `{}`. Noise model: Gaussian, σ = √(({:.0} % · y)² + ({:.1} %)²) of A(t_ab), \
@@ -295,13 +347,10 @@ pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(),
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let _ = writeln!(s, "**{}**\n", verdict_text(d));
-    timing(&mut s, d.wall_seconds, d.simulations, d.sim_seconds);
-    s.push_str("## Base fit\n\n![base fit](fit_base.png)\n\n");
-    fit_section(&mut s, obj, &d.base, config);
-    write_fit_figure(obj, &d.base, &out.join("fit_base"), "base model")?;
-    write_csv(obj, &d.base, &out.join("fit_base.csv"))?;
-    s.push_str("## Candidates\n\n");
+}
+
+/// One row per candidate: its extra parameters, criteria and residual structure.
+fn candidate_table(s: &mut String, d: &Diagnosis) {
     let _ = writeln!(
         s,
         "| candidate | extra parameters | χ² | ΔAIC | ΔBIC | RMS [%] | max [%] | runs z | lag-1 | structured | evaluations | s |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
@@ -330,7 +379,16 @@ pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(),
             c.fit.seconds
         );
     }
-    s.push_str("\nΔ = base − candidate: positive favours the candidate.\n\n");
+}
+
+/// A section and a figure per candidate; returns every curve, data first, for the
+/// figure of all fits.
+fn candidate_sections(
+    s: &mut String,
+    d: &Diagnosis,
+    out: &Path,
+) -> Result<Vec<LineSeries>, JobError> {
+    let obj = &d.objective;
     let mut overlay = vec![LineSeries::new(
         "data",
         obj.data
@@ -366,17 +424,15 @@ pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(),
             SeriesStyle::DashedLine,
         ));
     }
-    plot_lines(
-        out.join("fit_all"),
-        "A(t)/A(t_ab): data and every fitted model",
-        "time after ablation [min]",
-        "wound area [% of A(t_ab)]",
-        &overlay,
-    )?;
-    s.push_str("## All fits\n\n![all](fit_all.png)\n\n");
+    Ok(overlay)
+}
+
+/// The chosen candidate's fit, and its errors beside the base model's.
+fn chosen_section(s: &mut String, d: &Diagnosis, config: &Config) {
+    let obj = &d.objective;
     if let Some(c) = d.chosen() {
         let _ = writeln!(s, "## Chosen: {}\n", c.name);
-        fit_section(&mut s, obj, c, config);
+        fit_section(s, obj, c, config);
         let _ = writeln!(
             s,
             "| error | base | base + {} |\n|---|---|---|\n| RMS [%] | {:.2} | {:.2} |\n| max [%] | {:.2} | {:.2} |",
@@ -394,6 +450,4 @@ pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(),
             );
         }
     }
-    std::fs::write(out.join("report.md"), s)?;
-    Ok(())
 }
