@@ -5,7 +5,7 @@
 use epimech_core::assembly::{Assembler, AssemblyError, Body, Group};
 use epimech_core::dofs::{DofError, DofMap};
 use epimech_core::elements::{
-    AreaCell, Bar, Element, ElementError, LineTension, LocalEval, Stencil, Vector2,
+    AreaCell, Bar, Drag, Element, ElementError, LineTension, LocalEval, Stencil, Vector2,
 };
 use epimech_core::fdcheck::{check_element, check_system};
 use epimech_core::materials::LinearSpring;
@@ -62,6 +62,15 @@ fn dof_map_flags_and_nodes_are_checked() {
             .n_free(),
         2
     );
+}
+
+#[test]
+fn constructors_refuse_values_that_are_not_numbers_by_name() {
+    let err = Stencil::new(&[vec![(0, 0.5), (1, f64::NAN)]]).unwrap_err();
+    assert!(err.to_string().contains("`stencil weight` = NaN"), "{err}");
+    assert!(Stencil::new(&[vec![(0, 0.5), (1, 0.5)]]).is_ok());
+    let err = Drag::new(1.0, v(0.0, f64::INFINITY)).unwrap_err();
+    assert!(matches!(err, ElementError::NonFinite { .. }), "{err}");
 }
 
 #[test]

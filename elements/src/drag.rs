@@ -22,6 +22,7 @@ impl Drag {
                 expect: ">= 0",
             });
         }
+        crate::error::check_finite(&[previous])?;
         Ok(Self {
             coefficient,
             previous,

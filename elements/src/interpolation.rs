@@ -90,6 +90,6 @@ impl Interpolation {
             .iter()
             .map(|&p| self.weights(p))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Stencil::new(&rows))
+        Stencil::new(&rows)
     }
 }

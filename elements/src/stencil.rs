@@ -12,8 +12,20 @@ pub struct Stencil {
 }
 
 impl Stencil {
-    /// From one weight list over global nodes per local point.
-    pub fn new(rows: &[Vec<(usize, f64)>]) -> Self {
+    /// From one weight list over global nodes per local point; a weight that is not
+    /// finite is an error naming it.
+    pub fn new(rows: &[Vec<(usize, f64)>]) -> Result<Self, ElementError> {
+        if let Some(&(_, value)) = rows.iter().flatten().find(|(_, w)| !w.is_finite()) {
+            return Err(ElementError::InvalidParameter {
+                name: "stencil weight",
+                value,
+                expect: "finite",
+            });
+        }
+        Ok(Self::from_finite(rows))
+    }
+
+    fn from_finite(rows: &[Vec<(usize, f64)>]) -> Self {
         let mut nodes: Vec<usize> = rows.iter().flatten().map(|&(n, _)| n).collect();
         nodes.sort_unstable();
         nodes.dedup();
@@ -31,7 +43,7 @@ impl Stencil {
     /// Each local point is one node, with weight one.
     pub fn direct(nodes: &[usize]) -> Self {
         let rows: Vec<Vec<(usize, f64)>> = nodes.iter().map(|&n| vec![(n, 1.0)]).collect();
-        Self::new(&rows)
+        Self::from_finite(&rows)
     }
 
     /// The distinct global nodes the element touches, ascending.
