@@ -54,7 +54,8 @@ pub struct TimeSeriesWriter {
     path: PathBuf,
 }
 
-fn num(x: f64) -> String {
+/// A value as `timeseries.csv` stores it: ten significant digits, scientific.
+fn csv_number(x: f64) -> String {
     format!("{x:.9e}")
 }
 
@@ -84,18 +85,18 @@ impl TimeSeriesWriter {
     /// Appends one row and flushes it to the operating system.
     pub fn write(&mut self, r: &StepRecord) -> Result<(), OutputError> {
         self.row([
-            num(r.time_s),
+            csv_number(r.time_s),
             r.phase.clone(),
-            num(r.wound_area),
-            num(r.wound_area_rel),
-            num(r.energy_total),
-            num(r.energy_elastic),
-            num(r.energy_area),
+            csv_number(r.wound_area),
+            csv_number(r.wound_area_rel),
+            csv_number(r.energy_total),
+            csv_number(r.energy_elastic),
+            csv_number(r.energy_area),
             r.n_remodel.to_string(),
             r.newton_iterations.to_string(),
-            num(r.residual_norm),
-            num(r.dt_s),
-            num(r.max_area_change),
+            csv_number(r.residual_norm),
+            csv_number(r.dt_s),
+            csv_number(r.max_area_change),
         ])
     }
 
@@ -140,9 +141,9 @@ mod tests {
 
     #[test]
     fn format_is_fixed_width_scientific() {
-        assert_eq!(num(0.0), "0.000000000e0");
-        assert_eq!(num(1234.5), "1.234500000e3");
-        assert_eq!(num(-2.5e-7), "-2.500000000e-7");
+        assert_eq!(csv_number(0.0), "0.000000000e0");
+        assert_eq!(csv_number(1234.5), "1.234500000e3");
+        assert_eq!(csv_number(-2.5e-7), "-2.500000000e-7");
         // `{:.9e}` parses back through serde/f64::from_str, which read_timeseries needs.
         assert_eq!("1.234500000e3".parse::<f64>().unwrap(), 1234.5);
     }

@@ -126,8 +126,8 @@ fn array<T: std::fmt::Display>(
 }
 
 /// Shortest round-trip scientific notation, which VTK's ASCII parser reads.
-struct E(f64);
-impl std::fmt::Display for E {
+struct Scientific(f64);
+impl std::fmt::Display for Scientific {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{:e}", self.0)
     }
@@ -156,7 +156,7 @@ pub fn vtu_string(s: &Snapshot) -> Result<String, String> {
     let _ = writeln!(
         out,
         "  <!-- epimech snapshot: time_s={} phase={}; role: 0 cell polygon, 1 bar, 2 centre, 3 triangle, 4 wound outline; kind: 0 nodal, 1 vertex, 2 wound edge, -1 not a bar -->",
-        E(s.time_s),
+        Scientific(s.time_s),
         xml_escape(&s.phase).replace("--", "- -")
     );
     out.push_str("  <UnstructuredGrid>\n");
@@ -164,7 +164,7 @@ pub fn vtu_string(s: &Snapshot) -> Result<String, String> {
     let _ = writeln!(
         out,
         "      <DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{}</DataArray>",
-        E(s.time_s)
+        Scientific(s.time_s)
     );
     out.push_str("    </FieldData>\n");
     let _ = writeln!(
@@ -174,10 +174,10 @@ pub fn vtu_string(s: &Snapshot) -> Result<String, String> {
         g.types.len()
     );
     out.push_str("      <Points>\n");
-    let xyz: Vec<E> = g
+    let xyz: Vec<Scientific> = g
         .points
         .iter()
-        .flat_map(|p| [E(p[0]), E(p[1]), E(0.0)])
+        .flat_map(|p| [Scientific(p[0]), Scientific(p[1]), Scientific(0.0)])
         .collect();
     array(&mut out, "Float64", "Points", 3, &xyz);
     out.push_str("      </Points>\n");
@@ -188,11 +188,11 @@ pub fn vtu_string(s: &Snapshot) -> Result<String, String> {
     out.push_str("      </Cells>\n");
     out.push_str("      <CellData Scalars=\"role\">\n");
     array(&mut out, "Int32", "role", 1, &g.role);
-    let area: Vec<E> = g.area_ratio.iter().map(|&v| E(v)).collect();
+    let area: Vec<Scientific> = g.area_ratio.iter().map(|&v| Scientific(v)).collect();
     array(&mut out, "Float64", "area_ratio", 1, &area);
-    let tension: Vec<E> = g.tension.iter().map(|&v| E(v)).collect();
+    let tension: Vec<Scientific> = g.tension.iter().map(|&v| Scientific(v)).collect();
     array(&mut out, "Float64", "tension", 1, &tension);
-    let strain: Vec<E> = g.strain.iter().map(|&v| E(v)).collect();
+    let strain: Vec<Scientific> = g.strain.iter().map(|&v| Scientific(v)).collect();
     array(&mut out, "Float64", "strain", 1, &strain);
     array(&mut out, "Int32", "kind", 1, &g.kind);
     out.push_str("      </CellData>\n");
@@ -237,7 +237,7 @@ pub fn write_collection(
         let _ = writeln!(
             out,
             "    <DataSet timestep=\"{}\" group=\"\" part=\"0\" file=\"{}\"/>",
-            E(*t),
+            Scientific(*t),
             xml_escape(name)
         );
     }
