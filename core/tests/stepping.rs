@@ -273,3 +273,46 @@ fn advance_remeshes_after_every_step_and_lands_on_the_end() {
         assert!((a - b).abs() < 1e-12, "{:?}", chain.remeshed_at);
     }
 }
+
+#[test]
+fn a_newton_failure_is_cut_too() {
+    // From equilibrium, three Newton iterations suffice for a small step only: the residual
+    // after them is quadratic in the step's first residual, which grows with Δt.
+    let few = StepOptions {
+        newton: epimech_core::newton::NewtonOptions {
+            max_iterations: 3,
+            ..Default::default()
+        },
+        max_cuts: 8,
+    };
+    let uncut = StepOptions {
+        max_cuts: 0,
+        ..few.clone()
+    };
+    let mut linear = LinearSolver::new();
+    let equilibrated = |linear: &mut LinearSolver| {
+        let mut chain = Chain::new(N, f64::INFINITY);
+        step(&mut chain, 0.0, 0.5, &StepOptions::default(), linear).unwrap();
+        chain
+    };
+    let err = step(
+        &mut equilibrated(&mut linear),
+        0.5,
+        2.0,
+        &uncut,
+        &mut linear,
+    );
+    match err {
+        Err(StepError::Failed { reason, .. }) => {
+            assert!(reason.contains("no convergence"), "{reason}")
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut chain = equilibrated(&mut linear);
+    let r = step(&mut chain, 0.5, 2.0, &few, &mut linear).unwrap();
+    assert!(
+        r.cuts >= 1 && r.newton_iterations <= 3 * r.substeps,
+        "{r:?}"
+    );
+    assert_eq!(chain.committed[1..].iter().sum::<f64>(), 2.0);
+}
