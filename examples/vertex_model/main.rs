@@ -108,11 +108,8 @@ fn relax(sheet: &Sheet, model: &VertexModel, opts: &NewtonOptions) -> Result<Rel
     })
 }
 
-fn main() -> Result<(), Error> {
-    let args = parse_args()?;
-    let sheet = Sheet::read(&args.sheet)?;
-    let params = Parameters::from_sheet(&sheet, &args.set)?;
-    let model = VertexModel::new(&sheet, &params)?;
+/// The sheet's size and its start energy, against params.txt's where it has one.
+fn print_start(args: &Args, sheet: &Sheet, model: &VertexModel) -> Result<(), Error> {
     let bodies = model.bodies();
     let dofs = sheet.rigid_body_dofs()?;
     let asm = Assembler::new(dofs.clone(), &bodies)?;
@@ -133,6 +130,33 @@ fn main() -> Result<(), Error> {
         ),
         Err(_) => println!("start energy {e0:.15} (no reference in params.txt)"),
     }
+    Ok(())
+}
+
+/// One line per Newton iteration.
+fn print_trace(report: &NewtonReport) {
+    for (k, it) in report.history.iter().enumerate() {
+        println!(
+            "  it {:3}: E = {:.15}  ‖R‖∞ = {:.3e}  ‖Δu‖∞ = {:.3e}  α = {:.3e}  τ = {:.2e}  {} factorisations, {} evaluations  {:?}",
+            k + 1,
+            it.energy,
+            it.residual,
+            it.increment,
+            it.step,
+            it.shift,
+            it.factorizations,
+            it.evaluations,
+            it.factorization
+        );
+    }
+}
+
+fn main() -> Result<(), Error> {
+    let args = parse_args()?;
+    let sheet = Sheet::read(&args.sheet)?;
+    let params = Parameters::from_sheet(&sheet, &args.set)?;
+    let model = VertexModel::new(&sheet, &params)?;
+    print_start(&args, &sheet, &model)?;
     let opts = options(args.globalisation, args.max_iterations);
     let Relaxation {
         report,
@@ -141,20 +165,7 @@ fn main() -> Result<(), Error> {
         failure,
     } = relax(&sheet, &model, &opts)?;
     if args.trace {
-        for (k, it) in report.history.iter().enumerate() {
-            println!(
-                "  it {:3}: E = {:.15}  ‖R‖∞ = {:.3e}  ‖Δu‖∞ = {:.3e}  α = {:.3e}  τ = {:.2e}  {} factorisations, {} evaluations  {:?}",
-                k + 1,
-                it.energy,
-                it.residual,
-                it.increment,
-                it.step,
-                it.shift,
-                it.factorizations,
-                it.evaluations,
-                it.factorization
-            );
-        }
+        print_trace(&report);
     }
     println!(
         "{}: E = {:.15}, max |∇E| = {:.3e} (free components {:.3e}), {} iterations, {:.4} s ({:?})",
