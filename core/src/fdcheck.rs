@@ -99,6 +99,18 @@ fn compare(analytic: &[f64], fd: &[f64], floor: f64) -> (f64, usize) {
     worst
 }
 
+/// The check's own arguments: the difference step `h` finite and positive, the time step
+/// `dt` finite and not negative. `None` when they are; else the name, value and bound.
+fn bad_argument(h: f64, dt: f64) -> Option<(&'static str, f64, &'static str)> {
+    if !(h.is_finite() && h > 0.0) {
+        Some(("h", h, "finite and > 0"))
+    } else if !(dt.is_finite() && dt >= 0.0) {
+        Some(("dt", dt, "finite and >= 0"))
+    } else {
+        None
+    }
+}
+
 /// Checks a material's force and stiffness at length `l` and step `dt`.
 pub fn check_material<M: Material>(
     material: &M,
@@ -107,6 +119,13 @@ pub fn check_material<M: Material>(
     dt: f64,
     h: f64,
 ) -> Result<FdReport, MaterialError> {
+    if let Some((name, value, expect)) = bad_argument(h, dt) {
+        return Err(MaterialError::InvalidParameter {
+            name,
+            value,
+            expect,
+        });
+    }
     let at = |l| material.response(state, l, dt);
     let r = at(l)?;
     let (p, m) = (at(l + h)?, at(l - h)?);
@@ -135,6 +154,13 @@ pub fn check_element<E: Element + ?Sized>(
     dt: f64,
     h: f64,
 ) -> Result<FdReport, ElementError> {
+    if let Some((name, value, expect)) = bad_argument(h, dt) {
+        return Err(ElementError::InvalidParameter {
+            name,
+            value,
+            expect,
+        });
+    }
     let n = 2 * element.n_points();
     if points.len() != element.n_points() {
         return Err(ElementError::PointCount {
@@ -195,7 +221,13 @@ pub fn check_system<S: System + ?Sized>(
     u: &[f64],
     h: f64,
 ) -> Result<FdReport, SystemError> {
+    if let Some((name, value, expect)) = bad_argument(h, 0.0) {
+        return Err(format!("`{name}` = {value} is invalid: expected {expect}").into());
+    }
     let n = system.dim();
+    if u.len() != n {
+        return Err(format!("{} unknowns given, the system has {n}", u.len()).into());
+    }
     let mut r = vec![0.0; n];
     let mut dense = vec![0.0; n * n];
     let energy = {

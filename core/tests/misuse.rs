@@ -7,7 +7,7 @@ use epimech_core::dofs::{DofError, DofMap};
 use epimech_core::elements::{
     AreaCell, Bar, Drag, Element, ElementError, LineTension, LocalEval, Stencil, Vector2,
 };
-use epimech_core::fdcheck::{check_element, check_system};
+use epimech_core::fdcheck::{check_element, check_material, check_system};
 use epimech_core::materials::LinearSpring;
 use epimech_core::problem::ElementSystem;
 
@@ -71,6 +71,32 @@ fn constructors_refuse_values_that_are_not_numbers_by_name() {
     assert!(Stencil::new(&[vec![(0, 0.5), (1, 0.5)]]).is_ok());
     let err = Drag::new(1.0, v(0.0, f64::INFINITY)).unwrap_err();
     assert!(matches!(err, ElementError::NonFinite { .. }), "{err}");
+}
+
+#[test]
+fn the_fd_checks_refuse_a_step_that_is_not_one() {
+    let bar = spring(1.0);
+    let pts = [v(0.0, 0.0), v(1.2, 0.1)];
+    let err = check_element(&bar, &pts, 0.0, 0.0).unwrap_err();
+    assert!(err.to_string().contains("`h` = 0"), "{err}");
+    let err = check_element(&bar, &pts, f64::NAN, 1e-6).unwrap_err();
+    assert!(err.to_string().contains("`dt` = NaN"), "{err}");
+    let err = check_material(&bar.material, &(), 1.2, -1.0, 1e-6).unwrap_err();
+    assert!(err.to_string().contains("`dt` = -1"), "{err}");
+    let g = chain(3);
+    let bodies: [&dyn Body; 1] = [&g];
+    let mut asm = Assembler::new(DofMap::all_free(3), &bodies).unwrap();
+    let x = vec![v(0.0, 0.0), v(1.1, 0.0), v(2.0, 0.3)];
+    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
+    let u = sys.unknowns();
+    let err = check_system(&mut sys, &u[..5], 1e-6).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("5 unknowns given, the system has 6"),
+        "{err}"
+    );
+    let err = check_system(&mut sys, &u, f64::INFINITY).unwrap_err();
+    assert!(err.to_string().contains("`h` = inf"), "{err}");
 }
 
 #[test]
