@@ -142,12 +142,16 @@ impl Interrupt {
     /// nothing to keep, and a stage of the build (a Delaunay triangulation, the dressing
     /// of a large tissue) can run for minutes without a point at which to stop: the
     /// first Ctrl-C then ends the program at once.
-    fn install() -> Self {
+    /// `out`: the run's folder, left as it was when the build is interrupted.
+    fn install(out: Option<PathBuf>) -> Self {
         let cancel = Arc::new(AtomicBool::new(false));
         let stepping = Arc::new(AtomicBool::new(false));
         let (f, started) = (cancel.clone(), stepping.clone());
         let _ = ctrlc::set_handler(move || {
             if !started.load(Ordering::Relaxed) {
+                if let Some(dir) = &out {
+                    epimech::app::folder::forget_unstarted_run(dir);
+                }
                 eprintln!("interrupt: stopping now, while the tissue is built (no step computed)");
                 std::process::exit(130);
             }
@@ -232,7 +236,7 @@ fn run_command(args: RunArgs) -> Result<()> {
     if let Some(size) = SizeEstimate::of_config(&c) {
         eprintln!("size: {size}");
     }
-    let interrupt = Interrupt::install();
+    let interrupt = Interrupt::install((!args.check).then(|| args.out.clone()));
     if args.check {
         return check(&c, &interrupt);
     }

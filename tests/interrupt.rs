@@ -64,7 +64,8 @@ fn ctrl_c_stops_diagnose_mid_fit() {
 
 /// While a large tissue is built (tens of seconds in one stage here: 68 000 cells,
 /// dressed twice, for the wound's trial ablation and for the run) there is nothing to
-/// keep: the first Ctrl-C ends the program at once, with the exit status of SIGINT.
+/// keep: the first Ctrl-C ends the program at once, with the exit status of SIGINT, and
+/// leaves the output folder unused, so that the same command runs again without --force.
 #[test]
 fn ctrl_c_while_a_large_tissue_is_built_stops_at_once() {
     let out = scratch("build").join("run");
@@ -80,4 +81,9 @@ fn ctrl_c_while_a_large_tissue_is_built_stops_at_once() {
     assert!(!ok, "{err}");
     assert!(err.contains("while the tissue is built"), "{err}");
     assert!(seconds < 3.0, "{seconds} s from Ctrl-C to the exit");
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }

@@ -38,6 +38,25 @@ fn is_run_output(name: &str) -> bool {
             && (name.ends_with(".png") || name.ends_with(".svg"))
 }
 
+/// Leaves `dir` as it was before a run that stopped before its first step: removes the
+/// outputs such a run has written (its configuration, its series' header) and its lock.
+/// For a program that ends at once (Ctrl-C while the tissue is built), where the lock's
+/// `Drop` does not run. Only a folder whose lock this process holds is touched, so that an
+/// earlier run's outputs are never taken for this one's. Errors are ignored: the folder
+/// is then only left used.
+pub fn forget_unstarted_run(dir: &Path) {
+    let lock = std::fs::read_to_string(dir.join(LOCK_FILE)).unwrap_or_default();
+    if lock.trim() != format!("pid {}", std::process::id()) {
+        return;
+    }
+    if let Ok(used) = earlier_outputs(dir) {
+        for name in used {
+            let _ = std::fs::remove_file(dir.join(name));
+        }
+    }
+    let _ = std::fs::remove_file(dir.join(LOCK_FILE));
+}
+
 /// Held while a run writes into its folder; dropping it releases the folder.
 #[derive(Debug)]
 pub struct FolderLock {
