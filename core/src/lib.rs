@@ -5,8 +5,9 @@
 //! local points, the interpolation operator N, stencils) are re-exported; [`dofs`] numbers
 //! the unknowns, [`assembly`] builds the global residual and sparse tangent from groups of
 //! elements, [`problem`] turns element groups into a [`newton::System`], [`linsolve`]
-//! factorises, [`newton`] solves, [`nodal`] gives reactions and second variations over all
-//! nodes, and [`fdcheck`] checks tangents by finite differences.
+//! factorises, [`newton`] solves, [`stepping`] advances an evolving system in time with
+//! cut-backs, [`nodal`] gives reactions and second variations over all nodes, and
+//! [`fdcheck`] checks tangents by finite differences.
 
 pub use epimech_elements as elements;
 pub use epimech_materials as materials;
@@ -18,3 +19,10 @@ pub mod linsolve;
 pub mod newton;
 pub mod nodal;
 pub mod problem;
+pub mod stepping;
+
+/// docs/FRAMEWORK.md, the guide to building a model on the core: its code blocks run as
+/// this crate's doctests, so the guide cannot fall behind the API.
+#[cfg(doctest)]
+#[doc = include_str!("../../docs/FRAMEWORK.md")]
+pub struct FrameworkGuide;

@@ -5,9 +5,9 @@
 use epimech_core::assembly::{Assembler, AssemblyError, Body, Group};
 use epimech_core::dofs::{DofError, DofMap};
 use epimech_core::elements::{
-    AreaCell, Bar, Element, ElementError, LineTension, LocalEval, Stencil, Vector2,
+    AreaCell, Bar, Drag, Element, ElementError, LineTension, LocalEval, Stencil, Vector2,
 };
-use epimech_core::fdcheck::{check_element, check_system};
+use epimech_core::fdcheck::{check_element, check_material, check_system};
 use epimech_core::materials::LinearSpring;
 use epimech_core::problem::ElementSystem;
 
@@ -37,24 +37,78 @@ fn chain(n: usize) -> Group<Bar<LinearSpring>> {
 #[test]
 fn dof_map_flags_and_nodes_are_checked() {
     assert_eq!(
-        DofMap::try_new(3, &[false; 5]),
+        DofMap::new(3, &[false; 5]),
         Err(DofError::FlagCount {
             n_nodes: 3,
             found: 5
         })
     );
     assert_eq!(
-        DofMap::try_with_fixed_nodes(3, &[1, 3]),
+        DofMap::with_fixed_nodes(3, &[1, 3]),
         Err(DofError::NodeOutOfRange {
             node: 3,
             n_nodes: 3
         })
     );
     assert_eq!(
-        DofMap::try_new(2, &[true, false, false, true])
+        DofMap::with_fixed_nodes(usize::MAX, &[]),
+        Err(DofError::TooManyNodes {
+            n_nodes: usize::MAX
+        })
+    );
+    assert_eq!(
+        DofMap::new(2, &[true, false, false, true])
             .unwrap()
             .n_free(),
         2
+    );
+}
+
+#[test]
+fn constructors_refuse_values_that_are_not_numbers_by_name() {
+    let err = Stencil::new(&[vec![(0, 0.5), (1, f64::NAN)]]).unwrap_err();
+    assert!(err.to_string().contains("`stencil weight` = NaN"), "{err}");
+    assert!(Stencil::new(&[vec![(0, 0.5), (1, 0.5)]]).is_ok());
+    let err = Drag::new(1.0, v(0.0, f64::INFINITY)).unwrap_err();
+    assert!(matches!(err, ElementError::NonFinite { .. }), "{err}");
+}
+
+#[test]
+fn the_fd_checks_refuse_a_step_that_is_not_one() {
+    let bar = spring(1.0);
+    let pts = [v(0.0, 0.0), v(1.2, 0.1)];
+    let err = check_element(&bar, &pts, 0.0, 0.0).unwrap_err();
+    assert!(err.to_string().contains("`h` = 0"), "{err}");
+    let err = check_element(&bar, &pts, f64::NAN, 1e-6).unwrap_err();
+    assert!(err.to_string().contains("`dt` = NaN"), "{err}");
+    let err = check_material(&bar.material, &(), 1.2, -1.0, 1e-6).unwrap_err();
+    assert!(err.to_string().contains("`dt` = -1"), "{err}");
+    let g = chain(3);
+    let bodies: [&dyn Body; 1] = [&g];
+    let mut asm = Assembler::new(DofMap::all_free(3), &bodies).unwrap();
+    let x = vec![v(0.0, 0.0), v(1.1, 0.0), v(2.0, 0.3)];
+    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
+    let u = sys.unknowns();
+    let err = check_system(&mut sys, &u[..5], 1e-6).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("5 unknowns given, the system has 6"),
+        "{err}"
+    );
+    let err = check_system(&mut sys, &u, f64::INFINITY).unwrap_err();
+    assert!(err.to_string().contains("`h` = inf"), "{err}");
+}
+
+#[test]
+fn a_stencil_past_the_positions_is_an_error() {
+    let x = [v(0.0, 0.0), v(1.0, 0.0)];
+    let err = Stencil::direct(&[1, 2]).energy(&spring(1.0), &x, 0.0);
+    assert_eq!(
+        err,
+        Err(ElementError::NodeOutOfRange {
+            node: 2,
+            n_nodes: 2
+        })
     );
 }
 
@@ -215,7 +269,7 @@ fn fd_checks_pass_at_a_stress_free_state() {
     };
     let bodies: [&dyn Body; 1] = [&g];
     let x: Vec<_> = (0..4).map(|i| v(i as f64, 0.1 * i as f64 * 0.0)).collect();
-    let mut asm = Assembler::new(DofMap::with_fixed_nodes(4, &[0]), &bodies).unwrap();
+    let mut asm = Assembler::new(DofMap::with_fixed_nodes(4, &[0]).unwrap(), &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
     let u = sys.unknowns();
     let report = check_system(&mut sys, &u, 1e-6).unwrap();

@@ -12,8 +12,20 @@ pub struct Stencil {
 }
 
 impl Stencil {
-    /// From one weight list over global nodes per local point.
-    pub fn new(rows: &[Vec<(usize, f64)>]) -> Self {
+    /// From one weight list over global nodes per local point; a weight that is not
+    /// finite is an error naming it.
+    pub fn new(rows: &[Vec<(usize, f64)>]) -> Result<Self, ElementError> {
+        if let Some(&(_, value)) = rows.iter().flatten().find(|(_, w)| !w.is_finite()) {
+            return Err(ElementError::InvalidParameter {
+                name: "stencil weight",
+                value,
+                expect: "finite",
+            });
+        }
+        Ok(Self::from_finite(rows))
+    }
+
+    fn from_finite(rows: &[Vec<(usize, f64)>]) -> Self {
         let mut nodes: Vec<usize> = rows.iter().flatten().map(|&(n, _)| n).collect();
         nodes.sort_unstable();
         nodes.dedup();
@@ -31,7 +43,7 @@ impl Stencil {
     /// Each local point is one node, with weight one.
     pub fn direct(nodes: &[usize]) -> Self {
         let rows: Vec<Vec<(usize, f64)>> = nodes.iter().map(|&n| vec![(n, 1.0)]).collect();
-        Self::new(&rows)
+        Self::from_finite(&rows)
     }
 
     /// The distinct global nodes the element touches, ascending.
@@ -44,6 +56,11 @@ impl Stencil {
     }
 
     /// Local point positions from the global node positions.
+    ///
+    /// # Panics
+    /// If a node is past the end of `x`, as slice indexing does: this is the inner loop of
+    /// assembly, and [`crate::Stencil::energy`] and the core's assembler check the range
+    /// once instead.
     pub fn gather(&self, x: &[Vector2<f64>], out: &mut Vec<Vector2<f64>>) {
         out.clear();
         out.extend(self.points.iter().map(|row| {
@@ -97,13 +114,21 @@ impl Stencil {
         }
     }
 
-    /// Energy of `element` at global positions `x`.
+    /// Energy of `element` at global positions `x`; an error if the stencil reaches a node
+    /// past the end of `x`.
     pub fn energy<E: Element + ?Sized>(
         &self,
         element: &E,
         x: &[Vector2<f64>],
         dt: f64,
     ) -> Result<f64, ElementError> {
+        // `nodes` is sorted: the last one is the largest.
+        if let Some(&node) = self.nodes.last().filter(|&&n| n >= x.len()) {
+            return Err(ElementError::NodeOutOfRange {
+                node,
+                n_nodes: x.len(),
+            });
+        }
         let mut pts = Vec::with_capacity(self.points.len());
         self.gather(x, &mut pts);
         element.energy(&pts, dt)

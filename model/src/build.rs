@@ -381,7 +381,7 @@ impl Built {
             support.push(s.clone(), crate::elements::Stencil::direct(&[node]));
             support_keys.push(key);
         }
-        let dofs = dof_map(t, &node_of, n_nodes);
+        let dofs = dof_map(t, &node_of, n_nodes).map_err(|e| geo(e.to_string()))?;
         let assembler = Assembler::new(dofs, &[&nodal, &vertex, &cells, &drag, &support])?;
         Ok(Self {
             n_cells: nc,
@@ -409,7 +409,11 @@ impl Built {
 /// loop's cells and boundary vertices are fixed. Free: three components are pinned (two of
 /// one outer cell, one of the outer cell farthest from it) to remove the rigid-body modes
 /// and nothing else. Far field with supports: nothing is fixed, the supports hold.
-fn dof_map(t: &Tissue, node_of: &BTreeMap<BoundaryId, usize>, n_nodes: usize) -> DofMap {
+fn dof_map(
+    t: &Tissue,
+    node_of: &BTreeMap<BoundaryId, usize>,
+    n_nodes: usize,
+) -> Result<DofMap, crate::dofs::DofError> {
     let mut fixed = vec![false; 2 * n_nodes];
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer);
     let Some(l) = outer else {
