@@ -4,16 +4,19 @@
 //! was made), and the loop, given only the base model, must claim that effect and recover
 //! its magnitude, or claim nothing.
 //!
-//! Small on purpose: a disc of 4 rings, 10 minutes after ablation (frames every 30 s,
-//! closure Δt 15 s), three base parameters (k_V, γ_V, ε_w). Wound-edge intercalation is
-//! switched off (δ = 1.49, threshold 0.1·(1.5 − δ) = 0.001) and the horizon stops before
-//! the first wound-edge topology change (about 12.5 min on this disc), which makes A(t)
-//! jump by up to 20 % at a time that moves with the parameters: a discontinuous χ² that
-//! no least-squares fit can converge on (see docs/DATA_LOOP.md).
+//! The model is the one users run (the default per-length reading of Eq (7) and
+//! pressure-preserving reference areas). Small on purpose: a disc of 4 rings, 20 minutes
+//! after ablation (frames every 30 s, closure Δt 15 s), base parameters (γ_V, ε_w), or
+//! (k_V, γ_V, ε_w) for the convergence test. Wound-edge intercalation is switched off
+//! (δ = 1.49, threshold 0.1·(1.5 − δ) = 0.001): an intercalation makes A(t) jump at a time
+//! that moves with the parameters, a discontinuous χ² that no least-squares fit can
+//! converge on (docs/DATA_LOOP.md). Under the per-length reading a purse string of
+//! ε_w ≈ 3 closes this wound by a third in 20 min without closing it.
 //!
-//! CI runs the base-fit convergence test. The loop tests (no effect, drag,
-//! fluidisation, purse relaxation) and the full table of docs/DATA_LOOP.md (13 series)
-//! run with `-- --ignored`; the effect tests do not pass yet (docs/DATA_LOOP.md).
+//! CI runs the base-fit convergence test and the reduced loop set (purse relaxation,
+//! purse ramp, and the no-effect series); the full table of docs/DATA_LOOP.md runs with
+//! `-- --ignored`. Drag and fluidisation are not identifiable from A(t) with γ_V free
+//! (`effect_signatures_left_by_the_base`, docs/DATA_LOOP.md): their tests stay ignored.
 
 use epimech::config::Config;
 use epimech::data::Series;
@@ -31,8 +34,8 @@ fn gaussian(rng: &mut impl Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// 10 min after ablation: recoil, the purse string's onset at 4 min and 6 min of closure.
-const HORIZON: f64 = 600.0;
+/// 20 min after ablation: recoil, the purse string's onset at 4 min and 16 min of closure.
+const HORIZON: f64 = 1200.0;
 
 const NOISE: NoiseModel = NoiseModel {
     relative: 0.01,
@@ -41,12 +44,6 @@ const NOISE: NoiseModel = NoiseModel {
 
 fn base_config() -> Config {
     let mut c = Config::default();
-    // The series these tests were calibrated on: Eq (7) per bar and fixed reference
-    // areas. The loop's machinery does not depend on the reading; under the per-length
-    // reading the purse string of this 4-ring disc is too weak for the ramp to leave a
-    // structured residual in 15 min.
-    c.material.bar_energy = epimech::model::BarEnergy::PerBar;
-    c.remodel.area_target = epimech::model::AreaTarget::Keep;
     c.tissue.rings = 4;
     // The loop tests fit ε_w and γ_V only; k_V is the truth's.
     c.material.k_v = 2.5;
@@ -60,7 +57,7 @@ fn base_config() -> Config {
 /// A truth whose base parameters differ from the fit's start (Table 1).
 fn truth_config() -> Config {
     let mut c = base_config();
-    c.material.eps_w = 1.8;
+    c.material.eps_w = 3.0;
     c.material.gamma_v = 0.005;
     c.material.k_v = 2.5;
     c
@@ -70,14 +67,13 @@ fn base_specs() -> Vec<ParamSpec> {
     vec![
         ParamSpec::log("material.k_v", 0.5, 8.0, "vertex stiffness"),
         ParamSpec::log("material.gamma_v", 1e-3, 3e-2, "vertex remodelling rate"),
-        ParamSpec::log("material.eps_w", 1.2, 3.5, "purse-string contractility"),
+        ParamSpec::log("material.eps_w", 1.2, 5.0, "purse-string contractility"),
     ]
 }
 
-/// The loop tests' options: two base parameters. With k_V free too, the base absorbs
-/// every library effect at the magnitudes of the table on this 10-min window (base χ²
-/// at the noise level with drag η = 1e4, fluidisation ×3 or relaxation 2e-3 1/s, which
-/// move A(t) by χ² 540, 2050 and ≈ 450 when the base is held).
+/// The loop tests' options: two base parameters (γ_V, ε_w; k_V is the truth's). Candidate
+/// refits use secant Jacobians between difference ones (every third step) and one
+/// screened start besides off.
 fn options() -> LoopOptions {
     with_base(base_specs()[1..].to_vec())
 }
@@ -94,7 +90,7 @@ fn with_base(base: Vec<ParamSpec>) -> LoopOptions {
             polish: true,
             ..FitOptions::local(12)
         },
-        candidate_fit: FitOptions::local(12),
+        candidate_fit: FitOptions::local(12).refreshing_every(3),
         candidate_starts_per_side: 2,
         noise: NOISE,
         replicates: 4000,
@@ -103,25 +99,38 @@ fn with_base(base: Vec<ParamSpec>) -> LoopOptions {
     }
 }
 
+/// The noise-free series of `truth`: A(t)/A(t_ab) every 30 s to the horizon.
+fn synthetic_clean(truth: &Config) -> Series {
+    let t = simulate(truth).expect("truth simulates");
+    assert!(t.failure.is_none(), "truth run failed: {:?}", t.failure);
+    assert!(t.closed_at.is_none(), "the truth closes inside the window");
+    let frames = (HORIZON / 30.0).round() as usize;
+    let times: Vec<f64> = (0..=frames).map(|k| 30.0 * k as f64).collect();
+    let values = t
+        .observe(&times, 0.0)
+        .into_iter()
+        .map(|v| v.expect("truth reaches the last frame"))
+        .collect();
+    Series {
+        times_s: times,
+        values,
+        std: None,
+        source: "synthetic".into(),
+    }
+}
+
 /// Simulates `truth`, samples it every 30 s to the horizon, distorts it by `measure`,
 /// adds noise, writes and reads back.
 fn synthetic(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) -> Series {
-    let t = simulate(truth).expect("truth simulates");
-    assert!(
-        t.failure.is_none(),
-        "{name}: truth run failed: {:?}",
-        t.failure
-    );
-    let frames = (HORIZON / 30.0).round() as usize;
-    let times: Vec<f64> = (0..=frames).map(|k| 30.0 * k as f64).collect();
-    let clean = t.observe(&times, 0.0);
+    let clean = synthetic_clean(truth);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let values: Vec<f64> = clean
+        .values
         .iter()
-        .zip(&times)
+        .zip(&clean.times_s)
         .enumerate()
-        .map(|(i, (v, &time))| {
-            let v = measure(time, v.expect("truth reaches the last frame"));
+        .map(|(i, (&v, &time))| {
+            let v = measure(time, v);
             if i == 0 {
                 v
             } else {
@@ -129,12 +138,7 @@ fn synthetic(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64
             }
         })
         .collect();
-    let s = Series {
-        times_s: times,
-        values,
-        std: None,
-        source: "synthetic".into(),
-    };
+    let s = Series { values, ..clean };
     let dir = std::env::temp_dir().join(format!("epimech_data_loop_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(format!("{name}.csv"));
@@ -326,7 +330,7 @@ fn base_fit_reaches_the_truth_on_random_series() {
         let mut truth = base_config();
         truth.material.k_v = rng.gen_range(1.0f64..5.0);
         truth.material.gamma_v = (rng.gen_range(2e-3f64.ln()..1e-2f64.ln())).exp();
-        truth.material.eps_w = rng.gen_range(1.5..2.6);
+        truth.material.eps_w = rng.gen_range(2.2..3.4);
         let seed = rng.gen();
         // A wound that closes inside the window is a different experiment (A(t) drops
         // to 0 at a closure time that jumps with the parameters): draw again.
@@ -370,7 +374,6 @@ fn base_fit_reaches_the_truth_on_random_series() {
 }
 
 #[test]
-#[ignore = "passes (NoneNeeded) but costs ≈ 700 simulations, too many for CI; see docs/DATA_LOOP.md"]
 fn no_effect_needs_none() {
     let d = run(&truth_config(), 11, "none", exact);
     assert_no_claim(&d, "no effect");
@@ -379,24 +382,142 @@ fn no_effect_needs_none() {
 }
 
 #[test]
-#[ignore = "not passing yet: on 10 min of a 4-ring disc the base (ε_w, γ_V) absorbs the effect, see docs/DATA_LOOP.md"]
 fn finds_purse_relax() {
     let d = run(&with_effect("purse_relax", 2e-3), 13, "relax", exact);
     assert_found(&d, "purse_relax", 2e-3);
 }
 
 #[test]
-#[ignore = "not passing yet: on 10 min of a 4-ring disc the base (ε_w, γ_V) absorbs the effect, see docs/DATA_LOOP.md"]
+#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 10.4 of 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_drag() {
     let d = run(&with_effect("drag", 3e4), 14, "drag", exact);
     assert_found(&d, "drag", 3e4);
 }
 
 #[test]
-#[ignore = "not passing yet: on 10 min of a 4-ring disc the base (ε_w, γ_V) absorbs the effect, see docs/DATA_LOOP.md"]
+#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 10.4 of 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_fluidisation() {
     let d = run(&with_effect("fluidisation", 3.0), 15, "fluid", exact);
     assert_found(&d, "fluidisation", 3.0);
+}
+
+/// Item 3: the linearised null of the calibration against the loop itself. Replicates
+/// are the fitted base model's prediction plus noise of the stated σ (what the
+/// calibration simulates in its linear model), each diagnosed by the whole nonlinear
+/// loop; the largest ΔBIC over the library must exceed the linear threshold in no more
+/// replicates than a 5 % rate allows (binomial: at most 2 of 10 with probability 0.99),
+/// and the loop must not claim an effect on any of them.
+#[test]
+#[ignore = "10 loop runs (≈ 20 min on a shared machine): run by hand, figures in docs/DATA_LOOP.md"]
+fn calibration_holds_for_nonlinear_refits() {
+    let data = synthetic(&truth_config(), 31, "null_source", exact);
+    let opts = options();
+    let d = diagnose(&data, &base_config(), &opts);
+    let clean = &d.base.fit.best.prediction;
+    let median = epimech::fit::calibrate(
+        &d.objective,
+        &SimCache::default(),
+        &d.base.fit,
+        &opts.candidates,
+        opts.replicates,
+        0.5,
+        0x5eed,
+    )
+    .threshold;
+    let threshold = d.calibration.threshold;
+    let mut maxima = Vec::new();
+    let mut claims = Vec::new();
+    for r in 0..10u64 {
+        let mut rng = ChaCha8Rng::seed_from_u64(500 + r);
+        let values: Vec<f64> = clean
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let v = v.expect("the base fit reaches the last frame");
+                if i == 0 {
+                    v
+                } else {
+                    v + NOISE.sigma(data.values[i]) * gaussian(&mut rng)
+                }
+            })
+            .collect();
+        let rep = Series {
+            values,
+            ..data.clone()
+        };
+        let dr = diagnose(&rep, &base_config(), &opts);
+        let best = (0..dr.candidates.len())
+            .map(|i| dr.delta_bic(i))
+            .fold(f64::NEG_INFINITY, f64::max);
+        eprintln!(
+            "replicate {r}: largest ΔBIC {best:.2} (threshold {threshold:.2}, linear median \
+             {median:.2}); verdict {:?}; {} simulations",
+            dr.verdict, dr.simulations
+        );
+        maxima.push(best);
+        if matches!(dr.verdict, Verdict::Explained(_)) {
+            claims.push(r);
+        }
+    }
+    let above = maxima.iter().filter(|&&m| m > threshold).count();
+    assert!(above <= 2, "{above} of 10 above {threshold}: {maxima:?}");
+    assert!(claims.is_empty(), "claims on null replicates {claims:?}");
+}
+
+/// Every library effect at two magnitudes: the table of docs/DATA_LOOP.md.
+const TABLE: [(&str, f64); 10] = [
+    ("purse_ramp", 300.0),
+    ("purse_ramp", 900.0),
+    ("drag", 1e4),
+    ("drag", 5e4),
+    ("fluidisation", 3.0),
+    ("fluidisation", 10.0),
+    ("area_growth", 3e-5),
+    ("area_growth", -3e-5),
+    ("purse_relax", 1e-3),
+    ("purse_relax", 4e-3),
+];
+
+/// Effects whose signature in A(t) the base parameters (γ_V, ε_w) reproduce.
+const ALIASED: [&str; 2] = ["drag", "fluidisation"];
+
+/// χ² (in the tests' noise units) below which what an effect leaves after the base is
+/// refitted cannot be told from noise reliably: ln n for the extra parameter, the
+/// calibrated threshold (≈ 2) and a margin of a few σ of a χ² fluctuation.
+const IDENTIFIABLE: f64 = 25.0;
+
+/// Why an effect is or is not found, before any noise: on the noise-free series of each
+/// magnitude of [`TABLE`], the χ² of the base held at the truth's parameters (the
+/// effect's size) and of the base refitted to it (what the base cannot absorb: the
+/// effect's signature). The identifiable effects must leave at least [`IDENTIFIABLE`];
+/// drag and fluidisation are asserted to be absorbed (a change of the model that makes
+/// them visible fails here, and their `finds_*` tests should then be run).
+#[test]
+fn effect_signatures_left_by_the_base() {
+    let specs = &options().base;
+    let mut wrong = Vec::new();
+    for &(name, value) in &TABLE {
+        let data = synthetic_clean(&with_effect(name, value));
+        let obj = Objective::new(base_config(), data, NOISE);
+        let cache = SimCache::default();
+        let truth: Vec<f64> = specs
+            .iter()
+            .map(|s| s.read(&truth_config()).unwrap())
+            .collect();
+        let held = evaluate(&obj, &cache, specs, &truth).chi2();
+        let refit = epimech::fit::fit(&obj, &cache, specs, &[truth], FitOptions::local(15));
+        let line = format!(
+            "{name} {value:e}: held base χ² {held:.1}, refitted base χ² {:.2} at {:?}",
+            refit.chi2(),
+            refit.values()
+        );
+        eprintln!("{line}");
+        let aliased = ALIASED.contains(&name);
+        if held < 4.0 * IDENTIFIABLE || aliased != (refit.chi2() < IDENTIFIABLE) {
+            wrong.push(line);
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
 }
 
 /// A measurement distortion outside the library: a focus drift that modulates the
@@ -411,18 +532,6 @@ fn focus_drift(t: f64, v: f64) -> f64 {
 #[test]
 #[ignore = "the full table, 13 loop runs of ≈ 700 simulations each: not for CI"]
 fn undeclared_effect_table() {
-    let cases: Vec<(&str, f64)> = vec![
-        ("purse_ramp", 300.0),
-        ("purse_ramp", 900.0),
-        ("drag", 1e4),
-        ("drag", 5e4),
-        ("fluidisation", 2.0),
-        ("fluidisation", 4.0),
-        ("area_growth", 5e-5),
-        ("area_growth", -5e-5),
-        ("purse_relax", 1e-3),
-        ("purse_relax", 4e-3),
-    ];
     let mut failures = Vec::new();
     let mut rows = Vec::new();
     let mut row = |label: String, d: &Diagnosis, ok: bool, fitted: String| {
@@ -449,7 +558,7 @@ fn undeclared_effect_table() {
             if ok { "pass" } else { "**fail**" }
         ));
     };
-    for (k, &(name, value)) in cases.iter().enumerate() {
+    for (k, &(name, value)) in TABLE.iter().enumerate() {
         let label = format!("{name} {value:e}");
         let d = run(&with_effect(name, value), 100 + k as u64, &label, exact);
         let ok = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {

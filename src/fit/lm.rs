@@ -22,6 +22,12 @@ pub struct LmOptions {
     /// Central differences (two evaluations per parameter instead of one): no O(h)
     /// error in the gradient, for a last refinement where forward differences stall.
     pub central: bool,
+    /// Accepted steps between two difference Jacobians; in between, the Jacobian is
+    /// updated by Broyden's rank-one secant formula at no simulation. 1 = differences
+    /// after every step. A stale Jacobian never ends the run: convergence and a step
+    /// without descent are only accepted on a fresh one, and the returned Jacobian is
+    /// always a difference one.
+    pub refresh_every: usize,
 }
 
 impl Default for LmOptions {
@@ -31,6 +37,7 @@ impl Default for LmOptions {
             chi2_tol: 1e-3,
             step_tol: 1e-4,
             central: false,
+            refresh_every: 1,
         }
     }
 }
@@ -137,6 +144,81 @@ fn free_set(jac: &DMatrix<f64>, r: &[f64], u: &[f64], b: &Bounds) -> Vec<usize> 
         .collect()
 }
 
+/// Broyden's rank-one update of `jac` for the step `s` that changed the residuals by `dr`:
+/// the secant condition J·s = Δr holds afterwards, directions orthogonal to s keep their
+/// columns.
+fn broyden_update(jac: &mut DMatrix<f64>, s: &[f64], dr: &[f64]) {
+    let s = DVector::from_column_slice(s);
+    let ss = s.norm_squared();
+    if ss <= 0.0 {
+        return;
+    }
+    let mismatch = DVector::from_column_slice(dr) - &*jac * &s;
+    *jac += mismatch * s.transpose() / ss;
+}
+
+/// One damped trial sequence from `u`: the first step that lowers χ², with the damping
+/// adapted; `Err(true)` if the step fell below the tolerance, `Err(false)` if no damping
+/// gave descent.
+#[allow(clippy::too_many_arguments)]
+fn descend<F>(
+    f: &F,
+    b: &Bounds,
+    jac: &DMatrix<f64>,
+    u: &[f64],
+    r: &[f64],
+    c2: f64,
+    lambda: &mut f64,
+    opts: &LmOptions,
+    evaluations: &mut usize,
+) -> Result<(Vec<f64>, Vec<f64>, f64), bool>
+where
+    F: Fn(&[f64]) -> Vec<f64> + Sync,
+{
+    let free = free_set(jac, r, u, b);
+    for _ in 0..12 {
+        let Some(step) = damped_step(jac, r, &free, *lambda) else {
+            *lambda *= 10.0;
+            continue;
+        };
+        let mut ut: Vec<f64> = u.iter().zip(&step).map(|(a, d)| a + d).collect();
+        b.clamp(&mut ut);
+        if ut.iter().zip(u).all(|(a, c)| (a - c).abs() < opts.step_tol) {
+            return Err(true);
+        }
+        let rt = f(&ut);
+        *evaluations += 1;
+        let ct = chi2(&rt);
+        if ct < c2 {
+            *lambda = (*lambda / 3.0).max(1e-9);
+            return Ok((ut, rt, ct));
+        }
+        *lambda *= 4.0;
+    }
+    Err(false)
+}
+
+/// The Jacobian a run steps with: differences, or secant-updated since the last ones.
+struct Linearisation {
+    jac: DMatrix<f64>,
+    /// Whether `jac` is a difference Jacobian at the current point.
+    fresh: bool,
+    since_refresh: usize,
+    evaluations: usize,
+}
+
+impl Linearisation {
+    fn refresh<F>(&mut self, f: &F, b: &Bounds, u: &[f64], r: &[f64], central: bool)
+    where
+        F: Fn(&[f64]) -> Vec<f64> + Sync,
+    {
+        self.jac = differences(f, b, u, r, central);
+        self.evaluations += u.len() * if central { 2 } else { 1 };
+        self.fresh = true;
+        self.since_refresh = 0;
+    }
+}
+
 /// Minimises Σ f(u)² over the box from `u0`.
 pub fn minimise<F>(f: &F, b: &Bounds, u0: &[f64], opts: LmOptions) -> LmOutcome
 where
@@ -146,71 +228,75 @@ where
     b.clamp(&mut u);
     let mut r = f(&u);
     let mut c2 = chi2(&r);
-    let per_jacobian = if opts.central { 2 * u.len() } else { u.len() };
-    let mut jac = differences(f, b, &u, &r, opts.central);
-    let mut evaluations = 1 + per_jacobian;
+    let mut lin = Linearisation {
+        jac: DMatrix::zeros(0, 0),
+        fresh: false,
+        since_refresh: 0,
+        evaluations: 1,
+    };
+    lin.refresh(f, b, &u, &r, opts.central);
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let termination = loop {
         if iterations >= opts.max_iterations {
             break "iteration limit".to_owned();
         }
-        let free = free_set(&jac, &r, &u, b);
-        if free.is_empty() {
-            break "converged: every parameter held at a bound".to_owned();
-        }
-        let mut accepted = None;
-        let mut small_step = false;
-        for _ in 0..12 {
-            let Some(step) = damped_step(&jac, &r, &free, lambda) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut ut: Vec<f64> = u.iter().zip(&step).map(|(a, d)| a + d).collect();
-            b.clamp(&mut ut);
-            if ut
-                .iter()
-                .zip(&u)
-                .all(|(a, c)| (a - c).abs() < opts.step_tol)
-            {
-                small_step = true;
-                break;
+        let stop = if free_set(&lin.jac, &r, &u, b).is_empty() {
+            Some("converged: every parameter held at a bound")
+        } else {
+            match descend(
+                f,
+                b,
+                &lin.jac,
+                &u,
+                &r,
+                c2,
+                &mut lambda,
+                &opts,
+                &mut lin.evaluations,
+            ) {
+                Ok((ut, rt, ct)) => {
+                    iterations += 1;
+                    lin.since_refresh += 1;
+                    if lin.since_refresh >= opts.refresh_every.max(1) {
+                        lin.refresh(f, b, &ut, &rt, opts.central);
+                    } else {
+                        let s: Vec<f64> = ut.iter().zip(&u).map(|(a, c)| a - c).collect();
+                        let dr: Vec<f64> = rt.iter().zip(&r).map(|(a, c)| a - c).collect();
+                        broyden_update(&mut lin.jac, &s, &dr);
+                        lin.fresh = false;
+                    }
+                    let gain = c2 - ct;
+                    (u, r, c2) = (ut, rt, ct);
+                    // A small gain only means convergence near the Gauss–Newton step:
+                    // with heavy damping the step is short and so is its gain, far
+                    // from the optimum.
+                    (gain < opts.chi2_tol && lambda <= NEAR_GAUSS_NEWTON)
+                        .then_some("converged: χ² decrease below tolerance")
+                }
+                Err(true) => Some("converged: step below tolerance"),
+                Err(false) => Some("converged: no descent along the damped steps"),
             }
-            let rt = f(&ut);
-            evaluations += 1;
-            let ct = chi2(&rt);
-            if ct < c2 {
-                accepted = Some((ut, rt, ct));
-                lambda = (lambda / 3.0).max(1e-9);
-                break;
-            }
-            lambda *= 4.0;
-        }
-        let Some((ut, rt, ct)) = accepted else {
-            break if small_step {
-                "converged: step below tolerance".to_owned()
-            } else {
-                "converged: no descent along the damped steps".to_owned()
-            };
         };
-        iterations += 1;
-        let gain = c2 - ct;
-        u = ut;
-        r = rt;
-        c2 = ct;
-        jac = differences(f, b, &u, &r, opts.central);
-        evaluations += per_jacobian;
-        // A small gain only means convergence near the Gauss–Newton step: with heavy
-        // damping the step is short and so is its gain, far from the optimum.
-        if gain < opts.chi2_tol && lambda <= NEAR_GAUSS_NEWTON {
-            break "converged: χ² decrease below tolerance".to_owned();
+        match stop {
+            None => {}
+            // Only a difference Jacobian may end the run: the secant one may be what
+            // failed, so retry on differences.
+            Some(_) if !lin.fresh => {
+                lin.refresh(f, b, &u, &r, opts.central);
+                lambda = lambda.min(1e-3);
+            }
+            Some(why) => break why.to_owned(),
         }
     };
+    if !lin.fresh {
+        lin.refresh(f, b, &u, &r, opts.central);
+    }
     LmOutcome {
         u,
         residuals: r,
-        jacobian: jac,
-        evaluations,
+        jacobian: lin.jac,
+        evaluations: lin.evaluations,
         iterations,
         termination,
     }
@@ -279,6 +365,37 @@ mod tests {
         assert!(
             (out.u[0] - 2.0).abs() < 1e-4 && (out.u[1] - 0.7).abs() < 1e-4,
             "{out:?}"
+        );
+    }
+
+    #[test]
+    fn secant_updates_reach_the_same_minimum_with_fewer_evaluations() {
+        let f = exp_fit(2.0, 0.7);
+        let b = bounds([0.0, 0.0], [5.0, 5.0]);
+        let every = minimise(&f, &b, &[4.0, 3.0], LmOptions::default());
+        let secant = minimise(
+            &f,
+            &b,
+            &[4.0, 3.0],
+            LmOptions {
+                refresh_every: 4,
+                max_iterations: 60,
+                ..LmOptions::default()
+            },
+        );
+        assert!(
+            (secant.u[0] - 2.0).abs() < 1e-4 && (secant.u[1] - 0.7).abs() < 1e-4,
+            "{secant:?}"
+        );
+        assert!(secant.termination.starts_with("converged"), "{secant:?}");
+        // The returned Jacobian is a difference one at the end point, not the secant.
+        let fresh = jacobian(&f, &b, &secant.u, &secant.residuals);
+        assert!((&fresh - &secant.jacobian).norm() <= 1e-12 * fresh.norm());
+        assert!(
+            secant.evaluations < every.evaluations,
+            "{} against {}",
+            secant.evaluations,
+            every.evaluations
         );
     }
 

@@ -256,6 +256,18 @@ impl FitOptions {
             polish: false,
         }
     }
+
+    /// Difference Jacobians every `every` accepted steps, secant updates in between
+    /// ([`LmOptions::refresh_every`]).
+    pub fn refreshing_every(self, every: usize) -> Self {
+        Self {
+            lm: LmOptions {
+                refresh_every: every,
+                ..self.lm
+            },
+            ..self
+        }
+    }
 }
 
 fn bounds(specs: &[ParamSpec]) -> Bounds {

@@ -50,15 +50,17 @@ impl LoopOptions {
             closure_dt: Some(20.0),
             base,
             start_factors: vec![one, slow],
-            // A simulation of this tissue takes ≈ 2 s: the budget is set for ≈ 600 of
-            // them (item 7: ≤ 10 min on 2 cores), hence fewer starts than the tests use.
+            // A simulation of this tissue takes ≈ 2 s: the budget is set for ≈ 500 of
+            // them (item 7: ≤ 10 min on 2 cores), hence fewer starts than the tests use;
+            // secant Jacobians between difference ones (every third accepted step) make
+            // an iteration cost ≈ 3.5 simulations instead of 8.
             base_fit: FitOptions {
                 space_filling: 8,
                 refine_best: 1,
                 polish: false,
-                ..FitOptions::local(8)
+                ..FitOptions::local(8).refreshing_every(3)
             },
-            candidate_fit: FitOptions::local(4),
+            candidate_fit: FitOptions::local(5).refreshing_every(3),
             candidate_starts_per_side: 1,
             noise: NoiseModel::default(),
             replicates: 4000,
@@ -192,10 +194,17 @@ pub fn fit_base(obj: &Objective, cache: &SimCache, opts: &LoopOptions) -> ModelF
     ModelFit::new("base", obj, f, t.elapsed().as_secs_f64())
 }
 
-/// Refits base + candidate from the base optimum with the effect off (and from the
-/// candidate's other starts, base parameters at the optimum). The off start is the base
-/// model itself, and the refit keeps the best point it evaluates, so the candidate's χ²
-/// is never above the base's.
+/// Refits base + candidate from the base optimum with the effect off, and from the
+/// most promising of the candidate's other starts. The off start is the base model
+/// itself, and the refit keeps the best point it evaluates, so the candidate's χ² is
+/// never above the base's.
+///
+/// The other starts ([`Candidate::starts`], `per_side` on each side of off on the log
+/// scale) are first evaluated with the base parameters at the optimum (one simulation
+/// each, in parallel); Levenberg–Marquardt then runs from off and from the best of them
+/// only. The screening chooses where a continuous refit starts, never where it ends: it
+/// finds a basin that the gradient at off does not point to (e.g. a ramp time shorter
+/// than a step is invisible) at the cost of one refit instead of one per start.
 pub fn fit_candidate(
     obj: &Objective,
     cache: &SimCache,
@@ -207,12 +216,21 @@ pub fn fit_candidate(
     let t = Instant::now();
     let mut specs = base.specs.clone();
     specs.extend(cand.params.iter().cloned());
-    let starts: Vec<Vec<f64>> = cand
+    let mut starts: Vec<Vec<f64>> = cand
         .starts(per_side)
         .into_iter()
         .map(|extra| base.values().iter().copied().chain(extra).collect())
         .collect();
-    let f = fit(obj, cache, &specs, &starts, opts);
+    let others = starts.split_off(1);
+    let screening = others.len();
+    let screened = others
+        .into_par_iter()
+        .map(|v| (evaluate(obj, cache, &specs, &v).chi2(), v))
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    starts.extend(screened.map(|(_, v)| v));
+    let mut f = fit(obj, cache, &specs, &starts, opts);
+    f.evaluations += screening;
+    f.seconds = t.elapsed().as_secs_f64();
     ModelFit::new(&cand.name, obj, f, t.elapsed().as_secs_f64())
 }
 
@@ -291,10 +309,17 @@ fn repolish_base(
 ) -> (ModelFit, Vec<ModelFit>) {
     cache.stage("base refit from the candidates' base parameters");
     let k = base.k;
-    let starts: Vec<Vec<f64>> = candidates
-        .iter()
-        .map(|c| c.fit.values()[..k].to_vec())
+    // The base model at each candidate's base parameters (one simulation each); the
+    // refit starts from the two lowest.
+    let mut screened: Vec<(f64, Vec<f64>)> = candidates
+        .par_iter()
+        .map(|c| {
+            let v = c.fit.values()[..k].to_vec();
+            (evaluate(obj, cache, &opts.base, &v).chi2(), v)
+        })
         .collect();
+    screened.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let starts: Vec<Vec<f64>> = screened.into_iter().take(2).map(|(_, v)| v).collect();
     let t = Instant::now();
     let refit = fit(obj, cache, &opts.base, &starts, opts.candidate_fit);
     if refit.chi2() >= base.fit.chi2() {
