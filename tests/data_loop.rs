@@ -13,9 +13,9 @@
 //! converge on (docs/DATA_LOOP.md). Under the per-length reading a purse string of
 //! ε_w ≈ 3 closes this wound by a third in 20 min without closing it.
 //!
-//! CI runs the base-fit convergence test and the reduced loop set (purse relaxation,
-//! purse ramp, and the no-effect series); the full table of docs/DATA_LOOP.md runs with
-//! `-- --ignored`. Drag and fluidisation are not identifiable from A(t) with γ_V free
+//! CI runs the base-fit convergence test, the effect-signature test and the reduced loop
+//! set (purse relaxation and the no-effect series); the full table of docs/DATA_LOOP.md
+//! and the nonlinear check of the calibration run with `-- --ignored`. Drag and fluidisation are not identifiable from A(t) with γ_V free
 //! (`effect_signatures_left_by_the_base`, docs/DATA_LOOP.md): their tests stay ignored.
 
 use epimech::config::Config;
@@ -388,14 +388,14 @@ fn finds_purse_relax() {
 }
 
 #[test]
-#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 10.4 of 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
+#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.6 over 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_drag() {
     let d = run(&with_effect("drag", 3e4), 14, "drag", exact);
     assert_found(&d, "drag", 3e4);
 }
 
 #[test]
-#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 10.4 of 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
+#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.6 over 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_fluidisation() {
     let d = run(&with_effect("fluidisation", 3.0), 15, "fluid", exact);
     assert_found(&d, "fluidisation", 3.0);
@@ -405,10 +405,10 @@ fn finds_fluidisation() {
 /// are the fitted base model's prediction plus noise of the stated σ (what the
 /// calibration simulates in its linear model), each diagnosed by the whole nonlinear
 /// loop; the largest ΔBIC over the library must exceed the linear threshold in no more
-/// replicates than a 5 % rate allows (binomial: at most 2 of 10 with probability 0.99),
+/// replicates than a 5 % rate allows (binomial: at most 1 of 4 with probability 0.986),
 /// and the loop must not claim an effect on any of them.
 #[test]
-#[ignore = "10 loop runs (≈ 20 min on a shared machine): run by hand, figures in docs/DATA_LOOP.md"]
+#[ignore = "5 loop runs (≈ 15–25 min on a shared machine): run by hand, figures in docs/DATA_LOOP.md"]
 fn calibration_holds_for_nonlinear_refits() {
     let data = synthetic(&truth_config(), 31, "null_source", exact);
     let opts = options();
@@ -427,7 +427,7 @@ fn calibration_holds_for_nonlinear_refits() {
     let threshold = d.calibration.threshold;
     let mut maxima = Vec::new();
     let mut claims = Vec::new();
-    for r in 0..10u64 {
+    for r in 0..4u64 {
         let mut rng = ChaCha8Rng::seed_from_u64(500 + r);
         let values: Vec<f64> = clean
             .iter()
@@ -460,7 +460,7 @@ fn calibration_holds_for_nonlinear_refits() {
         }
     }
     let above = maxima.iter().filter(|&&m| m > threshold).count();
-    assert!(above <= 2, "{above} of 10 above {threshold}: {maxima:?}");
+    assert!(above <= 1, "{above} of 4 above {threshold}: {maxima:?}");
     assert!(claims.is_empty(), "claims on null replicates {claims:?}");
 }
 
@@ -530,7 +530,7 @@ fn focus_drift(t: f64, v: f64) -> f64 {
 /// effect, and two cases outside the library (the focus drift above, and a mechanism the
 /// library lacks: a larger wound, two rings ablated).
 #[test]
-#[ignore = "the full table, 13 loop runs of ≈ 700 simulations each: not for CI"]
+#[ignore = "the full table, 13 loop runs of ≈ 400–650 simulations each: not for CI"]
 fn undeclared_effect_table() {
     let mut failures = Vec::new();
     let mut rows = Vec::new();

@@ -232,7 +232,14 @@ fn diagnose(
     let cancel = &epimech::fit::INTERRUPT;
     cancel.store(false, std::sync::atomic::Ordering::Relaxed);
     let d = runs::detached(py, cancel, || {
-        let d = epimech::fit::diagnose(&series, &config, &LoopOptions::shipped());
+        // Progress lines on stderr, as `epimech diagnose` prints them (a loop takes
+        // minutes).
+        let d = epimech::fit::selection::diagnose_with(
+            &series,
+            &config,
+            &LoopOptions::shipped(),
+            &epimech::fit::SimCache::reporting(),
+        );
         if cancel.load(std::sync::atomic::Ordering::Relaxed) {
             return Err("interrupted: no report written".to_owned());
         }

@@ -250,6 +250,7 @@ pub fn diagnose_with(
     let obj = Objective::new(fit_config(config, data, opts), data.clone(), opts.noise);
     let base = fit_base(&obj, cache, opts);
     cache.stage(&format!("base χ² {:.2}; candidate refits", base.fit.chi2()));
+    let done = std::sync::atomic::AtomicUsize::new(0);
     let candidates: Vec<ModelFit> = opts
         .candidates
         .par_iter()
@@ -262,8 +263,10 @@ pub fn diagnose_with(
                 opts.candidate_fit,
                 opts.candidate_starts_per_side,
             );
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             cache.stage(&format!(
-                "candidate {} done: χ² {:.2}",
+                "candidate refits ({k} of {}; {} ended at χ² {:.2})",
+                opts.candidates.len(),
                 c.name,
                 m.fit.chi2()
             ));
