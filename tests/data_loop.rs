@@ -388,6 +388,20 @@ fn finds_purse_relax() {
 }
 
 #[test]
+#[ignore = "a loop run (≈ 400–650 simulations) beyond the CI set; a row of the table"]
+fn finds_purse_ramp() {
+    let d = run(&with_effect("purse_ramp", 300.0), 16, "ramp", exact);
+    assert_found(&d, "purse_ramp", 300.0);
+}
+
+#[test]
+#[ignore = "a loop run (≈ 400–650 simulations) beyond the CI set; a row of the table"]
+fn finds_area_shrinkage() {
+    let d = run(&with_effect("area_growth", -3e-5), 17, "area", exact);
+    assert_found(&d, "area_growth", -3e-5);
+}
+
+#[test]
 #[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.6 over 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_drag() {
     let d = run(&with_effect("drag", 3e4), 14, "drag", exact);
