@@ -265,6 +265,13 @@ fn assert_found(d: &Diagnosis, name: &str, truth: f64) {
     );
 }
 
+/// The loop on a series with the effect `name` at `value` (noise seed `seed`) claims it
+/// and recovers its magnitude.
+fn finds(name: &str, value: f64, seed: u64, label: &str) {
+    let d = run(&with_effect(name, value), seed, label, exact);
+    assert_found(&d, name, value);
+}
+
 fn assert_no_claim(d: &Diagnosis, name: &str) {
     assert!(
         !matches!(d.verdict, Verdict::Explained(_)),
@@ -383,36 +390,31 @@ fn no_effect_needs_none() {
 
 #[test]
 fn finds_purse_relax() {
-    let d = run(&with_effect("purse_relax", 2e-3), 13, "relax", exact);
-    assert_found(&d, "purse_relax", 2e-3);
+    finds("purse_relax", 2e-3, 13, "relax");
 }
 
 #[test]
 #[ignore = "a loop run (≈ 400–650 simulations) beyond the CI set; a row of the table"]
 fn finds_purse_ramp() {
-    let d = run(&with_effect("purse_ramp", 300.0), 16, "ramp", exact);
-    assert_found(&d, "purse_ramp", 300.0);
+    finds("purse_ramp", 300.0, 16, "ramp");
 }
 
 #[test]
 #[ignore = "a loop run (≈ 400–650 simulations) beyond the CI set; a row of the table"]
 fn finds_area_shrinkage() {
-    let d = run(&with_effect("area_growth", -3e-5), 17, "area", exact);
-    assert_found(&d, "area_growth", -3e-5);
+    finds("area_growth", -3e-5, 17, "area");
 }
 
 #[test]
 #[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.6 over 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_drag() {
-    let d = run(&with_effect("drag", 3e4), 14, "drag", exact);
-    assert_found(&d, "drag", 3e4);
+    finds("drag", 3e4, 14, "drag");
 }
 
 #[test]
 #[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.6 over 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_fluidisation() {
-    let d = run(&with_effect("fluidisation", 3.0), 15, "fluid", exact);
-    assert_found(&d, "fluidisation", 3.0);
+    finds("fluidisation", 3.0, 15, "fluid");
 }
 
 /// Item 3: the linearised null of the calibration against the loop itself. Replicates
