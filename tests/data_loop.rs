@@ -546,7 +546,7 @@ fn focus_drift(t: f64, v: f64) -> f64 {
 /// effect, and two cases outside the library (the focus drift above, and a mechanism the
 /// library lacks: a larger wound, two rings ablated).
 #[test]
-#[ignore = "the full table, 13 loop runs of ≈ 400–650 simulations each: not for CI"]
+#[ignore = "the full table, 13 loop runs of ≈ 200–750 simulations each (≈ 19 min): not for CI; 7 of 13 rows pass, docs/DATA_LOOP.md"]
 fn undeclared_effect_table() {
     let mut failures = Vec::new();
     let mut rows = Vec::new();
