@@ -101,6 +101,32 @@ fn has_free_length<T: Float>(p: &Update<T>) -> bool {
     p.slack > T::zero() && p.free.is_finite()
 }
 
+/// The parts of a [`Material`] that the step force does not change: the rest-length
+/// update and the Δt = 0 relations, taken from the wrapped law.
+macro_rules! delegate_to_wrapped_law {
+    () => {
+        fn advance(&self, state: &Self::State, l: T, dt: T) -> Result<Self::State, MaterialError> {
+            self.0.advance(state, l, dt)
+        }
+
+        fn state_for_force(&self, l: T, force: T) -> Option<Self::State> {
+            self.0.state_for_force(l, force)
+        }
+
+        fn stress_free(&self, l: T) -> Self::State {
+            self.0.stress_free(l)
+        }
+
+        fn homeostatic_force(&self, l: T) -> Option<T> {
+            self.0.homeostatic_force(l)
+        }
+
+        fn min_force(&self, l: T) -> T {
+            self.0.min_force(l)
+        }
+    };
+}
+
 impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for StepTension<MaxwellBar<T>> {
     type State = MaxwellState<T>;
 
@@ -135,25 +161,7 @@ impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for StepTension<Maxwe
         })
     }
 
-    fn advance(&self, state: &Self::State, l: T, dt: T) -> Result<Self::State, MaterialError> {
-        self.0.advance(state, l, dt)
-    }
-
-    fn state_for_force(&self, l: T, force: T) -> Option<Self::State> {
-        self.0.state_for_force(l, force)
-    }
-
-    fn stress_free(&self, l: T) -> Self::State {
-        self.0.stress_free(l)
-    }
-
-    fn homeostatic_force(&self, l: T) -> Option<T> {
-        self.0.homeostatic_force(l)
-    }
-
-    fn min_force(&self, l: T) -> T {
-        self.0.min_force(l)
-    }
+    delegate_to_wrapped_law!();
 }
 
 impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for StepTension<MaxwellLine<T>> {
@@ -184,23 +192,5 @@ impl<T: Float + Send + Sync + std::fmt::Debug> Material<T> for StepTension<Maxwe
         })
     }
 
-    fn advance(&self, state: &Self::State, l: T, dt: T) -> Result<Self::State, MaterialError> {
-        self.0.advance(state, l, dt)
-    }
-
-    fn state_for_force(&self, l: T, force: T) -> Option<Self::State> {
-        self.0.state_for_force(l, force)
-    }
-
-    fn stress_free(&self, l: T) -> Self::State {
-        self.0.stress_free(l)
-    }
-
-    fn homeostatic_force(&self, l: T) -> Option<T> {
-        self.0.homeostatic_force(l)
-    }
-
-    fn min_force(&self, l: T) -> T {
-        self.0.min_force(l)
-    }
+    delegate_to_wrapped_law!();
 }
