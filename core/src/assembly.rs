@@ -196,6 +196,10 @@ pub struct Assembler {
     scratch: Scratch,
     pattern_id: u64,
     matrix: Option<SparseColMat<usize, f64>>,
+    /// Per block, its energy at the last tangent's positions, and its gradient there (the
+    /// local quadratic models of [`Assembler::model_errors`]).
+    tangent_energies: Vec<f64>,
+    tangent_grads: Vec<f64>,
 }
 
 impl Assembler {
@@ -242,6 +246,8 @@ impl Assembler {
             scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
             matrix: None,
+            tangent_energies: Vec::new(),
+            tangent_grads: Vec::new(),
         })
     }
 
@@ -410,7 +416,74 @@ impl Assembler {
                 k += 1;
             }
         }
-        Ok(energies.iter().sum())
+        let total = energies.iter().sum();
+        if with_tangent {
+            self.tangent_energies = energies;
+            self.tangent_grads.clone_from(&self.grads);
+        }
+        Ok(total)
+    }
+
+    /// Number of blocks (elements), the parts of [`Assembler::model_errors`].
+    pub fn n_blocks(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// The equation numbers of the free components block `b` touches.
+    pub fn block_unknowns(&self, b: usize) -> impl Iterator<Item = usize> + '_ {
+        self.blocks[b].free.iter().map(|&(_, eq)| eq)
+    }
+
+    /// Per block, how much its energy at `x` (the last tangent's positions moved by the
+    /// increment `du` of the unknowns) exceeds what its quadratic model at the last
+    /// tangent predicts: E_b(x) − E_b − g_bᵀdu_b − ½du_bᵀH_b du_b. Large where the
+    /// step crosses a kink of an element (an edge through zero length), small where the
+    /// element is smooth on the step's scale.
+    pub fn model_errors(
+        &self,
+        bodies: &[&dyn Body],
+        x: &[Vector2<f64>],
+        dt: f64,
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<(), AssemblyError> {
+        self.check_shape(bodies, x, Some(du))?;
+        if self.tangent_energies.len() != self.blocks.len() || errors.len() != self.blocks.len() {
+            return Err(AssemblyError::Length {
+                what: "the model errors (after a tangent)",
+                expected: self.blocks.len(),
+                found: errors.len().min(self.tangent_energies.len()),
+            });
+        }
+        let (mut kg, mut kh) = (0, 0);
+        for (i, b) in self.blocks.iter().enumerate() {
+            let body = bodies[b.group];
+            let e = body
+                .stencil(b.index)
+                .energy(body.element(b.index), x, dt)
+                .map_err(|source| AssemblyError::Element {
+                    group: b.group,
+                    index: b.index,
+                    source,
+                })?;
+            let f = b.free.len();
+            let g = &self.tangent_grads[kg..kg + f];
+            let h = &self.values[kh..kh + f * f];
+            let mut model = 0.0;
+            for (c, &(_, ec)) in b.free.iter().enumerate() {
+                let hd: f64 = b
+                    .free
+                    .iter()
+                    .enumerate()
+                    .map(|(r, &(_, er))| h[c * f + r] * du[er])
+                    .sum();
+                model += du[ec] * (g[c] + 0.5 * hd);
+            }
+            errors[i] = e - self.tangent_energies[i] - model;
+            kg += f;
+            kh += f * f;
+        }
+        Ok(())
     }
 
     /// Energy, and the residual r = ∂W/∂u written into `residual`.

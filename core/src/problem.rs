@@ -70,4 +70,25 @@ impl System for ElementSystem<'_> {
     fn pattern_id(&self) -> u64 {
         self.assembler.pattern_id()
     }
+
+    fn parts(&self) -> usize {
+        self.assembler.n_blocks()
+    }
+
+    fn part_unknowns(&self, p: usize, out: &mut Vec<usize>) {
+        out.extend(self.assembler.block_unknowns(p));
+    }
+
+    fn part_model_errors(
+        &mut self,
+        u: &[f64],
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<(), SystemError> {
+        let trial: Vec<f64> = u.iter().zip(du).map(|(a, b)| a + b).collect();
+        self.assembler.dofs().scatter(&trial, &mut self.positions);
+        Ok(self
+            .assembler
+            .model_errors(self.bodies, &self.positions, self.dt, du, errors)?)
+    }
 }

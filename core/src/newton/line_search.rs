@@ -8,6 +8,7 @@ use crate::linsolve::{solve_positive, Factorization, LinearSolve, Positive};
 use faer::sparse::SparseColMatRef;
 
 /// The search direction and how it was found.
+#[derive(Clone)]
 pub(super) struct Direction {
     pub du: Vec<f64>,
     pub factorization: Factorization,
@@ -22,10 +23,11 @@ pub(super) fn direction<L: LinearSolve + ?Sized>(
     k: SparseColMatRef<'_, usize, f64>,
     r: &[f64],
     test: &Test,
+    hint: f64,
 ) -> Result<Direction, crate::linsolve::LinearError> {
     let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
     let p = if test.on_energy {
-        solve_positive(linear, pattern, k, &mut du)?
+        solve_positive(linear, pattern, k, &mut du, hint)?
     } else {
         let factorization = linear.solve(pattern, k, &mut du)?;
         Positive {
@@ -60,6 +62,7 @@ impl Newton {
         // keeps it within tolerance instead of failing the line search.
         let at_floor = self.report.final_residual <= test.tol;
         let w0 = self.report.energy;
+        let w_ref = self.reference_energy(options);
         let slope = dot(&self.r, du);
         let w_floor = ENERGY_NOISE * w0.abs().max(1.0);
         let mut step = 1.0;
@@ -74,7 +77,7 @@ impl Newton {
                 let rt = norm2(&self.trial_r);
                 let residual_decrease = rt <= (1.0 - options.armijo * step) * r0;
                 let decrease = if test.on_energy && (step * slope).abs() > w_floor {
-                    wt.is_finite() && wt <= w0 + options.armijo * step * slope
+                    wt.is_finite() && wt <= w_ref + options.armijo * step * slope
                 } else {
                     residual_decrease
                 };

@@ -7,6 +7,7 @@
 //! and a trust region realised by a shift of the tangent ([`Globalisation::TrustRegion`]),
 //! in `trust_region`.
 
+mod element_bound;
 mod line_search;
 mod trust_region;
 
@@ -34,6 +35,26 @@ pub trait System {
 
     /// Changes exactly when the sparsity pattern of the tangent changes.
     fn pattern_id(&self) -> u64;
+
+    /// Number of parts (elements) whose energies sum to W, for the element-wise step bound
+    /// of the `energy` globalisation; 0 (the default) where the system has none.
+    fn parts(&self) -> usize {
+        0
+    }
+
+    /// The unknowns part `p` depends on, appended to `out`.
+    fn part_unknowns(&self, _p: usize, _out: &mut Vec<usize>) {}
+
+    /// Per part, by how much its energy at `u + du` exceeds the quadratic model of the last
+    /// [`System::tangent`] (at `u`); called only where [`System::parts`] is not 0.
+    fn part_model_errors(
+        &mut self,
+        _u: &[f64],
+        _du: &[f64],
+        _errors: &mut [f64],
+    ) -> Result<(), SystemError> {
+        Err("the system has no parts".into())
+    }
 }
 
 /// What a Newton step must decrease to be accepted.
@@ -85,6 +106,14 @@ pub struct NewtonOptions {
     /// Sufficient-decrease constant c of ‖R(u + αΔu)‖ ≤ (1 − cα)‖R(u)‖ (and of Armijo on
     /// W); for the trust region, the least ratio of actual to predicted decrease accepted.
     pub armijo: f64,
+    /// Energies of the last this many iterates, the current one included, of which the
+    /// largest is the reference of the Armijo test on W (Grippo, Lampariello & Lucidi
+    /// 1986); 1 is the monotone test W(u + αΔu) ≤ W(u) + cαRᵀΔu.
+    pub nonmonotone_window: usize,
+    /// The element-wise step bound of the `energy` globalisation (`element_bound`): where
+    /// the full step fails because a few elements leave their quadratic models, damp their
+    /// unknowns and solve again rather than shortening every unknown's step.
+    pub element_bound: bool,
     /// Full Newton steps that may be taken without decrease when the line search finds
     /// none (a watchdog): near a degenerate geometry the residual often has to rise once
     /// before the quadratic phase.
@@ -102,6 +131,8 @@ impl Default for NewtonOptions {
             line_search_steps: 12,
             armijo: 1e-4,
             nonmonotone_steps: 1,
+            nonmonotone_window: 1,
+            element_bound: true,
             globalisation: Globalisation::Energy,
         }
     }
@@ -248,6 +279,7 @@ pub struct Newton {
     /// −Rᵀ Δu of the last accepted step: the energy decrease its quadratic model predicted.
     last_decrement: f64,
     region: trust_region::Region,
+    damping: element_bound::Damping,
     evaluated: bool,
 }
 
@@ -267,12 +299,29 @@ impl Newton {
             nonmonotone_left: options.nonmonotone_steps,
             last_decrement: f64::INFINITY,
             region: trust_region::Region::default(),
+            damping: element_bound::Damping::default(),
             evaluated: false,
         }
     }
 
     fn iteration(&self) -> usize {
         self.report.history.len()
+    }
+
+    /// The shift of the last iteration's direction (0 before the first).
+    fn last_shift(&self) -> f64 {
+        self.report.history.last().map_or(0.0, |h| h.shift)
+    }
+
+    /// The reference energy of the Armijo test: the largest of the last
+    /// `nonmonotone_window` energies, the current one included.
+    fn reference_energy(&self, options: &NewtonOptions) -> f64 {
+        let w = options.nonmonotone_window.max(1) - 1;
+        let h = &self.report.history;
+        h[h.len().saturating_sub(w)..]
+            .iter()
+            .map(|i| i.energy)
+            .fold(self.report.energy, f64::max)
     }
 
     /// Evaluates R, W and K at `u`, and says whether `u` is converged (None) or which
@@ -297,6 +346,7 @@ impl Newton {
             });
         }
         let pattern = system.pattern_id();
+        let has_parts = system.parts() > 0;
         let (energy, k) = match system.tangent(u, &mut self.r) {
             Ok(v) => v,
             Err(source) => {
@@ -307,6 +357,7 @@ impl Newton {
                 })
             }
         };
+        let hint = self.last_shift();
         let report = &mut self.report;
         let res = norm_inf(&self.r);
         if !self.evaluated {
@@ -333,7 +384,11 @@ impl Newton {
             return Ok(Some(Test { on_energy, tol }));
         }
         let test = Test { on_energy, tol };
-        let it = if options.globalisation == Globalisation::TrustRegion && on_energy {
+        let bounded = options.globalisation == Globalisation::Energy
+            && on_energy
+            && options.element_bound
+            && has_parts;
+        let it = if (options.globalisation == Globalisation::TrustRegion && on_energy) || bounded {
             // The trust region solves with K several times between evaluations of R.
             let symbolic = k.symbolic().to_owned().map_err(|e| NewtonError::Linear {
                 iteration,
@@ -342,16 +397,19 @@ impl Newton {
             })?;
             let values = k.val().to_vec();
             let k = SparseColMatRef::new(symbolic.as_ref(), &values);
-            self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)?
+            if bounded {
+                self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)?
+            } else {
+                self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)?
+            }
         } else {
-            let dir =
-                line_search::direction(linear, pattern, k, &self.r, &test).map_err(|source| {
-                    NewtonError::Linear {
-                        iteration,
-                        source,
-                        report: report.clone(),
-                    }
-                })?;
+            let dir = line_search::direction(linear, pattern, k, &self.r, &test, hint).map_err(
+                |source| NewtonError::Linear {
+                    iteration,
+                    source,
+                    report: report.clone(),
+                },
+            )?;
             self.line_search_step(system, u, dir, options, &test)?
         };
         self.report.history.push(it);

@@ -2,11 +2,16 @@
 //! default implementation by faer's sparse Cholesky and LU with the symbolic analysis kept
 //! across Newton iterations.
 
+mod cholesky;
+
+pub use cholesky::Ordering;
+
+pub(crate) use cholesky::diagonal_positions;
+use cholesky::Cholesky;
 use faer::linalg::solvers::SolveCore;
-use faer::sparse::linalg::solvers::{Llt, Lu, SymbolicLlt, SymbolicLu};
-use faer::sparse::linalg::LltError;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::SparseColMatRef;
-use faer::{Conj, Side};
+use faer::Conj;
 use thiserror::Error;
 
 /// Which factorisation solved a system.
@@ -72,21 +77,20 @@ pub struct Positive {
     pub factorizations: usize,
 }
 
-/// Solves `(a + τ D) x = rhs` in place with the smallest τ of 0, τ₀, 2τ₀, 4τ₀, … for which
-/// Cholesky succeeds (Nocedal & Wright, Algorithm 3.3, with the shift scaled by the
-/// diagonal, D as in [`LinearSolve::solve_shifted`]): a descent direction of an energy even
-/// where its Hessian is indefinite, and the plain Newton step wherever it is positive
-/// definite.
-///
-/// The scan goes up from τ₀ on purpose: a Cholesky that fails stops at its first bad
-/// pivot and costs little, one that succeeds costs a whole factorisation. Starting from the
-/// last iteration's τ and walking down takes fewer factorisations (252 → 131 on the 95-cell
-/// tyssue sheet) but more of them whole, and measured 1.23× slower (docs/PERFORMANCE.md).
+/// Solves `(a + τ D) x = rhs` in place with τ = 0 if Cholesky succeeds there, and otherwise
+/// the smallest of τ_s, 2τ_s, 4τ_s, … for which it does (Nocedal & Wright, Algorithm 3.3,
+/// with the shift scaled by the diagonal, D as in [`LinearSolve::solve_shifted`]): a descent
+/// direction of an energy even where its Hessian is indefinite, and the plain Newton step
+/// wherever it is positive definite. τ_s is the first shift worth trying ([`first_shift`]),
+/// or a quarter of `hint` (the last iteration's shift) when that is larger: successive
+/// tangents need similar shifts, and scanning up from τ₀ each time took 6–13 factorisations
+/// per shifted iteration on the tyssue sheets (docs/PERFORMANCE.md).
 pub fn solve_positive<L: LinearSolve + ?Sized>(
     linear: &mut L,
     pattern: u64,
     a: SparseColMatRef<'_, usize, f64>,
     rhs: &mut [f64],
+    hint: f64,
 ) -> Result<Positive, LinearError> {
     // A singular tangent is not positive definite either: shift it like an indefinite one.
     let unshifted = match linear.solve_shifted(pattern, a, 0.0, rhs) {
@@ -100,7 +104,7 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
             factorizations: 1,
         });
     }
-    let mut tau = first_shift(a)?;
+    let mut tau = first_shift(a)?.max(0.25 * hint);
     // 60 doublings of τ₀ reach 1e15·scale: far beyond any indefiniteness of a finite
     // tangent, so failing them means the values are not finite.
     for k in 0..60 {
@@ -152,21 +156,14 @@ pub fn diagonal(a: SparseColMatRef<'_, usize, f64>) -> Result<(Vec<f64>, f64), L
     Ok((d, scale))
 }
 
-/// Position of each diagonal entry in the value array of `a`.
-fn diagonal_positions(a: SparseColMatRef<'_, usize, f64>) -> Result<Vec<usize>, LinearError> {
-    let (cp, ri) = (a.col_ptr(), a.row_idx());
-    (0..a.ncols())
-        .map(|j| {
-            (cp[j]..cp[j + 1])
-                .find(|&k| ri[k] == j)
-                .ok_or_else(|| LinearError::Symbolic(format!("column {j} has no diagonal entry")))
-        })
-        .collect()
-}
-
 /// An error if `x`, the solution of a system with right-hand side `b` and diagonal scale
 /// `scale`, is not finite or grew beyond [`SINGULAR_GROWTH`].
-fn check_solution(x: &[f64], b: &[f64], scale: f64, what: &str) -> Result<(), LinearError> {
+pub(super) fn check_solution(
+    x: &[f64],
+    b: &[f64],
+    scale: f64,
+    what: &str,
+) -> Result<(), LinearError> {
     let norm = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     if !x.iter().all(|v| v.is_finite()) {
         return Err(LinearError::Singular(format!(
@@ -182,59 +179,27 @@ fn check_solution(x: &[f64], b: &[f64], scale: f64, what: &str) -> Result<(), Li
     Ok(())
 }
 
-/// Cholesky of `a` and the solution of `a x = rhs`; None when `a` is not numerically
-/// positive definite (a pivot is not positive, or the solution is not finite). A singular
-/// `a` can pass the pivots on round-off alone, and `rhs` need not reach its null space, so
-/// a fixed probe vector is solved as well: its growth beyond [`SINGULAR_GROWTH`] (with
-/// `scale` the largest diagonal entry) is reported as `Singular`. Two triangular solves
-/// more, against a factorisation.
-fn cholesky_solve(
-    sym: SymbolicLlt<usize>,
-    a: SparseColMatRef<'_, usize, f64>,
-    rhs: &[f64],
-    scale: f64,
-) -> Result<Option<Vec<f64>>, LinearError> {
-    match Llt::try_new_with_symbolic(sym, a, Side::Lower) {
-        Ok(llt) => {
-            let mut b = rhs.to_vec();
-            let col = faer::ColMut::from_slice_mut(&mut b);
-            llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut());
-            if !b.iter().all(|v| v.is_finite()) {
-                return Ok(None);
-            }
-            // Entries of one sign and varying size: not orthogonal to any null vector of a
-            // tangent in practice.
-            let probe: Vec<f64> = (0..b.len())
-                .map(|i| 1.0 + 0.5 * (i as f64 * 0.7).sin())
-                .collect();
-            let mut z = probe.clone();
-            let col = faer::ColMut::from_slice_mut(&mut z);
-            llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut());
-            check_solution(&z, &probe, scale, "Cholesky")?;
-            Ok(Some(b))
-        }
-        Err(LltError::Numeric(_)) => Ok(None),
-        Err(LltError::Generic(e)) => Err(LinearError::Singular(format!("{e:?}"))),
-    }
-}
-
 /// The default [`LinearSolve`]: Cholesky first (the tangent of a potential is symmetric),
 /// LU when a pivot is not positive. Both symbolic analyses are cached under the pattern
-/// identifier that the caller supplies, and redone only when it changes (a topology change).
+/// identifier that the caller supplies, and redone only when it changes (a topology change);
+/// a numeric Cholesky reuses the factor's storage and scratch memory of the last one.
 #[derive(Default)]
 pub struct LinearSolver {
-    llt: Option<(u64, SymbolicLlt<usize>)>,
+    llt: Option<Cholesky>,
     lu: Option<(u64, SymbolicLu<usize>)>,
     /// Skip Cholesky, e.g. for a non-symmetric tangent.
     pub lu_only: bool,
+    /// The fill-reducing ordering of the next Cholesky analyses (a change takes effect
+    /// at the next pattern).
+    pub ordering: Ordering,
     /// How many symbolic analyses were done (for tests and benches).
     pub symbolic_count: usize,
     /// How many numeric factorisations were done (for tests and benches).
     pub numeric_count: usize,
-    /// Position of each diagonal entry in the value array, per pattern (for shifts).
-    diagonal: Option<(u64, Vec<usize>)>,
     /// The shifted values, kept to save an allocation per shift.
     shifted: Vec<f64>,
+    /// The solution, kept to save an allocation per solve.
+    solution: Vec<f64>,
 }
 
 impl LinearSolver {
@@ -242,18 +207,26 @@ impl LinearSolver {
         Self::default()
     }
 
-    fn llt_symbolic(
+    /// A solver whose Cholesky analyses use `ordering`.
+    pub fn with_ordering(ordering: Ordering) -> Self {
+        Self {
+            ordering,
+            ..Self::default()
+        }
+    }
+
+    /// The Cholesky analysis of `pattern`, redone only when the pattern changed.
+    fn cholesky(
         &mut self,
         pattern: u64,
         a: SparseColMatRef<'_, usize, f64>,
-    ) -> Result<SymbolicLlt<usize>, LinearError> {
-        if self.llt.as_ref().map(|s| s.0) != Some(pattern) {
-            let s = SymbolicLlt::try_new(a.symbolic(), Side::Lower)
-                .map_err(|e| LinearError::Symbolic(format!("{e:?}")))?;
+    ) -> Result<&mut Cholesky, LinearError> {
+        if self.llt.as_ref().map(|c| c.pattern) != Some(pattern) {
+            self.llt = None;
+            self.llt = Some(Cholesky::new(pattern, a, &self.ordering)?);
             self.symbolic_count += 1;
-            self.llt = Some((pattern, s));
         }
-        Ok(self.llt.as_ref().map(|s| s.1.clone()).expect("set above"))
+        Ok(self.llt.as_mut().expect("set above"))
     }
 
     fn lu_solve(
@@ -302,49 +275,46 @@ impl LinearSolve for LinearSolver {
         tau: f64,
         rhs: &mut [f64],
     ) -> Result<bool, LinearError> {
-        let sym = self.llt_symbolic(pattern, a)?;
-        if self.diagonal.as_ref().map(|d| d.0) != Some(pattern) {
-            self.diagonal = Some((pattern, diagonal_positions(a)?));
-        }
-        let diag = &self.diagonal.as_ref().expect("set above").1;
-        let scale = diag.iter().fold(0.0f64, |m, &k| m.max(a.val()[k].abs()));
+        self.numeric_count += 1;
+        let mut shifted = std::mem::take(&mut self.shifted);
+        let mut solution = std::mem::take(&mut self.solution);
+        let chol = self.cholesky(pattern, a)?;
+        let scale = chol
+            .diagonal
+            .iter()
+            .fold(0.0f64, |m, &k| m.max(a.val()[k].abs()));
         if !(scale.is_finite() && scale > 0.0) {
             return Err(LinearError::Singular(format!(
                 "the tangent's largest diagonal entry is {scale}"
             )));
         }
-        self.numeric_count += 1;
         // τ = 0 factorises the tangent itself: the common case costs no copy of its values.
-        let x = if tau == 0.0 {
-            cholesky_solve(sym, a, rhs, scale)?
+        let result = if tau == 0.0 {
+            chol.factor_solve(a, rhs, scale, &mut solution)
         } else {
-            self.shifted.clear();
-            self.shifted.extend_from_slice(a.val());
+            shifted.clear();
+            shifted.extend_from_slice(a.val());
             // The shift is scaled by each diagonal entry: a tangent whose stiffness spans
             // decades (a short bar beside soft cells) is not damped everywhere by its
             // stiffest entry.
-            for &k in diag {
+            for &k in &chol.diagonal {
                 let dk = a.val()[k];
-                self.shifted[k] = dk + tau * dk.abs().max(DIAGONAL_FLOOR * scale);
+                shifted[k] = dk + tau * dk.abs().max(DIAGONAL_FLOOR * scale);
             }
             // A shifted matrix that is numerically singular is on the boundary of the
             // positive definite ones: not positive definite, so that a larger shift is tried.
-            match cholesky_solve(
-                sym,
-                SparseColMatRef::new(a.symbolic(), &self.shifted),
+            match chol.factor_solve(
+                SparseColMatRef::new(a.symbolic(), &shifted),
                 rhs,
                 scale,
+                &mut solution,
             ) {
-                Err(LinearError::Singular(_)) => None,
-                other => other?,
+                Err(LinearError::Singular(_)) => Ok(false),
+                other => other,
             }
         };
-        match x {
-            Some(x) => {
-                rhs.copy_from_slice(&x);
-                Ok(true)
-            }
-            None => Ok(false),
-        }
+        self.shifted = shifted;
+        self.solution = solution;
+        result
     }
 }

@@ -1,0 +1,195 @@
+//! The element-wise step bound of the `energy` globalisation: where the full Newton step
+//! fails the Armijo test because a few elements' energies leave their quadratic models
+//! (an edge driven through zero length, where Λl has a kink), those elements' unknowns are
+//! damped — their diagonal of K raised by a factor μ, kept from one iteration to the next
+//! and decaying where steps succeed — and the step is solved again, instead of cutting the
+//! step of every unknown by the line search. An ellipsoidal trust region whose scale is set
+//! per element by how well that element's model predicted its own energy.
+
+use super::line_search::{direction, Direction};
+use super::{Iteration, Newton, NewtonError, NewtonOptions, System, SystemError, Test};
+use crate::linsolve::{diagonal_positions, LinearError, LinearSolve};
+use faer::sparse::SparseColMatRef;
+use std::collections::BTreeMap;
+
+/// The damping factor a part gets when it is first flagged, and the factor it grows by at
+/// each further failure in one iteration.
+const MU_START: f64 = 1.0;
+const MU_GROWTH: f64 = 10.0;
+/// Factor μ shrinks by after a full step is accepted, and below which it is dropped.
+const MU_DECAY: f64 = 0.01;
+const MU_DROP: f64 = 1e-4;
+/// Re-solves with raised damping allowed in one iteration before the line search takes
+/// over: μ up to 10⁶ of the part's own stiffness.
+const RETRIES: usize = 6;
+/// A part is flagged when its model error is at least this fraction of the largest one,
+/// and the largest is at least [`KINK_SHARE`] of the predicted decrease: the failure is
+/// carried by a few parts, not spread over the whole model.
+const FLAG_FRACTION: f64 = 0.1;
+const KINK_SHARE: f64 = 0.1;
+/// More flagged parts than this share of all means a smooth misfit (a step too long for
+/// the whole model), which the line search handles.
+const MAX_FLAGGED_SHARE: f64 = 0.05;
+
+/// The damping per part, carried between iterations.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Damping {
+    mu: BTreeMap<usize, f64>,
+}
+
+impl Damping {
+    fn decay(&mut self) {
+        self.mu.retain(|_, m| {
+            *m *= MU_DECAY;
+            *m >= MU_DROP
+        });
+    }
+
+    /// K with each unknown's diagonal entry raised by μ|K_ii|, μ the largest of the
+    /// damped parts it belongs to.
+    fn apply<S: System + ?Sized>(
+        &self,
+        system: &S,
+        k: SparseColMatRef<'_, usize, f64>,
+        diagonal: &[usize],
+        values: &mut [f64],
+    ) {
+        values.copy_from_slice(k.val());
+        let mut per_unknown = vec![0.0f64; diagonal.len()];
+        let mut unknowns = Vec::new();
+        for (&p, &mu) in &self.mu {
+            unknowns.clear();
+            system.part_unknowns(p, &mut unknowns);
+            for &i in &unknowns {
+                per_unknown[i] = per_unknown[i].max(mu);
+            }
+        }
+        for (&pos, &mu) in diagonal.iter().zip(&per_unknown) {
+            values[pos] += mu * values[pos].abs();
+        }
+    }
+
+    /// Raises μ on the parts that carry the model's failure along `du`; false when none
+    /// does (the misfit is smooth, or spread over many parts).
+    fn flag(&mut self, errors: &[f64], predicted: f64) -> bool {
+        let largest = errors.iter().fold(0.0f64, |m, &e| m.max(e));
+        if largest.is_nan() || largest <= KINK_SHARE * predicted.abs() {
+            return false;
+        }
+        let flagged: Vec<usize> = (0..errors.len())
+            .filter(|&p| errors[p] >= FLAG_FRACTION * largest)
+            .collect();
+        if flagged.len() as f64 > MAX_FLAGGED_SHARE * errors.len() as f64 + 4.0 {
+            return false;
+        }
+        for p in flagged {
+            let mu = self.mu.entry(p).or_insert(MU_START / MU_GROWTH);
+            *mu = (*mu * MU_GROWTH).max(MU_START);
+        }
+        true
+    }
+}
+
+impl Newton {
+    /// One iteration of the `energy` globalisation with the element-wise step bound.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn bounded_step<S, L>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        k: SparseColMatRef<'_, usize, f64>,
+        pattern: u64,
+        options: &NewtonOptions,
+        linear: &mut L,
+        test: &Test,
+    ) -> Result<Iteration, NewtonError>
+    where
+        S: System + ?Sized,
+        L: LinearSolve + ?Sized,
+    {
+        let iteration = self.report.history.len();
+        let linear_err = |source: LinearError, report: &super::NewtonReport| NewtonError::Linear {
+            iteration,
+            source,
+            report: report.clone(),
+        };
+        let evaluation_err =
+            |source: SystemError, report: &super::NewtonReport| NewtonError::Evaluation {
+                iteration,
+                source,
+                report: report.clone(),
+            };
+        let diagonal = diagonal_positions(k).map_err(|e| linear_err(e, &self.report))?;
+        let mut values = vec![0.0; k.val().len()];
+        let mut errors = vec![0.0; system.parts()];
+        let (mut factorizations, mut evaluations) = (0, 0);
+        for attempt in 0..=RETRIES {
+            self.damping.apply(system, k, &diagonal, &mut values);
+            let damped = SparseColMatRef::new(k.symbolic(), &values);
+            let dir = direction(linear, pattern, damped, &self.r, test, self.last_shift())
+                .map_err(|e| linear_err(e, &self.report))?;
+            factorizations += dir.factorizations;
+            if attempt == RETRIES {
+                return self.finish(system, u, dir, options, test, factorizations, evaluations);
+            }
+            match self.full_step(system, u, &dir, options, test) {
+                Ok(mut it) => {
+                    if attempt == 0 {
+                        self.damping.decay();
+                    }
+                    it.factorizations = factorizations;
+                    it.evaluations += evaluations;
+                    return Ok(it);
+                }
+                Err(NewtonError::LineSearch { .. }) => evaluations += 1,
+                Err(e) => return Err(e),
+            }
+            let slope = super::dot(&self.r, &dir.du);
+            system
+                .part_model_errors(u, &dir.du, &mut errors)
+                .map_err(|e| evaluation_err(e, &self.report))?;
+            if !self.damping.flag(&errors, slope) {
+                return self.finish(system, u, dir, options, test, factorizations, evaluations);
+            }
+        }
+        unreachable!("the last attempt returns")
+    }
+
+    /// The full step along `dir` if it passes the Armijo test, without backtracking or the
+    /// watchdog.
+    fn full_step<S: System + ?Sized>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        dir: &Direction,
+        options: &NewtonOptions,
+        test: &Test,
+    ) -> Result<Iteration, NewtonError> {
+        let saved = std::mem::take(&mut self.nonmonotone_left);
+        let once = NewtonOptions {
+            line_search_steps: 0,
+            ..options.clone()
+        };
+        let result = self.line_search_step(system, u, dir.clone(), &once, test);
+        self.nonmonotone_left = saved;
+        result
+    }
+
+    /// The ordinary line search along `dir`, with the counts of the attempts before it.
+    #[allow(clippy::too_many_arguments)]
+    fn finish<S: System + ?Sized>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        dir: Direction,
+        options: &NewtonOptions,
+        test: &Test,
+        factorizations: usize,
+        evaluations: usize,
+    ) -> Result<Iteration, NewtonError> {
+        let mut it = self.line_search_step(system, u, dir, options, test)?;
+        it.factorizations = factorizations;
+        it.evaluations += evaluations;
+        Ok(it)
+    }
+}
