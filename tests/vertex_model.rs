@@ -101,3 +101,45 @@ fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
         last = h.energy;
     }
 }
+
+/// Relaxes the 95-cell sheet with or without the element-wise step bound.
+fn relax_95(element_bound: bool, max_iterations: usize) -> Result<usize, (usize, f64)> {
+    let s = sheet_95();
+    let p = Parameters::from_sheet(&s, "S").unwrap();
+    let model = VertexModel::new(&s, &p).unwrap();
+    let bodies = model.bodies();
+    let mut asm = Assembler::new(s.rigid_body_dofs(), &bodies).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &bodies, s.vertices.clone(), 0.0);
+    let mut u = sys.unknowns();
+    let opts = NewtonOptions {
+        rel_tol: 0.0,
+        abs_tol: 1e-9,
+        max_iterations,
+        line_search_steps: 40,
+        element_bound,
+        ..NewtonOptions::default()
+    };
+    match solve(&mut sys, &mut u, &opts, &mut LinearSolver::new()) {
+        Ok(r) => Ok(r.iterations()),
+        Err(e) => Err((e.report().iterations(), e.report().final_residual)),
+    }
+}
+
+/// The non-convex energy of issue 25 on which a shifted Newton with a backtracking line
+/// search stalls: an edge (vertices 181–186) is driven through zero length, where Λl has a
+/// kink; every full step crosses it, the line search cuts the step of every unknown to
+/// α ~ l/|Δu| ~ 1e-5 and ‖R‖∞ sits at ~0.27 (the edge's pull). The element-wise step bound
+/// damps only the unknowns of the elements whose models fail and converges.
+#[test]
+fn the_element_bound_converges_where_the_line_search_stalls_at_a_kink() {
+    let iterations = relax_95(true, 200).unwrap_or_else(|(it, r)| {
+        panic!("with the element bound: no convergence after {it} iterations, ‖R‖∞ = {r:e}")
+    });
+    assert!(iterations <= 60, "{iterations} iterations");
+    match relax_95(false, 200) {
+        Ok(it) => {
+            panic!("the plain line search converged in {it} iterations: no stall left to test")
+        }
+        Err((_, residual)) => assert!(residual > 1e-3, "stalled at ‖R‖∞ = {residual:e}"),
+    }
+}

@@ -6,7 +6,7 @@
 
 use crate::dofs::DofMap;
 use crate::elements::{Element, ElementError, LocalEval, Stencil, Vector2};
-use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
+use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use thiserror::Error;
@@ -189,13 +189,14 @@ pub struct Assembler {
     /// [`fingerprint`] of the bodies the pattern was built for.
     fingerprint: u64,
     blocks: Vec<Block>,
-    symbolic: SymbolicSparseColMat<usize>,
-    argsort: Argsort<usize>,
+    /// For each element entry (in the order of `values`), its position in the value
+    /// array of the tangent: assembly is one pass of additions, no search or sort.
+    slots: Vec<usize>,
     values: Vec<f64>,
     grads: Vec<f64>,
     scratch: Scratch,
     pattern_id: u64,
-    matrix: Option<SparseColMat<usize, f64>>,
+    matrix: SparseColMat<usize, f64>,
     /// Per block, its energy at the last tangent's positions, and its gradient there (the
     /// local quadratic models of [`Assembler::model_errors`]).
     tangent_energies: Vec<f64>,
@@ -233,19 +234,29 @@ impl Assembler {
         }
         let n = dofs.n_free();
         let n_grads = blocks.iter().map(|b| b.free.len()).sum();
-        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
+        let (symbolic, _) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
             .map_err(|e| AssemblyError::Pattern(format!("{e:?}")))?;
+        let slots = pairs
+            .iter()
+            .map(|p| {
+                let (start, end) = (symbolic.col_ptr()[p.col], symbolic.col_ptr()[p.col + 1]);
+                let rows = &symbolic.row_idx()[start..end];
+                // Rows are sorted within a column, and every pair is in the pattern.
+                start + rows.partition_point(|&r| r < p.row)
+            })
+            .collect();
+        let nnz = symbolic.row_idx().len();
+        let matrix = SparseColMat::new(symbolic, vec![0.0; nnz]);
         Ok(Self {
             dofs,
             fingerprint: fingerprint(bodies),
             blocks,
-            symbolic,
-            argsort,
+            slots,
             values: vec![0.0; pairs.len()],
             grads: vec![0.0; n_grads],
             scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
-            matrix: None,
+            matrix,
             tangent_energies: Vec::new(),
             tangent_grads: Vec::new(),
         })
@@ -506,8 +517,13 @@ impl Assembler {
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
         let energy = self.run(bodies, x, dt, residual, true)?;
-        let m = SparseColMat::new_from_argsort(self.symbolic.clone(), &self.argsort, &self.values)
-            .map_err(|e| AssemblyError::Pattern(format!("{e:?}")))?;
-        Ok((energy, self.matrix.insert(m)))
+        // Summed in the order of the element entries, so that duplicates add up the same
+        // way on every call.
+        let out = self.matrix.val_mut();
+        out.fill(0.0);
+        for (&slot, &v) in self.slots.iter().zip(&self.values) {
+            out[slot] += v;
+        }
+        Ok((energy, &self.matrix))
     }
 }

@@ -3,7 +3,7 @@
 //! relaxed by the core's Newton to max |∇E| < 1e-8.
 //!
 //! `cargo run --release --example vertex_model -- examples/data/tyssue/sheet_95 [--set S]
-//! [--globalisation trust-region|energy|residual] [--trace]`
+//! [--globalisation trust-region|energy|residual] [--no-element-bound] [--trace]`
 //!
 //! Prints the start energy (checked against `<set>.E_initial` of params.txt when present),
 //! the relaxed energy, max |∇E| over all components, the iterations and the wall time of the
@@ -28,12 +28,14 @@ struct Args {
     globalisation: Globalisation,
     trace: bool,
     max_iterations: usize,
+    element_bound: bool,
 }
 
 fn parse_args() -> Result<Args, Error> {
     let mut it = std::env::args().skip(1);
     let (mut sheet, mut set, mut trace, mut max_iterations) = (None, "S".to_string(), false, 500);
     let mut globalisation = NewtonOptions::default().globalisation;
+    let mut element_bound = true;
     while let Some(a) = it.next() {
         match a.as_str() {
             "--set" => set = it.next().ok_or("--set needs a value (S or F)")?,
@@ -42,6 +44,7 @@ fn parse_args() -> Result<Args, Error> {
                 globalisation = g.parse().map_err(|e: String| e)?;
             }
             "--trace" => trace = true,
+            "--no-element-bound" => element_bound = false,
             "--max-iterations" => {
                 let m = it.next().ok_or("--max-iterations needs a value")?;
                 max_iterations = m
@@ -60,12 +63,18 @@ fn parse_args() -> Result<Args, Error> {
         globalisation,
         trace,
         max_iterations,
+        element_bound,
     })
 }
 
 /// Newton settings for a relaxation to max |∇E| < 1e-8 on the free components.
-fn options(globalisation: Globalisation, max_iterations: usize) -> NewtonOptions {
+fn options(
+    globalisation: Globalisation,
+    max_iterations: usize,
+    element_bound: bool,
+) -> NewtonOptions {
     NewtonOptions {
+        element_bound,
         rel_tol: 0.0,
         abs_tol: 1e-9,
         increment_tol: 1e-10,
@@ -133,7 +142,7 @@ fn main() -> Result<(), Error> {
         ),
         Err(_) => println!("start energy {e0:.15} (no reference in params.txt)"),
     }
-    let opts = options(args.globalisation, args.max_iterations);
+    let opts = options(args.globalisation, args.max_iterations, args.element_bound);
     let Relaxation {
         report,
         seconds: secs,
@@ -193,7 +202,12 @@ fn main() -> Result<(), Error> {
         .iter()
         .position(|h| h.energy - report.energy <= 1e-6)
     {
-        let t = relax(&sheet, &model, &options(args.globalisation, k + 1))?.seconds;
+        let t = relax(
+            &sheet,
+            &model,
+            &options(args.globalisation, k + 1, args.element_bound),
+        )?
+        .seconds;
         println!(
             "within 1e-6 of the end energy after {} iterations, {:.4} s",
             k + 1,
