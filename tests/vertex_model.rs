@@ -7,8 +7,9 @@
 mod sheet;
 
 use epimech_core::assembly::Assembler;
+use epimech_core::elements::Vector2;
 use epimech_core::linsolve::LinearSolver;
-use epimech_core::newton::{solve, NewtonOptions};
+use epimech_core::newton::{solve, NewtonError, NewtonOptions, NewtonReport};
 use epimech_core::problem::ElementSystem;
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::Path;
@@ -63,8 +64,16 @@ fn start_energy_matches_an_independent_sum_and_params() {
     assert_eq!(s.edges().len() as f64, s.param("edges").unwrap());
 }
 
-#[test]
-fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
+/// A relaxation of the 95-cell sheet from the files' state.
+struct Relaxed {
+    result: Result<NewtonReport, NewtonError>,
+    start_energy: f64,
+    positions: Vec<Vector2<f64>>,
+}
+
+/// Relaxes the 95-cell sheet to max |∇E| < 1e-9 over the free components, with or without
+/// the element-wise step bound.
+fn relax_95(element_bound: bool, max_iterations: usize) -> Relaxed {
     let s = sheet_95();
     let p = Parameters::from_sheet(&s, "S").unwrap();
     let model = VertexModel::new(&s, &p).unwrap();
@@ -72,24 +81,39 @@ fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
     let mut asm = Assembler::new(s.rigid_body_dofs(), &bodies).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &bodies, s.vertices.clone(), 0.0);
     let mut u = sys.unknowns();
-    let e0 = sys.energy(&u).unwrap();
+    let start_energy = sys.energy(&u).unwrap();
     let opts = NewtonOptions {
         rel_tol: 0.0,
         abs_tol: 1e-9,
-        max_iterations: 200,
+        max_iterations,
         line_search_steps: 40,
+        element_bound,
         ..NewtonOptions::default()
     };
-    let report =
-        solve(&mut sys, &mut u, &opts, &mut LinearSolver::new()).unwrap_or_else(|e| panic!("{e}"));
+    let result = solve(&mut sys, &mut u, &opts, &mut LinearSolver::new());
     sys.assembler.dofs().scatter(&u, &mut sys.positions);
-    let gradient = model.full_gradient_norm(&sys.positions).unwrap();
+    Relaxed {
+        result,
+        start_energy,
+        positions: sys.positions,
+    }
+}
+
+#[test]
+fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
+    let s = sheet_95();
+    let p = Parameters::from_sheet(&s, "S").unwrap();
+    let model = VertexModel::new(&s, &p).unwrap();
+    let relaxed = relax_95(true, 200);
+    let e0 = relaxed.start_energy;
+    let report = relaxed.result.unwrap_or_else(|e| panic!("{e}"));
+    let gradient = model.full_gradient_norm(&relaxed.positions).unwrap();
     assert!(gradient < 1e-8, "max |∇E| = {gradient:e}");
     assert!(report.energy < e0);
     // The reported energy is the independent sum at the relaxed state, and the iterates
     // descended to it.
     let again = Sheet {
-        vertices: sys.positions.clone(),
+        vertices: relaxed.positions.clone(),
         faces: s.faces.clone(),
         params: s.params.clone(),
     };
@@ -102,44 +126,26 @@ fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
     }
 }
 
-/// Relaxes the 95-cell sheet with or without the element-wise step bound.
-fn relax_95(element_bound: bool, max_iterations: usize) -> Result<usize, (usize, f64)> {
-    let s = sheet_95();
-    let p = Parameters::from_sheet(&s, "S").unwrap();
-    let model = VertexModel::new(&s, &p).unwrap();
-    let bodies = model.bodies();
-    let mut asm = Assembler::new(s.rigid_body_dofs(), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, s.vertices.clone(), 0.0);
-    let mut u = sys.unknowns();
-    let opts = NewtonOptions {
-        rel_tol: 0.0,
-        abs_tol: 1e-9,
-        max_iterations,
-        line_search_steps: 40,
-        element_bound,
-        ..NewtonOptions::default()
-    };
-    match solve(&mut sys, &mut u, &opts, &mut LinearSolver::new()) {
-        Ok(r) => Ok(r.iterations()),
-        Err(e) => Err((e.report().iterations(), e.report().final_residual)),
-    }
-}
-
 /// The non-convex energy of issue 25 on which a shifted Newton with a backtracking line
 /// search stalls: an edge (vertices 181–186) is driven through zero length, where Λl has a
 /// kink; every full step crosses it, the line search cuts the step of every unknown to
-/// α ~ l/|Δu| ~ 1e-5 and ‖R‖∞ sits at ~0.27 (the edge's pull). The element-wise step bound
+/// α ~ l/|Δu| ~ 1e-5 and ‖R‖∞ sits at ~0.3 (the edge's pull). The element-wise step bound
 /// damps only the unknowns of the elements whose models fail and converges.
 #[test]
 fn the_element_bound_converges_where_the_line_search_stalls_at_a_kink() {
-    let iterations = relax_95(true, 200).unwrap_or_else(|(it, r)| {
-        panic!("with the element bound: no convergence after {it} iterations, ‖R‖∞ = {r:e}")
-    });
+    let iterations = match relax_95(true, 200).result {
+        Ok(r) => r.iterations(),
+        Err(e) => panic!("with the element bound: {e}"),
+    };
     assert!(iterations <= 60, "{iterations} iterations");
-    match relax_95(false, 200) {
-        Ok(it) => {
-            panic!("the plain line search converged in {it} iterations: no stall left to test")
+    match relax_95(false, 200).result {
+        Ok(r) => panic!(
+            "the plain line search converged in {} iterations: no stall left to test",
+            r.iterations()
+        ),
+        Err(e) => {
+            let residual = e.report().final_residual;
+            assert!(residual > 1e-3, "stalled at ‖R‖∞ = {residual:e}");
         }
-        Err((_, residual)) => assert!(residual > 1e-3, "stalled at ‖R‖∞ = {residual:e}"),
     }
 }
