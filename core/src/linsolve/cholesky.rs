@@ -27,7 +27,7 @@ pub enum Ordering {
     #[default]
     Amd,
     /// A permutation given by the caller, `order[k]` the unknown eliminated k-th: for
-    /// instance a nested dissection from the mesh geometry ([`crate::ordering`]).
+    /// instance a nested dissection from the mesh geometry.
     Custom(Vec<usize>),
 }
 

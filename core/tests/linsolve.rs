@@ -1,0 +1,82 @@
+//! The Cholesky path of `LinearSolver`: a caller's fill-reducing ordering gives the
+//! solution of the default (AMD) one, a list that is not a permutation is an error naming
+//! the entry, and the symbolic analysis is done once per pattern.
+
+use epimech_core::linsolve::{LinearError, LinearSolve, LinearSolver, Ordering};
+use faer::sparse::{SparseColMat, Triplet};
+
+/// A 2-D grid Laplacian plus a varying diagonal (positive definite), both triangles stored.
+fn grid(n: usize) -> SparseColMat<usize, f64> {
+    let id = |i: usize, j: usize| i * n + j;
+    let mut t = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let k = id(i, j);
+            t.push(Triplet::new(k, k, 4.5 + (k as f64 * 0.37).sin()));
+            if i + 1 < n {
+                t.push(Triplet::new(k, id(i + 1, j), -1.0));
+                t.push(Triplet::new(id(i + 1, j), k, -1.0));
+            }
+            if j + 1 < n {
+                t.push(Triplet::new(k, id(i, j + 1), -1.0));
+                t.push(Triplet::new(id(i, j + 1), k, -1.0));
+            }
+        }
+    }
+    SparseColMat::try_new_from_triplets(n * n, n * n, &t).unwrap()
+}
+
+fn rhs(len: usize) -> Vec<f64> {
+    (0..len).map(|i| (i as f64 * 1.3).cos()).collect()
+}
+
+#[test]
+fn a_custom_ordering_solves_like_amd_and_the_analysis_is_kept() {
+    let a = grid(12);
+    let n = a.nrows();
+    let mut amd = LinearSolver::new();
+    let mut x_amd = rhs(n);
+    assert!(amd.solve_shifted(1, a.as_ref(), 0.0, &mut x_amd).unwrap());
+    // Rows of the grid in reverse, then interleaved: an ordering AMD would not choose.
+    let order: Vec<usize> = (0..n)
+        .rev()
+        .step_by(2)
+        .chain((0..n).rev().skip(1).step_by(2))
+        .collect();
+    let mut custom = LinearSolver::with_ordering(Ordering::Custom(order));
+    let mut x = rhs(n);
+    assert!(custom.solve_shifted(1, a.as_ref(), 0.0, &mut x).unwrap());
+    let diff = x
+        .iter()
+        .zip(&x_amd)
+        .fold(0.0f64, |m, (p, q)| m.max((p - q).abs()));
+    assert!(diff < 1e-12, "custom and AMD orderings differ by {diff:e}");
+    // A second solve on the same pattern reuses the analysis; a new pattern redoes it.
+    let mut again = rhs(n);
+    assert!(custom
+        .solve_shifted(1, a.as_ref(), 0.5, &mut again)
+        .unwrap());
+    assert_eq!(custom.symbolic_count, 1);
+    assert!(custom
+        .solve_shifted(2, a.as_ref(), 0.0, &mut again)
+        .unwrap());
+    assert_eq!(custom.symbolic_count, 2);
+}
+
+#[test]
+fn an_ordering_that_is_not_a_permutation_is_an_error_naming_the_entry() {
+    let a = grid(3);
+    let mut order: Vec<usize> = (0..9).collect();
+    order[5] = 2;
+    let mut solver = LinearSolver::with_ordering(Ordering::Custom(order));
+    let mut x = rhs(9);
+    match solver.solve_shifted(1, a.as_ref(), 0.0, &mut x) {
+        Err(LinearError::Symbolic(msg)) => assert!(msg.contains("entry 5 is 2"), "{msg}"),
+        other => panic!("expected a symbolic error, got {other:?}"),
+    }
+    let mut short = LinearSolver::with_ordering(Ordering::Custom(vec![0, 1, 2]));
+    match short.solve_shifted(1, a.as_ref(), 0.0, &mut x) {
+        Err(LinearError::Symbolic(msg)) => assert!(msg.contains("3 entries for 9"), "{msg}"),
+        other => panic!("expected a symbolic error, got {other:?}"),
+    }
+}
