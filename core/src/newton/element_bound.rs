@@ -123,7 +123,8 @@ impl Newton {
         let mut values = vec![0.0; k.val().len()];
         let mut errors = vec![0.0; system.parts()];
         let (mut factorizations, mut evaluations) = (0, 0);
-        for attempt in 0..=RETRIES {
+        let mut attempt = 0;
+        loop {
             self.damping.apply(system, k, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
             let dir = direction(linear, pattern, damped, &self.r, test, self.last_shift())
@@ -151,8 +152,8 @@ impl Newton {
             if !self.damping.flag(&errors, slope) {
                 return self.finish(system, u, dir, options, test, factorizations, evaluations);
             }
+            attempt += 1;
         }
-        unreachable!("the last attempt returns")
     }
 
     /// The full step along `dir` if it passes the Armijo test, without backtracking or the
