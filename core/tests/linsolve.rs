@@ -2,7 +2,7 @@
 //! solution of the default (AMD) one, a list that is not a permutation is an error naming
 //! the entry, and the symbolic analysis is done once per pattern.
 
-use epimech_core::linsolve::{LinearError, LinearSolve, LinearSolver, Ordering};
+use epimech_core::linsolve::{solve_positive, LinearError, LinearSolve, LinearSolver, Ordering};
 use faer::sparse::{SparseColMat, Triplet};
 
 /// A 2-D grid Laplacian plus a varying diagonal (positive definite), both triangles stored.
@@ -78,5 +78,20 @@ fn an_ordering_that_is_not_a_permutation_is_an_error_naming_the_entry() {
     match short.solve_shifted(1, a.as_ref(), 0.0, &mut x) {
         Err(LinearError::Symbolic(msg)) => assert!(msg.contains("3 entries for 9"), "{msg}"),
         other => panic!("expected a symbolic error, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_shift_growth_that_is_not_above_one_is_an_error_naming_it() {
+    let a = grid(3);
+    for growth in [1.0, 0.5, f64::NAN] {
+        let mut x = rhs(9);
+        // Indefinite: −a, so that the scan is needed.
+        let neg: Vec<f64> = a.val().iter().map(|v| -v).collect();
+        let m = faer::sparse::SparseColMatRef::new(a.symbolic(), &neg);
+        match solve_positive(&mut LinearSolver::new(), 1, m, &mut x, 0.0, growth) {
+            Err(LinearError::InvalidOption(msg)) => assert!(msg.contains("shift_growth"), "{msg}"),
+            other => panic!("growth {growth}: expected an option error, got {other:?}"),
+        }
     }
 }

@@ -3,7 +3,8 @@
 //! relaxed by the core's Newton to max |∇E| < 1e-8.
 //!
 //! `cargo run --release --example vertex_model -- examples/data/tyssue/sheet_95 [--set S]
-//! [--globalisation trust-region|energy|residual] [--no-element-bound] [--trace]`
+//! [--globalisation trust-region|energy|residual] [--no-element-bound] [--shift-growth G]
+//! [--trace]`
 //!
 //! Prints the start energy (checked against `<set>.E_initial` of params.txt when present),
 //! the relaxed energy, max |∇E| over all components, the iterations and the wall time of the
@@ -29,6 +30,7 @@ struct Args {
     trace: bool,
     max_iterations: usize,
     element_bound: bool,
+    shift_growth: f64,
 }
 
 fn parse_args() -> Result<Args, Error> {
@@ -36,6 +38,7 @@ fn parse_args() -> Result<Args, Error> {
     let (mut sheet, mut set, mut trace, mut max_iterations) = (None, "S".to_string(), false, 500);
     let mut globalisation = NewtonOptions::default().globalisation;
     let mut element_bound = true;
+    let mut shift_growth = SHIFT_GROWTH;
     while let Some(a) = it.next() {
         match a.as_str() {
             "--set" => set = it.next().ok_or("--set needs a value (S or F)")?,
@@ -45,6 +48,12 @@ fn parse_args() -> Result<Args, Error> {
             }
             "--trace" => trace = true,
             "--no-element-bound" => element_bound = false,
+            "--shift-growth" => {
+                let g = it.next().ok_or("--shift-growth needs a value")?;
+                shift_growth = g
+                    .parse()
+                    .map_err(|_| format!("--shift-growth `{g}` is not a number"))?;
+            }
             "--max-iterations" => {
                 let m = it.next().ok_or("--max-iterations needs a value")?;
                 max_iterations = m
@@ -64,23 +73,26 @@ fn parse_args() -> Result<Args, Error> {
         trace,
         max_iterations,
         element_bound,
+        shift_growth,
     })
 }
 
+/// The shift scan's factor, one value for every sheet: 4 took 16 / 21 / 43 iterations on
+/// the 95 / 396 / 1589-cell sheets, the core's default 2 took 20 / 35 / 76
+/// (docs/PERFORMANCE.md).
+const SHIFT_GROWTH: f64 = 4.0;
+
 /// Newton settings for a relaxation to max |∇E| < 1e-8 on the free components.
-fn options(
-    globalisation: Globalisation,
-    max_iterations: usize,
-    element_bound: bool,
-) -> NewtonOptions {
+fn options(args: &Args, max_iterations: usize) -> NewtonOptions {
     NewtonOptions {
-        element_bound,
+        element_bound: args.element_bound,
+        shift_growth: args.shift_growth,
+        globalisation: args.globalisation,
         rel_tol: 0.0,
         abs_tol: 1e-9,
         increment_tol: 1e-10,
         max_iterations,
         line_search_steps: 40,
-        globalisation,
         ..NewtonOptions::default()
     }
 }
@@ -142,7 +154,7 @@ fn main() -> Result<(), Error> {
         ),
         Err(_) => println!("start energy {e0:.15} (no reference in params.txt)"),
     }
-    let opts = options(args.globalisation, args.max_iterations, args.element_bound);
+    let opts = options(&args, args.max_iterations);
     let Relaxation {
         report,
         seconds: secs,
@@ -202,12 +214,7 @@ fn main() -> Result<(), Error> {
         .iter()
         .position(|h| h.energy - report.energy <= 1e-6)
     {
-        let t = relax(
-            &sheet,
-            &model,
-            &options(args.globalisation, k + 1, args.element_bound),
-        )?
-        .seconds;
+        let t = relax(&sheet, &model, &options(&args, k + 1))?.seconds;
         println!(
             "within 1e-6 of the end energy after {} iterations, {:.4} s",
             k + 1,

@@ -31,6 +31,8 @@ pub enum LinearError {
     Symbolic(String),
     #[error("the tangent is singular ({0})")]
     Singular(String),
+    #[error("{0}")]
+    InvalidOption(String),
 }
 
 /// Growth ‖x‖∞·max|a_ii| / ‖b‖∞ of a solution beyond which the matrix is taken as
@@ -78,7 +80,7 @@ pub struct Positive {
 }
 
 /// Solves `(a + τ D) x = rhs` in place with τ = 0 if Cholesky succeeds there, and otherwise
-/// the smallest of τ_s, 2τ_s, 4τ_s, … for which it does (Nocedal & Wright, Algorithm 3.3,
+/// the smallest of τ_s, gτ_s, g²τ_s, … for which it does (g = `growth`) (Nocedal & Wright, Algorithm 3.3,
 /// with the shift scaled by the diagonal, D as in [`LinearSolve::solve_shifted`]): a descent
 /// direction of an energy even where its Hessian is indefinite, and the plain Newton step
 /// wherever it is positive definite. τ_s is the first shift worth trying ([`first_shift`]),
@@ -91,7 +93,13 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
     a: SparseColMatRef<'_, usize, f64>,
     rhs: &mut [f64],
     hint: f64,
+    growth: f64,
 ) -> Result<Positive, LinearError> {
+    if !(growth.is_finite() && growth > 1.0) {
+        return Err(LinearError::InvalidOption(format!(
+            "shift_growth = {growth}: the shift scan needs a finite factor above 1"
+        )));
+    }
     // A singular tangent is not positive definite either: shift it like an indefinite one.
     let unshifted = match linear.solve_shifted(pattern, a, 0.0, rhs) {
         Err(LinearError::Singular(_)) => false,
@@ -105,22 +113,27 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
         });
     }
     let mut tau = first_shift(a)?.max(0.25 * hint);
-    // 60 doublings of τ₀ reach 1e15·scale: far beyond any indefiniteness of a finite
-    // tangent, so failing them means the values are not finite.
-    for k in 0..60 {
+    // A shift of 1e15·scale is far beyond any indefiniteness of a finite tangent, so
+    // failing it means the values are not finite.
+    let mut factorizations = 2;
+    while tau <= MAX_SHIFT {
         if linear.solve_shifted(pattern, a, tau, rhs)? {
             return Ok(Positive {
                 factorization: Factorization::ShiftedCholesky,
                 shift: tau,
-                factorizations: k + 2,
+                factorizations,
             });
         }
-        tau *= 2.0;
+        tau *= growth;
+        factorizations += 1;
     }
     Err(LinearError::Singular(
         "no shift made the tangent positive definite".into(),
     ))
 }
+
+/// The largest relative shift the scan tries.
+const MAX_SHIFT: f64 = 1e15;
 
 /// The first relative shift worth trying on a tangent that is not positive definite.
 const SHIFT_START: f64 = 1e-3;

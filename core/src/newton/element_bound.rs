@@ -127,8 +127,16 @@ impl Newton {
         loop {
             self.damping.apply(system, k, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let dir = direction(linear, pattern, damped, &self.r, test, self.last_shift())
-                .map_err(|e| linear_err(e, &self.report))?;
+            let dir = direction(
+                linear,
+                pattern,
+                damped,
+                &self.r,
+                test,
+                self.last_shift(),
+                options.shift_growth,
+            )
+            .map_err(|e| linear_err(e, &self.report))?;
             factorizations += dir.factorizations;
             if attempt == RETRIES {
                 return self.finish(system, u, dir, options, test, factorizations, evaluations);

@@ -24,10 +24,11 @@ pub(super) fn direction<L: LinearSolve + ?Sized>(
     r: &[f64],
     test: &Test,
     hint: f64,
+    growth: f64,
 ) -> Result<Direction, crate::linsolve::LinearError> {
     let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
     let p = if test.on_energy {
-        solve_positive(linear, pattern, k, &mut du, hint)?
+        solve_positive(linear, pattern, k, &mut du, hint, growth)?
     } else {
         let factorization = linear.solve(pattern, k, &mut du)?;
         Positive {

@@ -114,6 +114,12 @@ pub struct NewtonOptions {
     /// the full step fails because a few elements leave their quadratic models, damp their
     /// unknowns and solve again rather than shortening every unknown's step.
     pub element_bound: bool,
+    /// Factor between successive shifts τ of the `energy` globalisation's scan for a
+    /// positive definite K + τD (Nocedal & Wright's Algorithm 3.3 uses 2, the default).
+    /// Measured on the tyssue sheets (95 / 396 / 1589 cells; docs/PERFORMANCE.md): 2 took
+    /// 20 / 35 / 76 iterations, 4 took 16 / 21 / 43 and 8 took 20 / 31 / 35. Must be a finite
+    /// number above 1 (else the error `InvalidOption`).
+    pub shift_growth: f64,
     /// Full Newton steps that may be taken without decrease when the line search finds
     /// none (a watchdog): near a degenerate geometry the residual often has to rise once
     /// before the quadratic phase.
@@ -133,6 +139,7 @@ impl Default for NewtonOptions {
             nonmonotone_steps: 1,
             nonmonotone_window: 1,
             element_bound: true,
+            shift_growth: 2.0,
             globalisation: Globalisation::Energy,
         }
     }
@@ -403,13 +410,20 @@ impl Newton {
                 self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)?
             }
         } else {
-            let dir = line_search::direction(linear, pattern, k, &self.r, &test, hint).map_err(
-                |source| NewtonError::Linear {
-                    iteration,
-                    source,
-                    report: report.clone(),
-                },
-            )?;
+            let dir = line_search::direction(
+                linear,
+                pattern,
+                k,
+                &self.r,
+                &test,
+                hint,
+                options.shift_growth,
+            )
+            .map_err(|source| NewtonError::Linear {
+                iteration,
+                source,
+                report: report.clone(),
+            })?;
             self.line_search_step(system, u, dir, options, &test)?
         };
         self.report.history.push(it);
