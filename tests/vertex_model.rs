@@ -88,6 +88,7 @@ fn relax_95(element_bound: bool, max_iterations: usize) -> Relaxed {
         max_iterations,
         line_search_steps: 40,
         element_bound,
+        shift_warm_start: true,
         ..NewtonOptions::default()
     };
     let result = solve(&mut sys, &mut u, &opts, &mut LinearSolver::new());

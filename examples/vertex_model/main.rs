@@ -86,6 +86,7 @@ const SHIFT_GROWTH: f64 = 4.0;
 fn options(args: &Args, max_iterations: usize) -> NewtonOptions {
     NewtonOptions {
         element_bound: args.element_bound,
+        shift_warm_start: true,
         shift_growth: args.shift_growth,
         globalisation: args.globalisation,
         rel_tol: 0.0,

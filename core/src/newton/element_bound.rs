@@ -133,7 +133,7 @@ impl Newton {
                 damped,
                 &self.r,
                 test,
-                self.last_shift(),
+                self.last_shift(options),
                 options.shift_growth,
             )
             .map_err(|e| linear_err(e, &self.report))?;

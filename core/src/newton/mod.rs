@@ -112,8 +112,15 @@ pub struct NewtonOptions {
     pub nonmonotone_window: usize,
     /// The element-wise step bound of the `energy` globalisation (`element_bound`): where
     /// the full step fails because a few elements leave their quadratic models, damp their
-    /// unknowns and solve again rather than shortening every unknown's step.
+    /// unknowns and solve again rather than shortening every unknown's step. Off by default:
+    /// on the wound model it reaches other (equally converged) equilibria after some
+    /// remodelling steps than the plain line search, which changes A(t) of those runs
+    /// (docs/PERFORMANCE.md); the vertex-model example turns it on.
     pub element_bound: bool,
+    /// Start the shift scan at a quarter of the last iteration's shift instead of τ₀
+    /// (fewer factorisations per indefinite iteration). Off by default for the same reason
+    /// as `element_bound`.
+    pub shift_warm_start: bool,
     /// Factor between successive shifts τ of the `energy` globalisation's scan for a
     /// positive definite K + τD (Nocedal & Wright's Algorithm 3.3 uses 2, the default).
     /// Measured on the tyssue sheets (95 / 396 / 1589 cells; docs/PERFORMANCE.md): 2 took
@@ -138,7 +145,8 @@ impl Default for NewtonOptions {
             armijo: 1e-4,
             nonmonotone_steps: 1,
             nonmonotone_window: 1,
-            element_bound: true,
+            element_bound: false,
+            shift_warm_start: false,
             shift_growth: 2.0,
             globalisation: Globalisation::Energy,
         }
@@ -315,9 +323,13 @@ impl Newton {
         self.report.history.len()
     }
 
-    /// The shift of the last iteration's direction (0 before the first).
-    fn last_shift(&self) -> f64 {
-        self.report.history.last().map_or(0.0, |h| h.shift)
+    /// Where the shift scan starts from: the shift of the last iteration's direction (0
+    /// before the first, or when `shift_warm_start` is off).
+    fn last_shift(&self, options: &NewtonOptions) -> f64 {
+        match self.report.history.last() {
+            Some(h) if options.shift_warm_start => h.shift,
+            _ => 0.0,
+        }
     }
 
     /// The reference energy of the Armijo test: the largest of the last
@@ -364,7 +376,7 @@ impl Newton {
                 })
             }
         };
-        let hint = self.last_shift();
+        let hint = self.last_shift(options);
         let report = &mut self.report;
         let res = norm_inf(&self.r);
         if !self.evaluated {
