@@ -5,7 +5,7 @@
 #[path = "common/protocol.rs"]
 mod common;
 
-use common::{config, simulate};
+use common::{config, simulate, worst_difference};
 use epimech::config::Config;
 use epimech::linsolve::LinearSolver;
 use epimech::model::{LoopKind, OuterBoundary, SupportKey};
@@ -94,17 +94,6 @@ fn the_far_field_replaces_the_clamp_in_equilibrium() {
         worst <= 1e-9 * reaction,
         "attaching moved the equilibrium: {worst}"
     );
-}
-
-/// max |A/A(t_ab)| difference between two runs at the times of the first.
-fn worst_difference(a: &[StepRecord], b: &[StepRecord]) -> f64 {
-    let at = |rows: &[StepRecord], t: f64| {
-        let k = rows.partition_point(|r| r.time_s < t - 1e-9);
-        rows.get(k).map_or(f64::NAN, |r| r.wound_area_rel)
-    };
-    a.iter()
-        .map(|r| (r.wound_area_rel - at(b, r.time_s)).abs())
-        .fold(0.0, f64::max)
 }
 
 fn patch_run(outer: OuterBoundary, rings: usize) -> Vec<StepRecord> {

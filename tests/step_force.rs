@@ -6,7 +6,7 @@
 #[path = "common/protocol.rs"]
 mod common;
 
-use common::{config, simulate};
+use common::{config, simulate, worst_difference};
 use epimech::model::StepForce;
 use epimech::output::StepRecord;
 
@@ -20,19 +20,6 @@ fn course(force: StepForce, dt: f64) -> Vec<StepRecord> {
     let (s, rows) = simulate(&c);
     assert!(s.completed, "{}", s.stop_reason);
     rows
-}
-
-/// max |ΔA/A(t_ab)| between the coarse run and the fine one, at the coarse run's times.
-fn worst_difference(coarse: &[StepRecord], fine: &[StepRecord]) -> f64 {
-    coarse
-        .iter()
-        .filter_map(|r| {
-            let k = fine.partition_point(|f| f.time_s < r.time_s - 1e-9);
-            fine.get(k)
-                .filter(|f| (f.time_s - r.time_s).abs() < 1e-9)
-                .map(|f| (f.wound_area_rel - r.wound_area_rel).abs())
-        })
-        .fold(0.0, f64::max)
 }
 
 #[test]

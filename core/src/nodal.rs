@@ -6,6 +6,27 @@
 use crate::assembly::Body;
 use crate::elements::{ElementError, LocalEval, Vector2};
 
+/// Calls `visit` with the stencil and the local evaluation of every element of `bodies`
+/// at `x` and step `dt`.
+fn for_each_evaluation(
+    bodies: &[&dyn Body],
+    x: &[Vector2<f64>],
+    dt: f64,
+    mut visit: impl FnMut(&crate::elements::Stencil, &LocalEval),
+) -> Result<(), ElementError> {
+    let (mut pts, mut local) = (Vec::new(), LocalEval::default());
+    for body in bodies {
+        for i in 0..body.len() {
+            let (stencil, element) = (body.stencil(i), body.element(i));
+            stencil.gather(x, &mut pts);
+            local.reset(element.n_points());
+            element.evaluate(&pts, dt, &mut local)?;
+            visit(stencil, &local);
+        }
+    }
+    Ok(())
+}
+
 /// ∂W/∂x at every node of `x` over all `bodies` at step `dt`; at a fixed node it is minus
 /// the force the constraint exerts.
 pub fn nodal_gradient(
@@ -14,19 +35,13 @@ pub fn nodal_gradient(
     dt: f64,
 ) -> Result<Vec<Vector2<f64>>, ElementError> {
     let mut out = vec![Vector2::zeros(); x.len()];
-    let (mut pts, mut local, mut grad) = (Vec::new(), LocalEval::default(), Vec::new());
-    for body in bodies {
-        for i in 0..body.len() {
-            let (stencil, element) = (body.stencil(i), body.element(i));
-            stencil.gather(x, &mut pts);
-            local.reset(element.n_points());
-            element.evaluate(&pts, dt, &mut local)?;
-            stencil.scatter_gradient(&local, &mut grad);
-            for (a, &node) in stencil.nodes().iter().enumerate() {
-                out[node] += Vector2::new(grad[2 * a], grad[2 * a + 1]);
-            }
+    let mut grad = Vec::new();
+    for_each_evaluation(bodies, x, dt, |stencil, local| {
+        stencil.scatter_gradient(local, &mut grad);
+        for (a, &node) in stencil.nodes().iter().enumerate() {
+            out[node] += Vector2::new(grad[2 * a], grad[2 * a + 1]);
         }
-    }
+    })?;
     Ok(out)
 }
 
@@ -39,22 +54,15 @@ pub fn second_variation(
     u: &[Vector2<f64>],
 ) -> Result<f64, ElementError> {
     let mut total = 0.0;
-    let (mut pts, mut local) = (Vec::new(), LocalEval::default());
     let (mut grad, mut hess, mut du) = (Vec::new(), Vec::new(), Vec::new());
-    for body in bodies {
-        for i in 0..body.len() {
-            let (stencil, element) = (body.stencil(i), body.element(i));
-            stencil.gather(x, &mut pts);
-            local.reset(element.n_points());
-            element.evaluate(&pts, dt, &mut local)?;
-            stencil.scatter(&local, &mut grad, &mut hess);
-            du.clear();
-            du.extend(stencil.nodes().iter().flat_map(|&n| [u[n].x, u[n].y]));
-            let m = du.len();
-            for r in 0..m {
-                total += du[r] * (0..m).map(|c| hess[r * m + c] * du[c]).sum::<f64>();
-            }
+    for_each_evaluation(bodies, x, dt, |stencil, local| {
+        stencil.scatter(local, &mut grad, &mut hess);
+        du.clear();
+        du.extend(stencil.nodes().iter().flat_map(|&n| [u[n].x, u[n].y]));
+        let m = du.len();
+        for r in 0..m {
+            total += du[r] * (0..m).map(|c| hess[r * m + c] * du[c]).sum::<f64>();
         }
-    }
+    })?;
     Ok(total)
 }

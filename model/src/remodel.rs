@@ -199,26 +199,34 @@ impl Tissue {
                 self.close_wound(li)?;
                 report.closed = true;
                 self.apply_change(&mut report, 1)?;
-            } else if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
-                self.sync_state();
-                self.intercalate(li, k)?;
-                report.intercalations += 1;
-                self.apply_change(&mut report, 1)?;
+            } else {
+                self.intercalate_one(li, threshold, &mut report)?;
             }
         }
         // Eq (3) holds on every free edge: on a free outer boundary too. A clamped or
         // far-field edge is held node by node, so its cells stay where they are.
         if self.params.outer == super::OuterBoundary::Free {
             if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Outer) {
-                if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
-                    self.sync_state();
-                    self.intercalate(li, k)?;
-                    report.intercalations += 1;
-                    self.apply_change(&mut report, 1)?;
-                }
+                self.intercalate_one(li, threshold, &mut report)?;
             }
         }
         Ok(report)
+    }
+
+    /// Eq (3) on loop `li`: the best candidate below `threshold`, if any, leaves it.
+    fn intercalate_one(
+        &mut self,
+        li: usize,
+        threshold: f64,
+        report: &mut RemodelReport,
+    ) -> Result<(), ModelError> {
+        if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
+            self.sync_state();
+            self.intercalate(li, k)?;
+            report.intercalations += 1;
+            self.apply_change(report, 1)?;
+        }
+        Ok(())
     }
 
     fn apply_change(&mut self, report: &mut RemodelReport, n: usize) -> Result<(), ModelError> {

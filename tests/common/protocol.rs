@@ -40,3 +40,16 @@ pub fn simulate(c: &Config) -> (Summary, Vec<StepRecord>) {
         .collect();
     (s, post)
 }
+
+/// max |ΔA/A(t_ab)| between two runs, over the times of `a` that `b` has too.
+#[allow(dead_code)]
+pub fn worst_difference(a: &[StepRecord], b: &[StepRecord]) -> f64 {
+    a.iter()
+        .filter_map(|r| {
+            let k = b.partition_point(|f| f.time_s < r.time_s - 1e-9);
+            b.get(k)
+                .filter(|f| (f.time_s - r.time_s).abs() < 1e-9)
+                .map(|f| (f.wound_area_rel - r.wound_area_rel).abs())
+        })
+        .fold(0.0, f64::max)
+}
