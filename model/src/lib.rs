@@ -11,7 +11,7 @@
 //! the equilibrium-preserving mapping ([`epm`]).
 
 // The framework this model is built on, under the paths the model's modules use.
-use epimech_core::{assembly, dofs, linsolve, newton, nodal, problem};
+use epimech_core::{assembly, dofs, linsolve, newton, nodal, problem, stepping};
 pub use epimech_core::{elements, materials};
 
 pub mod mesh;

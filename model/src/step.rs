@@ -7,8 +7,9 @@ use crate::assembly::Body;
 use crate::elements::{polygon_area, Vector2};
 use crate::linsolve::LinearSolver;
 use crate::mesh::Triangulation;
-use crate::newton::{self, NewtonOptions};
+use crate::newton::{NewtonOptions, SystemError};
 use crate::problem::ElementSystem;
+use crate::stepping::{self, Evolving, StepError, StepOptions};
 use std::collections::BTreeMap;
 
 fn keyed_rest<K: Ord + Copy>(
@@ -21,16 +22,39 @@ fn keyed_rest<K: Ord + Copy>(
         .collect()
 }
 
-/// What one (possibly subdivided) time step took.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct StepReport {
-    pub newton_iterations: usize,
-    /// ‖R‖∞ at the end of the last sub-step.
-    pub residual: f64,
-    /// Number of sub-steps the step was split into (1 when no cut was needed).
-    pub substeps: usize,
-    /// Deepest halving of Δt that was needed.
-    pub cuts: usize,
+pub use crate::stepping::StepReport;
+
+impl Evolving for Tissue {
+    type Step<'a> = ElementSystem<'a>;
+    type Remesh = super::RemodelReport;
+
+    fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
+        let x = self.built.x.clone();
+        let (assembler, bodies) = self.built.split();
+        let system = ElementSystem::new(assembler, bodies.to_vec(), x, dt);
+        let u = system.unknowns();
+        Ok((system, u))
+    }
+
+    fn accept(&mut self, u: &[f64], _dt: f64) -> Result<(), String> {
+        let saved = self.built.x.clone();
+        self.built.assembler.dofs().scatter(u, &mut self.built.x);
+        match self.inversion() {
+            Some(reason) => {
+                self.built.x = saved;
+                Err(reason)
+            }
+            None => Ok(()),
+        }
+    }
+
+    fn commit(&mut self, dt: f64) -> Result<(), SystemError> {
+        Ok(Tissue::commit(self, dt)?)
+    }
+
+    fn remesh(&mut self, _time: f64) -> Result<super::RemodelReport, SystemError> {
+        Ok(self.remodel()?)
+    }
 }
 
 impl Tissue {
@@ -134,23 +158,6 @@ impl Tissue {
         }
     }
 
-    fn try_step(
-        &mut self,
-        dt: f64,
-        options: &NewtonOptions,
-        linear: &mut LinearSolver,
-    ) -> Result<newton::NewtonReport, newton::NewtonError> {
-        let x = self.built.x.clone();
-        let (assembler, bodies) = self.built.split();
-        let mut sys = ElementSystem::new(assembler, &bodies, x, dt);
-        let mut u = sys.unknowns();
-        let report = newton::solve(&mut sys, &mut u, options, linear)?;
-        sys.assembler.dofs().scatter(&u, &mut sys.positions);
-        let x = sys.positions;
-        self.built.x = x;
-        Ok(report)
-    }
-
     fn commit(&mut self, dt: f64) -> Result<(), ModelError> {
         let b = &mut self.built;
         b.nodal.commit(&b.x, dt)?;
@@ -163,7 +170,7 @@ impl Tissue {
 
     /// Advances by `dt`: solve equilibrium (Eq 5), then commit the rest lengths. A failed
     /// solve restores the positions and is retried as two half steps, at most `max_cuts`
-    /// halvings deep.
+    /// halvings deep (the core's [`stepping::step`]).
     pub fn step(
         &mut self,
         time: f64,
@@ -172,78 +179,49 @@ impl Tissue {
         linear: &mut LinearSolver,
         max_cuts: usize,
     ) -> Result<StepReport, ModelError> {
-        self.step_rec(time, dt, options, linear, max_cuts, 0)
+        let options = StepOptions {
+            newton: options.clone(),
+            max_cuts,
+        };
+        stepping::step(self, time, dt, &options, linear).map_err(|e| match e {
+            StepError::Failed {
+                time,
+                dt,
+                cuts,
+                reason,
+            } => ModelError::Step {
+                time,
+                dt,
+                cuts,
+                reason,
+            },
+            // A commit error is the model's own (`Tissue::commit`), passed through as it
+            // was raised.
+            StepError::Commit { source, .. } => match source.downcast::<ModelError>() {
+                Ok(e) => *e,
+                Err(e) => ModelError::Geometry(e.to_string()),
+            },
+            e => ModelError::Geometry(e.to_string()),
+        })
     }
 
-    fn step_rec(
-        &mut self,
-        time: f64,
-        dt: f64,
-        options: &NewtonOptions,
-        linear: &mut LinearSolver,
-        max_cuts: usize,
-        depth: usize,
-    ) -> Result<StepReport, ModelError> {
-        let saved = self.built.x.clone();
-        // A converged step that turns a cell-centre triangle inside out is as unusable as a
-        // diverged one: the triangulation would no longer describe the tissue.
-        let attempt = self
-            .try_step(dt, options, linear)
-            .map_err(|e| e.to_string())
-            .and_then(|r| match self.inverted_triangle() {
-                Some(t) => Err(format!(
-                    "cell-centre triangle {:?} turned inside out{}",
-                    self.mesh.triangles()[t],
-                    if self.wound_loop().is_some_and(|l| self.mesh.triangles()[t]
-                        .iter()
-                        .all(|n| l.nodes.contains(n)))
-                    {
-                        " (all three of its cells are on the wound edge)"
-                    } else {
-                        ""
-                    }
-                )),
-                None => Ok(r),
-            });
-        match attempt {
-            Ok(r) => {
-                self.commit(dt)?;
-                Ok(StepReport {
-                    newton_iterations: r.iterations(),
-                    residual: r.final_residual,
-                    substeps: 1,
-                    cuts: depth,
-                })
+    /// Why the positions `x` are refused although they solve the step: a converged step
+    /// that turns a cell-centre triangle inside out is as unusable as a diverged one, the
+    /// triangulation would no longer describe the tissue.
+    fn inversion(&self) -> Option<String> {
+        let t = self.inverted_triangle()?;
+        let tri = self.mesh.triangles()[t];
+        let on_wound_edge = self
+            .wound_loop()
+            .is_some_and(|l| tri.iter().all(|n| l.nodes.contains(n)));
+        Some(format!(
+            "cell-centre triangle {tri:?} turned inside out{}",
+            if on_wound_edge {
+                " (all three of its cells are on the wound edge)"
+            } else {
+                ""
             }
-            Err(e) => {
-                self.built.x = saved;
-                // Halving Δt = 0 (the instantaneous response after ablation) gives the same
-                // problem again: report it at once instead of as "failed after 5 cuts".
-                if depth >= max_cuts || dt == 0.0 {
-                    return Err(ModelError::Step {
-                        time,
-                        dt,
-                        cuts: depth,
-                        reason: e,
-                    });
-                }
-                let a = self.step_rec(time, dt / 2.0, options, linear, max_cuts, depth + 1)?;
-                let b = self.step_rec(
-                    time + dt / 2.0,
-                    dt / 2.0,
-                    options,
-                    linear,
-                    max_cuts,
-                    depth + 1,
-                )?;
-                Ok(StepReport {
-                    newton_iterations: a.newton_iterations + b.newton_iterations,
-                    residual: b.residual,
-                    substeps: a.substeps + b.substeps,
-                    cuts: a.cuts.max(b.cuts),
-                })
-            }
-        }
+        ))
     }
 
     /// The first cell-centre triangle with non-positive area at the current positions.
