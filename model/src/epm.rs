@@ -10,9 +10,10 @@
 //! the law's reach leaves the bar stress-free and is counted.
 
 use super::build::Built;
-use super::law::BarLaw;
 use super::ModelError;
-use crate::elements::{Bar, Element, LocalEval};
+use crate::assembly::Group;
+use crate::dofs::DofMap;
+use crate::elements::{Bar, Element, LocalEval, Stencil, Vector2};
 use crate::materials::Material;
 use nalgebra::{DMatrix, DVector};
 use std::collections::BTreeMap;
@@ -33,14 +34,77 @@ fn norm2(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
-/// Equation-space gradient of the length of bar `bar` whose stencil is `stencil`.
-fn length_gradient(
-    built: &Built,
-    bar: &Bar<BarLaw>,
-    stencil: &crate::elements::Stencil,
+/// One new bar as the mapping sees it: its length, the tensions its law gives for it, and
+/// the equation-space gradient of its length.
+pub struct Column {
+    pub length: f64,
+    /// t̂: the tension of the law's steady state at this length (0 if it has none).
+    pub homeostatic: f64,
+    /// The most compressive tension the mapping may give, just inside the law's reach.
+    pub min_force: f64,
+    /// (equation, ∂l/∂u) over the bar's free components.
+    pub gradient: Vec<(usize, f64)>,
+}
+
+/// The new bars of one group of bars with law `M`: the mapping reads them through the
+/// `Material` methods `homeostatic_force`, `min_force` and `state_for_force` alone, so
+/// any bar group (any law) can be mapped.
+pub struct NewBars<'a, M: Material> {
+    pub group: &'a mut Group<Bar<M>>,
+    /// Indices of the new bars in `group`.
+    pub new: &'a [usize],
+}
+
+/// What the mapping needs of a group with new bars, whatever its law.
+pub trait MappedBars {
+    /// The columns of the new bars, in the order of their indices.
+    fn columns(&self, x: &[Vector2<f64>], dofs: &DofMap) -> Vec<Column>;
+    /// Gives each new bar the state that carries `tensions[j]` at its length
+    /// `columns[j].length`; returns how many tensions were out of the law's reach (those
+    /// bars keep their state).
+    fn set_tensions(&mut self, columns: &[Column], tensions: &[f64]) -> usize;
+}
+
+impl<M: Material> MappedBars for NewBars<'_, M> {
+    fn columns(&self, x: &[Vector2<f64>], dofs: &DofMap) -> Vec<Column> {
+        self.new
+            .iter()
+            .map(|&i| {
+                let (bar, stencil) = (&self.group.elements[i], &self.group.stencils[i]);
+                let pts = self.group.points(i, x);
+                let length = (pts[1] - pts[0]).norm();
+                Column {
+                    length,
+                    homeostatic: bar.material.homeostatic_force(length).unwrap_or(0.0),
+                    min_force: (1.0 - 1e-9) * bar.material.min_force(length),
+                    gradient: length_gradient(x, dofs, bar, stencil),
+                }
+            })
+            .collect()
+    }
+
+    fn set_tensions(&mut self, columns: &[Column], tensions: &[f64]) -> usize {
+        let mut unreachable = 0;
+        for ((&i, c), &t) in self.new.iter().zip(columns).zip(tensions) {
+            let bar = &mut self.group.elements[i];
+            match bar.material.state_for_force(c.length, t) {
+                Some(s) => bar.state = s,
+                None => unreachable += 1,
+            }
+        }
+        unreachable
+    }
+}
+
+/// Equation-space gradient of the length of a two-point bar with stencil `stencil`.
+fn length_gradient<M: Material>(
+    x: &[Vector2<f64>],
+    dofs: &DofMap,
+    bar: &Bar<M>,
+    stencil: &Stencil,
 ) -> Vec<(usize, f64)> {
     let mut pts = Vec::new();
-    stencil.gather(&built.x, &mut pts);
+    stencil.gather(x, &mut pts);
     let d = pts[1] - pts[0];
     let n = d / d.norm();
     let mut local = LocalEval::default();
@@ -49,7 +113,6 @@ fn length_gradient(
     let (mut g, mut h) = (Vec::new(), Vec::new());
     local.hessian.fill(0.0);
     stencil.scatter(&local, &mut g, &mut h);
-    let dofs = built.assembler.dofs();
     stencil
         .nodes()
         .iter()
@@ -68,48 +131,46 @@ pub(crate) fn residual(built: &mut Built) -> Result<Vec<f64>, ModelError> {
     Ok(r)
 }
 
-/// Sets the rest lengths of `built.new_nodal` and `built.new_vertex`.
-pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
-    let r0 = residual(built)?;
-    let mut report = EpmReport {
-        bars: built.new_nodal.len() + built.new_vertex.len(),
-        residual_stress_free: norm2(&r0),
-        residual_mapped: norm2(&r0),
-        unreachable: 0,
+/// Maps the new bars of every group in `groups`, at positions `x` with residual `r0`
+/// (stress-free new bars): the tensions minimising ‖R₀ + G t‖² + μ‖t − t̂‖² with
+/// t ≥ t_min, each set through its law. Returns (new bars, unreachable tensions).
+pub fn map_groups(
+    groups: &mut [&mut dyn MappedBars],
+    x: &[Vector2<f64>],
+    dofs: &DofMap,
+    r0: &[f64],
+) -> Result<(usize, usize), ModelError> {
+    let columns: Vec<Vec<Column>> = groups.iter().map(|g| g.columns(x, dofs)).collect();
+    let all: Vec<&Column> = columns.iter().flatten().collect();
+    let Some(t) = tensions(&all, r0)? else {
+        return Ok((all.len(), 0));
     };
-    if report.bars == 0 {
-        return Ok(report);
+    let mut unreachable = 0;
+    let mut first = 0;
+    for (g, cols) in groups.iter_mut().zip(&columns) {
+        unreachable += g.set_tensions(cols, &t.as_slice()[first..first + cols.len()]);
+        first += cols.len();
     }
-    // (group, index) of each new bar, with its length gradient and homeostatic tension.
-    let mut cols = Vec::new();
-    for (group, list) in [(0usize, &built.new_nodal), (1, &built.new_vertex)] {
-        for &i in list.iter() {
-            let g = if group == 0 {
-                &built.nodal
-            } else {
-                &built.vertex
-            };
-            let (bar, st) = (&g.elements[i], &g.stencils[i]);
-            let pts = g.points(i, &built.x);
-            let l = (pts[1] - pts[0]).norm();
-            let t_hat = bar.material.homeostatic_force(l).unwrap_or(0.0);
-            cols.push((group, i, l, t_hat, length_gradient(built, bar, st)));
-        }
-    }
+    Ok((all.len(), unreachable))
+}
+
+/// The least-squares tensions of the columns (module documentation), or `None` when the
+/// new bars touch no free component.
+fn tensions(cols: &[&Column], r0: &[f64]) -> Result<Option<DVector<f64>>, ModelError> {
     let mut rows: BTreeMap<usize, usize> = BTreeMap::new();
-    for c in &cols {
-        for &(e, _) in &c.4 {
+    for c in cols {
+        for &(e, _) in &c.gradient {
             let n = rows.len();
             rows.entry(e).or_insert(n);
         }
     }
     let (m, n) = (rows.len(), cols.len());
     if m == 0 {
-        return Ok(report);
+        return Ok(None);
     }
     let mut g = DMatrix::<f64>::zeros(m, n);
     for (j, c) in cols.iter().enumerate() {
-        for &(e, v) in &c.4 {
+        for &(e, v) in &c.gradient {
             g[(rows[&e], j)] += v;
         }
     }
@@ -117,23 +178,24 @@ pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
     for (&e, &row) in &rows {
         r_local[row] = r0[e];
     }
-    let t_hat = DVector::from_iterator(n, cols.iter().map(|c| c.3));
+    let t_hat = DVector::from_iterator(n, cols.iter().map(|c| c.homeostatic));
     let gtg = g.transpose() * &g;
     let mu = 1e-4 * (gtg.trace() / n as f64).max(f64::MIN_POSITIVE);
     let gtr = g.transpose() * r_local;
-    // Active set for the reachable range t ≥ t_min (the largest compression the law can
-    // carry): solve on the free bars, pin the violating ones just inside their bound.
-    let t_min: Vec<f64> = cols
-        .iter()
-        .map(|c| {
-            let group = if c.0 == 0 {
-                &built.nodal
-            } else {
-                &built.vertex
-            };
-            (1.0 - 1e-9) * group.elements[c.1].material.min_force(c.2)
-        })
-        .collect();
+    let t_min: Vec<f64> = cols.iter().map(|c| c.min_force).collect();
+    active_set(&gtg, &gtr, &t_hat, &t_min, mu).map(Some)
+}
+
+/// Active set for the reachable range t ≥ t_min (the largest compression each law can
+/// carry): solve on the free bars, pin the violating ones just inside their bound.
+fn active_set(
+    gtg: &DMatrix<f64>,
+    gtr: &DVector<f64>,
+    t_hat: &DVector<f64>,
+    t_min: &[f64],
+    mu: f64,
+) -> Result<DVector<f64>, ModelError> {
+    let n = t_min.len();
     let mut pinned = vec![false; n];
     let mut t = DVector::<f64>::zeros(n);
     for _ in 0..=n {
@@ -144,7 +206,7 @@ pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
         if idx.is_empty() {
             break;
         }
-        let fixed = &gtg * &t;
+        let fixed = gtg * &t;
         let k = idx.len();
         let lhs = DMatrix::from_fn(k, k, |a, b| {
             gtg[(idx[a], idx[b])] + if a == b { mu } else { 0.0 }
@@ -167,18 +229,32 @@ pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
             break;
         }
     }
-    for (j, c) in cols.iter().enumerate() {
-        let g = if c.0 == 0 {
-            &mut built.nodal
-        } else {
-            &mut built.vertex
-        };
-        let bar = &mut g.elements[c.1];
-        match bar.material.state_for_force(c.2, t[j]) {
-            Some(s) => bar.state = s,
-            None => report.unreachable += 1,
-        }
+    Ok(t)
+}
+
+/// Sets the states of the tissue's new bars, `built.new_nodal` and `built.new_vertex`.
+pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
+    let r0 = residual(built)?;
+    let mut report = EpmReport {
+        bars: built.new_nodal.len() + built.new_vertex.len(),
+        residual_stress_free: norm2(&r0),
+        residual_mapped: norm2(&r0),
+        unreachable: 0,
+    };
+    if report.bars == 0 {
+        return Ok(report);
     }
+    let mut nodal = NewBars {
+        group: &mut built.nodal,
+        new: &built.new_nodal,
+    };
+    let mut vertex = NewBars {
+        group: &mut built.vertex,
+        new: &built.new_vertex,
+    };
+    let dofs = built.assembler.dofs();
+    let (_, unreachable) = map_groups(&mut [&mut nodal, &mut vertex], &built.x, dofs, &r0)?;
+    report.unreachable = unreachable;
     report.residual_mapped = norm2(&residual(built)?);
     Ok(report)
 }

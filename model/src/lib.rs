@@ -28,7 +28,7 @@ mod remodel;
 mod step;
 
 pub use build::{BarRole, Built, VertexKey};
-pub use epm::EpmReport;
+pub use epm::{map_groups, Column, EpmReport, MappedBars, NewBars};
 pub use far_field::{FarFieldModuli, Modulus, SupportKey};
 pub use geometry::{loops_of, Loop, LoopKind};
 pub use law::{BarEnergy, BarLaw, StepForce};
