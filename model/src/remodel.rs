@@ -6,6 +6,7 @@ use super::geometry::{barycentre, loops_of, reflect, LoopKind};
 use super::{IntercalationVertex, ModelError, Tissue, WoundSite};
 use crate::elements::{polygon_area, Vector2};
 use crate::materials::MaxwellState;
+use crate::mesh::MeshError;
 
 /// Topology changes made between two steps.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -94,26 +95,20 @@ impl Tissue {
         let areas: Vec<f64> = (0..nc)
             .map(|i| polygon_area(&self.built.cells.points(i, &self.built.x)))
             .collect();
-        let mut map = vec![None; nc];
-        let mut k = 0;
-        for i in 0..nc {
-            if !remove[i] {
-                map[i] = Some(k);
-                k += 1;
-            }
-        }
-        let m = |i: usize| map[i];
-        let tris: Vec<[usize; 3]> = self
+        let (mesh, map) = self
             .mesh
-            .triangles()
-            .iter()
-            .filter_map(|t| Some([m(t[0])?, m(t[1])?, m(t[2])?]))
-            .collect();
+            .remove_nodes(&self.centres, &remove)
+            .map_err(|e| match e {
+                MeshError::WoundReachesEdge { .. } => err("reaches the tissue edge".into()),
+                e => err(format!("leaves {e}")),
+            })?;
+        let m = |i: usize| map[i];
         let centres: Vec<Vector2<f64>> = (0..nc)
             .filter(|&i| !remove[i])
             .map(|i| self.centres[i])
             .collect();
-        let new_loops = loops_of(&tris, &centres).map_err(|e| err(format!("leaves {e}")))?;
+        let new_loops =
+            loops_of(mesh.triangles(), &centres).map_err(|e| err(format!("leaves {e}")))?;
         let n_wound = new_loops.iter().filter(|l| l.0 == LoopKind::Wound).count();
         if n_wound != 1 {
             return Err(err(format!(
@@ -150,7 +145,7 @@ impl Tissue {
                 *n = m(*n).expect("outer loop nodes survive");
             }
         }
-        self.mesh = crate::mesh::Triangulation::from_triangles(k, tris, &centres)?;
+        self.mesh = mesh;
         self.centres = centres;
         let inverse: Vec<usize> = (0..nc).filter(|&i| !remove[i]).collect();
         let wound_nodes = new_loops
@@ -348,7 +343,14 @@ impl Tissue {
             .iter()
             .map(|id| self.boundary_positions[id])
             .collect();
-        self.push_triangle(tri)?;
+        let t = self.mesh.close_boundary_node(&self.centres, cell)?;
+        if self.mesh.triangles()[t] != tri {
+            return Err(ModelError::Geometry(format!(
+                "boundary loop and mesh disagree at cell {cell}: the mesh closed it with \
+                 triangle {:?}, the loop expects {tri:?}",
+                self.mesh.triangles()[t]
+            )));
+        }
         let (a, b) = (self.centres[prev], self.centres[next]);
         let p = match self.params.intercalation_vertex {
             IntercalationVertex::Reflection => reflect(barycentre(&self.centres, tri), a, b),
@@ -378,21 +380,13 @@ impl Tissue {
         Ok(())
     }
 
-    fn push_triangle(&mut self, tri: [usize; 3]) -> Result<(), ModelError> {
-        let mut tris = self.mesh.triangles().to_vec();
-        tris.push(tri);
-        self.mesh =
-            crate::mesh::Triangulation::from_triangles(self.centres.len(), tris, &self.centres)?;
-        Ok(())
-    }
-
     /// The last three wound-edge cells meet: the hole becomes a triangle.
     fn close_wound(&mut self, li: usize) -> Result<(), ModelError> {
         let l = self.loops.remove(li);
         for id in l.polygon() {
             self.boundary_positions.remove(&id);
         }
-        // The loop runs with tissue on its left, so the hole triangle is its reverse.
-        self.push_triangle([l.nodes[0], l.nodes[2], l.nodes[1]])
+        self.mesh.close_hole(&self.centres, &l.nodes)?;
+        Ok(())
     }
 }

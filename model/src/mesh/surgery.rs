@@ -128,7 +128,7 @@ impl Triangulation {
     }
 
     /// Boundary intercalation (paper Eq (3), Fig 2): takes `node` out of its boundary
-    /// loop by adding the triangle (prev, next, node), counter-clockwise, where
+    /// loop by adding the triangle (node, prev, next), counter-clockwise, where
     /// `prev → node → next` is the loop walked with the tissue on the left. Afterwards the
     /// loop runs `prev → next` and is one node shorter, and `node` is interior.
     ///
@@ -196,7 +196,7 @@ impl Triangulation {
                 return Err(overlap(format!("edge ({a}, {b}) crosses {prev}–{next}")));
             }
         }
-        Ok(self.append_triangle([prev, next, node]))
+        Ok(self.append_triangle([node, prev, next]))
     }
 
     /// Closes a hole bounded by exactly three nodes with one triangle, returning its
