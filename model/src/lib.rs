@@ -11,7 +11,7 @@
 //! the equilibrium-preserving mapping ([`epm`]).
 
 // The framework this model is built on, under the paths the model's modules use.
-use epimech_core::{assembly, dofs, linsolve, newton, nodal, problem};
+use epimech_core::{assembly, dofs, linsolve, newton, nodal, problem, stepping};
 pub use epimech_core::{elements, materials};
 
 pub mod mesh;
@@ -28,7 +28,7 @@ mod remodel;
 mod step;
 
 pub use build::{BarRole, Built, VertexKey};
-pub use epm::EpmReport;
+pub use epm::{map_groups, Column, EpmReport, MappedBars, NewBars};
 pub use far_field::{FarFieldModuli, Modulus, SupportKey};
 pub use geometry::{loops_of, Loop, LoopKind};
 pub use law::{BarEnergy, BarLaw, StepForce};
