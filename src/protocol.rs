@@ -279,6 +279,20 @@ impl Runner<'_> {
         })
     }
 
+    fn open_wound(&mut self) -> Result<crate::model::StepReport, RunError> {
+        let steps = self.c.protocol.ablation_steps;
+        let r = self
+            .tissue
+            .open_wound(steps, &self.opts, &mut self.linear)?;
+        self.summary.steps += 1;
+        self.summary.newton_iterations += r.newton_iterations;
+        self.summary.max_area_change = self
+            .summary
+            .max_area_change
+            .max(self.tissue.max_area_change());
+        Ok(r)
+    }
+
     fn step(&mut self, time: f64, dt: f64) -> Result<crate::model::StepReport, RunError> {
         let r = self.tissue.step(
             time,
@@ -385,7 +399,7 @@ fn run_phases(r: &mut Runner, obs: &mut dyn Observer, cancel: &AtomicBool) -> Re
             ),
             e => RunError::Model(e),
         })?;
-    let s = r.step(0.0, 0.0)?;
+    let s = r.open_wound()?;
     r.a_ab = r.tissue.wound_area();
     r.summary.wound_area_at_ablation = r.a_ab;
     r.summary.peak_recoil = 1.0;

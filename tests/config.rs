@@ -54,6 +54,7 @@ fn table1() -> Config {
             t_end: 7200.0,
             closure_fraction: 0.05,
             max_dt_cuts: 5,
+            ablation_steps: 1,
             stall_window: 1800.0,
             stall_tolerance: 1e-3,
         },

@@ -227,12 +227,12 @@ fn eq3_does_not_enlarge_the_wound() {
     }
 }
 
-/// The perimeter half of issue 18 item 3. Under the session-3 reading (updated-energy step
-/// force, clamped) the reflection kept it within 2 %; under the step tension and the far
-/// field both placements lengthen the edge by 4.3–4.6 % in one event at α = 4 (side
-/// midpoint: −0.5 % at α = 1), with the area not growing (docs/MODEL.md §5).
+/// The perimeter half of issue 18 item 3: no event lengthens the wound's edge by more than
+/// 2 %. Under the session-4 reading a side folded behind the new boundary edge fell back to
+/// Appendix A's reflected barycentre and lengthened the edge by 4.4 % in one event at α = 4;
+/// mirroring the side's midpoint across that edge instead keeps every event at or below
+/// −0.3 % (docs/MODEL.md §5).
 #[test]
-#[ignore = "fails under the session-4 reading: perimeter +4.4 % in one event at α = 4 (issue 18 item 3)"]
 fn eq3_does_not_lengthen_the_wound_edge() {
     for alpha in [1.0, 4.0] {
         let (_, perimeter) = default_placement_jumps(alpha);

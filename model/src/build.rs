@@ -47,6 +47,9 @@ pub struct Built {
     /// The far field's supports, once attached (`boundary.outer = "far_field"`).
     pub support: Group<MaxwellSupport>,
     pub support_keys: Vec<SupportKey>,
+    /// Constant loads that hold the cut open while ablation is released by continuation;
+    /// empty otherwise.
+    pub cut_loads: Group<MaxwellSupport>,
     pub assembler: Assembler,
     /// Positions of every DOF node: cell centres first, then boundary vertices.
     pub x: Vec<Vector2<f64>>,
@@ -74,6 +77,7 @@ impl Built {
             drag: Group::new(),
             support: Group::new(),
             support_keys: Vec::new(),
+            cut_loads: Group::new(),
             assembler,
             x: Vec::new(),
             new_nodal: Vec::new(),
@@ -83,7 +87,7 @@ impl Built {
 
     /// The assembler and the element groups it assembles, borrowed apart so that a
     /// solve can refill the assembler while it reads the groups.
-    pub fn split(&mut self) -> (&mut Assembler, [&dyn Body; 5]) {
+    pub fn split(&mut self) -> (&mut Assembler, [&dyn Body; 6]) {
         (
             &mut self.assembler,
             [
@@ -92,19 +96,32 @@ impl Built {
                 &self.cells,
                 &self.drag,
                 &self.support,
+                &self.cut_loads,
             ],
         )
     }
 
     /// Every element group, in the order the assembler sees them.
-    pub fn bodies(&self) -> [&dyn Body; 5] {
+    pub fn bodies(&self) -> [&dyn Body; 6] {
         [
             &self.nodal,
             &self.vertex,
             &self.cells,
             &self.drag,
             &self.support,
+            &self.cut_loads,
         ]
+    }
+}
+
+/// The DOF node a support or a load is keyed to.
+fn key_node(key: SupportKey, node_of: &BTreeMap<BoundaryId, usize>) -> Result<usize, String> {
+    match key {
+        SupportKey::Centre(i) => Ok(i),
+        SupportKey::Free(id) => node_of
+            .get(&id)
+            .copied()
+            .ok_or_else(|| format!("a support or load on boundary vertex {id}, which is gone")),
     }
 }
 
@@ -370,19 +387,22 @@ impl Built {
         let mut support = Group::new();
         let mut support_keys = Vec::new();
         for (&key, s) in &t.far_field {
-            let node = match key {
-                SupportKey::Centre(i) => i,
-                SupportKey::Free(id) => *node_of.get(&id).ok_or_else(|| {
-                    geo(format!(
-                        "far-field support on boundary vertex {id}, which is gone"
-                    ))
-                })?,
-            };
+            let node = key_node(key, &node_of).map_err(geo)?;
             support.push(s.clone(), crate::elements::Stencil::direct(&[node]));
             support_keys.push(key);
         }
+        let mut cut_loads = Group::new();
+        for (&key, &g) in &t.cut_loads {
+            let node = key_node(key, &node_of).map_err(geo)?;
+            let mut load = MaxwellSupport::new(Vec::new(), g * t.cut_load_scale)?;
+            load.origin = x[node];
+            cut_loads.push(load, crate::elements::Stencil::direct(&[node]));
+        }
         let dofs = dof_map(t, &node_of, n_nodes).map_err(|e| geo(e.to_string()))?;
-        let assembler = Assembler::new(dofs, &[&nodal, &vertex, &cells, &drag, &support])?;
+        let assembler = Assembler::new(
+            dofs,
+            &[&nodal, &vertex, &cells, &drag, &support, &cut_loads],
+        )?;
         Ok(Self {
             n_cells: nc,
             node_of,
@@ -397,6 +417,7 @@ impl Built {
             drag,
             support,
             support_keys,
+            cut_loads,
             assembler,
             x,
             new_nodal,

@@ -24,6 +24,7 @@ mod far_field;
 mod geometry;
 mod law;
 mod observe;
+mod release;
 mod remodel;
 mod step;
 
@@ -228,6 +229,10 @@ pub struct Tissue {
     pub n_remodel: usize,
     /// The far field's supports by outer node, attached at ablation.
     pub far_field: BTreeMap<SupportKey, crate::elements::MaxwellSupport>,
+    /// While the cut is released by continuation: the force the ablated cells exerted on
+    /// each node, and the fraction of it still applied (`release.rs`).
+    pub cut_loads: BTreeMap<SupportKey, Vector2<f64>>,
+    pub cut_load_scale: f64,
     /// The element groups built from the state above.
     pub built: Built,
 }

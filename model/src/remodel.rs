@@ -355,9 +355,14 @@ impl Tissue {
             IntercalationVertex::SideMidpoint => {
                 let m = arc_length_midpoint(&side);
                 // The new primary must lie beyond the new boundary edge (prev, next), as a
-                // reflection does; a side folded back behind it falls back to one.
+                // reflection does. A side folded back behind that edge is mirrored across
+                // it, the nearest such point to the side it replaces; only a side exactly
+                // on the edge falls back to Appendix A's reflected barycentre.
+                let mirrored = reflect(m, a, b);
                 if orient(b, a, m) > 0.0 {
                     m
+                } else if orient(b, a, mirrored) > 0.0 {
+                    mirrored
                 } else {
                     reflect(barycentre(&self.centres, tri), a, b)
                 }

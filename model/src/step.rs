@@ -59,6 +59,8 @@ impl Tissue {
             wound: None,
             n_remodel: 0,
             far_field: BTreeMap::new(),
+            cut_loads: BTreeMap::new(),
+            cut_load_scale: 0.0,
             built: Built::placeholder(),
         };
         let on_boundary: std::collections::BTreeSet<usize> =
@@ -158,6 +160,7 @@ impl Tissue {
         b.cells.commit(&b.x, dt)?;
         b.drag.commit(&b.x, dt)?;
         b.support.commit(&b.x, dt)?;
+        b.cut_loads.commit(&b.x, dt)?;
         Ok(())
     }
 

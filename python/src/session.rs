@@ -222,7 +222,9 @@ impl Session {
         self.cell_ids = self.surviving_ids(&before);
         // The cells are gone even if the elastic response fails to converge: the session
         // counts as ablated either way, so that its state and `ablated` agree.
-        let response = py.allow_threads(|| self.step_inner(0.0));
+        let steps = self.config.protocol.ablation_steps;
+        let response =
+            py.allow_threads(|| self.tissue.open_wound(steps, &self.opts, &mut self.linear));
         self.a_ab = Some(self.tissue.wound_area());
         response.map_err(model_err)?;
         Ok(n)

@@ -213,6 +213,9 @@ pub struct ProtocolConfig {
     pub closure_fraction: f64,
     /// Halvings of Δt allowed for one failed step before the run stops.
     pub max_dt_cuts: usize,
+    /// Equal parts in which the ablated cells' forces are released for the instantaneous
+    /// response (1 = at once, in one Δt = 0 solve).
+    pub ablation_steps: usize,
     /// The run ends "stalled open" when A/A(t_ab) has moved by less than
     /// `stall_tolerance` over the last `stall_window` seconds of closure with no topology
     /// change (0 = run to t_end) [s].
@@ -233,6 +236,7 @@ impl Default for ProtocolConfig {
             t_end: 7200.0,
             closure_fraction: 0.05,
             max_dt_cuts: 5,
+            ablation_steps: 1,
             stall_window: 1800.0,
             stall_tolerance: 1e-3,
         }

@@ -196,6 +196,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Halvings of Δt allowed for one failed step before the run stops.",
     ),
     (
+        "protocol.ablation_steps",
+        "The instantaneous response to ablation: 1 solves it at once (Δt = 0); N > 1 \
+         releases the ablated cells' forces in N equal parts, each solved at Δt = 0, so \
+         that the tissue follows the equilibrium branch of the intact state \
+         (docs/MODEL.md §7), in [1, 1000].",
+    ),
+    (
         "solver.rel_tol",
         "Residual tolerance relative to the first residual of the step [-], in [0, 1).",
     ),

@@ -23,6 +23,8 @@ pub const MAX_INCREMENT_TOL: f64 = 1e-3;
 pub const MAX_ITERATIONS: usize = 1000;
 pub const MAX_LINE_SEARCH_STEPS: usize = 60;
 pub const MAX_DT_CUTS: usize = 30;
+/// More release steps than this only repeat the same branch at a higher cost.
+pub const MAX_ABLATION_STEPS: usize = 1000;
 /// Most steps a phase may take (the default run takes about 1000 in all): a tiny Δt
 /// typed by mistake would otherwise run for days.
 pub const MAX_STEPS_PER_PHASE: f64 = 1e6;
@@ -362,6 +364,18 @@ impl ProtocolConfig {
             self.t_end - self.recoil_duration,
         )?;
         count_at_most("protocol.max_dt_cuts", self.max_dt_cuts, MAX_DT_CUTS)?;
+        count_at_most(
+            "protocol.ablation_steps",
+            self.ablation_steps,
+            MAX_ABLATION_STEPS,
+        )?;
+        if self.ablation_steps == 0 {
+            return Err(ConfigError::invalid(
+                "protocol.ablation_steps",
+                "0",
+                "must be ≥ 1 (1 releases the cut at once)",
+            ));
+        }
         steps_bounded(
             "protocol.precondition_dt",
             self.precondition_dt,
@@ -490,6 +504,10 @@ impl Config {
             ("tissue.ny", self.tissue.ny as u64),
             ("tissue.max_cells", self.tissue.max_cells as u64),
             ("protocol.max_dt_cuts", self.protocol.max_dt_cuts as u64),
+            (
+                "protocol.ablation_steps",
+                self.protocol.ablation_steps as u64,
+            ),
             ("solver.max_iterations", self.solver.max_iterations as u64),
             (
                 "solver.line_search_steps",

@@ -30,6 +30,7 @@ pub fn fig6_efgh(mut c: Config) -> Config {
 
 /// Runs `c` in memory; returns the summary and the rows after ablation (preconditioning
 /// rows keep their own clock and have no A(t_ab) to be normalised by).
+#[allow(dead_code)]
 pub fn simulate(c: &Config) -> (Summary, Vec<StepRecord>) {
     let mut obs = Collect::default();
     let s = run(c, &mut obs, &AtomicBool::new(false)).expect("run");
