@@ -67,6 +67,10 @@ fn lowest_eigenvalues(t: &Tissue) -> Result<Vec<f64>, String> {
     let bodies = b.bodies();
     let mut asm = epimech::assembly::Assembler::new(dofs, &bodies).map_err(|e| e.to_string())?;
     let n = asm.dofs().n_free();
+    // A dense eigen-decomposition is O(n³): beyond a few thousand unknowns, skip it.
+    if n > 3000 {
+        return Ok(Vec::new());
+    }
     let mut r = vec![0.0; n];
     let (_, k) = asm
         .tangent(&bodies, &b.x, 0.0, &mut r)

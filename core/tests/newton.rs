@@ -8,7 +8,7 @@ use epimech_core::elements::{AreaCell, Bar, LineTension, PerimeterCell, Stencil,
 use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
 use epimech_core::materials::LinearSpring;
 use epimech_core::newton::{
-    solve, Globalisation, Newton, NewtonError, NewtonOptions, Status, System,
+    solve, Globalisation, Newton, NewtonError, NewtonOptions, Status, System, SystemError,
 };
 use epimech_core::problem::ElementSystem;
 use faer::sparse::SparseColMatRef;
@@ -259,4 +259,70 @@ fn globalisation_names_parse_and_unknown_ones_are_refused() {
     }
     let err = "newton".parse::<Globalisation>().unwrap_err();
     assert!(err.contains("newton"), "{err}");
+}
+
+/// W = ½x² + ¼(y² − 1)² from (1, 0): the energy is even in y, so every shifted Newton
+/// direction keeps y = 0, and there the iteration converges to the saddle (0, 0), where
+/// K = diag(1, −1). Before session 5 this ended as `NotAMinimum`; a step along the unstable
+/// mode now carries it to a minimum (0, ±1).
+struct SymmetricSaddle {
+    k: faer::sparse::SparseColMat<usize, f64>,
+}
+
+impl SymmetricSaddle {
+    fn new() -> Self {
+        let entries: Vec<_> = (0..2)
+            .flat_map(|j| (0..2).map(move |i| faer::sparse::Triplet::new(i, j, 0.0)))
+            .collect();
+        Self {
+            k: faer::sparse::SparseColMat::try_new_from_triplets(2, 2, &entries).unwrap(),
+        }
+    }
+}
+
+impl System for SymmetricSaddle {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
+        let (x, y) = (u[0], u[1]);
+        r[0] = x;
+        r[1] = y * (y * y - 1.0);
+        Ok(0.5 * x * x + 0.25 * (y * y - 1.0).powi(2))
+    }
+    fn tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
+        let w = self.residual(u, r)?;
+        // Column-major 2 × 2: (0,0), (1,0), (0,1), (1,1).
+        self.k
+            .val_mut()
+            .copy_from_slice(&[1.0, 0.0, 0.0, 3.0 * u[1] * u[1] - 1.0]);
+        Ok((w, self.k.as_ref()))
+    }
+    fn pattern_id(&self) -> u64 {
+        1
+    }
+}
+
+#[test]
+fn a_symmetric_saddle_is_left_along_its_unstable_mode() {
+    for g in [Globalisation::Energy, Globalisation::TrustRegion] {
+        let mut sys = SymmetricSaddle::new();
+        let mut u = vec![1.0, 0.0];
+        let report = solve(&mut sys, &mut u, &options(g), &mut LinearSolver::new());
+        match &report {
+            Ok(r) => println!("{g:?}: {u:?} after {} iterations", r.iterations()),
+            Err(e) => println!("{g:?}: {e}"),
+        }
+        let report = report.unwrap();
+        assert!(report.converged);
+        assert!(
+            u[0].abs() < 1e-8 && (u[1].abs() - 1.0).abs() < 1e-8,
+            "{g:?}: {u:?}"
+        );
+        assert!(report.energy < 1e-15);
+    }
 }

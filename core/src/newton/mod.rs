@@ -7,6 +7,7 @@
 //! and a trust region realised by a shift of the tangent ([`Globalisation::TrustRegion`]),
 //! in `trust_region`.
 
+mod curvature;
 mod element_bound;
 mod line_search;
 mod trust_region;
@@ -395,7 +396,22 @@ impl Newton {
                 .last()
                 .is_some_and(|h| h.factorization == Factorization::ShiftedCholesky);
             if shifted {
-                check_minimum(linear, pattern, k, &self.r, iteration, report)?;
+                match check_minimum(linear, pattern, k, &self.r, iteration, report) {
+                    // R = 0 on a saddle: leave it along the unstable mode and go on.
+                    Err(NewtonError::NotAMinimum { .. }) if step && on_energy => {
+                        if let Some(it) =
+                            self.negative_curvature_step(system, u, options, linear)?
+                        {
+                            self.report.converged = false;
+                            self.report.history.push(it);
+                            return Ok(Some(Test { on_energy, tol }));
+                        }
+                        return Err(NewtonError::NotAMinimum {
+                            report: self.report.clone(),
+                        });
+                    }
+                    other => other?,
+                }
             }
             return Ok(None);
         }
@@ -407,36 +423,48 @@ impl Newton {
             && on_energy
             && options.element_bound
             && has_parts;
-        let it = if (options.globalisation == Globalisation::TrustRegion && on_energy) || bounded {
-            // The trust region solves with K several times between evaluations of R.
-            let symbolic = k.symbolic().to_owned().map_err(|e| NewtonError::Linear {
-                iteration,
-                source: LinearError::Symbolic(format!("{e:?}")),
-                report: report.clone(),
-            })?;
-            let values = k.val().to_vec();
-            let k = SparseColMatRef::new(symbolic.as_ref(), &values);
-            if bounded {
-                self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)?
+        let attempt =
+            if (options.globalisation == Globalisation::TrustRegion && on_energy) || bounded {
+                // The trust region solves with K several times between evaluations of R.
+                let symbolic = k.symbolic().to_owned().map_err(|e| NewtonError::Linear {
+                    iteration,
+                    source: LinearError::Symbolic(format!("{e:?}")),
+                    report: report.clone(),
+                })?;
+                let values = k.val().to_vec();
+                let k = SparseColMatRef::new(symbolic.as_ref(), &values);
+                if bounded {
+                    self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)
+                } else {
+                    self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
+                }
             } else {
-                self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)?
+                let dir = line_search::direction(
+                    linear,
+                    pattern,
+                    k,
+                    &self.r,
+                    &test,
+                    hint,
+                    options.shift_growth,
+                )
+                .map_err(|source| NewtonError::Linear {
+                    iteration,
+                    source,
+                    report: report.clone(),
+                })?;
+                self.line_search_step(system, u, dir, options, &test)
+            };
+        let it = match attempt {
+            // No step lowers W measurably along shifted directions: a saddle is near, and
+            // the way off it is its unstable mode (curvature.rs).
+            Err(e @ NewtonError::LineSearch { .. }) if on_energy => {
+                match self.negative_curvature_step(system, u, options, linear)? {
+                    Some(it) => it,
+                    None => return Err(e),
+                }
             }
-        } else {
-            let dir = line_search::direction(
-                linear,
-                pattern,
-                k,
-                &self.r,
-                &test,
-                hint,
-                options.shift_growth,
-            )
-            .map_err(|source| NewtonError::Linear {
-                iteration,
-                source,
-                report: report.clone(),
-            })?;
-            self.line_search_step(system, u, dir, options, &test)?
+            other => other?,
         };
         self.report.history.push(it);
         Ok(Some(test))
