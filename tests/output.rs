@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use epimech::data::{DataError, Series};
 use epimech::output::{
     contour_map, draw_tissue, plot_lines, plot_with_residual_labelled, read_timeseries, write_pvd,
-    write_vtu, LineSeries, OutputError, SeriesStyle, StepRecord, TimeSeriesWriter, VtkSeries,
+    write_vtu, LineSeries, MapCell, OutputError, SeriesStyle, StepRecord, TimeSeriesWriter,
+    VtkSeries,
 };
 
 #[path = "output/fixture.rs"]
@@ -544,18 +545,23 @@ fn line_and_residual_plots_are_drawn() {
 }
 
 #[test]
-fn contour_map_is_drawn_with_missing_values() {
+fn contour_map_tells_open_stopped_and_missing_runs_apart() {
     let xs: Vec<f64> = (0..8).map(|i| 0.2 + 0.25 * i as f64).collect();
     let ys: Vec<f64> = (0..6).map(|j| 0.5 + 0.3 * j as f64).collect();
-    let values: Vec<Vec<Option<f64>>> = xs
+    let values: Vec<Vec<MapCell>> = xs
         .iter()
-        .map(|&x| {
+        .enumerate()
+        .map(|(i, &x)| {
             ys.iter()
-                .map(|&y| (x * y > 0.3).then(|| 30.0 / (x * y)))
+                .enumerate()
+                .map(|(j, &y)| match (i + j) % 7 {
+                    0 => MapCell::Stopped,
+                    _ if x * y <= 0.3 => MapCell::NotClosed,
+                    _ => MapCell::Value(30.0 / (x * y)),
+                })
                 .collect()
         })
         .collect();
-    assert!(values.iter().flatten().any(Option::is_none));
     let base = pictures().join("contour");
     contour_map(
         &base,
@@ -570,9 +576,13 @@ fn contour_map_is_drawn_with_missing_values() {
     .unwrap();
     assert_pictures(&base);
     let svg = std::fs::read_to_string(pictures().join("contour.svg")).unwrap();
-    assert!(svg.contains("did not close"));
+    // Each kind present has its legend entry, and only those: no run is missing here.
+    assert!(svg.contains("did not close") && svg.contains("numerical stop"));
+    assert!(!svg.contains("not run"));
+    // The stop's fill is its own colour, distinct from the white of "did not close".
+    assert!(svg.contains("#464646"), "no dark-grey stop cell");
 
-    let transposed: Vec<Vec<Option<f64>>> = (0..ys.len())
+    let transposed: Vec<Vec<MapCell>> = (0..ys.len())
         .map(|j| values.iter().map(|c| c[j]).collect())
         .collect();
     let err = contour_map(

@@ -18,7 +18,7 @@ pub mod vtk;
 pub use movie::{write_movie, MovieRecorder};
 pub use picture::{
     contour_map, draw_tissue, draw_tissue_scaled, plot_lines, plot_with_residual,
-    plot_with_residual_labelled, LineSeries, SeriesStyle, TensionScale,
+    plot_with_residual_labelled, LineSeries, MapCell, SeriesStyle, TensionScale,
 };
 pub use series::{read_timeseries, StepRecord, TimeSeriesWriter, TIMESERIES_HEADER};
 pub use snapshot::{BarKind, BarSample, Snapshot};

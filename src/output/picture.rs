@@ -19,7 +19,7 @@ mod contour;
 mod lines;
 mod tissue;
 
-pub use contour::contour_map;
+pub use contour::{contour_map, MapCell};
 pub use lines::{
     plot_lines, plot_with_residual, plot_with_residual_labelled, LineSeries, SeriesStyle,
 };

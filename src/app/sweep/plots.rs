@@ -2,7 +2,7 @@
 //! (Figs 7–10, 12).
 
 use super::table::{value_number, value_text, Status, SweepRow};
-use crate::output::{contour_map, plot_lines, read_timeseries, LineSeries, SeriesStyle};
+use crate::output::{contour_map, plot_lines, read_timeseries, LineSeries, MapCell, SeriesStyle};
 use std::path::Path;
 
 /// The paper's symbol for a key, for axis labels and legends.
@@ -70,10 +70,10 @@ fn maps(out: &Path, kx: &str, ky: &str, rows: &[SweepRow]) -> Result<(), String>
     let ys = axis(&coords.iter().map(|c| c.1).collect::<Vec<_>>()).ok_or("non-finite y")?;
     let pos = |v: f64, grid: &[f64]| grid.iter().position(|g| *g == v);
     let grid = |value: &dyn Fn(&SweepRow) -> Option<f64>| {
-        let mut g = vec![vec![None; ys.len()]; xs.len()];
+        let mut g = vec![vec![MapCell::Missing; ys.len()]; xs.len()];
         for (r, &(x, y)) in rows.iter().zip(&coords) {
             if let (Some(i), Some(j)) = (pos(x, &xs), pos(y, &ys)) {
-                g[i][j] = value(r);
+                g[i][j] = r.map_cell(value(r));
             }
         }
         g

@@ -158,6 +158,16 @@ impl SweepRow {
         }
     }
 
+    /// How a map shows this run, given its value (None for a completed run without one).
+    pub fn map_cell(&self, value: Option<f64>) -> crate::output::MapCell {
+        use crate::output::MapCell;
+        match (&self.status, &self.result) {
+            (Status::Ok, Some(_)) => value.map_or(MapCell::NotClosed, MapCell::Value),
+            (_, Some(r)) if !r.completed && !r.interrupted() => MapCell::Stopped,
+            _ => MapCell::Missing,
+        }
+    }
+
     /// N_remodel of a run that completed; a run stopped part-way has no comparable count.
     pub fn n_remodel(&self) -> Option<usize> {
         match (&self.status, &self.result) {

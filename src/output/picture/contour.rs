@@ -14,13 +14,46 @@ use crate::output::OutputError;
 
 const SIDE_W: u32 = 200;
 
+/// What a map shows at one grid point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum MapCell {
+    Value(f64),
+    /// The run completed, and the quantity has no value (the wound did not close): white.
+    NotClosed,
+    /// The run ended in a numerical stop: dark grey, so that it never reads as an outcome.
+    Stopped,
+    /// No run took place (an invalid configuration, or an interrupted sweep): light grey.
+    Missing,
+}
+
+impl MapCell {
+    fn value(self) -> Option<f64> {
+        match self {
+            MapCell::Value(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    fn fill(self, colour: impl Fn(f64) -> RGBColor) -> RGBColor {
+        match self {
+            MapCell::Value(v) => colour(v),
+            MapCell::NotClosed => WHITE,
+            MapCell::Stopped => STOPPED,
+            MapCell::Missing => MISSING,
+        }
+    }
+}
+
+const STOPPED: RGBColor = RGBColor(70, 70, 70);
+const MISSING: RGBColor = RGBColor(215, 215, 215);
+
 struct Contour<'a> {
     title: &'a str,
     x_label: &'a str,
     y_label: &'a str,
     xs: &'a [f64],
     ys: &'a [f64],
-    values: &'a [Vec<Option<f64>>],
+    values: &'a [Vec<MapCell>],
     colour_label: &'a str,
     lo: f64,
     hi: f64,
@@ -42,7 +75,8 @@ fn increasing(c: &[f64]) -> bool {
 
 /// A filled map of `values[i][j]` = value at `(xs[i], ys[j])`, each drawn as an
 /// equal-sized rectangle centred on its grid point (grid-index axes labelled with the
-/// grid values, so uneven or log-spaced sweeps keep readable cells); `None` (e.g. the wound did not close) is white and
+/// grid values, so uneven or log-spaced sweeps keep readable cells). A run that did not
+/// close, one that stopped and one that did not take place each have their own colour,
 /// explained in the legend. Writes `base.svg` and `base.png`.
 #[allow(clippy::too_many_arguments)]
 pub fn contour_map(
@@ -52,7 +86,7 @@ pub fn contour_map(
     y_label: &str,
     xs: &[f64],
     ys: &[f64],
-    values: &[Vec<Option<f64>>],
+    values: &[Vec<MapCell>],
     colour_label: &str,
 ) -> Result<(), OutputError> {
     let base = path_without_ext.as_ref();
@@ -72,15 +106,15 @@ pub fn contour_map(
             ),
         ));
     }
-    let present = values.iter().flatten().flatten();
+    let present = values.iter().flatten().filter_map(|c| c.value());
     if present.clone().any(|v| !v.is_finite()) {
         return Err(OutputError::input(
             base,
-            "a value is not finite; use None for missing",
+            "a value is not finite; use a MapCell kind for a run without one",
         ));
     }
-    let lo = present.clone().copied().fold(f64::INFINITY, f64::min);
-    let hi = present.copied().fold(f64::NEG_INFINITY, f64::max);
+    let lo = present.clone().fold(f64::INFINITY, f64::min);
+    let hi = present.fold(f64::NEG_INFINITY, f64::max);
     let (lo, hi) = match (lo.is_finite(), hi > lo) {
         (false, _) => (0.0, 1.0),
         (true, false) => (lo - 0.5, hi + 0.5),
@@ -159,14 +193,14 @@ impl Paint for Contour<'_> {
                 .enumerate()
                 .flat_map(|(i, col)| col.iter().enumerate().map(move |(j, v)| (i, j, *v)))
         };
-        chart.draw_series(cells().map(|(i, j, v)| {
-            let fill = v.map_or(WHITE, |v| sequential_colour((v - self.lo) / span));
-            Rectangle::new(rect(i, j), fill.filled())
-        }))?;
-        // Thin white grid lines separate equal neighbours; missing cells get a grey
-        // frame so white reads as "no value", not as a colour.
-        chart.draw_series(cells().map(|(i, j, v)| {
-            let style = if v.is_some() {
+        let colour = |v: f64| sequential_colour((v - self.lo) / span);
+        chart.draw_series(
+            cells().map(|(i, j, c)| Rectangle::new(rect(i, j), c.fill(colour).filled())),
+        )?;
+        // Thin white grid lines separate equal neighbours; cells without a value get a
+        // grey frame so that white reads as "did not close", not as a colour.
+        chart.draw_series(cells().map(|(i, j, c)| {
+            let style = if c.value().is_some() {
                 WHITE.stroke_width(1)
             } else {
                 RGBColor(170, 170, 170).stroke_width(1)
@@ -176,8 +210,8 @@ impl Paint for Contour<'_> {
 
         let (pw, ph) = chart.plotting_area().dim_in_pixel();
         if pw as usize / nx >= 44 && ph as usize / ny >= 22 {
-            for (i, j, v) in cells() {
-                let Some(v) = v else { continue };
+            for (i, j, c) in cells() {
+                let Some(v) = c.value() else { continue };
                 let centre = (i as f64, j as f64);
                 let f = (v - self.lo) / span;
                 // The colour map is dark below about 0.6, light above.
@@ -196,7 +230,17 @@ impl Paint for Contour<'_> {
             &|v| sequential_colour((v - self.lo) / span),
             &tick_label,
         )?;
-        side_legend(&legend, (8, 24), &[(Glyph::Swatch(WHITE), "did not close")])?;
+        let kinds = [
+            (MapCell::NotClosed, "did not close"),
+            (MapCell::Stopped, "numerical stop"),
+            (MapCell::Missing, "not run"),
+        ];
+        let shown: Vec<(Glyph, &str)> = kinds
+            .iter()
+            .filter(|(k, _)| self.values.iter().flatten().any(|c| c == k))
+            .map(|&(k, name)| (Glyph::Swatch(k.fill(colour)), name))
+            .collect();
+        side_legend(&legend, (8, 24), &shown)?;
         Ok(())
     }
 }
