@@ -133,6 +133,9 @@ pub fn newton_options(c: &Config) -> NewtonOptions {
         max_iterations: s.max_iterations,
         line_search_steps: s.line_search_steps,
         globalisation: s.globalisation,
+        element_bound: s.element_bound,
+        shift_warm_start: s.shift_warm_start,
+        shift_growth: s.shift_growth,
         ..NewtonOptions::default()
     }
 }

@@ -64,6 +64,9 @@ fn table1() -> Config {
             max_iterations: 30,
             line_search_steps: 12,
             globalisation: epimech::newton::Globalisation::Energy,
+            element_bound: false,
+            shift_warm_start: false,
+            shift_growth: 2.0,
         },
         output: OutputConfig {
             snapshot_every: 30,
@@ -287,6 +290,7 @@ fn other_ranges_are_enforced() {
         ),
         ("[solver]\nmax_iterations = 0\n", "solver.max_iterations"),
         ("[solver]\nrel_tol = 0.0\nabs_tol = 0.0\n", "solver.abs_tol"),
+        ("[solver]\nshift_growth = 1.0\n", "solver.shift_growth"),
         ("[effects]\nfluidisation = 0.0\n", "effects.fluidisation"),
         ("[effects]\ndrag = -1.0\n", "effects.drag"),
         ("[effects]\narea_rate = inf\n", "effects.area_rate"),

@@ -255,6 +255,12 @@ pub struct SolverConfig {
     pub line_search_steps: usize,
     /// What a Newton step must decrease: "energy" or "residual".
     pub globalisation: crate::newton::Globalisation,
+    /// Element-wise step bound of the energy globalisation (docs/MODEL.md §10).
+    pub element_bound: bool,
+    /// Start the shift scan near the last iteration's shift (docs/MODEL.md §10).
+    pub shift_warm_start: bool,
+    /// Factor between successive shifts of the scan, > 1.
+    pub shift_growth: f64,
 }
 
 impl Default for SolverConfig {
@@ -268,6 +274,9 @@ impl Default for SolverConfig {
             max_iterations: n.max_iterations,
             line_search_steps: n.line_search_steps,
             globalisation: n.globalisation,
+            element_bound: n.element_bound,
+            shift_warm_start: n.shift_warm_start,
+            shift_growth: n.shift_growth,
         }
     }
 }

@@ -222,6 +222,21 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          (Armijo on ‖R‖, Cholesky or LU of the tangent as it is). docs/ROBUSTNESS.md.",
     ),
     (
+        "solver.element_bound",
+        "Energy globalisation: where the full step fails because a few elements leave their\n\
+         quadratic models, damp those elements' unknowns and solve again instead of\n\
+         shortening every step (docs/MODEL.md §10).",
+    ),
+    (
+        "solver.shift_warm_start",
+        "Energy globalisation: start the scan for a positive definite shifted tangent at a\n\
+         quarter of the last iteration's shift instead of the smallest shift.",
+    ),
+    (
+        "solver.shift_growth",
+        "Factor between successive shifts of that scan, > 1.",
+    ),
+    (
         "output.snapshot_every",
         "Write a snapshot every this many steps (0 = none).",
     ),

@@ -421,7 +421,8 @@ impl SolverConfig {
             "solver.line_search_steps",
             self.line_search_steps,
             MAX_LINE_SEARCH_STEPS,
-        )
+        )?;
+        above("solver.shift_growth", self.shift_growth, 1.0)
     }
 }
 
