@@ -64,9 +64,9 @@ fn table1() -> Config {
             max_iterations: 30,
             line_search_steps: 12,
             globalisation: epimech::newton::Globalisation::Energy,
-            element_bound: false,
+            element_bound: true,
             shift_warm_start: false,
-            shift_growth: 2.0,
+            shift_growth: 4.0,
         },
         output: OutputConfig {
             snapshot_every: 30,

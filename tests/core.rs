@@ -370,10 +370,13 @@ fn indefinite_tangent_falls_back_to_lu() {
 /// saddle of the energy. The energy globalisation only takes descent steps (the tangent
 /// shifted until positive definite), so it leaves the saddle and ends at a buckled chain of
 /// lower energy, with a positive definite tangent; the residual globalisation, from the
-/// same start, is free to end on the saddle.
+/// same start, is free to end on the saddle. Two bars, so that the buckled minimum is
+/// isolated: with more, the bars can all reach their rest length in a family of shapes
+/// (n − 3 free parameters), every minimum has a null space, and the driver rightly reports
+/// it as singular (`check_minimum`).
 #[test]
 fn energy_globalisation_descends_past_a_saddle() {
-    let n = 8;
+    let n = 3;
     let x: Vec<_> = (0..n)
         .map(|i| {
             let wobble = if i == 0 || i == n - 1 { 0.0 } else { 0.01 };

@@ -71,8 +71,8 @@ struct Relaxed {
     positions: Vec<Vector2<f64>>,
 }
 
-/// Relaxes the 95-cell sheet to max |∇E| < 1e-9 over the free components, with or without
-/// the element-wise step bound.
+/// Relaxes the 95-cell sheet to max |∇E| < 1e-9 over the free components with the default
+/// globalisation, with or without its element-wise step bound.
 fn relax_95(element_bound: bool, max_iterations: usize) -> Relaxed {
     let s = sheet_95();
     let p = Parameters::from_sheet(&s, "S").unwrap();
@@ -88,7 +88,6 @@ fn relax_95(element_bound: bool, max_iterations: usize) -> Relaxed {
         max_iterations,
         line_search_steps: 40,
         element_bound,
-        shift_warm_start: true,
         ..NewtonOptions::default()
     };
     let result = solve(&mut sys, &mut u, &opts, &mut LinearSolver::new());

@@ -3,7 +3,7 @@
 //! relaxed by the core's Newton to max |∇E| < 1e-8.
 //!
 //! `cargo run --release --example vertex_model -- examples/data/tyssue/sheet_95 [--set S]
-//! [--globalisation trust-region|energy|residual] [--no-element-bound] [--shift-growth G]
+//! [--globalisation trust-region|energy|residual] [--no-element-bound] [--warm-start] [--shift-growth G]
 //! [--trace]`
 //!
 //! Prints the start energy (checked against `<set>.E_initial` of params.txt when present),
@@ -30,6 +30,7 @@ struct Args {
     trace: bool,
     max_iterations: usize,
     element_bound: bool,
+    shift_warm_start: bool,
     shift_growth: f64,
 }
 
@@ -37,8 +38,10 @@ fn parse_args() -> Result<Args, Error> {
     let mut it = std::env::args().skip(1);
     let (mut sheet, mut set, mut trace, mut max_iterations) = (None, "S".to_string(), false, 500);
     let mut globalisation = NewtonOptions::default().globalisation;
-    let mut element_bound = true;
-    let mut shift_growth = SHIFT_GROWTH;
+    let defaults = NewtonOptions::default();
+    let mut element_bound = defaults.element_bound;
+    let mut shift_warm_start = defaults.shift_warm_start;
+    let mut shift_growth = defaults.shift_growth;
     while let Some(a) = it.next() {
         match a.as_str() {
             "--set" => set = it.next().ok_or("--set needs a value (S or F)")?,
@@ -48,6 +51,7 @@ fn parse_args() -> Result<Args, Error> {
             }
             "--trace" => trace = true,
             "--no-element-bound" => element_bound = false,
+            "--warm-start" => shift_warm_start = true,
             "--shift-growth" => {
                 let g = it.next().ok_or("--shift-growth needs a value")?;
                 shift_growth = g
@@ -73,20 +77,17 @@ fn parse_args() -> Result<Args, Error> {
         trace,
         max_iterations,
         element_bound,
+        shift_warm_start,
         shift_growth,
     })
 }
 
-/// The shift scan's factor, one value for every sheet: 4 took 16 / 21 / 43 iterations on
-/// the 95 / 396 / 1589-cell sheets, the core's default 2 took 20 / 35 / 76
-/// (docs/PERFORMANCE.md).
-const SHIFT_GROWTH: f64 = 4.0;
-
-/// Newton settings for a relaxation to max |∇E| < 1e-8 on the free components.
+/// Newton settings for a relaxation to max |∇E| < 1e-8 on the free components: the core's
+/// default globalisation, the same on every sheet.
 fn options(args: &Args, max_iterations: usize) -> NewtonOptions {
     NewtonOptions {
         element_bound: args.element_bound,
-        shift_warm_start: true,
+        shift_warm_start: args.shift_warm_start,
         shift_growth: args.shift_growth,
         globalisation: args.globalisation,
         rel_tol: 0.0,

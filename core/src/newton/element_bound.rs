@@ -7,8 +7,8 @@
 //! per element by how well that element's model predicted its own energy.
 
 use super::line_search::{direction, Direction};
-use super::{Iteration, Newton, NewtonError, NewtonOptions, System, SystemError, Test};
-use crate::linsolve::{diagonal_positions, LinearError, LinearSolve};
+use super::{Iteration, Newton, NewtonError, NewtonOptions, System, Test};
+use crate::linsolve::{diagonal_positions, Factorization, LinearSolve};
 use faer::sparse::SparseColMatRef;
 use std::collections::BTreeMap;
 
@@ -38,6 +38,11 @@ pub(super) struct Damping {
 }
 
 impl Damping {
+    /// Whether any part is damped.
+    fn is_active(&self) -> bool {
+        !self.mu.is_empty()
+    }
+
     fn decay(&mut self) {
         self.mu.retain(|_, m| {
             *m *= MU_DECAY;
@@ -107,19 +112,7 @@ impl Newton {
         S: System + ?Sized,
         L: LinearSolve + ?Sized,
     {
-        let iteration = self.report.history.len();
-        let linear_err = |source: LinearError, report: &super::NewtonReport| NewtonError::Linear {
-            iteration,
-            source,
-            report: report.clone(),
-        };
-        let evaluation_err =
-            |source: SystemError, report: &super::NewtonReport| NewtonError::Evaluation {
-                iteration,
-                source,
-                report: report.clone(),
-            };
-        let diagonal = diagonal_positions(k).map_err(|e| linear_err(e, &self.report))?;
+        let diagonal = diagonal_positions(k).map_err(|e| self.linear_error(e))?;
         let mut values = vec![0.0; k.val().len()];
         let mut errors = vec![0.0; system.parts()];
         let (mut factorizations, mut evaluations) = (0, 0);
@@ -127,7 +120,7 @@ impl Newton {
         loop {
             self.damping.apply(system, k, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let dir = direction(
+            let mut dir = direction(
                 linear,
                 pattern,
                 damped,
@@ -136,7 +129,12 @@ impl Newton {
                 self.last_shift(options),
                 options.shift_growth,
             )
-            .map_err(|e| linear_err(e, &self.report))?;
+            .map_err(|e| self.linear_error(e))?;
+            // A damped tangent is a modified one, like a shifted one: a solve that ends on
+            // such a step has its minimum checked on K itself (`check_minimum`).
+            if self.damping.is_active() {
+                dir.factorization = Factorization::ShiftedCholesky;
+            }
             factorizations += dir.factorizations;
             if attempt == RETRIES {
                 return self.finish(system, u, dir, options, test, factorizations, evaluations);
@@ -156,7 +154,7 @@ impl Newton {
             let slope = super::dot(&self.r, &dir.du);
             system
                 .part_model_errors(u, &dir.du, &mut errors)
-                .map_err(|e| evaluation_err(e, &self.report))?;
+                .map_err(|e| self.evaluation_error(e))?;
             if !self.damping.flag(&errors, slope) {
                 return self.finish(system, u, dir, options, test, factorizations, evaluations);
             }

@@ -112,20 +112,23 @@ pub struct NewtonOptions {
     pub nonmonotone_window: usize,
     /// The element-wise step bound of the `energy` globalisation (`element_bound`): where
     /// the full step fails because a few elements leave their quadratic models, damp their
-    /// unknowns and solve again rather than shortening every unknown's step. Off by default:
-    /// on the wound model it reaches other (equally converged) equilibria after some
-    /// remodelling steps than the plain line search, which changes A(t) of those runs
-    /// (docs/PERFORMANCE.md); the vertex-model example turns it on.
+    /// unknowns and solve again rather than shortening every unknown's step. On by default
+    /// (docs/MODEL.md §10): without it the shifted Newton stalls at kinks of non-convex
+    /// energies (the 95- and 396-cell tyssue sheets); on the wound model's default run it
+    /// leaves A(t) unchanged (docs/PERFORMANCE.md).
     pub element_bound: bool,
     /// Start the shift scan at a quarter of the last iteration's shift instead of τ₀
-    /// (fewer factorisations per indefinite iteration). Off by default for the same reason
-    /// as `element_bound`.
+    /// (fewer factorisations per indefinite iteration: 16 / 21 / 43 iterations on the
+    /// tyssue sheets instead of 19 / 71 / 41). Off by default: with it on, one run of the
+    /// quick stress matrix (k_D 0.8, k_V 0.5) stops in its Δt = 0 solve, where the element
+    /// bound's damping then holds four elements' steps short for twenty iterations.
     pub shift_warm_start: bool,
     /// Factor between successive shifts τ of the `energy` globalisation's scan for a
-    /// positive definite K + τD (Nocedal & Wright's Algorithm 3.3 uses 2, the default).
-    /// Measured on the tyssue sheets (95 / 396 / 1589 cells; docs/PERFORMANCE.md): 2 took
-    /// 20 / 35 / 76 iterations, 4 took 16 / 21 / 43 and 8 took 20 / 31 / 35. Must be a finite
-    /// number above 1 (else the error `InvalidOption`).
+    /// positive definite K + τD (Nocedal & Wright's Algorithm 3.3 uses 2). Measured on the
+    /// tyssue sheets (95 / 396 / 1589 cells; docs/PERFORMANCE.md), with the element bound
+    /// and the warm start on: 2 took 20 / 35 / 76 iterations, 4 took 16 / 21 / 43 and 8
+    /// took 20 / 31 / 35; with the element bound alone, 4 (the default) took 19 / 71 / 41.
+    /// Must be a finite number above 1 (else the error `InvalidOption`).
     pub shift_growth: f64,
     /// Full Newton steps that may be taken without decrease when the line search finds
     /// none (a watchdog): near a degenerate geometry the residual often has to rise once
@@ -145,9 +148,9 @@ impl Default for NewtonOptions {
             armijo: 1e-4,
             nonmonotone_steps: 1,
             nonmonotone_window: 1,
-            element_bound: false,
+            element_bound: true,
             shift_warm_start: false,
-            shift_growth: 2.0,
+            shift_growth: 4.0,
             globalisation: Globalisation::Energy,
         }
     }
@@ -323,6 +326,24 @@ impl Newton {
         self.report.history.len()
     }
 
+    /// A failed linear solve at the current iteration, with the report so far.
+    fn linear_error(&self, source: LinearError) -> NewtonError {
+        NewtonError::Linear {
+            iteration: self.iteration(),
+            source,
+            report: self.report.clone(),
+        }
+    }
+
+    /// A failed evaluation of the system at the current iteration, with the report so far.
+    fn evaluation_error(&self, source: SystemError) -> NewtonError {
+        NewtonError::Evaluation {
+            iteration: self.iteration(),
+            source,
+            report: self.report.clone(),
+        }
+    }
+
     /// Where the shift scan starts from: the shift of the last iteration's direction (0
     /// before the first, or when `shift_warm_start` is off).
     fn last_shift(&self, options: &NewtonOptions) -> f64 {
@@ -368,13 +389,7 @@ impl Newton {
         let has_parts = system.parts() > 0;
         let (energy, k) = match system.tangent(u, &mut self.r) {
             Ok(v) => v,
-            Err(source) => {
-                return Err(NewtonError::Evaluation {
-                    iteration,
-                    source,
-                    report: self.report.clone(),
-                })
-            }
+            Err(source) => return Err(self.evaluation_error(source)),
         };
         let hint = self.last_shift(options);
         let report = &mut self.report;
@@ -409,11 +424,10 @@ impl Newton {
             && has_parts;
         let it = if (options.globalisation == Globalisation::TrustRegion && on_energy) || bounded {
             // The trust region solves with K several times between evaluations of R.
-            let symbolic = k.symbolic().to_owned().map_err(|e| NewtonError::Linear {
-                iteration,
-                source: LinearError::Symbolic(format!("{e:?}")),
-                report: report.clone(),
-            })?;
+            let symbolic = k
+                .symbolic()
+                .to_owned()
+                .map_err(|e| self.linear_error(LinearError::Symbolic(format!("{e:?}"))))?;
             let values = k.val().to_vec();
             let k = SparseColMatRef::new(symbolic.as_ref(), &values);
             if bounded {
@@ -431,11 +445,7 @@ impl Newton {
                 hint,
                 options.shift_growth,
             )
-            .map_err(|source| NewtonError::Linear {
-                iteration,
-                source,
-                report: report.clone(),
-            })?;
+            .map_err(|source| self.linear_error(source))?;
             self.line_search_step(system, u, dir, options, &test)?
         };
         self.report.history.push(it);

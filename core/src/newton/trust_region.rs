@@ -114,12 +114,6 @@ impl Newton {
         S: System + ?Sized,
         L: LinearSolve + ?Sized,
     {
-        let iteration = self.report.history.len();
-        let linear_err = |source, report: &super::NewtonReport| NewtonError::Linear {
-            iteration,
-            source,
-            report: report.clone(),
-        };
         let w0 = self.report.energy;
         let w_floor = ENERGY_NOISE * w0.abs().max(1.0);
         let r0 = norm2(&self.r);
@@ -136,12 +130,10 @@ impl Newton {
             // A singular tangent is shifted like an indefinite one.
             let positive = match linear.solve_shifted(pattern, k, shift, &mut du) {
                 Err(crate::linsolve::LinearError::Singular(_)) => false,
-                other => other.map_err(|e| linear_err(e, &self.report))?,
+                other => other.map_err(|e| self.linear_error(e))?,
             };
             if !positive {
-                self.region
-                    .reject(k)
-                    .map_err(|e| linear_err(e, &self.report))?;
+                self.region.reject(k).map_err(|e| self.linear_error(e))?;
                 continue;
             }
             // The decrease the quadratic model W + RᵀΔu + ½ΔuᵀKΔu predicts (positive,
@@ -157,9 +149,7 @@ impl Newton {
             let (accepted, rho, energy) =
                 self.judge(trial, predicted, w_floor, r0, at_floor, options, test);
             if !accepted {
-                self.region
-                    .reject(k)
-                    .map_err(|e| linear_err(e, &self.report))?;
+                self.region.reject(k).map_err(|e| self.linear_error(e))?;
                 continue;
             }
             self.region.accept(rho);
@@ -180,7 +170,7 @@ impl Newton {
             });
         }
         Err(NewtonError::LineSearch {
-            iteration,
+            iteration: self.iteration(),
             residual: self.report.final_residual,
             report: self.report.clone(),
         })
