@@ -7,21 +7,40 @@ use crate::elements::{polygon_area, Vector2};
 
 /// Corner positions of the triangles around `node`, counter-clockwise, starting at the
 /// triangle whose next corner is `from` (for a boundary cell) or anywhere (interior).
+/// Scans every triangle: for many nodes of one mesh, [`Fans`] finds each fan without.
 pub(crate) fn fan_vertices(
     tris: &[[usize; 3]],
     x: &[Vector2<f64>],
     node: usize,
     from: Option<usize>,
 ) -> Result<Vec<Vector2<f64>>, ModelError> {
-    let items: Vec<(usize, usize, usize)> = tris
+    let items: Vec<Corner> = tris
         .iter()
         .enumerate()
-        .filter_map(|(ti, t)| {
-            (0..3)
-                .find(|&k| t[k] == node)
-                .map(|k| (ti, t[(k + 1) % 3], t[(k + 2) % 3]))
-        })
+        .filter_map(|(ti, t)| corner(ti, t, node))
         .collect();
+    walk_fan(&items, tris, x, node, from)
+}
+
+/// A triangle `0` around a node, with its corners after the node counter-clockwise: the
+/// next (`1`) and the one after (`2`).
+type Corner = (usize, usize, usize);
+
+fn corner(ti: usize, t: &[usize; 3], node: usize) -> Option<Corner> {
+    (0..3)
+        .find(|&k| t[k] == node)
+        .map(|k| (ti, t[(k + 1) % 3], t[(k + 2) % 3]))
+}
+
+/// The barycentres of the triangles `items` around `node` (in triangle order), chained
+/// counter-clockwise from the one whose next corner is `from`, or from the first.
+fn walk_fan(
+    items: &[Corner],
+    tris: &[[usize; 3]],
+    x: &[Vector2<f64>],
+    node: usize,
+    from: Option<usize>,
+) -> Result<Vec<Vector2<f64>>, ModelError> {
     let start = match from {
         Some(f) => items.iter().position(|it| it.1 == f),
         None => (!items.is_empty()).then_some(0),
@@ -36,6 +55,61 @@ pub(crate) fn fan_vertices(
         }
     }
     Ok(out.iter().map(|it| barycentre(x, tris[it.0])).collect())
+}
+
+/// The triangles around every node of a mesh, in triangle order, built in one pass: the
+/// fans of [`fan_vertices`] without scanning the whole mesh per node (that scan made
+/// building a tissue quadratic: 65 s at 120 601 cells).
+pub(crate) struct Fans {
+    /// Node n's corners are `corners[start[n]..start[n + 1]]`.
+    start: Vec<usize>,
+    corners: Vec<Corner>,
+}
+
+impl Fans {
+    pub(crate) fn new(tris: &[[usize; 3]]) -> Self {
+        let nodes = tris.iter().flatten().map(|&n| n + 1).max().unwrap_or(0);
+        let mut start = vec![0usize; nodes + 1];
+        for &n in tris.iter().flatten() {
+            start[n + 1] += 1;
+        }
+        for n in 0..nodes {
+            start[n + 1] += start[n];
+        }
+        let mut fill = start.clone();
+        let mut corners = vec![(0, 0, 0); start[nodes]];
+        for (ti, t) in tris.iter().enumerate() {
+            for &n in t {
+                corners[fill[n]] = corner(ti, t, n).expect("n is a corner of t");
+                fill[n] += 1;
+            }
+        }
+        Self { start, corners }
+    }
+
+    /// The triangles around `node` (none for a node of no triangle).
+    fn around(&self, node: usize) -> &[Corner] {
+        match (self.start.get(node), self.start.get(node + 1)) {
+            (Some(&a), Some(&b)) => &self.corners[a..b],
+            _ => &[],
+        }
+    }
+
+    /// What [`fan_vertices`] returns for `node` of the mesh `tris` these fans were built on.
+    pub(crate) fn vertices(
+        &self,
+        tris: &[[usize; 3]],
+        x: &[Vector2<f64>],
+        node: usize,
+        from: Option<usize>,
+    ) -> Result<Vec<Vector2<f64>>, ModelError> {
+        walk_fan(self.around(node), tris, x, node, from)
+    }
+
+    /// The first triangle (in triangle order) with the directed edge a → b.
+    fn with_edge(&self, a: usize, b: usize) -> Option<usize> {
+        self.around(a).iter().find(|c| c.1 == b).map(|c| c.0)
+    }
 }
 
 /// Sagitta in (−0.95, 0.95)·half-chord that gives `fixed ++ [a, arc, b]` the area
@@ -94,15 +168,15 @@ impl Tissue {
         let n = nodes.len();
         let x = self.centres.clone();
         let tris = self.mesh.triangles().to_vec();
+        let fans = Fans::new(&tris);
         let mut primaries = Vec::with_capacity(n);
         let mut prim_pos = Vec::with_capacity(n);
         for k in 0..n {
             let (a, b) = (nodes[k], nodes[(k + 1) % n]);
-            let t = tris
-                .iter()
-                .find(|t| (0..3).any(|j| t[j] == a && t[(j + 1) % 3] == b))
+            let t = fans
+                .with_edge(a, b)
                 .ok_or_else(|| ModelError::Geometry(format!("no triangle on edge ({a}, {b})")))?;
-            let p = reflect(barycentre(&x, *t), x[a], x[b]);
+            let p = reflect(barycentre(&x, tris[t]), x[a], x[b]);
             let id = self.fresh_boundary_id();
             self.boundary_positions.insert(id, p);
             primaries.push(id);
@@ -113,7 +187,7 @@ impl Tissue {
         for k in 0..n {
             let cell = nodes[k];
             let (a, b) = (prim_pos[(k + n - 1) % n], prim_pos[k]);
-            let fixed = fan_vertices(&tris, &x, cell, Some(nodes[(k + 1) % n]))?;
+            let fixed = fans.vertices(&tris, &x, cell, Some(nodes[(k + 1) % n]))?;
             // At least one secondary vertex, so that the arc can carry the area target, and
             // more where α gives too few to reach it (a hexagonal disc's corner cells).
             let mut count = ((self.params.arc_density * (b - a).norm()).round() as usize).max(1);
@@ -148,5 +222,56 @@ impl Tissue {
             },
             reached,
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a jittered grid of triangles (with a repeated node order in some), the fans from
+    /// the index are exactly the scans', for every node, with and without a start corner.
+    #[test]
+    fn fans_from_the_index_equal_the_scans() {
+        let (nx, ny) = (7, 5);
+        let x: Vec<Vector2<f64>> = (0..nx * ny)
+            .map(|i| {
+                let (c, r) = ((i % nx) as f64, (i / nx) as f64);
+                Vector2::new(c + 0.1 * (3.0 * r).sin(), r + 0.1 * (2.0 * c).cos())
+            })
+            .collect();
+        let mut tris = Vec::new();
+        for r in 0..ny - 1 {
+            for c in 0..nx - 1 {
+                let (a, b, d, e) = (
+                    r * nx + c,
+                    r * nx + c + 1,
+                    (r + 1) * nx + c,
+                    (r + 1) * nx + c + 1,
+                );
+                tris.push([a, b, e]);
+                tris.push([e, d, a]);
+            }
+        }
+        let fans = Fans::new(&tris);
+        for node in 0..x.len() + 2 {
+            let mut froms = vec![None];
+            froms.extend(tris.iter().flatten().map(|&n| Some(n)));
+            for from in froms {
+                let scan = fan_vertices(&tris, &x, node, from);
+                let index = fans.vertices(&tris, &x, node, from);
+                match (scan, index) {
+                    (Ok(s), Ok(i)) => assert_eq!(s, i, "node {node} from {from:?}"),
+                    (Err(_), Err(_)) => {}
+                    (s, i) => panic!("node {node} from {from:?}: {s:?} vs {i:?}"),
+                }
+            }
+            for b in 0..x.len() {
+                let scan = tris
+                    .iter()
+                    .position(|t| (0..3).any(|j| t[j] == node && t[(j + 1) % 3] == b));
+                assert_eq!(fans.with_edge(node, b), scan, "edge {node} → {b}");
+            }
+        }
     }
 }
