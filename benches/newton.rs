@@ -9,9 +9,9 @@
 mod tissue;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use epimech::assembly::Assembler;
+use epimech::assembly::{Assembler, Body};
 use epimech::dofs::DofMap;
-use epimech::linsolve::{Factorization, LinearSolve, LinearSolver};
+use epimech::linsolve::{nested_dissection, Factorization, LinearSolve, LinearSolver, Ordering};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
@@ -39,6 +39,35 @@ fn case(cells: usize, strain: f64) -> Case {
         model,
         x,
     }
+}
+
+/// One Newton iteration's work, as inside a solve: residual and tangent, then the solve
+/// with the symbolic analysis cached under the pattern.
+fn iteration(
+    asm: &mut Assembler,
+    bodies: &[&dyn Body],
+    x: &[epimech::elements::Vector2<f64>],
+    r: &mut [f64],
+    linear: &mut LinearSolver,
+) -> (Factorization, Vec<f64>) {
+    let pattern = asm.pattern_id();
+    let (_, k) = asm.tangent(bodies, x, 10.0, r).unwrap();
+    let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
+    let f = linear.solve(pattern, k.as_ref(), &mut du).unwrap();
+    (f, du)
+}
+
+/// The position of each free unknown's node.
+fn unknown_coords(dofs: &DofMap, x: &[epimech::elements::Vector2<f64>]) -> Vec<[f64; 2]> {
+    let mut coords = vec![[0.0; 2]; dofs.n_free()];
+    for (node, p) in x.iter().enumerate() {
+        for comp in 0..2 {
+            if let Some(e) = dofs.equation(node, comp) {
+                coords[e] = [p.x, p.y];
+            }
+        }
+    }
+    coords
 }
 
 fn secs(t: Instant) -> f64 {
@@ -129,16 +158,33 @@ fn bench(cr: &mut Criterion) {
             continue;
         }
         let mut linear = LinearSolver::new();
-        let pattern = asm.pattern_id();
         group.bench_function(BenchmarkId::new("iteration", c.cells), |b| {
-            b.iter(|| {
-                let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
-                let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
-                let f = linear.solve(pattern, k.as_ref(), &mut du).unwrap();
-                std::hint::black_box((f, du));
-            })
+            b.iter(|| std::hint::black_box(iteration(&mut asm, &bodies, &c.x, &mut r, &mut linear)))
         });
         assert!(linear.symbolic_count <= 2, "symbolic analysis redone");
+        // The same iteration under nested dissection from the node coordinates.
+        let order = {
+            let coords = unknown_coords(asm.dofs(), &c.x);
+            let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+            let t = Instant::now();
+            let order = nested_dissection(&coords, k.symbolic()).unwrap();
+            println!(
+                "nested dissection of {} unknowns: {:.3} s",
+                r.len(),
+                secs(t)
+            );
+            order
+        };
+        let mut nd = LinearSolver::with_ordering(Ordering::Custom(order));
+        group.bench_function(BenchmarkId::new("iteration_nd", c.cells), |b| {
+            b.iter(|| std::hint::black_box(iteration(&mut asm, &bodies, &c.x, &mut r, &mut nd)))
+        });
+        println!(
+            "factor values at {} cells: AMD {}, nested dissection {}",
+            c.cells,
+            linear.factor_len().unwrap_or(0),
+            nd.factor_len().unwrap_or(0)
+        );
         if n <= 10_000 {
             let c = case(n, 5.0);
             split(&c);
@@ -147,14 +193,10 @@ fn bench(cr: &mut Criterion) {
             let mut asm = Assembler::new(dofs, &bodies).unwrap();
             let mut r = vec![0.0; asm.dofs().n_free()];
             let mut linear = LinearSolver::new();
-            let pattern = asm.pattern_id();
             group.sample_size(10);
             group.bench_function(BenchmarkId::new("iteration_lu_fallback", c.cells), |b| {
                 b.iter(|| {
-                    let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
-                    let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
-                    let f = linear.solve(pattern, k.as_ref(), &mut du).unwrap();
-                    std::hint::black_box((f, du));
+                    std::hint::black_box(iteration(&mut asm, &bodies, &c.x, &mut r, &mut linear))
                 })
             });
         }

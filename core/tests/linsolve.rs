@@ -2,7 +2,9 @@
 //! solution of the default (AMD) one, a list that is not a permutation is an error naming
 //! the entry, and the symbolic analysis is done once per pattern.
 
-use epimech_core::linsolve::{solve_positive, LinearError, LinearSolve, LinearSolver, Ordering};
+use epimech_core::linsolve::{
+    nested_dissection, solve_positive, LinearError, LinearSolve, LinearSolver, Ordering,
+};
 use faer::sparse::{SparseColMat, Triplet};
 
 /// A 2-D grid Laplacian plus a varying diagonal (positive definite), both triangles stored.
@@ -94,4 +96,54 @@ fn a_shift_growth_that_is_not_above_one_is_an_error_naming_it() {
             other => panic!("growth {growth}: expected an option error, got {other:?}"),
         }
     }
+}
+
+/// Nested dissection from the grid's coordinates: a permutation that solves like AMD, whose
+/// last unknowns (the top separator) lie on one grid line across the middle, and whose
+/// factor has fewer values than the row-by-row order's band (on this 40 × 40 grid about
+/// half; AMD's has fewer still: docs/PERFORMANCE.md).
+#[test]
+fn nested_dissection_of_a_grid_is_a_small_fill_ordering() {
+    let m = 40;
+    let a = grid(m);
+    let n = a.nrows();
+    let coords: Vec<[f64; 2]> = (0..n)
+        .map(|k| {
+            [
+                (k % m) as f64 + 0.01 * (k as f64).sin(),
+                2.0 * (k / m) as f64,
+            ]
+        })
+        .collect();
+    let order = nested_dissection(&coords, a.symbolic()).unwrap();
+    let mut sorted = order.clone();
+    sorted.sort_unstable();
+    assert_eq!(sorted, (0..n).collect::<Vec<_>>());
+    let top: Vec<usize> = order[n - m..].to_vec();
+    assert!(
+        top.iter().all(|&k| k / m == top[0] / m),
+        "top separator {top:?} is not one grid row"
+    );
+    let solve = |ordering: Ordering| {
+        let mut solver = LinearSolver::with_ordering(ordering);
+        let mut x = rhs(n);
+        assert!(solver.solve_shifted(1, a.as_ref(), 0.0, &mut x).unwrap());
+        (x, solver.factor_len().unwrap())
+    };
+    let (x_nd, fill_nd) = solve(Ordering::Custom(order));
+    let (x_amd, fill_amd) = solve(Ordering::Amd);
+    let (_, fill_band) = solve(Ordering::Custom((0..n).collect()));
+
+    println!("fill: nested dissection {fill_nd}, AMD {fill_amd}, band {fill_band}");
+    let diff = x_nd
+        .iter()
+        .zip(&x_amd)
+        .fold(0.0f64, |d, (p, q)| d.max((p - q).abs()));
+    assert!(diff < 1e-12, "nested dissection and AMD differ by {diff:e}");
+    assert!(
+        fill_nd < fill_band,
+        "fill {fill_nd} against the band's {fill_band}"
+    );
+    let bad = nested_dissection(&coords[1..], a.symbolic()).unwrap_err();
+    assert!(format!("{bad}").contains("coordinates"), "{bad}");
 }

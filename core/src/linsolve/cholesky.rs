@@ -96,6 +96,11 @@ impl Cholesky {
         })
     }
 
+    /// Values in the factor L: the fill of the ordering.
+    pub fn factor_len(&self) -> usize {
+        self.factor.len()
+    }
+
     /// Factorises `a` (the pattern analysed) and solves `a x = rhs` in place; false, with
     /// `rhs` unchanged, when `a` is not numerically positive definite (a pivot is not
     /// positive, or the solution is not finite). A singular `a` can pass the pivots on

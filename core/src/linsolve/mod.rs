@@ -3,8 +3,10 @@
 //! across Newton iterations.
 
 mod cholesky;
+mod dissection;
 
 pub use cholesky::Ordering;
+pub use dissection::nested_dissection;
 
 pub(crate) use cholesky::diagonal_positions;
 use cholesky::Cholesky;
@@ -226,6 +228,12 @@ impl LinearSolver {
             ordering,
             ..Self::default()
         }
+    }
+
+    /// Values in the Cholesky factor of the last pattern analysed (None before the first):
+    /// the fill of its ordering.
+    pub fn factor_len(&self) -> Option<usize> {
+        self.llt.as_ref().map(Cholesky::factor_len)
     }
 
     /// The Cholesky analysis of `pattern`, redone only when the pattern changed.
