@@ -122,6 +122,14 @@ class Session:
             raise TypeError(f"remodel must be True or False, not {remodel!r}")
         return self._call("step", dt, bool(remodel))
 
+    def advance(self) -> Dict[str, Any]:
+        """One step of ``run``'s schedule after ablation, the step the CLI run takes at
+        this time: recoil steps up to ``protocol.recoil_duration``, then closure steps
+        with the purse string (as ``effects`` ramps and relaxes it) and the topology
+        changes. Returns phase, time_s, dt_s, newton_iterations, residual and closed (why
+        the run would stop as closed, or None)."""
+        return self._call("advance")
+
     def remodel(self) -> Dict[str, Any]:
         """GDT flips, then intercalation at the wound edge: closed, changes."""
         return self._call("remodel")

@@ -2,24 +2,33 @@
 //!
 //! It offers the protocol's pieces (preconditioning, ablation, steps, remodelling, the
 //! purse string) one at a time, so that a notebook can change a parameter between steps
-//! or drive its own protocol. Preconditioning and ablation follow `protocol::run`
-//! exactly; the test `stepping_session_reproduces_the_protocol` checks that.
+//! or drive its own protocol. They are the pieces of the CLI's run: the session holds an
+//! `epimech::protocol::Protocol`, whose `precondition`, `ablate`, `elastic_response` and
+//! `scheduled_step` (`Session.advance`) `protocol::run` drives too; the tests
+//! `stepping_session_reproduces_the_protocol` and `advancing_session_is_the_run` check it.
 
 use crate::convert::{config_from, rows_f64, run_err, serde_to_py};
-use crate::runs::{check_input_files, snapshot_to_py};
-use epimech::config::Config;
+use crate::runs::{check_input_files, detached, snapshot_to_py};
 use epimech::elements::{polygon_area, Vector2};
-use epimech::linsolve::LinearSolver;
 use epimech::model::{ModelError, Tissue};
-use epimech::newton::NewtonOptions;
-use epimech::output::{BarKind, Snapshot};
-use epimech::protocol::{self, RunError};
+use epimech::output::{BarKind, Snapshot, StepRecord};
+use epimech::protocol::{self, Observer, Protocol, RunError};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use pyo3::IntoPyObjectExt;
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+
+/// An observer that keeps nothing: a session's state is read from it, not from rows.
+struct Discard;
+
+impl Observer for Discard {
+    fn record(&mut self, _: &StepRecord, _: &Tissue) -> Result<(), String> {
+        Ok(())
+    }
+}
 
 fn model_err(e: ModelError) -> PyErr {
     run_err(RunError::Model(e))
@@ -37,11 +46,9 @@ fn finite_nonneg(name: &str, v: f64) -> PyResult<()> {
 
 #[pyclass(module = "epimech._epimech")]
 pub struct Session {
-    config: Config,
-    tissue: Tissue,
-    linear: LinearSolver,
-    opts: NewtonOptions,
-    /// Time after ablation [s]; negative before ablation once preconditioned.
+    /// The configuration, the tissue and the solver, as the CLI's run holds them.
+    protocol: Protocol,
+    /// Time after ablation [s] (before ablation: since the end of preconditioning).
     time: f64,
     /// Wound area just after ablation, A(t_ab).
     a_ab: Option<f64>,
@@ -52,13 +59,14 @@ pub struct Session {
 }
 
 impl Session {
-    fn step_inner(&mut self, dt: f64) -> Result<epimech::model::StepReport, ModelError> {
-        let max_cuts = self.config.protocol.max_dt_cuts;
-        let r = self
-            .tissue
-            .step(self.time, dt, &self.opts, &mut self.linear, max_cuts)?;
+    fn step_inner(&mut self, dt: f64) -> Result<epimech::model::StepReport, RunError> {
+        let r = self.protocol.step(self.time, dt)?;
         self.time += dt;
         Ok(r)
+    }
+
+    fn tissue(&self) -> &Tissue {
+        &self.protocol.tissue
     }
 
     /// Refuses `what` on a tissue that was not preconditioned: its bars are still at
@@ -77,8 +85,8 @@ impl Session {
     /// Ids of the cells left by an ablation: the survivors keep their positions and their
     /// order (the model renumbers them in order), so they are matched in one pass.
     fn surviving_ids(&self, before: &[Vector2<f64>]) -> Vec<usize> {
-        let mut after = self.tissue.centres.iter().peekable();
-        let mut ids = Vec::with_capacity(self.tissue.centres.len());
+        let mut after = self.tissue().centres.iter().peekable();
+        let mut ids = Vec::with_capacity(self.tissue().centres.len());
         for (p, &id) in before.iter().zip(&self.cell_ids) {
             if after.peek() == Some(&p) {
                 after.next();
@@ -89,12 +97,12 @@ impl Session {
     }
 
     fn snap(&self) -> Snapshot {
-        let phase = match (self.a_ab, self.tissue.purse_contractility) {
+        let phase = match (self.a_ab, self.tissue().purse_contractility) {
             (None, _) => "precondition",
             (Some(_), None) => "recoil",
             (Some(_), Some(_)) => "closure",
         };
-        self.tissue.snapshot(self.time, phase)
+        self.tissue().snapshot(self.time, phase)
     }
 }
 
@@ -125,10 +133,7 @@ impl Session {
             .map_err(run_err)?;
         let tissue_cells = tissue.built.n_cells;
         Ok(Session {
-            opts: protocol::newton_options(&config),
-            config,
-            tissue,
-            linear: LinearSolver::new(),
+            protocol: Protocol::new(config, tissue),
             time: 0.0,
             a_ab: None,
             preconditioned: false,
@@ -138,45 +143,37 @@ impl Session {
 
     /// Relaxes the intact tissue to its homeostatic state as the protocol does: steps of
     /// `protocol.precondition_dt` until every strain is within
-    /// `protocol.precondition_strain_tol` of its contractility, then one relaxation time
-    /// 1/γ_V at `protocol.recoil_dt`. Returns a dict: time_s, steps, converged,
-    /// strain_deviation. Time is then counted from the end, so ablation is at t = 0.
+    /// `protocol.precondition_strain_tol` of its contractility, then at least one
+    /// relaxation time 1/γ_V at `protocol.recoil_dt`, until they are within it again (the
+    /// CLI run's loop, at most `protocol.precondition_max`). Returns a dict: time_s,
+    /// steps, converged, strain_deviation. Time is then counted from the end, so ablation
+    /// is at t = 0.
     fn precondition(&mut self, py: Python<'_>) -> PyResult<PyObject> {
         if self.a_ab.is_some() {
             return Err(PyRuntimeError::new_err(
                 "precondition() must come before ablate()",
             ));
         }
-        let p = self.config.protocol.clone();
-        let settle = 1.0 / self.config.material.gamma_v.max(1e-12);
-        let (mut t, mut steps, mut dev) = (0.0, 0usize, f64::NAN);
-        let mut settled_from: Option<f64> = None;
-        let mut converged = false;
+        // The protocol's own loop, on a worker thread so that Ctrl-C stops it at the next
+        // step (KeyboardInterrupt; the tissue is then partly relaxed and not marked
+        // preconditioned).
+        let steps_before = self.protocol.summary.steps;
+        let cancel = AtomicBool::new(false);
+        let mut t = 0.0;
         self.time = 0.0;
-        while t < p.precondition_max {
-            py.check_signals()?;
-            let dt = if settled_from.is_some() {
-                p.recoil_dt
-            } else {
-                p.precondition_dt
-            };
-            py.allow_threads(|| {
-                self.step_inner(dt)?;
-                self.tissue.remodel().map(|_| ())
-            })
-            .map_err(model_err)?;
-            t += dt;
-            steps += 1;
-            dev = self.tissue.max_strain_deviation();
-            match settled_from {
-                None if dev <= p.precondition_strain_tol => settled_from = Some(t),
-                Some(t0) if t - t0 >= settle => {
-                    converged = dev <= p.precondition_strain_tol;
-                    break;
-                }
-                _ => {}
-            }
-        }
+        let protocol = &mut self.protocol;
+        detached(py, &cancel, || {
+            protocol.precondition(&mut Discard, &cancel, &mut t)
+        })?
+        .map_err(run_err)?;
+        let s = &self.protocol.summary;
+        let steps = s.steps - steps_before;
+        let dev = if steps > 0 {
+            s.precondition_strain_deviation
+        } else {
+            f64::NAN
+        };
+        let converged = s.precondition_converged;
         self.time = 0.0;
         self.preconditioned = true;
         let d = PyDict::new(py);
@@ -200,7 +197,7 @@ impl Session {
         if self.a_ab.is_some() {
             return Err(PyRuntimeError::new_err("the tissue is already ablated"));
         }
-        let w = &self.config.wound;
+        let w = &self.protocol.config.wound;
         let (cx, cy) = centre.unwrap_or((w.centre[0], w.centre[1]));
         let r = radius.unwrap_or(w.radius);
         if !(cx.is_finite() && cy.is_finite()) {
@@ -215,16 +212,17 @@ impl Session {
         }
         self.require_preconditioned("ablate()")?;
         self.time = 0.0;
-        let before = self.tissue.built.x[..self.tissue.built.n_cells].to_vec();
+        let b = &self.tissue().built;
+        let before = b.x[..b.n_cells].to_vec();
         let n = py
-            .allow_threads(|| self.tissue.ablate(Vector2::new(cx, cy), r))
+            .allow_threads(|| self.protocol.ablate(Vector2::new(cx, cy), r))
             .map_err(model_err)?;
         self.cell_ids = self.surviving_ids(&before);
         // The cells are gone even if the elastic response fails to converge: the session
         // counts as ablated either way, so that its state and `ablated` agree.
-        let response = py.allow_threads(|| self.step_inner(0.0));
-        self.a_ab = Some(self.tissue.wound_area());
-        response.map_err(model_err)?;
+        let response = py.allow_threads(|| self.protocol.elastic_response());
+        self.a_ab = Some(self.tissue().wound_area());
+        response.map_err(run_err)?;
         Ok(n)
     }
 
@@ -242,13 +240,13 @@ impl Session {
             .allow_threads(|| {
                 let r = self.step_inner(dt)?;
                 let rem = if remodel {
-                    Some(self.tissue.remodel()?)
+                    Some(self.protocol.tissue.remodel()?)
                 } else {
                     None
                 };
-                Ok((r, rem))
+                Ok::<_, RunError>((r, rem))
             })
-            .map_err(model_err)?;
+            .map_err(run_err)?;
         let d = report_dict(py, &r)?;
         if let Some(rem) = rem {
             let dict = d.bind(py).downcast::<PyDict>()?;
@@ -258,11 +256,49 @@ impl Session {
         Ok(d)
     }
 
+    /// One step of the CLI run's schedule after ablation, the very step `run` takes at this
+    /// time: recoil steps of `protocol.recoil_dt` up to t_c = `protocol.recoil_duration`,
+    /// then closure steps of `protocol.closure_dt` with the purse string (switched on,
+    /// ramped and relaxed as the `effects` section says) and the topology changes, each
+    /// landing on t_c and `protocol.t_end`. Returns a dict: phase, time_s, dt_s,
+    /// newton_iterations, residual, closed (why the run would count the wound as closed,
+    /// or None).
+    fn advance(&mut self, py: Python<'_>) -> PyResult<PyObject> {
+        self.require_preconditioned("advance()")?;
+        if self.a_ab.is_none() {
+            return Err(PyRuntimeError::new_err(
+                "advance(): call ablate() first (the schedule starts at the ablation)",
+            ));
+        }
+        let t_end = self.protocol.config.protocol.t_end;
+        if self.time >= t_end - 1e-9 {
+            return Err(PyRuntimeError::new_err(format!(
+                "advance(): the schedule ends at protocol.t_end = {t_end:?} s (now t = {:?} s)",
+                self.time
+            )));
+        }
+        py.check_signals()?;
+        let t = self.time;
+        let step = py
+            .allow_threads(|| self.protocol.scheduled_step(t))
+            .map_err(run_err)?;
+        let rec = &step.record;
+        self.time = rec.time_s;
+        let d = PyDict::new(py);
+        d.set_item("phase", step.phase.name())?;
+        d.set_item("time_s", rec.time_s)?;
+        d.set_item("dt_s", rec.dt_s)?;
+        d.set_item("newton_iterations", rec.newton_iterations)?;
+        d.set_item("residual", rec.residual_norm)?;
+        d.set_item("closed", self.protocol.closed_by(&step))?;
+        d.into_py_any(py)
+    }
+
     /// Updates the connectivity: GDT flips, then intercalation at the wound edge. Returns
     /// a dict: closed (the wound's last three cells met), changes.
     fn remodel(&mut self, py: Python<'_>) -> PyResult<PyObject> {
         let r = py
-            .allow_threads(|| self.tissue.remodel())
+            .allow_threads(|| self.protocol.tissue.remodel())
             .map_err(model_err)?;
         let d = PyDict::new(py);
         d.set_item("closed", r.closed)?;
@@ -278,8 +314,9 @@ impl Session {
         if let Some(e) = eps {
             self.set_eps_w(e)?;
         }
-        let c = on.then_some(self.tissue.params.eps_w);
-        self.tissue.set_purse_contractility(c);
+        let tissue = &mut self.protocol.tissue;
+        let c = on.then_some(tissue.params.eps_w);
+        tissue.set_purse_contractility(c);
         Ok(())
     }
 
@@ -287,7 +324,7 @@ impl Session {
     /// purse string is on (and is used when it is switched on).
     #[getter]
     fn eps_w(&self) -> f64 {
-        self.tissue.params.eps_w
+        self.tissue().params.eps_w
     }
 
     #[setter]
@@ -297,10 +334,11 @@ impl Session {
                 "eps_w = {eps} must be finite and > -1"
             )));
         }
-        self.tissue.params.eps_w = eps;
-        self.config.material.eps_w = eps;
-        if self.tissue.purse_contractility.is_some() {
-            self.tissue.set_purse_contractility(Some(eps));
+        // The tissue's ε_w is the one the protocol's purse string reads.
+        let tissue = &mut self.protocol.tissue;
+        tissue.params.eps_w = eps;
+        if tissue.purse_contractility.is_some() {
+            tissue.set_purse_contractility(Some(eps));
         }
         Ok(())
     }
@@ -308,7 +346,7 @@ impl Session {
     /// Contractility now on the wound edge, or None while the purse string is off.
     #[getter]
     fn purse_contractility(&self) -> Option<f64> {
-        self.tissue.purse_contractility
+        self.tissue().purse_contractility
     }
 
     /// Multiplies every cell's reference area A₀ (1 = as built).
@@ -318,7 +356,7 @@ impl Session {
                 "scale = {scale} must be finite and > 0"
             )));
         }
-        self.tissue.set_area_scale(scale);
+        self.protocol.tissue.set_area_scale(scale);
         Ok(())
     }
 
@@ -336,44 +374,49 @@ impl Session {
     /// Area of the wound A(t), 0 before ablation and once closed.
     #[getter]
     fn wound_area(&self) -> f64 {
-        self.tissue.wound_area()
+        self.tissue().wound_area()
     }
 
     /// A(t)/A(t_ab), NaN before ablation.
     #[getter]
     fn wound_area_rel(&self) -> f64 {
         match self.a_ab {
-            Some(a) if a > 0.0 => self.tissue.wound_area() / a,
+            Some(a) if a > 0.0 => self.tissue().wound_area() / a,
             _ => f64::NAN,
         }
     }
 
     #[getter]
     fn n_remodel(&self) -> usize {
-        self.tissue.n_remodel
+        self.tissue().n_remodel
     }
 
     #[getter]
     fn n_cells(&self) -> usize {
-        self.tissue.built.n_cells
+        self.tissue().built.n_cells
     }
 
     /// (elastic W_E, area W_A) energies at the current state.
     fn energies(&self) -> PyResult<(f64, f64)> {
-        self.tissue.energies().map_err(model_err)
+        self.tissue().energies().map_err(model_err)
     }
 
     /// Every position the solver moves, (n, 2): cell centres, then boundary vertices.
     #[getter]
     fn positions(&self, py: Python<'_>) -> PyResult<PyObject> {
-        let p: Vec<[f64; 2]> = self.tissue.positions().iter().map(|v| [v.x, v.y]).collect();
+        let p: Vec<[f64; 2]> = self
+            .tissue()
+            .positions()
+            .iter()
+            .map(|v| [v.x, v.y])
+            .collect();
         rows_f64(py, &p)
     }
 
     /// Cell centres, (n_cells, 2).
     #[getter]
     fn centres(&self, py: Python<'_>) -> PyResult<PyObject> {
-        let b = &self.tissue.built;
+        let b = &self.tissue().built;
         let p: Vec<[f64; 2]> = b.x[..b.n_cells].iter().map(|v| [v.x, v.y]).collect();
         rows_f64(py, &p)
     }
@@ -449,7 +492,7 @@ impl Session {
     /// The tissue as columns, by `which` table: "cells", "vertices", "edges" (junctions)
     /// or "bonds" (centre to centre); see `tables.rs` for the columns.
     fn table(&self, py: Python<'_>, which: &str) -> PyResult<PyObject> {
-        let (t, ids) = (&self.tissue, self.cell_ids.as_slice());
+        let (t, ids) = (self.tissue(), self.cell_ids.as_slice());
         match which {
             "cells" => crate::tables::cells(py, t, ids),
             "vertices" => crate::tables::vertices(py, t, ids),
@@ -468,14 +511,17 @@ impl Session {
 
     /// The configuration the session was built from, as a nested dict.
     fn config(&self, py: Python<'_>) -> PyResult<PyObject> {
-        serde_to_py(py, &self.config)
+        // The configuration as the session now runs it: ε_w is the tissue's.
+        let mut c = self.protocol.config.clone();
+        c.material.eps_w = self.tissue().params.eps_w;
+        serde_to_py(py, &c)
     }
 
     fn __repr__(&self) -> String {
         format!(
             // Debug prints a float in its shortest form (1e300, not 301 digits).
             "Session({} cells, t = {:?} s, {}, A/A_ab = {:.4})",
-            self.tissue.built.n_cells,
+            self.tissue().built.n_cells,
             self.time,
             if self.a_ab.is_some() {
                 "ablated"

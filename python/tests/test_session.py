@@ -36,6 +36,35 @@ def test_stepping_session_reproduces_the_protocol(tiny):
     assert s.n_remodel == run.summary["n_remodel"]
 
 
+@pytest.mark.parametrize(
+    "effects", [{}, {"purse_ramp_time": 90.0, "purse_relax_rate": 2e-3, "area_rate": -1e-4}]
+)
+def test_advancing_session_is_the_run(tiny, effects):
+    # `run` (the CLI's protocol::run) and the session drive one Protocol: the schedule,
+    # the purse string and the closure test are the same code, so A(t) is the same to
+    # the bit, also where the effects shape the purse string and the areas.
+    tiny["effects"] = effects
+    run = epimech.run(tiny, snapshot_every=0)
+    s = epimech.Session(tiny)
+    s.precondition()
+    s.ablate()
+    areas, times, closed = [s.wound_area_rel], [s.time], None
+    while closed is None and s.time < tiny["protocol"]["t_end"] - 1e-9:
+        r = s.advance()
+        assert r["time_s"] == s.time
+        areas.append(s.wound_area_rel)
+        times.append(s.time)
+        closed = r["closed"]
+    t, want = run.closure_curve()
+    assert np.array_equal(np.array(areas), want)
+    assert np.array_equal(np.array(times), t)
+    assert (closed is not None) == run.summary["closed"]
+    assert s.n_remodel == run.summary["n_remodel"]
+    # Before ablation there is no schedule to follow.
+    with pytest.raises(RuntimeError, match="advance"):
+        epimech.Session(tiny).advance()
+
+
 def test_changing_eps_w_between_steps(tiny):
     # Setting ε_w at t_c gives exactly the run configured with it from the start...
     changed = drive(epimech.Session(tiny), tiny, eps_w_at_tc=3.0)

@@ -1,0 +1,207 @@
+//! The wound protocol in time (Fig 4): precondition, ablate, recoil, purse string, closure.
+//!
+//! Time is measured from ablation, except during preconditioning, whose rows carry the
+//! time since preconditioning began: its length is known only once it ends, and the rows
+//! are written as they are computed so that a stopped run keeps them. The purse string
+//! switches on at t_c = recoil duration, and the run ends at closure or at `t_end`.
+
+mod run;
+mod stall;
+mod steps;
+
+pub use run::run;
+pub use steps::{Protocol, ProtocolStep};
+
+use crate::config::{Config, TissueShape};
+use crate::elements::Vector2;
+use crate::mesh::{self, Triangulation};
+use crate::model::{ModelError, Params, Tissue};
+use crate::newton::NewtonOptions;
+use crate::output::StepRecord;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum RunError {
+    #[error("configuration: {0}")]
+    Config(#[from] crate::config::ConfigError),
+    #[error("tissue: {0}")]
+    Mesh(#[from] crate::mesh::MeshError),
+    #[error("model: {0}")]
+    Model(#[from] ModelError),
+    #[error("output: {0}")]
+    Observer(String),
+    /// An energy, residual or area that is not a number: the configuration has no finite
+    /// equilibrium, and every later row would be meaningless.
+    #[error("{quantity} = {value} at t = {time_s} s ({phase}): not finite")]
+    NonFinite {
+        quantity: &'static str,
+        value: f64,
+        time_s: f64,
+        phase: &'static str,
+    },
+}
+
+/// The phases of Fig 4.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Precondition,
+    Recoil,
+    Closure,
+}
+
+impl Phase {
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Precondition => "precondition",
+            Phase::Recoil => "recoil",
+            Phase::Closure => "closure",
+        }
+    }
+}
+
+/// Receives every step as it is computed, so that nothing is lost if the run stops.
+pub trait Observer {
+    fn record(&mut self, record: &StepRecord, tissue: &Tissue) -> Result<(), String>;
+}
+
+/// An observer that keeps the records in memory.
+#[derive(Default)]
+pub struct Collect(pub Vec<StepRecord>);
+
+impl Observer for Collect {
+    fn record(&mut self, r: &StepRecord, _: &Tissue) -> Result<(), String> {
+        self.0.push(r.clone());
+        Ok(())
+    }
+}
+
+/// How and why a run ended, with the figures a user asks for first.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Summary {
+    pub stop_reason: String,
+    pub completed: bool,
+    pub closed: bool,
+    pub closure_criterion: Option<String>,
+    pub closure_time_s: Option<f64>,
+    pub precondition_time_s: f64,
+    pub precondition_strain_deviation: f64,
+    pub precondition_converged: bool,
+    pub ablated_cells: usize,
+    pub cells: usize,
+    pub wound_area_at_ablation: f64,
+    pub peak_recoil: f64,
+    pub peak_recoil_time_s: f64,
+    pub energy_elastic_before_ablation: f64,
+    pub energy_elastic_at_peak_recoil: f64,
+    pub energy_elastic_final: f64,
+    pub peak_energy_elastic: f64,
+    pub n_remodel: usize,
+    pub steps: usize,
+    pub newton_iterations: usize,
+    pub max_area_change: f64,
+}
+
+/// Model parameters from a configuration.
+pub fn params(c: &Config) -> Params {
+    let m = &c.material;
+    Params {
+        k_d: m.k_d,
+        k_v: m.k_v,
+        gamma_d: m.gamma_d,
+        gamma_v: m.gamma_v,
+        eps_d: m.eps_d,
+        eps_v: m.eps_v,
+        eps_w: m.eps_w,
+        delta: m.delta,
+        lambda_a: m.lambda_a,
+        arc_density: c.tissue.boundary_arc_vertices / c.tissue.cell_size,
+        outer: c.boundary.outer,
+        drag: c.effects.drag,
+        fluidisation: c.effects.fluidisation,
+        fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,
+        area_target: c.remodel.area_target,
+        bar_energy: m.bar_energy,
+        step_force: m.step_force,
+        cell_size: c.tissue.cell_size,
+        intercalation_vertex: c.remodel.intercalation_vertex,
+    }
+}
+
+/// Newton options from a configuration; the absolute tolerance is scaled by the largest
+/// stiffness so that it means the same for any choice of units of force.
+pub fn newton_options(c: &Config) -> NewtonOptions {
+    let s = &c.solver;
+    NewtonOptions {
+        rel_tol: s.rel_tol,
+        abs_tol: s.abs_tol * c.material.k_v.max(c.material.k_d),
+        increment_tol: s.increment_tol * c.tissue.cell_size,
+        max_iterations: s.max_iterations,
+        line_search_steps: s.line_search_steps,
+        globalisation: s.globalisation,
+        ..NewtonOptions::default()
+    }
+}
+
+/// The initial tissue of a configuration: cell centres, Delaunay triangulation with the
+/// hull's slivers trimmed, boundary cells dressed.
+pub fn build_tissue(c: &Config) -> Result<Tissue, RunError> {
+    let (centres, tri) = initial_mesh(c)?;
+    Ok(Tissue::new(params(c), centres, tri)?)
+}
+
+/// The cell centres and their trimmed triangulation; with a centres file, its size is
+/// checked before the tissue is dressed with boundary vertices (the allocation that a
+/// point far away would make impossible).
+pub fn initial_mesh(c: &Config) -> Result<(Vec<Vector2<f64>>, Triangulation), RunError> {
+    c.validate()?;
+    let t = &c.tissue;
+    let centres: Vec<Vector2<f64>> = match &t.centres_file {
+        Some(path) => mesh::read_centres_csv(path)?,
+        None => match t.shape {
+            TissueShape::Disc => mesh::hex_disc(t.rings, t.cell_size, t.jitter, t.seed)?,
+            TissueShape::Rectangle => {
+                mesh::hex_rectangle(t.nx, t.ny, t.cell_size, t.jitter, t.seed)?
+            }
+        },
+    };
+    if t.centres_file.is_some() {
+        crate::config::SizeEstimate::new(centres.len() as f64, 0.0, 0.0).check(c)?;
+    }
+    let mut tri = Triangulation::delaunay(&centres)?;
+    tri.trim_hull(&centres, 4.0)?;
+    if t.centres_file.is_some() {
+        let outline: f64 = tri
+            .boundary_loops()?
+            .iter()
+            .flat_map(|l| (0..l.len()).map(|k| (l[k], l[(k + 1) % l.len()])))
+            .map(|(a, b)| (centres[a] - centres[b]).norm())
+            .sum();
+        let arc_density = t.boundary_arc_vertices / t.cell_size;
+        crate::config::SizeEstimate::new(centres.len() as f64, outline, arc_density).check(c)?;
+    }
+    Ok((centres, tri))
+}
+
+/// Refuses a wound that the actual tissue cannot take before preconditioning: the same
+/// ablation (the surgery, which is where such wounds fail) on a throw-away copy of the
+/// initial tissue. Preconditioning moves centres little, so the cells inside the circle
+/// are the same; a convergence failure later is the run's, not the wound's.
+pub fn check_wound(
+    c: &Config,
+    centres: &[Vector2<f64>],
+    tri: &Triangulation,
+) -> Result<(), RunError> {
+    let w = &c.wound;
+    let refuse = |e: &dyn std::fmt::Display| {
+        RunError::Config(crate::config::ConfigError::invalid_wound(
+            w,
+            "initial",
+            e.to_string(),
+        ))
+    };
+    let mut trial = Tissue::new(params(c), centres.to_vec(), tri.clone())?;
+    trial
+        .ablate(Vector2::new(w.centre[0], w.centre[1]), w.radius)
+        .map_err(|e| refuse(&e))?;
+    Ok(())
+}

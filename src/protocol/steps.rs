@@ -1,0 +1,256 @@
+//! The protocol's pieces over one tissue: preconditioning, ablation with its elastic
+//! response, and one step of the recoil–closure schedule. The CLI's [`super::run`] and
+//! the Python `Session` both drive a [`Protocol`], so that the two cannot drift apart.
+
+use super::{newton_options, Observer, Phase, RunError, Summary};
+use crate::config::Config;
+use crate::elements::Vector2;
+use crate::linsolve::LinearSolver;
+use crate::model::{ModelError, RemodelReport, StepReport, Tissue};
+use crate::newton::NewtonOptions;
+use crate::output::StepRecord;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// A tissue under the wound protocol of a configuration, with the run's counts.
+pub struct Protocol {
+    pub config: Config,
+    pub tissue: Tissue,
+    linear: LinearSolver,
+    options: NewtonOptions,
+    /// Counts and figures so far; `wound_area_at_ablation` (A(t_ab)) normalises A(t).
+    pub summary: Summary,
+}
+
+/// One step of the recoil–closure schedule, as [`Protocol::scheduled_step`] took it.
+pub struct ProtocolStep {
+    pub phase: Phase,
+    /// The row of the step (time at its end).
+    pub record: StepRecord,
+    /// The topology changes after the step (closure phase only).
+    pub remodel: Option<RemodelReport>,
+}
+
+/// Whether `cancel` is set; if so, the summary says the run was interrupted.
+pub(super) fn cancelled(cancel: &AtomicBool, s: &mut Summary) -> bool {
+    let c = cancel.load(Ordering::Relaxed);
+    if c {
+        s.stop_reason = "interrupted".into();
+    }
+    c
+}
+
+impl Protocol {
+    /// The protocol of `config` over `tissue` (built from it, e.g. by
+    /// [`super::build_tissue`]), with the Newton options of the configuration.
+    pub fn new(config: Config, tissue: Tissue) -> Self {
+        Self {
+            options: newton_options(&config),
+            summary: Summary {
+                cells: tissue.centres.len(),
+                ..Summary::default()
+            },
+            config,
+            tissue,
+            linear: LinearSolver::new(),
+        }
+    }
+
+    /// One step of `dt` from `time` (Δt cut up to `protocol.max_dt_cuts` times), counted
+    /// in the summary.
+    pub fn step(&mut self, time: f64, dt: f64) -> Result<StepReport, RunError> {
+        let r = self.tissue.step(
+            time,
+            dt,
+            &self.options,
+            &mut self.linear,
+            self.config.protocol.max_dt_cuts,
+        )?;
+        self.summary.steps += 1;
+        self.summary.newton_iterations += r.newton_iterations;
+        self.summary.max_area_change = self
+            .summary
+            .max_area_change
+            .max(self.tissue.max_area_change());
+        Ok(r)
+    }
+
+    /// The row of the current state; a quantity that is not finite is an error.
+    pub fn record(
+        &self,
+        time: f64,
+        phase: Phase,
+        iters: usize,
+        res: f64,
+        dt: f64,
+    ) -> Result<StepRecord, RunError> {
+        let (we, wa) = self.tissue.energies()?;
+        let a = self.tissue.wound_area();
+        let max_area_change = self.tissue.max_area_change();
+        let a_ab = self.summary.wound_area_at_ablation;
+        let rel = if a_ab > 0.0 { a / a_ab } else { f64::NAN };
+        let mut checked = vec![
+            ("energy_elastic", we),
+            ("energy_area", wa),
+            ("residual_norm", res),
+            ("wound_area", a),
+            ("max_area_change", max_area_change),
+        ];
+        // Before ablation there is no wound to normalise by: NaN there means "none".
+        if phase != Phase::Precondition {
+            checked.push(("wound_area_rel", rel));
+        }
+        if let Some(&(quantity, value)) = checked.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(RunError::NonFinite {
+                quantity,
+                value,
+                time_s: time,
+                phase: phase.name(),
+            });
+        }
+        Ok(StepRecord {
+            time_s: time,
+            phase: phase.name().to_owned(),
+            wound_area: a,
+            wound_area_rel: rel,
+            energy_total: we + wa,
+            energy_elastic: we,
+            energy_area: wa,
+            n_remodel: self.tissue.n_remodel,
+            newton_iterations: iters,
+            residual_norm: res,
+            dt_s: dt,
+            max_area_change,
+        })
+    }
+
+    /// Steps of precondition_dt until every strain is within the tolerance of its
+    /// contractility, then one relaxation time of the vertex network at the recoil step, so
+    /// that ablation starts from a state that is steady at the Δt used after it. `t` is the
+    /// time reached (since preconditioning began); the summary holds the outcome.
+    pub fn precondition(
+        &mut self,
+        obs: &mut dyn Observer,
+        cancel: &AtomicBool,
+        t: &mut f64,
+    ) -> Result<(), RunError> {
+        let p = self.config.protocol.clone();
+        let settle = 1.0 / self.config.material.gamma_v.max(1e-12);
+        let mut settled_from: Option<f64> = None;
+        self.summary.precondition_converged = false;
+        while *t < p.precondition_max {
+            if cancelled(cancel, &mut self.summary) {
+                break;
+            }
+            let dt = if settled_from.is_some() {
+                p.recoil_dt
+            } else {
+                p.precondition_dt
+            };
+            let s = self.step(*t, dt)?;
+            *t += dt;
+            // The connectivity follows the GDT at every step (Fig 1), also before ablation.
+            self.tissue.remodel()?;
+            let rec = self.record(*t, Phase::Precondition, s.newton_iterations, s.residual, dt)?;
+            obs.record(&rec, &self.tissue).map_err(RunError::Observer)?;
+            let dev = self.tissue.max_strain_deviation();
+            self.summary.precondition_strain_deviation = dev;
+            match settled_from {
+                None if dev <= p.precondition_strain_tol => settled_from = Some(*t),
+                // Steady for the recoil Δt too: on a disordered tissue the switch of Δt
+                // moves the steady state (docs/MODEL.md §2), and the strains need longer
+                // than one relaxation time to come back within the tolerance.
+                Some(t0) if *t - t0 >= settle && dev <= p.precondition_strain_tol => {
+                    self.summary.precondition_converged = true;
+                    break;
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Removes the cells whose centres lie in the circle; returns how many.
+    pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
+        let n = self.tissue.ablate(centre, radius)?;
+        self.summary.ablated_cells = n;
+        Ok(n)
+    }
+
+    /// The instantaneous elastic response to the ablation (Δt = 0): its wound area is
+    /// A(t_ab), to which A(t) is normalised.
+    pub fn elastic_response(&mut self) -> Result<StepReport, RunError> {
+        let s = self.step(0.0, 0.0)?;
+        self.summary.wound_area_at_ablation = self.tissue.wound_area();
+        self.summary.peak_recoil = 1.0;
+        Ok(s)
+    }
+
+    /// Contractility of the purse string in the step that ends at time t after ablation:
+    /// None up to and including t_c, so that the step ending at t_c is still pure recoil
+    /// (Fig 4). ε_V and ε_w are the tissue's own.
+    pub fn purse_contractility(&self, t: f64) -> Option<f64> {
+        let tc = self.config.protocol.recoil_duration;
+        if t <= tc + 1e-9 {
+            return None;
+        }
+        let (ev, ew) = (self.tissue.params.eps_v, self.tissue.params.eps_w);
+        let e = &self.config.effects;
+        let ramp = if e.purse_ramp_time > 0.0 {
+            ((t - tc) / e.purse_ramp_time).min(1.0)
+        } else {
+            1.0
+        };
+        Some(ev + (ew - ev) * ramp * (-e.purse_relax_rate * (t - tc)).exp())
+    }
+
+    /// One step of the schedule after ablation from time `t`: recoil steps up to t_c,
+    /// then closure steps with the purse string and the topology changes, each landing on
+    /// t_c and t_end.
+    pub fn scheduled_step(&mut self, t: f64) -> Result<ProtocolStep, RunError> {
+        let p = &self.config.protocol;
+        let tc = p.recoil_duration;
+        let phase = if t + 1e-9 < tc {
+            Phase::Recoil
+        } else {
+            Phase::Closure
+        };
+        let dt = match phase {
+            Phase::Recoil => p.recoil_dt.min(tc - t),
+            _ => p.closure_dt.min(p.t_end - t),
+        };
+        let tn = t + dt;
+        self.tissue
+            .set_purse_contractility(self.purse_contractility(tn));
+        let area_rate = self.config.effects.area_rate;
+        if area_rate != 0.0 {
+            self.tissue.set_area_scale((area_rate * tn).exp());
+        }
+        let s = self.step(t, dt)?;
+        let remodel = match phase {
+            Phase::Closure => Some(self.tissue.remodel()?),
+            _ => None,
+        };
+        let record = self.record(tn, phase, s.newton_iterations, s.residual, dt)?;
+        Ok(ProtocolStep {
+            phase,
+            record,
+            remodel,
+        })
+    }
+
+    /// Why the wound counts as closed after `step`, if it does: its last three cells met,
+    /// or its area fell below `protocol.closure_fraction` of A(t_ab).
+    pub fn closed_by(&self, step: &ProtocolStep) -> Option<String> {
+        if step.phase != Phase::Closure {
+            return None;
+        }
+        let fraction = self.config.protocol.closure_fraction;
+        if step.remodel.as_ref().is_some_and(|r| r.closed) {
+            Some("the last three wound-edge cells met".to_owned())
+        } else if step.record.wound_area_rel < fraction {
+            Some(format!("wound area below {fraction} of A(t_ab)"))
+        } else {
+            None
+        }
+    }
+}
