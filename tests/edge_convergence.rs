@@ -136,7 +136,7 @@ fn intercalation_jumps(vertex: IntercalationVertex, alpha: f64) -> Vec<(f64, f64
     let mut c = closing(7);
     c.tissue.boundary_arc_vertices = alpha;
     let mut p = params(&c);
-    p.intercalation_vertex = vertex;
+    p.remodel.intercalation_vertex = vertex;
     let centres = mesh::hex_disc(7, 1.0, 0.0, 1).unwrap();
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
@@ -159,7 +159,7 @@ fn intercalation_jumps(vertex: IntercalationVertex, alpha: f64) -> Vec<(f64, f64
     for _ in 0..48 {
         step(&mut t, 5.0);
     }
-    t.set_purse_contractility(Some(t.params.eps_w));
+    t.set_purse_contractility(Some(t.params.material.eps_w));
     let mut jumps = Vec::new();
     for _ in 0..90 {
         if t.wound_loop().is_none() {

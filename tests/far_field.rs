@@ -24,8 +24,8 @@ fn lattice_errors(rings: usize) -> (f64, f64, f64) {
     let p = &t.params;
     let ell = p.reference_lengths();
     let (s, sv) = (p.cell_size, p.cell_size / 3f64.sqrt());
-    let mu_d = 3f64.sqrt() / 4.0 * p.k_d / (ell.nodal * s);
-    let mu_v = p.k_v / (ell.vertex * sv) / (4.0 * 3f64.sqrt());
+    let mu_d = 3f64.sqrt() / 4.0 * p.material.k_d / (ell.nodal * s);
+    let mu_v = p.material.k_v / (ell.vertex * sv) / (4.0 * 3f64.sqrt());
     let persistent = m.nodal.persistent.max(m.vertex.persistent);
     println!(
         "{rings} rings: μ_D {:.5} (lattice {mu_d:.5}), μ_V {:.5} (lattice {mu_v:.5}), persistent {persistent:.1e}",

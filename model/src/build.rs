@@ -170,28 +170,30 @@ pub(crate) fn rate_factor(t: &Tissue, p: Vector2<f64>) -> f64 {
 }
 
 pub(crate) fn nodal_law(p: &Params, factor: f64) -> BarLaw {
+    let m = &p.material;
     let maxwell = MaxwellBar {
-        stiffness: p.k_d,
-        rate: p.gamma_d * factor,
-        contractility: p.eps_d,
+        stiffness: m.k_d,
+        rate: m.gamma_d * factor,
+        contractility: m.eps_d,
     };
     BarLaw::new(
-        p.bar_energy,
-        p.step_force,
+        m.bar_energy,
+        m.step_force,
         maxwell,
         p.reference_lengths().nodal,
     )
 }
 
 pub(crate) fn vertex_law(p: &Params, factor: f64, contractility: f64) -> BarLaw {
+    let m = &p.material;
     let maxwell = MaxwellBar {
-        stiffness: p.k_v,
-        rate: p.gamma_v * factor,
+        stiffness: m.k_v,
+        rate: m.gamma_v * factor,
         contractility,
     };
     BarLaw::new(
-        p.bar_energy,
-        p.step_force,
+        m.bar_energy,
+        m.step_force,
         maxwell,
         p.reference_lengths().vertex,
     )
@@ -293,7 +295,7 @@ impl Built {
                     (tri_key[*a], PointRef::Vertex(*a)),
                     (tri_key[*b], PointRef::Vertex(*b)),
                     BarRole::Interior,
-                    t.params.eps_v,
+                    t.params.material.eps_v,
                 )?,
                 [_] => {}
                 _ => return Err(geo(format!("edge ({i}, {j}) has {} triangles", ts.len()))),
@@ -320,13 +322,13 @@ impl Built {
                     (tri_key[tk], PointRef::Vertex(tk)),
                     (VertexKey::Free(pk), bnode(&pk)),
                     BarRole::Spoke,
-                    t.params.eps_v,
+                    t.params.material.eps_v,
                 )?;
                 let side = l.side(k);
                 let c = if wound {
-                    t.purse_contractility.unwrap_or(t.params.eps_v)
+                    t.purse_contractility.unwrap_or(t.params.material.eps_v)
                 } else {
-                    t.params.eps_v
+                    t.params.material.eps_v
                 };
                 for w in side.windows(2) {
                     add_vertex_bar(
@@ -355,7 +357,7 @@ impl Built {
                 pts.extend(t.loops[li].side(k).iter().map(bnode));
             }
             let a0 = t.reference_area[i] * t.area_scale;
-            let cell = AreaCell::new(t.params.lambda_a, a0, pts.len())?;
+            let cell = AreaCell::new(t.params.material.lambda_a, a0, pts.len())?;
             cells.push(cell, interpolation.stencil(&pts)?);
         }
         let mut drag = Group::new();

@@ -85,7 +85,7 @@ impl Tissue {
     pub fn far_field_moduli(&self) -> Result<FarFieldModuli, ModelError> {
         let b = &self.built;
         let area = tissue_area(b);
-        let p = &self.params;
+        let p = &self.params.material;
         let mut m = FarFieldModuli {
             nodal: Modulus {
                 rate: p.gamma_d * (1.0 + p.eps_d),

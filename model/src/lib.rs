@@ -83,59 +83,39 @@ pub enum OuterBoundary {
     FarField,
 }
 
-/// Material and model parameters (Table 1 of the paper plus our choices).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Params {
+/// Constitutive parameters, paper Table 1 (D: cell-centre network, V: vertex network).
+///
+/// The `[material]` section of a run's configuration deserialises straight into this type
+/// (every key optional, an unknown key an error); the defaults are Table 1.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaterialParams {
+    /// Stiffness of the D bars [force·length].
     pub k_d: f64,
+    /// Stiffness of the V bars [force·length].
     pub k_v: f64,
+    /// Rest-length remodelling rate of the D bars [1/s].
     pub gamma_d: f64,
+    /// Rest-length remodelling rate of the V bars [1/s].
     pub gamma_v: f64,
+    /// Target contractile strain of the D bars [-].
     pub eps_d: f64,
+    /// Target contractile strain of the V bars [-].
     pub eps_v: f64,
+    /// Purse-string contractility ε_w^c of the wound-edge V bars after t_c [-].
     pub eps_w: f64,
+    /// Intercalation tolerance δ of Eq (3) [-] (a remodelling parameter, kept in this
+    /// section so that configurations and stored runs read as before).
     pub delta: f64,
+    /// Area penalty λ_A (not in Table 1).
     pub lambda_a: f64,
-    /// α of Appendix A: secondary boundary vertices per unit arc length.
-    pub arc_density: f64,
-    /// What holds the outer boundary.
-    pub outer: OuterBoundary,
-    /// Viscous friction of every cell centre with the surroundings (0 = none).
-    pub drag: f64,
-    /// Factor on γ near the wound (1 = none) and its decay length.
-    pub fluidisation: f64,
-    pub fluidisation_length: f64,
-    pub area_target: AreaTarget,
-    /// How a bar's energy depends on its length (docs/MODEL.md §2).
+    /// Reading of Eq (7): energy per bar or per unit rest length (docs/MODEL.md §2).
     pub bar_energy: BarEnergy,
     /// What a step's equilibrium equation is made of (docs/MODEL.md §2c).
     pub step_force: StepForce,
-    /// Nearest-neighbour spacing of the lattice the tissue was made from: sets ℓ₀ of the
-    /// per-length law.
-    pub cell_size: f64,
-    /// Where Eq (3) puts the new primary vertex.
-    pub intercalation_vertex: IntercalationVertex,
 }
 
-/// ℓ₀ of the per-length law for each bar group (docs/MODEL.md §2).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ReferenceLengths {
-    pub nodal: f64,
-    pub vertex: f64,
-}
-
-impl Params {
-    /// The homeostatic rest lengths of the regular hexagonal lattice of spacing
-    /// `cell_size`: nodal bars s/(1 + ε_D), junctions (s/√3)/(1 + ε_V). With these the two
-    /// readings of Eq (7) give every bar of that lattice the same tension.
-    pub fn reference_lengths(&self) -> ReferenceLengths {
-        ReferenceLengths {
-            nodal: self.cell_size / (1.0 + self.eps_d),
-            vertex: self.cell_size / (3f64.sqrt() * (1.0 + self.eps_v)),
-        }
-    }
-}
-
-impl Default for Params {
+impl Default for MaterialParams {
     fn default() -> Self {
         Self {
             k_d: 0.2,
@@ -147,16 +127,75 @@ impl Default for Params {
             eps_w: 2.1,
             delta: 1.0,
             lambda_a: 200.0,
+            bar_energy: BarEnergy::PerLength,
+            step_force: StepForce::Tension,
+        }
+    }
+}
+
+/// Readings of the topology changes that the paper leaves open: the `[remodel]` section
+/// of a run's configuration, deserialised straight into this type.
+#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RemodelParams {
+    /// Reference areas of cells whose polygons a topology change redraws.
+    pub area_target: AreaTarget,
+    /// Where Eq (3) puts the new primary vertex when a wound-edge cell leaves the ring.
+    pub intercalation_vertex: IntercalationVertex,
+}
+
+/// Every parameter of the model: the material and remodelling sections as configured,
+/// and what the geometry and the effects set (in lengths, not cell sizes).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    pub material: MaterialParams,
+    pub remodel: RemodelParams,
+    /// α of Appendix A: secondary boundary vertices per unit arc length.
+    pub arc_density: f64,
+    /// What holds the outer boundary.
+    pub outer: OuterBoundary,
+    /// Viscous friction of every cell centre with the surroundings (0 = none).
+    pub drag: f64,
+    /// Factor on γ near the wound (1 = none) and its decay length.
+    pub fluidisation: f64,
+    pub fluidisation_length: f64,
+    /// Nearest-neighbour spacing of the lattice the tissue was made from: sets ℓ₀ of the
+    /// per-length law.
+    pub cell_size: f64,
+}
+
+/// ℓ₀ of the per-length law for each bar group (docs/MODEL.md §2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReferenceLengths {
+    pub nodal: f64,
+    pub vertex: f64,
+}
+
+impl Default for Params {
+    /// Table 1, one cell per unit length, the far field, no effects.
+    fn default() -> Self {
+        Self {
+            material: MaterialParams::default(),
+            remodel: RemodelParams::default(),
             arc_density: 1.0,
             outer: OuterBoundary::FarField,
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
-            area_target: AreaTarget::Pressure,
-            bar_energy: BarEnergy::PerLength,
-            step_force: StepForce::Tension,
             cell_size: 1.0,
-            intercalation_vertex: IntercalationVertex::SideMidpoint,
+        }
+    }
+}
+
+impl Params {
+    /// The homeostatic rest lengths of the regular hexagonal lattice of spacing
+    /// `cell_size`: nodal bars s/(1 + ε_D), junctions (s/√3)/(1 + ε_V). With these the two
+    /// readings of Eq (7) give every bar of that lattice the same tension.
+    pub fn reference_lengths(&self) -> ReferenceLengths {
+        let m = &self.material;
+        ReferenceLengths {
+            nodal: self.cell_size / (1.0 + m.eps_d),
+            vertex: self.cell_size / (3f64.sqrt() * (1.0 + m.eps_v)),
         }
     }
 }

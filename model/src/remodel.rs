@@ -162,7 +162,7 @@ impl Tissue {
             let p = b.vertex.points(i, &b.x);
             let bar = &mut b.vertex.elements[i];
             bar.state = MaxwellState {
-                rest_length: (p[1] - p[0]).norm() / (1.0 + self.params.eps_v),
+                rest_length: (p[1] - p[0]).norm() / (1.0 + self.params.material.eps_v),
             };
         }
         b.new_vertex.clear();
@@ -181,13 +181,13 @@ impl Tissue {
     pub fn remodel(&mut self) -> Result<RemodelReport, ModelError> {
         self.sync_state();
         let mut report = RemodelReport::default();
-        let flips = self.mesh.gdt(&self.centres, self.params.delta)?;
+        let flips = self.mesh.gdt(&self.centres, self.params.material.delta)?;
         report.flips = flips.len();
         if report.flips > 0 {
             let n = report.flips;
             self.apply_change(&mut report, n)?;
         }
-        let threshold = 0.1 * (1.5 - self.params.delta);
+        let threshold = 0.1 * (1.5 - self.params.material.delta);
         if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Wound) {
             if self.loops[li].len() <= 3 {
                 self.sync_state();
@@ -226,7 +226,7 @@ impl Tissue {
 
     fn apply_change(&mut self, report: &mut RemodelReport, n: usize) -> Result<(), ModelError> {
         self.n_remodel += n;
-        let pressure = self.params.area_target == super::AreaTarget::Pressure;
+        let pressure = self.params.remodel.area_target == super::AreaTarget::Pressure;
         let before = pressure.then(|| self.cell_areas());
         self.rebuild()?;
         if let Some(before) = before {
@@ -352,7 +352,7 @@ impl Tissue {
             )));
         }
         let (a, b) = (self.centres[prev], self.centres[next]);
-        let p = match self.params.intercalation_vertex {
+        let p = match self.params.remodel.intercalation_vertex {
             IntercalationVertex::Reflection => reflect(barycentre(&self.centres, tri), a, b),
             IntercalationVertex::SideMidpoint => {
                 let m = arc_length_midpoint(&side);

@@ -136,7 +136,7 @@ impl Tissue {
     /// Sets the contractility of the purse-string bars (wound-edge arcs), in place.
     pub fn set_purse_contractility(&mut self, c: Option<f64>) {
         self.purse_contractility = c;
-        let eps = c.unwrap_or(self.params.eps_v);
+        let eps = c.unwrap_or(self.params.material.eps_v);
         for (bar, role) in self
             .built
             .vertex

@@ -315,7 +315,7 @@ impl Session {
             self.set_eps_w(e)?;
         }
         let tissue = &mut self.protocol.tissue;
-        let c = on.then_some(tissue.params.eps_w);
+        let c = on.then_some(tissue.params.material.eps_w);
         tissue.set_purse_contractility(c);
         Ok(())
     }
@@ -324,7 +324,7 @@ impl Session {
     /// purse string is on (and is used when it is switched on).
     #[getter]
     fn eps_w(&self) -> f64 {
-        self.tissue().params.eps_w
+        self.tissue().params.material.eps_w
     }
 
     #[setter]
@@ -336,7 +336,7 @@ impl Session {
         }
         // The tissue's ε_w is the one the protocol's purse string reads.
         let tissue = &mut self.protocol.tissue;
-        tissue.params.eps_w = eps;
+        tissue.params.material.eps_w = eps;
         if tissue.purse_contractility.is_some() {
             tissue.set_purse_contractility(Some(eps));
         }
@@ -513,7 +513,7 @@ impl Session {
     fn config(&self, py: Python<'_>) -> PyResult<PyObject> {
         // The configuration as the session now runs it: ε_w is the tissue's.
         let mut c = self.protocol.config.clone();
-        c.material.eps_w = self.tissue().params.eps_w;
+        c.material.eps_w = self.tissue().params.material.eps_w;
         serde_to_py(py, &c)
     }
 

@@ -113,53 +113,8 @@ impl Default for TissueConfig {
     }
 }
 
-/// Constitutive parameters, paper Table 1 (D: cell-centre network, V: vertex network).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MaterialConfig {
-    /// Stiffness of the D bars [force·length].
-    pub k_d: f64,
-    /// Stiffness of the V bars [force·length].
-    pub k_v: f64,
-    /// Rest-length remodelling rate of the D bars [1/s].
-    pub gamma_d: f64,
-    /// Rest-length remodelling rate of the V bars [1/s].
-    pub gamma_v: f64,
-    /// Target contractile strain of the D bars [-].
-    pub eps_d: f64,
-    /// Target contractile strain of the V bars [-].
-    pub eps_v: f64,
-    /// Purse-string contractility ε_w^c of the wound-edge V bars after t_c [-].
-    pub eps_w: f64,
-    /// Intercalation tolerance δ of Eq (3) [-].
-    pub delta: f64,
-    /// Area penalty λ_A (not in Table 1).
-    pub lambda_a: f64,
-    /// Reading of Eq (7): energy per bar or per unit rest length (docs/MODEL.md §2).
-    pub bar_energy: crate::model::BarEnergy,
-    /// What a step's equilibrium equation is made of (docs/MODEL.md §2c).
-    pub step_force: crate::model::StepForce,
-}
-
-impl Default for MaterialConfig {
-    /// Table 1 as the model states it, so that the two never drift apart.
-    fn default() -> Self {
-        let p = crate::model::Params::default();
-        Self {
-            k_d: p.k_d,
-            k_v: p.k_v,
-            gamma_d: p.gamma_d,
-            gamma_v: p.gamma_v,
-            eps_d: p.eps_d,
-            eps_v: p.eps_v,
-            eps_w: p.eps_w,
-            delta: p.delta,
-            lambda_a: p.lambda_a,
-            bar_energy: p.bar_energy,
-            step_force: p.step_force,
-        }
-    }
-}
+/// Constitutive parameters, paper Table 1: the model's own type (one source for both).
+pub type MaterialConfig = crate::model::MaterialParams;
 
 /// The ablated region: every cell whose centre lies inside the circle is removed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -307,15 +262,8 @@ impl Default for OutputConfig {
     }
 }
 
-/// Readings of the topology changes that the paper leaves open.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct RemodelConfig {
-    /// Reference areas of cells whose polygons a topology change redraws.
-    pub area_target: crate::model::AreaTarget,
-    /// Where Eq (3) puts the new primary vertex when a wound-edge cell leaves the ring.
-    pub intercalation_vertex: crate::model::IntercalationVertex,
-}
+/// Readings of the topology changes that the paper leaves open: the model's own type.
+pub type RemodelConfig = crate::model::RemodelParams;
 
 /// Candidate extensions beyond the paper's model; the defaults switch every one off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

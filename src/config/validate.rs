@@ -283,19 +283,18 @@ impl TissueConfig {
     }
 }
 
-impl MaterialConfig {
-    fn validate(&self) -> Check {
-        above("material.k_d", self.k_d, 0.0)?;
-        above("material.k_v", self.k_v, 0.0)?;
-        at_least("material.gamma_d", self.gamma_d, 0.0)?;
-        at_least("material.gamma_v", self.gamma_v, 0.0)?;
-        // ε ≤ −1 would make the rest length L = l/(1+ε) infinite or negative.
-        above("material.eps_d", self.eps_d, -1.0)?;
-        above("material.eps_v", self.eps_v, -1.0)?;
-        above("material.eps_w", self.eps_w, -1.0)?;
-        at_least("material.delta", self.delta, 0.0)?;
-        above("material.lambda_a", self.lambda_a, 0.0)
-    }
+/// The `[material]` section's ranges.
+fn validate_material(m: &MaterialConfig) -> Check {
+    above("material.k_d", m.k_d, 0.0)?;
+    above("material.k_v", m.k_v, 0.0)?;
+    at_least("material.gamma_d", m.gamma_d, 0.0)?;
+    at_least("material.gamma_v", m.gamma_v, 0.0)?;
+    // ε ≤ −1 would make the rest length L = l/(1+ε) infinite or negative.
+    above("material.eps_d", m.eps_d, -1.0)?;
+    above("material.eps_v", m.eps_v, -1.0)?;
+    above("material.eps_w", m.eps_w, -1.0)?;
+    at_least("material.delta", m.delta, 0.0)?;
+    above("material.lambda_a", m.lambda_a, 0.0)
 }
 
 impl WoundConfig {
@@ -468,7 +467,7 @@ impl Config {
         if let Some(size) = super::SizeEstimate::of_config(self) {
             size.check(self)?;
         }
-        self.material.validate()?;
+        validate_material(&self.material)?;
         self.wound.validate()?;
         if let Some(extent) = self.tissue.extent() {
             extent.check_wound(&self.wound)?;

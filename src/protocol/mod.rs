@@ -103,27 +103,15 @@ pub struct Summary {
 
 /// Model parameters from a configuration.
 pub fn params(c: &Config) -> Params {
-    let m = &c.material;
     Params {
-        k_d: m.k_d,
-        k_v: m.k_v,
-        gamma_d: m.gamma_d,
-        gamma_v: m.gamma_v,
-        eps_d: m.eps_d,
-        eps_v: m.eps_v,
-        eps_w: m.eps_w,
-        delta: m.delta,
-        lambda_a: m.lambda_a,
+        material: c.material.clone(),
+        remodel: c.remodel.clone(),
         arc_density: c.tissue.boundary_arc_vertices / c.tissue.cell_size,
         outer: c.boundary.outer,
         drag: c.effects.drag,
         fluidisation: c.effects.fluidisation,
         fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,
-        area_target: c.remodel.area_target,
-        bar_energy: m.bar_energy,
-        step_force: m.step_force,
         cell_size: c.tissue.cell_size,
-        intercalation_vertex: c.remodel.intercalation_vertex,
     }
 }
 

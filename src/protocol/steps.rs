@@ -193,7 +193,10 @@ impl Protocol {
         if t <= tc + 1e-9 {
             return None;
         }
-        let (ev, ew) = (self.tissue.params.eps_v, self.tissue.params.eps_w);
+        let (ev, ew) = (
+            self.tissue.params.material.eps_v,
+            self.tissue.params.material.eps_w,
+        );
         let e = &self.config.effects;
         let ramp = if e.purse_ramp_time > 0.0 {
             ((t - tc) / e.purse_ramp_time).min(1.0)
