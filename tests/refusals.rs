@@ -483,3 +483,32 @@ fn an_interrupt_during_the_build_stops_before_the_next_stage() {
     assert_eq!((s.stop_reason.as_str(), s.steps), ("interrupted", 0));
     assert!(!s.completed && obs.0.is_empty());
 }
+
+#[test]
+fn an_interrupt_while_the_tissue_is_dressed_stops_it_at_the_next_cell() {
+    // The stage a large tissue spends minutes in asks once per cell: told to stop at the
+    // tenth question, it stops there instead of finishing the stage (61 cells here).
+    let c = quick();
+    let (centres, tri) = epimech::protocol::initial_mesh(&c).unwrap();
+    let asked = std::cell::Cell::new(0);
+    let stop_at_ten = || {
+        asked.set(asked.get() + 1);
+        asked.get() >= 10
+    };
+    let p = epimech::protocol::params(&c);
+    let e = epimech::model::Tissue::new_interruptible(p, centres, tri, &stop_at_ten).err();
+    assert!(
+        matches!(e, Some(epimech::model::ModelError::Interrupted)),
+        "{e:?}"
+    );
+    assert_eq!(asked.get(), 10);
+    // The library's builds stop with it: from the start, no stage runs to its end.
+    let e = epimech::protocol::build_tissue_interruptible(&c, &AtomicBool::new(true)).err();
+    assert!(
+        matches!(
+            e,
+            Some(RunError::Model(epimech::model::ModelError::Interrupted))
+        ),
+        "{e:?}"
+    );
+}

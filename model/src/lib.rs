@@ -217,6 +217,9 @@ pub enum ModelError {
     },
     #[error("{0}")]
     Geometry(String),
+    /// [`Tissue::new_interruptible`] was told to stop while the tissue was built.
+    #[error("interrupted while the tissue was built")]
+    Interrupted,
     #[error("{}: {reason}", describe_step(*time, *dt, *cuts))]
     Step {
         time: f64,

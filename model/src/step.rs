@@ -66,6 +66,18 @@ impl Tissue {
         centres: Vec<Vector2<f64>>,
         mesh: Triangulation,
     ) -> Result<Self, ModelError> {
+        Self::new_interruptible(params, centres, mesh, &|| false)
+    }
+
+    /// [`Tissue::new`] that asks `interrupted` once per cell and before the element groups
+    /// are built: `true` ends it with [`ModelError::Interrupted`], since building a large
+    /// tissue takes minutes (the reference areas scan every triangle per cell).
+    pub fn new_interruptible(
+        params: Params,
+        centres: Vec<Vector2<f64>>,
+        mesh: Triangulation,
+        interrupted: &dyn Fn() -> bool,
+    ) -> Result<Self, ModelError> {
         let loops = loops_of(mesh.triangles(), &centres).map_err(ModelError::Geometry)?;
         let nc = centres.len();
         let mut t = Self {
@@ -89,6 +101,9 @@ impl Tissue {
             loops.iter().flat_map(|l| l.1.iter().copied()).collect();
         let mut interior = Vec::new();
         for i in 0..nc {
+            if interrupted() {
+                return Err(ModelError::Interrupted);
+            }
             if !on_boundary.contains(&i) {
                 let v = super::boundary::fan_vertices(t.mesh.triangles(), &t.centres, i, None)?;
                 t.reference_area[i] = polygon_area(&v);
@@ -107,6 +122,9 @@ impl Tissue {
                 t.reference_area[n] = reached[k];
             }
             t.loops.push(lp);
+        }
+        if interrupted() {
+            return Err(ModelError::Interrupted);
         }
         t.built = Built::new(&t)?;
         Ok(t)

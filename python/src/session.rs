@@ -128,9 +128,13 @@ impl Session {
     ) -> PyResult<Self> {
         let config = config_from(file.as_deref(), &assignments)?;
         check_input_files(&config)?;
-        let tissue = py
-            .allow_threads(|| protocol::build_tissue(&config))
-            .map_err(run_err)?;
+        // On a worker thread that polls `cancel` once per cell, so that Ctrl-C while a
+        // large tissue is built raises KeyboardInterrupt at once, not when it is done.
+        let cancel = AtomicBool::new(false);
+        let tissue = detached(py, &cancel, || {
+            protocol::build_tissue_interruptible(&config, &cancel)
+        })?
+        .map_err(run_err)?;
         let tissue_cells = tissue.built.n_cells;
         Ok(Session {
             protocol: Protocol::new(config, tissue),

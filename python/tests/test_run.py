@@ -132,6 +132,29 @@ def test_ctrl_c_interrupts_a_run():
     assert time.monotonic() - start < 5.0
 
 
+@pytest.mark.skipif(os.name != "posix", reason="needs SIGINT")
+@pytest.mark.parametrize("build", ["session", "run"])
+def test_ctrl_c_while_the_tissue_is_built_stops_the_build(build):
+    # 19 441 cells take seconds to build, about half of it in the stage of the tissue's
+    # reference areas (quadratic in the cells: minutes on 10⁵ cells); it asks for Ctrl-C
+    # once per cell, so an interrupt there lands at once instead of when the build is
+    # done. (The element groups, built last, are not polled yet.)
+    big = {"tissue": {"rings": 80}, "output": {"data_file": ""}}
+    start = time.monotonic()
+    epimech.Session(big)
+    whole = time.monotonic() - start
+    make = (lambda: epimech.Session(big)) if build == "session" else (
+        lambda: epimech.run(big, snapshot_every=0)
+    )
+    timer = threading.Timer(0.2 * whole, lambda: os.kill(os.getpid(), signal.SIGINT))
+    start = time.monotonic()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        make()
+    timer.join()
+    assert time.monotonic() - start < 0.6 * whole, f"the whole build takes {whole:.1f} s"
+
+
 def test_force_replaces_an_earlier_run(tiny, tmp_path):
     first = epimech.run(tiny, out=tmp_path / "r", snapshot_every=0)
     with pytest.raises(OSError, match="force"):

@@ -18,6 +18,7 @@ use crate::mesh::{self, Triangulation};
 use crate::model::{ModelError, Params, Tissue};
 use crate::newton::NewtonOptions;
 use crate::output::StepRecord;
+use std::sync::atomic::{AtomicBool, Ordering};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -133,8 +134,21 @@ pub fn newton_options(c: &Config) -> NewtonOptions {
 /// The initial tissue of a configuration: cell centres, Delaunay triangulation with the
 /// hull's slivers trimmed, boundary cells dressed.
 pub fn build_tissue(c: &Config) -> Result<Tissue, RunError> {
+    build_tissue_interruptible(c, &AtomicBool::new(false))
+}
+
+/// [`build_tissue`] that stops soon after `cancel` is set, with
+/// `RunError::Model(ModelError::Interrupted)`: between the stages and once per cell
+/// while the tissue is dressed (the Delaunay triangulation itself cannot be stopped).
+pub fn build_tissue_interruptible(c: &Config, cancel: &AtomicBool) -> Result<Tissue, RunError> {
     let (centres, tri) = initial_mesh(c)?;
-    Ok(Tissue::new(params(c), centres, tri)?)
+    let interrupted = || cancel.load(Ordering::Relaxed);
+    Ok(Tissue::new_interruptible(
+        params(c),
+        centres,
+        tri,
+        &interrupted,
+    )?)
 }
 
 /// The cell centres and their trimmed triangulation; with a centres file, its size is
@@ -179,6 +193,18 @@ pub fn check_wound(
     centres: &[Vector2<f64>],
     tri: &Triangulation,
 ) -> Result<(), RunError> {
+    check_wound_interruptible(c, centres, tri, &AtomicBool::new(false))
+}
+
+/// [`check_wound`] that stops soon after `cancel` is set, with
+/// `RunError::Model(ModelError::Interrupted)` (the trial tissue is built as
+/// [`build_tissue_interruptible`] builds it).
+pub fn check_wound_interruptible(
+    c: &Config,
+    centres: &[Vector2<f64>],
+    tri: &Triangulation,
+    cancel: &AtomicBool,
+) -> Result<(), RunError> {
     let w = &c.wound;
     let refuse = |e: &dyn std::fmt::Display| {
         RunError::Config(crate::config::ConfigError::invalid_wound(
@@ -187,7 +213,12 @@ pub fn check_wound(
             e.to_string(),
         ))
     };
-    let mut trial = Tissue::new(params(c), centres.to_vec(), tri.clone())?;
+    let interrupted = || cancel.load(Ordering::Relaxed);
+    let mut trial =
+        Tissue::new_interruptible(params(c), centres.to_vec(), tri.clone(), &interrupted)?;
+    if interrupted() {
+        return Err(ModelError::Interrupted.into());
+    }
     trial
         .ablate(Vector2::new(w.centre[0], w.centre[1]), w.radius)
         .map_err(|e| refuse(&e))?;

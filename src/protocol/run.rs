@@ -3,7 +3,9 @@
 
 use super::stall::StallWatch;
 use super::steps::cancelled;
-use super::{check_wound, initial_mesh, params, Observer, Phase, Protocol, RunError, Summary};
+use super::{
+    check_wound_interruptible, initial_mesh, params, Observer, Phase, Protocol, RunError, Summary,
+};
 use crate::config::Config;
 use crate::elements::Vector2;
 use crate::model::{ModelError, Tissue};
@@ -17,22 +19,12 @@ pub fn run(
     observer: &mut dyn Observer,
     cancel: &AtomicBool,
 ) -> Result<Summary, RunError> {
-    // Building a large tissue takes long too: Ctrl-C is polled between its stages.
-    let interrupted = || {
-        cancel.load(Ordering::Relaxed).then(|| Summary {
+    let Some(tissue) = build(config, cancel)? else {
+        return Ok(Summary {
             stop_reason: "interrupted".into(),
             ..Summary::default()
-        })
+        });
     };
-    let (centres, tri) = initial_mesh(config)?;
-    if let Some(s) = interrupted() {
-        return Ok(s);
-    }
-    check_wound(config, &centres, &tri)?;
-    if let Some(s) = interrupted() {
-        return Ok(s);
-    }
-    let tissue = Tissue::new(params(config), centres, tri)?;
     let mut p = Protocol::new(config.clone(), tissue);
     match run_phases(&mut p, observer, cancel) {
         Ok(()) => {}
@@ -46,6 +38,34 @@ pub fn run(
     }
     p.summary.n_remodel = p.tissue.n_remodel;
     Ok(p.summary)
+}
+
+/// The initial tissue with the wound tried on it, or `None` once `cancel` is set: building
+/// a large tissue takes long too, so Ctrl-C is polled between the stages and, within the
+/// trial ablation's tissue and the run's, once per cell.
+fn build(config: &Config, cancel: &AtomicBool) -> Result<Option<Tissue>, RunError> {
+    let interrupted = || cancel.load(Ordering::Relaxed);
+    let stages = || {
+        let (centres, tri) = initial_mesh(config)?;
+        if interrupted() {
+            return Err(ModelError::Interrupted.into());
+        }
+        check_wound_interruptible(config, &centres, &tri, cancel)?;
+        if interrupted() {
+            return Err(ModelError::Interrupted.into());
+        }
+        Ok(Tissue::new_interruptible(
+            params(config),
+            centres,
+            tri,
+            &interrupted,
+        )?)
+    };
+    match stages() {
+        Ok(t) => Ok(Some(t)),
+        Err(RunError::Model(ModelError::Interrupted)) => Ok(None),
+        Err(e) => Err(e),
+    }
 }
 
 /// Preconditioning, ablation and its elastic response, then recoil and closure.
