@@ -88,8 +88,17 @@ impl Damping {
             return false;
         }
         for p in flagged {
-            let mu = self.mu.entry(p).or_insert(MU_START / MU_GROWTH);
-            *mu = (*mu * MU_GROWTH).max(MU_START);
+            // A part damped already grows from its own (decayed) μ: flooring it at
+            // MU_START again made μ cycle 1 → 0.01 → 1 where the part's step at 0.01 still
+            // failed, holding its unknowns at about half their Newton step for as long as
+            // the solve went on (a Δt = 0 solve of the wound model stopped at 30 iterations
+            // so; docs/MODEL.md §10).
+            match self.mu.get_mut(&p) {
+                Some(mu) => *mu *= MU_GROWTH,
+                None => {
+                    self.mu.insert(p, MU_START);
+                }
+            }
         }
         true
     }

@@ -119,15 +119,15 @@ pub struct NewtonOptions {
     pub element_bound: bool,
     /// Start the shift scan at a quarter of the last iteration's shift instead of τ₀
     /// (fewer factorisations per indefinite iteration: 16 / 21 / 43 iterations on the
-    /// tyssue sheets instead of 19 / 71 / 41). Off by default: with it on, one run of the
-    /// quick stress matrix (k_D 0.8, k_V 0.5) stops in its Δt = 0 solve, where the element
-    /// bound's damping then holds four elements' steps short for twenty iterations.
+    /// tyssue sheets instead of 19 / 39 / 58). Off by default until it has been run through
+    /// the robustness tests and the data loop (docs/MODEL.md §10).
     pub shift_warm_start: bool,
     /// Factor between successive shifts τ of the `energy` globalisation's scan for a
     /// positive definite K + τD (Nocedal & Wright's Algorithm 3.3 uses 2). Measured on the
     /// tyssue sheets (95 / 396 / 1589 cells; docs/PERFORMANCE.md), with the element bound
     /// and the warm start on: 2 took 20 / 35 / 76 iterations, 4 took 16 / 21 / 43 and 8
-    /// took 20 / 31 / 35; with the element bound alone, 4 (the default) took 19 / 71 / 41.
+    /// took 20 / 31 / 35 (session 4); with the element bound alone, 4 (the default) takes
+    /// 19 / 39 / 58.
     /// Must be a finite number above 1 (else the error `InvalidOption`).
     pub shift_growth: f64,
     /// Full Newton steps that may be taken without decrease when the line search finds
