@@ -4,19 +4,23 @@
 //! was made), and the loop, given only the base model, must claim that effect and recover
 //! its magnitude, or claim nothing.
 //!
-//! The model is the one users run (the default per-length reading of Eq (7) and
-//! pressure-preserving reference areas). Small on purpose: a disc of 4 rings, 20 minutes
+//! The model is the one users run (every default of docs/MODEL.md: the per-length reading
+//! of Eq (7), pressure-preserving reference areas, the far field, the step tension,
+//! side-midpoint Eq (3)). Small on purpose: a disc of 4 rings, 20 minutes
 //! after ablation (frames every 30 s, closure Δt 15 s), base parameters (γ_V, ε_w), or
 //! (k_V, γ_V, ε_w) for the convergence test. Wound-edge intercalation is switched off
 //! (δ = 1.49, threshold 0.1·(1.5 − δ) = 0.001): an intercalation makes A(t) jump at a time
 //! that moves with the parameters, a discontinuous χ² that no least-squares fit can
-//! converge on (docs/DATA_LOOP.md). Under the per-length reading a purse string of
-//! ε_w ≈ 3 closes this wound by a third in 20 min without closing it.
+//! converge on (docs/DATA_LOOP.md). Under the far field this wound recoils slowly to
+//! 1.26 by t_c = 4 min, and a purse string of ε_w = 2.1 brings it to 0.4 in 20 min
+//! without closing it.
 //!
 //! CI runs the base-fit convergence test, the effect-signature test and the reduced loop
 //! set (purse relaxation and the no-effect series); the full table of docs/DATA_LOOP.md
-//! and the nonlinear check of the calibration run with `-- --ignored`. Drag and fluidisation are not identifiable from A(t) with γ_V free
-//! (`effect_signatures_left_by_the_base`, docs/DATA_LOOP.md): their tests stay ignored.
+//! and the nonlinear check of the calibration run with `-- --ignored`. Under these
+//! defaults area growth is not identifiable from A(t) with γ_V and ε_w free
+//! (`effect_signatures_left_by_the_base`, docs/DATA_LOOP.md); drag and fluidisation,
+//! which were under the clamp, now are.
 
 use epimech::config::Config;
 use epimech::data::Series;
@@ -44,13 +48,6 @@ const NOISE: NoiseModel = NoiseModel {
 
 fn base_config() -> Config {
     let mut c = Config::default();
-    // The loop runs on the model users run, as it stood when these series were calibrated
-    // (session 3: per-length, pressure). Session 4 changed three more defaults (the far
-    // field, the step tension, side-midpoint Eq 3); the loop keeps the session-3 choices
-    // until it is recalibrated on them (docs/DATA_LOOP.md).
-    c.material.step_force = epimech::model::StepForce::UpdatedEnergy;
-    c.boundary.outer = epimech::config::OuterBoundary::Clamped;
-    c.remodel.intercalation_vertex = epimech::model::IntercalationVertex::Reflection;
     c.tissue.rings = 4;
     // The loop tests fit ε_w and γ_V only; k_V is the truth's.
     c.material.k_v = 2.5;
@@ -64,7 +61,7 @@ fn base_config() -> Config {
 /// A truth whose base parameters differ from the fit's start (Table 1).
 fn truth_config() -> Config {
     let mut c = base_config();
-    c.material.eps_w = 3.0;
+    c.material.eps_w = 2.1;
     c.material.gamma_v = 0.005;
     c.material.k_v = 2.5;
     c
@@ -344,7 +341,7 @@ fn base_fit_reaches_the_truth_on_random_series() {
         let mut truth = base_config();
         truth.material.k_v = rng.gen_range(1.0f64..5.0);
         truth.material.gamma_v = (rng.gen_range(2e-3f64.ln()..1e-2f64.ln())).exp();
-        truth.material.eps_w = rng.gen_range(2.2..3.4);
+        truth.material.eps_w = rng.gen_range(1.7..2.5);
         let seed = rng.gen();
         // A wound that closes inside the window is a different experiment (A(t) drops
         // to 0 at a closure time that jumps with the parameters): draw again.
@@ -397,31 +394,31 @@ fn no_effect_needs_none() {
 
 #[test]
 fn finds_purse_relax() {
-    finds("purse_relax", 2e-3, 13, "relax");
+    finds("purse_relax", 5e-4, 13, "relax");
 }
 
 #[test]
-#[ignore = "a loop run (≈ 400–650 simulations) beyond the CI set; a row of the table"]
+#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set"]
 fn finds_purse_ramp() {
     finds("purse_ramp", 300.0, 16, "ramp");
 }
 
 #[test]
-#[ignore = "a loop run (≈ 400–650 simulations) beyond the CI set; a row of the table"]
+#[ignore = "not identifiable from A(t) under the far field: the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.3 over 40 frames up to the bound ±2.9e-4 1/s (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
 fn finds_area_shrinkage() {
-    finds("area_growth", -3e-5, 17, "area");
+    finds("area_growth", -2e-4, 17, "area");
 }
 
 #[test]
-#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.6 over 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
+#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set"]
 fn finds_drag() {
-    finds("drag", 3e4, 14, "drag");
+    finds("drag", 300.0, 14, "drag");
 }
 
 #[test]
-#[ignore = "not identifiable from A(t): the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.6 over 40 frames at every magnitude tested (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
+#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set"]
 fn finds_fluidisation() {
-    finds("fluidisation", 3.0, 15, "fluid");
+    finds("fluidisation", 2.0, 15, "fluid");
 }
 
 /// Item 3: the linearised null of the calibration against the loop itself. Replicates
@@ -489,20 +486,20 @@ fn calibration_holds_for_nonlinear_refits() {
 
 /// Every library effect at two magnitudes: the table of docs/DATA_LOOP.md.
 const TABLE: [(&str, f64); 10] = [
-    ("purse_ramp", 300.0),
-    ("purse_ramp", 900.0),
-    ("drag", 1e4),
-    ("drag", 5e4),
+    ("purse_ramp", 120.0),
+    ("purse_ramp", 600.0),
+    ("drag", 100.0),
+    ("drag", 1000.0),
+    ("fluidisation", 1.5),
     ("fluidisation", 3.0),
-    ("fluidisation", 10.0),
-    ("area_growth", 3e-5),
-    ("area_growth", -3e-5),
+    ("area_growth", 1e-4),
+    ("area_growth", -1e-4),
+    ("purse_relax", 3e-4),
     ("purse_relax", 1e-3),
-    ("purse_relax", 4e-3),
 ];
 
 /// Effects whose signature in A(t) the base parameters (γ_V, ε_w) reproduce.
-const ALIASED: [&str; 2] = ["drag", "fluidisation"];
+const ALIASED: [&str; 1] = ["area_growth"];
 
 /// χ² (in the tests' noise units) below which what an effect leaves after the base is
 /// refitted cannot be told from noise reliably: ln n for the extra parameter, the
@@ -513,8 +510,8 @@ const IDENTIFIABLE: f64 = 25.0;
 /// magnitude of [`TABLE`], the χ² of the base held at the truth's parameters (the
 /// effect's size) and of the base refitted to it (what the base cannot absorb: the
 /// effect's signature). The identifiable effects must leave at least [`IDENTIFIABLE`];
-/// drag and fluidisation are asserted to be absorbed (a change of the model that makes
-/// them visible fails here, and their `finds_*` tests should then be run).
+/// area growth is asserted to be absorbed (a change of the model that makes it visible
+/// fails here, and `finds_area_shrinkage` should then be run).
 #[test]
 fn effect_signatures_left_by_the_base() {
     let specs = &options().base;
@@ -549,15 +546,43 @@ fn focus_drift(t: f64, v: f64) -> f64 {
     v * (1.0 + 0.04 * (std::f64::consts::TAU * t / 240.0).sin())
 }
 
-/// The full table of docs/DATA_LOOP.md: every library effect at two magnitudes, no
-/// effect, and two cases outside the library (the focus drift above, and a mechanism the
-/// library lacks: a larger wound, two rings ablated).
-#[test]
-#[ignore = "the full table, 13 loop runs of ≈ 200–750 simulations each (≈ 19 min): not for CI; 7 of 13 rows pass, docs/DATA_LOOP.md"]
-fn undeclared_effect_table() {
-    let mut failures = Vec::new();
-    let mut rows = Vec::new();
-    let mut row = |label: String, d: &Diagnosis, ok: bool, fitted: String| {
+fn verdict_text(d: &Diagnosis, v: &Verdict) -> String {
+    let name = |i: &usize| d.candidates[*i].name.clone();
+    match v {
+        Verdict::Explained(i) => format!("explained: {}", name(i)),
+        Verdict::Improves(i) => format!("improves: {}", name(i)),
+        Verdict::Ambiguous(i, j) => format!("ambiguous: {} / {}", name(i), name(j)),
+        v => format!("{v:?}"),
+    }
+}
+
+/// The verdict as session 4 drew it (threshold and the candidate's residual only), for
+/// the table's before/after column.
+fn session4_rule(d: &Diagnosis) -> Verdict {
+    let best = (0..d.candidates.len()).max_by(|&a, &b| d.delta_bic(a).total_cmp(&d.delta_bic(b)));
+    match best {
+        Some(i) if d.delta_bic(i) > d.calibration.threshold => {
+            if d.candidates[i].stats.structured() {
+                Verdict::Improves(i)
+            } else {
+                Verdict::Explained(i)
+            }
+        }
+        _ if !d.base.stats.structured() => Verdict::NoneNeeded,
+        _ => Verdict::NoCandidate,
+    }
+}
+
+/// Rows of the decision table of docs/DATA_LOOP.md, printed as they come (a table takes
+/// most of an hour) and with the verdict session 4's rule would have drawn beside it.
+#[derive(Default)]
+struct Table {
+    rows: Vec<String>,
+    failures: Vec<String>,
+}
+
+impl Table {
+    fn add(&mut self, label: &str, d: &Diagnosis, ok: bool, fitted: String) {
         let best = d
             .candidates
             .iter()
@@ -566,59 +591,84 @@ fn undeclared_effect_table() {
             .map(|(i, c)| (c.name.clone(), d.delta_bic(i), c.fit.chi2()))
             .unwrap();
         let lambda = (d.base.fit.chi2() - best.2 - 1.0).max(0.0);
-        rows.push(format!(
-            "| {label} | {:.1} | {} ({:.1}) | {:.2} | {} | {fitted} | {:.2} | {} |",
+        let line = format!(
+            "| {label} | {:.1} ({}) | {} ({:.1}) | {:.2} | {} | {} | {fitted} | {:.2} | {} |",
             d.base.fit.chi2(),
+            if d.base.stats.structured() {
+                "structured"
+            } else {
+                "noise"
+            },
             best.0,
             best.1,
             d.calibration.threshold,
-            match &d.verdict {
-                Verdict::Explained(i) => format!("explained: {}", d.candidates[*i].name),
-                Verdict::Improves(i) => format!("improves: {}", d.candidates[*i].name),
-                v => format!("{v:?}"),
-            },
+            verdict_text(d, &d.verdict),
+            verdict_text(d, &session4_rule(d)),
             power(lambda, d.calibration.threshold, d.base.stats.n),
             if ok { "pass" } else { "**fail**" }
-        ));
-    };
+        );
+        eprintln!("{line}");
+        self.rows.push(line);
+        if !ok {
+            self.failures.push(label.to_owned());
+        }
+    }
+
+    fn finish(self) {
+        eprintln!(
+            "| series | base χ² (residual) | best candidate (ΔBIC) | threshold | verdict | \
+             session-4 rule | fitted | power | |\n|---|---|---|---|---|---|---|---|---|\n{}",
+            self.rows.join("\n")
+        );
+        assert!(self.failures.is_empty(), "failed: {:?}", self.failures);
+    }
+}
+
+/// The table of docs/DATA_LOOP.md for the library: every effect at two magnitudes. An
+/// effect must be claimed and recovered within 30 %; one the base absorbs ([`ALIASED`])
+/// cannot be, and then no other effect may be claimed.
+#[test]
+#[ignore = "10 loop runs of ≈ 300–400 simulations each (≈ 10 min each on the shared machine): not for CI; figures in docs/DATA_LOOP.md"]
+fn undeclared_effect_table() {
+    let mut table = Table::default();
     for (k, &(name, value)) in TABLE.iter().enumerate() {
         let label = format!("{name} {value:e}");
         let d = run(&with_effect(name, value), 100 + k as u64, &label, exact);
-        let ok = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let found = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             assert_found(&d, name, value)
         }))
         .is_ok();
+        let ok = found || (ALIASED.contains(&name) && !matches!(d.verdict, Verdict::Explained(_)));
         let fitted = d
             .chosen()
             .and_then(|c| c.fit.value(effect(name).key))
             .map_or("–".into(), |v| format!("{v:.3e}"));
-        row(label.clone(), &d, ok, fitted);
-        if !ok {
-            failures.push(label);
-        }
+        table.add(&label, &d, ok, fitted);
     }
+    table.finish();
+}
+
+/// The rest of the table: no effect, and two cases outside the library (the focus drift
+/// above, and a mechanism the library lacks: a larger wound, radius 2.6 instead of 1.5).
+/// No claim on any of them.
+#[test]
+#[ignore = "3 loop runs beyond the CI set: figures in docs/DATA_LOOP.md"]
+fn no_claim_outside_the_library() {
+    let mut table = Table::default();
     let mut wide = truth_config();
     wide.wound.radius = 2.6;
     for (label, truth, measure) in [
-        ("no effect", truth_config(), exact as fn(f64, f64) -> f64),
         (
             "focus drift ±4 % (measurement)",
             truth_config(),
-            focus_drift,
+            focus_drift as fn(f64, f64) -> f64,
         ),
         ("larger wound (mechanism)", wide, exact),
+        ("no effect", truth_config(), exact),
     ] {
         let d = run(&truth, 200 + label.len() as u64, label, measure);
-        let ok = std::panic::catch_unwind(|| assert_no_claim(&d, label)).is_ok();
-        row(label.into(), &d, ok, "–".into());
-        if !ok {
-            failures.push(label.into());
-        }
+        let ok = !matches!(d.verdict, Verdict::Explained(_));
+        table.add(label, &d, ok, "–".into());
     }
-    eprintln!(
-        "| series | base χ² | best candidate (ΔBIC) | threshold | verdict | fitted | power | |\n\
-         |---|---|---|---|---|---|---|---|\n{}",
-        rows.join("\n")
-    );
-    assert!(failures.is_empty(), "failed: {failures:?}");
+    table.finish();
 }

@@ -81,37 +81,64 @@ pub fn jacobian<F>(f: &F, b: &Bounds, u: &[f64], r: &[f64]) -> DMatrix<f64>
 where
     F: Fn(&[f64]) -> Vec<f64> + Sync,
 {
-    differences(f, b, u, r, false)
+    differences(f, b, u, r, false, f64::INFINITY).0
 }
 
-/// Forward or, where both sides are inside the box, central differences.
-fn differences<F>(f: &F, b: &Bounds, u: &[f64], r: &[f64], central: bool) -> DMatrix<f64>
+/// A point evaluated on the way (a difference Jacobian's shifted point) and its
+/// residuals.
+type Evaluated = (Vec<f64>, Vec<f64>);
+
+/// Forward or, where both sides are inside the box, central differences; and the
+/// shifted point of lowest χ² if it is more than `min_gain` below χ² at `u` (a smooth χ²
+/// gives gains of order gradient × step, which `min_gain` keeps from stepping along the
+/// axes near an optimum; but χ² is not smooth everywhere:
+/// a remodelling event that moves with the parameters makes it jump, and a shifted point
+/// can be far lower than any damped step finds).
+fn differences<F>(
+    f: &F,
+    b: &Bounds,
+    u: &[f64],
+    r: &[f64],
+    central: bool,
+    min_gain: f64,
+) -> (DMatrix<f64>, Option<Evaluated>)
 where
     F: Fn(&[f64]) -> Vec<f64> + Sync,
 {
     let shifted = |j: usize, h: f64| {
         let mut up = u.to_vec();
         up[j] += h;
-        f(&up)
+        let rr = f(&up);
+        (up, rr)
     };
-    let cols: Vec<Vec<f64>> = (0..u.len())
+    let cols: Vec<(Vec<f64>, Vec<Evaluated>)> = (0..u.len())
         .into_par_iter()
         .map(|j| {
             let h = b.step[j];
             let fits_up = u[j] + h <= b.hi[j];
             if central && fits_up && u[j] - h >= b.lo[j] {
                 let (p, m) = (shifted(j, h), shifted(j, -h));
-                return p.iter().zip(&m).map(|(a, c)| (a - c) / (2.0 * h)).collect();
+                let col = p.1.iter().zip(&m.1).map(|(a, c)| (a - c) / (2.0 * h));
+                return (col.collect(), vec![p, m]);
             }
             let h = if fits_up { h } else { -h };
-            shifted(j, h)
-                .iter()
-                .zip(r)
-                .map(|(a, c)| (a - c) / h)
-                .collect()
+            let p = shifted(j, h);
+            let col = p.1.iter().zip(r).map(|(a, c)| (a - c) / h).collect();
+            (col, vec![p])
         })
         .collect();
-    DMatrix::from_fn(r.len(), u.len(), |i, j| cols[j][i])
+    let jac = DMatrix::from_fn(r.len(), u.len(), |i, j| cols[j].0[i]);
+    let here = chi2(r);
+    // The first of equal χ² (columns in order): deterministic whatever the threads did.
+    let better = cols
+        .into_iter()
+        .flat_map(|(_, pts)| pts)
+        .filter(|(_, rr)| chi2(rr) < here - min_gain)
+        .fold(None::<Evaluated>, |best, p| match best {
+            Some(b) if chi2(&b.1) <= chi2(&p.1) => Some(b),
+            _ => Some(p),
+        });
+    (jac, better)
 }
 
 /// The damped Gauss–Newton step over the free parameters; `None` if the damped normal
@@ -208,15 +235,77 @@ struct Linearisation {
 }
 
 impl Linearisation {
-    fn refresh<F>(&mut self, f: &F, b: &Bounds, u: &[f64], r: &[f64], central: bool)
+    /// Difference Jacobian at `u`; returns a shifted point below χ² at `u`, if any.
+    fn refresh<F>(
+        &mut self,
+        f: &F,
+        b: &Bounds,
+        u: &[f64],
+        r: &[f64],
+        opts: &LmOptions,
+    ) -> Option<Evaluated>
     where
         F: Fn(&[f64]) -> Vec<f64> + Sync,
     {
-        self.jac = differences(f, b, u, r, central);
+        let central = opts.central;
+        let (jac, better) = differences(f, b, u, r, central, opts.chi2_tol);
+        self.jac = jac;
         self.evaluations += u.len() * if central { 2 } else { 1 };
         self.fresh = true;
         self.since_refresh = 0;
+        better
     }
+}
+
+/// Moves to a lower point that a difference Jacobian evaluated (a step along one axis):
+/// the Jacobian already satisfies the secant condition along it, so it is kept, marked
+/// stale.
+fn take_better(
+    better: Option<Evaluated>,
+    lin: &mut Linearisation,
+    u: &mut Vec<f64>,
+    r: &mut Vec<f64>,
+    c2: &mut f64,
+) -> bool {
+    let Some((ub, rb)) = better else {
+        return false;
+    };
+    *c2 = chi2(&rb);
+    (*u, *r) = (ub, rb);
+    lin.fresh = false;
+    lin.since_refresh = 1;
+    true
+}
+
+/// Moves to the accepted step's point `(ut, rt)`, with a difference Jacobian there when
+/// due (and then to a lower shifted point of it, if any: returns true) or a secant
+/// update.
+fn accept<F>(
+    f: &F,
+    b: &Bounds,
+    lin: &mut Linearisation,
+    opts: &LmOptions,
+    at: (&mut Vec<f64>, &mut Vec<f64>, &mut f64),
+    ut: Vec<f64>,
+    rt: Vec<f64>,
+) -> bool
+where
+    F: Fn(&[f64]) -> Vec<f64> + Sync,
+{
+    let (u, r, c2) = at;
+    lin.since_refresh += 1;
+    let better = if lin.since_refresh >= opts.refresh_every.max(1) {
+        lin.refresh(f, b, &ut, &rt, opts)
+    } else {
+        let s: Vec<f64> = ut.iter().zip(u.iter()).map(|(a, c)| a - c).collect();
+        let dr: Vec<f64> = rt.iter().zip(r.iter()).map(|(a, c)| a - c).collect();
+        broyden_update(&mut lin.jac, &s, &dr);
+        lin.fresh = false;
+        None
+    };
+    *c2 = chi2(&rt);
+    (*u, *r) = (ut, rt);
+    take_better(better, lin, u, r, c2)
 }
 
 /// Minimises Σ f(u)² over the box from `u0`.
@@ -234,7 +323,8 @@ where
         since_refresh: 0,
         evaluations: 1,
     };
-    lin.refresh(f, b, &u, &r, opts.central);
+    let better = lin.refresh(f, b, &u, &r, &opts);
+    take_better(better, &mut lin, &mut u, &mut r, &mut c2);
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let termination = loop {
@@ -257,21 +347,12 @@ where
             ) {
                 Ok((ut, rt, ct)) => {
                     iterations += 1;
-                    lin.since_refresh += 1;
-                    if lin.since_refresh >= opts.refresh_every.max(1) {
-                        lin.refresh(f, b, &ut, &rt, opts.central);
-                    } else {
-                        let s: Vec<f64> = ut.iter().zip(&u).map(|(a, c)| a - c).collect();
-                        let dr: Vec<f64> = rt.iter().zip(&r).map(|(a, c)| a - c).collect();
-                        broyden_update(&mut lin.jac, &s, &dr);
-                        lin.fresh = false;
-                    }
                     let gain = c2 - ct;
-                    (u, r, c2) = (ut, rt, ct);
+                    let moved_on = accept(f, b, &mut lin, &opts, (&mut u, &mut r, &mut c2), ut, rt);
                     // A small gain only means convergence near the Gauss–Newton step:
                     // with heavy damping the step is short and so is its gain, far
                     // from the optimum.
-                    (gain < opts.chi2_tol && lambda <= NEAR_GAUSS_NEWTON)
+                    (!moved_on && gain < opts.chi2_tol && lambda <= NEAR_GAUSS_NEWTON)
                         .then_some("converged: χ² decrease below tolerance")
                 }
                 Err(true) => Some("converged: step below tolerance"),
@@ -283,14 +364,26 @@ where
             // Only a difference Jacobian may end the run: the secant one may be what
             // failed, so retry on differences.
             Some(_) if !lin.fresh => {
-                lin.refresh(f, b, &u, &r, opts.central);
+                let better = lin.refresh(f, b, &u, &r, &opts);
+                if take_better(better, &mut lin, &mut u, &mut r, &mut c2) {
+                    iterations += 1;
+                }
                 lambda = lambda.min(1e-3);
             }
             Some(why) => break why.to_owned(),
         }
     };
+    // The returned Jacobian is a difference one at the returned point; a lower shifted
+    // point found on the way is taken (a few times at most, then kept as it is).
+    for _ in 0..3 {
+        if lin.fresh {
+            break;
+        }
+        let better = lin.refresh(f, b, &u, &r, &opts);
+        take_better(better, &mut lin, &mut u, &mut r, &mut c2);
+    }
     if !lin.fresh {
-        lin.refresh(f, b, &u, &r, opts.central);
+        lin.refresh(f, b, &u, &r, &opts);
     }
     LmOutcome {
         u,
@@ -397,6 +490,37 @@ mod tests {
             secant.evaluations,
             every.evaluations
         );
+    }
+
+    #[test]
+    fn returns_the_lowest_point_it_evaluated_even_off_the_damped_steps() {
+        // A smooth bowl with χ² = 1 at its bottom u = 2, and a narrow well of χ² 0 at
+        // 1.02, which only the forward difference from the start 1.0 lands in (a
+        // remodelling event makes the wound-area χ² jump like this).
+        let seen = std::sync::Mutex::new(Vec::new());
+        let f = |u: &[f64]| {
+            let r = if (u[0] - 1.02).abs() < 1e-3 {
+                vec![0.0, 0.0]
+            } else {
+                vec![u[0] - 2.0, 1.0]
+            };
+            seen.lock().unwrap().push(chi2(&r));
+            r
+        };
+        let b = Bounds {
+            lo: vec![0.0],
+            hi: vec![5.0],
+            step: vec![0.02],
+        };
+        let out = minimise(&f, &b, &[1.0], LmOptions::default());
+        let lowest = seen
+            .lock()
+            .unwrap()
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(chi2(&out.residuals), lowest, "{out:?}");
+        assert!((out.u[0] - 1.02).abs() < 1e-3, "{out:?}");
     }
 
     #[test]

@@ -8,7 +8,8 @@
 //! - [`residual`]: errors per phase, structure of the residual, identifiability;
 //! - [`candidates`]: the library of effects;
 //! - [`bootstrap`]: the decision threshold, calibrated under the fitted base model;
-//! - [`selection`]: the loop and the verdict.
+//! - [`selection`]: the loop;
+//! - [`verdict`]: what the loop concludes from its fits.
 
 pub mod bootstrap;
 pub mod candidates;
@@ -18,6 +19,7 @@ pub mod optimise;
 pub mod params;
 pub mod residual;
 pub mod selection;
+pub mod verdict;
 
 pub use bootstrap::{calibrate, Calibration};
 pub use candidates::{library, Candidate};

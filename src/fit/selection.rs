@@ -7,6 +7,7 @@ use super::observation::NoiseModel;
 use super::optimise::{evaluate, fit, jacobian_u, FitOptions, FitResult, Objective, SimCache};
 use super::params::{base_params, ParamSpec};
 use super::residual::{analyse, identifiability, Identifiability, ResidualStats};
+pub use super::verdict::{select, Verdict};
 use crate::config::Config;
 use crate::data::Series;
 use rayon::prelude::*;
@@ -46,7 +47,12 @@ impl LoopOptions {
         // the other start is slower (lower ε_w, γ).
         let slow = vec![1.0, 1.0, 0.5, 0.5, 0.7, 1.0];
         Self {
-            rings: 7,
+            // Under the far field the curve hardly depends on the patch's size (Table 1,
+            // closure Δt 20 s, 63 min: max |ΔA/A(t_ab)| against 10 rings 0.014 at 5
+            // rings, 0.005 at 7, below the 2 % floor of σ); a 5-ring run costs half a
+            // 7-ring one, and the verdict on the measured series is the same
+            // (docs/DATA_LOOP.md).
+            rings: 5,
             closure_dt: Some(20.0),
             base,
             start_factors: vec![one, slow],
@@ -103,21 +109,6 @@ impl ModelFit {
     }
 }
 
-/// What the loop concluded.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Verdict {
-    /// The base residual is consistent with noise and no candidate passes the threshold.
-    NoneNeeded,
-    /// This candidate passes the calibrated threshold and leaves an unstructured
-    /// residual: the claim.
-    Explained(usize),
-    /// This candidate passes the threshold, but the residual it leaves is still
-    /// structured: it helps, it does not explain.
-    Improves(usize),
-    /// No candidate passes the threshold, and the base residual is structured.
-    NoCandidate,
-}
-
 #[derive(Clone, Debug)]
 pub struct Diagnosis {
     pub base: ModelFit,
@@ -135,7 +126,9 @@ impl Diagnosis {
     /// The candidate the verdict names, if any.
     pub fn chosen(&self) -> Option<&ModelFit> {
         match self.verdict {
-            Verdict::Explained(i) | Verdict::Improves(i) => self.candidates.get(i),
+            Verdict::Explained(i) | Verdict::Improves(i) | Verdict::Ambiguous(i, _) => {
+                self.candidates.get(i)
+            }
             _ => None,
         }
     }
@@ -351,27 +344,6 @@ fn repolish_base(
         })
         .collect();
     (new_base, candidates)
-}
-
-/// The candidate with the best BIC is claimed if it beats the base by more than the
-/// calibrated `threshold`; the runs test, lag-1 autocorrelation and χ² decide whether
-/// what it leaves is noise.
-pub fn select(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdict {
-    let best = candidates
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
-    match best {
-        Some((i, c)) if base.bic - c.bic > threshold => {
-            if c.stats.structured() {
-                Verdict::Improves(i)
-            } else {
-                Verdict::Explained(i)
-            }
-        }
-        _ if !base.stats.structured() => Verdict::NoneNeeded,
-        _ => Verdict::NoCandidate,
-    }
 }
 
 /// Refuses a series the loop cannot use, before any simulation: frames before ablation

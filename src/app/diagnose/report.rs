@@ -284,6 +284,14 @@ pub fn verdict_text(d: &Diagnosis) -> String {
             d.candidates[*i].name,
             d.base.bic - d.candidates[*i].bic
         ),
+        Verdict::Ambiguous(i, j) => format!(
+            "verdict: {} and {} fit the data equally well (ΔBIC {:.1} and {:.1}; Vuong \
+             test): the data do not tell which, neither is claimed",
+            d.candidates[*i].name,
+            d.candidates[*j].name,
+            d.delta_bic(*i),
+            d.delta_bic(*j)
+        ),
         Verdict::Improves(i) => format!(
             "verdict: {} improves the fit (ΔBIC = {:.1}) but the residual stays structured: \
              no candidate explains the residual",
@@ -328,8 +336,9 @@ fn method(s: &mut String, d: &Diagnosis) {
         s,
         "Data: `{}`. Noise model: Gaussian, σ = √(({:.0} % · y)² + ({:.1} %)²) of A(t_ab), \
          fixed by the data (not the model); χ², AIC = χ² + 2k and BIC = χ² + k·ln n \
-         under it. A candidate is chosen when it lowers BIC by more than {:.2} and leaves a \
-         residual without structure. The threshold is calibrated by a parametric bootstrap \
+         under it. A candidate is chosen when the base residual is structured, it lowers BIC \
+         by more than {:.2}, leaves a residual without structure and fits better than \
+         every other candidate that passes (one-sided Vuong test, 5 %). The threshold is calibrated by a parametric bootstrap \
          under the fitted base model ({} replicates of base + noise, linearised refits): \
          the rate of false claims over the whole library is {:.1} % (set for ≤ {:.0} %); \
          per candidate {}.\n",
