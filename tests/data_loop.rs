@@ -24,11 +24,14 @@
 
 use epimech::config::Config;
 use epimech::data::Series;
-use epimech::fit::bootstrap::power;
 use epimech::fit::selection::{diagnose, fit_base, fit_config, Diagnosis, LoopOptions, Verdict};
 use epimech::fit::SimCache;
 use epimech::fit::{evaluate, library, simulate, FitOptions, NoiseModel, Objective, ParamSpec};
 use rand::{Rng, SeedableRng};
+
+#[path = "common/decision_table.rs"]
+mod decision_table;
+use decision_table::Table;
 use rand_chacha::ChaCha8Rng;
 
 /// Box–Muller, so that no distribution crate is needed.
@@ -544,84 +547,6 @@ fn effect_signatures_left_by_the_base() {
 /// segmented area by ±4 % with a period of 4 min.
 fn focus_drift(t: f64, v: f64) -> f64 {
     v * (1.0 + 0.04 * (std::f64::consts::TAU * t / 240.0).sin())
-}
-
-fn verdict_text(d: &Diagnosis, v: &Verdict) -> String {
-    let name = |i: &usize| d.candidates[*i].name.clone();
-    match v {
-        Verdict::Explained(i) => format!("explained: {}", name(i)),
-        Verdict::Improves(i) => format!("improves: {}", name(i)),
-        Verdict::Ambiguous(i, j) => format!("ambiguous: {} / {}", name(i), name(j)),
-        v => format!("{v:?}"),
-    }
-}
-
-/// The verdict as session 4 drew it (threshold and the candidate's residual only), for
-/// the table's before/after column.
-fn session4_rule(d: &Diagnosis) -> Verdict {
-    let best = (0..d.candidates.len()).max_by(|&a, &b| d.delta_bic(a).total_cmp(&d.delta_bic(b)));
-    match best {
-        Some(i) if d.delta_bic(i) > d.calibration.threshold => {
-            if d.candidates[i].stats.structured() {
-                Verdict::Improves(i)
-            } else {
-                Verdict::Explained(i)
-            }
-        }
-        _ if !d.base.stats.structured() => Verdict::NoneNeeded,
-        _ => Verdict::NoCandidate,
-    }
-}
-
-/// Rows of the decision table of docs/DATA_LOOP.md, printed as they come (a table takes
-/// most of an hour) and with the verdict session 4's rule would have drawn beside it.
-#[derive(Default)]
-struct Table {
-    rows: Vec<String>,
-    failures: Vec<String>,
-}
-
-impl Table {
-    fn add(&mut self, label: &str, d: &Diagnosis, ok: bool, fitted: String) {
-        let best = d
-            .candidates
-            .iter()
-            .enumerate()
-            .max_by(|a, b| d.delta_bic(a.0).total_cmp(&d.delta_bic(b.0)))
-            .map(|(i, c)| (c.name.clone(), d.delta_bic(i), c.fit.chi2()))
-            .unwrap();
-        let lambda = (d.base.fit.chi2() - best.2 - 1.0).max(0.0);
-        let line = format!(
-            "| {label} | {:.1} ({}) | {} ({:.1}) | {:.2} | {} | {} | {fitted} | {:.2} | {} |",
-            d.base.fit.chi2(),
-            if d.base.stats.structured() {
-                "structured"
-            } else {
-                "noise"
-            },
-            best.0,
-            best.1,
-            d.calibration.threshold,
-            verdict_text(d, &d.verdict),
-            verdict_text(d, &session4_rule(d)),
-            power(lambda, d.calibration.threshold, d.base.stats.n),
-            if ok { "pass" } else { "**fail**" }
-        );
-        eprintln!("{line}");
-        self.rows.push(line);
-        if !ok {
-            self.failures.push(label.to_owned());
-        }
-    }
-
-    fn finish(self) {
-        eprintln!(
-            "| series | base χ² (residual) | best candidate (ΔBIC) | threshold | verdict | \
-             session-4 rule | fitted | power | |\n|---|---|---|---|---|---|---|---|---|\n{}",
-            self.rows.join("\n")
-        );
-        assert!(self.failures.is_empty(), "failed: {:?}", self.failures);
-    }
 }
 
 /// The table of docs/DATA_LOOP.md for the library: every effect at two magnitudes. An

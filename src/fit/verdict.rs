@@ -100,6 +100,109 @@ mod tests {
     use super::*;
     use crate::fit::bootstrap::Gaussian;
 
+    /// A fit with these weighted residuals and `k` parameters (BIC over n frames).
+    fn model(r: Vec<f64>, k: usize) -> ModelFit {
+        use crate::fit::optimise::{Evaluation, FitResult};
+        use crate::fit::residual::{lag1, runs_test, Identifiability, ResidualStats};
+        let n = r.len();
+        let chi2: f64 = r.iter().map(|x| x * x).sum();
+        let (runs, runs_expected, runs_z) = runs_test(&r);
+        let stats = ResidualStats {
+            times_min: (1..=n).map(|i| i as f64).collect(),
+            error_percent: r.clone(),
+            rms_percent: 0.0,
+            max_percent: 0.0,
+            chi2,
+            n,
+            k,
+            phases: Vec::new(),
+            runs,
+            runs_expected,
+            runs_z,
+            lag1: lag1(&r),
+        };
+        let fit = FitResult {
+            specs: Vec::new(),
+            best: Evaluation {
+                values: Vec::new(),
+                residuals: r,
+                prediction: Vec::new(),
+                trajectory: None,
+                failure: None,
+            },
+            jacobian_u: nalgebra::DMatrix::zeros(n, 0),
+            termination: String::new(),
+            start_chi2: Vec::new(),
+            evaluations: 0,
+            seconds: 0.0,
+        };
+        ModelFit {
+            name: String::new(),
+            fit,
+            stats,
+            ident: Identifiability {
+                singular_values: Vec::new(),
+                directions: Vec::new(),
+                sigma_u: Vec::new(),
+                ridges: Vec::new(),
+                determined: Vec::new(),
+            },
+            k,
+            aic: chi2 + 2.0 * k as f64,
+            bic: chi2 + k as f64 * (n as f64).ln(),
+            seconds: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_claim_needs_structure_to_explain_and_a_clear_winner() {
+        let mut g = Gaussian::new(5);
+        let n = 40;
+        let noise = |g: &mut Gaussian| (0..n).map(|_| g.sample()).collect::<Vec<f64>>();
+        // A base that misses a slow trend: one long excursion of 2 σ.
+        let trend: Vec<f64> = (0..n).map(|i| 2.0 * (i as f64 / 6.0).sin()).collect();
+        let e = noise(&mut g);
+        let base = model(trend.iter().zip(&e).map(|(t, x)| t + x).collect(), 2);
+        assert!(base.stats.structured());
+        let good = model(e.clone(), 3);
+        let half: Vec<f64> = trend.iter().zip(&e).map(|(t, x)| 0.6 * t + x).collect();
+        let worse = model(half, 3);
+        let useless = model(base.fit.best.residuals.clone(), 3);
+        assert_eq!(
+            select(&base, &[useless.clone(), good.clone(), worse], 1.0),
+            Verdict::Explained(1)
+        );
+        // Another candidate that fits as well: no claim of either.
+        let twin = model(noise(&mut g), 3);
+        assert!(matches!(
+            select(&base, &[good.clone(), twin], 1.0),
+            Verdict::Ambiguous(..)
+        ));
+        // A candidate that leaves structure improves, it does not explain.
+        assert_eq!(
+            select(&base, &[worse_fit(&trend, &e)], 1.0),
+            Verdict::Improves(0)
+        );
+        // Nothing passes the threshold.
+        assert_eq!(select(&base, &[useless], 1e6), Verdict::NoCandidate);
+        // A base residual that is noise needs nothing, whatever a candidate's ΔBIC.
+        let quiet = model(noise(&mut g).iter().map(|x| 1.2 * x).collect(), 2);
+        assert!(!quiet.stats.structured());
+        assert_eq!(select(&quiet, &[good], 0.0), Verdict::NoneNeeded);
+    }
+
+    /// A candidate that removes most of the trend but leaves a structured third of it.
+    fn worse_fit(trend: &[f64], e: &[f64]) -> ModelFit {
+        model(
+            trend
+                .iter()
+                .zip(e)
+                .map(|(t, x)| 0.5 * t + 0.3 * x)
+                .collect(),
+            3,
+        )
+    }
+
     #[test]
     fn vuong_tells_a_closer_fit_from_an_equal_one() {
         let mut g = Gaussian::new(11);
