@@ -413,13 +413,13 @@ fn finds_area_shrinkage() {
 }
 
 #[test]
-#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set"]
+#[ignore = "fails (session 5): drag recovered at 271 (−10 %) but withheld as ambiguous against a 99-s purse ramp (ΔBIC 273.0 / 270.1, Vuong), docs/DATA_LOOP.md"]
 fn finds_drag() {
     finds("drag", 300.0, 14, "drag");
 }
 
 #[test]
-#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set"]
+#[ignore = "fails (session 5): fluidisation recovered at 1.886 (−11 %) but its residual stays structured (Improves), docs/DATA_LOOP.md"]
 fn finds_fluidisation() {
     finds("fluidisation", 2.0, 15, "fluid");
 }
