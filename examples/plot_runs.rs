@@ -29,6 +29,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         };
         series.push(LineSeries::new(label, points, style));
     }
-    plot_lines(out, title, "time after ablation (min)", "A / A(t_ab)", &series)?;
+    plot_lines(
+        out,
+        title,
+        "time after ablation (min)",
+        "A / A(t_ab)",
+        &series,
+    )?;
     Ok(())
 }

@@ -102,12 +102,14 @@ impl Tissue {
         let on_boundary: std::collections::BTreeSet<usize> =
             loops.iter().flat_map(|l| l.1.iter().copied()).collect();
         let mut interior = Vec::new();
+        // The triangles around every node in one pass: a scan per cell was quadratic.
+        let fans = super::boundary::Fans::new(t.mesh.triangles());
         for i in 0..nc {
             if interrupted() {
                 return Err(ModelError::Interrupted);
             }
             if !on_boundary.contains(&i) {
-                let v = super::boundary::fan_vertices(t.mesh.triangles(), &t.centres, i, None)?;
+                let v = fans.vertices(t.mesh.triangles(), &t.centres, i, None)?;
                 t.reference_area[i] = polygon_area(&v);
                 interior.push(t.reference_area[i]);
             }

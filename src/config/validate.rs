@@ -287,6 +287,31 @@ impl TissueConfig {
 
 /// The `[material]` section's ranges.
 fn validate_material(m: &MaterialConfig) -> Check {
+    // The energies and the far field's moduli are products of up to six of these values
+    // (k ε² l, γ(1 + ε), λ_A (ΔA/A₀)², …): above 1e50 such a product can overflow, and no
+    // tissue is described by such a value anyway.
+    for (key, v) in [
+        ("material.k_d", m.k_d),
+        ("material.k_v", m.k_v),
+        ("material.gamma_d", m.gamma_d),
+        ("material.gamma_v", m.gamma_v),
+        ("material.eps_d", m.eps_d),
+        ("material.eps_v", m.eps_v),
+        ("material.eps_w", m.eps_w),
+        ("material.delta", m.delta),
+        ("material.lambda_a", m.lambda_a),
+    ] {
+        if v.is_finite() && v.abs() > MAX_MATERIAL_MAGNITUDE {
+            return Err(ConfigError::invalid(
+                key,
+                render_float(v),
+                format!(
+                    "must be within ±{}: products of the material values would overflow",
+                    render_float(MAX_MATERIAL_MAGNITUDE)
+                ),
+            ));
+        }
+    }
     above("material.k_d", m.k_d, 0.0)?;
     above("material.k_v", m.k_v, 0.0)?;
     at_least("material.gamma_d", m.gamma_d, 0.0)?;
@@ -296,8 +321,29 @@ fn validate_material(m: &MaterialConfig) -> Check {
     above("material.eps_v", m.eps_v, -1.0)?;
     above("material.eps_w", m.eps_w, -1.0)?;
     at_least("material.delta", m.delta, 0.0)?;
-    above("material.lambda_a", m.lambda_a, 0.0)
+    above("material.lambda_a", m.lambda_a, 0.0)?;
+    // One tangent holds the cells' area stiffness and the bars': beyond a ratio of 1e12 the
+    // bars' part is lost to round-off (and λ_A near f64::MAX overflows the energy).
+    let ratio = m.lambda_a / m.k_d.max(m.k_v);
+    if ratio > MAX_STIFFNESS_RATIO {
+        return Err(ConfigError::invalid(
+            "material.lambda_a",
+            render_float(m.lambda_a),
+            format!(
+                "is {} times the stiffer bar's k: at most {} times fits in one tangent",
+                render_float(ratio),
+                render_float(MAX_STIFFNESS_RATIO)
+            ),
+        ));
+    }
+    Ok(())
 }
+
+/// The largest λ_A / max(k_D, k_V) that one double-precision tangent resolves.
+const MAX_STIFFNESS_RATIO: f64 = 1e12;
+
+/// The largest magnitude of a material value (see `validate_material`).
+const MAX_MATERIAL_MAGNITUDE: f64 = 1e50;
 
 impl WoundConfig {
     fn validate(&self) -> Check {

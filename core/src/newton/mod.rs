@@ -438,34 +438,33 @@ impl Newton {
             && on_energy
             && options.element_bound
             && has_parts;
-        let attempt = if (options.globalisation == Globalisation::TrustRegion && on_energy)
-            || bounded
-        {
-            // The trust region solves with K several times between evaluations of R.
-            let symbolic = k
-                .symbolic()
-                .to_owned()
-                .map_err(|e| self.linear_error(LinearError::Symbolic(format!("{e:?}"))))?;
-            let values = k.val().to_vec();
-            let k = SparseColMatRef::new(symbolic.as_ref(), &values);
-            if bounded {
-                self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)
+        let attempt =
+            if (options.globalisation == Globalisation::TrustRegion && on_energy) || bounded {
+                // The trust region solves with K several times between evaluations of R.
+                let symbolic = k
+                    .symbolic()
+                    .to_owned()
+                    .map_err(|e| self.linear_error(LinearError::Symbolic(format!("{e:?}"))))?;
+                let values = k.val().to_vec();
+                let k = SparseColMatRef::new(symbolic.as_ref(), &values);
+                if bounded {
+                    self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)
+                } else {
+                    self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
+                }
             } else {
-                self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
-            }
-        } else {
-            let dir = line_search::direction(
-                linear,
-                pattern,
-                k,
-                &self.r,
-                &test,
-                hint,
-                options.shift_growth,
-            )
-            .map_err(|source| self.linear_error(source))?;
-            self.line_search_step(system, u, dir, options, &test)
-        };
+                let dir = line_search::direction(
+                    linear,
+                    pattern,
+                    k,
+                    &self.r,
+                    &test,
+                    hint,
+                    options.shift_growth,
+                )
+                .map_err(|source| self.linear_error(source))?;
+                self.line_search_step(system, u, dir, options, &test)
+            };
         let it = match attempt {
             // No step lowers W measurably along shifted directions: a saddle is near, and
             // the way off it is its unstable mode (curvature.rs).
