@@ -220,6 +220,15 @@ impl Built {
     /// Builds every element from `t`. Bars whose key has a stored rest length keep it; the
     /// others start stress-free and are listed in `new_nodal` / `new_vertex`.
     pub fn new(t: &Tissue) -> Result<Self, ModelError> {
+        Self::new_interruptible(t, &|| false)
+    }
+
+    /// [`Built::new`] that asks `interrupted` once per nodal bar and once per cell, the
+    /// two loops that grow with the tissue.
+    pub fn new_interruptible(
+        t: &Tissue,
+        interrupted: &dyn Fn() -> bool,
+    ) -> Result<Self, ModelError> {
         let nc = t.centres.len();
         let tris = t.mesh.triangles();
         let geo = |m: String| ModelError::Geometry(m);
@@ -295,6 +304,9 @@ impl Built {
             Ok(())
         };
         for (&(i, j), ts) in &edge_tris {
+            if interrupted() {
+                return Err(ModelError::Interrupted);
+            }
             let stencil = interpolation.stencil(&[PointRef::Node(i), PointRef::Node(j)])?;
             let mid = (x[i] + x[j]) * 0.5;
             let law = nodal_law(&t.params, rate_factor(t, mid));
@@ -360,6 +372,9 @@ impl Built {
         // Cells: the fan of vertices, closed by the boundary side on a boundary.
         let mut cells = Group::new();
         for (i, fan) in inc.iter().enumerate() {
+            if interrupted() {
+                return Err(ModelError::Interrupted);
+            }
             let mut pts: Vec<PointRef> = match on_loop.get(&i) {
                 None => order_fan(fan, None).map_err(geo)?,
                 Some(&(li, k)) => {

@@ -127,10 +127,7 @@ impl Tissue {
             }
             t.loops.push(lp);
         }
-        if interrupted() {
-            return Err(ModelError::Interrupted);
-        }
-        t.built = Built::new(&t)?;
+        t.built = Built::new_interruptible(&t, interrupted)?;
         Ok(t)
     }
 
