@@ -2,7 +2,7 @@
 //! wrong answer is refused before the run starts, naming the key and the value; the
 //! project's data are its own.
 
-use epimech::config::{Config, SweepSpec, DEFAULT_DATA_FILE};
+use epimech::config::{Config, ConfigError, SweepSpec, DEFAULT_DATA_FILE};
 use epimech::data::Series;
 use epimech::fit::selection::{check_data, max_parameters, LoopOptions};
 use epimech::protocol::{run, Collect, RunError};
@@ -260,7 +260,17 @@ fn tolerances_and_steps_that_give_wrong_answers_are_refused() {
 
 #[test]
 fn a_non_finite_energy_stops_the_run_at_its_step() {
-    for key in ["material.eps_v", "material.eps_w", "effects.area_rate"] {
+    // Material values this large are refused up front, naming the key (their products
+    // would overflow the energies and the far field's moduli).
+    for key in ["material.eps_v", "material.eps_w"] {
+        match quick().with_value(key, 1e300.into()) {
+            Err(ConfigError::Invalid { key: k, .. }) => assert_eq!(k, key),
+            other => panic!("{key} = 1e300 was not refused: {other:?}"),
+        }
+    }
+    // An effect that drives the energy to infinity only as time goes on stops the run at
+    // the step where it does.
+    for key in ["effects.area_rate"] {
         let c = quick().with_value(key, 1e300.into()).unwrap();
         let mut obs = Collect::default();
         let s = run(&c, &mut obs, &AtomicBool::new(false)).unwrap();
