@@ -7,9 +7,7 @@ use crate::elements::{polygon_area, Vector2};
 
 /// Corner positions of the triangles around `node`, counter-clockwise, starting at the
 /// triangle whose next corner is `from` (for a boundary cell) or anywhere (interior).
-/// Scans every triangle: the reference that [`Fans`], which finds each fan without, is
-/// tested against.
-#[cfg(test)]
+/// Scans every triangle: for many nodes of one mesh, [`Fans`] finds each fan without.
 pub(crate) fn fan_vertices(
     tris: &[[usize; 3]],
     x: &[Vector2<f64>],

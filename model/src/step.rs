@@ -102,14 +102,16 @@ impl Tissue {
         let on_boundary: std::collections::BTreeSet<usize> =
             loops.iter().flat_map(|l| l.1.iter().copied()).collect();
         let mut interior = Vec::new();
-        // The triangles around every node in one pass: a scan per cell was quadratic.
-        let fans = super::boundary::Fans::new(t.mesh.triangles());
+        // A scan of every triangle per cell: quadratic. `boundary::Fans` makes it linear
+        // with the same result, but then the unpolled stages of a build (the trial
+        // ablation's rebuilds and far-field moduli) become most of it and Ctrl-C waits
+        // for them (python/tests/test_run.py); poll those first (docs/USING.md).
         for i in 0..nc {
             if interrupted() {
                 return Err(ModelError::Interrupted);
             }
             if !on_boundary.contains(&i) {
-                let v = fans.vertices(t.mesh.triangles(), &t.centres, i, None)?;
+                let v = super::boundary::fan_vertices(t.mesh.triangles(), &t.centres, i, None)?;
                 t.reference_area[i] = polygon_area(&v);
                 interior.push(t.reference_area[i]);
             }
