@@ -146,13 +146,19 @@ pub fn first_shift(a: SparseColMatRef<'_, usize, f64>) -> Result<f64, LinearErro
     let (d, scale) = diagonal(a)?;
     let min_d = d
         .iter()
-        .map(|&v| v / v.abs().max(DIAGONAL_FLOOR * scale))
+        .map(|&v| v / shift_weight(v, scale))
         .fold(f64::INFINITY, f64::min);
     Ok(if min_d > 0.0 {
         SHIFT_START
     } else {
         SHIFT_START - min_d
     })
+}
+
+/// D's entry for a diagonal entry `d` of a matrix whose largest is `scale`: the weight
+/// of the shift τD in [`LinearSolve::solve_shifted`].
+pub(crate) fn shift_weight(d: f64, scale: f64) -> f64 {
+    d.abs().max(DIAGONAL_FLOOR * scale)
 }
 
 /// The diagonal of `a` and its largest magnitude; an error if an entry is missing or the
@@ -320,7 +326,7 @@ impl LinearSolve for LinearSolver {
             // stiffest entry.
             for &k in &chol.diagonal {
                 let dk = a.val()[k];
-                shifted[k] = dk + tau * dk.abs().max(DIAGONAL_FLOOR * scale);
+                shifted[k] = dk + tau * shift_weight(dk, scale);
             }
             // A shifted matrix that is numerically singular is on the boundary of the
             // positive definite ones: not positive definite, so that a larger shift is tried.

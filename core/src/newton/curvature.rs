@@ -12,7 +12,9 @@
 //! well above round-off.
 
 use super::{dot, norm2, norm_inf, Iteration, Newton, NewtonError, NewtonOptions, System};
-use crate::linsolve::{diagonal, solve_positive, Factorization, LinearError, LinearSolve};
+use crate::linsolve::{
+    diagonal, shift_weight, solve_positive, Factorization, LinearError, LinearSolve,
+};
 use faer::sparse::SparseColMatRef;
 
 /// Inverse iterations for the unstable mode: the ratio of the two smallest eigenvalues of
@@ -21,9 +23,6 @@ const INVERSE_ITERATIONS: usize = 8;
 
 /// Backtracking halvings of the step along the mode.
 const CURVATURE_HALVINGS: usize = 40;
-
-/// Relative floor of D, as in [`LinearSolve::solve_shifted`].
-const DIAGONAL_FLOOR: f64 = 1e-8;
 
 impl Newton {
     /// From `u`: if the tangent there is not positive definite, a step along its most
@@ -136,10 +135,7 @@ fn unstable_mode<L: LinearSolve + ?Sized>(
     tau: f64,
 ) -> Result<Option<(Vec<f64>, f64)>, LinearError> {
     let (d, scale) = diagonal(k)?;
-    let d: Vec<f64> = d
-        .iter()
-        .map(|v| v.abs().max(DIAGONAL_FLOOR * scale))
-        .collect();
+    let d: Vec<f64> = d.iter().map(|&v| shift_weight(v, scale)).collect();
     // A fixed start with components along every mode: the residual itself lies in the
     // symmetric subspace the iteration was trapped in. Determinism needs no random seed.
     let mut v: Vec<f64> = (0..d.len())
