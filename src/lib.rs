@@ -15,7 +15,7 @@
 //! [`output`], [`data`], [`fit`] and the `epimech` program ([`app`]). The lower layers are
 //! re-exported under the paths above.
 
-pub use epimech_core::{assembly, dofs, fdcheck, linsolve, newton, nodal, problem};
+pub use epimech_core::{assembly, dofs, fdcheck, linsolve, newton, nodal, problem, stepping};
 pub use epimech_elements as elements;
 pub use epimech_materials as materials;
 pub use epimech_model as model;

@@ -2,7 +2,7 @@
 //! key overrides and sweeps.
 
 use epimech::config::{
-    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, MaterialConfig,
+    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, FarFieldLoad, MaterialConfig,
     OuterBoundary, OutputConfig, ProtocolConfig, SolverConfig, SweepSpec, TissueConfig,
     TissueShape, WoundConfig,
 };
@@ -43,6 +43,7 @@ fn table1() -> Config {
         },
         boundary: BoundaryConfig {
             outer: OuterBoundary::FarField,
+            far_field_load: FarFieldLoad::Reaction,
         },
         protocol: ProtocolConfig {
             precondition_dt: 100.0,

@@ -7,8 +7,9 @@ mod common;
 
 use common::{config, simulate, worst_difference};
 use epimech::config::Config;
+use epimech::elements::Vector2;
 use epimech::linsolve::LinearSolver;
-use epimech::model::{LoopKind, OuterBoundary, SupportKey};
+use epimech::model::{FarFieldLoad, LoopKind, OuterBoundary, SupportKey};
 use epimech::nodal::nodal_gradient;
 use epimech::output::StepRecord;
 use epimech::protocol::{build_tissue, newton_options};
@@ -123,4 +124,93 @@ fn far_field_answers_do_not_depend_on_the_patch_size_where_the_clamp_does() {
     println!("8 vs 16 rings, worst |ΔA/A(t_ab)|: far field {far:.4}, clamped {clamped:.4}");
     assert!(far <= 0.03, "far field 8 vs 16 rings: {far}");
     assert!(clamped > 3.0 * far, "clamped {clamped} vs far field {far}");
+}
+
+/// (position, load, reaction) of one support.
+type RimLoad = (Vector2<f64>, Vector2<f64>, Vector2<f64>);
+/// Each support of one rim, in loop order.
+type RimLoads = Vec<RimLoad>;
+
+/// A jittered disc after 500 s, cut, with its far field loaded as `load` says.
+fn jittered_cut(load: FarFieldLoad) -> epimech::model::Tissue {
+    let mut c = config(6);
+    c.tissue.jitter = 0.3;
+    c.boundary.outer = OuterBoundary::FarField;
+    c.boundary.far_field_load = load;
+    let mut t = build_tissue(&c).unwrap();
+    let (opts, mut linear) = (newton_options(&c), LinearSolver::new());
+    for k in 0..5 {
+        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
+            .unwrap();
+    }
+    t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
+    t
+}
+
+#[test]
+fn the_traction_load_is_the_reactions_isotropic_part_spread_along_the_rim() {
+    let t = jittered_cut(FarFieldLoad::Traction);
+    // The same tissue under the default load: its loads are the clamp's reaction
+    // (`the_far_field_replaces_the_clamp_in_equilibrium`).
+    let reaction = jittered_cut(FarFieldLoad::Reaction).far_field;
+    let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer).unwrap();
+    let b = &t.built;
+    let rim = |keys: Vec<(SupportKey, usize)>| -> RimLoads {
+        keys.into_iter()
+            .map(|(key, n)| (b.x[n], t.far_field[&key].load, reaction[&key].load))
+            .collect()
+    };
+    let centres = rim(outer
+        .nodes
+        .iter()
+        .map(|&n| (SupportKey::Centre(n), n))
+        .collect());
+    let vertices = rim(outer
+        .polygon()
+        .iter()
+        .map(|&id| (SupportKey::Free(id), b.node_of[&id]))
+        .collect());
+    for (name, rim) in [("centres", centres), ("vertices", vertices)] {
+        let n = rim.len();
+        let centroid = rim.iter().map(|r| r.0).sum::<Vector2<f64>>() / n as f64;
+        let scale: f64 = rim.iter().map(|r| r.1.norm()).sum();
+        let net = rim.iter().map(|r| r.1).sum::<Vector2<f64>>().norm();
+        let virial = |f: &dyn Fn(&RimLoad) -> Vector2<f64>| {
+            rim.iter().map(|r| f(r).dot(&(r.0 - centroid))).sum::<f64>()
+        };
+        let (v_load, v_reaction) = (virial(&|r| r.1), virial(&|r| r.2));
+        let mut worst_tangential: f64 = 0.0;
+        let mut spread = (f64::INFINITY, 0.0f64);
+        for k in 0..n {
+            let chord = rim[(k + 1) % n].0 - rim[(k + n - 1) % n].0;
+            worst_tangential = worst_tangential.max(rim[k].1.dot(&chord).abs() / scale);
+            // σ₀ is uniform: each load is σ₀ times half its chord.
+            let sigma = rim[k].1.norm() / (0.5 * chord.norm());
+            spread = (spread.0.min(sigma), spread.1.max(sigma));
+        }
+        let reaction_spread = rim
+            .iter()
+            .map(|r| r.2.norm())
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), f| {
+                (lo.min(f), hi.max(f))
+            });
+        println!(
+            "{name}: {n} supports, net load {net:.2e}, virial {v_load:.6} (reaction {v_reaction:.6}), \
+             σ₀ {:.5}–{:.5}, reaction magnitudes {:.3}–{:.3}",
+            spread.0, spread.1, reaction_spread.0, reaction_spread.1
+        );
+        assert!(v_reaction > 0.0, "{name}: the rim is not in tension");
+        assert!(net <= 1e-12 * scale, "{name}: net load {net}");
+        assert!((v_load - v_reaction).abs() <= 1e-10 * v_reaction.abs());
+        assert!(
+            worst_tangential <= 1e-12,
+            "{name}: tangential {worst_tangential}"
+        );
+        assert!(
+            spread.1 - spread.0 <= 1e-10 * spread.1,
+            "{name}: σ₀ {spread:?}"
+        );
+        // The jittered rim's reaction is uneven: the test is not a comparison with itself.
+        assert!(reaction_spread.1 > 1.5 * reaction_spread.0);
+    }
 }

@@ -175,7 +175,7 @@ struct Block {
     free: Vec<(usize, usize)>,
 }
 
-#[derive(Default)]
+#[derive(Clone, Default)]
 struct Scratch {
     points: Vec<Vector2<f64>>,
     local: LocalEval,
@@ -184,6 +184,7 @@ struct Scratch {
 }
 
 /// Assembles a fixed list of bodies over a fixed DOF numbering.
+#[derive(Clone)]
 pub struct Assembler {
     dofs: DofMap,
     /// [`fingerprint`] of the bodies the pattern was built for.

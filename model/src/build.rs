@@ -31,6 +31,7 @@ pub enum BarRole {
 }
 
 /// The element groups of one topology, with the positions they act on.
+#[derive(Clone)]
 pub struct Built {
     pub n_cells: usize,
     /// DOF node of each boundary vertex.

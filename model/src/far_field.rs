@@ -13,7 +13,7 @@
 
 use super::build::Built;
 use super::geometry::LoopKind;
-use super::{BoundaryId, ModelError, Tissue};
+use super::{BoundaryId, FarFieldLoad, ModelError, Tissue};
 use crate::assembly::{Body, Group};
 use crate::elements::{Bar, MaxwellSupport, SupportBranch, Vector2};
 use crate::materials::Material;
@@ -152,6 +152,11 @@ impl Tissue {
         let mut supports = std::collections::BTreeMap::new();
         for (rim, modulus) in [(&centres, &m.nodal), (&vertices, &m.vertex)] {
             let pts: Vec<Vector2<f64>> = rim.iter().map(|&(_, n)| b.x[n]).collect();
+            let reaction: Vec<Vector2<f64>> = rim.iter().map(|&(_, n)| gradient[n]).collect();
+            let loads = match self.params.far_field_load {
+                FarFieldLoad::Reaction => reaction,
+                FarFieldLoad::Traction => smooth_traction(&pts, &reaction),
+            };
             let shares = rim_shares(&pts);
             let perimeter: f64 = shares.iter().sum();
             let radius = perimeter / std::f64::consts::TAU;
@@ -166,7 +171,7 @@ impl Tissue {
                     branch(modulus.relaxing, modulus.rate),
                     branch(modulus.persistent, 0.0),
                 ];
-                supports.insert(key, MaxwellSupport::new(branches, gradient[node])?);
+                supports.insert(key, MaxwellSupport::new(branches, loads[k])?);
             }
         }
         self.far_field = supports;
@@ -182,4 +187,31 @@ fn rim_shares(pts: &[Vector2<f64>]) -> Vec<f64> {
             0.5 * ((pts[k] - pts[(k + n - 1) % n]).norm() + (pts[(k + 1) % n] - pts[k]).norm())
         })
         .collect()
+}
+
+/// Each point's outward normal times its share Δs of a closed polygon, ½ J(p₊ − p₋), J the
+/// clockwise quarter turn for a counter-clockwise polygon; they sum to zero exactly.
+fn rim_normals(pts: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+    let n = pts.len();
+    let signed_area: f64 = (0..n).map(|k| pts[k].perp(&pts[(k + 1) % n])).sum::<f64>();
+    let orientation = signed_area.signum();
+    (0..n)
+        .map(|k| {
+            let chord = pts[(k + 1) % n] - pts[(k + n - 1) % n];
+            0.5 * orientation * Vector2::new(chord.y, -chord.x)
+        })
+        .collect()
+}
+
+/// The uniform traction σ₀ n Δs whose virial Σ f·x about the rim's centroid equals that of
+/// the clamp's `reaction` at the same points: the isotropic part of the stress the patch
+/// carried at its rim, spread as the continuum beyond would carry it.
+fn smooth_traction(pts: &[Vector2<f64>], reaction: &[Vector2<f64>]) -> Vec<Vector2<f64>> {
+    let centroid = pts.iter().sum::<Vector2<f64>>() / pts.len() as f64;
+    let normals = rim_normals(pts);
+    let virial = |f: &[Vector2<f64>]| -> f64 {
+        f.iter().zip(pts).map(|(f, p)| f.dot(&(p - centroid))).sum()
+    };
+    let sigma = virial(reaction) / virial(&normals);
+    normals.iter().map(|n| sigma * n).collect()
 }

@@ -84,6 +84,20 @@ pub enum OuterBoundary {
     FarField,
 }
 
+/// What load each far-field support carries at ablation (docs/MODEL.md §2b).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FarFieldLoad {
+    /// The clamp's reaction at each node (the default): attaching the supports keeps the
+    /// equilibrium exactly, node by node.
+    #[default]
+    Reaction,
+    /// The exterior's smooth homeostatic traction σ₀ n Δs, σ₀ from the rim's virial: the
+    /// tissue beyond is a continuum, so the node-to-node part of the clamp's reaction is
+    /// released at ablation with the cut.
+    Traction,
+}
+
 /// Constitutive parameters, paper Table 1 (D: cell-centre network, V: vertex network).
 ///
 /// The `[material]` section of a run's configuration deserialises straight into this type
@@ -155,6 +169,8 @@ pub struct Params {
     pub arc_density: f64,
     /// What holds the outer boundary.
     pub outer: OuterBoundary,
+    /// The far-field supports' load.
+    pub far_field_load: FarFieldLoad,
     /// Viscous friction of every cell centre with the surroundings (0 = none).
     pub drag: f64,
     /// Factor on γ near the wound (1 = none) and its decay length.
@@ -180,6 +196,7 @@ impl Default for Params {
             remodel: RemodelParams::default(),
             arc_density: 1.0,
             outer: OuterBoundary::FarField,
+            far_field_load: FarFieldLoad::default(),
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
@@ -249,6 +266,7 @@ pub struct WoundSite {
 pub type BoundaryId = u64;
 
 /// The tissue: geometry, topology and internal state.
+#[derive(Clone)]
 pub struct Tissue {
     pub params: Params,
     pub centres: Vec<Vector2<f64>>,

@@ -137,12 +137,13 @@ impl Default for WoundConfig {
 }
 
 /// Condition on the outer edge of the tissue: the model's own type (docs/MODEL.md §2b).
-pub use crate::model::OuterBoundary;
+pub use crate::model::{FarFieldLoad, OuterBoundary};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct BoundaryConfig {
     pub outer: OuterBoundary,
+    pub far_field_load: FarFieldLoad,
 }
 
 /// Time stepping of the wound protocol: preconditioning, ablation, recoil, closure.

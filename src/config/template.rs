@@ -141,6 +141,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          recoil then grows with the patch); \"free\": only the rigid-body modes are removed.",
     ),
     (
+        "boundary.far_field_load",
+        "The far field's load on the rim at ablation (docs/MODEL.md §2b). \"reaction\"\n\
+         (default): each node keeps the clamp's reaction, so attaching the far field moves\n\
+         nothing. \"traction\": the exterior's uniform traction σ₀ n Δs, σ₀ from the rim's\n\
+         virial; the node-to-node rest of the clamp's reaction is released with the cut.",
+    ),
+    (
         "remodel.area_target",
         "\"pressure\" (default): a cell whose polygon a flip or intercalation redraws gets the\n\
          reference area that keeps its area pressure λ_A (A − A₀)/A₀² (fewer numerical stops,\n\

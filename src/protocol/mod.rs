@@ -109,6 +109,7 @@ pub fn params(c: &Config) -> Params {
         remodel: c.remodel.clone(),
         arc_density: c.tissue.boundary_arc_vertices / c.tissue.cell_size,
         outer: c.boundary.outer,
+        far_field_load: c.boundary.far_field_load,
         drag: c.effects.drag,
         fluidisation: c.effects.fluidisation,
         fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,
