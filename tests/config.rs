@@ -56,6 +56,7 @@ fn table1() -> Config {
             closure_fraction: 0.05,
             max_dt_cuts: 5,
             ablation_steps: 1,
+            topology_rounds: 8,
             stall_window: 1800.0,
             stall_tolerance: 1e-3,
         },

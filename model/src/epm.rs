@@ -30,6 +30,16 @@ pub struct EpmReport {
     pub unreachable: usize,
 }
 
+impl EpmReport {
+    /// Adds a later mapping's counts to these, keeping the worst residuals.
+    pub fn add(&mut self, e: &EpmReport) {
+        self.bars += e.bars;
+        self.unreachable += e.unreachable;
+        self.residual_stress_free = self.residual_stress_free.max(e.residual_stress_free);
+        self.residual_mapped = self.residual_mapped.max(e.residual_mapped);
+    }
+}
+
 fn norm2(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }

@@ -22,6 +22,16 @@ impl RemodelReport {
     pub fn changes(&self) -> usize {
         self.flips + self.intercalations + usize::from(self.closed)
     }
+
+    /// Adds a later round's changes to this one's.
+    pub fn absorb(&mut self, later: RemodelReport) {
+        self.flips += later.flips;
+        self.intercalations += later.intercalations;
+        self.closed |= later.closed;
+        if let Some(e) = later.epm {
+            self.epm.get_or_insert_with(EpmReport::default).add(&e);
+        }
+    }
 }
 
 fn sorted3(mut t: [usize; 3]) -> [usize; 3] {
@@ -235,11 +245,7 @@ impl Tissue {
         let e = epm::map(&mut self.built)?;
         self.built.new_nodal.clear();
         self.built.new_vertex.clear();
-        let total = report.epm.get_or_insert_with(EpmReport::default);
-        total.bars += e.bars;
-        total.unreachable += e.unreachable;
-        total.residual_stress_free = total.residual_stress_free.max(e.residual_stress_free);
-        total.residual_mapped = total.residual_mapped.max(e.residual_mapped);
+        report.epm.get_or_insert_with(EpmReport::default).add(&e);
         Ok(())
     }
 

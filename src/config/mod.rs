@@ -172,6 +172,10 @@ pub struct ProtocolConfig {
     /// Equal parts in which the ablated cells' forces are released for the instantaneous
     /// response (1 = at once, in one Δt = 0 solve).
     pub ablation_steps: usize,
+    /// Rounds of topology changes within a closure step, each followed by the tissue's
+    /// instantaneous (Δt = 0) response; 0: one round, equilibrated by the next step
+    /// (docs/MODEL.md §9).
+    pub topology_rounds: usize,
     /// The run ends "stalled open" when A/A(t_ab) has moved by less than
     /// `stall_tolerance` over the last `stall_window` seconds of closure with no topology
     /// change (0 = run to t_end) [s].
@@ -193,6 +197,7 @@ impl Default for ProtocolConfig {
             closure_fraction: 0.05,
             max_dt_cuts: 5,
             ablation_steps: 1,
+            topology_rounds: 8,
             stall_window: 1800.0,
             stall_tolerance: 1e-3,
         }

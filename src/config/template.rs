@@ -210,6 +210,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          (docs/MODEL.md §7), in [1, 1000].",
     ),
     (
+        "protocol.topology_rounds",
+        "Topology changes within a closure step (docs/MODEL.md §9): N ≥ 1 (default 8) runs \
+         up to N rounds of GDT flips and Eq (3), each followed by the tissue's \
+         instantaneous (Δt = 0) response, so a change is felt at the time it happens; 0 \
+         makes one round after the step, which the next step equilibrates (sessions 1–5), \
+         in [0, 100].",
+    ),
+    (
         "solver.rel_tol",
         "Residual tolerance relative to the first residual of the step [-], in [0, 1).",
     ),

@@ -25,6 +25,8 @@ pub const MAX_LINE_SEARCH_STEPS: usize = 60;
 pub const MAX_DT_CUTS: usize = 30;
 /// More release steps than this only repeat the same branch at a higher cost.
 pub const MAX_ABLATION_STEPS: usize = 1000;
+/// Upper bound of `protocol.topology_rounds`: each round is a Δt = 0 solve.
+pub const MAX_TOPOLOGY_ROUNDS: usize = 100;
 /// Most steps a phase may take (the default run takes about 1000 in all): a tiny Δt
 /// typed by mistake would otherwise run for days.
 pub const MAX_STEPS_PER_PHASE: f64 = 1e6;
@@ -414,6 +416,11 @@ impl ProtocolConfig {
             self.ablation_steps,
             MAX_ABLATION_STEPS,
         )?;
+        count_at_most(
+            "protocol.topology_rounds",
+            self.topology_rounds,
+            MAX_TOPOLOGY_ROUNDS,
+        )?;
         if self.ablation_steps == 0 {
             return Err(ConfigError::invalid(
                 "protocol.ablation_steps",
@@ -553,6 +560,10 @@ impl Config {
             (
                 "protocol.ablation_steps",
                 self.protocol.ablation_steps as u64,
+            ),
+            (
+                "protocol.topology_rounds",
+                self.protocol.topology_rounds as u64,
             ),
             ("solver.max_iterations", self.solver.max_iterations as u64),
             (

@@ -237,9 +237,9 @@ impl Protocol {
         if area_rate != 0.0 {
             self.tissue.set_area_scale((area_rate * tn).exp());
         }
-        let s = self.step(t, dt)?;
+        let mut s = self.step(t, dt)?;
         let remodel = match phase {
-            Phase::Closure => Some(self.tissue.remodel()?),
+            Phase::Closure => Some(self.remodel_within_step(tn, &mut s)?),
             _ => None,
         };
         let record = self.record(tn, phase, s.newton_iterations, s.residual, dt)?;
@@ -248,6 +248,32 @@ impl Protocol {
             record,
             remodel,
         })
+    }
+
+    /// The topology changes at the end of a closure step that lands on `tn`: one round
+    /// left to the next step (`protocol.topology_rounds` = 0), or rounds each followed by
+    /// the instantaneous (Δt = 0) response until none is due; their solves count in `s`.
+    fn remodel_within_step(
+        &mut self,
+        tn: f64,
+        s: &mut StepReport,
+    ) -> Result<RemodelReport, RunError> {
+        let rounds = self.config.protocol.topology_rounds;
+        let mut total = self.tissue.remodel()?;
+        let mut last = total.clone();
+        for round in 1..=rounds {
+            if last.changes() == 0 || last.closed {
+                break;
+            }
+            let r = self.step(tn, 0.0)?;
+            s.newton_iterations += r.newton_iterations;
+            s.residual = r.residual;
+            if round < rounds {
+                last = self.tissue.remodel()?;
+                total.absorb(last.clone());
+            }
+        }
+        Ok(total)
     }
 
     /// Why the wound counts as closed after `step`, if it does: its last three cells met,

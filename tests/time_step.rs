@@ -1,0 +1,51 @@
+//! Convergence under Δt with the topology changes inside a closure step (issue 19 item 4,
+//! docs/MODEL.md §9): with `protocol.topology_rounds` each change is followed by the
+//! tissue's instantaneous response at the time it happens, so halving Δt moves A(t) by
+//! the scheme's own error only, not by the one-step lag after every change. Prints what
+//! it measured (`--nocapture`).
+
+#[path = "common/protocol.rs"]
+mod common;
+
+use common::{config, fig6_efgh, simulate, worst_difference};
+use epimech::output::StepRecord;
+
+/// Fig 6 (e)–(h) on 7 rings, which closes through flips and intercalations, with closure
+/// step `dt` (recoil steps of dt/2) and `rounds` rounds of topology changes per step.
+fn closing_run(dt: f64, rounds: usize) -> (f64, Vec<StepRecord>) {
+    let mut c = fig6_efgh(config(7));
+    c.protocol.closure_dt = dt;
+    c.protocol.recoil_dt = dt / 2.0;
+    c.protocol.topology_rounds = rounds;
+    let (s, rows) = simulate(&c);
+    let changes = rows.last().map_or(0, |r| r.n_remodel);
+    println!(
+        "Δt {dt}, {rounds} rounds: {} at {:?} s, {changes} topology changes",
+        s.stop_reason, s.closure_time_s
+    );
+    let closed = s.closure_time_s.expect("the Fig 6 (e)–(h) wound closes");
+    assert!(changes > 0, "no topology change: the test would be empty");
+    (closed, rows)
+}
+
+#[test]
+fn topology_changes_within_a_step_make_the_wound_area_converge_under_dt() {
+    let (t10, a10) = closing_run(10.0, 8);
+    let (t5, a5) = closing_run(5.0, 8);
+    let (_, lagged10) = closing_run(10.0, 0);
+    let (_, lagged5) = closing_run(5.0, 0);
+    let within = worst_difference(&a10, &a5);
+    let lagged = worst_difference(&lagged10, &lagged5);
+    println!(
+        "Δt 10 vs 5, worst |ΔA/A(t_ab)|: {within:.4} with rounds, {lagged:.4} without; \
+         closure {t10} vs {t5} s"
+    );
+    assert!(within < 0.02, "Δt 10 vs 5: {within}");
+    assert!((t10 - t5).abs() <= 0.02 * t5, "closure {t10} vs {t5}");
+    // Without the rounds, each change is felt one step late: the worst difference is that
+    // step's jump, which is what the rounds remove.
+    assert!(
+        lagged > 3.0 * within,
+        "without rounds {lagged}, with {within}"
+    );
+}
