@@ -328,3 +328,30 @@ fn a_run_that_cannot_converge_stops_with_its_outputs() {
     assert_eq!(Some(rows), steps);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The wound region's energy is the bars' energy over a disc of the plane: all of it for a
+/// disc holding the tissue, none for an empty one, growing with the radius in between.
+#[test]
+fn the_wound_region_energy_is_the_bar_energy_within_its_disc() {
+    let c = config(6);
+    let mut t = epimech::protocol::build_tissue(&c).unwrap();
+    let opts = epimech::protocol::newton_options(&c);
+    let mut linear = epimech::linsolve::LinearSolver::new();
+    // The tissue as built is stress-free: contract it first.
+    for k in 0..3 {
+        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
+            .unwrap();
+    }
+    let centre = epimech::elements::Vector2::new(0.3, -0.2);
+    let whole = t.energies().unwrap().0;
+    let within = |r: f64| t.elastic_energy_within(centre, r).unwrap();
+    assert!(whole > 0.0);
+    assert!((within(1e6) - whole).abs() <= 1e-12 * whole);
+    assert_eq!(within(0.0), 0.0);
+    // Radii inside the 6-ring disc.
+    let radii: Vec<f64> = (1..=5).map(f64::from).collect();
+    let energies: Vec<f64> = radii.iter().map(|&r| within(r)).collect();
+    println!("region energies {energies:?} of {whole}");
+    assert!(energies.windows(2).all(|w| w[0] < w[1]));
+    assert!(energies[0] > 0.0 && energies[4] < whole);
+}

@@ -281,6 +281,27 @@ impl Tissue {
         Ok((sum(&b.nodal)? + sum(&b.vertex)?, sum(&b.cells)?))
     }
 
+    /// Elastic energy of the bars whose midpoints lie within `radius` of `centre`, at
+    /// Δt = 0: the energy of a fixed region of the plane (a control volume), so that
+    /// the wound's neighbourhood can be told from the whole patch.
+    pub fn elastic_energy_within(
+        &self,
+        centre: Vector2<f64>,
+        radius: f64,
+    ) -> Result<f64, ModelError> {
+        let b = &self.built;
+        let mut total = 0.0;
+        for g in [&b.nodal, &b.vertex] {
+            for i in 0..g.elements.len() {
+                let p = g.points(i, &b.x);
+                if (0.5 * (p[0] + p[1]) - centre).norm() < radius {
+                    total += g.stencil(i).energy(g.element(i), &b.x, 0.0)?;
+                }
+            }
+        }
+        Ok(total)
+    }
+
     /// max |A − A₀|/A₀ over the cells.
     pub fn max_area_change(&self) -> f64 {
         let b = &self.built;

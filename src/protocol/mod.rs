@@ -96,6 +96,13 @@ pub struct Summary {
     pub energy_elastic_at_peak_recoil: f64,
     pub energy_elastic_final: f64,
     pub peak_energy_elastic: f64,
+    /// The wound region: bars within `wound_region_radius` of the wound's centre (the
+    /// wound radius plus `output.energy_region_rings` cell sizes), before ablation, at
+    /// peak recoil and at the end (docs/REPRODUCTION.md, the Conclusions' energy claim).
+    pub wound_region_radius: f64,
+    pub energy_elastic_region_before_ablation: f64,
+    pub energy_elastic_region_at_peak_recoil: f64,
+    pub energy_elastic_region_final: f64,
     pub n_remodel: usize,
     pub steps: usize,
     pub newton_iterations: usize,

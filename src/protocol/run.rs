@@ -82,13 +82,15 @@ fn run_phases(
         return Ok(());
     }
     p.summary.energy_elastic_before_ablation = p.tissue.energies()?.0;
+    p.summary.wound_region_radius = p.wound_region().1;
+    p.summary.energy_elastic_region_before_ablation = p.wound_region_energy()?;
     ablate(p)?;
     // The instantaneous elastic response (Δt = 0): the first frame after ablation, to
     // which the measured series is normalised.
     let s = p.elastic_response()?;
     let rec = p.record(0.0, Phase::Recoil, s.newton_iterations, s.residual, 0.0)?;
-    p.summary.energy_elastic_at_peak_recoil = rec.energy_elastic;
     p.summary.peak_energy_elastic = rec.energy_elastic;
+    p.track_energies(&rec)?;
     obs.record(&rec, &p.tissue).map_err(RunError::Observer)?;
     let mut t = 0.0;
     let mut stall = StallWatch::default();
@@ -99,14 +101,7 @@ fn run_phases(
         let step = p.scheduled_step(t)?;
         let rec = &step.record;
         t = rec.time_s;
-        let s = &mut p.summary;
-        if rec.wound_area_rel > s.peak_recoil {
-            s.peak_recoil = rec.wound_area_rel;
-            s.peak_recoil_time_s = t;
-            s.energy_elastic_at_peak_recoil = rec.energy_elastic;
-        }
-        s.peak_energy_elastic = s.peak_energy_elastic.max(rec.energy_elastic);
-        s.energy_elastic_final = rec.energy_elastic;
+        p.track_energies(rec)?;
         obs.record(rec, &p.tissue).map_err(RunError::Observer)?;
         let closed_by = p.closed_by(&step);
         let pc = &p.config.protocol;

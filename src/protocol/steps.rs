@@ -11,6 +11,10 @@ use crate::newton::NewtonOptions;
 use crate::output::StepRecord;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+/// Cell sizes beyond the ablated circle that count as the wound region of the energy
+/// figures (the Conclusions compare the energy "of the tissue" at three instants).
+pub const WOUND_REGION_RINGS: f64 = 3.0;
+
 /// A tissue under the wound protocol of a configuration, with the run's counts.
 pub struct Protocol {
     pub config: Config,
@@ -274,6 +278,41 @@ impl Protocol {
             }
         }
         Ok(total)
+    }
+
+    /// The wound region's centre and radius: the ablated circle widened by
+    /// [`WOUND_REGION_RINGS`] cell sizes.
+    pub fn wound_region(&self) -> (Vector2<f64>, f64) {
+        let c = &self.config;
+        let [x, y] = c.wound.centre;
+        let radius = c.wound.radius + WOUND_REGION_RINGS * c.tissue.cell_size;
+        (Vector2::new(x, y), radius)
+    }
+
+    /// Elastic energy of the wound region now.
+    pub fn wound_region_energy(&self) -> Result<f64, RunError> {
+        let (centre, radius) = self.wound_region();
+        Ok(self.tissue.elastic_energy_within(centre, radius)?)
+    }
+
+    /// The summary's peak recoil and energies after the step recorded in `rec` (the first
+    /// record after ablation starts the peak).
+    pub fn track_energies(&mut self, rec: &StepRecord) -> Result<(), RunError> {
+        let region = self.wound_region_energy()?;
+        let s = &mut self.summary;
+        let first = rec.time_s == 0.0;
+        if first || rec.wound_area_rel > s.peak_recoil {
+            if !first {
+                s.peak_recoil = rec.wound_area_rel;
+                s.peak_recoil_time_s = rec.time_s;
+            }
+            s.energy_elastic_at_peak_recoil = rec.energy_elastic;
+            s.energy_elastic_region_at_peak_recoil = region;
+        }
+        s.peak_energy_elastic = s.peak_energy_elastic.max(rec.energy_elastic);
+        s.energy_elastic_final = rec.energy_elastic;
+        s.energy_elastic_region_final = region;
+        Ok(())
     }
 
     /// Why the wound counts as closed after `step`, if it does: its last three cells met,
