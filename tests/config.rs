@@ -31,8 +31,6 @@ fn table1() -> Config {
             gamma_v: 0.004,
             eps_d: 0.85,
             eps_v: 1.0,
-            eps_w: 2.1,
-            delta: 1.0,
             lambda_a: 200.0,
             bar_energy: epimech::model::BarEnergy::PerLength,
             step_force: epimech::model::StepForce::Tension,
@@ -80,16 +78,20 @@ fn table1() -> Config {
             movie_height: 480,
         },
         remodel: epimech::config::RemodelConfig {
+            delta: 1.0,
             area_target: epimech::model::AreaTarget::Pressure,
             intercalation_vertex: epimech::model::IntercalationVertex::SideMidpoint,
         },
+        purse_string: epimech::config::PurseStringConfig {
+            eps_w: 2.1,
+            ramp_time: 0.0,
+            relax_rate: 0.0,
+        },
         effects: EffectsConfig {
-            purse_ramp_time: 0.0,
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
             area_rate: 0.0,
-            purse_relax_rate: 0.0,
         },
     }
 }
@@ -226,9 +228,12 @@ fn nan_is_rejected() {
 
 #[test]
 fn negative_delta_is_rejected() {
-    let e = Config::from_toml_str("[material]\ndelta = -0.1\n").unwrap_err();
-    assert_eq!(invalid(&e), ("material.delta", "-0.1"));
-    Config::from_toml_str("[material]\ndelta = 0.0\n").unwrap();
+    // Under the old spelling too: the error names the key where δ lives now.
+    for section in ["remodel", "material"] {
+        let e = Config::from_toml_str(&format!("[{section}]\ndelta = -0.1\n")).unwrap_err();
+        assert_eq!(invalid(&e), ("remodel.delta", "-0.1"));
+        Config::from_toml_str(&format!("[{section}]\ndelta = 0.0\n")).unwrap();
+    }
 }
 
 #[test]
@@ -277,7 +282,17 @@ fn other_ranges_are_enforced() {
             "[tissue]\nboundary_arc_vertices = -1.0\n",
             "tissue.boundary_arc_vertices",
         ),
-        ("[material]\neps_w = -1.0\n", "material.eps_w"),
+        ("[material]\neps_w = -1.0\n", "purse_string.eps_w"),
+        ("[purse_string]\neps_w = -1.0\n", "purse_string.eps_w"),
+        (
+            "[purse_string]\nramp_time = -1.0\n",
+            "purse_string.ramp_time",
+        ),
+        (
+            "[effects]\npurse_relax_rate = -1.0\n",
+            "purse_string.relax_rate",
+        ),
+        ("[remodel]\ndelta = 1e60\n", "remodel.delta"),
         ("[material]\ngamma_d = -0.001\n", "material.gamma_d"),
         ("[material]\nlambda_a = 0.0\n", "material.lambda_a"),
         (
@@ -310,7 +325,7 @@ fn from_file_reads_and_names_the_file() {
     std::fs::create_dir_all(&dir).unwrap();
     let good = dir.join("good.toml");
     std::fs::write(&good, "[material]\neps_w = 3.0\n").unwrap();
-    assert_eq!(Config::from_file(&good).unwrap().material.eps_w, 3.0);
+    assert_eq!(Config::from_file(&good).unwrap().purse_string.eps_w, 3.0);
     let bad = dir.join("bad.toml");
     std::fs::write(&bad, "[material]\nk_v = -1.0\n").unwrap();
     let e = Config::from_file(&bad).unwrap_err();
@@ -395,7 +410,7 @@ fn sweep_is_the_cartesian_product_in_order() {
     }
     assert_eq!(pairs, expected);
     for (assignments, c) in &runs {
-        assert_eq!(c.material.eps_w, 3.0, "the inline base applies");
+        assert_eq!(c.purse_string.eps_w, 3.0, "the inline base applies");
         assert_eq!(c.material.gamma_d, 0.001, "the rest stays default");
         let keys: Vec<&str> = assignments.iter().map(|(k, _)| k.as_str()).collect();
         assert_eq!(keys, ["material.k_d", "material.k_v"]);
@@ -481,7 +496,73 @@ fn sweep_base_file_is_relative_to_the_sweep_file() {
         .unwrap()
         .runs()
         .unwrap();
-    assert!(runs.iter().all(|(_, c)| c.material.delta == 0.2));
-    assert_eq!(runs[1].1.material.eps_w, 3.0);
+    assert!(runs.iter().all(|(_, c)| c.remodel.delta == 0.2));
+    assert_eq!(runs[1].1.purse_string.eps_w, 3.0);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Issue 22: δ moved to `[remodel]`, ε_w and the purse string's ramp and relaxation to
+/// `[purse_string]`; the old spellings read as the same configuration everywhere.
+#[test]
+fn moved_keys_read_the_same_under_either_spelling() {
+    let values = ["0.25", "3.5", "90.0", "0.002"];
+    for ((old, new), v) in epimech::config::MOVED_KEYS.iter().zip(values) {
+        let file = |key: &str| {
+            let (section, field) = key.split_once('.').unwrap();
+            Config::from_toml_str(&format!("[{section}]\n{field} = {v}\n")).unwrap()
+        };
+        let (by_old, by_new) = (file(old), file(new));
+        assert_eq!(by_old, by_new, "{old} = {v}");
+        assert_ne!(by_new, Config::default(), "{new} = {v} is not the default");
+        let value: toml::Value = v.parse::<f64>().unwrap().into();
+        let set_old = Config::default().with_value(old, value.clone()).unwrap();
+        assert_eq!(set_old, by_new, "--set {old}");
+        assert_eq!(Config::default().with_value(new, value).unwrap(), by_new);
+        // Written back under the new spelling only.
+        let text = by_old.to_toml_string().unwrap();
+        let written: toml::Table = toml::from_str(&text).unwrap();
+        let (section, field) = old.split_once('.').unwrap();
+        let (new_section, new_field) = new.split_once('.').unwrap();
+        assert!(written[section].get(field).is_none(), "{old} written");
+        assert!(
+            written[new_section].get(new_field).is_some(),
+            "{new} not written"
+        );
+        assert_eq!(Config::from_toml_str(&text).unwrap(), by_new);
+        // A sweep's inline base and its swept key, under the old spellings.
+        let sweep = format!(
+            "name = \"m\"\n[base.{section}]\n{field} = {v}\n\
+             [[parameter]]\nkey = \"{old}\"\nvalues = [{v}]\n"
+        );
+        let runs = SweepSpec::from_toml_str(&sweep).unwrap().runs().unwrap();
+        assert_eq!(runs[0].1, by_new, "sweep over {old}");
+    }
+}
+
+#[test]
+fn a_moved_key_given_under_both_spellings_is_refused() {
+    let e = Config::from_toml_str("[material]\ndelta = 0.2\n[remodel]\ndelta = 0.3\n").unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("material.delta") && msg.contains("remodel.delta"),
+        "{msg}"
+    );
+    let twice = "name = \"t\"\n[[parameter]]\nkey = \"material.eps_w\"\nvalues = [2.0]\n\
+                 [[parameter]]\nkey = \"purse_string.eps_w\"\nvalues = [3.0]\n";
+    let e = SweepSpec::from_toml_str(twice).unwrap_err();
+    assert!(e.to_string().contains("given twice"), "{e}");
+    let both = [
+        ("effects.purse_ramp_time".to_owned(), 60.0.into()),
+        ("purse_string.ramp_time".to_owned(), 90.0.into()),
+    ];
+    let e = Config::default().with_values(&both).unwrap_err();
+    assert!(matches!(e, ConfigError::MovedTwice { .. }), "{e:?}");
+    // A misspelt key's hint lists the old spellings its section still reads.
+    let e = Config::default()
+        .with_value("material.epsw", 2.0.into())
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("eps_w (now purse_string.eps_w)"),
+        "{e}"
+    );
 }

@@ -54,7 +54,7 @@ fn base_config() -> Config {
     c.tissue.rings = 4;
     // The loop tests fit ε_w and γ_V only; k_V is the truth's.
     c.material.k_v = 2.5;
-    c.material.delta = 1.49;
+    c.remodel.delta = 1.49;
     c.protocol.closure_dt = 15.0;
     c.protocol.t_end = HORIZON + 60.0;
     c.output.data_file = None;
@@ -64,7 +64,7 @@ fn base_config() -> Config {
 /// A truth whose base parameters differ from the fit's start (Table 1).
 fn truth_config() -> Config {
     let mut c = base_config();
-    c.material.eps_w = 2.1;
+    c.purse_string.eps_w = 2.1;
     c.material.gamma_v = 0.005;
     c.material.k_v = 2.5;
     c
@@ -74,7 +74,7 @@ fn base_specs() -> Vec<ParamSpec> {
     vec![
         ParamSpec::log("material.k_v", 0.5, 8.0, "vertex stiffness"),
         ParamSpec::log("material.gamma_v", 1e-3, 3e-2, "vertex remodelling rate"),
-        ParamSpec::log("material.eps_w", 1.2, 5.0, "purse-string contractility"),
+        ParamSpec::log("purse_string.eps_w", 1.2, 5.0, "purse-string contractility"),
     ]
 }
 
@@ -212,7 +212,7 @@ struct Effect {
 const EFFECTS: [Effect; 5] = [
     Effect {
         name: "purse_ramp",
-        key: "effects.purse_ramp_time",
+        key: "purse_string.ramp_time",
         off: 0.0,
     },
     Effect {
@@ -232,7 +232,7 @@ const EFFECTS: [Effect; 5] = [
     },
     Effect {
         name: "purse_relax",
-        key: "effects.purse_relax_rate",
+        key: "purse_string.relax_rate",
         off: 0.0,
     },
 ];
@@ -317,8 +317,8 @@ fn every_effect_changes_the_wound_area() {
         d
     };
     // A slower or decaying purse string, and friction, close more slowly: more area.
-    let ramp = probe(&|c| c.effects.purse_ramp_time = 600.0);
-    let relax = probe(&|c| c.effects.purse_relax_rate = 3e-3);
+    let ramp = probe(&|c| c.purse_string.ramp_time = 600.0);
+    let relax = probe(&|c| c.purse_string.relax_rate = 3e-3);
     let drag = probe(&|c| c.effects.drag = 3000.0);
     assert!(ramp > 0.01, "ramp {ramp}");
     assert!(relax > 0.01, "relax {relax}");
@@ -344,7 +344,7 @@ fn base_fit_reaches_the_truth_on_random_series() {
         let mut truth = base_config();
         truth.material.k_v = rng.gen_range(1.0f64..5.0);
         truth.material.gamma_v = (rng.gen_range(2e-3f64.ln()..1e-2f64.ln())).exp();
-        truth.material.eps_w = rng.gen_range(1.7..2.5);
+        truth.purse_string.eps_w = rng.gen_range(1.7..2.5);
         let seed = rng.gen();
         // A wound that closes inside the window is a different experiment (A(t) drops
         // to 0 at a closure time that jumps with the parameters): draw again.
@@ -357,13 +357,19 @@ fn base_fit_reaches_the_truth_on_random_series() {
         let cache = SimCache::default();
         let m = fit_base(&obj, &cache, &opts);
         let t = &truth.material;
-        let at_truth = evaluate(&obj, &cache, &opts.base, &[t.k_v, t.gamma_v, t.eps_w]).chi2();
+        let at_truth = evaluate(
+            &obj,
+            &cache,
+            &opts.base,
+            &[t.k_v, t.gamma_v, truth.purse_string.eps_w],
+        )
+        .chi2();
         let line = format!(
             "series {i}: truth (k_v {:.3}, γ_v {:.2e}, ε_w {:.3}) χ² {at_truth:.2}; fit ({}) \
              χ² {:.2}; {} evaluations, {:.1} s; {}",
             t.k_v,
             t.gamma_v,
-            t.eps_w,
+            truth.purse_string.eps_w,
             m.fit
                 .values()
                 .iter()

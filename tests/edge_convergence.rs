@@ -19,8 +19,8 @@ use std::sync::atomic::AtomicBool;
 /// closes through intercalations, on a 7-ring disc.
 fn closing(rings: usize) -> Config {
     let mut c = config(rings);
-    c.material.eps_w = 3.0;
-    c.material.delta = 0.2;
+    c.purse_string.eps_w = 3.0;
+    c.remodel.delta = 0.2;
     c
 }
 
@@ -114,7 +114,7 @@ impl Observer for SideRatios {
 fn series_bars_on_a_free_side_stay_comparable() {
     let mut c = config(8);
     c.wound.radius = 2.5;
-    c.material.delta = 1.49;
+    c.remodel.delta = 1.49;
     c.protocol.t_end = 7200.0;
     c.protocol.closure_dt = 20.0;
     // The whole 2 h, even once the wound has stalled open.
@@ -159,7 +159,7 @@ fn intercalation_jumps(vertex: IntercalationVertex, alpha: f64) -> Vec<(f64, f64
     for _ in 0..48 {
         step(&mut t, 5.0);
     }
-    t.set_purse_contractility(Some(t.params.material.eps_w));
+    t.set_purse_contractility(Some(t.params.purse_string.eps_w));
     let mut jumps = Vec::new();
     for _ in 0..90 {
         if t.wound_loop().is_none() {

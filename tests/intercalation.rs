@@ -24,7 +24,7 @@ fn notched(shrink: f64) -> (Tissue, usize, usize) {
     tri.trim_hull(&centres, 4.0).unwrap();
     let mut p = params(&Config::default());
     p.outer = OuterBoundary::Free;
-    p.material.delta = 0.0;
+    p.remodel.delta = 0.0;
     let mut t = Tissue::new(p, centres, tri).unwrap();
     let li = t
         .loops

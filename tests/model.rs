@@ -190,7 +190,7 @@ fn tangent_matches_finite_differences_with_wound_and_boundary_vertices() {
     t.ablate(v(0.0, 0.0), 1.5).unwrap();
     d.steps(&mut t, 1, 0.0, false);
     d.steps(&mut t, 6, 5.0, false);
-    t.set_purse_contractility(Some(Params::default().material.eps_w));
+    t.set_purse_contractility(Some(Params::default().purse_string.eps_w));
     d.steps(&mut t, 3, 10.0, true);
     let b = &mut t.built;
     let dofs = b.assembler.dofs();
@@ -324,7 +324,7 @@ fn nearly_square_tissue(seed: u64) -> Tissue {
         })
         .collect();
     let mut t = tissue_on(centres, true);
-    t.params.material.delta = 0.0;
+    t.params.remodel.delta = 0.0;
     t
 }
 
@@ -398,7 +398,7 @@ proptest! {
         for (i, (dx, dy)) in moves.iter().enumerate().take(t.centres.len()) {
             t.built.x[i] += v(*dx, *dy);
         }
-        t.params.material.delta = delta;
+        t.params.remodel.delta = delta;
         let n_tri = t.mesh.n_triangles();
         let r = t.remodel().unwrap();
         t.mesh.validate(&t.centres).unwrap();
@@ -444,7 +444,7 @@ fn wound_protocol(
         d.steps(t, 1, 5.0, false);
         a.push(t.wound_area() / a_ab);
     }
-    t.set_purse_contractility(Some(t.params.material.eps_w));
+    t.set_purse_contractility(Some(t.params.purse_string.eps_w));
     for _ in 0..closure {
         d.steps(t, 1, 10.0, true);
         a.push(t.wound_area() / a_ab);

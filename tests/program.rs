@@ -30,7 +30,7 @@ fn quick() -> Config {
     // line search at ‖R‖ ≈ 1e-6 (docs/ROBUSTNESS.md, class L-ff; the residual globalisation
     // runs it): these statements are checked on the clamped patch they were written for.
     c.boundary.outer = epimech::config::OuterBoundary::Clamped;
-    c.material.delta = 0.2;
+    c.remodel.delta = 0.2;
     c.wound.radius = 0.5;
     c.protocol.t_end = 1200.0;
     c
@@ -79,7 +79,7 @@ fn paper_statements_on_purse_string_and_energy() {
     let mut runs = Vec::new();
     for &e in &eps {
         let mut c = quick();
-        c.material.eps_w = e;
+        c.purse_string.eps_w = e;
         runs.push(simulate(&c).0);
     }
     runs.push(simulate(&opening(1500.0)).0);
@@ -254,8 +254,8 @@ fn bad_configurations_are_rejected_with_key_and_value() {
         ),
         (
             "δ < 0",
-            "[material]\ndelta = -0.5\n",
-            &["material.delta", "-0.5"],
+            "[remodel]\ndelta = -0.5\n",
+            &["remodel.delta", "-0.5"],
         ),
         (
             "wound larger than tissue",

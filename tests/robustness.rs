@@ -14,7 +14,7 @@ fn purse_string_starts_at_t_c() {
     let mut with = config(10);
     with.protocol.t_end = 300.0;
     let mut without = with.clone();
-    without.material.eps_w = without.material.eps_v;
+    without.purse_string.eps_w = without.material.eps_v;
     let (_, a) = simulate(&with);
     let (_, b) = simulate(&without);
     let tc = with.protocol.recoil_duration;

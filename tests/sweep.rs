@@ -296,3 +296,59 @@ fn every_shipped_study_expands_into_valid_runs() {
     }
     assert!(n >= 6, "{n} runs");
 }
+
+/// `summary.toml`'s configuration as a binary from before issue 22's move stored it: the
+/// moved keys under their old sections.
+fn with_old_layout(summary: &Path) {
+    let mut root: toml::Table = toml::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
+    let config = root["config"].as_table_mut().unwrap();
+    for (old, new) in epimech::config::MOVED_KEYS {
+        let (os, of) = old.split_once('.').unwrap();
+        let (ns, nf) = new.split_once('.').unwrap();
+        let v = config[ns].as_table_mut().unwrap().remove(nf).unwrap();
+        config[os].as_table_mut().unwrap().insert(of.to_owned(), v);
+    }
+    config.remove("purse_string");
+    std::fs::write(summary, toml::to_string(&root).unwrap()).unwrap();
+}
+
+/// Issue 22: a run's identity does not depend on how its configuration spells a moved key,
+/// nor on how the stored run spelt it: a sweep written with the old keys reads its runs
+/// back under the new ones and the other way round, and a changed value is still a new run.
+#[test]
+fn a_run_reads_back_whichever_spelling_either_side_used() {
+    use epimech::app::sweep::{dir_name, read_back};
+    let out = scratch("moved-keys");
+    let sweep = |base: &str| {
+        let parameters = format!("{base}[[parameter]]\nkey = \"material.eps_w\"\nvalues = [2.4]\n");
+        SweepSpec::from_toml_str(&spec("moved", 60.0, &parameters)).unwrap()
+    };
+    let old = sweep("[base.material]\ndelta = 0.3\n[base.effects]\npurse_relax_rate = 1e-3\n");
+    let new = sweep("[base.remodel]\ndelta = 0.3\n[base.purse_string]\nrelax_rate = 1e-3\n");
+    let other = sweep("[base.remodel]\ndelta = 0.4\n[base.purse_string]\nrelax_rate = 1e-3\n");
+    let opts = SweepOptions::default();
+    assert_eq!(run_sweep_spec(&old, &out, &opts).unwrap().ran, 1);
+    let (assignments, config_new) = new.runs().unwrap().remove(0);
+    let dir = out.join(dir_name(0, 1, &assignments));
+    for stored_layout in ["new", "old"] {
+        if stored_layout == "old" {
+            with_old_layout(&dir.join("summary.toml"));
+        }
+        let config_old = old.runs().unwrap().remove(0).1;
+        assert!(
+            read_back(&dir, &config_old).is_some(),
+            "{stored_layout} layout, old keys"
+        );
+        assert!(
+            read_back(&dir, &config_new).is_some(),
+            "{stored_layout} layout, new keys"
+        );
+        let changed = other.runs().unwrap().remove(0).1;
+        assert!(
+            read_back(&dir, &changed).is_none(),
+            "{stored_layout} layout, δ changed"
+        );
+        assert_eq!(run_sweep_spec(&new, &out, &opts).unwrap().ran, 0);
+        assert_eq!(run_sweep_spec(&old, &out, &opts).unwrap().ran, 0);
+    }
+}

@@ -1,7 +1,7 @@
 """The default wound protocol (paper Table 1) against the measured wing-disc wound area.
 
     pip install './python[plot]'
-    python examples/python/closure_vs_data.py [--out out/python_run] [--set material.eps_w=3.0 ...]
+    python examples/python/closure_vs_data.py [--out out/python_run] [--set purse_string.eps_w=3.0 ...]
 
 Writes every output of `epimech run` to --out and the plot `closure_vs_data.png` beside
 them. The measured curve is the series built into epimech (data/wing_disc_wound_area.csv),

@@ -103,11 +103,6 @@ pub struct MaterialParams {
     pub eps_d: f64,
     /// Target contractile strain of the V bars [-].
     pub eps_v: f64,
-    /// Purse-string contractility ε_w^c of the wound-edge V bars after t_c [-].
-    pub eps_w: f64,
-    /// Intercalation tolerance δ of Eq (3) [-] (a remodelling parameter, kept in this
-    /// section so that configurations and stored runs read as before).
-    pub delta: f64,
     /// Area penalty λ_A (not in Table 1).
     pub lambda_a: f64,
     /// Reading of Eq (7): energy per bar or per unit rest length (docs/MODEL.md §2).
@@ -125,8 +120,6 @@ impl Default for MaterialParams {
             gamma_v: 0.004,
             eps_d: 0.85,
             eps_v: 1.0,
-            eps_w: 2.1,
-            delta: 1.0,
             lambda_a: 200.0,
             bar_energy: BarEnergy::PerLength,
             step_force: StepForce::Tension,
@@ -134,23 +127,74 @@ impl Default for MaterialParams {
     }
 }
 
-/// Readings of the topology changes that the paper leaves open: the `[remodel]` section
-/// of a run's configuration, deserialised straight into this type.
-#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+/// The topology changes: the intercalation tolerance of Eq (3) and the readings the paper
+/// leaves open. The `[remodel]` section of a run's configuration deserialises straight
+/// into this type.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RemodelParams {
+    /// Intercalation tolerance δ of Eq (3) [-] (Table 1).
+    pub delta: f64,
     /// Reference areas of cells whose polygons a topology change redraws.
     pub area_target: AreaTarget,
     /// Where Eq (3) puts the new primary vertex when a wound-edge cell leaves the ring.
     pub intercalation_vertex: IntercalationVertex,
 }
 
-/// Every parameter of the model: the material and remodelling sections as configured,
-/// and what the geometry and the effects set (in lengths, not cell sizes).
+impl Default for RemodelParams {
+    fn default() -> Self {
+        Self {
+            delta: 1.0,
+            area_target: AreaTarget::default(),
+            intercalation_vertex: IntercalationVertex::default(),
+        }
+    }
+}
+
+/// The purse string: the contractility of the wound-edge V bars after t_c and how it
+/// reaches and leaves that value. The `[purse_string]` section of a run's configuration
+/// deserialises straight into this type.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PurseStringParams {
+    /// Contractility ε_w^c of the wound-edge V bars after t_c [-] (Table 1).
+    pub eps_w: f64,
+    /// Linear ramp from ε_V to ε_w over this time after t_c (0 = a step) [s].
+    pub ramp_time: f64,
+    /// Relaxation rate of ε_w back towards ε_V after t_c (0 = none) [1/s].
+    pub relax_rate: f64,
+}
+
+impl Default for PurseStringParams {
+    fn default() -> Self {
+        Self {
+            eps_w: 2.1,
+            ramp_time: 0.0,
+            relax_rate: 0.0,
+        }
+    }
+}
+
+impl PurseStringParams {
+    /// The wound edge's contractility `since` seconds after t_c (> 0), starting from the
+    /// junctions' own ε_V: ε_V + (ε_w − ε_V)·ramp·e^(−rate·since).
+    pub fn contractility(&self, eps_v: f64, since: f64) -> f64 {
+        let ramp = if self.ramp_time > 0.0 {
+            (since / self.ramp_time).min(1.0)
+        } else {
+            1.0
+        };
+        eps_v + (self.eps_w - eps_v) * ramp * (-self.relax_rate * since).exp()
+    }
+}
+
+/// Every parameter of the model: the material, remodelling and purse-string sections as
+/// configured, and what the geometry and the effects set (in lengths, not cell sizes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
     pub material: MaterialParams,
     pub remodel: RemodelParams,
+    pub purse_string: PurseStringParams,
     /// α of Appendix A: secondary boundary vertices per unit arc length.
     pub arc_density: f64,
     /// What holds the outer boundary.
@@ -178,6 +222,7 @@ impl Default for Params {
         Self {
             material: MaterialParams::default(),
             remodel: RemodelParams::default(),
+            purse_string: PurseStringParams::default(),
             arc_density: 1.0,
             outer: OuterBoundary::FarField,
             drag: 0.0,

@@ -181,13 +181,13 @@ impl Tissue {
     pub fn remodel(&mut self) -> Result<RemodelReport, ModelError> {
         self.sync_state();
         let mut report = RemodelReport::default();
-        let flips = self.mesh.gdt(&self.centres, self.params.material.delta)?;
+        let flips = self.mesh.gdt(&self.centres, self.params.remodel.delta)?;
         report.flips = flips.len();
         if report.flips > 0 {
             let n = report.flips;
             self.apply_change(&mut report, n)?;
         }
-        let threshold = 0.1 * (1.5 - self.params.material.delta);
+        let threshold = 0.1 * (1.5 - self.params.remodel.delta);
         if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Wound) {
             if self.loops[li].len() <= 3 {
                 self.sync_state();

@@ -1,15 +1,15 @@
 """epimech from Python: the hybrid cell-centre/vertex wound-healing model of Mosaffa et al.
 
     import epimech
-    run = epimech.run(**{"material.eps_w": 3.0})      # the wound protocol
+    run = epimech.run(**{"purse_string.eps_w": 3.0})      # the wound protocol
     t, a = run.closure_curve()                         # A(t)/A(t_ab) after ablation
     run.summary["closure_time_s"], run.to_pandas()     # figures and the time series
 
 Configurations are nested dicts with the keys of ``epimech config`` (``default_config()``).
 Every function that takes one accepts ``config`` as None (the embedded default, paper
 Table 1), a path to a TOML file, or a (partial) nested dict, and overrides as keyword
-arguments: dotted keys through ``**{"material.eps_w": 3.0}``, ``material__eps_w=3.0``, or
-a section dict ``material={"eps_w": 3.0}``; list values may be lists, tuples or numpy
+arguments: dotted keys through ``**{"purse_string.eps_w": 3.0}``, ``purse_string__eps_w=3.0``, or
+a section dict ``purse_string={"eps_w": 3.0}``; list values may be lists, tuples or numpy
 arrays. Everything is validated before anything runs: a wrong key or value raises
 ``ValueError`` naming both, a value of the wrong kind ``TypeError``, a missing file
 ``FileNotFoundError``; a run that stops raises ``SimulationError`` (with the partial run

@@ -124,7 +124,11 @@ fn read_summary(py: Python<'_>, dir: PathBuf) -> PyResult<(PyObject, PyObject)> 
             d.set_item(k, py.None())?;
         }
     }
-    Ok((summary, convert::to_py(py, part("config")?)?))
+    // A run stored before keys moved reads as the configuration it is now (config/moved.rs).
+    let mut config = part("config")?.as_table().expect("filtered above").clone();
+    epimech::config::move_old_keys(&mut config)
+        .map_err(|e| PyValueError::new_err(format!("{}: {e}", path.display())))?;
+    Ok((summary, convert::to_py(py, &toml::Value::Table(config))?))
 }
 
 /// A measured series (`time_min, area_percent[, std_percent]` CSV) as (times_s, values,

@@ -310,7 +310,7 @@ impl Session {
         d.into_py_any(py)
     }
 
-    /// Switches the purse string on at ε_w (`material.eps_w` or `eps`), or off with
+    /// Switches the purse string on at ε_w (`purse_string.eps_w` or `eps`), or off with
     /// `on=False` (the wound edge then contracts like any junction, ε_V).
     #[pyo3(signature = (on=true, eps=None))]
     fn purse_string(&mut self, on: bool, eps: Option<f64>) -> PyResult<()> {
@@ -319,7 +319,7 @@ impl Session {
             self.set_eps_w(e)?;
         }
         let tissue = &mut self.protocol.tissue;
-        let c = on.then_some(tissue.params.material.eps_w);
+        let c = on.then_some(tissue.params.purse_string.eps_w);
         tissue.set_purse_contractility(c);
         Ok(())
     }
@@ -328,7 +328,7 @@ impl Session {
     /// purse string is on (and is used when it is switched on).
     #[getter]
     fn eps_w(&self) -> f64 {
-        self.tissue().params.material.eps_w
+        self.tissue().params.purse_string.eps_w
     }
 
     #[setter]
@@ -340,7 +340,7 @@ impl Session {
         }
         // The tissue's ε_w is the one the protocol's purse string reads.
         let tissue = &mut self.protocol.tissue;
-        tissue.params.material.eps_w = eps;
+        tissue.params.purse_string.eps_w = eps;
         if tissue.purse_contractility.is_some() {
             tissue.set_purse_contractility(Some(eps));
         }
@@ -517,7 +517,7 @@ impl Session {
     fn config(&self, py: Python<'_>) -> PyResult<PyObject> {
         // The configuration as the session now runs it: ε_w is the tissue's.
         let mut c = self.protocol.config.clone();
-        c.material.eps_w = self.tissue().params.material.eps_w;
+        c.purse_string.eps_w = self.tissue().params.purse_string.eps_w;
         serde_to_py(py, &c)
     }
 

@@ -10,13 +10,13 @@ def test_default_config_has_every_key_of_the_cli():
     c = epimech.default_config()
     flat = sorted(f"{s}.{k}" for s, t in c.items() for k in t)
     assert flat == epimech.config_keys()
-    assert c["material"]["eps_w"] == 2.1
+    assert c["purse_string"]["eps_w"] == 2.1
     assert c["tissue"]["rings"] == 10
 
 
 def test_round_trip_through_dict_and_toml(tmp_path):
     c = epimech.default_config()
-    c["material"]["eps_w"] = 2.7
+    c["purse_string"]["eps_w"] = 2.7
     c["tissue"]["rings"] = 6
     resolved = epimech.resolve_config(c)
     assert resolved == c
@@ -32,7 +32,7 @@ def test_override_spellings_agree():
     assert epimech.resolve_config(material__eps_w=3.0) == want
     assert epimech.resolve_config(material={"eps_w": 3.0}) == want
     # Overrides apply over the config argument, integers are accepted for floats.
-    assert epimech.resolve_config({"material": {"eps_w": 1.0}}, material__eps_w=3)["material"]["eps_w"] == 3.0
+    assert epimech.resolve_config({"material": {"eps_w": 1.0}}, material__eps_w=3)["purse_string"]["eps_w"] == 3.0
 
 
 def test_paths_accept_pathlib(tmp_path):
@@ -45,8 +45,8 @@ def test_paths_accept_pathlib(tmp_path):
 @pytest.mark.parametrize(
     "override, error, words",
     [
-        ({"material.eps_w": math.nan}, ValueError, ["material.eps_w", "nan"]),
-        ({"material.eps_w": math.inf}, ValueError, ["material.eps_w", "inf"]),
+        ({"material.eps_w": math.nan}, ValueError, ["purse_string.eps_w", "nan"]),
+        ({"material.eps_w": math.inf}, ValueError, ["purse_string.eps_w", "inf"]),
         ({"material.k_v": -1.0}, ValueError, ["material.k_v", "-1"]),
         ({"material.epsw": 1.0}, ValueError, ["material.epsw", "eps_w"]),
         ({"materials.eps_w": 1.0}, ValueError, ["materials.eps_w", "material"]),

@@ -21,4 +21,4 @@ def test_closure_vs_data_reads_set_as_the_cli_does():
     assert o == {"output.movie": False, "material.eps_w": 3, "boundary.outer": "free"}
     # ...and epimech accepts them (a bool for a bool key, an int for a float key).
     c = epimech.resolve_config(**o)
-    assert c["output"]["movie"] is False and c["material"]["eps_w"] == 3.0
+    assert c["output"]["movie"] is False and c["purse_string"]["eps_w"] == 3.0

@@ -48,7 +48,7 @@ def test_run_is_deterministic_and_overrides_matter(tiny):
     assert np.array_equal(a.timeseries["wound_area"], b.timeseries["wound_area"])
     c = epimech.run(tiny, snapshot_every=0, material__eps_w=3.0)
     assert not np.allclose(a.closure_curve()[1][-5:], c.closure_curve()[1][-5:])
-    assert c.config["material"]["eps_w"] == 3.0
+    assert c.config["purse_string"]["eps_w"] == 3.0
 
 
 def test_run_writes_outputs_and_movie(tiny, tmp_path):

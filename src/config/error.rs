@@ -25,6 +25,12 @@ pub enum ConfigError {
         value: String,
         reason: String,
     },
+    /// A key given under its old spelling and its new one (config/moved.rs).
+    #[error("{old} and {new} are both given: {old} is the old spelling of {new}; give one")]
+    MovedTwice {
+        old: &'static str,
+        new: &'static str,
+    },
     #[error("unknown key `{key}`; {hint}")]
     UnknownKey { key: String, hint: String },
     /// An override whose value has the wrong type for its key.

@@ -18,12 +18,14 @@
 //! compiled into the program, so it is never resolved.
 
 mod error;
+mod moved;
 mod size;
 mod sweep;
 mod template;
 mod validate;
 
 pub use error::ConfigError;
+pub use moved::{current_key, move_old_keys, MOVED_KEYS};
 pub use size::{SizeEstimate, BYTES_PER_NODE, DEFAULT_MAX_CELLS, HARD_MAX_NODES};
 pub use sweep::{describe_assignments, SweepParam, SweepRun, SweepSpec};
 pub use template::default_toml;
@@ -49,6 +51,7 @@ pub struct Config {
     pub wound: WoundConfig,
     pub boundary: BoundaryConfig,
     pub remodel: RemodelConfig,
+    pub purse_string: PurseStringConfig,
     pub protocol: ProtocolConfig,
     pub solver: SolverConfig,
     pub output: OutputConfig,
@@ -275,15 +278,16 @@ impl Default for OutputConfig {
     }
 }
 
-/// Readings of the topology changes that the paper leaves open: the model's own type.
+/// The topology changes (δ and the readings the paper leaves open): the model's own type.
 pub type RemodelConfig = crate::model::RemodelParams;
+
+/// The purse string (ε_w, its ramp and its relaxation): the model's own type.
+pub type PurseStringConfig = crate::model::PurseStringParams;
 
 /// Candidate extensions beyond the paper's model; the defaults switch every one off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EffectsConfig {
-    /// Linear ramp of the purse string from eps_v to eps_w after t_c (0 = step) [s].
-    pub purse_ramp_time: f64,
     /// Viscous friction coefficient η of every cell centre with the surroundings.
     pub drag: f64,
     /// Factor on γ near the wound (1 = off) [-].
@@ -292,29 +296,42 @@ pub struct EffectsConfig {
     pub fluidisation_length: f64,
     /// A0(t) = A0 · exp(area_rate · (t − t_ab)) [1/s].
     pub area_rate: f64,
-    /// Relaxation rate of ε_w back towards eps_v after t_c [1/s].
-    pub purse_relax_rate: f64,
 }
 
 impl Default for EffectsConfig {
     fn default() -> Self {
         Self {
-            purse_ramp_time: 0.0,
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
             area_rate: 0.0,
-            purse_relax_rate: 0.0,
         }
     }
 }
 
 impl Config {
-    /// Parses a (possibly partial) configuration and validates it.
+    /// Parses a (possibly partial) configuration and validates it; old spellings of
+    /// moved keys are read as the new ones (config/moved.rs).
     pub fn from_toml_str(s: &str) -> Result<Config, ConfigError> {
-        let config: Config = toml::from_str(s).map_err(|source| ConfigError::Parse { source })?;
+        let parse = |source| ConfigError::Parse { source };
+        let mut table: toml::Table = toml::from_str(s).map_err(parse)?;
+        let config: Config = if move_old_keys(&mut table)? {
+            table.try_into().map_err(parse)?
+        } else {
+            // From the text, so that a type error names its line.
+            toml::from_str(s).map_err(parse)?
+        };
         config.validate()?;
         Ok(config)
+    }
+
+    /// A configuration table as stored (a run's `summary.toml`), old spellings read as
+    /// the new ones; not validated (it was when the run was made).
+    pub fn from_table(mut table: toml::Table) -> Result<Config, ConfigError> {
+        move_old_keys(&mut table)?;
+        table
+            .try_into()
+            .map_err(|source| ConfigError::Parse { source })
     }
 
     /// Reads, parses and validates a configuration file; errors carry the path.
@@ -372,11 +389,14 @@ impl Config {
         assignments: &[(String, toml::Value)],
     ) -> Result<Config, ConfigError> {
         self.validate_representable()?;
+        moved::check_spelt_once(assignments.iter().map(|(k, _)| k.as_str()))?;
         let mut root =
             toml::Value::try_from(self).map_err(|e| ConfigError::Serialise(e.to_string()))?;
         for (key, value) in assignments {
             check_key(key)?;
-            let (section, field) = key.split_once('.').expect("checked by check_key");
+            let (section, field) = current_key(key)
+                .split_once('.')
+                .expect("checked by check_key");
             root.get_mut(section)
                 .and_then(toml::Value::as_table_mut)
                 .expect("every section serialises as a table")
@@ -433,8 +453,10 @@ pub fn parse_assignment(assignment: &str) -> Result<(String, toml::Value), Confi
     Ok((key.to_owned(), value))
 }
 
-/// Errors unless `key` names a leaf of the configuration, with the valid alternatives.
+/// Errors unless `key` names a leaf of the configuration (or an old spelling of one),
+/// with the valid alternatives.
 pub(crate) fn check_key(key: &str) -> Result<(), ConfigError> {
+    let key = current_key(key);
     let root = default_value();
     let sections: Vec<&str> = root
         .as_table()
@@ -457,8 +479,18 @@ pub(crate) fn check_key(key: &str) -> Result<(), ConfigError> {
     };
     if !table.contains_key(field) {
         let fields: Vec<&str> = table.keys().map(String::as_str).collect();
+        let moved: Vec<String> = MOVED_KEYS
+            .iter()
+            .filter(|(old, _)| old.split_once('.').is_some_and(|(s, _)| s == section))
+            .map(|(old, new)| format!("{} (now {new})", &old[section.len() + 1..]))
+            .collect();
+        let also = if moved.is_empty() {
+            String::new()
+        } else {
+            format!("; also read: {}", moved.join(", "))
+        };
         return Err(unknown(format!(
-            "keys of [{section}]: {}",
+            "keys of [{section}]: {}{also}",
             fields.join(", ")
         )));
     }

@@ -2,7 +2,7 @@
 //! expanded into the validated configurations of their cartesian product.
 
 use super::template::render_value;
-use super::{check_key, resolve_path, Config, ConfigError, PATH_KEYS};
+use super::{check_key, current_key, move_old_keys, resolve_path, Config, ConfigError, PATH_KEYS};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -62,9 +62,21 @@ fn same_value(a: &toml::Value, b: &toml::Value) -> bool {
 }
 
 impl SweepSpec {
-    /// Parses a sweep and checks its structure (not yet the configurations of its runs).
+    /// Parses a sweep and checks its structure (not yet the configurations of its runs);
+    /// an inline `[base]` may use the old spellings of moved keys (config/moved.rs).
     pub fn from_toml_str(s: &str) -> Result<SweepSpec, ConfigError> {
-        let spec: SweepSpec = toml::from_str(s).map_err(|source| ConfigError::Parse { source })?;
+        let parse = |source| ConfigError::Parse { source };
+        let mut table: toml::Table = toml::from_str(s).map_err(parse)?;
+        let moved = match table.get_mut("base").and_then(toml::Value::as_table_mut) {
+            Some(base) => move_old_keys(base)?,
+            None => false,
+        };
+        let spec: SweepSpec = if moved {
+            table.try_into().map_err(parse)?
+        } else {
+            // From the text, so that a type error names its line.
+            toml::from_str(s).map_err(parse)?
+        };
         spec.check()?;
         Ok(spec)
     }
@@ -122,7 +134,8 @@ impl SweepSpec {
         }
         for (i, p) in self.parameters.iter().enumerate() {
             check_key(&p.key)?;
-            if self.parameters[..i].iter().any(|q| q.key == p.key) {
+            let same_key = |q: &SweepParam| current_key(&q.key) == current_key(&p.key);
+            if self.parameters[..i].iter().any(same_key) {
                 return err(format!("parameter {} is given twice", p.key));
             }
             if p.values.is_empty() {

@@ -16,7 +16,13 @@ pub(crate) const SECTION_DOCS: &[(&str, &str)] = &[
     ("boundary", "Condition on the outer edge of the tissue (the paper states none)."),
     (
         "remodel",
-        "Topology changes (GDT flips, Eq 3 intercalation): readings the paper leaves open.",
+        "Topology changes (GDT flips, Eq 3 intercalation): δ and the readings the paper\n\
+         leaves open.",
+    ),
+    (
+        "purse_string",
+        "The actomyosin cable on the wound edge, from t_c: its contractility and how it is\n\
+         reached and lost.",
     ),
     ("protocol", "Time stepping: preconditioning, ablation at t_ab, recoil until t_c, closure."),
     ("solver", "Newton–Raphson controls of every time step."),
@@ -97,14 +103,6 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Contractility ε_V: target strain of the vertex bars [-], > −1.",
     ),
     (
-        "material.eps_w",
-        "Purse-string contractility ε_w^c of the wound-edge vertex bars after t_c [-], > −1.",
-    ),
-    (
-        "material.delta",
-        "Intercalation tolerance δ of Eq (3) [-], ≥ 0.",
-    ),
-    (
         "material.lambda_a",
         "Area penalty λ_A (not in Table 1; large enough that cell areas stay within ~10 %\n\
          of their target) [energy / area²], > 0.",
@@ -141,6 +139,10 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          recoil then grows with the patch); \"free\": only the rigid-body modes are removed.",
     ),
     (
+        "remodel.delta",
+        "Intercalation tolerance δ of Eq (3) [-], ≥ 0. (Was material.delta, still read.)",
+    ),
+    (
         "remodel.area_target",
         "\"pressure\" (default): a cell whose polygon a flip or intercalation redraws gets the\n\
          reference area that keeps its area pressure λ_A (A − A₀)/A₀² (fewer numerical stops,\n\
@@ -153,6 +155,21 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          the edge does not jump outwards; \"reflection\": the new triangle's barycentre\n\
          reflected across the new boundary edge, as Appendix A places every primary\n\
          (docs/MODEL.md §5).",
+    ),
+    (
+        "purse_string.eps_w",
+        "Purse-string contractility ε_w^c of the wound-edge vertex bars after t_c [-], > −1.\n\
+         (Was material.eps_w, still read.)",
+    ),
+    (
+        "purse_string.ramp_time",
+        "The contractility ramps linearly from eps_v to eps_w over this time after t_c\n\
+         [s], ≥ 0; 0 = step. (Was effects.purse_ramp_time, still read.)",
+    ),
+    (
+        "purse_string.relax_rate",
+        "Rate at which ε_w relaxes back towards eps_v after t_c [1/s], ≥ 0; 0 = off.\n\
+         (Was effects.purse_relax_rate, still read.)",
     ),
     (
         "protocol.precondition_dt",
@@ -270,11 +287,6 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Height of closure.gif [pixels], 64 to 4096.",
     ),
     (
-        "effects.purse_ramp_time",
-        "Purse-string contractility ramps linearly from eps_v to eps_w over this time\n\
-         after t_c [s], ≥ 0; 0 = step.",
-    ),
-    (
         "effects.drag",
         "Viscous friction coefficient η of every cell centre with the surroundings\n\
          [force·time/length], ≥ 0; 0 = off.",
@@ -291,10 +303,6 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "effects.area_rate",
         "Target-area change rate after ablation, A0(t) = A0·exp(area_rate·(t − t_ab))\n\
          [1/s]; 0 = off.",
-    ),
-    (
-        "effects.purse_relax_rate",
-        "Rate at which ε_w relaxes back towards eps_v after t_c [1/s], ≥ 0; 0 = off.",
     ),
 ];
 

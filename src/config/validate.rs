@@ -2,8 +2,8 @@
 //! nothing is adjusted.
 
 use super::{
-    Config, ConfigError, EffectsConfig, MaterialConfig, OutputConfig, ProtocolConfig, SolverConfig,
-    TissueConfig, TissueShape, WoundConfig,
+    Config, ConfigError, EffectsConfig, MaterialConfig, OutputConfig, ProtocolConfig,
+    PurseStringConfig, RemodelConfig, SolverConfig, TissueConfig, TissueShape, WoundConfig,
 };
 use crate::config::template::render_float;
 
@@ -297,20 +297,9 @@ fn validate_material(m: &MaterialConfig) -> Check {
         ("material.gamma_v", m.gamma_v),
         ("material.eps_d", m.eps_d),
         ("material.eps_v", m.eps_v),
-        ("material.eps_w", m.eps_w),
-        ("material.delta", m.delta),
         ("material.lambda_a", m.lambda_a),
     ] {
-        if v.is_finite() && v.abs() > MAX_MATERIAL_MAGNITUDE {
-            return Err(ConfigError::invalid(
-                key,
-                render_float(v),
-                format!(
-                    "must be within ±{}: products of the material values would overflow",
-                    render_float(MAX_MATERIAL_MAGNITUDE)
-                ),
-            ));
-        }
+        within_material_magnitude(key, v)?;
     }
     above("material.k_d", m.k_d, 0.0)?;
     above("material.k_v", m.k_v, 0.0)?;
@@ -319,8 +308,6 @@ fn validate_material(m: &MaterialConfig) -> Check {
     // ε ≤ −1 would make the rest length L = l/(1+ε) infinite or negative.
     above("material.eps_d", m.eps_d, -1.0)?;
     above("material.eps_v", m.eps_v, -1.0)?;
-    above("material.eps_w", m.eps_w, -1.0)?;
-    at_least("material.delta", m.delta, 0.0)?;
     above("material.lambda_a", m.lambda_a, 0.0)?;
     // One tangent holds the cells' area stiffness and the bars': beyond a ratio of 1e12 the
     // bars' part is lost to round-off (and λ_A near f64::MAX overflows the energy).
@@ -341,6 +328,36 @@ fn validate_material(m: &MaterialConfig) -> Check {
 
 /// The largest λ_A / max(k_D, k_V) that one double-precision tangent resolves.
 const MAX_STIFFNESS_RATIO: f64 = 1e12;
+
+/// Errors when `v` is beyond [`MAX_MATERIAL_MAGNITUDE`] (see `validate_material`).
+fn within_material_magnitude(key: &str, v: f64) -> Check {
+    if v.is_finite() && v.abs() > MAX_MATERIAL_MAGNITUDE {
+        return Err(ConfigError::invalid(
+            key,
+            render_float(v),
+            format!(
+                "must be within ±{}: products of the material values would overflow",
+                render_float(MAX_MATERIAL_MAGNITUDE)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The `[remodel]` section's range (its other keys are enumerations).
+fn validate_remodel(r: &RemodelConfig) -> Check {
+    within_material_magnitude("remodel.delta", r.delta)?;
+    at_least("remodel.delta", r.delta, 0.0)
+}
+
+/// The `[purse_string]` section's ranges.
+fn validate_purse_string(p: &PurseStringConfig) -> Check {
+    within_material_magnitude("purse_string.eps_w", p.eps_w)?;
+    // As for ε_D and ε_V: ε ≤ −1 would make the rest length infinite or negative.
+    above("purse_string.eps_w", p.eps_w, -1.0)?;
+    at_least("purse_string.ramp_time", p.ramp_time, 0.0)?;
+    at_least("purse_string.relax_rate", p.relax_rate, 0.0)
+}
 
 /// The largest magnitude of a material value (see `validate_material`).
 const MAX_MATERIAL_MAGNITUDE: f64 = 1e50;
@@ -508,13 +525,11 @@ impl OutputConfig {
 
 impl EffectsConfig {
     fn validate(&self) -> Check {
-        at_least("effects.purse_ramp_time", self.purse_ramp_time, 0.0)?;
         at_least("effects.drag", self.drag, 0.0)?;
         above("effects.fluidisation", self.fluidisation, 0.0)?;
         above("effects.fluidisation_length", self.fluidisation_length, 0.0)?;
         // Either sign is meaningful: cells may shrink or grow their target area.
-        finite("effects.area_rate", self.area_rate)?;
-        at_least("effects.purse_relax_rate", self.purse_relax_rate, 0.0)
+        finite("effects.area_rate", self.area_rate)
     }
 }
 
@@ -529,6 +544,8 @@ impl Config {
             size.check(self)?;
         }
         validate_material(&self.material)?;
+        validate_remodel(&self.remodel)?;
+        validate_purse_string(&self.purse_string)?;
         self.wound.validate()?;
         if let Some(extent) = self.tissue.extent() {
             extent.check_wound(&self.wound)?;

@@ -1,5 +1,5 @@
 //! The library of candidate effects that the paper's model lacks, each one extra
-//! parameter on top of the base fit (configuration section `[effects]`).
+//! parameter on top of the base fit (configuration sections `[effects]` and `[purse_string]`).
 //!
 //! Every effect's parameter is a [`Scale::Magnitude`](super::params::Scale): it has an
 //! exact "off" value at which the simulation is the base model's (no element, no change:
@@ -47,7 +47,7 @@ impl Candidate {
     }
 }
 
-/// The five effects of `[effects]`.
+/// The five effects: three of `[effects]`, two of the purse string's `[purse_string]`.
 pub fn library() -> Vec<Candidate> {
     vec![
         Candidate {
@@ -56,7 +56,7 @@ pub fn library() -> Vec<Candidate> {
                           on at t_c (gradual actomyosin recruitment to the wound edge)"
                 .into(),
             params: vec![ParamSpec::magnitude(
-                "effects.purse_ramp_time",
+                "purse_string.ramp_time",
                 0.0,
                 30.0,
                 0.0,
@@ -113,7 +113,7 @@ pub fn library() -> Vec<Candidate> {
                           t_c (cable disassembly or fatigue)"
                 .into(),
             params: vec![ParamSpec::magnitude(
-                "effects.purse_relax_rate",
+                "purse_string.relax_rate",
                 0.0,
                 1e-5,
                 0.0,

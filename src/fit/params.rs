@@ -138,7 +138,7 @@ impl ParamSpec {
             return Some(0.0);
         }
         let v = toml::Value::try_from(config).ok()?;
-        let (section, field) = self.key.split_once('.')?;
+        let (section, field) = crate::config::current_key(&self.key).split_once('.')?;
         let x = v.get(section)?.get(field)?;
         x.as_float().or_else(|| x.as_integer().map(|i| i as f64))
     }
@@ -192,7 +192,7 @@ pub fn base_params(fit_offset: bool) -> Vec<ParamSpec> {
             "remodelling rate of the vertex network [1/s]",
         ),
         ParamSpec::log(
-            "material.eps_w",
+            "purse_string.eps_w",
             1.02,
             4.0,
             "purse-string contractility of the wound edge",

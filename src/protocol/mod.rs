@@ -107,6 +107,7 @@ pub fn params(c: &Config) -> Params {
     Params {
         material: c.material.clone(),
         remodel: c.remodel.clone(),
+        purse_string: c.purse_string.clone(),
         arc_density: c.tissue.boundary_arc_vertices / c.tissue.cell_size,
         outer: c.boundary.outer,
         drag: c.effects.drag,

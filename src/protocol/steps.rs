@@ -196,23 +196,18 @@ impl Protocol {
 
     /// Contractility of the purse string in the step that ends at time t after ablation:
     /// None up to and including t_c, so that the step ending at t_c is still pure recoil
-    /// (Fig 4). ε_V and ε_w are the tissue's own.
+    /// (Fig 4). ε_V and the purse string's parameters are the tissue's own.
     pub fn purse_contractility(&self, t: f64) -> Option<f64> {
         let tc = self.config.protocol.recoil_duration;
         if t <= tc + 1e-9 {
             return None;
         }
-        let (ev, ew) = (
-            self.tissue.params.material.eps_v,
-            self.tissue.params.material.eps_w,
-        );
-        let e = &self.config.effects;
-        let ramp = if e.purse_ramp_time > 0.0 {
-            ((t - tc) / e.purse_ramp_time).min(1.0)
-        } else {
-            1.0
-        };
-        Some(ev + (ew - ev) * ramp * (-e.purse_relax_rate * (t - tc)).exp())
+        let params = &self.tissue.params;
+        Some(
+            params
+                .purse_string
+                .contractility(params.material.eps_v, t - tc),
+        )
     }
 
     /// One step of the schedule after ablation from time `t`: recoil steps up to t_c,

@@ -23,8 +23,8 @@ pub fn config(rings: usize) -> Config {
 pub fn fig6_efgh(mut c: Config) -> Config {
     c.material.k_d = 0.2;
     c.material.k_v = 2.0;
-    c.material.eps_w = 3.0;
-    c.material.delta = 0.2;
+    c.purse_string.eps_w = 3.0;
+    c.remodel.delta = 0.2;
     c
 }
 

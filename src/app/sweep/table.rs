@@ -66,7 +66,7 @@ impl RunResult {
 pub fn read_back(dir: &Path, config: &Config) -> Option<(RunResult, f64)> {
     let text = std::fs::read_to_string(dir.join("summary.toml")).ok()?;
     let root: toml::Table = toml::from_str(&text).ok()?;
-    let stored: Config = root.get("config")?.clone().try_into().ok()?;
+    let stored = Config::from_table(root.get("config")?.as_table()?.clone()).ok()?;
     let digest = root.get("centres_digest").and_then(toml::Value::as_str);
     if !same_run(&stored, digest, config) {
         return None;
