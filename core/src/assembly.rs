@@ -59,14 +59,14 @@ pub enum AssemblyError {
 }
 
 /// A hash of what the assembler's pattern depends on: the number of bodies, and per
-/// element its stencil's nodes and point count (FNV-1a over those integers).
+/// element its stencil's nodes and point count (a multiplicative hash over those integers).
 fn fingerprint(bodies: &[&dyn Body]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    // A word at a time (multiply, then fold the high half down), not FNV's byte at a time:
+    // it runs at every assembly, and byte-wise it took 5 % of a tyssue relaxation.
     let mut mix = |v: usize| {
-        for b in (v as u64).to_le_bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
+        h = (h ^ v as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        h ^= h >> 32;
     };
     mix(bodies.len());
     for body in bodies {

@@ -147,3 +147,55 @@ fn nested_dissection_of_a_grid_is_a_small_fill_ordering() {
     let bad = nested_dissection(&coords[1..], a.symbolic()).unwrap_err();
     assert!(format!("{bad}").contains("coordinates"), "{bad}");
 }
+
+/// The shift scan skips the shifts that a Lanczos bound proves too small (lanczos.rs) but
+/// ends on the shift the full scan from the first one finds, with the same solution, and
+/// factorises fewer times: on grids shifted indefinite by several amounts.
+#[test]
+fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
+    use epimech_core::linsolve::first_shift;
+    let a = grid(12);
+    let n = 144;
+    for (case, offset) in [0.5, 2.0, 3.0, 3.4, 20.0].into_iter().enumerate() {
+        // a − offset·I: indefinite wherever offset exceeds a's smallest eigenvalue (≈ 0.6);
+        // below 3.5 its diagonal stays positive, so the scan starts at τ₀ = 10⁻³.
+        let diag: Vec<usize> = (0..n)
+            .map(|j| {
+                (a.col_ptr()[j]..a.col_ptr()[j + 1])
+                    .find(|&k| a.row_idx()[k] == j)
+                    .unwrap()
+            })
+            .collect();
+        let mut values = a.val().to_vec();
+        diag.iter().for_each(|&k| values[k] -= offset);
+        let m = faer::sparse::SparseColMatRef::new(a.symbolic(), &values);
+        let mut linear = LinearSolver::new();
+        let mut x = rhs(n);
+        let p = solve_positive(&mut linear, 1, m, &mut x, 0.0, 4.0).unwrap();
+        // The full scan by hand: τ = 0, then τ₀·4^k until Cholesky succeeds.
+        let mut full = LinearSolver::new();
+        let mut y = rhs(n);
+        let (mut tau, mut count) = (0.0, 1);
+        if !full.solve_shifted(2, m, 0.0, &mut y).unwrap() {
+            tau = first_shift(m).unwrap();
+            count += 1;
+            while !full.solve_shifted(2, m, tau, &mut y).unwrap() {
+                tau *= 4.0;
+                count += 1;
+            }
+        }
+        assert_eq!(p.shift, tau, "case {case}: offset {offset}");
+        assert_eq!(x, y, "case {case}: the same solution, bit for bit");
+        assert!(
+            p.factorizations <= count,
+            "case {case}: {} > {count}",
+            p.factorizations
+        );
+        if (2.0..4.0).contains(&offset) {
+            assert!(
+                p.factorizations < count,
+                "case {case}: nothing skipped ({count})"
+            );
+        }
+    }
+}

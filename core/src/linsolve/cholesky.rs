@@ -5,13 +5,12 @@
 
 use super::{check_solution, LinearError};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::perm::PermRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::SparseColMatRef;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, Par, Side};
 
 /// Numeric factorisations with at least this many values in the factor run on every
@@ -32,11 +31,26 @@ pub enum Ordering {
 }
 
 /// The symbolic factorisation of one pattern with everything a numeric one reuses.
+///
+/// The matrix is permuted into the fill-reducing order here, by a gather through a map
+/// computed once per pattern, and factorised in that order (faer's symbolic analysis of
+/// the permuted lower triangle, under the identity ordering): faer would otherwise permute
+/// it anew at every numeric factorisation, a general scatter that took a tenth of a tyssue
+/// relaxation (docs/PERFORMANCE.md). The permuted matrix is the one faer builds, entry for
+/// entry, so the factor is too.
 pub(super) struct Cholesky {
     pub pattern: u64,
     symbolic: SymbolicCholesky<usize>,
     /// Position of each diagonal entry in the value array of the matrix.
     pub diagonal: Vec<usize>,
+    /// The lower triangle of P A Pᵀ: its structure, the position in A's values of each of
+    /// its entries, the position of its diagonal entries, and its values.
+    lower: SymbolicSparseColMat<usize>,
+    source: Vec<usize>,
+    lower_diagonal: Vec<usize>,
+    lower_values: Vec<f64>,
+    /// `order[k]`: the unknown eliminated k-th.
+    order: Vec<usize>,
     /// Values of the factor L, overwritten by each numeric factorisation.
     factor: Vec<f64>,
     scratch: MemBuffer,
@@ -44,6 +58,9 @@ pub(super) struct Cholesky {
     /// The fixed probe vector of the singularity test, and its solution.
     probe: Vec<f64>,
     probe_x: Vec<f64>,
+    /// A right-hand side in the elimination order, and the solution in the original one.
+    permuted: Vec<f64>,
+    solution: Vec<f64>,
 }
 
 impl Cholesky {
@@ -54,14 +71,28 @@ impl Cholesky {
         ordering: &Ordering,
     ) -> Result<Self, LinearError> {
         let n = a.nrows();
-        let inverse;
-        let ord = match ordering {
-            Ordering::Amd => SymmetricOrdering::Amd,
+        let symbolic_error = |e| LinearError::Symbolic(format!("{e:?}"));
+        let order = match ordering {
+            Ordering::Amd => {
+                let amd = factorize_symbolic_cholesky(
+                    a.symbolic(),
+                    Side::Lower,
+                    SymmetricOrdering::Amd,
+                    CholeskySymbolicParams::default(),
+                )
+                .map_err(symbolic_error)?;
+                match amd.perm() {
+                    Some(p) => p.arrays().0.to_vec(),
+                    None => (0..n).collect(),
+                }
+            }
             Ordering::Custom(order) => {
-                inverse = inverse_permutation(order, n)?;
-                SymmetricOrdering::Custom(PermRef::new_checked(order, &inverse, n))
+                inverse_permutation(order, n)?;
+                order.clone()
             }
         };
+        let inverse = inverse_permutation(&order, n)?;
+        let (lower, source, upper) = permuted_lower(a, &inverse);
         // Supernodal always: the element blocks of a tissue (a cell couples all its
         // vertices) make dense supernodes, and the simplicial variant that faer's automatic
         // choice picks at a few thousand unknowns measured 2× slower (docs/PERFORMANCE.md).
@@ -69,8 +100,13 @@ impl Cholesky {
             supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SUPERNODAL,
             ..Default::default()
         };
-        let symbolic = factorize_symbolic_cholesky(a.symbolic(), Side::Lower, ord, params)
-            .map_err(|e| LinearError::Symbolic(format!("{e:?}")))?;
+        let symbolic = factorize_symbolic_cholesky(
+            upper.as_ref(),
+            Side::Upper,
+            SymmetricOrdering::Identity,
+            params,
+        )
+        .map_err(symbolic_error)?;
         let par = if symbolic.len_val() >= PARALLEL_MIN_VALUES {
             Par::rayon(0)
         } else {
@@ -84,15 +120,26 @@ impl Cholesky {
         // Entries of one sign and varying size: not orthogonal to any null vector of a
         // tangent in practice.
         let probe: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64 * 0.7).sin()).collect();
+        let lower_diagonal = diagonal_positions(SparseColMatRef::new(
+            lower.as_ref(),
+            &vec![0.0; source.len()],
+        ))?;
         Ok(Self {
             pattern,
             diagonal: diagonal_positions(a)?,
+            lower_values: vec![0.0; source.len()],
+            lower,
+            source,
+            lower_diagonal,
+            order,
             factor: vec![0.0; symbolic.len_val()],
             symbolic,
             scratch,
             par,
             probe_x: probe.clone(),
             probe,
+            permuted: vec![0.0; n],
+            solution: vec![0.0; n],
         })
     }
 
@@ -101,24 +148,38 @@ impl Cholesky {
         self.factor.len()
     }
 
-    /// Factorises `a` (the pattern analysed) and solves `a x = rhs` in place; false, with
-    /// `rhs` unchanged, when `a` is not numerically positive definite (a pivot is not
-    /// positive, or the solution is not finite). A singular `a` can pass the pivots on
-    /// round-off alone, and `rhs` need not reach its null space, so the fixed probe vector
-    /// is solved as well: its growth beyond the singular bound (with `scale` the largest
-    /// diagonal entry) is reported as `Singular`. Two triangular solves more, against a
-    /// factorisation.
+    /// Factorises `a + τD` (`a` of the pattern analysed; D as in
+    /// [`super::LinearSolve::solve_shifted`], `scale` the largest diagonal entry of `a`)
+    /// and solves `(a + τD) x = rhs` in place; false, with `rhs` unchanged, when that matrix
+    /// is not numerically positive definite (a pivot is not positive, or the solution is
+    /// not finite). A singular matrix can pass the pivots on round-off alone, and `rhs` need
+    /// not reach its null space, so the fixed probe vector is solved as well: its growth
+    /// beyond the singular bound is reported as `Singular`. Two triangular solves more,
+    /// against a factorisation.
     pub fn factor_solve(
         &mut self,
         a: SparseColMatRef<'_, usize, f64>,
-        rhs: &mut [f64],
+        tau: f64,
         scale: f64,
-        x: &mut Vec<f64>,
+        rhs: &mut [f64],
     ) -> Result<bool, LinearError> {
+        let values = a.val();
+        for (v, &s) in self.lower_values.iter_mut().zip(&self.source) {
+            *v = values[s];
+        }
+        if tau != 0.0 {
+            // The shift is scaled by each diagonal entry: a tangent whose stiffness spans
+            // decades (a short bar beside soft cells) is not damped everywhere by its
+            // stiffest entry.
+            for &p in &self.lower_diagonal {
+                let d = self.lower_values[p];
+                self.lower_values[p] = d + tau * super::shift_weight(d, scale);
+            }
+        }
         let stack = MemStack::new(&mut self.scratch);
         let result = self.symbolic.factorize_numeric_llt(
             &mut self.factor,
-            a,
+            SparseColMatRef::new(self.lower.as_ref(), &self.lower_values),
             Side::Lower,
             Default::default(),
             self.par,
@@ -130,22 +191,81 @@ impl Cholesky {
             return Ok(false);
         }
         let llt = LltRef::new(&self.symbolic, &self.factor);
-        x.clear();
-        x.extend_from_slice(rhs);
-        let stack = MemStack::new(&mut self.scratch);
-        let col = faer::ColMut::from_slice_mut(x);
-        llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut(), self.par, stack);
-        if !x.iter().all(|v| v.is_finite()) {
+        let mut solve = |b: &[f64], x: &mut [f64], scratch: &mut MemBuffer| {
+            for (p, &i) in self.permuted.iter_mut().zip(&self.order) {
+                *p = b[i];
+            }
+            let col = faer::ColMut::from_slice_mut(&mut self.permuted);
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                col.as_mat_mut(),
+                self.par,
+                MemStack::new(scratch),
+            );
+            for (&p, &i) in self.permuted.iter().zip(&self.order) {
+                x[i] = p;
+            }
+        };
+        solve(rhs, &mut self.solution, &mut self.scratch);
+        if !self.solution.iter().all(|v| v.is_finite()) {
             return Ok(false);
         }
-        self.probe_x.copy_from_slice(&self.probe);
-        let stack = MemStack::new(&mut self.scratch);
-        let col = faer::ColMut::from_slice_mut(&mut self.probe_x);
-        llt.solve_in_place_with_conj(Conj::No, col.as_mat_mut(), self.par, stack);
+        solve(&self.probe, &mut self.probe_x, &mut self.scratch);
         check_solution(&self.probe_x, &self.probe, scale, "Cholesky")?;
-        rhs.copy_from_slice(x);
+        rhs.copy_from_slice(&self.solution);
         Ok(true)
     }
+}
+
+/// The lower triangle of P A Pᵀ, P the permutation with `inverse[i]` the new index of
+/// unknown i, built from A's lower triangle as faer's `permute_self_adjoint_to_unsorted`
+/// does (rows sorted within a column); for each of its entries the position of the value
+/// in A's value array; and the structure of its upper triangle, which is what faer's
+/// symbolic analysis reads under the identity ordering.
+fn permuted_lower(
+    a: SparseColMatRef<'_, usize, f64>,
+    inverse: &[usize],
+) -> (
+    SymbolicSparseColMat<usize>,
+    Vec<usize>,
+    SymbolicSparseColMat<usize>,
+) {
+    let n = a.ncols();
+    let (cp, ri) = (a.col_ptr(), a.row_idx());
+    let mut lower: Vec<(usize, usize, usize)> = Vec::new();
+    for j in 0..n {
+        for (k, &i) in ri.iter().enumerate().take(cp[j + 1]).skip(cp[j]) {
+            if i >= j {
+                let (pi, pj) = (inverse[i], inverse[j]);
+                lower.push((pi.min(pj), pi.max(pj), k));
+            }
+        }
+    }
+    let mut upper: Vec<(usize, usize, usize)> = lower.iter().map(|&(c, r, k)| (r, c, k)).collect();
+    let (lower, source) = column_major(n, &mut lower);
+    (lower, source, column_major(n, &mut upper).0)
+}
+
+/// The CSC structure of `(column, row, source)` entries, sorted column-major with rows
+/// ascending, and their sources in that order.
+fn column_major(
+    n: usize,
+    entries: &mut [(usize, usize, usize)],
+) -> (SymbolicSparseColMat<usize>, Vec<usize>) {
+    entries.sort_unstable();
+    let mut col_ptr = vec![0usize; n + 1];
+    for &(c, _, _) in entries.iter() {
+        col_ptr[c + 1] += 1;
+    }
+    for c in 0..n {
+        col_ptr[c + 1] += col_ptr[c];
+    }
+    let row_idx = entries.iter().map(|e| e.1).collect();
+    let source = entries.iter().map(|e| e.2).collect();
+    (
+        SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx),
+        source,
+    )
 }
 
 /// inverse[order[k]] = k; an error unless `order` is a permutation of 0..n.

@@ -4,6 +4,7 @@
 
 mod cholesky;
 mod dissection;
+mod lanczos;
 
 pub use cholesky::Ordering;
 pub use dissection::nested_dissection;
@@ -115,6 +116,12 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
         });
     }
     let mut tau = first_shift(a)?.max(0.25 * hint);
+    // Shifts up to half of a lower bound on the one needed cannot succeed (lanczos.rs):
+    // skip them unfactorised. The scan still ends on the same τ.
+    let bound = -lanczos::smallest_ritz_value(a, &shift_weights(a)?);
+    while tau <= 0.5 * bound && tau * growth <= MAX_SHIFT {
+        tau *= growth;
+    }
     // A shift of 1e15·scale is far beyond any indefiniteness of a finite tangent, so
     // failing it means the values are not finite.
     let mut factorizations = 2;
@@ -153,6 +160,12 @@ pub fn first_shift(a: SparseColMatRef<'_, usize, f64>) -> Result<f64, LinearErro
     } else {
         SHIFT_START - min_d
     })
+}
+
+/// D's diagonal for `a`: the weights of the shift τD.
+fn shift_weights(a: SparseColMatRef<'_, usize, f64>) -> Result<Vec<f64>, LinearError> {
+    let (d, scale) = diagonal(a)?;
+    Ok(d.iter().map(|&v| shift_weight(v, scale)).collect())
 }
 
 /// D's entry for a diagonal entry `d` of a matrix whose largest is `scale`: the weight
@@ -217,10 +230,6 @@ pub struct LinearSolver {
     pub symbolic_count: usize,
     /// How many numeric factorisations were done (for tests and benches).
     pub numeric_count: usize,
-    /// The shifted values, kept to save an allocation per shift.
-    shifted: Vec<f64>,
-    /// The solution, kept to save an allocation per solve.
-    solution: Vec<f64>,
 }
 
 impl LinearSolver {
@@ -303,8 +312,6 @@ impl LinearSolve for LinearSolver {
         rhs: &mut [f64],
     ) -> Result<bool, LinearError> {
         self.numeric_count += 1;
-        let mut shifted = std::mem::take(&mut self.shifted);
-        let mut solution = std::mem::take(&mut self.solution);
         let chol = self.cholesky(pattern, a)?;
         let scale = chol
             .diagonal
@@ -315,33 +322,11 @@ impl LinearSolve for LinearSolver {
                 "the tangent's largest diagonal entry is {scale}"
             )));
         }
-        // τ = 0 factorises the tangent itself: the common case costs no copy of its values.
-        let result = if tau == 0.0 {
-            chol.factor_solve(a, rhs, scale, &mut solution)
-        } else {
-            shifted.clear();
-            shifted.extend_from_slice(a.val());
-            // The shift is scaled by each diagonal entry: a tangent whose stiffness spans
-            // decades (a short bar beside soft cells) is not damped everywhere by its
-            // stiffest entry.
-            for &k in &chol.diagonal {
-                let dk = a.val()[k];
-                shifted[k] = dk + tau * shift_weight(dk, scale);
-            }
+        match chol.factor_solve(a, tau, scale, rhs) {
             // A shifted matrix that is numerically singular is on the boundary of the
             // positive definite ones: not positive definite, so that a larger shift is tried.
-            match chol.factor_solve(
-                SparseColMatRef::new(a.symbolic(), &shifted),
-                rhs,
-                scale,
-                &mut solution,
-            ) {
-                Err(LinearError::Singular(_)) => Ok(false),
-                other => other,
-            }
-        };
-        self.shifted = shifted;
-        self.solution = solution;
-        result
+            Err(LinearError::Singular(_)) if tau != 0.0 => Ok(false),
+            other => other,
+        }
     }
 }

@@ -1,0 +1,148 @@
+//! A lower bound on the shift τ that makes K + τD positive definite, from a few Lanczos
+//! steps, so that the shift scan of [`super::solve_positive`] skips the shifts that cannot
+//! succeed instead of factorising each of them.
+//!
+//! K + τD ≻ 0 exactly when τ > τ* = −λ_min(D^{-1/2} K D^{-1/2}). The smallest Ritz value θ
+//! of any Krylov subspace is never below λ_min (Cauchy interlacing), so −θ ≤ τ*: every τ
+//! up to −θ leaves K + τD indefinite. The bound is only used with a margin (the scan skips
+//! τ ≤ −θ/2, where the pencil's smallest eigenvalue is at most −τ*/2), so that round-off
+//! in the Lanczos recurrence, which moves θ by O(ε‖K‖), cannot make it skip a shift that
+//! would have succeeded: the scan picks the same τ as without the bound.
+
+use faer::sparse::SparseColMatRef;
+
+/// Lanczos steps: enough for the most negative eigenvalue of the scaled tangents of the
+/// tyssue sheets to within a few per cent (docs/PERFORMANCE.md), and a matrix–vector
+/// product each, against a factorisation per skipped shift.
+const STEPS: usize = 24;
+
+/// Bisections of the tridiagonal's smallest eigenvalue.
+const BISECTIONS: usize = 60;
+
+/// An upper estimate of λ_min(D^{-1/2} A D^{-1/2}), never below it in exact arithmetic:
+/// the smallest Ritz value of [`STEPS`] Lanczos steps from a fixed start vector. `a` is
+/// symmetric with both triangles stored, `weights` is D's diagonal (positive).
+pub(crate) fn smallest_ritz_value(a: SparseColMatRef<'_, usize, f64>, weights: &[f64]) -> f64 {
+    let n = a.ncols();
+    let scaled = scaled_values(a, weights);
+    let a = SparseColMatRef::new(a.symbolic(), &scaled);
+    let mut q: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64 * 0.7).sin()).collect();
+    let norm = crate::newton::norm2(&q);
+    q.iter_mut().for_each(|x| *x /= norm);
+    let mut q_prev = vec![0.0; n];
+    let mut w = vec![0.0; n];
+    let (mut alphas, mut betas) = (Vec::with_capacity(STEPS), Vec::with_capacity(STEPS));
+    let mut beta_prev = 0.0;
+    for step in 0..STEPS.min(n) {
+        product(a, &q, &mut w);
+        for (wi, &p) in w.iter_mut().zip(&q_prev) {
+            *wi -= beta_prev * p;
+        }
+        let alpha = crate::newton::dot(&q, &w);
+        for (wi, &qi) in w.iter_mut().zip(&q) {
+            *wi -= alpha * qi;
+        }
+        alphas.push(alpha);
+        let beta = crate::newton::norm2(&w);
+        // An invariant subspace (β = 0 up to round-off) holds exact eigenvalues already.
+        let invariant = beta.partial_cmp(&(1e-12 * alpha.abs().max(beta_prev)))
+            != Some(std::cmp::Ordering::Greater);
+        if step + 1 == STEPS.min(n) || invariant {
+            break;
+        }
+        betas.push(beta);
+        std::mem::swap(&mut q_prev, &mut q);
+        for (qi, &wi) in q.iter_mut().zip(&w) {
+            *qi = wi / beta;
+        }
+        beta_prev = beta;
+    }
+    smallest_tridiagonal_eigenvalue(&alphas, &betas)
+}
+
+/// The values of D^{-1/2} A D^{-1/2}, D = diag(`weights`).
+fn scaled_values(a: SparseColMatRef<'_, usize, f64>, weights: &[f64]) -> Vec<f64> {
+    let scale: Vec<f64> = weights.iter().map(|w| 1.0 / w.sqrt()).collect();
+    let (cp, ri, v) = (a.col_ptr(), a.row_idx(), a.val());
+    let mut out = vec![0.0; v.len()];
+    for j in 0..a.ncols() {
+        for k in cp[j]..cp[j + 1] {
+            out[k] = scale[j] * v[k] * scale[ri[k]];
+        }
+    }
+    out
+}
+
+/// y = A x, A symmetric with both triangles stored (column j of A is row j).
+fn product(a: SparseColMatRef<'_, usize, f64>, x: &[f64], y: &mut [f64]) {
+    let (cp, ri, v) = (a.col_ptr(), a.row_idx(), a.val());
+    for (j, yj) in y.iter_mut().enumerate() {
+        let (rows, vals) = (&ri[cp[j]..cp[j + 1]], &v[cp[j]..cp[j + 1]]);
+        *yj = rows.iter().zip(vals).map(|(&i, &aij)| aij * x[i]).sum();
+    }
+}
+
+/// An upper end of a bracket of the smallest eigenvalue of the symmetric tridiagonal
+/// matrix with diagonal `alphas` and off-diagonal `betas`, by bisection on the Sturm count.
+fn smallest_tridiagonal_eigenvalue(alphas: &[f64], betas: &[f64]) -> f64 {
+    // Gershgorin: every eigenvalue lies in [lo, hi].
+    let radius = |i: usize| {
+        let left = if i > 0 { betas[i - 1].abs() } else { 0.0 };
+        left + betas.get(i).map_or(0.0, |b| b.abs())
+    };
+    let lo = (0..alphas.len())
+        .map(|i| alphas[i] - radius(i))
+        .fold(f64::INFINITY, f64::min);
+    let hi = (0..alphas.len())
+        .map(|i| alphas[i] + radius(i))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (mut lo, mut hi) = (lo, hi);
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        if eigenvalues_below(alphas, betas, mid) >= 1 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+/// How many eigenvalues of the tridiagonal matrix lie below `x` (Sturm sequence: the
+/// negative pivots of the LDLᵀ factorisation of T − xI).
+fn eigenvalues_below(alphas: &[f64], betas: &[f64], x: f64) -> usize {
+    let mut count = 0;
+    let mut d = 1.0;
+    for (i, &a) in alphas.iter().enumerate() {
+        let b2 = if i > 0 {
+            betas[i - 1] * betas[i - 1]
+        } else {
+            0.0
+        };
+        d = a - x - if i > 0 { b2 / d } else { 0.0 };
+        if d == 0.0 {
+            // A zero pivot: perturb it, as LAPACK's dstebz does.
+            d = -f64::EPSILON * (a.abs() + x.abs()).max(f64::MIN_POSITIVE);
+        }
+        if d < 0.0 {
+            count += 1;
+        }
+    }
+    count
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sturm_count_of_a_known_tridiagonal() {
+        // T = tridiag(−1, 2, −1) of size 3: eigenvalues 2 − √2, 2, 2 + √2.
+        let (a, b) = ([2.0, 2.0, 2.0], [-1.0, -1.0]);
+        assert_eq!(eigenvalues_below(&a, &b, 0.5), 0);
+        assert_eq!(eigenvalues_below(&a, &b, 1.0), 1);
+        assert_eq!(eigenvalues_below(&a, &b, 3.0), 2);
+        let smallest = smallest_tridiagonal_eigenvalue(&a, &b);
+        assert!(smallest >= 2.0 - 2f64.sqrt() && smallest < 2.0 - 2f64.sqrt() + 1e-12);
+    }
+}
