@@ -89,7 +89,9 @@ pub struct Positive {
 /// wherever it is positive definite. τ_s is the first shift worth trying ([`first_shift`]),
 /// or a quarter of `hint` (the last iteration's shift) when that is larger: successive
 /// tangents need similar shifts, and scanning up from τ₀ each time took 6–13 factorisations
-/// per shifted iteration on the tyssue sheets (docs/PERFORMANCE.md).
+/// per shifted iteration on the tyssue sheets (docs/PERFORMANCE.md). Shifts of the scan
+/// that a Lanczos bound proves too small are skipped without a factorisation (lanczos.rs):
+/// the scan ends on the same τ, with half the factorisations on those sheets.
 pub fn solve_positive<L: LinearSolve + ?Sized>(
     linear: &mut L,
     pattern: u64,
