@@ -522,3 +522,48 @@ fn an_interrupt_while_the_tissue_is_dressed_stops_it_at_the_next_cell() {
         "{e:?}"
     );
 }
+
+#[test]
+fn an_interrupt_during_an_ablation_stops_it_at_the_next_question() {
+    // The trial ablation of a build asks while the wound edge is dressed and the groups
+    // are rebuilt: at least once per remaining cell. Told to stop at any of its questions,
+    // it stops there with `Interrupted`.
+    let c = quick();
+    let (centres, tri) = epimech::protocol::initial_mesh(&c).unwrap();
+    let fresh = || {
+        let p = epimech::protocol::params(&c);
+        epimech::model::Tissue::new(p, centres.clone(), tri.clone()).unwrap()
+    };
+    let centre = epimech::elements::Vector2::new(c.wound.centre[0], c.wound.centre[1]);
+    let asked = std::cell::Cell::new(0);
+    let count = || {
+        asked.set(asked.get() + 1);
+        false
+    };
+    let mut tissue = fresh();
+    let removed = tissue
+        .ablate_interruptible(centre, c.wound.radius, &count)
+        .unwrap();
+    let questions = asked.get();
+    let cells = tissue.centres.len();
+    assert!(removed > 0 && cells > 0);
+    assert!(
+        questions >= cells,
+        "{questions} questions for {cells} cells"
+    );
+    for stop in [1, questions / 2, questions] {
+        asked.set(0);
+        let stop_there = || {
+            asked.set(asked.get() + 1);
+            asked.get() >= stop
+        };
+        let e = fresh()
+            .ablate_interruptible(centre, c.wound.radius, &stop_there)
+            .err();
+        assert!(
+            matches!(e, Some(epimech::model::ModelError::Interrupted)),
+            "stop at {stop}: {e:?}"
+        );
+        assert_eq!(asked.get(), stop);
+    }
+}

@@ -6,13 +6,15 @@
 
 use crate::dofs::DofMap;
 use crate::elements::{Element, ElementError, LocalEval, Stencil, Vector2};
-use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
+use faer::sparse::SparseColMat;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use thiserror::Error;
 
 /// Below this many elements the thread hand-off costs more than it saves.
 const PARALLEL_THRESHOLD: usize = 4096;
+
+mod pattern;
 
 static NEXT_PATTERN: AtomicU64 = AtomicU64::new(1);
 
@@ -30,8 +32,6 @@ pub enum AssemblyError {
         expected: usize,
         found: usize,
     },
-    #[error("sparsity pattern: {0}")]
-    Pattern(String),
     #[error(
         "element {index} of group {group} touches node {node}, the DOF map has {n_nodes} nodes"
     )]
@@ -208,7 +208,6 @@ impl Assembler {
     /// past the DOF map or does not match its element's point count.
     pub fn new(dofs: DofMap, bodies: &[&dyn Body]) -> Result<Self, AssemblyError> {
         let mut blocks = Vec::new();
-        let mut pairs = Vec::new();
         for (g, body) in bodies.iter().enumerate() {
             for i in 0..body.len() {
                 check_element(g, i, *body, dofs.n_nodes())?;
@@ -223,28 +222,18 @@ impl Assembler {
                 blocks.push(Block {
                     group: g,
                     index: i,
-                    free: free.clone(),
+                    free,
                 });
-                for &(_, col) in &free {
-                    for &(_, row) in &free {
-                        pairs.push(Pair { row, col });
-                    }
-                }
             }
         }
-        let n = dofs.n_free();
         let n_grads = blocks.iter().map(|b| b.free.len()).sum();
-        let (symbolic, _) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
-            .map_err(|e| AssemblyError::Pattern(format!("{e:?}")))?;
-        let slots = pairs
+        let nodes: Vec<&[usize]> = blocks
             .iter()
-            .map(|p| {
-                let (start, end) = (symbolic.col_ptr()[p.col], symbolic.col_ptr()[p.col + 1]);
-                let rows = &symbolic.row_idx()[start..end];
-                // Rows are sorted within a column, and every pair is in the pattern.
-                start + rows.partition_point(|&r| r < p.row)
-            })
+            .map(|b| bodies[b.group].stencil(b.index).nodes())
             .collect();
+        let free: Vec<&pattern::Free> = blocks.iter().map(|b| b.free.as_slice()).collect();
+        let pattern::Pattern { symbolic, slots } = pattern::build(&dofs, &nodes, &free);
+        let n_values = slots.len();
         let nnz = symbolic.row_idx().len();
         let matrix = SparseColMat::new(symbolic, vec![0.0; nnz]);
         Ok(Self {
@@ -252,7 +241,7 @@ impl Assembler {
             fingerprint: fingerprint(bodies),
             blocks,
             slots,
-            values: vec![0.0; pairs.len()],
+            values: vec![0.0; n_values],
             grads: vec![0.0; n_grads],
             scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),

@@ -7,8 +7,10 @@ use crate::elements::{polygon_area, Vector2};
 
 /// Corner positions of the triangles around `node`, counter-clockwise, starting at the
 /// triangle whose next corner is `from` (for a boundary cell) or anywhere (interior).
-/// Scans every triangle: for many nodes of one mesh, [`Fans`] finds each fan without.
-pub(crate) fn fan_vertices(
+/// Scans every triangle: the definition [`Fans`] is tested against (it finds each fan
+/// without the scan, which made building a tissue quadratic).
+#[cfg(test)]
+fn fan_vertices(
     tris: &[[usize; 3]],
     x: &[Vector2<f64>],
     node: usize,
@@ -158,12 +160,14 @@ fn fit_arc(
 
 impl Tissue {
     /// Builds the boundary vertices of a loop of cells whose areas should be `target(cell)`,
-    /// registers them, and returns the loop and the area each cell reached.
+    /// registers them, and returns the loop and the area each cell reached. Asks
+    /// `interrupted` once per cell (a tissue's outer loop has thousands).
     pub(crate) fn dress_loop(
         &mut self,
         kind: LoopKind,
         nodes: Vec<usize>,
         target: &dyn Fn(usize) -> f64,
+        interrupted: &dyn Fn() -> bool,
     ) -> Result<(Loop, Vec<f64>), ModelError> {
         let n = nodes.len();
         let x = self.centres.clone();
@@ -185,6 +189,9 @@ impl Tissue {
         let mut arcs = Vec::with_capacity(n);
         let mut reached = Vec::with_capacity(n);
         for k in 0..n {
+            if interrupted() {
+                return Err(ModelError::Interrupted);
+            }
             let cell = nodes[k];
             let (a, b) = (prim_pos[(k + n - 1) % n], prim_pos[k]);
             let fixed = fans.vertices(&tris, &x, cell, Some(nodes[(k + 1) % n]))?;

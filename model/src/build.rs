@@ -224,7 +224,7 @@ impl Built {
     }
 
     /// [`Built::new`] that asks `interrupted` once per nodal bar and once per cell, the
-    /// two loops that grow with the tissue.
+    /// two loops that grow with the tissue, and before the assembler's pattern is built.
     pub fn new_interruptible(
         t: &Tissue,
         interrupted: &dyn Fn() -> bool,
@@ -414,6 +414,9 @@ impl Built {
             let mut load = MaxwellSupport::new(Vec::new(), g * t.cut_load_scale)?;
             load.origin = x[node];
             cut_loads.push(load, crate::elements::Stencil::direct(&[node]));
+        }
+        if interrupted() {
+            return Err(ModelError::Interrupted);
         }
         let dofs = dof_map(t, &node_of, n_nodes).map_err(|e| geo(e.to_string()))?;
         let assembler = Assembler::new(

@@ -57,6 +57,18 @@ impl Tissue {
     /// wound-edge bars start in the homeostatic state ε = ε_V (they replace junctions that
     /// were at that state), so that the wound recoils from the tension they lost.
     pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
+        self.ablate_interruptible(centre, radius, &|| false)
+    }
+
+    /// [`Tissue::ablate`] that asks `interrupted` while the wound edge is dressed and the
+    /// groups are rebuilt (a trial ablation of a large tissue takes seconds). After
+    /// [`ModelError::Interrupted`] the tissue is half cut: drop it.
+    pub fn ablate_interruptible(
+        &mut self,
+        centre: Vector2<f64>,
+        radius: f64,
+        interrupted: &dyn Fn() -> bool,
+    ) -> Result<usize, ModelError> {
         let err = |what: String| ModelError::Wound {
             cx: centre.x,
             cy: centre.y,
@@ -153,10 +165,11 @@ impl Tissue {
             .find(|l| l.0 == LoopKind::Wound)
             .map(|l| l.1)
             .unwrap_or_default();
-        let (lp, _) = self.dress_loop(LoopKind::Wound, wound_nodes, &|c| areas[inverse[c]])?;
+        let wound_area = |c: usize| areas[inverse[c]];
+        let (lp, _) = self.dress_loop(LoopKind::Wound, wound_nodes, &wound_area, interrupted)?;
         self.loops.push(lp);
         self.wound = Some(WoundSite { centre, radius });
-        self.rebuild()?;
+        self.rebuild_interruptible(interrupted)?;
         let b = &mut self.built;
         for &i in &b.new_vertex {
             let p = b.vertex.points(i, &b.x);

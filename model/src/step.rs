@@ -69,9 +69,9 @@ impl Tissue {
         Self::new_interruptible(params, centres, mesh, &|| false)
     }
 
-    /// [`Tissue::new`] that asks `interrupted` once per cell and before the element groups
-    /// are built: `true` ends it with [`ModelError::Interrupted`], since building a large
-    /// tissue takes minutes (the reference areas scan every triangle per cell).
+    /// [`Tissue::new`] that asks `interrupted` between its stages, once per cell while the
+    /// reference areas are computed and the boundary is dressed, and in the element groups
+    /// ([`Built::new_interruptible`]): `true` ends it with [`ModelError::Interrupted`].
     pub fn new_interruptible(
         params: Params,
         centres: Vec<Vector2<f64>>,
@@ -79,6 +79,9 @@ impl Tissue {
         interrupted: &dyn Fn() -> bool,
     ) -> Result<Self, ModelError> {
         let loops = loops_of(mesh.triangles(), &centres).map_err(ModelError::Geometry)?;
+        if interrupted() {
+            return Err(ModelError::Interrupted);
+        }
         let nc = centres.len();
         let mut t = Self {
             params,
@@ -102,16 +105,13 @@ impl Tissue {
         let on_boundary: std::collections::BTreeSet<usize> =
             loops.iter().flat_map(|l| l.1.iter().copied()).collect();
         let mut interior = Vec::new();
-        // A scan of every triangle per cell: quadratic. `boundary::Fans` makes it linear
-        // with the same result, but then the unpolled stages of a build (the trial
-        // ablation's rebuilds and far-field moduli) become most of it and Ctrl-C waits
-        // for them (python/tests/test_run.py); poll those first (docs/USING.md).
+        let fans = super::boundary::Fans::new(t.mesh.triangles());
         for i in 0..nc {
             if interrupted() {
                 return Err(ModelError::Interrupted);
             }
             if !on_boundary.contains(&i) {
-                let v = super::boundary::fan_vertices(t.mesh.triangles(), &t.centres, i, None)?;
+                let v = fans.vertices(t.mesh.triangles(), &t.centres, i, None)?;
                 t.reference_area[i] = polygon_area(&v);
                 interior.push(t.reference_area[i]);
             }
@@ -123,7 +123,7 @@ impl Tissue {
         }
         let mean = interior.iter().sum::<f64>() / interior.len() as f64;
         for (kind, nodes) in loops {
-            let (lp, reached) = t.dress_loop(kind, nodes, &|_| mean)?;
+            let (lp, reached) = t.dress_loop(kind, nodes, &|_| mean, interrupted)?;
             for (k, &n) in lp.nodes.iter().enumerate() {
                 t.reference_area[n] = reached[k];
             }
@@ -150,7 +150,15 @@ impl Tissue {
 
     /// Rebuilds the groups after the keyed state or topology changed.
     pub(crate) fn rebuild(&mut self) -> Result<(), ModelError> {
-        self.built = Built::new(self)?;
+        self.rebuild_interruptible(&|| false)
+    }
+
+    /// [`Tissue::rebuild`] asking `interrupted` as [`Built::new_interruptible`] does.
+    pub(crate) fn rebuild_interruptible(
+        &mut self,
+        interrupted: &dyn Fn() -> bool,
+    ) -> Result<(), ModelError> {
+        self.built = Built::new_interruptible(self, interrupted)?;
         Ok(())
     }
 

@@ -135,11 +135,12 @@ def test_ctrl_c_interrupts_a_run():
 @pytest.mark.skipif(os.name != "posix", reason="needs SIGINT")
 @pytest.mark.parametrize("build", ["session", "run"])
 def test_ctrl_c_while_the_tissue_is_built_stops_the_build(build):
-    # 19 441 cells take seconds to build, most of it in the stage of the tissue's
-    # reference areas (quadratic in the cells: minutes on 10⁵ cells); it asks for Ctrl-C
-    # once per cell, and the element groups once per bar and per cell, so an interrupt
-    # there lands at once instead of when the build is done. (The Delaunay triangulation,
-    # the boundary dressing and the trial ablation's rebuilds are not polled.)
+    # 19 441 cells take most of a second to build (seconds on a loaded machine); every
+    # stage asks for Ctrl-C: between the stages, once per cell while the reference areas
+    # are computed and the boundary is dressed, once per bar and per cell in the element
+    # groups, and in the trial ablation's dressing and rebuild (`run`). Unpolled within:
+    # the Delaunay triangulation, the hull trimming and the assembler's pattern, each a
+    # fraction of the build.
     big = {"tissue": {"rings": 80}, "output": {"data_file": ""}}
     start = time.monotonic()
     epimech.Session(big)

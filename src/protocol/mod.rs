@@ -15,7 +15,7 @@ pub use steps::{Protocol, ProtocolStep};
 use crate::config::{Config, TissueShape};
 use crate::elements::Vector2;
 use crate::mesh::{self, Triangulation};
-use crate::model::{ModelError, Params, Tissue};
+use crate::model::{ModelError, OuterBoundary, Params, Tissue};
 use crate::newton::NewtonOptions;
 use crate::output::StepRecord;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -142,9 +142,10 @@ pub fn build_tissue(c: &Config) -> Result<Tissue, RunError> {
 
 /// [`build_tissue`] that stops soon after `cancel` is set, with
 /// `RunError::Model(ModelError::Interrupted)`: between the stages and once per cell
-/// while the tissue is dressed (the Delaunay triangulation itself cannot be stopped).
+/// while the tissue is dressed (the Delaunay triangulation and the hull trimming, each a
+/// fraction of a second at 10⁵ cells, are not polled within).
 pub fn build_tissue_interruptible(c: &Config, cancel: &AtomicBool) -> Result<Tissue, RunError> {
-    let (centres, tri) = initial_mesh(c)?;
+    let (centres, tri) = initial_mesh_interruptible(c, cancel)?;
     let interrupted = || cancel.load(Ordering::Relaxed);
     Ok(Tissue::new_interruptible(
         params(c),
@@ -158,6 +159,21 @@ pub fn build_tissue_interruptible(c: &Config, cancel: &AtomicBool) -> Result<Tis
 /// checked before the tissue is dressed with boundary vertices (the allocation that a
 /// point far away would make impossible).
 pub fn initial_mesh(c: &Config) -> Result<(Vec<Vector2<f64>>, Triangulation), RunError> {
+    initial_mesh_interruptible(c, &AtomicBool::new(false))
+}
+
+/// [`initial_mesh`] that stops with `RunError::Model(ModelError::Interrupted)` between
+/// its stages (centres, triangulation, hull trimming) once `cancel` is set.
+pub fn initial_mesh_interruptible(
+    c: &Config,
+    cancel: &AtomicBool,
+) -> Result<(Vec<Vector2<f64>>, Triangulation), RunError> {
+    let stop = || -> Result<(), RunError> {
+        match cancel.load(Ordering::Relaxed) {
+            true => Err(ModelError::Interrupted.into()),
+            false => Ok(()),
+        }
+    };
     c.validate()?;
     let t = &c.tissue;
     let centres: Vec<Vector2<f64>> = match &t.centres_file {
@@ -172,8 +188,11 @@ pub fn initial_mesh(c: &Config) -> Result<(Vec<Vector2<f64>>, Triangulation), Ru
     if t.centres_file.is_some() {
         crate::config::SizeEstimate::new(centres.len() as f64, 0.0, 0.0).check(c)?;
     }
+    stop()?;
     let mut tri = Triangulation::delaunay(&centres)?;
+    stop()?;
     tri.trim_hull(&centres, 4.0)?;
+    stop()?;
     if t.centres_file.is_some() {
         let outline: f64 = tri
             .boundary_loops()?
@@ -190,7 +209,10 @@ pub fn initial_mesh(c: &Config) -> Result<(Vec<Vector2<f64>>, Triangulation), Ru
 /// Refuses a wound that the actual tissue cannot take before preconditioning: the same
 /// ablation (the surgery, which is where such wounds fail) on a throw-away copy of the
 /// initial tissue. Preconditioning moves centres little, so the cells inside the circle
-/// are the same; a convergence failure later is the run's, not the wound's.
+/// are the same; a convergence failure later is the run's, not the wound's. The copy's
+/// outer edge is clamped where the run's is a far field: the surgery is the same (a far
+/// field holds the edge as a clamp until ablation), and the far field's moduli and
+/// supports, which are no part of the surgery and cost as much as it, are not made.
 pub fn check_wound(
     c: &Config,
     centres: &[Vector2<f64>],
@@ -217,13 +239,18 @@ pub fn check_wound_interruptible(
         ))
     };
     let interrupted = || cancel.load(Ordering::Relaxed);
-    let mut trial =
-        Tissue::new_interruptible(params(c), centres.to_vec(), tri.clone(), &interrupted)?;
+    let mut p = params(c);
+    if p.outer == OuterBoundary::FarField {
+        p.outer = OuterBoundary::Clamped;
+    }
+    let mut trial = Tissue::new_interruptible(p, centres.to_vec(), tri.clone(), &interrupted)?;
     if interrupted() {
         return Err(ModelError::Interrupted.into());
     }
-    trial
-        .ablate(Vector2::new(w.centre[0], w.centre[1]), w.radius)
-        .map_err(|e| refuse(&e))?;
-    Ok(())
+    let centre = Vector2::new(w.centre[0], w.centre[1]);
+    match trial.ablate_interruptible(centre, w.radius, &interrupted) {
+        Err(ModelError::Interrupted) => Err(ModelError::Interrupted.into()),
+        Err(e) => Err(refuse(&e)),
+        Ok(_) => Ok(()),
+    }
 }

@@ -4,7 +4,8 @@
 use super::stall::StallWatch;
 use super::steps::cancelled;
 use super::{
-    check_wound_interruptible, initial_mesh, params, Observer, Phase, Protocol, RunError, Summary,
+    check_wound_interruptible, initial_mesh_interruptible, params, Observer, Phase, Protocol,
+    RunError, Summary,
 };
 use crate::config::Config;
 use crate::elements::Vector2;
@@ -46,10 +47,7 @@ pub fn run(
 fn build(config: &Config, cancel: &AtomicBool) -> Result<Option<Tissue>, RunError> {
     let interrupted = || cancel.load(Ordering::Relaxed);
     let stages = || {
-        let (centres, tri) = initial_mesh(config)?;
-        if interrupted() {
-            return Err(ModelError::Interrupted.into());
-        }
+        let (centres, tri) = initial_mesh_interruptible(config, cancel)?;
         check_wound_interruptible(config, &centres, &tri, cancel)?;
         if interrupted() {
             return Err(ModelError::Interrupted.into());
