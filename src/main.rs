@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use epimech::app::check::check_run;
 use epimech::app::folder::Existing;
+use epimech::app::pace::Pace;
 use epimech::app::run::run_to_dir_with;
 use epimech::config::{default_toml, parse_assignment, Config, SizeEstimate};
 use epimech::output::StepRecord;
@@ -175,19 +176,26 @@ impl Interrupt {
 }
 
 /// Progress in every phase: a bar on a terminal, otherwise a line every 300 s of
-/// simulated time and at each change of phase. Preconditioning has its own clock (the
-/// time since it began, as in `timeseries.csv`) and no wound yet.
+/// simulated time and at each change of phase, with the phase's steps per second and the
+/// wall time left at most (`app::pace`). Preconditioning has its own clock (the time
+/// since it began, as in `timeseries.csv`) and no wound yet.
 fn progress(c: &Config) -> Box<dyn FnMut(&StepRecord)> {
     let (t_end, pre_max) = (c.protocol.t_end, c.protocol.precondition_max);
-    let describe = move |r: &StepRecord| {
-        if r.phase == "precondition" {
+    let mut pace = Pace::default();
+    let mut describe = move |r: &StepRecord| {
+        let precondition = r.phase == "precondition";
+        let end = if precondition { pre_max } else { t_end };
+        let speed = pace
+            .update(r, std::time::Instant::now(), end)
+            .map_or(String::new(), |s| format!(", {s}"));
+        if precondition {
             format!(
-                "precondition t = {:.0} of at most {:.0} s, W_E = {:.4}",
+                "precondition t = {:.0} of at most {:.0} s, W_E = {:.4}{speed}",
                 r.time_s, pre_max, r.energy_elastic
             )
         } else {
             format!(
-                "{} t = {:.0} s, A/A_ab = {:.4}, W_E = {:.4}, N_remodel = {}",
+                "{} t = {:.0} s, A/A_ab = {:.4}, W_E = {:.4}, N_remodel = {}{speed}",
                 r.phase, r.time_s, r.wound_area_rel, r.energy_elastic, r.n_remodel
             )
         }
@@ -214,9 +222,11 @@ fn progress(c: &Config) -> Box<dyn FnMut(&StepRecord)> {
                 Some((phase, t)) => *phase != r.phase || r.time_s >= t + 300.0,
                 None => true,
             };
+            // Every row feeds the pace; only the due ones are printed.
+            let line = describe(r);
             if due {
                 last = Some((r.phase.clone(), r.time_s));
-                eprintln!("{}", describe(r));
+                eprintln!("{line}");
             }
         })
     }

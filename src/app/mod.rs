@@ -4,6 +4,7 @@
 pub mod check;
 pub mod diagnose;
 pub mod folder;
+pub mod pace;
 pub mod run;
 pub mod sweep;
 

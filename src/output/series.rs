@@ -29,7 +29,7 @@ pub const TIMESERIES_HEADER: [&str; 12] = [
 ];
 
 /// One accepted time step.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 pub struct StepRecord {
     pub time_s: f64,
     pub phase: String,
