@@ -58,24 +58,60 @@ pub enum AssemblyError {
     StaleTopology { expected: u64, found: u64 },
 }
 
-/// A hash of what the assembler's pattern depends on: the number of bodies, and per
-/// element its stencil's nodes and point count (FNV-1a over those integers).
-fn fingerprint(bodies: &[&dyn Body]) -> u64 {
+/// What the assembler's pattern depends on, as integers: the number of bodies, and per
+/// body its length and per element its stencil's point count, node count and nodes.
+fn topology(bodies: &[&dyn Body]) -> Vec<usize> {
+    let mut t = vec![bodies.len()];
+    for body in bodies {
+        t.push(body.len());
+        for i in 0..body.len() {
+            let s = body.stencil(i);
+            t.extend([s.n_points(), s.nodes().len()]);
+            t.extend_from_slice(s.nodes());
+        }
+    }
+    t
+}
+
+/// Whether `bodies` have the topology `t` (of [`topology`]), compared without building
+/// theirs: every assembly checks it, and hashing it cost 8 % of the default run.
+fn same_topology(t: &[usize], bodies: &[&dyn Body]) -> bool {
+    // Takes `v` off the front of `rest` if it is there.
+    fn take(rest: &mut &[usize], v: &[usize]) -> bool {
+        match rest.strip_prefix(v) {
+            Some(r) => {
+                *rest = r;
+                true
+            }
+            None => false,
+        }
+    }
+    let mut rest = t;
+    if !take(&mut rest, &[bodies.len()]) {
+        return false;
+    }
+    for body in bodies {
+        if !take(&mut rest, &[body.len()]) {
+            return false;
+        }
+        for i in 0..body.len() {
+            let s = body.stencil(i);
+            let nodes = s.nodes();
+            if !(take(&mut rest, &[s.n_points(), nodes.len()]) && take(&mut rest, nodes)) {
+                return false;
+            }
+        }
+    }
+    rest.is_empty()
+}
+
+/// A hash of a topology (FNV-1a over its integers), to name it in an error.
+fn fingerprint(topology: &[usize]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut mix = |v: usize| {
+    for &v in topology {
         for b in (v as u64).to_le_bytes() {
             h ^= u64::from(b);
             h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
-    mix(bodies.len());
-    for body in bodies {
-        mix(body.len());
-        for i in 0..body.len() {
-            let s = body.stencil(i);
-            mix(s.n_points());
-            mix(s.nodes().len());
-            s.nodes().iter().for_each(|&n| mix(n));
         }
     }
     h
@@ -186,8 +222,8 @@ struct Scratch {
 /// Assembles a fixed list of bodies over a fixed DOF numbering.
 pub struct Assembler {
     dofs: DofMap,
-    /// [`fingerprint`] of the bodies the pattern was built for.
-    fingerprint: u64,
+    /// [`topology`] of the bodies the pattern was built for.
+    topology: Vec<usize>,
     blocks: Vec<Block>,
     /// For each element entry (in the order of `values`), its position in the value
     /// array of the tangent: assembly is one pass of additions, no search or sort.
@@ -238,7 +274,7 @@ impl Assembler {
         let matrix = SparseColMat::new(symbolic, vec![0.0; nnz]);
         Ok(Self {
             dofs,
-            fingerprint: fingerprint(bodies),
+            topology: topology(bodies),
             blocks,
             slots,
             values: vec![0.0; n_values],
@@ -268,11 +304,10 @@ impl Assembler {
         x: &[Vector2<f64>],
         residual: Option<&[f64]>,
     ) -> Result<(), AssemblyError> {
-        let found = fingerprint(bodies);
-        if found != self.fingerprint {
+        if !same_topology(&self.topology, bodies) {
             return Err(AssemblyError::StaleTopology {
-                expected: self.fingerprint,
-                found,
+                expected: fingerprint(&self.topology),
+                found: fingerprint(&topology(bodies)),
             });
         }
         let length = |what, expected, found| {
