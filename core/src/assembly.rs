@@ -217,6 +217,8 @@ struct Scratch {
     local: LocalEval,
     grad: Vec<f64>,
     hess: Vec<f64>,
+    /// The scatter's intermediate product.
+    work: Vec<f64>,
 }
 
 /// Assembles a fixed list of bodies over a fixed DOF numbering.
@@ -377,7 +379,7 @@ impl Assembler {
                 source,
             })?;
         if let Some(vals) = values {
-            stencil.scatter(&s.local, &mut s.grad, &mut s.hess);
+            stencil.scatter_with(&s.local, &mut s.grad, &mut s.hess, &mut s.work);
             let nn = s.grad.len();
             let mut k = 0;
             for &(lc, _) in &b.free {

@@ -85,11 +85,25 @@ impl Stencil {
     /// Maps a local evaluation to the stencil's nodes: gradient of length 2·nodes and
     /// row-major Hessian of side 2·nodes, both overwritten.
     pub fn scatter(&self, local: &LocalEval, grad: &mut Vec<f64>, hess: &mut Vec<f64>) {
+        self.scatter_with(local, grad, hess, &mut Vec::new());
+    }
+
+    /// [`Stencil::scatter`] with `work` for the intermediate product, so that an assembly
+    /// loop allocates it once instead of once per element.
+    pub fn scatter_with(
+        &self,
+        local: &LocalEval,
+        grad: &mut Vec<f64>,
+        hess: &mut Vec<f64>,
+        work: &mut Vec<f64>,
+    ) {
         let np = 2 * self.points.len();
         let nn = 2 * self.nodes.len();
         self.scatter_gradient(local, grad);
         // T = H W (np × nn), then Wᵀ T.
-        let mut t = vec![0.0; np * nn];
+        work.clear();
+        work.resize(np * nn, 0.0);
+        let t = work;
         for r in 0..np {
             for (l, row) in self.points.iter().enumerate() {
                 for &(b, w) in row {
