@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub mod movie;
+mod movie_palette;
 pub mod picture;
 pub mod series;
 pub use epimech_model::snapshot;

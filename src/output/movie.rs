@@ -3,8 +3,8 @@
 //! in each frame.
 //!
 //! Frames are drawn with plotters' bitmap backend and encoded with the `gif` crate (the
-//! encoder behind plotters' GIF backend) directly, so that they can be drawn and
-//! quantised in parallel: that halves the movie's cost on two cores.
+//! encoder behind plotters' GIF backend) directly, so that they can be drawn in parallel,
+//! and indexed into one fixed palette of the known colour maps (`movie_palette`).
 //!
 //! A run's length is not known in advance (it ends at closure), so [`MovieRecorder`]
 //! keeps a bounded, evenly thinned set of snapshots as the run goes: memory stays at
@@ -16,6 +16,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use rayon::prelude::*;
 
+use super::movie_palette::{MoviePalette, WOUND};
 use super::picture::{
     area_colour, font, font_ready, tension_colour, tick_label, DrawResult, TensionScale,
 };
@@ -114,7 +115,8 @@ pub fn write_movie(
         .ok_or_else(|| OutputError::input(path, "nothing to draw"))?;
     ensure_parent(path)?;
     let (w, h) = (size.0 as u16, size.1 as u16);
-    // Frames are drawn and quantised in parallel (most of the cost), then written in order.
+    // Frames are drawn and indexed in parallel, then written in order.
+    let palette = MoviePalette::new();
     let encoded = frames
         .par_iter()
         .map(|s| {
@@ -125,15 +127,13 @@ pub fn write_movie(
                 view.paint(&root, s).map_err(|e| draw_error(path, e))?;
                 root.present().map_err(|e| draw_error(path, e))?;
             }
-            // The frames are flat colours, for which the fastest quantiser setting (30)
-            // looks the same as plotters' own GIF backend's 10 at a fraction of the cost.
-            let mut frame = gif::Frame::from_rgb_speed(w, h, &rgb, 30);
+            let mut frame = gif::Frame::from_indexed_pixels(w, h, &palette.indices(&rgb), None);
             frame.delay = (FRAME_MS / 10) as u16;
             Ok(frame)
         })
         .collect::<Result<Vec<_>, OutputError>>()?;
     let file = std::fs::File::create(path).map_err(|e| OutputError::io(path, e))?;
-    let mut gif = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[])
+    let mut gif = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &palette.bytes())
         .map_err(|e| draw_error(path, e))?;
     gif.set_repeat(gif::Repeat::Infinite)
         .map_err(|e| draw_error(path, e))?;
@@ -197,7 +197,7 @@ impl View {
     ) -> DrawResult<DB> {
         let poly = |pts: &[[f64; 2]]| pts.iter().map(|p| self.px(p)).collect::<Vec<_>>();
         if let Some(w) = s.wound.as_ref().filter(|w| w.len() >= 3) {
-            root.draw(&Polygon::new(poly(w), RGBColor(214, 226, 238).filled()))?;
+            root.draw(&Polygon::new(poly(w), WOUND.filled()))?;
         }
         for (c, &r) in s.cells.iter().zip(&s.cell_area_ratio) {
             root.draw(&Polygon::new(poly(c), area_colour(r).filled()))?;
