@@ -6,13 +6,15 @@
 
 use crate::dofs::DofMap;
 use crate::elements::{Element, ElementError, LocalEval, Stencil, Vector2};
-use faer::sparse::{Pair, SparseColMat, SymbolicSparseColMat};
+use faer::sparse::SparseColMat;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 use thiserror::Error;
 
 /// Below this many elements the thread hand-off costs more than it saves.
 const PARALLEL_THRESHOLD: usize = 4096;
+
+mod pattern;
 
 static NEXT_PATTERN: AtomicU64 = AtomicU64::new(1);
 
@@ -30,8 +32,6 @@ pub enum AssemblyError {
         expected: usize,
         found: usize,
     },
-    #[error("sparsity pattern: {0}")]
-    Pattern(String),
     #[error(
         "element {index} of group {group} touches node {node}, the DOF map has {n_nodes} nodes"
     )]
@@ -58,24 +58,60 @@ pub enum AssemblyError {
     StaleTopology { expected: u64, found: u64 },
 }
 
-/// A hash of what the assembler's pattern depends on: the number of bodies, and per
-/// element its stencil's nodes and point count (a multiplicative hash over those integers).
-fn fingerprint(bodies: &[&dyn Body]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    // A word at a time (multiply, then fold the high half down), not FNV's byte at a time:
-    // it runs at every assembly, and byte-wise it took 5 % of a tyssue relaxation.
-    let mut mix = |v: usize| {
-        h = (h ^ v as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
-        h ^= h >> 32;
-    };
-    mix(bodies.len());
+/// What the assembler's pattern depends on, as integers: the number of bodies, and per
+/// body its length and per element its stencil's point count, node count and nodes.
+fn topology(bodies: &[&dyn Body]) -> Vec<usize> {
+    let mut t = vec![bodies.len()];
     for body in bodies {
-        mix(body.len());
+        t.push(body.len());
         for i in 0..body.len() {
             let s = body.stencil(i);
-            mix(s.n_points());
-            mix(s.nodes().len());
-            s.nodes().iter().for_each(|&n| mix(n));
+            t.extend([s.n_points(), s.nodes().len()]);
+            t.extend_from_slice(s.nodes());
+        }
+    }
+    t
+}
+
+/// Whether `bodies` have the topology `t` (of [`topology`]), compared without building
+/// theirs: every assembly checks it, and hashing it cost 8 % of the default run.
+fn same_topology(t: &[usize], bodies: &[&dyn Body]) -> bool {
+    // Takes `v` off the front of `rest` if it is there.
+    fn take(rest: &mut &[usize], v: &[usize]) -> bool {
+        match rest.strip_prefix(v) {
+            Some(r) => {
+                *rest = r;
+                true
+            }
+            None => false,
+        }
+    }
+    let mut rest = t;
+    if !take(&mut rest, &[bodies.len()]) {
+        return false;
+    }
+    for body in bodies {
+        if !take(&mut rest, &[body.len()]) {
+            return false;
+        }
+        for i in 0..body.len() {
+            let s = body.stencil(i);
+            let nodes = s.nodes();
+            if !(take(&mut rest, &[s.n_points(), nodes.len()]) && take(&mut rest, nodes)) {
+                return false;
+            }
+        }
+    }
+    rest.is_empty()
+}
+
+/// A hash of a topology (FNV-1a over its integers), to name it in an error.
+fn fingerprint(topology: &[usize]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &v in topology {
+        for b in (v as u64).to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
         }
     }
     h
@@ -181,14 +217,16 @@ struct Scratch {
     local: LocalEval,
     grad: Vec<f64>,
     hess: Vec<f64>,
+    /// The scatter's intermediate product.
+    work: Vec<f64>,
 }
 
 /// Assembles a fixed list of bodies over a fixed DOF numbering.
 #[derive(Clone)]
 pub struct Assembler {
     dofs: DofMap,
-    /// [`fingerprint`] of the bodies the pattern was built for.
-    fingerprint: u64,
+    /// [`topology`] of the bodies the pattern was built for.
+    topology: Vec<usize>,
     blocks: Vec<Block>,
     /// For each element entry (in the order of `values`), its position in the value
     /// array of the tangent: assembly is one pass of additions, no search or sort.
@@ -209,7 +247,6 @@ impl Assembler {
     /// past the DOF map or does not match its element's point count.
     pub fn new(dofs: DofMap, bodies: &[&dyn Body]) -> Result<Self, AssemblyError> {
         let mut blocks = Vec::new();
-        let mut pairs = Vec::new();
         for (g, body) in bodies.iter().enumerate() {
             for i in 0..body.len() {
                 check_element(g, i, *body, dofs.n_nodes())?;
@@ -224,36 +261,26 @@ impl Assembler {
                 blocks.push(Block {
                     group: g,
                     index: i,
-                    free: free.clone(),
+                    free,
                 });
-                for &(_, col) in &free {
-                    for &(_, row) in &free {
-                        pairs.push(Pair { row, col });
-                    }
-                }
             }
         }
-        let n = dofs.n_free();
         let n_grads = blocks.iter().map(|b| b.free.len()).sum();
-        let (symbolic, _) = SymbolicSparseColMat::try_new_from_indices(n, n, &pairs)
-            .map_err(|e| AssemblyError::Pattern(format!("{e:?}")))?;
-        let slots = pairs
+        let nodes: Vec<&[usize]> = blocks
             .iter()
-            .map(|p| {
-                let (start, end) = (symbolic.col_ptr()[p.col], symbolic.col_ptr()[p.col + 1]);
-                let rows = &symbolic.row_idx()[start..end];
-                // Rows are sorted within a column, and every pair is in the pattern.
-                start + rows.partition_point(|&r| r < p.row)
-            })
+            .map(|b| bodies[b.group].stencil(b.index).nodes())
             .collect();
+        let free: Vec<&pattern::Free> = blocks.iter().map(|b| b.free.as_slice()).collect();
+        let pattern::Pattern { symbolic, slots } = pattern::build(&dofs, &nodes, &free);
+        let n_values = slots.len();
         let nnz = symbolic.row_idx().len();
         let matrix = SparseColMat::new(symbolic, vec![0.0; nnz]);
         Ok(Self {
             dofs,
-            fingerprint: fingerprint(bodies),
+            topology: topology(bodies),
             blocks,
             slots,
-            values: vec![0.0; pairs.len()],
+            values: vec![0.0; n_values],
             grads: vec![0.0; n_grads],
             scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
@@ -280,11 +307,10 @@ impl Assembler {
         x: &[Vector2<f64>],
         residual: Option<&[f64]>,
     ) -> Result<(), AssemblyError> {
-        let found = fingerprint(bodies);
-        if found != self.fingerprint {
+        if !same_topology(&self.topology, bodies) {
             return Err(AssemblyError::StaleTopology {
-                expected: self.fingerprint,
-                found,
+                expected: fingerprint(&self.topology),
+                found: fingerprint(&topology(bodies)),
             });
         }
         let length = |what, expected, found| {
@@ -354,7 +380,7 @@ impl Assembler {
                 source,
             })?;
         if let Some(vals) = values {
-            stencil.scatter(&s.local, &mut s.grad, &mut s.hess);
+            stencil.scatter_with(&s.local, &mut s.grad, &mut s.hess, &mut s.work);
             let nn = s.grad.len();
             let mut k = 0;
             for &(lc, _) in &b.free {
