@@ -9,7 +9,8 @@
 //! - [`candidates`]: the library of effects;
 //! - [`bootstrap`]: the decision threshold, calibrated under the fitted base model;
 //! - [`selection`]: the loop;
-//! - [`verdict`]: what the loop concludes from its fits.
+//! - [`verdict`]: what the loop concludes from its fits;
+//! - [`power`]: the rates of its verdicts at a design, from one noise-free run.
 
 pub mod bootstrap;
 pub mod candidates;
@@ -17,6 +18,7 @@ pub mod lm;
 pub mod observation;
 pub mod optimise;
 pub mod params;
+pub mod power;
 pub mod residual;
 pub mod selection;
 pub mod verdict;
@@ -27,7 +29,8 @@ pub use lm::LmOptions;
 pub use observation::{simulate, NoiseModel, Trajectory, INTERRUPT};
 pub use optimise::{evaluate, fit, FitOptions, FitResult, Objective, SimCache};
 pub use params::{base_params, offset_param, ParamSpec, Scale, TIME_OFFSET};
-pub use residual::{analyse, identifiability, Identifiability, ResidualStats, PHASES};
+pub use power::{verdict_rates, verdict_rates_under, VerdictRates};
+pub use residual::{analyse, describe, identifiability, Identifiability, ResidualStats, PHASES};
 pub use selection::{
     diagnose, fit_base, fit_candidate, fit_config, Diagnosis, LoopOptions, ModelFit, Verdict,
 };

@@ -61,7 +61,6 @@ impl ResidualStats {
 
 pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
     let e = &fit.best;
-    let n = e.residuals.len();
     let times_min: Vec<f64> = obj.data.times_s[1..].iter().map(|t| t / 60.0).collect();
     let error_percent: Vec<f64> = (1..obj.data.len())
         .map(|i| match e.prediction[i] {
@@ -69,6 +68,18 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
             None => f64::NAN,
         })
         .collect();
+    describe(times_min, error_percent, &e.residuals, fit.specs.len())
+}
+
+/// The statistics of a residual: `error_percent` (model − data, % of A(t_ab)) and the
+/// weighted `residuals` at `times_min`, of a fit with `k` parameters.
+pub fn describe(
+    times_min: Vec<f64>,
+    error_percent: Vec<f64>,
+    residuals: &[f64],
+    k: usize,
+) -> ResidualStats {
+    let n = residuals.len();
     let finite = |v: &[f64]| {
         v.iter()
             .copied()
@@ -85,7 +96,7 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
         }
         v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
     };
-    let chi2 = e.chi2();
+    let chi2: f64 = residuals.iter().map(|r| r * r).sum();
     let phases = PHASES
         .iter()
         .map(|&(name, a, b)| {
@@ -94,7 +105,7 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
                 .filter(|&i| times_min[i] > a + 1e-9 && times_min[i] <= b + 1e-9)
                 .collect();
             let errs: Vec<f64> = idx.iter().map(|&i| error_percent[i]).collect();
-            let c: f64 = idx.iter().map(|&i| e.residuals[i].powi(2)).sum();
+            let c: f64 = idx.iter().map(|&i| residuals[i].powi(2)).sum();
             let f = finite(&errs);
             PhaseError {
                 name: name.into(),
@@ -106,7 +117,7 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
             }
         })
         .collect();
-    let (runs, runs_expected, runs_z) = runs_test(&e.residuals);
+    let (runs, runs_expected, runs_z) = runs_test(residuals);
     ResidualStats {
         rms_percent: rms(&error_percent),
         max_percent: maxabs(&error_percent),
@@ -114,12 +125,12 @@ pub fn analyse(obj: &Objective, fit: &FitResult) -> ResidualStats {
         error_percent,
         chi2,
         n,
-        k: fit.specs.len(),
+        k,
         phases,
         runs,
         runs_expected,
         runs_z,
-        lag1: lag1(&e.residuals),
+        lag1: lag1(residuals),
     }
 }
 

@@ -10,11 +10,23 @@
 //!    stated rate of false claims when the base model is true);
 //! 3. what the candidate leaves is unstructured;
 //! 4. the candidate is told apart from every other candidate that also passes the
-//!    threshold by a one-sided Vuong test at the same rate: two effects whose fits are
-//!    equally close to the data are not a claim of either (drag against a slow purse
-//!    ramp, area growth against fluidisation were such pairs).
+//!    threshold by Cox's pair of tests at 5 % each (session 6; session 5 used Vuong's):
+//!    the data reject the rival as the truth and do not reject the candidate. Two
+//!    effects whose fits the data cannot tell apart are a claim of neither (drag against
+//!    an early purse ramp, area growth against fluidisation were such pairs), and nor
+//!    are two that both fit worse than each would if it were true (a mechanism outside
+//!    the library).
+//!
+//! Why Cox's tests and not Vuong's: Vuong's null is that the two models are equally
+//! close to the truth, the case of two wrong models; here the question is which of two
+//! candidates is the truth, and under "the rival is true" the log-likelihood ratio is
+//! not centred on 0 but on −D/2, D the χ² the candidate leaves on the rival's noise-free
+//! curve. Calibrated under each hypothesis (the linearised model: its mean and variance
+//! in closed form), the pair needs D ≈ 6 for a power of 0.8 where Vuong's needs D ≈ 25
+//! (z ≈ √D/2 + N(0, 1) against 1.645), docs/DATA_LOOP.md, session 6.
 
 use super::selection::ModelFit;
+use nalgebra::{DMatrix, DVector};
 
 /// What the loop concluded.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,17 +40,19 @@ pub enum Verdict {
     /// This candidate passes the threshold, but the residual it leaves is still
     /// structured: it helps, it does not explain.
     Improves(usize),
-    /// The first candidate would be claimed, but the second fits the data as well (Vuong
-    /// test): the data do not tell which of the two it is, and neither is claimed.
+    /// The first candidate would be claimed, but the data do not single it out against
+    /// the second (Cox's pair of tests: the second is not rejected as the truth, or the
+    /// first is): neither is claimed.
     Ambiguous(usize, usize),
     /// No candidate passes the threshold, and the base residual is structured.
     NoCandidate,
 }
 
-/// The one-sided 5 % point of the standard normal, for the Vuong test.
-const VUONG_Z: f64 = 1.644_853_6;
+/// The one-sided 5 % point of the standard normal, for the pairwise tests.
+pub const NORMAL_95: f64 = 1.644_853_6;
 
-/// Vuong's statistic for two non-nested fits to the same frames, weighted residuals `a`
+/// Vuong's statistic (the session-5 rule's pairwise test, kept to measure what it costs
+/// against [`cox_pair`] in tests/data_loop_design.rs) for two non-nested fits to the same frames, weighted residuals `a`
 /// and `b` with `ka` and `kb` parameters: the log-likelihood ratio in favour of `a`,
 /// BIC-corrected, over its standard error √n·ω, where ω² is the variance of the
 /// frame-wise log-likelihood differences. Asymptotically standard normal when the two
@@ -64,6 +78,67 @@ pub fn vuong_z(a: &[f64], b: &[f64], ka: usize, kb: usize) -> f64 {
     lr / (nf * var).sqrt()
 }
 
+/// Orthonormal basis of the column space of `j` (columns without effect dropped).
+fn column_basis(j: &DMatrix<f64>) -> DMatrix<f64> {
+    if j.ncols() == 0 {
+        return DMatrix::zeros(j.nrows(), 0);
+    }
+    let svd = j.clone().svd(true, false);
+    let u = svd.u.expect("requested U");
+    let cut = 1e-10 * svd.singular_values.max();
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&i| svd.singular_values[i] > cut)
+        .collect();
+    u.select_columns(&keep)
+}
+
+/// `v` with the columns of the orthonormal `q` projected out.
+fn residual_of(q: &DMatrix<f64>, v: &DVector<f64>) -> DVector<f64> {
+    v - q * (q.transpose() * v)
+}
+
+/// Cox's pair of tests of `winner` against `rival` (both fits to the same frames, with
+/// Jacobians at their optima). T = ½(χ²_rival − χ²_winner). In the linearised model, if
+/// the winner is the truth the rival's refit leaves its signature s = (I − P_r)Δ with
+/// Δ = r_rival − r_winner (the two predictions' difference in σ), and
+/// T = ½|s − (I − P_r)ε|² − ½|(I − P_w)ε|²: mean ½(D_w + ρ_w − ρ_r) with D_w = |s|² and ρ the
+/// Jacobians' ranks, variance D_w + ½ tr((P_w − P_r)²) for Gaussian ε; symmetrically
+/// under the rival, mean ½(ρ_w − ρ_r − D_r). Returns (z of T under the rival, upper
+/// tail; z of T under the winner, lower tail): the data reject the rival when the first
+/// exceeds the normal point, the winner when the second does.
+pub fn cox_pair(winner: &ModelFit, rival: &ModelFit) -> (f64, f64) {
+    let rw = DVector::from_column_slice(&winner.fit.best.residuals);
+    let rr = DVector::from_column_slice(&rival.fit.best.residuals);
+    let t = 0.5 * (rr.norm_squared() - rw.norm_squared());
+    let qw = column_basis(&winner.fit.jacobian_u);
+    let qr = column_basis(&rival.fit.jacobian_u);
+    let delta = &rr - &rw;
+    let d_w = residual_of(&qr, &delta).norm_squared();
+    let d_r = residual_of(&qw, &delta).norm_squared();
+    let (kw, kr) = (qw.ncols() as f64, qr.ncols() as f64);
+    // tr((P_w − P_r)²) = ρ_w + ρ_r − 2 |Q_wᵀ Q_r|²_F.
+    let overlap = (qw.transpose() * &qr).norm_squared();
+    let quadratic = 0.5 * (kw + kr - 2.0 * overlap).max(0.0);
+    let z = |mean: f64, var: f64, sign: f64| {
+        if var <= 0.0 {
+            // No difference between the two fits' predictions: nothing tells them apart.
+            return 0.0;
+        }
+        sign * (t - mean) / var.sqrt()
+    };
+    (
+        z(0.5 * (kw - kr - d_r), d_r + quadratic, 1.0),
+        z(0.5 * (d_w + kw - kr), d_w + quadratic, -1.0),
+    )
+}
+
+/// The winner is told apart from the rival: the rival is rejected as the truth at 5 %
+/// and the winner is not.
+fn told_apart(winner: &ModelFit, rival: &ModelFit) -> bool {
+    let (against_rival, against_winner) = cox_pair(winner, rival);
+    against_rival > NORMAL_95 && against_winner <= NORMAL_95
+}
+
 /// The verdict, by the four conditions of the module's documentation.
 pub fn select(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdict {
     let passes = |c: &ModelFit| base.bic - c.bic > threshold;
@@ -80,47 +155,38 @@ pub fn select(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdi
     if c.stats.structured() {
         return Verdict::Improves(i);
     }
-    let rival = candidates
+    // The first rival (by BIC) the winner is not told apart from.
+    let mut rivals: Vec<(usize, &ModelFit)> = candidates
         .iter()
         .enumerate()
         .filter(|&(j, o)| j != i && passes(o))
-        .map(|(j, o)| {
-            let z = vuong_z(&c.fit.best.residuals, &o.fit.best.residuals, c.k, o.k);
-            (j, z)
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1));
-    match rival {
-        Some((j, z)) if z < VUONG_Z => Verdict::Ambiguous(i, j),
-        _ => Verdict::Explained(i),
+        .collect();
+    rivals.sort_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
+    match rivals.into_iter().find(|(_, o)| !told_apart(c, o)) {
+        Some((j, _)) => Verdict::Ambiguous(i, j),
+        None => Verdict::Explained(i),
     }
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::fit::bootstrap::Gaussian;
 
     /// A fit with these weighted residuals and `k` parameters (BIC over n frames).
     fn model(r: Vec<f64>, k: usize) -> ModelFit {
-        use crate::fit::optimise::{Evaluation, FitResult};
-        use crate::fit::residual::{lag1, runs_test, Identifiability, ResidualStats};
         let n = r.len();
-        let chi2: f64 = r.iter().map(|x| x * x).sum();
-        let (runs, runs_expected, runs_z) = runs_test(&r);
-        let stats = ResidualStats {
-            times_min: (1..=n).map(|i| i as f64).collect(),
-            error_percent: r.clone(),
-            rms_percent: 0.0,
-            max_percent: 0.0,
-            chi2,
-            n,
-            k,
-            phases: Vec::new(),
-            runs,
-            runs_expected,
-            runs_z,
-            lag1: lag1(&r),
-        };
+        fitted(r, DMatrix::zeros(n, 0), k)
+    }
+
+    /// A fit with these weighted residuals, Jacobian and `k` parameters (none of them
+    /// named: the verdict reads residuals, Jacobians and scores only).
+    pub(crate) fn fitted(r: Vec<f64>, jacobian: DMatrix<f64>, k: usize) -> ModelFit {
+        use crate::fit::optimise::{Evaluation, FitResult};
+        use crate::fit::residual::{describe, Identifiability};
+        let n = r.len();
+        let stats = describe((1..=n).map(|i| i as f64).collect(), r.clone(), &r, k);
+        let chi2 = stats.chi2;
         let fit = FitResult {
             specs: Vec::new(),
             best: Evaluation {
@@ -130,7 +196,7 @@ mod tests {
                 trajectory: None,
                 failure: None,
             },
-            jacobian_u: nalgebra::DMatrix::zeros(n, 0),
+            jacobian_u: jacobian,
             termination: String::new(),
             start_chi2: Vec::new(),
             evaluations: 0,
@@ -216,10 +282,93 @@ mod tests {
         // One fit leaves a systematic error of 1.5 σ on every frame: clearly worse.
         let off: Vec<f64> = noise.iter().map(|x| x + 1.5).collect();
         let z = vuong_z(&noise, &off, 3, 3);
-        assert!(z > VUONG_Z, "{z}");
-        assert!(vuong_z(&off, &noise, 3, 3) < -VUONG_Z);
+        assert!(z > NORMAL_95, "{z}");
+        assert!(vuong_z(&off, &noise, 3, 3) < -NORMAL_95);
         // A parameter more costs ln n / 2 of log-likelihood.
         let penalised = vuong_z(&noise, &other, 4, 3);
         assert!(penalised < vuong_z(&noise, &other, 3, 3));
+    }
+
+    /// The least-squares fit of y by the columns of `j`: its residual (model − data)
+    /// and Jacobian.
+    fn least_squares_fit(j: &DMatrix<f64>, y: &DVector<f64>) -> ModelFit {
+        let q = column_basis(j);
+        let r = -residual_of(&q, y);
+        fitted(r.iter().copied().collect(), j.clone(), j.ncols())
+    }
+
+    /// Two linear designs of 40 frames that share a level and differ in their shape, a
+    /// slow wave and a ramp: (wave design, ramp design, ramp).
+    fn wave_and_ramp() -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+        let n = 40;
+        let wave = DVector::from_fn(n, |i, _| (i as f64 / 5.0).sin());
+        let ramp = DVector::from_fn(n, |i, _| i as f64 / n as f64);
+        let design = |c: &DVector<f64>| {
+            let mut j = DMatrix::from_element(n, 2, 1.0);
+            j.set_column(1, c);
+            j
+        };
+        (design(&wave), design(&ramp), ramp)
+    }
+
+    /// Two linear models that share a level and differ in their shape (a slow wave
+    /// against a ramp), data from the second at amplitude `a`: the share of replicates
+    /// in which the data reject the true model, and in which the false model is claimed
+    /// against it.
+    fn pair_rates(a: f64, seed: u64) -> (f64, f64) {
+        let (jw, jr, ramp) = wave_and_ramp();
+        let n = ramp.len();
+        let mut g = Gaussian::new(seed);
+        let (mut true_rejected, mut wrong) = (0, 0);
+        let reps = 2000;
+        for _ in 0..reps {
+            let y = &ramp * a + DVector::from_fn(n, |_, _| g.sample());
+            let (false_fit, true_fit) = (least_squares_fit(&jw, &y), least_squares_fit(&jr, &y));
+            let (_, against_true) = cox_pair(&true_fit, &false_fit);
+            true_rejected += usize::from(against_true > NORMAL_95);
+            wrong += usize::from(told_apart(&false_fit, &true_fit));
+        }
+        let share = |k: usize| k as f64 / reps as f64;
+        (share(true_rejected), share(wrong))
+    }
+
+    #[test]
+    fn cox_pair_rejects_the_truth_at_its_rate_and_tells_what_vuong_cannot() {
+        // The false model's signature on the true curve: D = a²·|(I − P_wave) ramp|².
+        // (At a = 0 both models are true, with a coefficient 0: only the rejection rate
+        // is asked.)
+        for (a, seed) in [(0.0, 1), (6.0, 2), (12.0, 3)] {
+            let (rejected, wrong) = pair_rates(a, seed);
+            assert!(rejected < 0.08, "a {a}: truth rejected in {rejected}");
+            assert!(
+                a == 0.0 || wrong < 0.03,
+                "a {a}: false model claimed in {wrong}"
+            );
+        }
+        // Power: the false model rejected as the truth, for the true one claimed.
+        let power = |a: f64| {
+            let (jw, jr, ramp) = wave_and_ramp();
+            let n = ramp.len();
+            let mut g = Gaussian::new(9);
+            let d = a * a * residual_of(&column_basis(&jw), &ramp).norm_squared();
+            let reps = 2000;
+            let (mut cox, mut vuong) = (0, 0);
+            for _ in 0..reps {
+                let y = &ramp * a + DVector::from_fn(n, |_, _| g.sample());
+                let (t, f) = (least_squares_fit(&jr, &y), least_squares_fit(&jw, &y));
+                cox += usize::from(told_apart(&t, &f));
+                let z = vuong_z(&t.fit.best.residuals, &f.fit.best.residuals, 2, 2);
+                vuong += usize::from(z > NORMAL_95);
+            }
+            (d, cox as f64 / reps as f64, vuong as f64 / reps as f64)
+        };
+        // A signature D = 6: the normal approximation gives the Cox pair a power of
+        // Φ(√D − 1.645·√(1 + 1/D)) ≈ 0.73 less the ≈ 5 % of true-model rejections (the
+        // quadratic part of T is skewed: 0.61 measured with this seed), Vuong's test
+        // Φ(√D/2 − 1.645) ≈ 0.34 at most (its ω also carries the s⁴ terms: 0.17).
+        let a = (6.0 / power(1.0).0).sqrt();
+        let (d, cox, vuong) = power(a);
+        assert!((d - 6.0).abs() < 1e-9);
+        assert!(cox > 0.5 && cox > 2.0 * vuong, "D {d}: {cox} {vuong}");
     }
 }

@@ -4,7 +4,8 @@
 use epimech::fit::bootstrap::power;
 use epimech::fit::selection::{Diagnosis, Verdict};
 
-fn verdict_text(d: &Diagnosis, v: &Verdict) -> String {
+/// A verdict in words, with the candidates' names.
+pub fn verdict_text(d: &Diagnosis, v: &Verdict) -> String {
     let name = |i: &usize| d.candidates[*i].name.clone();
     match v {
         Verdict::Explained(i) => format!("explained: {}", name(i)),

@@ -1,0 +1,176 @@
+//! What the data loop's design can decide (docs/DATA_LOOP.md, "Session 6"): the loop is
+//! run once on the noise-free series of an effect, and `epimech::fit::power` draws its
+//! verdict on noise replicates in the linearised model of every fit. The noise-free run
+//! gives each model's signature (what it cannot absorb of the effect: χ² of its fit to
+//! the clean series) and the replicates the rates of every verdict; a miss on a noisy
+//! series is then bad luck (high rate of the right claim), a weak design (a signature
+//! that is small against the noise) or a rival that mimics the effect (its signature
+//! small against the true one's).
+//!
+//! One loop run per magnitude (≈ 300–600 simulations): run by hand, `-- --ignored`.
+
+#[allow(dead_code)] // the table itself is tests/data_loop_table.rs
+#[path = "common/decision_table.rs"]
+mod decision_table;
+#[allow(dead_code)] // shared by the data-loop test binaries, each uses a part
+#[path = "common/synthetic.rs"]
+mod synthetic;
+
+use decision_table::verdict_text;
+use epimech::fit::selection::{diagnose, Diagnosis, ModelFit, Verdict};
+use epimech::fit::verdict::{vuong_z, NORMAL_95};
+use epimech::fit::{verdict_rates, verdict_rates_under, VerdictRates};
+use synthetic::*;
+
+/// Noise replicates per noise-free run: the rates to about ±1 %.
+const REPLICATES: usize = 2000;
+
+/// The share of replicates in which the loop must claim the true effect for the design
+/// to count as deciding it (the power conventionally asked of a test).
+const POWER: f64 = 0.8;
+
+fn rates_text(d: &Diagnosis, rates: &VerdictRates) -> String {
+    rates
+        .verdicts
+        .iter()
+        .map(|(v, r)| format!("{} {:.3}", verdict_text(d, v), r))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The session-5 rule: conditions (i)–(iii) as now, (iv) by Vuong's test of the best
+/// candidate against each rival that passes.
+fn session5_rule(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdict {
+    let passes = |c: &ModelFit| base.bic - c.bic > threshold;
+    if !base.stats.structured() {
+        return Verdict::NoneNeeded;
+    }
+    let best = candidates
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
+    let Some((i, c)) = best.filter(|(_, c)| passes(c)) else {
+        return Verdict::NoCandidate;
+    };
+    if c.stats.structured() {
+        return Verdict::Improves(i);
+    }
+    let rival = candidates
+        .iter()
+        .enumerate()
+        .filter(|&(j, o)| j != i && passes(o))
+        .map(|(j, o)| {
+            let z = vuong_z(&c.fit.best.residuals, &o.fit.best.residuals, c.k, o.k);
+            (j, z)
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    match rival {
+        Some((j, z)) if z < NORMAL_95 => Verdict::Ambiguous(i, j),
+        _ => Verdict::Explained(i),
+    }
+}
+
+/// The noise-free loop run on the clean series of `truth`, printed as a row of
+/// docs/DATA_LOOP.md: base χ² (the base's signature), each candidate's χ² on the clean
+/// series (its signature) and mean Δχ² over the replicates, threshold, share of
+/// replicates with a structured base residual, and the verdict rates under the loop's
+/// rule and under session 5's.
+fn design_run(label: &str, truth: &epimech::config::Config) -> (Diagnosis, VerdictRates) {
+    let data = synthetic_clean(truth);
+    let d = diagnose(&data, &base_config(), &options());
+    let rates = verdict_rates(&d, REPLICATES, 0xd5);
+    let signatures = d
+        .candidates
+        .iter()
+        .zip(&rates.mean_delta_chi2)
+        .map(|(c, m)| {
+            format!(
+                "{} {:.1} at {:.3e} (Δχ² {:.1})",
+                c.name,
+                c.fit.chi2(),
+                c.fit.values()[d.base.k],
+                m
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    let before = verdict_rates_under(&d, REPLICATES, 0xd5, &session5_rule);
+    eprintln!(
+        "| {label} | {:.1} | {signatures} | {:.2} | {:.3} | {} | session 5: {} | {} \
+         simulations |",
+        d.base.fit.chi2(),
+        d.calibration.threshold,
+        rates.base_structured,
+        rates_text(&d, &rates),
+        rates_text(&d, &before),
+        d.simulations
+    );
+    (d, rates)
+}
+
+/// One library row: the share of replicates that claim the true effect `name`, and the
+/// fitted magnitude's relative error on the clean series.
+fn design_row(name: &str, value: f64) -> (f64, f64) {
+    let (d, rates) = design_run(&format!("{name} {value:e}"), &with_effect(name, value));
+    let truth = d
+        .candidates
+        .iter()
+        .position(|c| c.name == name)
+        .expect("a library effect");
+    let e = effect(name);
+    let fitted = d.candidates[truth].fit.value(e.key).unwrap();
+    (
+        rates.rate(|v| *v == Verdict::Explained(truth)),
+        (fitted - value) / (value - e.off),
+    )
+}
+
+/// Rows that the design must decide: the true effect claimed in at least [`POWER`] of
+/// the replicates and recovered within 30 % on the clean series.
+fn decided(rows: &[(&str, f64)]) {
+    let mut weak = Vec::new();
+    for &(name, value) in rows {
+        let (claimed, error) = design_row(name, value);
+        if claimed < POWER || error.abs() > 0.3 {
+            weak.push(format!(
+                "{name} {value:e}: claimed {claimed:.3}, error {error:+.2}"
+            ));
+        }
+    }
+    assert!(weak.is_empty(), "{weak:#?}");
+}
+
+#[test]
+#[ignore = "3 noise-free loop runs: figures in docs/DATA_LOOP.md"]
+fn design_decides_drag() {
+    decided(&[("drag", 100.0), ("drag", 300.0), ("drag", 1000.0)]);
+}
+
+#[test]
+#[ignore = "3 noise-free loop runs: figures in docs/DATA_LOOP.md"]
+fn design_decides_fluidisation() {
+    decided(&[
+        ("fluidisation", 1.5),
+        ("fluidisation", 2.0),
+        ("fluidisation", 3.0),
+    ]);
+}
+
+/// Outside the library (a larger wound, radius 2.6: a mechanism no effect makes) and
+/// without any effect: the loop may claim something in at most 5 % of the replicates,
+/// the rate its threshold is set for.
+#[test]
+#[ignore = "2 noise-free loop runs: figures in docs/DATA_LOOP.md"]
+fn design_claims_nothing_outside_the_library() {
+    let mut wide = truth_config();
+    wide.wound.radius = 2.6;
+    let mut wrong = Vec::new();
+    for (label, truth) in [("larger wound", wide), ("no effect", truth_config())] {
+        let (_, rates) = design_run(label, &truth);
+        let claims = rates.rate(|v| matches!(v, Verdict::Explained(_)));
+        if claims > 0.05 {
+            wrong.push(format!("{label}: claims in {claims:.3}"));
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}

@@ -1,0 +1,156 @@
+//! The data loop's decision table (docs/DATA_LOOP.md): every library effect at two
+//! magnitudes, the cases outside the library, and what each effect leaves after the base
+//! is refitted. Loop runs cost minutes each: all but the signature test are run by hand
+//! (`-- --ignored`, one test per effect so that rows can be rerun alone).
+
+#[path = "common/decision_table.rs"]
+mod decision_table;
+#[allow(dead_code)] // shared by the data-loop test binaries, each uses a part
+#[path = "common/synthetic.rs"]
+mod synthetic;
+
+use decision_table::Table;
+use epimech::fit::selection::Verdict;
+use epimech::fit::SimCache;
+use epimech::fit::{evaluate, FitOptions, Objective};
+use synthetic::*;
+
+/// Every library effect at two magnitudes: the table of docs/DATA_LOOP.md.
+const TABLE: [(&str, f64); 10] = [
+    ("purse_ramp", 120.0),
+    ("purse_ramp", 600.0),
+    ("drag", 100.0),
+    ("drag", 1000.0),
+    ("fluidisation", 1.5),
+    ("fluidisation", 3.0),
+    ("area_growth", 1e-4),
+    ("area_growth", -1e-4),
+    ("purse_relax", 3e-4),
+    ("purse_relax", 1e-3),
+];
+
+/// Effects whose signature in A(t) the base parameters (γ_V, ε_w) reproduce.
+const ALIASED: [&str; 1] = ["area_growth"];
+
+/// χ² (in the tests' noise units) below which what an effect leaves after the base is
+/// refitted cannot be told from noise reliably: ln n for the extra parameter, the
+/// calibrated threshold (≈ 2) and a margin of a few σ of a χ² fluctuation.
+const IDENTIFIABLE: f64 = 25.0;
+
+/// Why an effect is or is not found, before any noise: on the noise-free series of each
+/// magnitude of [`TABLE`], the χ² of the base held at the truth's parameters (the
+/// effect's size) and of the base refitted to it (what the base cannot absorb: the
+/// effect's signature). The identifiable effects must leave at least [`IDENTIFIABLE`];
+/// area growth is asserted to be absorbed (a change of the model that makes it visible
+/// fails here, and `finds_area_shrinkage` should then be run).
+#[test]
+fn effect_signatures_left_by_the_base() {
+    let specs = &options().base;
+    let mut wrong = Vec::new();
+    for &(name, value) in &TABLE {
+        let data = synthetic_clean(&with_effect(name, value));
+        let obj = Objective::new(base_config(), data, NOISE);
+        let cache = SimCache::default();
+        let truth: Vec<f64> = specs
+            .iter()
+            .map(|s| s.read(&truth_config()).unwrap())
+            .collect();
+        let held = evaluate(&obj, &cache, specs, &truth).chi2();
+        let refit = epimech::fit::fit(&obj, &cache, specs, &[truth], FitOptions::local(15));
+        let line = format!(
+            "{name} {value:e}: held base χ² {held:.1}, refitted base χ² {:.2} at {:?}",
+            refit.chi2(),
+            refit.values()
+        );
+        eprintln!("{line}");
+        let aliased = ALIASED.contains(&name);
+        if held < 4.0 * IDENTIFIABLE || aliased != (refit.chi2() < IDENTIFIABLE) {
+            wrong.push(line);
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}
+
+/// A measurement distortion outside the library: a focus drift that modulates the
+/// segmented area by ±4 % with a period of 4 min.
+fn focus_drift(t: f64, v: f64) -> f64 {
+    v * (1.0 + 0.04 * (std::f64::consts::TAU * t / 240.0).sin())
+}
+
+/// Rows of the table of docs/DATA_LOOP.md for the library: the effect `name` at both of
+/// its magnitudes in [`TABLE`], noise seeds 100 + the row's index (as when the table was
+/// one test). An effect must be claimed and recovered within 30 %; one the base absorbs
+/// ([`ALIASED`]) cannot be, and then no other effect may be claimed.
+fn table_rows(name: &str) {
+    let mut table = Table::default();
+    for (k, &(row, value)) in TABLE.iter().enumerate().filter(|(_, r)| r.0 == name) {
+        let label = format!("{row} {value:e}");
+        let d = run(&with_effect(row, value), 100 + k as u64, &label, exact);
+        let found = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            assert_found(&d, row, value)
+        }))
+        .is_ok();
+        let ok = found || (ALIASED.contains(&row) && !matches!(d.verdict, Verdict::Explained(_)));
+        let fitted = d
+            .chosen()
+            .and_then(|c| c.fit.value(effect(row).key))
+            .map_or("–".into(), |v| format!("{v:.3e}"));
+        table.add(&label, &d, ok, fitted);
+    }
+    table.finish();
+}
+
+#[test]
+#[ignore = "2 loop runs of ≈ 300–600 simulations each: figures in docs/DATA_LOOP.md"]
+fn table_purse_ramp() {
+    table_rows("purse_ramp");
+}
+
+#[test]
+#[ignore = "2 loop runs of ≈ 300–600 simulations each: figures in docs/DATA_LOOP.md"]
+fn table_drag() {
+    table_rows("drag");
+}
+
+#[test]
+#[ignore = "2 loop runs of ≈ 300–600 simulations each: figures in docs/DATA_LOOP.md"]
+fn table_fluidisation() {
+    table_rows("fluidisation");
+}
+
+#[test]
+#[ignore = "2 loop runs of ≈ 300–600 simulations each: figures in docs/DATA_LOOP.md"]
+fn table_area_growth() {
+    table_rows("area_growth");
+}
+
+#[test]
+#[ignore = "2 loop runs of ≈ 300–600 simulations each: figures in docs/DATA_LOOP.md"]
+fn table_purse_relax() {
+    table_rows("purse_relax");
+}
+
+/// The rest of the table: no effect, and two cases outside the library (the focus drift
+/// above, and a mechanism the library lacks: a larger wound, radius 2.6 instead of 1.5).
+/// No claim on any of them.
+#[test]
+#[ignore = "3 loop runs beyond the CI set: figures in docs/DATA_LOOP.md"]
+fn no_claim_outside_the_library() {
+    let mut table = Table::default();
+    let mut wide = truth_config();
+    wide.wound.radius = 2.6;
+    for (label, truth, measure) in [
+        (
+            "focus drift ±4 % (measurement)",
+            truth_config(),
+            focus_drift as fn(f64, f64) -> f64,
+        ),
+        ("larger wound (mechanism)", wide, exact),
+        ("no effect", truth_config(), exact),
+    ] {
+        let d = run(&truth, 200 + label.len() as u64, label, measure);
+        let ok = !matches!(d.verdict, Verdict::Explained(_));
+        table.add(label, &d, ok, "–".into());
+    }
+    table.finish();
+}
