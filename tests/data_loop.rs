@@ -161,7 +161,7 @@ fn finds_area_shrinkage() {
 }
 
 #[test]
-#[ignore = "fails (session 5): drag recovered at 271 (−10 %) but withheld as ambiguous against a 99-s purse ramp (ΔBIC 273.0 / 270.1, Vuong), docs/DATA_LOOP.md"]
+#[ignore = "a loop run beyond the CI set; passes (session 6: drag 270.9, −10 %, told apart from a 99-s ramp by the Cox pair)"]
 fn finds_drag() {
     finds("drag", 300.0, 14, "drag");
 }

@@ -193,15 +193,20 @@ pub fn fit_base(obj: &Objective, cache: &SimCache, opts: &LoopOptions) -> ModelF
 /// never above the base's.
 ///
 /// The other starts ([`Candidate::starts`], `per_side` on each side of off on the log
-/// scale) are first evaluated with the base parameters at the optimum (one simulation
-/// each, in parallel); Levenberg–Marquardt then runs from off and from the best of them
-/// only. The screening chooses where a continuous refit starts, never where it ends: it
-/// finds a basin that the gradient at off does not point to (e.g. a ramp time shorter
-/// than a step is invisible) at the cost of one refit instead of one per start.
+/// scale) are first evaluated with the base parameters at the optimum and at each of
+/// `base_starts` (the base fit's own starts; one simulation each, in parallel);
+/// Levenberg–Marquardt then runs from off and from the best of them only. The screening
+/// chooses where a continuous refit starts, never where it ends: it finds a basin that
+/// the gradient at off does not point to (e.g. a ramp time shorter than a step is
+/// invisible) at the cost of one refit instead of one per start. The base starts are
+/// there because the base optimum may have absorbed the effect into a base parameter at
+/// its bound (session 6: on drag 1000 the base ends at γ_V = 1e-3, and the drag refit
+/// from there stops at 254 with χ² 11.1 on the noise-free series).
 pub fn fit_candidate(
     obj: &Objective,
     cache: &SimCache,
     base: &FitResult,
+    base_starts: &[Vec<f64>],
     cand: &Candidate,
     opts: FitOptions,
     per_side: usize,
@@ -209,12 +214,13 @@ pub fn fit_candidate(
     let t = Instant::now();
     let mut specs = base.specs.clone();
     specs.extend(cand.params.iter().cloned());
-    let mut starts: Vec<Vec<f64>> = cand
-        .starts(per_side)
-        .into_iter()
-        .map(|extra| base.values().iter().copied().chain(extra).collect())
+    let extras = cand.starts(per_side);
+    let with = |b: &[f64], extra: &[f64]| -> Vec<f64> { b.iter().chain(extra).copied().collect() };
+    let mut starts = vec![with(base.values(), &extras[0])];
+    let others: Vec<Vec<f64>> = std::iter::once(base.values())
+        .chain(base_starts.iter().map(|b| b.as_slice()))
+        .flat_map(|b| extras[1..].iter().map(move |e| with(b, e)))
         .collect();
-    let others = starts.split_off(1);
     let screening = others.len();
     let screened = others
         .into_par_iter()
@@ -243,6 +249,7 @@ pub fn diagnose_with(
     let obj = Objective::new(fit_config(config, data, opts), data.clone(), opts.noise);
     let base = fit_base(&obj, cache, opts);
     cache.stage(&format!("base χ² {:.2}; candidate refits", base.fit.chi2()));
+    let starts = base_starts(&obj, opts);
     let done = std::sync::atomic::AtomicUsize::new(0);
     let candidates: Vec<ModelFit> = opts
         .candidates
@@ -252,6 +259,7 @@ pub fn diagnose_with(
                 &obj,
                 cache,
                 &base.fit,
+                &starts,
                 c,
                 opts.candidate_fit,
                 opts.candidate_starts_per_side,
