@@ -161,7 +161,7 @@ fn finds_area_shrinkage() {
 }
 
 #[test]
-#[ignore = "a loop run beyond the CI set; passes (session 6: drag 270.9, −10 %, told apart from a 99-s ramp by the Cox pair)"]
+#[ignore = "withheld as ambiguous (drag 270.9, −10 %, against a 99-s ramp, Vuong): at this design the ramp leaves χ² 16.3 on drag 300's clean curve and Vuong's test claims drag in 58 % of noise draws; the Cox pair would (93 %, it passes with it) but claims 10.7 % on the larger-wound mimic (tests/data_loop_design.rs, docs/DATA_LOOP.md)"]
 fn finds_drag() {
     finds("drag", 300.0, 14, "drag");
 }

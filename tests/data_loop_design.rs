@@ -17,8 +17,8 @@ mod decision_table;
 mod synthetic;
 
 use decision_table::verdict_text;
-use epimech::fit::selection::{diagnose, Diagnosis, ModelFit, Verdict};
-use epimech::fit::verdict::{vuong_z, NORMAL_95};
+use epimech::fit::selection::{diagnose, select, Diagnosis, ModelFit, Verdict};
+use epimech::fit::verdict::told_apart;
 use epimech::fit::{verdict_rates, verdict_rates_under, VerdictRates};
 use synthetic::*;
 
@@ -38,35 +38,28 @@ fn rates_text(d: &Diagnosis, rates: &VerdictRates) -> String {
         .join(", ")
 }
 
-/// The session-5 rule: conditions (i)–(iii) as now, (iv) by Vuong's test of the best
-/// candidate against each rival that passes.
-fn session5_rule(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdict {
-    let passes = |c: &ModelFit| base.bic - c.bic > threshold;
-    if !base.stats.structured() {
-        return Verdict::NoneNeeded;
-    }
-    let best = candidates
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
-    let Some((i, c)) = best.filter(|(_, c)| passes(c)) else {
-        return Verdict::NoCandidate;
-    };
-    if c.stats.structured() {
-        return Verdict::Improves(i);
-    }
-    let rival = candidates
-        .iter()
-        .enumerate()
-        .filter(|&(j, o)| j != i && passes(o))
-        .map(|(j, o)| {
-            let z = vuong_z(&c.fit.best.residuals, &o.fit.best.residuals, c.k, o.k);
-            (j, z)
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1));
-    match rival {
-        Some((j, z)) if z < NORMAL_95 => Verdict::Ambiguous(i, j),
-        _ => Verdict::Explained(i),
+/// The loop's rule with Cox's pair of tests for its condition (iv) in place of Vuong's
+/// (`epimech::fit::verdict`): what the data can decide with a pairwise test calibrated
+/// under each of the two candidates.
+fn cox_rule(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdict {
+    match select(base, candidates, threshold) {
+        // Conditions (i)–(iii) hold for the best candidate i: (iv) by the Cox pair.
+        Verdict::Explained(i) | Verdict::Ambiguous(i, _) => {
+            let mut rivals: Vec<(usize, &ModelFit)> = candidates
+                .iter()
+                .enumerate()
+                .filter(|&(j, o)| j != i && base.bic - o.bic > threshold)
+                .collect();
+            rivals.sort_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
+            match rivals
+                .into_iter()
+                .find(|(_, o)| !told_apart(&candidates[i], o))
+            {
+                Some((j, _)) => Verdict::Ambiguous(i, j),
+                None => Verdict::Explained(i),
+            }
+        }
+        v => v,
     }
 }
 
@@ -74,11 +67,12 @@ fn session5_rule(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Ve
 /// docs/DATA_LOOP.md: base χ² (the base's signature), each candidate's χ² on the clean
 /// series (its signature) and mean Δχ² over the replicates, threshold, share of
 /// replicates with a structured base residual, and the verdict rates under the loop's
-/// rule and under session 5's.
+/// rule and under the Cox pair (returned).
 fn design_run(label: &str, truth: &epimech::config::Config) -> (Diagnosis, VerdictRates) {
     let data = synthetic_clean(truth);
     let d = diagnose(&data, &base_config(), &options());
-    let rates = verdict_rates(&d, REPLICATES, 0xd5);
+    let shipped = verdict_rates(&d, REPLICATES, 0xd5);
+    let rates = verdict_rates_under(&d, REPLICATES, 0xd5, &cox_rule);
     let signatures = d
         .candidates
         .iter()
@@ -94,21 +88,21 @@ fn design_run(label: &str, truth: &epimech::config::Config) -> (Diagnosis, Verdi
         })
         .collect::<Vec<_>>()
         .join(", ");
-    let before = verdict_rates_under(&d, REPLICATES, 0xd5, &session5_rule);
     eprintln!(
-        "| {label} | {:.1} | {signatures} | {:.2} | {:.3} | {} | session 5: {} | {} \
+        "| {label} | {:.1} | {signatures} | {:.2} | {:.3} | loop (Vuong): {} | Cox pair: {} | {} \
          simulations |",
         d.base.fit.chi2(),
         d.calibration.threshold,
         rates.base_structured,
+        rates_text(&d, &shipped),
         rates_text(&d, &rates),
-        rates_text(&d, &before),
         d.simulations
     );
     (d, rates)
 }
 
-/// One library row: the share of replicates that claim the true effect `name`, and the
+/// One library row: the share of replicates that claim the true effect `name` under the
+/// Cox pair, and the
 /// fitted magnitude's relative error on the clean series.
 fn design_row(name: &str, value: f64) -> (f64, f64) {
     let (d, rates) = design_run(&format!("{name} {value:e}"), &with_effect(name, value));
@@ -126,7 +120,9 @@ fn design_row(name: &str, value: f64) -> (f64, f64) {
 }
 
 /// Rows that the design must decide: the true effect claimed in at least [`POWER`] of
-/// the replicates and recovered within 30 % on the clean series.
+/// the replicates with the Cox pair (the data carry the information; the loop's own
+/// rule, with Vuong's test, claims less: docs/DATA_LOOP.md) and recovered within 30 % on
+/// the clean series.
 fn decided(rows: &[(&str, f64)]) {
     let mut weak = Vec::new();
     for &(name, value) in rows {
@@ -172,7 +168,8 @@ fn design_decides_fluidisation() {
     );
 }
 
-/// Without any effect the loop may claim something in at most 5 % of the replicates, the
+/// Without any effect the loop (with the Cox pair, the more claiming of the two rules) may
+/// claim something in at most 5 % of the replicates, the
 /// rate its threshold is set for. Outside the library (a larger wound, radius 2.6: a
 /// mechanism no effect makes) a claim is a false one unless the claimed effect
 /// reproduces the series to within the noise (its χ² on the clean series at most the

@@ -10,20 +10,19 @@
 //!    stated rate of false claims when the base model is true);
 //! 3. what the candidate leaves is unstructured;
 //! 4. the candidate is told apart from every other candidate that also passes the
-//!    threshold by Cox's pair of tests at 5 % each (session 6; session 5 used Vuong's):
-//!    the data reject the rival as the truth and do not reject the candidate. Two
-//!    effects whose fits the data cannot tell apart are a claim of neither (drag against
-//!    an early purse ramp, area growth against fluidisation were such pairs), and nor
-//!    are two that both fit worse than each would if it were true (a mechanism outside
-//!    the library).
+//!    threshold by a one-sided Vuong test at the same rate: two effects whose fits are
+//!    equally close to the data are not a claim of either (drag against a slow purse
+//!    ramp, area growth against fluidisation were such pairs).
 //!
-//! Why Cox's tests and not Vuong's: Vuong's null is that the two models are equally
-//! close to the truth, the case of two wrong models; here the question is which of two
-//! candidates is the truth, and under "the rival is true" the log-likelihood ratio is
-//! not centred on 0 but on −D/2, D the χ² the candidate leaves on the rival's noise-free
-//! curve. Calibrated under each hypothesis (the linearised model: its mean and variance
-//! in closed form), the pair needs D ≈ 6 for a power of 0.8 where Vuong's needs D ≈ 25
-//! (z ≈ √D/2 + N(0, 1) against 1.645), docs/DATA_LOOP.md, session 6.
+//! Cox's pair of tests ([`cox_pair`], [`told_apart`]) is the measured alternative for
+//! (iv) (session 6, docs/DATA_LOOP.md): Vuong's null is that the two models are equally
+//! close to the truth, the case of two wrong models; Cox's pair asks which of the two is
+//! the truth, calibrated under each (under "the rival is true" the log-likelihood ratio
+//! is centred on −D/2, D the χ² the candidate leaves on the rival's noise-free curve).
+//! It needs D ≈ 6 for a power of 0.8 where Vuong's needs D ≈ 25, but at the loop's test
+//! design it claims a library effect on a mechanism outside the library that two
+//! effects reproduce to within the noise in 10.7 % of noise draws (Vuong: 3.6 %), above
+//! the loop's stated 5 %: the rule keeps Vuong's test.
 
 use super::selection::ModelFit;
 use nalgebra::{DMatrix, DVector};
@@ -40,9 +39,8 @@ pub enum Verdict {
     /// This candidate passes the threshold, but the residual it leaves is still
     /// structured: it helps, it does not explain.
     Improves(usize),
-    /// The first candidate would be claimed, but the data do not single it out against
-    /// the second (Cox's pair of tests: the second is not rejected as the truth, or the
-    /// first is): neither is claimed.
+    /// The first candidate would be claimed, but the second fits the data as well (Vuong
+    /// test): the data do not tell which of the two it is, and neither is claimed.
     Ambiguous(usize, usize),
     /// No candidate passes the threshold, and the base residual is structured.
     NoCandidate,
@@ -51,8 +49,7 @@ pub enum Verdict {
 /// The one-sided 5 % point of the standard normal, for the pairwise tests.
 pub const NORMAL_95: f64 = 1.644_853_6;
 
-/// Vuong's statistic (the session-5 rule's pairwise test, kept to measure what it costs
-/// against [`cox_pair`] in tests/data_loop_design.rs) for two non-nested fits to the same frames, weighted residuals `a`
+/// Vuong's statistic for two non-nested fits to the same frames, weighted residuals `a`
 /// and `b` with `ka` and `kb` parameters: the log-likelihood ratio in favour of `a`,
 /// BIC-corrected, over its standard error √n·ω, where ω² is the variance of the
 /// frame-wise log-likelihood differences. Asymptotically standard normal when the two
@@ -132,9 +129,10 @@ pub fn cox_pair(winner: &ModelFit, rival: &ModelFit) -> (f64, f64) {
     )
 }
 
-/// The winner is told apart from the rival: the rival is rejected as the truth at 5 %
-/// and the winner is not.
-fn told_apart(winner: &ModelFit, rival: &ModelFit) -> bool {
+/// The winner is told apart from the rival by Cox's pair: the rival is rejected as the
+/// truth at 5 % and the winner is not (the measured alternative to Vuong's test, see
+/// the module's documentation).
+pub fn told_apart(winner: &ModelFit, rival: &ModelFit) -> bool {
     let (against_rival, against_winner) = cox_pair(winner, rival);
     against_rival > NORMAL_95 && against_winner <= NORMAL_95
 }
@@ -155,16 +153,18 @@ pub fn select(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdi
     if c.stats.structured() {
         return Verdict::Improves(i);
     }
-    // The first rival (by BIC) the winner is not told apart from.
-    let mut rivals: Vec<(usize, &ModelFit)> = candidates
+    let rival = candidates
         .iter()
         .enumerate()
         .filter(|&(j, o)| j != i && passes(o))
-        .collect();
-    rivals.sort_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
-    match rivals.into_iter().find(|(_, o)| !told_apart(c, o)) {
-        Some((j, _)) => Verdict::Ambiguous(i, j),
-        None => Verdict::Explained(i),
+        .map(|(j, o)| {
+            let z = vuong_z(&c.fit.best.residuals, &o.fit.best.residuals, c.k, o.k);
+            (j, z)
+        })
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    match rival {
+        Some((j, z)) if z < NORMAL_95 => Verdict::Ambiguous(i, j),
+        _ => Verdict::Explained(i),
     }
 }
 

@@ -285,8 +285,8 @@ pub fn verdict_text(d: &Diagnosis) -> String {
             d.base.bic - d.candidates[*i].bic
         ),
         Verdict::Ambiguous(i, j) => format!(
-            "verdict: {} and {} are not told apart (ΔBIC {:.1} and {:.1}; Cox's pair of \
-             tests): the data do not single out either, neither is claimed",
+            "verdict: {} and {} fit the data equally well (ΔBIC {:.1} and {:.1}; Vuong \
+             test): the data do not tell which, neither is claimed",
             d.candidates[*i].name,
             d.candidates[*j].name,
             d.delta_bic(*i),
@@ -337,9 +337,8 @@ fn method(s: &mut String, d: &Diagnosis) {
         "Data: `{}`. Noise model: Gaussian, σ = √(({:.0} % · y)² + ({:.1} %)²) of A(t_ab), \
          fixed by the data (not the model); χ², AIC = χ² + 2k and BIC = χ² + k·ln n \
          under it. A candidate is chosen when the base residual is structured, it lowers BIC \
-         by more than {:.2}, leaves a residual without structure and is told apart from \
-         every other candidate that passes (Cox's pair of tests, 5 % each: the data \
-         reject the rival as the truth and not the candidate). The threshold is calibrated by a parametric bootstrap \
+         by more than {:.2}, leaves a residual without structure and fits better than \
+         every other candidate that passes (one-sided Vuong test, 5 %). The threshold is calibrated by a parametric bootstrap \
          under the fitted base model ({} replicates of base + noise, linearised refits): \
          the rate of false claims over the whole library is {:.1} % (set for ≤ {:.0} %); \
          per candidate {}.\n",
