@@ -137,7 +137,7 @@ fn decided(rows: &[(&str, f64)]) {
 }
 
 #[test]
-#[ignore = "3 noise-free loop runs: figures in docs/DATA_LOOP.md"]
+#[ignore = "3 noise-free loop runs; fails on drag 1000 (session 6): the drag refit ends in a local optimum, 254 at χ² 11.1 on the clean series, docs/DATA_LOOP.md"]
 fn design_decides_drag() {
     decided(&[("drag", 100.0), ("drag", 300.0), ("drag", 1000.0)]);
 }

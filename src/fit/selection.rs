@@ -200,8 +200,9 @@ pub fn fit_base(obj: &Objective, cache: &SimCache, opts: &LoopOptions) -> ModelF
 /// the gradient at off does not point to (e.g. a ramp time shorter than a step is
 /// invisible) at the cost of one refit instead of one per start. The base starts are
 /// there because the base optimum may have absorbed the effect into a base parameter at
-/// its bound (session 6: on drag 1000 the base ends at γ_V = 1e-3, and the drag refit
-/// from there stops at 254 with χ² 11.1 on the noise-free series).
+/// its bound (on drag 1000 the base ends at γ_V = 1e-3, and the drag refit from there
+/// stops at 254 with χ² 11.1 on the noise-free series); on that series they did not
+/// change the result (docs/DATA_LOOP.md, session 6).
 pub fn fit_candidate(
     obj: &Objective,
     cache: &SimCache,
