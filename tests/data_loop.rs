@@ -167,7 +167,7 @@ fn finds_drag() {
 }
 
 #[test]
-#[ignore = "fails (session 5): fluidisation recovered at 1.886 (−11 %) but its residual stays structured (Improves), docs/DATA_LOOP.md"]
+#[ignore = "fails at this seed (sessions 5 and 6): fluidisation 1.886 (−11 %), its residual structured (Improves); at this design the loop claims ×2 in 90 % of noise draws and says Improves in 1.2 % (tests/data_loop_design.rs), so the seed is in that tail or the refit stops short, docs/DATA_LOOP.md"]
 fn finds_fluidisation() {
     finds("fluidisation", 2.0, 15, "fluid");
 }
