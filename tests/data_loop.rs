@@ -15,277 +15,25 @@
 //! 1.26 by t_c = 4 min, and a purse string of ε_w = 2.1 brings it to 0.4 in 20 min
 //! without closing it.
 //!
-//! CI runs the base-fit convergence test, the effect-signature test and the reduced loop
-//! set (purse relaxation and the no-effect series); the full table of docs/DATA_LOOP.md
-//! and the nonlinear check of the calibration run with `-- --ignored`. Under these
-//! defaults area growth is not identifiable from A(t) with γ_V and ε_w free
-//! (`effect_signatures_left_by_the_base`, docs/DATA_LOOP.md); drag and fluidisation,
-//! which were under the clamp, now are.
+//! This file holds the loop's pieces and its CI set: the drag element's tangent, that
+//! every effect moves A(t), the base-fit convergence test, the reduced loop set (purse
+//! relaxation and the no-effect series), the `finds_*` runs and the nonlinear check of
+//! the calibration (`-- --ignored`). The decision table is `tests/data_loop_table.rs`,
+//! what the design can decide `tests/data_loop_design.rs`; the series and the tissue
+//! are `tests/common/synthetic.rs`.
+
+#[allow(dead_code)] // shared by the data-loop test binaries, each uses a part
+#[path = "common/synthetic.rs"]
+mod synthetic;
 
 use epimech::config::Config;
 use epimech::data::Series;
-use epimech::fit::selection::{diagnose, fit_base, fit_config, Diagnosis, LoopOptions, Verdict};
+use epimech::fit::selection::{diagnose, fit_base, fit_config, Verdict};
 use epimech::fit::SimCache;
-use epimech::fit::{evaluate, library, simulate, FitOptions, NoiseModel, Objective, ParamSpec};
+use epimech::fit::{evaluate, simulate, Objective};
 use rand::{Rng, SeedableRng};
-
-#[path = "common/decision_table.rs"]
-mod decision_table;
-use decision_table::Table;
 use rand_chacha::ChaCha8Rng;
-
-/// Box–Muller, so that no distribution crate is needed.
-fn gaussian(rng: &mut impl Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
-    let u2: f64 = rng.gen();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
-/// 20 min after ablation: recoil, the purse string's onset at 4 min and 16 min of closure.
-const HORIZON: f64 = 1200.0;
-
-const NOISE: NoiseModel = NoiseModel {
-    relative: 0.01,
-    floor: 0.005,
-};
-
-fn base_config() -> Config {
-    let mut c = Config::default();
-    c.tissue.rings = 4;
-    // The loop tests fit ε_w and γ_V only; k_V is the truth's.
-    c.material.k_v = 2.5;
-    c.remodel.delta = 1.49;
-    c.protocol.closure_dt = 15.0;
-    c.protocol.t_end = HORIZON + 60.0;
-    c.output.data_file = None;
-    c
-}
-
-/// A truth whose base parameters differ from the fit's start (Table 1).
-fn truth_config() -> Config {
-    let mut c = base_config();
-    c.purse_string.eps_w = 2.1;
-    c.material.gamma_v = 0.005;
-    c.material.k_v = 2.5;
-    c
-}
-
-fn base_specs() -> Vec<ParamSpec> {
-    vec![
-        ParamSpec::log("material.k_v", 0.5, 8.0, "vertex stiffness"),
-        ParamSpec::log("material.gamma_v", 1e-3, 3e-2, "vertex remodelling rate"),
-        ParamSpec::log("purse_string.eps_w", 1.2, 5.0, "purse-string contractility"),
-    ]
-}
-
-/// The loop tests' options: two base parameters (γ_V, ε_w; k_V is the truth's). Candidate
-/// refits use secant Jacobians between difference ones (every third step) and one
-/// screened start besides off.
-fn options() -> LoopOptions {
-    with_base(base_specs()[1..].to_vec())
-}
-
-fn with_base(base: Vec<ParamSpec>) -> LoopOptions {
-    LoopOptions {
-        rings: 4,
-        closure_dt: None,
-        start_factors: vec![vec![1.0; base.len()]],
-        base,
-        base_fit: FitOptions {
-            space_filling: 8,
-            refine_best: 3,
-            polish: true,
-            ..FitOptions::local(12)
-        },
-        candidate_fit: FitOptions::local(12).refreshing_every(3),
-        candidate_starts_per_side: 2,
-        noise: NOISE,
-        replicates: 4000,
-        false_claim_rate: 0.05,
-        candidates: library(),
-    }
-}
-
-/// The noise-free series of `truth`: A(t)/A(t_ab) every 30 s to the horizon.
-fn synthetic_clean(truth: &Config) -> Series {
-    let t = simulate(truth).expect("truth simulates");
-    assert!(t.failure.is_none(), "truth run failed: {:?}", t.failure);
-    assert!(t.closed_at.is_none(), "the truth closes inside the window");
-    let frames = (HORIZON / 30.0).round() as usize;
-    let times: Vec<f64> = (0..=frames).map(|k| 30.0 * k as f64).collect();
-    let values = t
-        .observe(&times, 0.0)
-        .into_iter()
-        .map(|v| v.expect("truth reaches the last frame"))
-        .collect();
-    Series {
-        times_s: times,
-        values,
-        std: None,
-        source: "synthetic".into(),
-    }
-}
-
-/// Simulates `truth`, samples it every 30 s to the horizon, distorts it by `measure`,
-/// adds noise, writes and reads back.
-fn synthetic(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) -> Series {
-    let clean = synthetic_clean(truth);
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let values: Vec<f64> = clean
-        .values
-        .iter()
-        .zip(&clean.times_s)
-        .enumerate()
-        .map(|(i, (&v, &time))| {
-            let v = measure(time, v);
-            if i == 0 {
-                v
-            } else {
-                (v + NOISE.sigma(v) * gaussian(&mut rng)).max(0.0)
-            }
-        })
-        .collect();
-    let s = Series { values, ..clean };
-    let dir = std::env::temp_dir().join(format!("epimech_data_loop_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.csv"));
-    s.write(&path).unwrap();
-    Series::read(&path).unwrap()
-}
-
-fn exact(_: f64, v: f64) -> f64 {
-    v
-}
-
-/// Runs the loop and checks what must hold on every series: each candidate's χ² is at
-/// most the base's (nested, refit from the base optimum with the effect off).
-fn run(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) -> Diagnosis {
-    let data = synthetic(truth, seed, name, measure);
-    let d = diagnose(&data, &base_config(), &options());
-    eprintln!(
-        "{name}: base χ²={:.2} (n={}) runs z={:.2} lag1={:.2} [{} evaluations, {:.1} s]; \
-         threshold {:.2}; {}",
-        d.base.fit.chi2(),
-        d.base.stats.n,
-        d.base.stats.runs_z,
-        d.base.stats.lag1,
-        d.base.fit.evaluations,
-        d.base.fit.seconds,
-        d.calibration.threshold,
-        d.candidates
-            .iter()
-            .enumerate()
-            .map(|(i, c)| format!(
-                "{} ΔBIC={:.1} {:.3e} (σ_u {:.2}, {})",
-                c.name,
-                d.delta_bic(i),
-                c.fit.values()[d.base.k],
-                c.ident.sigma_u[d.base.k],
-                c.fit.termination
-            ))
-            .collect::<Vec<_>>()
-            .join("; ")
-    );
-    eprintln!(
-        "{name}: verdict {:?}, {} simulations, {:.1} s",
-        d.verdict, d.simulations, d.wall_seconds
-    );
-    for c in &d.candidates {
-        assert!(
-            c.fit.chi2() <= d.base.fit.chi2(),
-            "{name}: {} χ² {} above the base's {}",
-            c.name,
-            c.fit.chi2(),
-            d.base.fit.chi2()
-        );
-    }
-    d
-}
-
-/// One library effect: its key, how it is set, and its magnitude (distance from off).
-struct Effect {
-    name: &'static str,
-    key: &'static str,
-    off: f64,
-}
-
-const EFFECTS: [Effect; 5] = [
-    Effect {
-        name: "purse_ramp",
-        key: "purse_string.ramp_time",
-        off: 0.0,
-    },
-    Effect {
-        name: "drag",
-        key: "effects.drag",
-        off: 0.0,
-    },
-    Effect {
-        name: "fluidisation",
-        key: "effects.fluidisation",
-        off: 1.0,
-    },
-    Effect {
-        name: "area_growth",
-        key: "effects.area_rate",
-        off: 0.0,
-    },
-    Effect {
-        name: "purse_relax",
-        key: "purse_string.relax_rate",
-        off: 0.0,
-    },
-];
-
-fn effect(name: &str) -> &'static Effect {
-    EFFECTS
-        .iter()
-        .find(|e| e.name == name)
-        .expect("a library effect")
-}
-
-fn with_effect(name: &str, value: f64) -> Config {
-    let e = effect(name);
-    let c = truth_config();
-    c.with_values(&[(e.key.to_owned(), toml::Value::Float(value))])
-        .unwrap()
-}
-
-/// The loop must claim `name` ("explained") and recover its magnitude within 30 %.
-fn assert_found(d: &Diagnosis, name: &str, truth: f64) {
-    let e = effect(name);
-    let chosen = d
-        .chosen()
-        .unwrap_or_else(|| panic!("{name}: nothing chosen: {:?}", d.verdict));
-    assert_eq!(chosen.name, name, "{:?}", d.verdict);
-    assert!(
-        matches!(d.verdict, Verdict::Explained(_)),
-        "{:?}",
-        d.verdict
-    );
-    let got = chosen.fit.value(e.key).unwrap() - e.off;
-    let want = truth - e.off;
-    assert!(
-        ((got - want) / want).abs() <= 0.3,
-        "{}: fitted magnitude {got}, truth {want}",
-        e.key
-    );
-}
-
-/// The loop on a series with the effect `name` at `value` (noise seed `seed`) claims it
-/// and recovers its magnitude.
-fn finds(name: &str, value: f64, seed: u64, label: &str) {
-    let d = run(&with_effect(name, value), seed, label, exact);
-    assert_found(&d, name, value);
-}
-
-fn assert_no_claim(d: &Diagnosis, name: &str) {
-    assert!(
-        !matches!(d.verdict, Verdict::Explained(_)),
-        "{name}: claimed {:?}",
-        d.verdict
-    );
-}
+use synthetic::*;
 
 #[test]
 fn drag_tangent_is_consistent_with_its_energy() {
@@ -357,19 +105,14 @@ fn base_fit_reaches_the_truth_on_random_series() {
         let cache = SimCache::default();
         let m = fit_base(&obj, &cache, &opts);
         let t = &truth.material;
-        let at_truth = evaluate(
-            &obj,
-            &cache,
-            &opts.base,
-            &[t.k_v, t.gamma_v, truth.purse_string.eps_w],
-        )
-        .chi2();
+        let eps_w = truth.purse_string.eps_w;
+        let at_truth = evaluate(&obj, &cache, &opts.base, &[t.k_v, t.gamma_v, eps_w]).chi2();
         let line = format!(
             "series {i}: truth (k_v {:.3}, γ_v {:.2e}, ε_w {:.3}) χ² {at_truth:.2}; fit ({}) \
              χ² {:.2}; {} evaluations, {:.1} s; {}",
             t.k_v,
             t.gamma_v,
-            truth.purse_string.eps_w,
+            eps_w,
             m.fit
                 .values()
                 .iter()
@@ -419,13 +162,13 @@ fn finds_area_shrinkage() {
 }
 
 #[test]
-#[ignore = "fails (session 5): drag recovered at 271 (−10 %) but withheld as ambiguous against a 99-s purse ramp (ΔBIC 273.0 / 270.1, Vuong), docs/DATA_LOOP.md"]
+#[ignore = "withheld as ambiguous (drag 270.9, −10 %, against a 99-s ramp, Vuong): at this design the ramp leaves χ² 16.3 on drag 300's clean curve and Vuong's test claims drag in 58 % of noise draws; the Cox pair would (93 %, it passes with it) but claims 10.7 % on the larger-wound mimic (tests/data_loop_design.rs, docs/DATA_LOOP.md)"]
 fn finds_drag() {
     finds("drag", 300.0, 14, "drag");
 }
 
 #[test]
-#[ignore = "fails (session 5): fluidisation recovered at 1.886 (−11 %) but its residual stays structured (Improves), docs/DATA_LOOP.md"]
+#[ignore = "fails at this seed (sessions 5 and 6): fluidisation 1.886 (−11 %), its residual structured (Improves); at this design the loop claims ×2 in 90 % of noise draws and says Improves in 1.2 % (tests/data_loop_design.rs), so the seed is in that tail or the refit stops short, docs/DATA_LOOP.md"]
 fn finds_fluidisation() {
     finds("fluidisation", 2.0, 15, "fluid");
 }
@@ -491,115 +234,4 @@ fn calibration_holds_for_nonlinear_refits() {
     let above = maxima.iter().filter(|&&m| m > threshold).count();
     assert!(above <= 1, "{above} of 4 above {threshold}: {maxima:?}");
     assert!(claims.is_empty(), "claims on null replicates {claims:?}");
-}
-
-/// Every library effect at two magnitudes: the table of docs/DATA_LOOP.md.
-const TABLE: [(&str, f64); 10] = [
-    ("purse_ramp", 120.0),
-    ("purse_ramp", 600.0),
-    ("drag", 100.0),
-    ("drag", 1000.0),
-    ("fluidisation", 1.5),
-    ("fluidisation", 3.0),
-    ("area_growth", 1e-4),
-    ("area_growth", -1e-4),
-    ("purse_relax", 3e-4),
-    ("purse_relax", 1e-3),
-];
-
-/// Effects whose signature in A(t) the base parameters (γ_V, ε_w) reproduce.
-const ALIASED: [&str; 1] = ["area_growth"];
-
-/// χ² (in the tests' noise units) below which what an effect leaves after the base is
-/// refitted cannot be told from noise reliably: ln n for the extra parameter, the
-/// calibrated threshold (≈ 2) and a margin of a few σ of a χ² fluctuation.
-const IDENTIFIABLE: f64 = 25.0;
-
-/// Why an effect is or is not found, before any noise: on the noise-free series of each
-/// magnitude of [`TABLE`], the χ² of the base held at the truth's parameters (the
-/// effect's size) and of the base refitted to it (what the base cannot absorb: the
-/// effect's signature). The identifiable effects must leave at least [`IDENTIFIABLE`];
-/// area growth is asserted to be absorbed (a change of the model that makes it visible
-/// fails here, and `finds_area_shrinkage` should then be run).
-#[test]
-fn effect_signatures_left_by_the_base() {
-    let specs = &options().base;
-    let mut wrong = Vec::new();
-    for &(name, value) in &TABLE {
-        let data = synthetic_clean(&with_effect(name, value));
-        let obj = Objective::new(base_config(), data, NOISE);
-        let cache = SimCache::default();
-        let truth: Vec<f64> = specs
-            .iter()
-            .map(|s| s.read(&truth_config()).unwrap())
-            .collect();
-        let held = evaluate(&obj, &cache, specs, &truth).chi2();
-        let refit = epimech::fit::fit(&obj, &cache, specs, &[truth], FitOptions::local(15));
-        let line = format!(
-            "{name} {value:e}: held base χ² {held:.1}, refitted base χ² {:.2} at {:?}",
-            refit.chi2(),
-            refit.values()
-        );
-        eprintln!("{line}");
-        let aliased = ALIASED.contains(&name);
-        if held < 4.0 * IDENTIFIABLE || aliased != (refit.chi2() < IDENTIFIABLE) {
-            wrong.push(line);
-        }
-    }
-    assert!(wrong.is_empty(), "{wrong:#?}");
-}
-
-/// A measurement distortion outside the library: a focus drift that modulates the
-/// segmented area by ±4 % with a period of 4 min.
-fn focus_drift(t: f64, v: f64) -> f64 {
-    v * (1.0 + 0.04 * (std::f64::consts::TAU * t / 240.0).sin())
-}
-
-/// The table of docs/DATA_LOOP.md for the library: every effect at two magnitudes. An
-/// effect must be claimed and recovered within 30 %; one the base absorbs ([`ALIASED`])
-/// cannot be, and then no other effect may be claimed.
-#[test]
-#[ignore = "10 loop runs of ≈ 300–400 simulations each (≈ 10 min each on the shared machine): not for CI; figures in docs/DATA_LOOP.md"]
-fn undeclared_effect_table() {
-    let mut table = Table::default();
-    for (k, &(name, value)) in TABLE.iter().enumerate() {
-        let label = format!("{name} {value:e}");
-        let d = run(&with_effect(name, value), 100 + k as u64, &label, exact);
-        let found = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            assert_found(&d, name, value)
-        }))
-        .is_ok();
-        let ok = found || (ALIASED.contains(&name) && !matches!(d.verdict, Verdict::Explained(_)));
-        let fitted = d
-            .chosen()
-            .and_then(|c| c.fit.value(effect(name).key))
-            .map_or("–".into(), |v| format!("{v:.3e}"));
-        table.add(&label, &d, ok, fitted);
-    }
-    table.finish();
-}
-
-/// The rest of the table: no effect, and two cases outside the library (the focus drift
-/// above, and a mechanism the library lacks: a larger wound, radius 2.6 instead of 1.5).
-/// No claim on any of them.
-#[test]
-#[ignore = "3 loop runs beyond the CI set: figures in docs/DATA_LOOP.md"]
-fn no_claim_outside_the_library() {
-    let mut table = Table::default();
-    let mut wide = truth_config();
-    wide.wound.radius = 2.6;
-    for (label, truth, measure) in [
-        (
-            "focus drift ±4 % (measurement)",
-            truth_config(),
-            focus_drift as fn(f64, f64) -> f64,
-        ),
-        ("larger wound (mechanism)", wide, exact),
-        ("no effect", truth_config(), exact),
-    ] {
-        let d = run(&truth, 200 + label.len() as u64, label, measure);
-        let ok = !matches!(d.verdict, Verdict::Explained(_));
-        table.add(label, &d, ok, "–".into());
-    }
-    table.finish();
 }
