@@ -262,9 +262,14 @@ fn tolerances_and_steps_that_give_wrong_answers_are_refused() {
 fn a_non_finite_energy_stops_the_run_at_its_step() {
     // Material values this large are refused up front, naming the key (their products
     // would overflow the energies and the far field's moduli).
-    for key in ["material.eps_v", "material.eps_w"] {
+    // The old spelling of a moved key is refused under the key where the value lives now.
+    for (key, named) in [
+        ("material.eps_v", "material.eps_v"),
+        ("purse_string.eps_w", "purse_string.eps_w"),
+        ("material.eps_w", "purse_string.eps_w"),
+    ] {
         match quick().with_value(key, 1e300.into()) {
-            Err(ConfigError::Invalid { key: k, .. }) => assert_eq!(k, key),
+            Err(ConfigError::Invalid { key: k, .. }) => assert_eq!(k, named),
             other => panic!("{key} = 1e300 was not refused: {other:?}"),
         }
     }

@@ -64,8 +64,10 @@ fn small_closure_step_closes_with_the_energy_globalisation() {
     );
     assert!(s.closed, "{}", s.stop_reason);
     assert!(rows.iter().all(|r| r.wound_area_rel.is_finite()));
-    // The reading of 5d85ed4, where the residual globalisation stopped.
+    // The reading of 5d85ed4, where the residual globalisation stopped: it made each
+    // topology change felt one step late (no topology rounds, docs/MODEL.md §9).
     let mut c = small_steps(config(10));
+    c.protocol.topology_rounds = 0;
     c.material.bar_energy = epimech::model::BarEnergy::PerBar;
     c.material.step_force = epimech::model::StepForce::UpdatedEnergy;
     c.boundary.outer = epimech::config::OuterBoundary::Clamped;
@@ -81,6 +83,15 @@ fn small_closure_step_closes_with_the_energy_globalisation() {
     let (s, _) = simulate(&c);
     println!("per bar, keep, residual: {}", s.stop_reason);
     assert!(!s.completed, "{}", s.stop_reason);
+    // With the rounds, the step that stopped it is gone: each change is equilibrated at
+    // Δt = 0 when it happens, and the same reading closes under either globalisation.
+    c.protocol.topology_rounds = 8;
+    let (s, _) = simulate(&c);
+    println!(
+        "per bar, keep, residual, topology rounds: {}",
+        s.stop_reason
+    );
+    assert!(s.closed, "{}", s.stop_reason);
 }
 
 /// Issue 19: configurations that stopped on main 5d85ed4 (or were refused) now run
