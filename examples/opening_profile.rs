@@ -75,15 +75,8 @@ fn lowest_eigenvalues(t: &Tissue) -> Result<Vec<f64>, String> {
     let (_, k) = asm
         .tangent(&bodies, &b.x, 0.0, &mut r)
         .map_err(|e| e.to_string())?;
-    let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
-    for j in 0..n {
-        let col = k.as_ref().col_range(j);
-        let rows = &k.as_ref().row_idx()[col.clone()];
-        let vals = &k.as_ref().val()[col];
-        for (&i, &v) in rows.iter().zip(vals) {
-            dense[(i, j)] = v;
-        }
-    }
+    let k = k.to_dense();
+    let dense = nalgebra::DMatrix::<f64>::from_fn(n, n, |i, j| k[(i, j)]);
     let mut ev: Vec<f64> = dense.symmetric_eigenvalues().iter().copied().collect();
     ev.sort_by(f64::total_cmp);
     ev.truncate(4);

@@ -84,13 +84,8 @@ fn analyse(t: &Tissue, dt: f64, u: &[f64]) -> Result<(), String> {
     let n = system.dim();
     let mut r: Vec<f64> = vec![0.0; n];
     let (_, k) = system.tangent(u, &mut r).map_err(|e| e.to_string())?;
-    let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
-    for j in 0..n {
-        let col = k.col_range(j);
-        for (&i, &v) in k.row_idx()[col.clone()].iter().zip(&k.val()[col]) {
-            dense[(i, j)] = v;
-        }
-    }
+    let k = k.to_dense();
+    let dense = nalgebra::DMatrix::<f64>::from_fn(n, n, |i, j| k[(i, j)]);
     let asymmetry = (&dense - dense.transpose()).amax();
     let eig = dense.symmetric_eigen();
     let mut order: Vec<usize> = (0..n).collect();

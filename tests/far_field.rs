@@ -5,14 +5,13 @@
 #[path = "common/protocol.rs"]
 mod common;
 
-use common::{config, simulate, worst_difference};
+use common::{config, relaxed, simulate, worst_difference};
 use epimech::config::Config;
 use epimech::elements::Vector2;
-use epimech::linsolve::LinearSolver;
 use epimech::model::{FarFieldLoad, LoopKind, OuterBoundary, SupportKey};
 use epimech::nodal::nodal_gradient;
 use epimech::output::StepRecord;
-use epimech::protocol::{build_tissue, newton_options};
+use epimech::protocol::build_tissue;
 
 /// Relative errors of the nodal and vertex relaxing moduli of a stress-free regular disc
 /// against the infinite lattice: μ_D = (√3/4) κ_D for the triangular network of spacing s,
@@ -56,12 +55,7 @@ fn moduli_of_a_regular_disc_approach_the_lattice_formulas() {
 fn the_far_field_replaces_the_clamp_in_equilibrium() {
     let mut c = config(6);
     c.boundary.outer = OuterBoundary::FarField;
-    let mut t = build_tissue(&c).unwrap();
-    let (opts, mut linear) = (newton_options(&c), LinearSolver::new());
-    for k in 0..5 {
-        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
-            .unwrap();
-    }
+    let (mut t, _, _) = relaxed(&c, 5, false);
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer).unwrap();
     let rim = outer.nodes.clone();
     let n_rim = rim.len() + outer.polygon().len();
@@ -137,12 +131,7 @@ fn jittered_cut(load: FarFieldLoad) -> epimech::model::Tissue {
     c.tissue.jitter = 0.3;
     c.boundary.outer = OuterBoundary::FarField;
     c.boundary.far_field_load = load;
-    let mut t = build_tissue(&c).unwrap();
-    let (opts, mut linear) = (newton_options(&c), LinearSolver::new());
-    for k in 0..5 {
-        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
-            .unwrap();
-    }
+    let (mut t, _, _) = relaxed(&c, 5, false);
     t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
     t
 }

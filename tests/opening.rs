@@ -6,12 +6,10 @@
 #[path = "common/protocol.rs"]
 mod common;
 
-use common::config;
+use common::{config, relaxed};
 use epimech::elements::Vector2;
-use epimech::linsolve::LinearSolver;
 use epimech::model::{OuterBoundary, Tissue};
 use epimech::nodal::nodal_gradient;
-use epimech::protocol::{build_tissue, newton_options};
 
 const RINGS: usize = 10;
 const WOUND_RADIUS: f64 = 1.5;
@@ -21,13 +19,7 @@ const WOUND_RADIUS: f64 = 1.5;
 fn opened(outer: OuterBoundary, steps: usize) -> (Tissue, Vec<Vector2<f64>>) {
     let mut c = config(RINGS);
     c.boundary.outer = outer;
-    let mut t = build_tissue(&c).unwrap();
-    let (opts, mut linear) = (newton_options(&c), LinearSolver::new());
-    for k in 0..30 {
-        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
-            .unwrap();
-        t.remodel().unwrap();
-    }
+    let (mut t, opts, mut linear) = relaxed(&c, 30, true);
     let before = t.positions()[..t.centres.len()].to_vec();
     t.ablate(Vector2::zeros(), WOUND_RADIUS).unwrap();
     t.open_wound(steps, &opts, &mut linear).unwrap();

@@ -334,14 +334,8 @@ fn a_run_that_cannot_converge_stops_with_its_outputs() {
 #[test]
 fn the_wound_region_energy_is_the_bar_energy_within_its_disc() {
     let c = config(6);
-    let mut t = epimech::protocol::build_tissue(&c).unwrap();
-    let opts = epimech::protocol::newton_options(&c);
-    let mut linear = epimech::linsolve::LinearSolver::new();
     // The tissue as built is stress-free: contract it first.
-    for k in 0..3 {
-        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
-            .unwrap();
-    }
+    let (t, _, _) = common::relaxed(&c, 3, false);
     let centre = epimech::elements::Vector2::new(0.3, -0.2);
     let whole = t.energies().unwrap().0;
     let within = |r: f64| t.elastic_energy_within(centre, r).unwrap();

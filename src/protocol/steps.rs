@@ -258,18 +258,20 @@ impl Protocol {
         s: &mut StepReport,
     ) -> Result<RemodelReport, RunError> {
         let rounds = self.config.protocol.topology_rounds;
+        let pending = |r: &RemodelReport| r.changes() > 0 && !r.closed;
         let mut total = self.tissue.remodel()?;
-        let mut last = total.clone();
+        let mut more = pending(&total);
         for round in 1..=rounds {
-            if last.changes() == 0 || last.closed {
+            if !more {
                 break;
             }
             let r = self.step(tn, 0.0)?;
             s.newton_iterations += r.newton_iterations;
             s.residual = r.residual;
             if round < rounds {
-                last = self.tissue.remodel()?;
-                total.absorb(last.clone());
+                let next = self.tissue.remodel()?;
+                more = pending(&next);
+                total.absorb(next);
             }
         }
         Ok(total)

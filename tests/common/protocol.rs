@@ -54,3 +54,28 @@ pub fn worst_difference(a: &[StepRecord], b: &[StepRecord]) -> f64 {
         })
         .fold(0.0, f64::max)
 }
+
+/// The tissue of `c` after `steps` steps of 100 s (each followed by remodelling if
+/// `remodel`), with the Newton options and linear solver it was stepped with.
+#[allow(dead_code)]
+pub fn relaxed(
+    c: &Config,
+    steps: usize,
+    remodel: bool,
+) -> (
+    epimech::model::Tissue,
+    epimech::newton::NewtonOptions,
+    epimech::linsolve::LinearSolver,
+) {
+    let mut t = epimech::protocol::build_tissue(c).unwrap();
+    let opts = epimech::protocol::newton_options(c);
+    let mut linear = epimech::linsolve::LinearSolver::new();
+    for k in 0..steps {
+        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
+            .unwrap();
+        if remodel {
+            t.remodel().unwrap();
+        }
+    }
+    (t, opts, linear)
+}
