@@ -2,7 +2,7 @@
 //! key overrides and sweeps.
 
 use epimech::config::{
-    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, FarFieldLoad, MaterialConfig,
+    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, FarFieldLoad, FarFieldRim, MaterialConfig,
     OuterBoundary, OutputConfig, ProtocolConfig, SolverConfig, SweepSpec, TissueConfig,
     TissueShape, WoundConfig,
 };
@@ -42,6 +42,7 @@ fn table1() -> Config {
         boundary: BoundaryConfig {
             outer: OuterBoundary::FarField,
             far_field_load: FarFieldLoad::Reaction,
+            far_field_rim: FarFieldRim::Follow,
         },
         protocol: ProtocolConfig {
             precondition_dt: 100.0,

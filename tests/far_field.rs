@@ -8,7 +8,7 @@ mod common;
 use common::{config, relaxed, simulate, worst_difference};
 use epimech::config::Config;
 use epimech::elements::Vector2;
-use epimech::model::{FarFieldLoad, LoopKind, OuterBoundary, SupportKey};
+use epimech::model::{FarFieldLoad, FarFieldRim, LoopKind, OuterBoundary, SupportKey};
 use epimech::nodal::nodal_gradient;
 use epimech::output::StepRecord;
 use epimech::protocol::build_tissue;
@@ -51,44 +51,67 @@ fn moduli_of_a_regular_disc_approach_the_lattice_formulas() {
     assert!(p10 < 1e-9 && p20 < 1e-9);
 }
 
-#[test]
-fn the_far_field_replaces_the_clamp_in_equilibrium() {
+/// Cuts a relaxed 6-ring disc under the far field with rim reading `rim`, and returns the
+/// clamp's largest reaction on the rim before and the largest residual after, over every
+/// node the supports act on (through the rim's weights, when the rim follows).
+fn residual_at_the_supports(rim: FarFieldRim) -> (f64, f64) {
     let mut c = config(6);
     c.boundary.outer = OuterBoundary::FarField;
+    c.boundary.far_field_rim = rim;
     let (mut t, _, _) = relaxed(&c, 5, false);
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer).unwrap();
-    let rim = outer.nodes.clone();
-    let n_rim = rim.len() + outer.polygon().len();
+    let rim_nodes = outer.nodes.clone();
+    let n_rim = rim_nodes.len() + outer.polygon().len();
     let b = &t.built;
     let before = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
-    let reaction = rim.iter().map(|&n| before[n].norm()).fold(0.0, f64::max);
-    t.ablate(epimech::elements::Vector2::new(0.0, 0.0), 1.5)
-        .unwrap();
+    let reaction = rim_nodes.iter().map(|&n| before[n].norm()).fold(0.0, f64::max);
+    t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
     let b = &t.built;
-    assert!(
-        b.assembler.dofs().n_free() == 2 * b.x.len(),
-        "every node is free"
+    let followers = t.rim_weights.len();
+    match rim {
+        FarFieldRim::Free => assert_eq!(followers, 0),
+        FarFieldRim::Follow => assert_eq!(followers, outer_polygon_len(&t)),
+    }
+    assert_eq!(
+        b.assembler.dofs().n_free(),
+        2 * (b.x.len() - followers),
+        "every node is free but the rim vertices that follow"
     );
     assert_eq!(t.far_field.len(), n_rim);
     let after = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
-    let worst = t
-        .far_field
-        .keys()
-        .map(|k| match *k {
-            SupportKey::Centre(i) => i,
-            SupportKey::Free(id) => b.node_of[&id],
-        })
+    let worst = b
+        .support
+        .stencils
+        .iter()
+        .flat_map(|s| s.nodes().to_vec())
         .map(|n| after[n].norm())
         .fold(0.0, f64::max);
-    println!("clamp reaction up to {reaction:.3e}; residual at the supports {worst:.3e}");
-    assert!(
-        reaction > 1e-3,
-        "the clamp carried no load: the test would be empty"
+    println!(
+        "{rim:?}: clamp reaction up to {reaction:.3e}; residual at the supports {worst:.3e}"
     );
-    assert!(
-        worst <= 1e-9 * reaction,
-        "attaching moved the equilibrium: {worst}"
-    );
+    (reaction, worst)
+}
+
+fn outer_polygon_len(t: &epimech::model::Tissue) -> usize {
+    t.loops
+        .iter()
+        .find(|l| l.kind == LoopKind::Outer)
+        .map_or(0, |l| l.polygon().len())
+}
+
+#[test]
+fn the_far_field_replaces_the_clamp_in_equilibrium() {
+    for rim in [FarFieldRim::Free, FarFieldRim::Follow] {
+        let (reaction, worst) = residual_at_the_supports(rim);
+        assert!(
+            reaction > 1e-3,
+            "the clamp carried no load: the test would be empty"
+        );
+        assert!(
+            worst <= 1e-9 * reaction,
+            "{rim:?}: attaching moved the equilibrium: {worst}"
+        );
+    }
 }
 
 fn patch_run(outer: OuterBoundary, rings: usize) -> Vec<StepRecord> {

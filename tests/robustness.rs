@@ -206,3 +206,42 @@ fn a_stalled_wound_ends_with_its_reason() {
     );
     assert!((rows.last().unwrap().time_s - c.protocol.t_end).abs() < 1e-9);
 }
+
+/// A wound that opens until no tissue is left between it and the patch's rim ends "open:
+/// the wound reached the patch's rim", completed and not a numerical stop, at the step
+/// where a cell-centre triangle first joins the two edges: before it the run went on.
+#[test]
+fn a_wound_that_outgrows_the_patch_ends_at_the_rim() {
+    let mut c = config(6);
+    c.wound.radius = 2.5;
+    c.purse_string.eps_w = c.material.eps_v;
+    c.protocol.closure_dt = 20.0;
+    c.protocol.stall_window = 0.0;
+    let (s, rows) = simulate(&c);
+    let last = rows.last().unwrap();
+    let open_rows = rows.len();
+    println!(
+        "{} ({open_rows} rows after ablation, A/A(t_ab) {:.4} at {} s)",
+        s.stop_reason, last.wound_area_rel, last.time_s
+    );
+    assert!(s.completed && !s.closed, "{}", s.stop_reason);
+    assert!(
+        s.stop_reason.starts_with("open: the wound reached the patch's rim"),
+        "{}",
+        s.stop_reason
+    );
+    assert!(last.time_s < c.protocol.t_end);
+    assert!(open_rows >= 10, "the rim was met at once: {open_rows} rows");
+    assert!(last.wound_area_rel > 2.0, "{}", last.wound_area_rel);
+    // A wound cut next to the rim of a small patch meets it from the start: that is the
+    // configuration, not an opening, and the run goes on.
+    let mut c = config(6);
+    c.tissue.shape = epimech::config::TissueShape::Rectangle;
+    c.tissue.nx = 10;
+    c.tissue.ny = 9;
+    c.protocol.closure_dt = 20.0;
+    c.protocol.t_end = 600.0;
+    let (s, _) = simulate(&c);
+    println!("rectangle: {}", s.stop_reason);
+    assert!(s.stop_reason.starts_with("reached t_end"), "{}", s.stop_reason);
+}

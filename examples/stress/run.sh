@@ -230,6 +230,8 @@ for sw in sweeps:
         row["A_rel_final"] = fnum(post[-1]["wound_area_rel"]) if post else None
         if res.get("completed") and res.get("closed"):
             row["outcome"] = "closed"
+        elif res.get("completed") and reason.startswith("open: the wound reached"):
+            row["outcome"] = "open at the rim"
         elif res.get("completed"):
             row["outcome"] = "open at t_end"
         elif reason.startswith("stopped:"):
@@ -308,6 +310,8 @@ for i, r in enumerate(rows, 1):
         crit = f"{r['class']}; {r.get('stop_cause', '')}"
     elif r["outcome"] == "open at t_end":
         crit = f"A/A_ab at t_end = {fmt(r.get('A_rel_final'), '{:.3f}')}"
+    elif r["outcome"] == "open at the rim":
+        crit = f"A/A_ab when it reached the rim = {fmt(r.get('A_rel_final'), '{:.3f}')}"
     elif r["outcome"] in ("error", "sweep error", "interrupted"):
         crit = r.get("stop_reason", "")
     lines.append("| " + " | ".join(md_cell(x) for x in [

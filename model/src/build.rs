@@ -54,6 +54,10 @@ pub struct Built {
     pub assembler: Assembler,
     /// Positions of every DOF node: cell centres first, then boundary vertices.
     pub x: Vec<Vector2<f64>>,
+    /// Boundary vertices that follow the centres: (DOF node, weights over centres). Their
+    /// nodes are fixed, no element refers to them, and `x` keeps their positions for the
+    /// keyed state and the outputs ([`Built::follow_rim`]).
+    pub followers: Vec<(usize, [(usize, f64); 3])>,
     /// Bars that had no state to carry over (filled by the caller: ablation or EPM).
     pub new_nodal: Vec<usize>,
     pub new_vertex: Vec<usize>,
@@ -81,6 +85,7 @@ impl Built {
             cut_loads: Group::new(),
             assembler,
             x: Vec::new(),
+            followers: Vec::new(),
             new_nodal: Vec::new(),
             new_vertex: Vec::new(),
         }
@@ -115,15 +120,28 @@ impl Built {
     }
 }
 
-/// The DOF node a support or a load is keyed to.
-fn key_node(key: SupportKey, node_of: &BTreeMap<BoundaryId, usize>) -> Result<usize, String> {
-    match key {
-        SupportKey::Centre(i) => Ok(i),
-        SupportKey::Free(id) => node_of
-            .get(&id)
-            .copied()
-            .ok_or_else(|| format!("a support or load on boundary vertex {id}, which is gone")),
+/// Where elements find boundary vertex `id`: its own DOF node, or, for a rim vertex that
+/// follows the centres, its row of the interpolation (after the `n_triangles` rows of the
+/// triangles' vertices).
+fn boundary_point(
+    t: &Tissue,
+    node_of: &BTreeMap<BoundaryId, usize>,
+    n_triangles: usize,
+    id: &BoundaryId,
+) -> PointRef {
+    let node = node_of[id];
+    if t.rim_weights.contains_key(id) {
+        PointRef::Vertex(n_triangles + node - t.centres.len())
+    } else {
+        PointRef::Node(node)
     }
+}
+
+/// The single point of a one-point stencil at positions `x`.
+fn stencil_point(stencil: &crate::elements::Stencil, x: &[Vector2<f64>]) -> Vector2<f64> {
+    let mut p = Vec::with_capacity(1);
+    stencil.gather(x, &mut p);
+    p[0]
 }
 
 fn sorted3(t: [usize; 3]) -> [usize; 3] {
@@ -253,10 +271,16 @@ impl Built {
             .iter()
             .map(|tr| tr.iter().map(|&i| (i, 1.0 / 3.0)).collect())
             .collect();
-        rows.extend((0..boundary_ids.len()).map(|k| vec![(nc + k, 1.0)]));
+        rows.extend(boundary_ids.iter().enumerate().map(|(k, id)| {
+            match t.rim_weights.get(id) {
+                Some(w) => w.to_vec(),
+                None => vec![(nc + k, 1.0)],
+            }
+        }));
         let interpolation = Interpolation::new(n_nodes, &rows)?;
         let tri_key: Vec<VertexKey> = tris.iter().map(|&tr| VertexKey::Tri(sorted3(tr))).collect();
-        let bnode = |id: &BoundaryId| PointRef::Node(node_of[id]);
+        let point_of = |id: &BoundaryId| boundary_point(t, &node_of, tris.len(), id);
+        let bnode = |id: &BoundaryId| point_of(id);
 
         // Nodal bars on every edge; vertex bars across every interior edge.
         let mut edge_tris: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
@@ -404,17 +428,23 @@ impl Built {
         }
         let mut support = Group::new();
         let mut support_keys = Vec::new();
+        let key_point = |key: SupportKey| match key {
+            SupportKey::Centre(i) => Ok(PointRef::Node(i)),
+            SupportKey::Free(id) if node_of.contains_key(&id) => Ok(point_of(&id)),
+            SupportKey::Free(id) => Err(geo(format!(
+                "a support or load on boundary vertex {id}, which is gone"
+            ))),
+        };
         for (&key, s) in &t.far_field {
-            let node = key_node(key, &node_of).map_err(geo)?;
-            support.push(s.clone(), crate::elements::Stencil::direct(&[node]));
+            support.push(s.clone(), interpolation.stencil(&[key_point(key)?])?);
             support_keys.push(key);
         }
         let mut cut_loads = Group::new();
         for (&key, &g) in &t.cut_loads {
-            let node = key_node(key, &node_of).map_err(geo)?;
             let mut load = MaxwellSupport::new(Vec::new(), g * t.cut_load_scale)?;
-            load.origin = x[node];
-            cut_loads.push(load, crate::elements::Stencil::direct(&[node]));
+            let stencil = interpolation.stencil(&[key_point(key)?])?;
+            load.origin = stencil_point(&stencil, &x);
+            cut_loads.push(load, stencil);
         }
         if interrupted() {
             return Err(ModelError::Interrupted);
@@ -424,7 +454,11 @@ impl Built {
             dofs,
             &[&nodal, &vertex, &cells, &drag, &support, &cut_loads],
         )?;
-        Ok(Self {
+        let followers = boundary_ids
+            .iter()
+            .filter_map(|id| Some((node_of[id], *t.rim_weights.get(id)?)))
+            .collect();
+        let mut built = Self {
             n_cells: nc,
             node_of,
             boundary_ids,
@@ -441,9 +475,19 @@ impl Built {
             cut_loads,
             assembler,
             x,
+            followers,
             new_nodal,
             new_vertex,
-        })
+        };
+        built.follow_rim();
+        Ok(built)
+    }
+
+    /// Moves the rim vertices that follow the centres to where their weights put them.
+    pub fn follow_rim(&mut self) {
+        for &(node, weights) in &self.followers {
+            self.x[node] = weights.iter().map(|&(j, w)| self.x[j] * w).sum();
+        }
     }
 }
 
@@ -490,7 +534,12 @@ fn dof_map(
             let d = t.centres[b] - t.centres[a];
             fixed[2 * b + usize::from(d.x.abs() >= d.y.abs())] = true;
         }
-        (OuterBoundary::FarField, false) => {}
+        (OuterBoundary::FarField, false) => {
+            for id in l.polygon().iter().filter(|id| t.rim_weights.contains_key(id)) {
+                fixed[2 * node_of[id]] = true;
+                fixed[2 * node_of[id] + 1] = true;
+            }
+        }
     }
     DofMap::new(n_nodes, &fixed)
 }

@@ -13,7 +13,7 @@
 
 use super::build::Built;
 use super::geometry::LoopKind;
-use super::{BoundaryId, FarFieldLoad, ModelError, Tissue};
+use super::{BoundaryId, FarFieldLoad, FarFieldRim, ModelError, Tissue};
 use crate::assembly::{Body, Group};
 use crate::elements::{Bar, MaxwellSupport, SupportBranch, Vector2};
 use crate::materials::Material;
@@ -175,6 +175,9 @@ impl Tissue {
             }
         }
         self.far_field = supports;
+        if self.params.far_field_rim == FarFieldRim::Follow {
+            self.rim_weights = self.rim_weights_now()?;
+        }
         self.rebuild()
     }
 }

@@ -26,6 +26,7 @@ mod law;
 mod observe;
 mod release;
 mod remodel;
+mod rim;
 mod step;
 
 pub use build::{BarRole, Built, VertexKey};
@@ -202,6 +203,19 @@ impl PurseStringParams {
     }
 }
 
+/// What the far field's rim boundary vertices are after ablation (docs/MODEL.md §2b).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FarFieldRim {
+    /// Independent degrees of freedom, each held by its own support (sessions 4–6).
+    Free,
+    /// Each follows three cell centres of the rim affinely, with the barycentric weights
+    /// it had at ablation: the junctions it stands for are shared with cells beyond the
+    /// patch, and those vertices follow the centres (Eq 2), not a support of their own.
+    #[default]
+    Follow,
+}
+
 /// Every parameter of the model: the material, remodelling and purse-string sections as
 /// configured, and what the geometry and the effects set (in lengths, not cell sizes).
 #[derive(Clone, Debug, PartialEq)]
@@ -215,6 +229,8 @@ pub struct Params {
     pub outer: OuterBoundary,
     /// The far-field supports' load.
     pub far_field_load: FarFieldLoad,
+    /// What the far field's rim vertices are.
+    pub far_field_rim: FarFieldRim,
     /// Viscous friction of every cell centre with the surroundings (0 = none).
     pub drag: f64,
     /// Factor on γ near the wound (1 = none) and its decay length.
@@ -242,6 +258,7 @@ impl Default for Params {
             arc_density: 1.0,
             outer: OuterBoundary::FarField,
             far_field_load: FarFieldLoad::default(),
+            far_field_rim: FarFieldRim::default(),
             drag: 0.0,
             fluidisation: 1.0,
             fluidisation_length: 2.0,
@@ -334,6 +351,9 @@ pub struct Tissue {
     pub n_remodel: usize,
     /// The far field's supports by outer node, attached at ablation.
     pub far_field: BTreeMap<SupportKey, crate::elements::MaxwellSupport>,
+    /// Rim vertices that follow the centres (`FarFieldRim::Follow`): their weights over
+    /// three cell centres, set at ablation.
+    pub rim_weights: BTreeMap<BoundaryId, [(usize, f64); 3]>,
     /// While the cut is released by continuation: the force the ablated cells exerted on
     /// each node, and the fraction of it still applied (`release.rs`).
     pub cut_loads: BTreeMap<SupportKey, Vector2<f64>>,

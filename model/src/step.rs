@@ -1,7 +1,7 @@
 //! Construction, time steps with Δt cutting, commits and observables.
 
 use super::build::Built;
-use super::geometry::loops_of;
+use super::geometry::{loops_of, LoopKind};
 use super::{ModelError, Params, Tissue};
 use crate::assembly::Body;
 use crate::elements::{polygon_area, Vector2};
@@ -39,6 +39,7 @@ impl Evolving for Tissue {
     fn accept(&mut self, u: &[f64], _dt: f64) -> Result<(), String> {
         let saved = self.built.x.clone();
         self.built.assembler.dofs().scatter(u, &mut self.built.x);
+        self.built.follow_rim();
         match self.inversion() {
             Some(reason) => {
                 self.built.x = saved;
@@ -98,6 +99,7 @@ impl Tissue {
             wound: None,
             n_remodel: 0,
             far_field: BTreeMap::new(),
+            rim_weights: BTreeMap::new(),
             cut_loads: BTreeMap::new(),
             cut_load_scale: 0.0,
             built: Built::placeholder(),
@@ -274,6 +276,24 @@ impl Tissue {
             .map(|id| self.built.x[self.built.node_of[id]])
             .collect();
         polygon_area(&pts).abs()
+    }
+
+    /// Whether a cell-centre triangle joins a cell of the wound edge to a cell of the outer
+    /// edge: the wound has grown through the patch to its rim, so there is no intact tissue
+    /// left between the two that the outer boundary condition could stand for.
+    pub fn wound_meets_rim(&self) -> bool {
+        let on = |kind: LoopKind| -> std::collections::BTreeSet<usize> {
+            self.loops
+                .iter()
+                .filter(|l| l.kind == kind)
+                .flat_map(|l| l.nodes.iter().copied())
+                .collect()
+        };
+        let (wound, outer) = (on(LoopKind::Wound), on(LoopKind::Outer));
+        !wound.is_empty()
+            && self.mesh.triangles().iter().any(|t| {
+                t.iter().any(|n| wound.contains(n)) && t.iter().any(|n| outer.contains(n))
+            })
     }
 
     /// (elastic W_E = W_D + W_V, area W_A) at the committed state.

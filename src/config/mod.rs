@@ -140,13 +140,14 @@ impl Default for WoundConfig {
 }
 
 /// Condition on the outer edge of the tissue: the model's own type (docs/MODEL.md §2b).
-pub use crate::model::{FarFieldLoad, OuterBoundary};
+pub use crate::model::{FarFieldLoad, FarFieldRim, OuterBoundary};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct BoundaryConfig {
     pub outer: OuterBoundary,
     pub far_field_load: FarFieldLoad,
+    pub far_field_rim: FarFieldRim,
 }
 
 /// Time stepping of the wound protocol: preconditioning, ablation, recoil, closure.

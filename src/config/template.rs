@@ -146,6 +146,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          virial; the node-to-node rest of the clamp's reaction is released with the cut.",
     ),
     (
+        "boundary.far_field_rim",
+        "What the far field's rim boundary vertices are after ablation (docs/MODEL.md §2b).\n\
+         \"follow\" (default): each follows three rim cell centres with the barycentric\n\
+         weights it had at ablation, as the vertices it shares with cells beyond the patch\n\
+         would (Eq 2). \"free\": independent unknowns held by their own supports (up to\n\
+         session 6; their spokes and free sides can collapse on large wounds).",
+    ),
+    (
         "remodel.delta",
         "Intercalation tolerance δ of Eq (3) [-], ≥ 0. (Was material.delta, still read.)",
     ),

@@ -118,6 +118,7 @@ pub fn params(c: &Config) -> Params {
         arc_density: c.tissue.boundary_arc_vertices / c.tissue.cell_size,
         outer: c.boundary.outer,
         far_field_load: c.boundary.far_field_load,
+        far_field_rim: c.boundary.far_field_rim,
         drag: c.effects.drag,
         fluidisation: c.effects.fluidisation,
         fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,

@@ -92,6 +92,8 @@ fn run_phases(
     obs.record(&rec, &p.tissue).map_err(RunError::Observer)?;
     let mut t = 0.0;
     let mut stall = StallWatch::default();
+    let rim_watch = p.config.boundary.outer == crate::model::OuterBoundary::FarField
+        && !p.tissue.wound_meets_rim();
     while t < p.config.protocol.t_end - 1e-9 {
         if cancelled(cancel, &mut p.summary) {
             return Ok(());
@@ -109,6 +111,18 @@ fn run_phases(
                 p.summary.stop_reason = reason;
                 return Ok(());
             }
+        }
+        if rim_watch && closed_by.is_none() && p.tissue.wound_meets_rim() {
+            p.summary.completed = true;
+            p.summary.stop_reason = format!(
+                "open: the wound reached the patch's rim at t = {t} s (A/A(t_ab) = {:.4}): a \
+                 cell-centre triangle now joins the wound edge to the outer edge, so no \
+                 intact tissue is left between the wound and the far field, which stands for \
+                 intact tissue beyond the rim; a patch with more tissue.rings lets it open \
+                 further",
+                rec.wound_area_rel
+            );
+            return Ok(());
         }
         if let Some(c) = closed_by {
             let s = &mut p.summary;

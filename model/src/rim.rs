@@ -1,0 +1,97 @@
+//! Far-field rim vertices that follow the cell centres (`boundary.far_field_rim =
+//! "follow"`, docs/MODEL.md §2b).
+//!
+//! Under a clamp the outer boundary vertices are fixed; on a free edge they are the
+//! tissue's own free boundary. Under the far field they are neither: the junctions they
+//! stand for are shared with the cells beyond the patch, and every such vertex is
+//! interpolated from cell centres (Eq 2). Held instead by a support of their own, whose
+//! persistent part is weak, a rim vertex drifts against the constant tensions of its
+//! bars until a spoke or a whole free side collapses (docs/ROBUSTNESS.md, session 6).
+//! Here each one keeps, from ablation on, the barycentric coordinates it has in a
+//! boundary triangle of the cell-centre mesh: it moves with the rim's cells as an
+//! exterior vertex moves with the exterior's affine motion.
+
+use super::geometry::{Loop, LoopKind};
+use super::{BoundaryId, ModelError, Tissue};
+use crate::elements::Vector2;
+use std::collections::BTreeMap;
+
+/// Barycentric weights of `p` in the triangle (a, b, c) of the centres `x`.
+fn barycentric(
+    p: Vector2<f64>,
+    x: &[Vector2<f64>],
+    [a, b, c]: [usize; 3],
+) -> Result<[(usize, f64); 3], ModelError> {
+    let (e1, e2, d) = (x[b] - x[a], x[c] - x[a], p - x[a]);
+    let det = e1.perp(&e2);
+    if !(det.abs() > 0.0) {
+        return Err(ModelError::Geometry(format!(
+            "the rim triangle ({a}, {b}, {c}) is degenerate: no weights for its vertex"
+        )));
+    }
+    let (wb, wc) = (d.perp(&e2) / det, e1.perp(&d) / det);
+    Ok([(a, 1.0 - wb - wc), (b, wb), (c, wc)])
+}
+
+/// The triangle of each edge of the cell-centre mesh with one triangle only, by its
+/// sorted pair of nodes.
+fn boundary_triangles(triangles: &[[usize; 3]]) -> BTreeMap<(usize, usize), [usize; 3]> {
+    let mut count: BTreeMap<(usize, usize), (usize, [usize; 3])> = BTreeMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (i, j) = (t[k], t[(k + 1) % 3]);
+            let e = count.entry((i.min(j), i.max(j))).or_insert((0, *t));
+            e.0 += 1;
+        }
+    }
+    count
+        .into_iter()
+        .filter(|(_, (n, _))| *n == 1)
+        .map(|(e, (_, t))| (e, t))
+        .collect()
+}
+
+impl Tissue {
+    /// The weights over three cell centres of every vertex of the outer loop at the current
+    /// positions: a primary in the triangle of its own boundary edge, a secondary in the
+    /// nearer (by barycentre) of the two boundary triangles its cell's side runs between.
+    pub(crate) fn rim_weights_now(
+        &self,
+    ) -> Result<BTreeMap<BoundaryId, [(usize, f64); 3]>, ModelError> {
+        let outer: &Loop = self
+            .loops
+            .iter()
+            .find(|l| l.kind == LoopKind::Outer)
+            .ok_or_else(|| ModelError::Geometry("the far field needs an outer boundary".into()))?;
+        let x = &self.built.x;
+        let on_edge = boundary_triangles(self.mesh.triangles());
+        let n = outer.len();
+        let edge_triangle = |k: usize| -> Result<[usize; 3], ModelError> {
+            let (a, b) = (outer.nodes[k], outer.nodes[(k + 1) % n]);
+            on_edge.get(&(a.min(b), a.max(b))).copied().ok_or_else(|| {
+                ModelError::Geometry(format!("no triangle on the outer edge ({a}, {b})"))
+            })
+        };
+        let position = |id: &BoundaryId| x[self.built.node_of[id]];
+        let mut weights = BTreeMap::new();
+        for k in 0..n {
+            let here = edge_triangle(k)?;
+            weights.insert(
+                outer.primaries[k],
+                barycentric(position(&outer.primaries[k]), x, here)?,
+            );
+            let before = edge_triangle((k + n - 1) % n)?;
+            let centroid = |t: [usize; 3]| (x[t[0]] + x[t[1]] + x[t[2]]) / 3.0;
+            for id in &outer.arcs[k] {
+                let p = position(id);
+                let nearer = if (centroid(before) - p).norm() < (centroid(here) - p).norm() {
+                    before
+                } else {
+                    here
+                };
+                weights.insert(*id, barycentric(p, x, nearer)?);
+            }
+        }
+        Ok(weights)
+    }
+}
