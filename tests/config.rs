@@ -2,9 +2,9 @@
 //! key overrides and sweeps.
 
 use epimech::config::{
-    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, FarFieldLoad, FarFieldRim, MaterialConfig,
-    OuterBoundary, OutputConfig, ProtocolConfig, SolverConfig, SweepSpec, TissueConfig,
-    TissueShape, WoundConfig,
+    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, FarFieldLoad, FarFieldRim,
+    MaterialConfig, OuterBoundary, OutputConfig, ProtocolConfig, SolverConfig, SweepSpec,
+    TissueConfig, TissueShape, WoundConfig,
 };
 use std::collections::BTreeSet;
 

@@ -64,7 +64,10 @@ fn residual_at_the_supports(rim: FarFieldRim) -> (f64, f64) {
     let n_rim = rim_nodes.len() + outer.polygon().len();
     let b = &t.built;
     let before = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
-    let reaction = rim_nodes.iter().map(|&n| before[n].norm()).fold(0.0, f64::max);
+    let reaction = rim_nodes
+        .iter()
+        .map(|&n| before[n].norm())
+        .fold(0.0, f64::max);
     t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
     let b = &t.built;
     let followers = t.rim_weights.len();
@@ -86,9 +89,7 @@ fn residual_at_the_supports(rim: FarFieldRim) -> (f64, f64) {
         .flat_map(|s| s.nodes().to_vec())
         .map(|n| after[n].norm())
         .fold(0.0, f64::max);
-    println!(
-        "{rim:?}: clamp reaction up to {reaction:.3e}; residual at the supports {worst:.3e}"
-    );
+    println!("{rim:?}: clamp reaction up to {reaction:.3e}; residual at the supports {worst:.3e}");
     (reaction, worst)
 }
 

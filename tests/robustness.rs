@@ -226,7 +226,8 @@ fn a_wound_that_outgrows_the_patch_ends_at_the_rim() {
     );
     assert!(s.completed && !s.closed, "{}", s.stop_reason);
     assert!(
-        s.stop_reason.starts_with("open: the wound reached the patch's rim"),
+        s.stop_reason
+            .starts_with("open: the wound reached the patch's rim"),
         "{}",
         s.stop_reason
     );
@@ -243,5 +244,9 @@ fn a_wound_that_outgrows_the_patch_ends_at_the_rim() {
     c.protocol.t_end = 600.0;
     let (s, _) = simulate(&c);
     println!("rectangle: {}", s.stop_reason);
-    assert!(s.stop_reason.starts_with("reached t_end"), "{}", s.stop_reason);
+    assert!(
+        s.stop_reason.starts_with("reached t_end"),
+        "{}",
+        s.stop_reason
+    );
 }

@@ -271,12 +271,15 @@ impl Built {
             .iter()
             .map(|tr| tr.iter().map(|&i| (i, 1.0 / 3.0)).collect())
             .collect();
-        rows.extend(boundary_ids.iter().enumerate().map(|(k, id)| {
-            match t.rim_weights.get(id) {
-                Some(w) => w.to_vec(),
-                None => vec![(nc + k, 1.0)],
-            }
-        }));
+        rows.extend(
+            boundary_ids
+                .iter()
+                .enumerate()
+                .map(|(k, id)| match t.rim_weights.get(id) {
+                    Some(w) => w.to_vec(),
+                    None => vec![(nc + k, 1.0)],
+                }),
+        );
         let interpolation = Interpolation::new(n_nodes, &rows)?;
         let tri_key: Vec<VertexKey> = tris.iter().map(|&tr| VertexKey::Tri(sorted3(tr))).collect();
         let point_of = |id: &BoundaryId| boundary_point(t, &node_of, tris.len(), id);
@@ -535,7 +538,11 @@ fn dof_map(
             fixed[2 * b + usize::from(d.x.abs() >= d.y.abs())] = true;
         }
         (OuterBoundary::FarField, false) => {
-            for id in l.polygon().iter().filter(|id| t.rim_weights.contains_key(id)) {
+            for id in l
+                .polygon()
+                .iter()
+                .filter(|id| t.rim_weights.contains_key(id))
+            {
                 fixed[2 * node_of[id]] = true;
                 fixed[2 * node_of[id] + 1] = true;
             }

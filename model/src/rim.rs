@@ -24,7 +24,7 @@ fn barycentric(
 ) -> Result<[(usize, f64); 3], ModelError> {
     let (e1, e2, d) = (x[b] - x[a], x[c] - x[a], p - x[a]);
     let det = e1.perp(&e2);
-    if !(det.abs() > 0.0) {
+    if det == 0.0 || !det.is_finite() {
         return Err(ModelError::Geometry(format!(
             "the rim triangle ({a}, {b}, {c}) is degenerate: no weights for its vertex"
         )));

@@ -291,9 +291,11 @@ impl Tissue {
         };
         let (wound, outer) = (on(LoopKind::Wound), on(LoopKind::Outer));
         !wound.is_empty()
-            && self.mesh.triangles().iter().any(|t| {
-                t.iter().any(|n| wound.contains(n)) && t.iter().any(|n| outer.contains(n))
-            })
+            && self
+                .mesh
+                .triangles()
+                .iter()
+                .any(|t| t.iter().any(|n| wound.contains(n)) && t.iter().any(|n| outer.contains(n)))
     }
 
     /// (elastic W_E = W_D + W_V, area W_A) at the committed state.
