@@ -121,6 +121,28 @@ fn a_disordered_tissue_preconditions_to_a_steady_state_and_closes() {
     assert!(rows.iter().all(|r| r.wound_area_rel.is_finite()));
 }
 
+/// Issue 19 item 2: a tissue with no lattice order at all, the Poisson-disc centres the
+/// stress matrix uses (examples/data/tissues/poisson_disc_r10.csv, 372 cells), from its
+/// Delaunay triangulation: it preconditions to a steady state and the closing set closes.
+#[test]
+fn a_poisson_disc_tissue_preconditions_and_closes() {
+    let mut c = fig6_efgh(config(7));
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/data/tissues/poisson_disc_r10.csv"
+    );
+    c.tissue.centres_file = Some(file.to_owned());
+    c.protocol.closure_dt = 20.0;
+    let (s, _) = simulate(&c);
+    println!(
+        "Poisson disc, {} cells: preconditioned in {} s (steady: {}); {} at {:?} s",
+        s.cells, s.precondition_time_s, s.precondition_converged, s.stop_reason, s.closure_time_s
+    );
+    assert!(s.cells > 300, "{}", s.cells);
+    assert!(s.precondition_converged);
+    assert!(s.closed, "{}", s.stop_reason);
+}
+
 #[test]
 fn a_free_disc_reaches_ablation_and_closes() {
     let mut c = config(7);
