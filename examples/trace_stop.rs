@@ -111,6 +111,57 @@ fn analyse(t: &Tissue, dt: f64, u: &[f64]) -> Result<(), String> {
     Ok(())
 }
 
+/// For an equilibrium refused because a cell-centre triangle turned inside out: the
+/// triangle's corners before and at the converged iterate `u`, and the boundary loops
+/// (wound, outer edge) each corner is on.
+fn inverted_detail(t: &Tissue, u: &[f64]) {
+    let mut after = t.built.x.clone();
+    t.built.assembler.dofs().scatter(u, &mut after);
+    let mut moved = t.clone();
+    moved.built.x = after.clone();
+    let Some(k) = moved.inverted_triangle() else {
+        return;
+    };
+    let tri = t.mesh.triangles()[k];
+    let area = |x: &[epimech::elements::Vector2<f64>]| {
+        0.5 * (x[tri[1]] - x[tri[0]]).perp(&(x[tri[2]] - x[tri[0]]))
+    };
+    println!(
+        "triangle {tri:?}: signed area {:.3e} before, {:.3e} at the converged iterate",
+        area(&t.built.x),
+        area(&after)
+    );
+    for &n in &tri {
+        let on: Vec<String> = t
+            .loops
+            .iter()
+            .filter_map(|l| {
+                let k = l.nodes.iter().position(|&m| m == n)?;
+                Some(format!("{:?} loop (position {k} of {})", l.kind, l.len()))
+            })
+            .collect();
+        let (p, q) = (t.built.x[n], after[n]);
+        println!(
+            "    centre {n}: ({:.4}, {:.4}) → ({:.4}, {:.4}); {}",
+            p.x,
+            p.y,
+            q.x,
+            q.y,
+            if on.is_empty() {
+                "interior".to_owned()
+            } else {
+                on.join(", ")
+            }
+        );
+        for (li, l) in t.loops.iter().enumerate() {
+            if let Some(k) = l.nodes.iter().position(|&m| m == n) {
+                let ratio = t.side_ratio(li, k);
+                println!("      l/P of Eq (3) on its {:?} loop: {ratio:.4}", l.kind);
+            }
+        }
+    }
+}
+
 /// The step from the tissue's state, cut as the protocol cuts it; prints every failing solve
 /// and analyses the deepest. Returns whether the step went through.
 fn replay(
@@ -133,6 +184,7 @@ fn replay(
             }
             Err(reason) => {
                 println!("dt = {dt}: converged but refused: {reason}");
+                inverted_detail(t, &u);
                 Ok(false)
             }
         },
