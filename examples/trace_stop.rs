@@ -165,7 +165,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let Some((time, tissue)) = last.state else {
         return Err("the run recorded no step".into());
     };
-    let mut p = Protocol::new(c.clone(), tissue);
+    let mut p = Protocol::new(protocol::setup(&c), tissue);
     let dt = c.protocol.closure_dt.min(c.protocol.t_end - time);
     let contractility = p.purse_contractility(time + dt);
     p.tissue.set_purse_contractility(contractility);

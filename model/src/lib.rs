@@ -15,6 +15,7 @@ use epimech_core::{assembly, dofs, linsolve, newton, nodal, problem, stepping};
 pub use epimech_core::{elements, materials};
 
 pub mod mesh;
+pub mod protocol;
 pub mod snapshot;
 
 mod boundary;

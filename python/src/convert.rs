@@ -171,9 +171,9 @@ pub fn data_err(e: DataError) -> PyErr {
 
 /// Errors of a run: what the configuration could not build is a `ValueError`, an output
 /// that could not be written an `OSError`, a model that stopped a `SimulationError`.
-pub fn run_err(e: RunError) -> PyErr {
+pub fn run_err(e: impl Into<RunError>) -> PyErr {
     use epimech::model::ModelError;
-    match e {
+    match e.into() {
         RunError::Config(c) => config_err(c),
         RunError::Mesh(m) => PyValueError::new_err(format!("tissue: {m}")),
         RunError::Model(m @ ModelError::Wound { .. }) => PyValueError::new_err(m.to_string()),
@@ -190,7 +190,7 @@ pub fn run_err(e: RunError) -> PyErr {
         }),
         RunError::Model(m) => SimulationError::new_err(m.to_string()),
         RunError::Observer(o) => PyOSError::new_err(o),
-        e @ RunError::NonFinite { .. } => SimulationError::new_err(e.to_string()),
+        RunError::NonFinite(e) => SimulationError::new_err(e.to_string()),
     }
 }
 

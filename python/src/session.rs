@@ -3,8 +3,8 @@
 //! It offers the protocol's pieces (preconditioning, ablation, steps, remodelling, the
 //! purse string) one at a time, so that a notebook can change a parameter between steps
 //! or drive its own protocol. They are the pieces of the CLI's run: the session holds an
-//! `epimech::protocol::Protocol`, whose `precondition`, `ablate`, `elastic_response` and
-//! `scheduled_step` (`Session.advance`) `protocol::run` drives too; the tests
+//! `epimech_model::protocol::Protocol`, whose `precondition`, `ablate`, `elastic_response` and
+//! `scheduled_step` (`Session.advance`) `Protocol::run` drives too; the tests
 //! `stepping_session_reproduces_the_protocol` and `advancing_session_is_the_run` check it.
 
 use crate::convert::{config_from, rows_f64, run_err, serde_to_py};
@@ -46,7 +46,9 @@ fn finite_nonneg(name: &str, v: f64) -> PyResult<()> {
 
 #[pyclass(module = "epimech._epimech")]
 pub struct Session {
-    /// The configuration, the tissue and the solver, as the CLI's run holds them.
+    /// The configuration the session was built from.
+    config: epimech::config::Config,
+    /// The protocol's parameters, the tissue and the solver, as the CLI's run holds them.
     protocol: Protocol,
     /// Time after ablation [s] (before ablation: since the end of preconditioning).
     time: f64,
@@ -137,7 +139,8 @@ impl Session {
         .map_err(run_err)?;
         let tissue_cells = tissue.built.n_cells;
         Ok(Session {
-            protocol: Protocol::new(config, tissue),
+            protocol: Protocol::new(protocol::setup(&config), tissue),
+            config,
             time: 0.0,
             a_ab: None,
             preconditioned: false,
@@ -201,7 +204,7 @@ impl Session {
         if self.a_ab.is_some() {
             return Err(PyRuntimeError::new_err("the tissue is already ablated"));
         }
-        let w = &self.protocol.config.wound;
+        let w = &self.protocol.setup.wound;
         let (cx, cy) = centre.unwrap_or((w.centre[0], w.centre[1]));
         let r = radius.unwrap_or(w.radius);
         if !(cx.is_finite() && cy.is_finite()) {
@@ -274,7 +277,7 @@ impl Session {
                 "advance(): call ablate() first (the schedule starts at the ablation)",
             ));
         }
-        let t_end = self.protocol.config.protocol.t_end;
+        let t_end = self.protocol.setup.schedule.t_end;
         if self.time >= t_end - 1e-9 {
             return Err(PyRuntimeError::new_err(format!(
                 "advance(): the schedule ends at protocol.t_end = {t_end:?} s (now t = {:?} s)",
@@ -516,7 +519,7 @@ impl Session {
     /// The configuration the session was built from, as a nested dict.
     fn config(&self, py: Python<'_>) -> PyResult<PyObject> {
         // The configuration as the session now runs it: ε_w is the tissue's.
-        let mut c = self.protocol.config.clone();
+        let mut c = self.config.clone();
         c.purse_string.eps_w = self.tissue().params.purse_string.eps_w;
         serde_to_py(py, &c)
     }

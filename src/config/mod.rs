@@ -119,25 +119,8 @@ impl Default for TissueConfig {
 /// Constitutive parameters, paper Table 1: the model's own type (one source for both).
 pub type MaterialConfig = crate::model::MaterialParams;
 
-/// The ablated region: every cell whose centre lies inside the circle is removed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WoundConfig {
-    /// Centre of the circle [length].
-    #[serde(deserialize_with = "exactly_two")]
-    pub centre: [f64; 2],
-    /// Radius of the circle [length]; 1.5 takes the centre cell and its first ring.
-    pub radius: f64,
-}
-
-impl Default for WoundConfig {
-    fn default() -> Self {
-        Self {
-            centre: [0.0, 0.0],
-            radius: 1.5,
-        }
-    }
-}
+/// The ablated region (a circle): the model's own type.
+pub type WoundConfig = crate::model::protocol::WoundParams;
 
 /// Condition on the outer edge of the tissue: the model's own type (docs/MODEL.md §2b).
 pub use crate::model::{FarFieldLoad, OuterBoundary};
@@ -149,105 +132,12 @@ pub struct BoundaryConfig {
     pub far_field_load: FarFieldLoad,
 }
 
-/// Time stepping of the wound protocol: preconditioning, ablation, recoil, closure.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ProtocolConfig {
-    /// Step of the pre-ablation relaxation [s].
-    pub precondition_dt: f64,
-    /// Longest pre-ablation relaxation [s].
-    pub precondition_max: f64,
-    /// Preconditioning ends when every bar strain is within this fraction of its
-    /// contractility [-].
-    pub precondition_strain_tol: f64,
-    /// Recoil phase after ablation; the purse string acts from its end, t_c [s].
-    pub recoil_duration: f64,
-    /// Step during recoil [s].
-    pub recoil_dt: f64,
-    /// Step during closure [s].
-    pub closure_dt: f64,
-    /// Simulated time after ablation [s].
-    pub t_end: f64,
-    /// Closed when A < closure_fraction · A(t_ab) [-].
-    pub closure_fraction: f64,
-    /// Halvings of Δt allowed for one failed step before the run stops.
-    pub max_dt_cuts: usize,
-    /// Equal parts in which the ablated cells' forces are released for the instantaneous
-    /// response (1 = at once, in one Δt = 0 solve).
-    pub ablation_steps: usize,
-    /// Rounds of topology changes within a closure step, each followed by the tissue's
-    /// instantaneous (Δt = 0) response; 0: one round, equilibrated by the next step
-    /// (docs/MODEL.md §9).
-    pub topology_rounds: usize,
-    /// The run ends "stalled open" when A/A(t_ab) has moved by less than
-    /// `stall_tolerance` over the last `stall_window` seconds of closure with no topology
-    /// change (0 = run to t_end) [s].
-    pub stall_window: f64,
-    /// See `stall_window` [-].
-    pub stall_tolerance: f64,
-}
+/// Time stepping of the wound protocol (preconditioning, ablation, recoil, closure):
+/// the model's own type.
+pub type ProtocolConfig = crate::model::protocol::ProtocolParams;
 
-impl Default for ProtocolConfig {
-    fn default() -> Self {
-        Self {
-            precondition_dt: 100.0,
-            precondition_max: 20000.0,
-            precondition_strain_tol: 0.01,
-            recoil_duration: 240.0,
-            recoil_dt: 5.0,
-            closure_dt: 10.0,
-            t_end: 7200.0,
-            closure_fraction: 0.05,
-            max_dt_cuts: 5,
-            ablation_steps: 1,
-            topology_rounds: 8,
-            stall_window: 1800.0,
-            stall_tolerance: 1e-3,
-        }
-    }
-}
-
-/// Newton–Raphson controls. The residual criterion is relative because the absolute
-/// floor is about 1e-9 at λ_A ~ 10² (MODEL-NOTES).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SolverConfig {
-    /// Residual tolerance relative to the first residual of the step [-].
-    pub rel_tol: f64,
-    /// Absolute residual tolerance [force].
-    pub abs_tol: f64,
-    /// Increment tolerance relative to `tissue.cell_size` [-].
-    pub increment_tol: f64,
-    pub max_iterations: usize,
-    /// Backtracking steps of the line search (0 = full Newton steps).
-    pub line_search_steps: usize,
-    /// What a Newton step must decrease: "energy" or "residual".
-    pub globalisation: crate::newton::Globalisation,
-    /// Element-wise step bound of the energy globalisation (docs/MODEL.md §10).
-    pub element_bound: bool,
-    /// Start the shift scan near the last iteration's shift (docs/MODEL.md §10).
-    pub shift_warm_start: bool,
-    /// Factor between successive shifts of the scan, > 1.
-    pub shift_growth: f64,
-}
-
-impl Default for SolverConfig {
-    /// The Newton driver's own defaults, so that the two never drift apart.
-    fn default() -> Self {
-        let n = crate::newton::NewtonOptions::default();
-        Self {
-            rel_tol: n.rel_tol,
-            abs_tol: n.abs_tol,
-            increment_tol: n.increment_tol,
-            max_iterations: n.max_iterations,
-            line_search_steps: n.line_search_steps,
-            globalisation: n.globalisation,
-            element_bound: n.element_bound,
-            shift_warm_start: n.shift_warm_start,
-            shift_growth: n.shift_growth,
-        }
-    }
-}
+/// Newton–Raphson controls: the model's own type (its defaults are the Newton driver's).
+pub type SolverConfig = crate::model::protocol::SolverParams;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -290,30 +180,9 @@ pub type RemodelConfig = crate::model::RemodelParams;
 /// The purse string (ε_w, its ramp and its relaxation): the model's own type.
 pub type PurseStringConfig = crate::model::PurseStringParams;
 
-/// Candidate extensions beyond the paper's model; the defaults switch every one off.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EffectsConfig {
-    /// Viscous friction coefficient η of every cell centre with the surroundings.
-    pub drag: f64,
-    /// Factor on γ near the wound (1 = off) [-].
-    pub fluidisation: f64,
-    /// Decay length of the fluidisation [cell sizes].
-    pub fluidisation_length: f64,
-    /// A0(t) = A0 · exp(area_rate · (t − t_ab)) [1/s].
-    pub area_rate: f64,
-}
-
-impl Default for EffectsConfig {
-    fn default() -> Self {
-        Self {
-            drag: 0.0,
-            fluidisation: 1.0,
-            fluidisation_length: 2.0,
-            area_rate: 0.0,
-        }
-    }
-}
+/// Candidate extensions beyond the paper's model (all off by default): the model's own
+/// type.
+pub type EffectsConfig = crate::model::protocol::EffectsParams;
 
 impl Config {
     /// Parses a (possibly partial) configuration and validates it; old spellings of
@@ -522,18 +391,6 @@ fn leaf_keys(root: &toml::Value) -> Vec<String> {
     // toml's map order depends on its `preserve_order` feature; sort for determinism.
     keys.sort();
     keys
-}
-
-/// `[x, y]`, refusing any other number of values: serde's fixed-size arrays ignore
-/// trailing elements, which would drop a third coordinate without a word.
-fn exactly_two<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
-    let v = Vec::<f64>::deserialize(d)?;
-    <[f64; 2]>::try_from(v.as_slice()).map_err(|_| {
-        serde::de::Error::custom(format!(
-            "expected 2 values [x, y], found {}: {v:?}",
-            v.len()
-        ))
-    })
 }
 
 /// `Option<String>` as a TOML string where `""` is `None`, so that `None` survives a

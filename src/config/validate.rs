@@ -364,149 +364,143 @@ fn validate_purse_string(p: &PurseStringConfig) -> Check {
 /// The largest magnitude of a material value (see `validate_material`).
 const MAX_MATERIAL_MAGNITUDE: f64 = 1e50;
 
-impl WoundConfig {
-    fn validate(&self) -> Check {
-        finite("wound.centre", self.centre[0])
-            .and(finite("wound.centre", self.centre[1]))
-            .map_err(|_| {
-                ConfigError::invalid(
-                    "wound.centre",
-                    format!(
-                        "[{}, {}]",
-                        render_float(self.centre[0]),
-                        render_float(self.centre[1])
-                    ),
-                    "must be finite",
-                )
-            })?;
-        above("wound.radius", self.radius, 0.0)
-    }
-}
-
-impl ProtocolConfig {
-    fn validate(&self) -> Check {
-        above("protocol.precondition_dt", self.precondition_dt, 0.0)?;
-        at_least("protocol.precondition_max", self.precondition_max, 0.0)?;
-        between(
-            "protocol.precondition_strain_tol",
-            self.precondition_strain_tol,
-            0.0,
-            1.0,
-            false,
-        )?;
-        at_least("protocol.recoil_duration", self.recoil_duration, 0.0)?;
-        above("protocol.recoil_dt", self.recoil_dt, 0.0)?;
-        above("protocol.closure_dt", self.closure_dt, 0.0)?;
-        at_least("protocol.t_end", self.t_end, 0.0)?;
-        // Otherwise the run would end before the purse string is switched on at t_c.
-        if self.t_end < self.recoil_duration {
-            return Err(ConfigError::invalid(
-                "protocol.t_end",
-                render_float(self.t_end),
+fn validate_wound(w: &WoundConfig) -> Check {
+    finite("wound.centre", w.centre[0])
+        .and(finite("wound.centre", w.centre[1]))
+        .map_err(|_| {
+            ConfigError::invalid(
+                "wound.centre",
                 format!(
-                    "is shorter than protocol.recoil_duration = {}",
-                    render_float(self.recoil_duration)
+                    "[{}, {}]",
+                    render_float(w.centre[0]),
+                    render_float(w.centre[1])
                 ),
-            ));
-        }
-        step_fits(
-            "protocol.precondition_dt",
-            self.precondition_dt,
-            "protocol.precondition_max",
-            self.precondition_max,
-        )?;
-        step_fits(
-            "protocol.recoil_dt",
-            self.recoil_dt,
-            "protocol.recoil_duration",
-            self.recoil_duration,
-        )?;
-        step_fits(
-            "protocol.closure_dt",
-            self.closure_dt,
-            "protocol.t_end − protocol.recoil_duration",
-            self.t_end - self.recoil_duration,
-        )?;
-        count_at_most("protocol.max_dt_cuts", self.max_dt_cuts, MAX_DT_CUTS)?;
-        count_at_most(
-            "protocol.ablation_steps",
-            self.ablation_steps,
-            MAX_ABLATION_STEPS,
-        )?;
-        count_at_most(
-            "protocol.topology_rounds",
-            self.topology_rounds,
-            MAX_TOPOLOGY_ROUNDS,
-        )?;
-        if self.ablation_steps == 0 {
-            return Err(ConfigError::invalid(
-                "protocol.ablation_steps",
-                "0",
-                "must be ≥ 1 (1 releases the cut at once)",
-            ));
-        }
-        steps_bounded(
-            "protocol.precondition_dt",
-            self.precondition_dt,
-            "protocol.precondition_max",
-            self.precondition_max,
-        )?;
-        steps_bounded(
-            "protocol.recoil_dt",
-            self.recoil_dt,
-            "protocol.recoil_duration",
-            self.recoil_duration,
-        )?;
-        steps_bounded(
-            "protocol.closure_dt",
-            self.closure_dt,
-            "protocol.t_end − protocol.recoil_duration",
-            self.t_end - self.recoil_duration,
-        )?;
-        between(
-            "protocol.closure_fraction",
-            self.closure_fraction,
-            0.0,
-            1.0,
-            false,
-        )?;
-        at_least("protocol.stall_window", self.stall_window, 0.0)?;
-        between(
-            "protocol.stall_tolerance",
-            self.stall_tolerance,
-            0.0,
-            1.0,
-            false,
-        )
-    }
+                "must be finite",
+            )
+        })?;
+    above("wound.radius", w.radius, 0.0)
 }
 
-impl SolverConfig {
-    fn validate(&self) -> Check {
-        at_most("solver.rel_tol", self.rel_tol, 0.0, MAX_REL_TOL)?;
-        at_most("solver.abs_tol", self.abs_tol, 0.0, MAX_ABS_TOL)?;
-        if self.rel_tol == 0.0 && self.abs_tol == 0.0 {
-            return Err(ConfigError::invalid(
-                "solver.abs_tol",
-                "0.0",
-                "and solver.rel_tol = 0.0 leave Newton no way to converge",
-            ));
-        }
-        at_most(
-            "solver.increment_tol",
-            self.increment_tol,
-            0.0,
-            MAX_INCREMENT_TOL,
-        )?;
-        count_at_least("solver.max_iterations", self.max_iterations, 1)?;
-        count_at_most("solver.max_iterations", self.max_iterations, MAX_ITERATIONS)?;
-        count_at_most(
-            "solver.line_search_steps",
-            self.line_search_steps,
-            MAX_LINE_SEARCH_STEPS,
-        )?;
-        above("solver.shift_growth", self.shift_growth, 1.0)
+fn validate_protocol(p: &ProtocolConfig) -> Check {
+    above("protocol.precondition_dt", p.precondition_dt, 0.0)?;
+    at_least("protocol.precondition_max", p.precondition_max, 0.0)?;
+    between(
+        "protocol.precondition_strain_tol",
+        p.precondition_strain_tol,
+        0.0,
+        1.0,
+        false,
+    )?;
+    at_least("protocol.recoil_duration", p.recoil_duration, 0.0)?;
+    above("protocol.recoil_dt", p.recoil_dt, 0.0)?;
+    above("protocol.closure_dt", p.closure_dt, 0.0)?;
+    at_least("protocol.t_end", p.t_end, 0.0)?;
+    // Otherwise the run would end before the purse string is switched on at t_c.
+    if p.t_end < p.recoil_duration {
+        return Err(ConfigError::invalid(
+            "protocol.t_end",
+            render_float(p.t_end),
+            format!(
+                "is shorter than protocol.recoil_duration = {}",
+                render_float(p.recoil_duration)
+            ),
+        ));
     }
+    step_fits(
+        "protocol.precondition_dt",
+        p.precondition_dt,
+        "protocol.precondition_max",
+        p.precondition_max,
+    )?;
+    step_fits(
+        "protocol.recoil_dt",
+        p.recoil_dt,
+        "protocol.recoil_duration",
+        p.recoil_duration,
+    )?;
+    step_fits(
+        "protocol.closure_dt",
+        p.closure_dt,
+        "protocol.t_end − protocol.recoil_duration",
+        p.t_end - p.recoil_duration,
+    )?;
+    count_at_most("protocol.max_dt_cuts", p.max_dt_cuts, MAX_DT_CUTS)?;
+    count_at_most(
+        "protocol.ablation_steps",
+        p.ablation_steps,
+        MAX_ABLATION_STEPS,
+    )?;
+    count_at_most(
+        "protocol.topology_rounds",
+        p.topology_rounds,
+        MAX_TOPOLOGY_ROUNDS,
+    )?;
+    if p.ablation_steps == 0 {
+        return Err(ConfigError::invalid(
+            "protocol.ablation_steps",
+            "0",
+            "must be ≥ 1 (1 releases the cut at once)",
+        ));
+    }
+    steps_bounded(
+        "protocol.precondition_dt",
+        p.precondition_dt,
+        "protocol.precondition_max",
+        p.precondition_max,
+    )?;
+    steps_bounded(
+        "protocol.recoil_dt",
+        p.recoil_dt,
+        "protocol.recoil_duration",
+        p.recoil_duration,
+    )?;
+    steps_bounded(
+        "protocol.closure_dt",
+        p.closure_dt,
+        "protocol.t_end − protocol.recoil_duration",
+        p.t_end - p.recoil_duration,
+    )?;
+    between(
+        "protocol.closure_fraction",
+        p.closure_fraction,
+        0.0,
+        1.0,
+        false,
+    )?;
+    at_least("protocol.stall_window", p.stall_window, 0.0)?;
+    between(
+        "protocol.stall_tolerance",
+        p.stall_tolerance,
+        0.0,
+        1.0,
+        false,
+    )
+}
+
+fn validate_solver(s: &SolverConfig) -> Check {
+    at_most("solver.rel_tol", s.rel_tol, 0.0, MAX_REL_TOL)?;
+    at_most("solver.abs_tol", s.abs_tol, 0.0, MAX_ABS_TOL)?;
+    if s.rel_tol == 0.0 && s.abs_tol == 0.0 {
+        return Err(ConfigError::invalid(
+            "solver.abs_tol",
+            "0.0",
+            "and solver.rel_tol = 0.0 leave Newton no way to converge",
+        ));
+    }
+    at_most(
+        "solver.increment_tol",
+        s.increment_tol,
+        0.0,
+        MAX_INCREMENT_TOL,
+    )?;
+    count_at_least("solver.max_iterations", s.max_iterations, 1)?;
+    count_at_most("solver.max_iterations", s.max_iterations, MAX_ITERATIONS)?;
+    count_at_most(
+        "solver.line_search_steps",
+        s.line_search_steps,
+        MAX_LINE_SEARCH_STEPS,
+    )?;
+    above("solver.shift_growth", s.shift_growth, 1.0)
 }
 
 impl OutputConfig {
@@ -530,14 +524,12 @@ impl OutputConfig {
     }
 }
 
-impl EffectsConfig {
-    fn validate(&self) -> Check {
-        at_least("effects.drag", self.drag, 0.0)?;
-        above("effects.fluidisation", self.fluidisation, 0.0)?;
-        above("effects.fluidisation_length", self.fluidisation_length, 0.0)?;
-        // Either sign is meaningful: cells may shrink or grow their target area.
-        finite("effects.area_rate", self.area_rate)
-    }
+fn validate_effects(e: &EffectsConfig) -> Check {
+    at_least("effects.drag", e.drag, 0.0)?;
+    above("effects.fluidisation", e.fluidisation, 0.0)?;
+    above("effects.fluidisation_length", e.fluidisation_length, 0.0)?;
+    // Either sign is meaningful: cells may shrink or grow their target area.
+    finite("effects.area_rate", e.area_rate)
 }
 
 impl Config {
@@ -553,14 +545,14 @@ impl Config {
         validate_material(&self.material)?;
         validate_remodel(&self.remodel)?;
         validate_purse_string(&self.purse_string)?;
-        self.wound.validate()?;
+        validate_wound(&self.wound)?;
         if let Some(extent) = self.tissue.extent() {
             extent.check_wound(&self.wound)?;
         }
-        self.protocol.validate()?;
-        self.solver.validate()?;
+        validate_protocol(&self.protocol)?;
+        validate_solver(&self.solver)?;
         self.output.validate()?;
-        self.effects.validate()?;
+        validate_effects(&self.effects)?;
         self.validate_representable()
     }
 

@@ -8,8 +8,6 @@
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
-
 use super::{ensure_parent, OutputError};
 
 /// The header line of `timeseries.csv`, in column order.
@@ -28,25 +26,7 @@ pub const TIMESERIES_HEADER: [&str; 12] = [
     "max_area_change",
 ];
 
-/// One accepted time step.
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-pub struct StepRecord {
-    pub time_s: f64,
-    pub phase: String,
-    pub wound_area: f64,
-    /// Wound area over the area just after ablation.
-    pub wound_area_rel: f64,
-    pub energy_total: f64,
-    pub energy_elastic: f64,
-    pub energy_area: f64,
-    /// Number of remodelling events (edge flips) in this step.
-    pub n_remodel: usize,
-    pub newton_iterations: usize,
-    pub residual_norm: f64,
-    pub dt_s: f64,
-    /// Largest relative change of a cell area in this step.
-    pub max_area_change: f64,
-}
+pub use crate::model::protocol::StepRecord;
 
 /// Writes [`StepRecord`]s to a CSV file, one flushed row per call.
 pub struct TimeSeriesWriter {

@@ -1,23 +1,22 @@
-//! The wound protocol in time (Fig 4): precondition, ablate, recoil, purse string, closure.
+//! The wound protocol of a configuration: the model's [`Protocol`] over the tissue the
+//! configuration describes.
 //!
-//! Time is measured from ablation, except during preconditioning, whose rows carry the
-//! time since preconditioning began: its length is known only once it ends, and the rows
-//! are written as they are computed so that a stopped run keeps them. The purse string
-//! switches on at t_c = recoil duration, and the run ends at closure or at `t_end`.
+//! The protocol itself (its phases, its steps, its summary) is the model's
+//! (`epimech_model::protocol`); its parameter types are the configuration's `[protocol]`,
+//! `[wound]`, `[solver]` and `[effects]` sections. What is here reads a [`Config`]: the
+//! initial tissue (lattice or centres file, checked against the size limits), the trial
+//! of the wound on it, and the errors a configuration adds.
 
-mod run;
-mod stall;
-mod steps;
-
-pub use run::run;
-pub use steps::{Protocol, ProtocolStep};
+pub use crate::model::protocol::{
+    Collect, NonFinite, Observer, Phase, Protocol, ProtocolError, ProtocolSetup, ProtocolStep,
+    Summary, WOUND_REGION_RINGS,
+};
 
 use crate::config::{Config, TissueShape};
 use crate::elements::Vector2;
 use crate::mesh::{self, Triangulation};
 use crate::model::{ModelError, OuterBoundary, Params, Tissue};
 use crate::newton::NewtonOptions;
-use crate::output::StepRecord;
 use std::sync::atomic::{AtomicBool, Ordering};
 use thiserror::Error;
 
@@ -31,82 +30,93 @@ pub enum RunError {
     Model(#[from] ModelError),
     #[error("output: {0}")]
     Observer(String),
-    /// An energy, residual or area that is not a number: the configuration has no finite
-    /// equilibrium, and every later row would be meaningless.
-    #[error("{quantity} = {value} at t = {time_s} s ({phase}): not finite")]
-    NonFinite {
-        quantity: &'static str,
-        value: f64,
-        time_s: f64,
-        phase: &'static str,
-    },
+    /// The configuration has no finite equilibrium.
+    #[error(transparent)]
+    NonFinite(#[from] NonFinite),
 }
 
-/// The phases of Fig 4.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Phase {
-    Precondition,
-    Recoil,
-    Closure,
-}
-
-impl Phase {
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::Precondition => "precondition",
-            Phase::Recoil => "recoil",
-            Phase::Closure => "closure",
+impl RunError {
+    /// The protocol's error as a run of `config` reports it: a wound the preconditioned
+    /// tissue refuses is an error of the configuration's `[wound]`.
+    pub fn of_protocol(e: ProtocolError, config: &Config) -> Self {
+        match e {
+            ProtocolError::PreconditionedWound(e) => {
+                RunError::Config(crate::config::ConfigError::invalid_wound(
+                    &config.wound,
+                    "preconditioned",
+                    e.to_string(),
+                ))
+            }
+            e => e.into(),
         }
     }
 }
 
-/// Receives every step as it is computed, so that nothing is lost if the run stops.
-pub trait Observer {
-    fn record(&mut self, record: &StepRecord, tissue: &Tissue) -> Result<(), String>;
-}
-
-/// An observer that keeps the records in memory.
-#[derive(Default)]
-pub struct Collect(pub Vec<StepRecord>);
-
-impl Observer for Collect {
-    fn record(&mut self, r: &StepRecord, _: &Tissue) -> Result<(), String> {
-        self.0.push(r.clone());
-        Ok(())
+impl From<ProtocolError> for RunError {
+    /// Variant for variant; a wound refused after preconditioning, which only
+    /// [`RunError::of_protocol`] can name as a configuration error, as a model error.
+    fn from(e: ProtocolError) -> Self {
+        match e {
+            ProtocolError::Model(e) | ProtocolError::PreconditionedWound(e) => RunError::Model(e),
+            ProtocolError::Observer(o) => RunError::Observer(o),
+            ProtocolError::NonFinite(e) => RunError::NonFinite(e),
+        }
     }
 }
 
-/// How and why a run ended, with the figures a user asks for first.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
-pub struct Summary {
-    pub stop_reason: String,
-    pub completed: bool,
-    pub closed: bool,
-    pub closure_criterion: Option<String>,
-    pub closure_time_s: Option<f64>,
-    pub precondition_time_s: f64,
-    pub precondition_strain_deviation: f64,
-    pub precondition_converged: bool,
-    pub ablated_cells: usize,
-    pub cells: usize,
-    pub wound_area_at_ablation: f64,
-    pub peak_recoil: f64,
-    pub peak_recoil_time_s: f64,
-    pub energy_elastic_before_ablation: f64,
-    pub energy_elastic_at_peak_recoil: f64,
-    pub energy_elastic_final: f64,
-    pub peak_energy_elastic: f64,
-    /// The wound region: bars within `wound_region_radius` of the wound's centre (the
-    /// wound radius plus `output.energy_region_rings` cell sizes), before ablation, at
-    /// peak recoil and at the end (docs/REPRODUCTION.md, the Conclusions' energy claim).
-    pub wound_region_radius: f64,
-    pub energy_elastic_region_before_ablation: f64,
-    pub energy_elastic_region_at_peak_recoil: f64,
-    pub energy_elastic_region_final: f64,
-    pub n_remodel: usize,
-    pub steps: usize,
-    pub newton_iterations: usize,
-    pub max_area_change: f64,
+/// The sections of a configuration that the protocol reads.
+pub fn setup(c: &Config) -> ProtocolSetup {
+    ProtocolSetup {
+        schedule: c.protocol.clone(),
+        wound: c.wound.clone(),
+        solver: c.solver.clone(),
+        effects: c.effects.clone(),
+    }
+}
+
+/// Runs the protocol of `config`, passing every step to `observer`. Stops early (with
+/// `completed = false` and the reason) when `cancel` is set or a step cannot converge even
+/// after Δt cuts; everything computed until then has been passed on.
+pub fn run(
+    config: &Config,
+    observer: &mut dyn Observer,
+    cancel: &AtomicBool,
+) -> Result<Summary, RunError> {
+    let Some(tissue) = build_checked(config, cancel)? else {
+        return Ok(Summary {
+            stop_reason: "interrupted".into(),
+            ..Summary::default()
+        });
+    };
+    let mut p = Protocol::new(setup(config), tissue);
+    p.run(observer, cancel)
+        .map_err(|e| RunError::of_protocol(e, config))?;
+    Ok(p.summary)
+}
+
+/// The initial tissue with the wound tried on it, or `None` once `cancel` is set: building
+/// a large tissue takes long too, so Ctrl-C is polled between the stages and, within the
+/// trial ablation's tissue and the run's, once per cell.
+fn build_checked(config: &Config, cancel: &AtomicBool) -> Result<Option<Tissue>, RunError> {
+    let interrupted = || cancel.load(Ordering::Relaxed);
+    let stages = || {
+        let (centres, tri) = initial_mesh_interruptible(config, cancel)?;
+        check_wound_interruptible(config, &centres, &tri, cancel)?;
+        if interrupted() {
+            return Err(ModelError::Interrupted.into());
+        }
+        Ok(Tissue::new_interruptible(
+            params(config),
+            centres,
+            tri,
+            &interrupted,
+        )?)
+    };
+    match stages() {
+        Ok(t) => Ok(Some(t)),
+        Err(RunError::Model(ModelError::Interrupted)) => Ok(None),
+        Err(e) => Err(e),
+    }
 }
 
 /// Model parameters from a configuration.
@@ -125,22 +135,9 @@ pub fn params(c: &Config) -> Params {
     }
 }
 
-/// Newton options from a configuration; the absolute tolerance is scaled by the largest
-/// stiffness so that it means the same for any choice of units of force.
+/// Newton options from a configuration (those a [`Protocol`] of it uses).
 pub fn newton_options(c: &Config) -> NewtonOptions {
-    let s = &c.solver;
-    NewtonOptions {
-        rel_tol: s.rel_tol,
-        abs_tol: s.abs_tol * c.material.k_v.max(c.material.k_d),
-        increment_tol: s.increment_tol * c.tissue.cell_size,
-        max_iterations: s.max_iterations,
-        line_search_steps: s.line_search_steps,
-        globalisation: s.globalisation,
-        element_bound: s.element_bound,
-        shift_warm_start: s.shift_warm_start,
-        shift_growth: s.shift_growth,
-        ..NewtonOptions::default()
-    }
+    c.solver.newton_options(&c.material, c.tissue.cell_size)
 }
 
 /// The initial tissue of a configuration: cell centres, Delaunay triangulation with the

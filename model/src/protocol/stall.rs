@@ -1,6 +1,6 @@
 //! A wound that has stopped moving: the purse string in equilibrium with the tissue.
 
-use crate::output::StepRecord;
+use super::StepRecord;
 
 /// The closure rows since the last topology change, to tell a wound that has stopped
 /// moving (the purse string in equilibrium with the tissue) from one still closing.

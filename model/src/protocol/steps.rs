@@ -1,23 +1,22 @@
 //! The protocol's pieces over one tissue: preconditioning, ablation with its elastic
-//! response, and one step of the recoil–closure schedule. The CLI's [`super::run`] and
-//! the Python `Session` both drive a [`Protocol`], so that the two cannot drift apart.
+//! response, and one step of the recoil–closure schedule. [`Protocol::run`] and the
+//! Python `Session` both drive them, so that the two cannot drift apart.
 
-use super::{newton_options, Observer, Phase, RunError, Summary};
-use crate::config::Config;
+use super::{NonFinite, Observer, Phase, ProtocolError, ProtocolSetup, StepRecord, Summary};
 use crate::elements::Vector2;
 use crate::linsolve::LinearSolver;
-use crate::model::{ModelError, RemodelReport, StepReport, Tissue};
 use crate::newton::NewtonOptions;
-use crate::output::StepRecord;
+use crate::{ModelError, RemodelReport, StepReport, Tissue};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Cell sizes beyond the ablated circle that count as the wound region of the energy
 /// figures (the Conclusions compare the energy "of the tissue" at three instants).
 pub const WOUND_REGION_RINGS: f64 = 3.0;
 
-/// A tissue under the wound protocol of a configuration, with the run's counts.
+/// A tissue under the wound protocol, with the run's counts.
 pub struct Protocol {
-    pub config: Config,
+    /// The schedule, the wound, the Newton controls and the effects the protocol reads.
+    pub setup: ProtocolSetup,
     pub tissue: Tissue,
     linear: LinearSolver,
     options: NewtonOptions,
@@ -44,16 +43,17 @@ pub(super) fn cancelled(cancel: &AtomicBool, s: &mut Summary) -> bool {
 }
 
 impl Protocol {
-    /// The protocol of `config` over `tissue` (built from it, e.g. by
-    /// [`super::build_tissue`]), with the Newton options of the configuration.
-    pub fn new(config: Config, tissue: Tissue) -> Self {
+    /// The protocol of `setup` over `tissue`, with the Newton options of `setup.solver`
+    /// for the tissue's material and cell size.
+    pub fn new(setup: ProtocolSetup, tissue: Tissue) -> Self {
+        let p = &tissue.params;
         Self {
-            options: newton_options(&config),
+            options: setup.solver.newton_options(&p.material, p.cell_size),
             summary: Summary {
                 cells: tissue.centres.len(),
                 ..Summary::default()
             },
-            config,
+            setup,
             tissue,
             linear: LinearSolver::new(),
         }
@@ -61,13 +61,13 @@ impl Protocol {
 
     /// One step of `dt` from `time` (Δt cut up to `protocol.max_dt_cuts` times), counted
     /// in the summary.
-    pub fn step(&mut self, time: f64, dt: f64) -> Result<StepReport, RunError> {
+    pub fn step(&mut self, time: f64, dt: f64) -> Result<StepReport, ProtocolError> {
         let r = self.tissue.step(
             time,
             dt,
             &self.options,
             &mut self.linear,
-            self.config.protocol.max_dt_cuts,
+            self.setup.schedule.max_dt_cuts,
         )?;
         self.count(&r);
         Ok(r)
@@ -91,7 +91,7 @@ impl Protocol {
         iters: usize,
         res: f64,
         dt: f64,
-    ) -> Result<StepRecord, RunError> {
+    ) -> Result<StepRecord, ProtocolError> {
         let (we, wa) = self.tissue.energies()?;
         let a = self.tissue.wound_area();
         let max_area_change = self.tissue.max_area_change();
@@ -109,12 +109,12 @@ impl Protocol {
             checked.push(("wound_area_rel", rel));
         }
         if let Some(&(quantity, value)) = checked.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(RunError::NonFinite {
+            return Err(ProtocolError::NonFinite(NonFinite {
                 quantity,
                 value,
                 time_s: time,
                 phase: phase.name(),
-            });
+            }));
         }
         Ok(StepRecord {
             time_s: time,
@@ -141,9 +141,9 @@ impl Protocol {
         obs: &mut dyn Observer,
         cancel: &AtomicBool,
         t: &mut f64,
-    ) -> Result<(), RunError> {
-        let p = self.config.protocol.clone();
-        let settle = 1.0 / self.config.material.gamma_v.max(1e-12);
+    ) -> Result<(), ProtocolError> {
+        let p = self.setup.schedule.clone();
+        let settle = 1.0 / self.tissue.params.material.gamma_v.max(1e-12);
         let mut settled_from: Option<f64> = None;
         self.summary.precondition_converged = false;
         while *t < p.precondition_max {
@@ -160,7 +160,8 @@ impl Protocol {
             // The connectivity follows the GDT at every step (Fig 1), also before ablation.
             self.tissue.remodel()?;
             let rec = self.record(*t, Phase::Precondition, s.newton_iterations, s.residual, dt)?;
-            obs.record(&rec, &self.tissue).map_err(RunError::Observer)?;
+            obs.record(&rec, &self.tissue)
+                .map_err(ProtocolError::Observer)?;
             let dev = self.tissue.max_strain_deviation();
             self.summary.precondition_strain_deviation = dev;
             match settled_from {
@@ -187,8 +188,8 @@ impl Protocol {
 
     /// The instantaneous elastic response to the ablation (Δt = 0): its wound area is
     /// A(t_ab), to which A(t) is normalised.
-    pub fn elastic_response(&mut self) -> Result<StepReport, RunError> {
-        let steps = self.config.protocol.ablation_steps;
+    pub fn elastic_response(&mut self) -> Result<StepReport, ProtocolError> {
+        let steps = self.setup.schedule.ablation_steps;
         let s = self
             .tissue
             .open_wound(steps, &self.options, &mut self.linear)?;
@@ -202,7 +203,7 @@ impl Protocol {
     /// None up to and including t_c, so that the step ending at t_c is still pure recoil
     /// (Fig 4). ε_V and the purse string's parameters are the tissue's own.
     pub fn purse_contractility(&self, t: f64) -> Option<f64> {
-        let tc = self.config.protocol.recoil_duration;
+        let tc = self.setup.schedule.recoil_duration;
         if t <= tc + 1e-9 {
             return None;
         }
@@ -217,8 +218,8 @@ impl Protocol {
     /// One step of the schedule after ablation from time `t`: recoil steps up to t_c,
     /// then closure steps with the purse string and the topology changes, each landing on
     /// t_c and t_end.
-    pub fn scheduled_step(&mut self, t: f64) -> Result<ProtocolStep, RunError> {
-        let p = &self.config.protocol;
+    pub fn scheduled_step(&mut self, t: f64) -> Result<ProtocolStep, ProtocolError> {
+        let p = &self.setup.schedule;
         let tc = p.recoil_duration;
         let phase = if t + 1e-9 < tc {
             Phase::Recoil
@@ -232,7 +233,7 @@ impl Protocol {
         let tn = t + dt;
         self.tissue
             .set_purse_contractility(self.purse_contractility(tn));
-        let area_rate = self.config.effects.area_rate;
+        let area_rate = self.setup.effects.area_rate;
         if area_rate != 0.0 {
             self.tissue.set_area_scale((area_rate * tn).exp());
         }
@@ -256,8 +257,8 @@ impl Protocol {
         &mut self,
         tn: f64,
         s: &mut StepReport,
-    ) -> Result<RemodelReport, RunError> {
-        let rounds = self.config.protocol.topology_rounds;
+    ) -> Result<RemodelReport, ProtocolError> {
+        let rounds = self.setup.schedule.topology_rounds;
         let pending = |r: &RemodelReport| r.changes() > 0 && !r.closed;
         let mut total = self.tissue.remodel()?;
         let mut more = pending(&total);
@@ -280,21 +281,20 @@ impl Protocol {
     /// The wound region's centre and radius: the ablated circle widened by
     /// [`WOUND_REGION_RINGS`] cell sizes.
     pub fn wound_region(&self) -> (Vector2<f64>, f64) {
-        let c = &self.config;
-        let [x, y] = c.wound.centre;
-        let radius = c.wound.radius + WOUND_REGION_RINGS * c.tissue.cell_size;
+        let [x, y] = self.setup.wound.centre;
+        let radius = self.setup.wound.radius + WOUND_REGION_RINGS * self.tissue.params.cell_size;
         (Vector2::new(x, y), radius)
     }
 
     /// Elastic energy of the wound region now.
-    pub fn wound_region_energy(&self) -> Result<f64, RunError> {
+    pub fn wound_region_energy(&self) -> Result<f64, ProtocolError> {
         let (centre, radius) = self.wound_region();
         Ok(self.tissue.elastic_energy_within(centre, radius)?)
     }
 
     /// The summary's peak recoil and energies after the step recorded in `rec` (the first
     /// record after ablation starts the peak).
-    pub fn track_energies(&mut self, rec: &StepRecord) -> Result<(), RunError> {
+    pub fn track_energies(&mut self, rec: &StepRecord) -> Result<(), ProtocolError> {
         let region = self.wound_region_energy()?;
         let s = &mut self.summary;
         let first = rec.time_s == 0.0;
@@ -318,7 +318,7 @@ impl Protocol {
         if step.phase != Phase::Closure {
             return None;
         }
-        let fraction = self.config.protocol.closure_fraction;
+        let fraction = self.setup.schedule.closure_fraction;
         if step.remodel.as_ref().is_some_and(|r| r.closed) {
             Some("the last three wound-edge cells met".to_owned())
         } else if step.record.wound_area_rel < fraction {

@@ -1,0 +1,123 @@
+//! The whole protocol over a built tissue, from preconditioning to closure, as the
+//! `epimech` program runs it.
+
+use super::stall::StallWatch;
+use super::steps::cancelled;
+use super::{Observer, Phase, Protocol, ProtocolError};
+use crate::elements::Vector2;
+use crate::ModelError;
+use std::sync::atomic::AtomicBool;
+
+impl Protocol {
+    /// Runs the protocol, passing every step to `observer`; the outcome is in
+    /// [`Protocol::summary`]. Stops early (with `completed = false` and the reason) when
+    /// `cancel` is set or a step cannot converge even after Δt cuts; everything computed
+    /// until then has been passed on. An observer's failure, and a wound that the
+    /// preconditioned tissue cannot take, are errors.
+    pub fn run(
+        &mut self,
+        observer: &mut dyn Observer,
+        cancel: &AtomicBool,
+    ) -> Result<(), ProtocolError> {
+        match self.run_phases(observer, cancel) {
+            Ok(()) => {}
+            Err(ProtocolError::Model(e)) => {
+                self.summary.stop_reason = format!("stopped: {e}");
+            }
+            Err(ProtocolError::NonFinite(e)) => {
+                self.summary.stop_reason = format!("stopped: {e}");
+            }
+            Err(e) => return Err(e),
+        }
+        self.summary.n_remodel = self.tissue.n_remodel;
+        Ok(())
+    }
+
+    /// Preconditioning, ablation and its elastic response, then recoil and closure.
+    fn run_phases(
+        &mut self,
+        obs: &mut dyn Observer,
+        cancel: &AtomicBool,
+    ) -> Result<(), ProtocolError> {
+        let mut t = 0.0;
+        let outcome = self.precondition(obs, cancel, &mut t);
+        self.summary.precondition_time_s = t;
+        outcome?;
+        if !self.summary.stop_reason.is_empty() {
+            return Ok(());
+        }
+        self.summary.energy_elastic_before_ablation = self.tissue.energies()?.0;
+        self.summary.wound_region_radius = self.wound_region().1;
+        self.summary.energy_elastic_region_before_ablation = self.wound_region_energy()?;
+        self.ablate_configured()?;
+        // The instantaneous elastic response (Δt = 0): the first frame after ablation, to
+        // which the measured series is normalised.
+        let s = self.elastic_response()?;
+        let rec = self.record(0.0, Phase::Recoil, s.newton_iterations, s.residual, 0.0)?;
+        self.summary.peak_energy_elastic = rec.energy_elastic;
+        self.track_energies(&rec)?;
+        obs.record(&rec, &self.tissue)
+            .map_err(ProtocolError::Observer)?;
+        self.recoil_and_closure(obs, cancel)
+    }
+
+    /// The scheduled steps after ablation until the wound closes, stalls open or
+    /// `t_end` is reached.
+    fn recoil_and_closure(
+        &mut self,
+        obs: &mut dyn Observer,
+        cancel: &AtomicBool,
+    ) -> Result<(), ProtocolError> {
+        let mut t = 0.0;
+        let mut stall = StallWatch::default();
+        while t < self.setup.schedule.t_end - 1e-9 {
+            if cancelled(cancel, &mut self.summary) {
+                return Ok(());
+            }
+            let step = self.scheduled_step(t)?;
+            let rec = &step.record;
+            t = rec.time_s;
+            self.track_energies(rec)?;
+            obs.record(rec, &self.tissue)
+                .map_err(ProtocolError::Observer)?;
+            let closed_by = self.closed_by(&step);
+            let pc = &self.setup.schedule;
+            if step.phase == Phase::Closure && closed_by.is_none() {
+                if let Some(reason) = stall.stalled(rec, pc.stall_window, pc.stall_tolerance) {
+                    self.summary.completed = true;
+                    self.summary.stop_reason = reason;
+                    return Ok(());
+                }
+            }
+            if let Some(c) = closed_by {
+                let s = &mut self.summary;
+                s.closed = true;
+                s.closure_time_s = Some(t);
+                s.closure_criterion = Some(c);
+                s.completed = true;
+                s.stop_reason = "closed".into();
+                return Ok(());
+            }
+        }
+        self.summary.completed = true;
+        self.summary.stop_reason = format!(
+            "reached t_end = {} s without closure",
+            self.setup.schedule.t_end
+        );
+        Ok(())
+    }
+
+    /// The configured wound on the preconditioned tissue. It was tried on the initial
+    /// tissue; preconditioning may have moved a centre across the circle, so a wound the
+    /// preconditioned tissue cannot take is [`ProtocolError::PreconditionedWound`] (the
+    /// host reports it as an error of the wound's parameters), not a model failure.
+    fn ablate_configured(&mut self) -> Result<usize, ProtocolError> {
+        let w = &self.setup.wound;
+        let centre = Vector2::new(w.centre[0], w.centre[1]);
+        let radius = w.radius;
+        self.ablate(centre, radius).map_err(|e| match e {
+            e @ ModelError::Wound { .. } => ProtocolError::PreconditionedWound(e),
+            e => ProtocolError::Model(e),
+        })
+    }
+}
