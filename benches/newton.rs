@@ -9,7 +9,7 @@
 mod tissue;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
-use epimech::assembly::{Assembler, Body};
+use epimech::assembly::{Assembler, ElementSet};
 use epimech::dofs::DofMap;
 use epimech::linsolve::{nested_dissection, Factorization, LinearSolve, LinearSolver, Ordering};
 use rand::SeedableRng;
@@ -45,13 +45,13 @@ fn case(cells: usize, strain: f64) -> Case {
 /// with the symbolic analysis cached under the pattern.
 fn iteration(
     asm: &mut Assembler,
-    bodies: &[&dyn Body],
+    sets: &[&dyn ElementSet],
     x: &[epimech::elements::Vector2<f64>],
     r: &mut [f64],
     linear: &mut LinearSolver,
 ) -> (Factorization, Vec<f64>) {
     let pattern = asm.pattern_id();
-    let (_, k) = asm.tangent(bodies, x, 10.0, r).unwrap();
+    let (_, k) = asm.tangent(sets, x, 10.0, r).unwrap();
     let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
     let f = linear.solve(pattern, k.as_ref(), &mut du).unwrap();
     (f, du)
@@ -77,18 +77,18 @@ fn secs(t: Instant) -> f64 {
 /// One-off timings of the stages, printed once per size, so that the criterion figures
 /// can be split into where the time goes.
 fn split(c: &Case) -> Factorization {
-    let bodies = c.model.bodies();
+    let sets = c.model.sets();
     let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
     let t = Instant::now();
-    let mut asm = Assembler::new(dofs, &bodies).unwrap();
+    let mut asm = Assembler::new(dofs, &sets).unwrap();
     let t_pattern = secs(t);
     let mut r = vec![0.0; asm.dofs().n_free()];
     let t = Instant::now();
-    asm.residual(&bodies, &c.x, 10.0, &mut r).unwrap();
+    asm.residual(&sets, &c.x, 10.0, &mut r).unwrap();
     let t_res = secs(t);
     let t = Instant::now();
     let pattern = asm.pattern_id();
-    let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+    let (_, k) = asm.tangent(&sets, &c.x, 10.0, &mut r).unwrap();
     let t_tan = secs(t);
     let nnz = k.compute_nnz();
     let mut linear = LinearSolver::new();
@@ -143,13 +143,13 @@ fn bench(cr: &mut Criterion) {
             group.warm_up_time(Duration::from_secs(1));
             group.measurement_time(Duration::from_secs(5));
         }
-        let bodies = c.model.bodies();
+        let sets = c.model.sets();
         let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
-        let mut asm = Assembler::new(dofs, &bodies).unwrap();
+        let mut asm = Assembler::new(dofs, &sets).unwrap();
         let mut r = vec![0.0; asm.dofs().n_free()];
         group.bench_function(BenchmarkId::new("assembly", c.cells), |b| {
             b.iter(|| {
-                let (e, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+                let (e, k) = asm.tangent(&sets, &c.x, 10.0, &mut r).unwrap();
                 std::hint::black_box((e, k.compute_nnz()));
             })
         });
@@ -159,13 +159,13 @@ fn bench(cr: &mut Criterion) {
         }
         let mut linear = LinearSolver::new();
         group.bench_function(BenchmarkId::new("iteration", c.cells), |b| {
-            b.iter(|| std::hint::black_box(iteration(&mut asm, &bodies, &c.x, &mut r, &mut linear)))
+            b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut linear)))
         });
         assert!(linear.symbolic_count <= 2, "symbolic analysis redone");
         // The same iteration under nested dissection from the node coordinates.
         let order = {
             let coords = unknown_coords(asm.dofs(), &c.x);
-            let (_, k) = asm.tangent(&bodies, &c.x, 10.0, &mut r).unwrap();
+            let (_, k) = asm.tangent(&sets, &c.x, 10.0, &mut r).unwrap();
             let t = Instant::now();
             let order = nested_dissection(&coords, k.symbolic()).unwrap();
             println!(
@@ -177,7 +177,7 @@ fn bench(cr: &mut Criterion) {
         };
         let mut nd = LinearSolver::with_ordering(Ordering::Custom(order));
         group.bench_function(BenchmarkId::new("iteration_nd", c.cells), |b| {
-            b.iter(|| std::hint::black_box(iteration(&mut asm, &bodies, &c.x, &mut r, &mut nd)))
+            b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut nd)))
         });
         println!(
             "factor values at {} cells: AMD {}, nested dissection {}",
@@ -188,15 +188,15 @@ fn bench(cr: &mut Criterion) {
         if n <= 10_000 {
             let c = case(n, 5.0);
             split(&c);
-            let bodies = c.model.bodies();
+            let sets = c.model.sets();
             let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
-            let mut asm = Assembler::new(dofs, &bodies).unwrap();
+            let mut asm = Assembler::new(dofs, &sets).unwrap();
             let mut r = vec![0.0; asm.dofs().n_free()];
             let mut linear = LinearSolver::new();
             group.sample_size(10);
             group.bench_function(BenchmarkId::new("iteration_lu_fallback", c.cells), |b| {
                 b.iter(|| {
-                    std::hint::black_box(iteration(&mut asm, &bodies, &c.x, &mut r, &mut linear))
+                    std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut linear))
                 })
             });
         }

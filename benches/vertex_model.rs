@@ -29,24 +29,24 @@ fn bench(cr: &mut Criterion) {
         let sheet = Sheet::read(&dir).unwrap();
         let model =
             VertexModel::new(&sheet, &Parameters::from_sheet(&sheet, "S").unwrap()).unwrap();
-        let bodies = model.bodies();
-        let mut asm = Assembler::new(sheet.rigid_body_dofs().unwrap(), &bodies).unwrap();
+        let sets = model.sets();
+        let mut asm = Assembler::new(sheet.rigid_body_dofs().unwrap(), &sets).unwrap();
         let x = &sheet.vertices;
         let mut r = vec![0.0; asm.dofs().n_free()];
         group.bench_function(BenchmarkId::new("energy", cells), |b| {
-            b.iter(|| std::hint::black_box(asm.energy(&bodies, x, 0.0).unwrap()))
+            b.iter(|| std::hint::black_box(asm.energy(&sets, x, 0.0).unwrap()))
         });
         group.bench_function(BenchmarkId::new("residual", cells), |b| {
-            b.iter(|| std::hint::black_box(asm.residual(&bodies, x, 0.0, &mut r).unwrap()))
+            b.iter(|| std::hint::black_box(asm.residual(&sets, x, 0.0, &mut r).unwrap()))
         });
         group.bench_function(BenchmarkId::new("tangent", cells), |b| {
             b.iter(|| {
-                let (e, k) = asm.tangent(&bodies, x, 0.0, &mut r).unwrap();
+                let (e, k) = asm.tangent(&sets, x, 0.0, &mut r).unwrap();
                 std::hint::black_box((e, k.compute_nnz()))
             })
         });
         let pattern = asm.pattern_id();
-        let (_, k) = asm.tangent(&bodies, x, 0.0, &mut r).unwrap();
+        let (_, k) = asm.tangent(&sets, x, 0.0, &mut r).unwrap();
         let k = k.clone();
         let mut linear = LinearSolver::new();
         let mut rhs = r.clone();

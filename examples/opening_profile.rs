@@ -64,8 +64,8 @@ fn wound_tensions(t: &Tissue) -> Result<(f64, f64), String> {
 fn lowest_eigenvalues(t: &Tissue) -> Result<Vec<f64>, String> {
     let b = &t.built;
     let dofs = b.assembler.dofs().clone();
-    let bodies = b.bodies();
-    let mut asm = epimech::assembly::Assembler::new(dofs, &bodies).map_err(|e| e.to_string())?;
+    let sets = b.sets();
+    let mut asm = epimech::assembly::Assembler::new(dofs, &sets).map_err(|e| e.to_string())?;
     let n = asm.dofs().n_free();
     // A dense eigen-decomposition is O(n³): beyond a few thousand unknowns, skip it.
     if n > 3000 {
@@ -73,7 +73,7 @@ fn lowest_eigenvalues(t: &Tissue) -> Result<Vec<f64>, String> {
     }
     let mut r = vec![0.0; n];
     let (_, k) = asm
-        .tangent(&bodies, &b.x, 0.0, &mut r)
+        .tangent(&sets, &b.x, 0.0, &mut r)
         .map_err(|e| e.to_string())?;
     let k = k.to_dense();
     let dense = nalgebra::DMatrix::<f64>::from_fn(n, n, |i, j| k[(i, j)]);

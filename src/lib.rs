@@ -5,7 +5,7 @@
 //! - [`materials`] (`epimech-materials`): one-dimensional bar laws with state;
 //! - [`elements`] (`epimech-elements`): elements over local points, the interpolation
 //!   operator N and the stencils that carry the chain rule;
-//! - `epimech-core`: [`dofs`], [`assembly`], [`problem`], [`linsolve`], [`newton`] and
+//! - `epimech-core`: [`dofs`], [`assembly`], [`element_system`], [`linsolve`], [`newton`] and
 //!   [`fdcheck`], the unknowns, sparse assembly, factorisation, the Newton–Raphson driver
 //!   and the tangent checker;
 //! - [`model`] (`epimech-model`): the hybrid tissue as a system of elements, with its
@@ -15,7 +15,9 @@
 //! [`output`], [`data`], [`fit`] and the `epimech` program ([`app`]). The lower layers are
 //! re-exported under the paths above.
 
-pub use epimech_core::{assembly, dofs, fdcheck, linsolve, newton, nodal, problem, stepping};
+pub use epimech_core::{
+    assembly, dofs, element_system, fdcheck, linsolve, newton, nodal, stepping,
+};
 pub use epimech_elements as elements;
 pub use epimech_materials as materials;
 pub use epimech_model as model;

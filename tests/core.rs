@@ -5,14 +5,14 @@
 #[path = "core/tissue.rs"]
 mod tissue;
 
-use epimech::assembly::{Assembler, Body, Group};
+use epimech::assembly::{Assembler, ElementSet, Group};
 use epimech::dofs::DofMap;
+use epimech::element_system::ElementSystem;
 use epimech::elements::{AreaCell, Bar, Drag, Stencil, Vector2};
 use epimech::fdcheck::{check_element, check_system};
 use epimech::linsolve::{Factorization, LinearSolver};
 use epimech::materials::{LinearSpring, MaxwellBar, MaxwellState};
 use epimech::newton::{solve, Globalisation, NewtonError, NewtonOptions, NewtonReport};
-use epimech::problem::ElementSystem;
 use proptest::prelude::*;
 use proptest::strategy::ValueTree;
 use rand::{Rng, SeedableRng};
@@ -158,13 +158,13 @@ fn lattice_is_a_valid_triangulation() {
 #[test]
 fn assembled_tangent_matches_finite_differences() {
     let (lat, model, x) = tissue(2);
-    let bodies = model.bodies();
+    let sets = model.sets();
     for dofs in [
         DofMap::all_free(lat.n_nodes()),
         DofMap::with_fixed_nodes(lat.n_nodes(), &lat.boundary).unwrap(),
     ] {
-        let mut asm = Assembler::new(dofs, &bodies).unwrap();
-        let mut sys = ElementSystem::new(&mut asm, &bodies, x.clone(), 10.0);
+        let mut asm = Assembler::new(dofs, &sets).unwrap();
+        let mut sys = ElementSystem::new(&mut asm, &sets, x.clone(), 10.0);
         let u = sys.unknowns();
         // Coordinates are O(10): h = 1e-4 balances truncation (∝ h², 7e-6 at h = 1e-3)
         // against round-off (∝ 1/h, 4e-6 at h = 1e-6).
@@ -209,10 +209,10 @@ fn print_history(report: &NewtonReport) {
 #[test]
 fn newton_converges_quadratically_and_keeps_its_symbolic_analysis() {
     let (lat, model, x) = tissue(3);
-    let bodies = model.bodies();
+    let sets = model.sets();
     let dofs = DofMap::with_fixed_nodes(lat.n_nodes(), &lat.boundary).unwrap();
-    let mut asm = Assembler::new(dofs, &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 10.0);
+    let mut asm = Assembler::new(dofs, &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, x, 10.0);
     let mut u = sys.unknowns();
     let mut linear = LinearSolver::new();
     let report = solve(&mut sys, &mut u, &NewtonOptions::default(), &mut linear)
@@ -239,9 +239,9 @@ fn newton_converges_quadratically_and_keeps_its_symbolic_analysis() {
     let dofs = sys.assembler.dofs().clone();
     let mut pos = sys.positions.clone();
     dofs.scatter(&u, &mut pos);
-    let mut fresh = Assembler::new(dofs, &bodies).unwrap();
+    let mut fresh = Assembler::new(dofs, &sets).unwrap();
     let mut r = vec![0.0; u.len()];
-    fresh.residual(&bodies, &pos, 10.0, &mut r).unwrap();
+    fresh.residual(&sets, &pos, 10.0, &mut r).unwrap();
     assert!(r
         .iter()
         .all(|v| v.abs() <= 1e-8 * report.initial_residual + 1e-10));
@@ -274,9 +274,9 @@ fn newton_converges_quadratically_and_keeps_its_symbolic_analysis() {
     }
 }
 
-fn tangent_values(asm: &mut Assembler, bodies: &[&dyn Body], x: &[Vector2<f64>]) -> Vec<f64> {
+fn tangent_values(asm: &mut Assembler, sets: &[&dyn ElementSet], x: &[Vector2<f64>]) -> Vec<f64> {
     let mut r = vec![0.0; asm.dofs().n_free()];
-    let (_, k) = asm.tangent(bodies, x, 10.0, &mut r).unwrap();
+    let (_, k) = asm.tangent(sets, x, 10.0, &mut r).unwrap();
     let mut out = k.val().to_vec();
     out.extend(k.col_ptr().iter().map(|&p| p as f64));
     out.extend(k.row_idx().iter().map(|&p| p as f64));
@@ -292,17 +292,17 @@ fn assembling_twice_gives_identical_matrices() {
         let lat = Lattice::hex(nx, ny, 0.12, &mut rng);
         let model = Hybrid::new(&lat, 0.15, &mut rng);
         let x = deform(&lat.x, 0.05, 0.05, &mut rng);
-        let bodies = model.bodies();
-        let mut asm = Assembler::new(DofMap::all_free(lat.n_nodes()), &bodies).unwrap();
-        let a = tangent_values(&mut asm, &bodies, &x);
+        let sets = model.sets();
+        let mut asm = Assembler::new(DofMap::all_free(lat.n_nodes()), &sets).unwrap();
+        let a = tangent_values(&mut asm, &sets, &x);
         // A different state in between must not leak into the next assembly.
-        let _ = tangent_values(&mut asm, &bodies, &lat.x);
-        let b = tangent_values(&mut asm, &bodies, &x);
+        let _ = tangent_values(&mut asm, &sets, &lat.x);
+        let b = tangent_values(&mut asm, &sets, &x);
         assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
         assert_eq!(a.len(), b.len());
         // The tangent of a potential is symmetric.
         let mut r = vec![0.0; asm.dofs().n_free()];
-        let (_, k) = asm.tangent(&bodies, &x, 10.0, &mut r).unwrap();
+        let (_, k) = asm.tangent(&sets, &x, 10.0, &mut r).unwrap();
         let dense = k.to_dense();
         let n = dense.nrows();
         let scale = (0..n).map(|i| dense[(i, i)].abs()).fold(0.0, f64::max);
@@ -338,10 +338,9 @@ fn indefinite_tangent_falls_back_to_lu() {
         .map(|i| v(i as f64 + if i % 2 == 1 { 0.2 } else { 0.0 }, 0.0))
         .collect();
     let chain = compressed_chain(n);
-    let bodies: [&dyn Body; 1] = [&chain];
-    let mut asm =
-        Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]).unwrap(), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
+    let sets: [&dyn ElementSet; 1] = [&chain];
+    let mut asm = Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]).unwrap(), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, x, 0.0);
     let mut u = sys.unknowns();
     let mut linear = LinearSolver::new();
     // The root finder: the energy globalisation would not take LU's steps.
@@ -387,16 +386,15 @@ fn energy_globalisation_descends_past_a_saddle() {
         })
         .collect();
     let chain = compressed_chain(n);
-    let bodies: [&dyn Body; 1] = [&chain];
+    let sets: [&dyn ElementSet; 1] = [&chain];
     // Evenly spaced on the line between the pinned ends: the saddle.
     let straight_energy = {
         let spacing = (x[n - 1].x - x[0].x) / (n - 1) as f64;
         let strain: f64 = (spacing - 1.5) / 1.5;
         (n - 1) as f64 * 0.5 * strain * strain
     };
-    let mut asm =
-        Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]).unwrap(), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
+    let mut asm = Assembler::new(DofMap::with_fixed_nodes(n, &[0, n - 1]).unwrap(), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, x, 0.0);
     let mut u = sys.unknowns();
     let mut linear = LinearSolver::new();
     let options = NewtonOptions {
@@ -426,9 +424,9 @@ fn energy_globalisation_descends_past_a_saddle() {
 #[test]
 fn singular_tangent_is_an_error_not_a_panic() {
     let (lat, model, x) = tissue(5);
-    let bodies = model.bodies();
-    let mut asm = Assembler::new(DofMap::all_free(lat.n_nodes()), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 10.0);
+    let sets = model.sets();
+    let mut asm = Assembler::new(DofMap::all_free(lat.n_nodes()), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, x, 10.0);
     let mut u = sys.unknowns();
     let result = solve(
         &mut sys,

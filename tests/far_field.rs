@@ -60,7 +60,7 @@ fn the_far_field_replaces_the_clamp_in_equilibrium() {
     let rim = outer.nodes.clone();
     let n_rim = rim.len() + outer.polygon().len();
     let b = &t.built;
-    let before = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
+    let before = nodal_gradient(&b.sets(), &b.x, 0.0).unwrap();
     let reaction = rim.iter().map(|&n| before[n].norm()).fold(0.0, f64::max);
     t.ablate(epimech::elements::Vector2::new(0.0, 0.0), 1.5)
         .unwrap();
@@ -70,7 +70,7 @@ fn the_far_field_replaces_the_clamp_in_equilibrium() {
         "every node is free"
     );
     assert_eq!(t.far_field.len(), n_rim);
-    let after = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
+    let after = nodal_gradient(&b.sets(), &b.x, 0.0).unwrap();
     let worst = t
         .far_field
         .keys()

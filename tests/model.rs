@@ -3,13 +3,13 @@
 //! what it measured (`--nocapture`).
 
 use epimech::config::Config;
+use epimech::element_system::ElementSystem;
 use epimech::elements::{polygon_area, Vector2};
 use epimech::fdcheck::check_system;
 use epimech::linsolve::LinearSolver;
 use epimech::mesh::{self, Triangulation};
 use epimech::model::{EpmReport, LoopKind, ModelError, OuterBoundary, Params, Tissue};
 use epimech::newton::{NewtonOptions, System};
-use epimech::problem::ElementSystem;
 use epimech::protocol::{build_tissue, newton_options, params};
 use proptest::prelude::*;
 use std::collections::BTreeSet;
@@ -64,8 +64,8 @@ impl Drive {
 fn residual(t: &mut Tissue, dt: f64) -> Vec<f64> {
     let b = &mut t.built;
     let x = b.x.clone();
-    let (assembler, bodies) = b.split();
-    let mut sys = ElementSystem::new(assembler, &bodies, x, dt);
+    let (assembler, sets) = b.split();
+    let mut sys = ElementSystem::new(assembler, &sets, x, dt);
     let u = sys.unknowns();
     let mut r = vec![0.0; sys.dim()];
     sys.residual(&u, &mut r).expect("residual");
@@ -202,8 +202,8 @@ fn tangent_matches_finite_differences_with_wound_and_boundary_vertices() {
         .count();
     let dt = 10.0;
     let x = b.x.clone();
-    let (assembler, bodies) = b.split();
-    let mut sys = ElementSystem::new(assembler, &bodies, x, dt);
+    let (assembler, sets) = b.split();
+    let mut sys = ElementSystem::new(assembler, &sets, x, dt);
     // Off equilibrium, so that the residual is O(1) and the gradient check means something
     // (at a converged state the residual is round-off).
     let u: Vec<f64> = sys

@@ -7,10 +7,10 @@
 mod sheet;
 
 use epimech_core::assembly::Assembler;
+use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::Vector2;
 use epimech_core::linsolve::LinearSolver;
 use epimech_core::newton::{solve, NewtonError, NewtonOptions, NewtonReport};
-use epimech_core::problem::ElementSystem;
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::Path;
 
@@ -48,9 +48,9 @@ fn start_energy_matches_an_independent_sum_and_params() {
     let s = sheet_95();
     let p = Parameters::from_sheet(&s, "S").unwrap();
     let model = VertexModel::new(&s, &p).unwrap();
-    let bodies = model.bodies();
-    let asm = Assembler::new(s.rigid_body_dofs().unwrap(), &bodies).unwrap();
-    let e = asm.energy(&bodies, &s.vertices, 0.0).unwrap();
+    let sets = model.sets();
+    let asm = Assembler::new(s.rigid_body_dofs().unwrap(), &sets).unwrap();
+    let e = asm.energy(&sets, &s.vertices, 0.0).unwrap();
     let independent = independent_energy(&s, &p);
     assert!(
         (e - independent).abs() <= 1e-12 * independent,
@@ -77,9 +77,9 @@ fn relax_95(element_bound: bool, max_iterations: usize) -> Relaxed {
     let s = sheet_95();
     let p = Parameters::from_sheet(&s, "S").unwrap();
     let model = VertexModel::new(&s, &p).unwrap();
-    let bodies = model.bodies();
-    let mut asm = Assembler::new(s.rigid_body_dofs().unwrap(), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, s.vertices.clone(), 0.0);
+    let sets = model.sets();
+    let mut asm = Assembler::new(s.rigid_body_dofs().unwrap(), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, s.vertices.clone(), 0.0);
     let mut u = sys.unknowns();
     let start_energy = sys.energy(&u).unwrap();
     let opts = NewtonOptions {

@@ -54,18 +54,18 @@ pub enum AssemblyError {
         expected: usize,
         found: usize,
     },
-    #[error("the bodies' topology changed since the assembler was built (fingerprint {found:#x}, built for {expected:#x}): build a new assembler")]
+    #[error("the element sets' topology changed since the assembler was built (fingerprint {found:#x}, built for {expected:#x}): build a new assembler")]
     StaleTopology { expected: u64, found: u64 },
 }
 
-/// What the assembler's pattern depends on, as integers: the number of bodies, and per
-/// body its length and per element its stencil's point count, node count and nodes.
-fn topology(bodies: &[&dyn Body]) -> Vec<usize> {
-    let mut t = vec![bodies.len()];
-    for body in bodies {
-        t.push(body.len());
-        for i in 0..body.len() {
-            let s = body.stencil(i);
+/// What the assembler's pattern depends on, as integers: the number of sets, and per
+/// set its length and per element its stencil's point count, node count and nodes.
+fn topology(sets: &[&dyn ElementSet]) -> Vec<usize> {
+    let mut t = vec![sets.len()];
+    for set in sets {
+        t.push(set.len());
+        for i in 0..set.len() {
+            let s = set.stencil(i);
             t.extend([s.n_points(), s.nodes().len()]);
             t.extend_from_slice(s.nodes());
         }
@@ -73,9 +73,9 @@ fn topology(bodies: &[&dyn Body]) -> Vec<usize> {
     t
 }
 
-/// Whether `bodies` have the topology `t` (of [`topology`]), compared without building
+/// Whether `sets` have the topology `t` (of [`topology`]), compared without building
 /// theirs: every assembly checks it, and hashing it cost 8 % of the default run.
-fn same_topology(t: &[usize], bodies: &[&dyn Body]) -> bool {
+fn same_topology(t: &[usize], sets: &[&dyn ElementSet]) -> bool {
     // Takes `v` off the front of `rest` if it is there.
     fn take(rest: &mut &[usize], v: &[usize]) -> bool {
         match rest.strip_prefix(v) {
@@ -87,15 +87,15 @@ fn same_topology(t: &[usize], bodies: &[&dyn Body]) -> bool {
         }
     }
     let mut rest = t;
-    if !take(&mut rest, &[bodies.len()]) {
+    if !take(&mut rest, &[sets.len()]) {
         return false;
     }
-    for body in bodies {
-        if !take(&mut rest, &[body.len()]) {
+    for set in sets {
+        if !take(&mut rest, &[set.len()]) {
             return false;
         }
-        for i in 0..body.len() {
-            let s = body.stencil(i);
+        for i in 0..set.len() {
+            let s = set.stencil(i);
             let nodes = s.nodes();
             if !(take(&mut rest, &[s.n_points(), nodes.len()]) && take(&mut rest, nodes)) {
                 return false;
@@ -119,7 +119,7 @@ fn fingerprint(topology: &[usize]) -> u64 {
 
 /// A set of elements that the assembler visits. Implemented by [`Group`]; implement it
 /// yourself to store elements differently.
-pub trait Body: Sync {
+pub trait ElementSet: Sync {
     fn len(&self) -> usize;
     fn is_empty(&self) -> bool {
         self.len() == 0
@@ -168,7 +168,7 @@ impl<E: Element> Group<E> {
     }
 }
 
-impl<E: Element> Body for Group<E> {
+impl<E: Element> ElementSet for Group<E> {
     fn len(&self) -> usize {
         self.elements.len()
     }
@@ -180,10 +180,15 @@ impl<E: Element> Body for Group<E> {
     }
 }
 
-/// An error unless element `i` of `body` matches its stencil and stays inside the DOF map.
-fn check_element(g: usize, i: usize, body: &dyn Body, n_nodes: usize) -> Result<(), AssemblyError> {
-    let stencil = body.stencil(i);
-    let element = body.element(i).n_points();
+/// An error unless element `i` of `set` matches its stencil and stays inside the DOF map.
+fn check_element(
+    g: usize,
+    i: usize,
+    set: &dyn ElementSet,
+    n_nodes: usize,
+) -> Result<(), AssemblyError> {
+    let stencil = set.stencil(i);
+    let element = set.element(i).n_points();
     if element != stencil.n_points() {
         return Err(AssemblyError::PointCount {
             group: g,
@@ -221,11 +226,11 @@ struct Scratch {
     work: Vec<f64>,
 }
 
-/// Assembles a fixed list of bodies over a fixed DOF numbering.
+/// Assembles a fixed list of sets over a fixed DOF numbering.
 #[derive(Clone)]
 pub struct Assembler {
     dofs: DofMap,
-    /// [`topology`] of the bodies the pattern was built for.
+    /// [`topology`] of the sets the pattern was built for.
     topology: Vec<usize>,
     blocks: Vec<Block>,
     /// For each element entry (in the order of `values`), its position in the value
@@ -243,14 +248,14 @@ pub struct Assembler {
 }
 
 impl Assembler {
-    /// Builds the sparsity pattern of `bodies` over `dofs`; an error if a stencil reaches
+    /// Builds the sparsity pattern of `sets` over `dofs`; an error if a stencil reaches
     /// past the DOF map or does not match its element's point count.
-    pub fn new(dofs: DofMap, bodies: &[&dyn Body]) -> Result<Self, AssemblyError> {
+    pub fn new(dofs: DofMap, sets: &[&dyn ElementSet]) -> Result<Self, AssemblyError> {
         let mut blocks = Vec::new();
-        for (g, body) in bodies.iter().enumerate() {
-            for i in 0..body.len() {
-                check_element(g, i, *body, dofs.n_nodes())?;
-                let free: Vec<(usize, usize)> = body
+        for (g, set) in sets.iter().enumerate() {
+            for i in 0..set.len() {
+                check_element(g, i, *set, dofs.n_nodes())?;
+                let free: Vec<(usize, usize)> = set
                     .stencil(i)
                     .nodes()
                     .iter()
@@ -268,7 +273,7 @@ impl Assembler {
         let n_grads = blocks.iter().map(|b| b.free.len()).sum();
         let nodes: Vec<&[usize]> = blocks
             .iter()
-            .map(|b| bodies[b.group].stencil(b.index).nodes())
+            .map(|b| sets[b.group].stencil(b.index).nodes())
             .collect();
         let free: Vec<&pattern::Free> = blocks.iter().map(|b| b.free.as_slice()).collect();
         let pattern::Pattern { symbolic, slots } = pattern::build(&dofs, &nodes, &free);
@@ -277,7 +282,7 @@ impl Assembler {
         let matrix = SparseColMat::new(symbolic, vec![0.0; nnz]);
         Ok(Self {
             dofs,
-            topology: topology(bodies),
+            topology: topology(sets),
             blocks,
             slots,
             values: vec![0.0; n_values],
@@ -299,18 +304,18 @@ impl Assembler {
         self.pattern_id
     }
 
-    /// An error unless `bodies` have the topology the pattern was built for and `x` (and
+    /// An error unless `sets` have the topology the pattern was built for and `x` (and
     /// `residual`, when given) have the DOF map's lengths.
     fn check_shape(
         &self,
-        bodies: &[&dyn Body],
+        sets: &[&dyn ElementSet],
         x: &[Vector2<f64>],
         residual: Option<&[f64]>,
     ) -> Result<(), AssemblyError> {
-        if !same_topology(&self.topology, bodies) {
+        if !same_topology(&self.topology, sets) {
             return Err(AssemblyError::StaleTopology {
                 expected: fingerprint(&self.topology),
-                found: fingerprint(&topology(bodies)),
+                found: fingerprint(&topology(sets)),
             });
         }
         let length = |what, expected, found| {
@@ -334,15 +339,15 @@ impl Assembler {
     /// Total energy at positions `x`.
     pub fn energy(
         &self,
-        bodies: &[&dyn Body],
+        sets: &[&dyn ElementSet],
         x: &[Vector2<f64>],
         dt: f64,
     ) -> Result<f64, AssemblyError> {
-        self.check_shape(bodies, x, None)?;
+        self.check_shape(sets, x, None)?;
         let one = |b: &Block| {
-            let body = bodies[b.group];
-            body.stencil(b.index)
-                .energy(body.element(b.index), x, dt)
+            let set = sets[b.group];
+            set.stencil(b.index)
+                .energy(set.element(b.index), x, dt)
                 .map_err(|source| AssemblyError::Element {
                     group: b.group,
                     index: b.index,
@@ -360,7 +365,7 @@ impl Assembler {
     }
 
     fn eval_block(
-        bodies: &[&dyn Body],
+        sets: &[&dyn ElementSet],
         b: &Block,
         x: &[Vector2<f64>],
         dt: f64,
@@ -368,8 +373,8 @@ impl Assembler {
         values: Option<&mut [f64]>,
         grad: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        let body = bodies[b.group];
-        let (stencil, element) = (body.stencil(b.index), body.element(b.index));
+        let set = sets[b.group];
+        let (stencil, element) = (set.stencil(b.index), set.element(b.index));
         stencil.gather(x, &mut s.points);
         s.local.reset(element.n_points());
         element
@@ -400,13 +405,13 @@ impl Assembler {
 
     fn run(
         &mut self,
-        bodies: &[&dyn Body],
+        sets: &[&dyn ElementSet],
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
         with_tangent: bool,
     ) -> Result<f64, AssemblyError> {
-        self.check_shape(bodies, x, Some(residual))?;
+        self.check_shape(sets, x, Some(residual))?;
         let blocks = &self.blocks;
         let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
         if with_tangent {
@@ -434,7 +439,7 @@ impl Assembler {
                 .zip(chunks.into_par_iter())
                 .zip(gchunks.into_par_iter())
                 .map_init(Scratch::default, |s, ((b, v), g)| {
-                    Self::eval_block(bodies, b, x, dt, s, v, g)
+                    Self::eval_block(sets, b, x, dt, s, v, g)
                 })
                 .collect::<Result<_, _>>()?
         } else {
@@ -443,7 +448,7 @@ impl Assembler {
                 .iter()
                 .zip(chunks)
                 .zip(gchunks)
-                .map(|((b, v), g)| Self::eval_block(bodies, b, x, dt, s, v, g))
+                .map(|((b, v), g)| Self::eval_block(sets, b, x, dt, s, v, g))
                 .collect::<Result<_, _>>()?
         };
         residual.fill(0.0);
@@ -479,13 +484,13 @@ impl Assembler {
     /// element is smooth on the step's scale.
     pub fn model_errors(
         &self,
-        bodies: &[&dyn Body],
+        sets: &[&dyn ElementSet],
         x: &[Vector2<f64>],
         dt: f64,
         du: &[f64],
         errors: &mut [f64],
     ) -> Result<(), AssemblyError> {
-        self.check_shape(bodies, x, Some(du))?;
+        self.check_shape(sets, x, Some(du))?;
         if self.tangent_energies.len() != self.blocks.len() || errors.len() != self.blocks.len() {
             return Err(AssemblyError::Length {
                 what: "the model errors (after a tangent)",
@@ -495,10 +500,10 @@ impl Assembler {
         }
         let (mut kg, mut kh) = (0, 0);
         for (i, b) in self.blocks.iter().enumerate() {
-            let body = bodies[b.group];
-            let e = body
+            let set = sets[b.group];
+            let e = set
                 .stencil(b.index)
-                .energy(body.element(b.index), x, dt)
+                .energy(set.element(b.index), x, dt)
                 .map_err(|source| AssemblyError::Element {
                     group: b.group,
                     index: b.index,
@@ -527,23 +532,23 @@ impl Assembler {
     /// Energy, and the residual r = ∂W/∂u written into `residual`.
     pub fn residual(
         &mut self,
-        bodies: &[&dyn Body],
+        sets: &[&dyn ElementSet],
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        self.run(bodies, x, dt, residual, false)
+        self.run(sets, x, dt, residual, false)
     }
 
     /// Energy, residual and tangent K = ∂²W/∂u² (both triangles stored).
     pub fn tangent(
         &mut self,
-        bodies: &[&dyn Body],
+        sets: &[&dyn ElementSet],
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        let energy = self.run(bodies, x, dt, residual, true)?;
+        let energy = self.run(sets, x, dt, residual, true)?;
         // Summed in the order of the element entries, so that duplicates add up the same
         // way on every call.
         let out = self.matrix.val_mut();

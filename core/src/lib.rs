@@ -4,7 +4,7 @@
 //! From the bottom: [`materials`] (bar laws with state) and [`elements`] (elements over
 //! local points, the interpolation operator N, stencils) are re-exported; [`dofs`] numbers
 //! the unknowns, [`assembly`] builds the global residual and sparse tangent from groups of
-//! elements, [`problem`] turns element groups into a [`newton::System`], [`linsolve`]
+//! elements, [`element_system`] turns element groups into a [`newton::System`], [`linsolve`]
 //! factorises, [`newton`] solves, [`stepping`] advances an evolving system in time with
 //! cut-backs, [`nodal`] gives reactions and second variations over all nodes, and
 //! [`fdcheck`] checks tangents by finite differences.
@@ -14,11 +14,11 @@ pub use epimech_materials as materials;
 
 pub mod assembly;
 pub mod dofs;
+pub mod element_system;
 pub mod fdcheck;
 pub mod linsolve;
 pub mod newton;
 pub mod nodal;
-pub mod problem;
 pub mod stepping;
 
 /// docs/FRAMEWORK.md, the guide to building a model on the core: its code blocks run as

@@ -24,8 +24,8 @@ use thiserror::Error;
 /// step is accepted [`Evolving::commit`]. Until `accept` succeeds the committed state must
 /// be untouched, so that a failed attempt needs no undo.
 pub trait Evolving {
-    /// The incremental problem of one step, usually a [`crate::problem::ElementSystem`]
-    /// borrowing the model's assembler and bodies.
+    /// The incremental problem of one step, usually a [`crate::element_system::ElementSystem`]
+    /// borrowing the model's assembler and sets.
     type Step<'a>: System
     where
         Self: 'a;

@@ -12,7 +12,7 @@ mod junction;
 mod patch;
 
 use anchor::Anchor;
-use epimech_core::assembly::{Assembler, Body};
+use epimech_core::assembly::{Assembler, ElementSet};
 use epimech_core::dofs::DofMap;
 use epimech_core::elements::{Element, ElementError, LocalEval, Vector2};
 use epimech_core::fdcheck::{check_element, check_material, check_system};
@@ -120,10 +120,10 @@ fn newton_converges_quadratically_on_the_contraction() {
 /// max |∂(W_A + W_J)/∂x| over every component: the force the cells and junctions alone
 /// leave unbalanced, which the adhesions carry.
 fn unbalanced_by_the_cells(patch: &Patch) -> f64 {
-    let bodies: [&dyn Body; 2] = [&patch.areas, &patch.junctions];
-    let mut asm = Assembler::new(DofMap::all_free(patch.x.len()), &bodies).unwrap();
+    let sets: [&dyn ElementSet; 2] = [&patch.areas, &patch.junctions];
+    let mut asm = Assembler::new(DofMap::all_free(patch.x.len()), &sets).unwrap();
     let mut r = vec![0.0; 2 * patch.x.len()];
-    asm.residual(&bodies, &patch.x, 0.0, &mut r).unwrap();
+    asm.residual(&sets, &patch.x, 0.0, &mut r).unwrap();
     r.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
 

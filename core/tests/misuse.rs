@@ -2,14 +2,14 @@
 //! the probes of issue 22, the assembler bound to its topology by a fingerprint, and the FD
 //! checker's absolute floor at a stress-free state.
 
-use epimech_core::assembly::{Assembler, AssemblyError, Body, Group};
+use epimech_core::assembly::{Assembler, AssemblyError, ElementSet, Group};
 use epimech_core::dofs::{DofError, DofMap};
+use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::{
     AreaCell, Bar, Drag, Element, ElementError, LineTension, LocalEval, Stencil, Vector2,
 };
 use epimech_core::fdcheck::{check_element, check_material, check_system};
 use epimech_core::materials::LinearSpring;
-use epimech_core::problem::ElementSystem;
 
 fn v(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
@@ -84,10 +84,10 @@ fn the_fd_checks_refuse_a_step_that_is_not_one() {
     let err = check_material(&bar.material, &(), 1.2, -1.0, 1e-6).unwrap_err();
     assert!(err.to_string().contains("`dt` = -1"), "{err}");
     let g = chain(3);
-    let bodies: [&dyn Body; 1] = [&g];
-    let mut asm = Assembler::new(DofMap::all_free(3), &bodies).unwrap();
+    let sets: [&dyn ElementSet; 1] = [&g];
+    let mut asm = Assembler::new(DofMap::all_free(3), &sets).unwrap();
     let x = vec![v(0.0, 0.0), v(1.1, 0.0), v(2.0, 0.3)];
-    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
+    let mut sys = ElementSystem::new(&mut asm, &sets, x, 0.0);
     let u = sys.unknowns();
     let err = check_system(&mut sys, &u[..5], 1e-6).unwrap_err();
     assert!(
@@ -115,8 +115,8 @@ fn a_stencil_past_the_positions_is_an_error() {
 #[test]
 fn a_stencil_past_the_dof_map_is_an_error() {
     let g = chain(4);
-    let bodies: [&dyn Body; 1] = [&g];
-    let err = Assembler::new(DofMap::all_free(3), &bodies).err().unwrap();
+    let sets: [&dyn ElementSet; 1] = [&g];
+    let err = Assembler::new(DofMap::all_free(3), &sets).err().unwrap();
     assert_eq!(
         err,
         AssemblyError::NodeOutOfRange {
@@ -134,8 +134,8 @@ fn an_element_and_its_stencil_must_agree_on_the_point_count() {
     g.push(spring(1.0), Stencil::direct(&[0, 1]));
     // A bar fed three points through its stencil.
     g.push(spring(1.0), Stencil::direct(&[0, 1, 2]));
-    let bodies: [&dyn Body; 1] = [&g];
-    let err = Assembler::new(DofMap::all_free(3), &bodies).err().unwrap();
+    let sets: [&dyn ElementSet; 1] = [&g];
+    let err = Assembler::new(DofMap::all_free(3), &sets).err().unwrap();
     assert_eq!(
         err,
         AssemblyError::PointCount {
@@ -150,13 +150,13 @@ fn an_element_and_its_stencil_must_agree_on_the_point_count() {
 #[test]
 fn short_position_and_residual_vectors_are_errors() {
     let g = chain(3);
-    let bodies: [&dyn Body; 1] = [&g];
-    let mut asm = Assembler::new(DofMap::all_free(3), &bodies).unwrap();
+    let sets: [&dyn ElementSet; 1] = [&g];
+    let mut asm = Assembler::new(DofMap::all_free(3), &sets).unwrap();
     let x = vec![v(0.0, 0.0), v(1.1, 0.0), v(2.0, 0.3)];
     let mut r = vec![0.0; 6];
     let short = &x[..2];
     assert!(matches!(
-        asm.residual(&bodies, short, 0.0, &mut r),
+        asm.residual(&sets, short, 0.0, &mut r),
         Err(AssemblyError::Length {
             what: "the position vector",
             expected: 3,
@@ -164,7 +164,7 @@ fn short_position_and_residual_vectors_are_errors() {
         })
     ));
     assert!(matches!(
-        asm.energy(&bodies, short, 0.0),
+        asm.energy(&sets, short, 0.0),
         Err(AssemblyError::Length {
             expected: 3,
             found: 2,
@@ -173,14 +173,14 @@ fn short_position_and_residual_vectors_are_errors() {
     ));
     let mut r5 = vec![0.0; 5];
     assert!(matches!(
-        asm.tangent(&bodies, &x, 0.0, &mut r5),
+        asm.tangent(&sets, &x, 0.0, &mut r5),
         Err(AssemblyError::Length {
             what: "the residual vector",
             expected: 6,
             found: 5
         })
     ));
-    assert!(asm.residual(&bodies, &x, 0.0, &mut r).is_ok());
+    assert!(asm.residual(&sets, &x, 0.0, &mut r).is_ok());
 }
 
 #[test]
@@ -192,25 +192,25 @@ fn a_stale_assembler_is_an_error_even_with_unchanged_group_sizes() {
     g.push(spring(1.0), Stencil::direct(&[2, 3]));
     let x = vec![v(0.0, 0.0), v(1.0, 0.0), v(0.0, 1.0), v(1.0, 1.2)];
     let mut asm = {
-        let bodies: [&dyn Body; 1] = [&g];
-        Assembler::new(DofMap::all_free(4), &bodies).unwrap()
+        let sets: [&dyn ElementSet; 1] = [&g];
+        Assembler::new(DofMap::all_free(4), &sets).unwrap()
     };
     g.stencils[1] = Stencil::direct(&[1, 2]);
-    let bodies: [&dyn Body; 1] = [&g];
+    let sets: [&dyn ElementSet; 1] = [&g];
     let mut r = vec![0.0; 8];
     assert!(matches!(
-        asm.residual(&bodies, &x, 0.0, &mut r),
+        asm.residual(&sets, &x, 0.0, &mut r),
         Err(AssemblyError::StaleTopology { .. })
     ));
     // A body added or dropped is stale as well.
-    let none: [&dyn Body; 0] = [];
+    let none: [&dyn ElementSet; 0] = [];
     assert!(matches!(
         asm.energy(&none, &x, 0.0),
         Err(AssemblyError::StaleTopology { .. })
     ));
     // A new assembler for the new topology works.
-    let mut fresh = Assembler::new(DofMap::all_free(4), &bodies).unwrap();
-    assert!(fresh.residual(&bodies, &x, 0.0, &mut r).is_ok());
+    let mut fresh = Assembler::new(DofMap::all_free(4), &sets).unwrap();
+    assert!(fresh.residual(&sets, &x, 0.0, &mut r).is_ok());
 }
 
 #[test]
@@ -267,10 +267,10 @@ fn fd_checks_pass_at_a_stress_free_state() {
         }
         g
     };
-    let bodies: [&dyn Body; 1] = [&g];
+    let sets: [&dyn ElementSet; 1] = [&g];
     let x: Vec<_> = (0..4).map(|i| v(i as f64, 0.1 * i as f64 * 0.0)).collect();
-    let mut asm = Assembler::new(DofMap::with_fixed_nodes(4, &[0]).unwrap(), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, x, 0.0);
+    let mut asm = Assembler::new(DofMap::with_fixed_nodes(4, &[0]).unwrap(), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, x, 0.0);
     let u = sys.unknowns();
     let report = check_system(&mut sys, &u, 1e-6).unwrap();
     assert!(report.worst() < 1e-6, "{report}");

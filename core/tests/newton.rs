@@ -2,15 +2,15 @@
 //! of the host's own behind the `LinearSolve` trait, a singular tangent reported as an error
 //! under every globalisation, and the trust-region option on a non-convex energy.
 
-use epimech_core::assembly::{Assembler, Body, Group};
+use epimech_core::assembly::{Assembler, ElementSet, Group};
 use epimech_core::dofs::DofMap;
+use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::{AreaCell, Bar, LineTension, PerimeterCell, Stencil, Vector2};
 use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
 use epimech_core::materials::LinearSpring;
 use epimech_core::newton::{
     solve, Globalisation, Newton, NewtonError, NewtonOptions, Status, System, SystemError,
 };
-use epimech_core::problem::ElementSystem;
 use faer::sparse::SparseColMatRef;
 
 fn v(x: f64, y: f64) -> Vector2<f64> {
@@ -57,7 +57,7 @@ impl Rosette {
         }
     }
 
-    fn bodies(&self) -> [&dyn Body; 3] {
+    fn sets(&self) -> [&dyn ElementSet; 3] {
         [&self.areas, &self.perimeters, &self.edges]
     }
 
@@ -83,10 +83,10 @@ fn options(globalisation: Globalisation) -> NewtonOptions {
 #[test]
 fn a_host_loop_of_single_steps_retraces_solve() {
     let r = Rosette::new();
-    let bodies = r.bodies();
+    let sets = r.sets();
     let opts = options(Globalisation::Energy);
-    let mut asm = Assembler::new(r.dofs(), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, r.x.clone(), 0.0);
+    let mut asm = Assembler::new(r.dofs(), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, r.x.clone(), 0.0);
     let mut u = sys.unknowns();
     let u0 = u.clone();
     let report = solve(&mut sys, &mut u, &opts, &mut LinearSolver::new()).unwrap();
@@ -135,10 +135,10 @@ impl LinearSolve for Counting {
 #[test]
 fn newton_runs_over_any_linear_solve() {
     let r = Rosette::new();
-    let bodies = r.bodies();
+    let sets = r.sets();
     for g in [Globalisation::Energy, Globalisation::TrustRegion] {
-        let mut asm = Assembler::new(r.dofs(), &bodies).unwrap();
-        let mut sys = ElementSystem::new(&mut asm, &bodies, r.x.clone(), 0.0);
+        let mut asm = Assembler::new(r.dofs(), &sets).unwrap();
+        let mut sys = ElementSystem::new(&mut asm, &sets, r.x.clone(), 0.0);
         let mut u = sys.unknowns();
         let mut linear = Counting {
             inner: LinearSolver::new(),
@@ -158,11 +158,11 @@ fn newton_runs_over_any_linear_solve() {
 #[test]
 fn both_energy_globalisations_reach_the_same_minimum() {
     let r = Rosette::new();
-    let bodies = r.bodies();
+    let sets = r.sets();
     let mut energies = Vec::new();
     for g in [Globalisation::Energy, Globalisation::TrustRegion] {
-        let mut asm = Assembler::new(r.dofs(), &bodies).unwrap();
-        let mut sys = ElementSystem::new(&mut asm, &bodies, r.x.clone(), 0.0);
+        let mut asm = Assembler::new(r.dofs(), &sets).unwrap();
+        let mut sys = ElementSystem::new(&mut asm, &sets, r.x.clone(), 0.0);
         let mut u = sys.unknowns();
         let e0 = sys.energy(&u).unwrap();
         let report = solve(&mut sys, &mut u, &options(g), &mut LinearSolver::new())
@@ -208,15 +208,15 @@ fn a_singular_tangent_is_an_error_under_every_globalisation() {
         .unwrap(),
         Stencil::direct(&[1, 2]),
     );
-    let bodies: [&dyn Body; 1] = [&springs];
+    let sets: [&dyn ElementSet; 1] = [&springs];
     let x = vec![v(0.0, 0.0), v(1.3, 0.1), v(2.5, -0.2)];
     for g in [
         Globalisation::Energy,
         Globalisation::Residual,
         Globalisation::TrustRegion,
     ] {
-        let mut asm = Assembler::new(DofMap::all_free(3), &bodies).unwrap();
-        let mut sys = ElementSystem::new(&mut asm, &bodies, x.clone(), 0.0);
+        let mut asm = Assembler::new(DofMap::all_free(3), &sets).unwrap();
+        let mut sys = ElementSystem::new(&mut asm, &sets, x.clone(), 0.0);
         let mut u = sys.unknowns();
         let result = solve(&mut sys, &mut u, &options(g), &mut LinearSolver::new());
         assert!(
@@ -235,9 +235,9 @@ fn a_singular_tangent_is_an_error_under_every_globalisation() {
 #[test]
 fn wrong_unknown_count_is_an_error() {
     let r = Rosette::new();
-    let bodies = r.bodies();
-    let mut asm = Assembler::new(r.dofs(), &bodies).unwrap();
-    let mut sys = ElementSystem::new(&mut asm, &bodies, r.x.clone(), 0.0);
+    let sets = r.sets();
+    let mut asm = Assembler::new(r.dofs(), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, r.x.clone(), 0.0);
     let mut u = vec![0.0; sys.dim() - 1];
     let result = solve(
         &mut sys,

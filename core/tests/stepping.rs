@@ -4,13 +4,13 @@
 //! step that the system refuses is cut, gives what the same halves stepped by hand give,
 //! and the steps after it run at the full Δt again once the creep has slowed.
 
-use epimech_core::assembly::{Assembler, Body, Group};
+use epimech_core::assembly::{Assembler, ElementSet, Group};
 use epimech_core::dofs::DofMap;
+use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::{Bar, Stencil, Vector2};
 use epimech_core::linsolve::LinearSolver;
 use epimech_core::materials::{Material, MaxwellBar, MaxwellState};
 use epimech_core::newton::SystemError;
-use epimech_core::problem::ElementSystem;
 use epimech_core::stepping::{advance, step, Evolving, StepError, StepOptions};
 
 /// n bars along the x axis between node 0 and node n, both held; every y held.
@@ -46,7 +46,7 @@ impl Chain {
             *f = k % 2 == 1 || k == 0 || k == 2 * n;
         }
         let dofs = DofMap::new(n + 1, &fixed).unwrap();
-        let assembler = Assembler::new(dofs, &[&bars as &dyn Body]).unwrap();
+        let assembler = Assembler::new(dofs, &[&bars as &dyn ElementSet]).unwrap();
         Self {
             assembler,
             bars,
@@ -79,8 +79,8 @@ impl Evolving for Chain {
     type Remesh = ();
 
     fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
-        let bodies: Vec<&dyn Body> = vec![&self.bars];
-        let system = ElementSystem::new(&mut self.assembler, bodies, self.x.clone(), dt);
+        let sets: Vec<&dyn ElementSet> = vec![&self.bars];
+        let system = ElementSystem::new(&mut self.assembler, sets, self.x.clone(), dt);
         let u = system.unknowns();
         Ok((system, u))
     }

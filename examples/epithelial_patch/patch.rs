@@ -5,12 +5,12 @@
 
 use crate::anchor::Anchor;
 use crate::junction::StiffeningJunction;
-use epimech_core::assembly::{Assembler, Body, Group};
+use epimech_core::assembly::{Assembler, ElementSet, Group};
 use epimech_core::dofs::DofMap;
+use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::{polygon_area, AreaCell, Bar, Stencil, Vector2};
 use epimech_core::linsolve::LinearSolve;
 use epimech_core::newton::{solve, NewtonOptions, NewtonReport, SystemError};
-use epimech_core::problem::ElementSystem;
 use epimech_core::stepping::Evolving;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -152,8 +152,8 @@ impl Evolving for Patch {
     type Remesh = ();
 
     fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
-        let bodies: Vec<&dyn Body> = vec![&self.areas, &self.junctions, &self.adhesions];
-        let system = ElementSystem::new(&mut self.assembler, bodies, self.x.clone(), dt);
+        let sets: Vec<&dyn ElementSet> = vec![&self.areas, &self.junctions, &self.adhesions];
+        let system = ElementSystem::new(&mut self.assembler, sets, self.x.clone(), dt);
         let u = system.unknowns();
         Ok((system, u))
     }

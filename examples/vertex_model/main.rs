@@ -13,10 +13,10 @@
 mod sheet;
 
 use epimech_core::assembly::Assembler;
+use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::Vector2;
 use epimech_core::linsolve::LinearSolver;
 use epimech_core::newton::{solve, Globalisation, NewtonOptions, NewtonReport};
-use epimech_core::problem::ElementSystem;
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -110,10 +110,10 @@ struct Relaxation {
 
 /// Relaxes from the sheet's state, stopping after `opts.max_iterations`.
 fn relax(sheet: &Sheet, model: &VertexModel, opts: &NewtonOptions) -> Result<Relaxation, Error> {
-    let bodies = model.bodies();
+    let sets = model.sets();
     let t = Instant::now();
-    let mut assembler = Assembler::new(sheet.rigid_body_dofs()?, &bodies)?;
-    let mut system = ElementSystem::new(&mut assembler, &bodies, sheet.vertices.clone(), 0.0);
+    let mut assembler = Assembler::new(sheet.rigid_body_dofs()?, &sets)?;
+    let mut system = ElementSystem::new(&mut assembler, &sets, sheet.vertices.clone(), 0.0);
     let mut u = system.unknowns();
     let mut linear = LinearSolver::new();
     let result = solve(&mut system, &mut u, opts, &mut linear);
@@ -133,10 +133,10 @@ fn relax(sheet: &Sheet, model: &VertexModel, opts: &NewtonOptions) -> Result<Rel
 
 /// The sheet's size and its start energy, against params.txt's where it has one.
 fn print_start(args: &Args, sheet: &Sheet, model: &VertexModel) -> Result<(), Error> {
-    let bodies = model.bodies();
+    let sets = model.sets();
     let dofs = sheet.rigid_body_dofs()?;
-    let asm = Assembler::new(dofs.clone(), &bodies)?;
-    let e0 = asm.energy(&bodies, &sheet.vertices, 0.0)?;
+    let asm = Assembler::new(dofs.clone(), &sets)?;
+    let e0 = asm.energy(&sets, &sheet.vertices, 0.0)?;
     println!(
         "{}: {} cells, {} vertices, {} edges, {} unknowns (3 rigid-body components fixed), set {}",
         args.sheet.display(),

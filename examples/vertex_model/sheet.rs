@@ -3,7 +3,7 @@
 //! with E = Σ_cells K_A/2 (A − A₀)² + Σ_edges Λ l + Σ_cells Γ/2 P², every geometric edge once.
 //! Shared by the `vertex_model` example, its test and its bench.
 
-use epimech_core::assembly::{Assembler, AssemblyError, Body, Group};
+use epimech_core::assembly::{Assembler, AssemblyError, ElementSet, Group};
 use epimech_core::dofs::{DofError, DofMap};
 use epimech_core::elements::{
     AreaCell, ElementError, LineTension, PerimeterCell, Stencil, Vector2,
@@ -226,16 +226,16 @@ impl VertexModel {
         })
     }
 
-    pub fn bodies(&self) -> [&dyn Body; 3] {
+    pub fn sets(&self) -> [&dyn ElementSet; 3] {
         [&self.areas, &self.perimeters, &self.edges]
     }
 
     /// max |∂E/∂x| over every component of every vertex, fixed ones included.
     pub fn full_gradient_norm(&self, x: &[Vector2<f64>]) -> Result<f64, AssemblyError> {
-        let bodies = self.bodies();
-        let mut asm = Assembler::new(DofMap::all_free(x.len()), &bodies)?;
+        let sets = self.sets();
+        let mut asm = Assembler::new(DofMap::all_free(x.len()), &sets)?;
         let mut g = vec![0.0; 2 * x.len()];
-        asm.residual(&bodies, x, 0.0, &mut g)?;
+        asm.residual(&sets, x, 0.0, &mut g)?;
         Ok(g.iter().fold(0.0, |m, v| m.max(v.abs())))
     }
 }

@@ -1,15 +1,21 @@
 //! Element groups from the tissue's geometry, topology and keyed state.
 
 use super::far_field::SupportKey;
-use super::geometry::{Loop, LoopKind};
+use super::geometry::LoopKind;
 use super::law::BarLaw;
 use super::OuterBoundary;
 use super::{BoundaryId, ModelError, Params, Tissue};
-use crate::assembly::{Assembler, Body, Group};
+use crate::assembly::{Assembler, ElementSet, Group};
 use crate::dofs::DofMap;
-use crate::elements::{AreaCell, Bar, Drag, Interpolation, MaxwellSupport, PointRef, Vector2};
-use crate::materials::{MaxwellBar, MaxwellState};
+use crate::elements::{
+    AreaCell, Bar, Drag, Interpolation, MaxwellSupport, PointRef, Stencil, Vector2,
+};
+use crate::materials::MaxwellBar;
 use std::collections::BTreeMap;
+
+mod bars;
+
+use bars::{vertex_interpolation, BarGroups, DofNodes};
 
 /// Identity of a vertex across topology changes: a triangle by its sorted nodes, or an
 /// independent boundary vertex by its identifier.
@@ -88,7 +94,7 @@ impl Built {
 
     /// The assembler and the element groups it assembles, borrowed apart so that a
     /// solve can refill the assembler while it reads the groups.
-    pub fn split(&mut self) -> (&mut Assembler, [&dyn Body; 6]) {
+    pub fn split(&mut self) -> (&mut Assembler, [&dyn ElementSet; 6]) {
         (
             &mut self.assembler,
             [
@@ -103,7 +109,7 @@ impl Built {
     }
 
     /// Every element group, in the order the assembler sees them.
-    pub fn bodies(&self) -> [&dyn Body; 6] {
+    pub fn sets(&self) -> [&dyn ElementSet; 6] {
         [
             &self.nodal,
             &self.vertex,
@@ -126,7 +132,7 @@ fn key_node(key: SupportKey, node_of: &BTreeMap<BoundaryId, usize>) -> Result<us
     }
 }
 
-fn sorted3(t: [usize; 3]) -> [usize; 3] {
+pub(crate) fn sorted3(t: [usize; 3]) -> [usize; 3] {
     let mut s = t;
     s.sort_unstable();
     s
@@ -217,6 +223,76 @@ pub(crate) fn vertex_law(p: &Params, factor: f64, contractility: f64) -> BarLaw 
     )
 }
 
+/// The cells: each the fan of its triangles' vertices, closed on a boundary by the
+/// cell's free side.
+fn cell_group(
+    t: &Tissue,
+    fans: &[Vec<(usize, usize, usize)>],
+    on_loop: &BTreeMap<usize, (usize, usize)>,
+    interpolation: &Interpolation,
+    nodes: &DofNodes,
+    interrupted: &dyn Fn() -> bool,
+) -> Result<Group<AreaCell>, ModelError> {
+    let mut cells = Group::new();
+    for (i, fan) in fans.iter().enumerate() {
+        if interrupted() {
+            return Err(ModelError::Interrupted);
+        }
+        let side_of = on_loop.get(&i).map(|&(li, k)| (&t.loops[li], k));
+        let start = side_of.map(|(l, k)| l.nodes[(k + 1) % l.len()]);
+        let mut pts: Vec<PointRef> = order_fan(fan, start)
+            .map_err(ModelError::Geometry)?
+            .into_iter()
+            .map(PointRef::Vertex)
+            .collect();
+        if let Some((l, k)) = side_of {
+            pts.extend(l.side(k).iter().map(|id| nodes.boundary(id)));
+        }
+        let a0 = t.reference_area[i] * t.area_scale;
+        let cell = AreaCell::new(t.params.material.lambda_a, a0, pts.len())?;
+        cells.push(cell, interpolation.stencil(&pts)?);
+    }
+    Ok(cells)
+}
+
+/// The friction of every cell centre with the surroundings (none without drag).
+fn drag_group(t: &Tissue) -> Result<Group<Drag>, ModelError> {
+    let mut drag = Group::new();
+    if t.params.drag > 0.0 {
+        for (i, &p) in t.centres.iter().enumerate() {
+            drag.push(Drag::new(t.params.drag, p)?, Stencil::direct(&[i]));
+        }
+    }
+    Ok(drag)
+}
+
+/// The far field's supports, each on its node, with their keys.
+fn support_group(
+    t: &Tissue,
+    nodes: &DofNodes,
+) -> Result<(Group<MaxwellSupport>, Vec<SupportKey>), ModelError> {
+    let mut support = Group::new();
+    let mut support_keys = Vec::new();
+    for (&key, s) in &t.far_field {
+        let node = key_node(key, &nodes.node_of).map_err(ModelError::Geometry)?;
+        support.push(s.clone(), Stencil::direct(&[node]));
+        support_keys.push(key);
+    }
+    Ok((support, support_keys))
+}
+
+/// The loads that hold the cut open while it is released, at their current scale.
+fn cut_load_group(t: &Tissue, nodes: &DofNodes) -> Result<Group<MaxwellSupport>, ModelError> {
+    let mut cut_loads = Group::new();
+    for (&key, &g) in &t.cut_loads {
+        let node = key_node(key, &nodes.node_of).map_err(ModelError::Geometry)?;
+        let mut load = MaxwellSupport::new(Vec::new(), g * t.cut_load_scale)?;
+        load.origin = nodes.x[node];
+        cut_loads.push(load, Stencil::direct(&[node]));
+    }
+    Ok(cut_loads)
+}
+
 impl Built {
     /// Builds every element from `t`. Bars whose key has a stored rest length keep it; the
     /// others start stress-free and are listed in `new_nodal` / `new_vertex`.
@@ -231,203 +307,39 @@ impl Built {
         interrupted: &dyn Fn() -> bool,
     ) -> Result<Self, ModelError> {
         let nc = t.centres.len();
-        let tris = t.mesh.triangles();
-        let geo = |m: String| ModelError::Geometry(m);
-        // DOF nodes: centres, then boundary vertices in loop order.
-        let mut boundary_ids = Vec::new();
-        for l in &t.loops {
-            boundary_ids.extend(l.polygon());
-        }
-        let node_of: BTreeMap<BoundaryId, usize> = boundary_ids
-            .iter()
-            .enumerate()
-            .map(|(k, &id)| (id, nc + k))
-            .collect();
-        let n_nodes = nc + boundary_ids.len();
-        let mut x = t.centres.clone();
-        for id in &boundary_ids {
-            x.push(t.boundary_positions[id]);
-        }
-        // Vertices: one per triangle, then one per boundary vertex.
-        let mut rows: Vec<Vec<(usize, f64)>> = tris
-            .iter()
-            .map(|tr| tr.iter().map(|&i| (i, 1.0 / 3.0)).collect())
-            .collect();
-        rows.extend((0..boundary_ids.len()).map(|k| vec![(nc + k, 1.0)]));
-        let interpolation = Interpolation::new(n_nodes, &rows)?;
-        let tri_key: Vec<VertexKey> = tris.iter().map(|&tr| VertexKey::Tri(sorted3(tr))).collect();
-        let bnode = |id: &BoundaryId| PointRef::Node(node_of[id]);
-
-        // Nodal bars on every edge; vertex bars across every interior edge.
-        let mut edge_tris: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
-        for (ti, tr) in tris.iter().enumerate() {
-            for k in 0..3 {
-                edge_tris
-                    .entry(pair(tr[k], tr[(k + 1) % 3]))
-                    .or_default()
-                    .push(ti);
-            }
-        }
-        let mut nodal = Group::new();
-        let mut nodal_keys = Vec::new();
-        let mut new_nodal = Vec::new();
-        let mut vertex = Group::new();
-        let mut vertex_keys = Vec::new();
-        let mut vertex_roles = Vec::new();
-        let mut new_vertex = Vec::new();
-        let mut add_vertex_bar = |a: (VertexKey, PointRef),
-                                  b: (VertexKey, PointRef),
-                                  role: BarRole,
-                                  contractility: f64|
-         -> Result<(), ModelError> {
-            let stencil = interpolation.stencil(&[a.1, b.1])?;
-            let key = pair(a.0, b.0);
-            let pts = {
-                let mut p = Vec::new();
-                stencil.gather(&x, &mut p);
-                p
-            };
-            let law = vertex_law(
-                &t.params,
-                rate_factor(t, (pts[0] + pts[1]) * 0.5),
-                contractility,
-            );
-            let bar = match t.vertex_rest.get(&key) {
-                Some(&rest_length) => Bar::new(law, MaxwellState { rest_length })?,
-                None => {
-                    new_vertex.push(vertex.elements.len());
-                    Bar::stress_free(law, (pts[1] - pts[0]).norm())?
-                }
-            };
-            vertex.push(bar, stencil);
-            vertex_keys.push(key);
-            vertex_roles.push(role);
-            Ok(())
-        };
-        for (&(i, j), ts) in &edge_tris {
-            if interrupted() {
-                return Err(ModelError::Interrupted);
-            }
-            let stencil = interpolation.stencil(&[PointRef::Node(i), PointRef::Node(j)])?;
-            let mid = (x[i] + x[j]) * 0.5;
-            let law = nodal_law(&t.params, rate_factor(t, mid));
-            let bar = match t.nodal_rest.get(&(i, j)) {
-                Some(&rest_length) => Bar::new(law, MaxwellState { rest_length })?,
-                None => {
-                    new_nodal.push(nodal.elements.len());
-                    Bar::stress_free(law, (x[j] - x[i]).norm())?
-                }
-            };
-            nodal.push(bar, stencil);
-            nodal_keys.push((i, j));
-            match ts.as_slice() {
-                [a, b] => add_vertex_bar(
-                    (tri_key[*a], PointRef::Vertex(*a)),
-                    (tri_key[*b], PointRef::Vertex(*b)),
-                    BarRole::Interior,
-                    t.params.material.eps_v,
-                )?,
-                [_] => {}
-                _ => return Err(geo(format!("edge ({i}, {j}) has {} triangles", ts.len()))),
-            }
-        }
-        // Boundary: spokes to primaries and arcs along each boundary cell.
-        let inc = fans(tris, nc);
-        let mut on_loop: BTreeMap<usize, (usize, usize)> = BTreeMap::new();
-        for (li, l) in t.loops.iter().enumerate() {
-            let n = l.len();
-            let wound = l.kind == LoopKind::Wound;
-            for k in 0..n {
-                if on_loop.insert(l.nodes[k], (li, k)).is_some() {
-                    return Err(geo(format!("cell {} is on two boundaries", l.nodes[k])));
-                }
-                let (a, b) = (l.nodes[k], l.nodes[(k + 1) % n]);
-                let tk = inc[a]
-                    .iter()
-                    .find(|it| it.1 == b)
-                    .ok_or_else(|| geo(format!("no triangle on boundary edge ({a}, {b})")))?
-                    .0;
-                let pk = l.primaries[k];
-                add_vertex_bar(
-                    (tri_key[tk], PointRef::Vertex(tk)),
-                    (VertexKey::Free(pk), bnode(&pk)),
-                    BarRole::Spoke,
-                    t.params.material.eps_v,
-                )?;
-                let side = l.side(k);
-                let c = if wound {
-                    t.purse_contractility.unwrap_or(t.params.material.eps_v)
-                } else {
-                    t.params.material.eps_v
-                };
-                for w in side.windows(2) {
-                    add_vertex_bar(
-                        (VertexKey::Free(w[0]), bnode(&w[0])),
-                        (VertexKey::Free(w[1]), bnode(&w[1])),
-                        BarRole::Arc { wound, cell: a },
-                        c,
-                    )?;
-                }
-            }
-        }
-        // Cells: the fan of vertices, closed by the boundary side on a boundary.
-        let mut cells = Group::new();
-        for (i, fan) in inc.iter().enumerate() {
-            if interrupted() {
-                return Err(ModelError::Interrupted);
-            }
-            let mut pts: Vec<PointRef> = match on_loop.get(&i) {
-                None => order_fan(fan, None).map_err(geo)?,
-                Some(&(li, k)) => {
-                    let l: &Loop = &t.loops[li];
-                    order_fan(fan, Some(l.nodes[(k + 1) % l.len()])).map_err(geo)?
-                }
-            }
-            .into_iter()
-            .map(PointRef::Vertex)
-            .collect();
-            if let Some(&(li, k)) = on_loop.get(&i) {
-                pts.extend(t.loops[li].side(k).iter().map(bnode));
-            }
-            let a0 = t.reference_area[i] * t.area_scale;
-            let cell = AreaCell::new(t.params.material.lambda_a, a0, pts.len())?;
-            cells.push(cell, interpolation.stencil(&pts)?);
-        }
-        let mut drag = Group::new();
-        if t.params.drag > 0.0 {
-            for (i, &p) in t.centres.iter().enumerate() {
-                drag.push(
-                    Drag::new(t.params.drag, p)?,
-                    crate::elements::Stencil::direct(&[i]),
-                );
-            }
-        }
-        let mut support = Group::new();
-        let mut support_keys = Vec::new();
-        for (&key, s) in &t.far_field {
-            let node = key_node(key, &node_of).map_err(geo)?;
-            support.push(s.clone(), crate::elements::Stencil::direct(&[node]));
-            support_keys.push(key);
-        }
-        let mut cut_loads = Group::new();
-        for (&key, &g) in &t.cut_loads {
-            let node = key_node(key, &node_of).map_err(geo)?;
-            let mut load = MaxwellSupport::new(Vec::new(), g * t.cut_load_scale)?;
-            load.origin = x[node];
-            cut_loads.push(load, crate::elements::Stencil::direct(&[node]));
-        }
+        let nodes = DofNodes::of(t);
+        let interpolation = vertex_interpolation(t.mesh.triangles(), nc, &nodes)?;
+        let mut bars = BarGroups::new(t, &interpolation, &nodes.x);
+        bars.add_edge_bars(interrupted)?;
+        let fans = fans(t.mesh.triangles(), nc);
+        let on_loop = bars.add_boundary_bars(&fans, &nodes)?;
+        let BarGroups {
+            nodal,
+            nodal_keys,
+            new_nodal,
+            vertex,
+            vertex_keys,
+            vertex_roles,
+            new_vertex,
+            ..
+        } = bars;
+        let cells = cell_group(t, &fans, &on_loop, &interpolation, &nodes, interrupted)?;
+        let drag = drag_group(t)?;
+        let (support, support_keys) = support_group(t, &nodes)?;
+        let cut_loads = cut_load_group(t, &nodes)?;
         if interrupted() {
             return Err(ModelError::Interrupted);
         }
-        let dofs = dof_map(t, &node_of, n_nodes).map_err(|e| geo(e.to_string()))?;
+        let dofs = dof_map(t, &nodes.node_of, nodes.len())
+            .map_err(|e| ModelError::Geometry(e.to_string()))?;
         let assembler = Assembler::new(
             dofs,
             &[&nodal, &vertex, &cells, &drag, &support, &cut_loads],
         )?;
         Ok(Self {
             n_cells: nc,
-            node_of,
-            boundary_ids,
+            node_of: nodes.node_of,
+            boundary_ids: nodes.boundary_ids,
             interpolation,
             nodal,
             nodal_keys,
@@ -440,7 +352,7 @@ impl Built {
             support_keys,
             cut_loads,
             assembler,
-            x,
+            x: nodes.x,
             new_nodal,
             new_vertex,
         })

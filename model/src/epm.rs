@@ -136,8 +136,8 @@ fn length_gradient<M: Material>(
 pub(crate) fn residual(built: &mut Built) -> Result<Vec<f64>, ModelError> {
     let mut r = vec![0.0; built.assembler.dofs().n_free()];
     let x = built.x.clone();
-    let (assembler, bodies) = built.split();
-    assembler.residual(&bodies, &x, 0.0, &mut r)?;
+    let (assembler, sets) = built.split();
+    assembler.residual(&sets, &x, 0.0, &mut r)?;
     Ok(r)
 }
 

@@ -14,7 +14,7 @@
 use super::build::Built;
 use super::geometry::LoopKind;
 use super::{BoundaryId, FarFieldLoad, ModelError, Tissue};
-use crate::assembly::{Body, Group};
+use crate::assembly::{ElementSet, Group};
 use crate::elements::{Bar, MaxwellSupport, SupportBranch, Vector2};
 use crate::materials::Material;
 use crate::nodal::{nodal_gradient, second_variation};
@@ -101,7 +101,7 @@ impl Tissue {
         let scale = 1.0 / (4.0 * area * SHEARS.len() as f64);
         for e in &SHEARS {
             let u: Vec<Vector2<f64>> = b.x.iter().map(|&q| apply(e, q)).collect();
-            let var = |g: &dyn Body| second_variation(&[g], &b.x, 0.0, &u);
+            let var = |g: &dyn ElementSet| second_variation(&[g], &b.x, 0.0, &u);
             let turning_d = turning_variation(&b.nodal, &b.x, e)?;
             let turning_v = turning_variation(&b.vertex, &b.x, e)?;
             m.nodal.relaxing += (var(&b.nodal)? - turning_d) * scale;
@@ -138,7 +138,7 @@ impl Tissue {
             .iter()
             .find(|l| l.kind == LoopKind::Outer)
             .ok_or_else(|| ModelError::Geometry("the far field needs an outer boundary".into()))?;
-        let gradient = nodal_gradient(&b.bodies(), &b.x, 0.0)?;
+        let gradient = nodal_gradient(&b.sets(), &b.x, 0.0)?;
         let centres: Vec<(SupportKey, usize)> = outer
             .nodes
             .iter()

@@ -11,13 +11,14 @@
 //! the equilibrium-preserving mapping ([`epm`]).
 
 // The framework this model is built on, under the paths the model's modules use.
-use epimech_core::{assembly, dofs, linsolve, newton, nodal, problem, stepping};
+use epimech_core::{assembly, dofs, element_system, linsolve, newton, nodal, stepping};
 pub use epimech_core::{elements, materials};
 
 pub mod mesh;
 pub mod protocol;
 pub mod snapshot;
 
+mod ablation;
 mod boundary;
 mod build;
 mod epm;

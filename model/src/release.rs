@@ -47,7 +47,7 @@ impl Tissue {
     fn hold_cut(&mut self) -> Result<(), ModelError> {
         self.sync_state();
         let b = &self.built;
-        let g = nodal_gradient(&b.bodies(), &b.x, 0.0)?;
+        let g = nodal_gradient(&b.sets(), &b.x, 0.0)?;
         self.cut_loads = g
             .into_iter()
             .enumerate()

@@ -1,12 +1,10 @@
-//! Topology changes: ablation, graded-Delaunay flips and boundary intercalation (Eq 3).
+//! Topology changes: graded-Delaunay flips and boundary intercalation (Eq 3); ablation is
+//! in `ablation.rs`.
 
-use super::build::VertexKey;
 use super::epm::{self, EpmReport};
-use super::geometry::{barycentre, loops_of, reflect, LoopKind};
-use super::{IntercalationVertex, ModelError, Tissue, WoundSite};
+use super::geometry::{barycentre, reflect, LoopKind};
+use super::{IntercalationVertex, ModelError, Tissue};
 use crate::elements::{polygon_area, Vector2};
-use crate::materials::MaxwellState;
-use crate::mesh::MeshError;
 
 /// Topology changes made between two steps.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -34,11 +32,6 @@ impl RemodelReport {
     }
 }
 
-fn sorted3(mut t: [usize; 3]) -> [usize; 3] {
-    t.sort_unstable();
-    t
-}
-
 /// The point halfway along a polyline, by arc length.
 fn arc_length_midpoint(points: &[Vector2<f64>]) -> Vector2<f64> {
     let total: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
@@ -62,139 +55,6 @@ fn orient(a: Vector2<f64>, b: Vector2<f64>, c: Vector2<f64>) -> f64 {
 }
 
 impl Tissue {
-    /// Removes the cells whose centres lie inside the circle (Fig 3). The new wound-edge
-    /// cells get boundary vertices that keep each cell's current area, and the new
-    /// wound-edge bars start in the homeostatic state ε = ε_V (they replace junctions that
-    /// were at that state), so that the wound recoils from the tension they lost.
-    pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
-        self.ablate_interruptible(centre, radius, &|| false)
-    }
-
-    /// [`Tissue::ablate`] that asks `interrupted` while the wound edge is dressed and the
-    /// groups are rebuilt (a trial ablation of a large tissue takes seconds). After
-    /// [`ModelError::Interrupted`] the tissue is half cut: drop it.
-    pub fn ablate_interruptible(
-        &mut self,
-        centre: Vector2<f64>,
-        radius: f64,
-        interrupted: &dyn Fn() -> bool,
-    ) -> Result<usize, ModelError> {
-        let err = |what: String| ModelError::Wound {
-            cx: centre.x,
-            cy: centre.y,
-            radius,
-            what,
-        };
-        if !(radius.is_finite() && radius > 0.0 && centre.x.is_finite() && centre.y.is_finite()) {
-            return Err(err("is not a finite circle of positive radius".into()));
-        }
-        if self.wound.is_some() {
-            return Err(err("is a second ablation: one wound per tissue".into()));
-        }
-        self.sync_state();
-        // The far field stands for intact tissue: its moduli come from the patch before the cut.
-        let far_field = match self.params.outer {
-            super::OuterBoundary::FarField => Some(self.far_field_moduli()?),
-            _ => None,
-        };
-        let nc = self.centres.len();
-        let remove: Vec<bool> = self
-            .centres
-            .iter()
-            .map(|p| (p - centre).norm() < radius)
-            .collect();
-        let n_removed = remove.iter().filter(|&&r| r).count();
-        if n_removed == 0 {
-            return Err(err("contains no cell centre".into()));
-        }
-        let outer = self.loops.iter().find(|l| l.kind == LoopKind::Outer);
-        if let Some(l) = outer {
-            if l.nodes.iter().any(|&n| remove[n]) {
-                return Err(err("reaches the tissue edge".into()));
-            }
-        }
-        // Current areas, by old cell index, to be kept by the wound-edge cells.
-        let areas: Vec<f64> = (0..nc)
-            .map(|i| polygon_area(&self.built.cells.points(i, &self.built.x)))
-            .collect();
-        let (mesh, map) = self
-            .mesh
-            .remove_nodes(&self.centres, &remove)
-            .map_err(|e| match e {
-                MeshError::WoundReachesEdge { .. } => err("reaches the tissue edge".into()),
-                e => err(format!("leaves {e}")),
-            })?;
-        let m = |i: usize| map[i];
-        let centres: Vec<Vector2<f64>> = (0..nc)
-            .filter(|&i| !remove[i])
-            .map(|i| self.centres[i])
-            .collect();
-        let new_loops =
-            loops_of(mesh.triangles(), &centres).map_err(|e| err(format!("leaves {e}")))?;
-        let n_wound = new_loops.iter().filter(|l| l.0 == LoopKind::Wound).count();
-        if n_wound != 1 {
-            return Err(err(format!(
-                "leaves {n_wound} holes: it must cut one interior hole"
-            )));
-        }
-        let old_outer_len = outer.map_or(0, |l| l.len());
-        let new_outer = new_loops.iter().find(|l| l.0 == LoopKind::Outer);
-        if new_outer.map_or(0, |l| l.1.len()) != old_outer_len {
-            return Err(err("reaches the tissue edge".into()));
-        }
-        // Renumber every keyed state.
-        let key = |v: VertexKey| match v {
-            VertexKey::Tri(t) => Some(VertexKey::Tri(sorted3([m(t[0])?, m(t[1])?, m(t[2])?]))),
-            f => Some(f),
-        };
-        self.nodal_rest = std::mem::take(&mut self.nodal_rest)
-            .into_iter()
-            .filter_map(|((i, j), l)| Some(((m(i)?, m(j)?), l)))
-            .collect();
-        self.vertex_rest = std::mem::take(&mut self.vertex_rest)
-            .into_iter()
-            .filter_map(|((a, b), l)| {
-                let (a, b) = (key(a)?, key(b)?);
-                Some((if a <= b { (a, b) } else { (b, a) }, l))
-            })
-            .collect();
-        self.reference_area = (0..nc)
-            .filter(|&i| !remove[i])
-            .map(|i| self.reference_area[i])
-            .collect();
-        for l in &mut self.loops {
-            for n in &mut l.nodes {
-                *n = m(*n).expect("outer loop nodes survive");
-            }
-        }
-        self.mesh = mesh;
-        self.centres = centres;
-        let inverse: Vec<usize> = (0..nc).filter(|&i| !remove[i]).collect();
-        let wound_nodes = new_loops
-            .into_iter()
-            .find(|l| l.0 == LoopKind::Wound)
-            .map(|l| l.1)
-            .unwrap_or_default();
-        let wound_area = |c: usize| areas[inverse[c]];
-        let (lp, _) = self.dress_loop(LoopKind::Wound, wound_nodes, &wound_area, interrupted)?;
-        self.loops.push(lp);
-        self.wound = Some(WoundSite { centre, radius });
-        self.rebuild_interruptible(interrupted)?;
-        let b = &mut self.built;
-        for &i in &b.new_vertex {
-            let p = b.vertex.points(i, &b.x);
-            let bar = &mut b.vertex.elements[i];
-            bar.state = MaxwellState {
-                rest_length: (p[1] - p[0]).norm() / (1.0 + self.params.material.eps_v),
-            };
-        }
-        b.new_vertex.clear();
-        if let Some(m) = far_field {
-            self.attach_far_field(&m)?;
-        }
-        Ok(n_removed)
-    }
-
     /// Graded-Delaunay flips of the cell-centre triangulation and, on the wound edge and a
     /// free outer edge, the boundary intercalation of Eq (3): at most one cell per loop,
     /// the one with the smallest l/P below 0.1 (1.5 − δ), leaves it per call, because several at once

@@ -3,12 +3,12 @@
 use super::build::Built;
 use super::geometry::loops_of;
 use super::{ModelError, Params, Tissue};
-use crate::assembly::Body;
+use crate::assembly::ElementSet;
+use crate::element_system::ElementSystem;
 use crate::elements::{polygon_area, Vector2};
 use crate::linsolve::LinearSolver;
 use crate::mesh::Triangulation;
 use crate::newton::{NewtonOptions, SystemError};
-use crate::problem::ElementSystem;
 use crate::stepping::{self, Evolving, StepError, StepOptions};
 use std::collections::BTreeMap;
 
@@ -30,8 +30,8 @@ impl Evolving for Tissue {
 
     fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
         let x = self.built.x.clone();
-        let (assembler, bodies) = self.built.split();
-        let system = ElementSystem::new(assembler, bodies.to_vec(), x, dt);
+        let (assembler, sets) = self.built.split();
+        let system = ElementSystem::new(assembler, sets.to_vec(), x, dt);
         let u = system.unknowns();
         Ok((system, u))
     }
@@ -279,7 +279,7 @@ impl Tissue {
     /// (elastic W_E = W_D + W_V, area W_A) at the committed state.
     pub fn energies(&self) -> Result<(f64, f64), ModelError> {
         let b = &self.built;
-        let sum = |g: &dyn Body| -> Result<f64, ModelError> {
+        let sum = |g: &dyn ElementSet| -> Result<f64, ModelError> {
             let mut s = 0.0;
             for i in 0..g.len() {
                 s += g.stencil(i).energy(g.element(i), &b.x, 0.0)?;

@@ -2,7 +2,7 @@
 //! alone: a chain 0 – 1 – 2 with the ends held, an old bar 0–1 carrying a tension and a
 //! new bar 1–2 to be given one.
 
-use epimech_core::assembly::{Assembler, Body, Group};
+use epimech_core::assembly::{Assembler, ElementSet, Group};
 use epimech_core::dofs::DofMap;
 use epimech_core::elements::{Bar, Stencil, Vector2};
 use epimech_core::materials::{LinearSpring, Material, MaxwellBar, MaxwellLine, MaxwellState};
@@ -30,11 +30,11 @@ fn old_bar_and_residual<M: Material>(rest: f64, new: &Group<Bar<M>>) -> (f64, Ve
     let tension = law.response(&state, 1.0, 0.0).unwrap().force;
     let mut old = Group::new();
     old.push(Bar::new(law, state).unwrap(), Stencil::direct(&[0, 1]));
-    let bodies: [&dyn Body; 2] = [&old, new];
+    let sets: [&dyn ElementSet; 2] = [&old, new];
     let dofs = DofMap::with_fixed_nodes(3, &[0, 2]).unwrap();
-    let mut assembler = Assembler::new(dofs, &bodies).unwrap();
+    let mut assembler = Assembler::new(dofs, &sets).unwrap();
     let mut r = vec![0.0; 2];
-    assembler.residual(&bodies, &X, 0.0, &mut r).unwrap();
+    assembler.residual(&sets, &X, 0.0, &mut r).unwrap();
     (tension, r)
 }
 

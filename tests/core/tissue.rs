@@ -6,7 +6,7 @@
 
 #![allow(dead_code)]
 
-use epimech::assembly::{Body, Group};
+use epimech::assembly::{ElementSet, Group};
 use epimech::elements::{polygon_area, AreaCell, Bar, Interpolation, PointRef, Vector2};
 use epimech::materials::{MaxwellBar, MaxwellState};
 use rand::Rng;
@@ -187,7 +187,7 @@ impl Hybrid {
         }
     }
 
-    pub fn bodies(&self) -> [&dyn Body; 3] {
+    pub fn sets(&self) -> [&dyn ElementSet; 3] {
         [&self.nodal, &self.vertex, &self.cells]
     }
 

@@ -1,33 +1,33 @@
 //! Element groups over a DOF numbering, seen as a [`System`] for the Newton driver.
 
-use crate::assembly::{Assembler, Body};
+use crate::assembly::{Assembler, ElementSet};
 use crate::elements::Vector2;
 use crate::newton::{System, SystemError};
 use faer::sparse::SparseColMatRef;
 use std::borrow::Cow;
 
-/// One time step of a set of bodies: unknowns u are the free components of `positions`;
+/// One time step of a set of sets: unknowns u are the free components of `positions`;
 /// fixed components keep the values they have there.
 pub struct ElementSystem<'a> {
     pub assembler: &'a mut Assembler,
     /// Borrowed from the caller, or owned (a `Vec`) when the system is returned from a
-    /// function that gathered the bodies itself, as [`crate::stepping::Evolving`] does.
-    pub bodies: Cow<'a, [&'a dyn Body]>,
+    /// function that gathered the sets itself, as [`crate::stepping::Evolving`] does.
+    pub sets: Cow<'a, [&'a dyn ElementSet]>,
     pub positions: Vec<Vector2<f64>>,
     pub dt: f64,
 }
 
 impl<'a> ElementSystem<'a> {
-    /// `bodies` is a slice, an array or a `Vec` of bodies.
+    /// `sets` is a slice, an array or a `Vec` of sets.
     pub fn new(
         assembler: &'a mut Assembler,
-        bodies: impl Into<Cow<'a, [&'a dyn Body]>>,
+        sets: impl Into<Cow<'a, [&'a dyn ElementSet]>>,
         positions: Vec<Vector2<f64>>,
         dt: f64,
     ) -> Self {
         Self {
             assembler,
-            bodies: bodies.into(),
+            sets: sets.into(),
             positions,
             dt,
         }
@@ -43,7 +43,7 @@ impl<'a> ElementSystem<'a> {
         self.assembler.dofs().scatter(u, &mut self.positions);
         Ok(self
             .assembler
-            .energy(&self.bodies, &self.positions, self.dt)?)
+            .energy(&self.sets, &self.positions, self.dt)?)
     }
 }
 
@@ -56,7 +56,7 @@ impl System for ElementSystem<'_> {
         self.assembler.dofs().scatter(u, &mut self.positions);
         Ok(self
             .assembler
-            .residual(&self.bodies, &self.positions, self.dt, r)?)
+            .residual(&self.sets, &self.positions, self.dt, r)?)
     }
 
     fn tangent(
@@ -67,7 +67,7 @@ impl System for ElementSystem<'_> {
         self.assembler.dofs().scatter(u, &mut self.positions);
         let (e, k) = self
             .assembler
-            .tangent(&self.bodies, &self.positions, self.dt, r)?;
+            .tangent(&self.sets, &self.positions, self.dt, r)?;
         Ok((e, k.as_ref()))
     }
 
@@ -93,6 +93,6 @@ impl System for ElementSystem<'_> {
         self.assembler.dofs().scatter(&trial, &mut self.positions);
         Ok(self
             .assembler
-            .model_errors(&self.bodies, &self.positions, self.dt, du, errors)?)
+            .model_errors(&self.sets, &self.positions, self.dt, du, errors)?)
     }
 }

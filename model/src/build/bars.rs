@@ -1,0 +1,245 @@
+//! The bar groups of a build: the DOF nodes, the vertices as interpolation rows, a nodal
+//! bar on every edge and the junctions (interior, spokes, arcs) between the vertices.
+
+use super::{nodal_law, pair, rate_factor, sorted3, vertex_law, BarRole, VertexKey};
+use crate::assembly::Group;
+use crate::elements::{Bar, Interpolation, PointRef, Vector2};
+use crate::geometry::LoopKind;
+use crate::law::BarLaw;
+use crate::materials::MaxwellState;
+use crate::{BoundaryId, ModelError, Tissue};
+use std::collections::BTreeMap;
+
+/// The DOF nodes of a tissue: cell centres, then boundary vertices in loop order.
+pub(super) struct DofNodes {
+    pub(super) boundary_ids: Vec<BoundaryId>,
+    pub(super) node_of: BTreeMap<BoundaryId, usize>,
+    /// Positions of every node.
+    pub(super) x: Vec<Vector2<f64>>,
+}
+
+impl DofNodes {
+    pub(super) fn of(t: &Tissue) -> Self {
+        let nc = t.centres.len();
+        let mut boundary_ids = Vec::new();
+        for l in &t.loops {
+            boundary_ids.extend(l.polygon());
+        }
+        let node_of = boundary_ids
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| (id, nc + k))
+            .collect();
+        let mut x = t.centres.clone();
+        for id in &boundary_ids {
+            x.push(t.boundary_positions[id]);
+        }
+        Self {
+            boundary_ids,
+            node_of,
+            x,
+        }
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub(super) fn boundary(&self, id: &BoundaryId) -> PointRef {
+        PointRef::Node(self.node_of[id])
+    }
+}
+
+/// The vertices as rows of the interpolation: one barycentre per triangle, then one per
+/// boundary vertex (the node itself).
+pub(super) fn vertex_interpolation(
+    tris: &[[usize; 3]],
+    nc: usize,
+    nodes: &DofNodes,
+) -> Result<Interpolation, ModelError> {
+    let mut rows: Vec<Vec<(usize, f64)>> = tris
+        .iter()
+        .map(|tr| tr.iter().map(|&i| (i, 1.0 / 3.0)).collect())
+        .collect();
+    rows.extend((0..nodes.boundary_ids.len()).map(|k| vec![(nc + k, 1.0)]));
+    Ok(Interpolation::new(nodes.len(), &rows)?)
+}
+
+/// The triangles on each edge, by sorted node pair.
+fn edge_triangles(tris: &[[usize; 3]]) -> BTreeMap<(usize, usize), Vec<usize>> {
+    let mut edge_tris: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
+    for (ti, tr) in tris.iter().enumerate() {
+        for k in 0..3 {
+            edge_tris
+                .entry(pair(tr[k], tr[(k + 1) % 3]))
+                .or_default()
+                .push(ti);
+        }
+    }
+    edge_tris
+}
+
+/// The two bar groups as they are filled, with their keys, the vertex bars' roles and
+/// the bars that had no stored rest length.
+pub(super) struct BarGroups<'a> {
+    pub(super) t: &'a Tissue,
+    pub(super) interpolation: &'a Interpolation,
+    pub(super) x: &'a [Vector2<f64>],
+    pub(super) tri_key: Vec<VertexKey>,
+    pub(super) nodal: Group<Bar<BarLaw>>,
+    pub(super) nodal_keys: Vec<(usize, usize)>,
+    pub(super) new_nodal: Vec<usize>,
+    pub(super) vertex: Group<Bar<BarLaw>>,
+    pub(super) vertex_keys: Vec<(VertexKey, VertexKey)>,
+    pub(super) vertex_roles: Vec<BarRole>,
+    pub(super) new_vertex: Vec<usize>,
+}
+
+impl<'a> BarGroups<'a> {
+    pub(super) fn new(
+        t: &'a Tissue,
+        interpolation: &'a Interpolation,
+        x: &'a [Vector2<f64>],
+    ) -> Self {
+        let tris = t.mesh.triangles();
+        Self {
+            t,
+            interpolation,
+            x,
+            tri_key: tris.iter().map(|&tr| VertexKey::Tri(sorted3(tr))).collect(),
+            nodal: Group::new(),
+            nodal_keys: Vec::new(),
+            new_nodal: Vec::new(),
+            vertex: Group::new(),
+            vertex_keys: Vec::new(),
+            vertex_roles: Vec::new(),
+            new_vertex: Vec::new(),
+        }
+    }
+
+    /// Triangle `k`'s vertex with its identity.
+    fn tri_vertex(&self, k: usize) -> (VertexKey, PointRef) {
+        (self.tri_key[k], PointRef::Vertex(k))
+    }
+
+    /// A vertex bar from `a` to `b`, with its stored rest length or stress-free.
+    fn add_vertex_bar(
+        &mut self,
+        a: (VertexKey, PointRef),
+        b: (VertexKey, PointRef),
+        role: BarRole,
+        contractility: f64,
+    ) -> Result<(), ModelError> {
+        let t = self.t;
+        let stencil = self.interpolation.stencil(&[a.1, b.1])?;
+        let key = pair(a.0, b.0);
+        let mut pts = Vec::new();
+        stencil.gather(self.x, &mut pts);
+        let factor = rate_factor(t, (pts[0] + pts[1]) * 0.5);
+        let law = vertex_law(&t.params, factor, contractility);
+        let bar = match t.vertex_rest.get(&key) {
+            Some(&rest_length) => Bar::new(law, MaxwellState { rest_length })?,
+            None => {
+                self.new_vertex.push(self.vertex.elements.len());
+                Bar::stress_free(law, (pts[1] - pts[0]).norm())?
+            }
+        };
+        self.vertex.push(bar, stencil);
+        self.vertex_keys.push(key);
+        self.vertex_roles.push(role);
+        Ok(())
+    }
+
+    /// The nodal bar on edge (i, j), with its stored rest length or stress-free.
+    fn add_nodal_bar(&mut self, i: usize, j: usize) -> Result<(), ModelError> {
+        let (t, x) = (self.t, self.x);
+        let stencil = self
+            .interpolation
+            .stencil(&[PointRef::Node(i), PointRef::Node(j)])?;
+        let law = nodal_law(&t.params, rate_factor(t, (x[i] + x[j]) * 0.5));
+        let bar = match t.nodal_rest.get(&(i, j)) {
+            Some(&rest_length) => Bar::new(law, MaxwellState { rest_length })?,
+            None => {
+                self.new_nodal.push(self.nodal.elements.len());
+                Bar::stress_free(law, (x[j] - x[i]).norm())?
+            }
+        };
+        self.nodal.push(bar, stencil);
+        self.nodal_keys.push((i, j));
+        Ok(())
+    }
+
+    /// A nodal bar on every edge and, across every interior edge, the junction between
+    /// its two triangles' vertices.
+    pub(super) fn add_edge_bars(
+        &mut self,
+        interrupted: &dyn Fn() -> bool,
+    ) -> Result<(), ModelError> {
+        let eps_v = self.t.params.material.eps_v;
+        for (&(i, j), ts) in &edge_triangles(self.t.mesh.triangles()) {
+            if interrupted() {
+                return Err(ModelError::Interrupted);
+            }
+            self.add_nodal_bar(i, j)?;
+            match ts.as_slice() {
+                [a, b] => self.add_vertex_bar(
+                    self.tri_vertex(*a),
+                    self.tri_vertex(*b),
+                    BarRole::Interior,
+                    eps_v,
+                )?,
+                [_] => {}
+                _ => {
+                    let what = format!("edge ({i}, {j}) has {} triangles", ts.len());
+                    return Err(ModelError::Geometry(what));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// On each boundary loop: a spoke from each boundary cell's last interior vertex to
+    /// its primary, and the arcs along its free side (the purse string's on the wound).
+    /// Returns the loop and position of every boundary cell.
+    pub(super) fn add_boundary_bars(
+        &mut self,
+        fans: &[Vec<(usize, usize, usize)>],
+        nodes: &DofNodes,
+    ) -> Result<BTreeMap<usize, (usize, usize)>, ModelError> {
+        let t = self.t;
+        let geo = ModelError::Geometry;
+        let eps_v = t.params.material.eps_v;
+        let mut on_loop: BTreeMap<usize, (usize, usize)> = BTreeMap::new();
+        for (li, l) in t.loops.iter().enumerate() {
+            let n = l.len();
+            let wound = l.kind == LoopKind::Wound;
+            let arc_contractility = match wound {
+                true => t.purse_contractility.unwrap_or(eps_v),
+                false => eps_v,
+            };
+            for k in 0..n {
+                if on_loop.insert(l.nodes[k], (li, k)).is_some() {
+                    return Err(geo(format!("cell {} is on two boundaries", l.nodes[k])));
+                }
+                let (a, b) = (l.nodes[k], l.nodes[(k + 1) % n]);
+                let tk = fans[a]
+                    .iter()
+                    .find(|it| it.1 == b)
+                    .ok_or_else(|| geo(format!("no triangle on boundary edge ({a}, {b})")))?
+                    .0;
+                let pk = l.primaries[k];
+                let primary = (VertexKey::Free(pk), nodes.boundary(&pk));
+                self.add_vertex_bar(self.tri_vertex(tk), primary, BarRole::Spoke, eps_v)?;
+                for w in l.side(k).windows(2) {
+                    self.add_vertex_bar(
+                        (VertexKey::Free(w[0]), nodes.boundary(&w[0])),
+                        (VertexKey::Free(w[1]), nodes.boundary(&w[1])),
+                        BarRole::Arc { wound, cell: a },
+                        arc_contractility,
+                    )?;
+                }
+            }
+        }
+        Ok(on_loop)
+    }
+}
