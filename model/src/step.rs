@@ -148,6 +148,18 @@ impl Tissue {
         }
     }
 
+    /// A copy whose element groups are rebuilt from the keyed state alone (positions,
+    /// rest lengths, reference areas, supports, loops, mesh): what a checkpoint that stores
+    /// the keyed state restores. With fluidisation on it is not the same tissue: the
+    /// laws' rate factors are taken from the positions at each build (docs/PERFORMANCE.md,
+    /// resumable runs).
+    pub fn rebuilt_from_keyed_state(&self) -> Result<Tissue, ModelError> {
+        let mut t = self.clone();
+        t.sync_state();
+        t.rebuild()?;
+        Ok(t)
+    }
+
     /// Rebuilds the groups after the keyed state or topology changed.
     pub(crate) fn rebuild(&mut self) -> Result<(), ModelError> {
         self.rebuild_interruptible(&|| false)

@@ -70,3 +70,58 @@ fn driving_the_pieces_is_the_whole_run() {
     assert_eq!(p.tissue.n_remodel, whole.summary.n_remodel);
     assert!(whole.summary.n_remodel > 0, "no topology change to compare");
 }
+
+/// The rows after ablation (time, A/A(t_ab), topology changes so far) of the protocol
+/// driven piece by piece; with `restart_at = Some(k)` the tissue is rebuilt from its keyed
+/// state alone before scheduled step k and driven on by a new `Protocol` (a fresh linear
+/// solver) that carries the summary over: what resuming from a checkpoint of the keyed
+/// state would do.
+fn rows_with_restart(restart_at: Option<usize>) -> Vec<(f64, f64, usize)> {
+    let (tissue, setup) = setup();
+    let cancel = AtomicBool::new(false);
+    let mut p = Protocol::new(setup, tissue);
+    let mut t = 0.0;
+    p.precondition(&mut Collect::default(), &cancel, &mut t)
+        .unwrap();
+    let [x, y] = p.setup.wound.centre;
+    let centre = epimech_model::elements::Vector2::new(x, y);
+    p.ablate(centre, p.setup.wound.radius).unwrap();
+    p.elastic_response().unwrap();
+    let mut rows = Vec::new();
+    let mut t = 0.0;
+    let mut k = 0;
+    while t < p.setup.schedule.t_end - 1e-9 {
+        if restart_at == Some(k) {
+            let tissue = p.tissue.rebuilt_from_keyed_state().unwrap();
+            let summary = p.summary.clone();
+            p = Protocol::new(p.setup.clone(), tissue);
+            p.summary = summary;
+        }
+        let step = p.scheduled_step(t).unwrap();
+        t = step.record.time_s;
+        rows.push((t, step.record.wound_area_rel, step.record.n_remodel));
+        k += 1;
+        if p.closed_by(&step).is_some() {
+            break;
+        }
+    }
+    rows
+}
+
+#[test]
+fn a_tissue_rebuilt_from_its_keyed_state_steps_on_bit_for_bit() {
+    let want = rows_with_restart(None);
+    // In recoil (step 3), and in closure after topology changes.
+    let in_closure = want.iter().position(|r| r.2 > 0).unwrap() + 2;
+    assert!(
+        in_closure < want.len(),
+        "no closure step after a topology change"
+    );
+    for k in [3, in_closure] {
+        assert_eq!(
+            rows_with_restart(Some(k)),
+            want,
+            "restarted before step {k}"
+        );
+    }
+}
