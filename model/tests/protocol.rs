@@ -28,15 +28,14 @@ fn setup() -> (Tissue, ProtocolSetup) {
 #[test]
 fn driving_the_pieces_is_the_whole_run() {
     let (tissue, setup) = setup();
-    let cancel = AtomicBool::new(false);
-    let mut whole = Protocol::new(setup.clone(), tissue.clone());
+    let mut whole = Protocol::new(setup, tissue);
     let mut rows = Collect::default();
-    whole.run(&mut rows, &cancel).unwrap();
-    let want: Vec<(f64, f64)> = rows
+    whole.run(&mut rows, &AtomicBool::new(false)).unwrap();
+    let want: Vec<(f64, f64, usize)> = rows
         .0
         .iter()
         .filter(|r| r.phase != Phase::Precondition.name())
-        .map(|r| (r.time_s, r.wound_area_rel))
+        .map(|r| (r.time_s, r.wound_area_rel, r.n_remodel))
         .collect();
     assert!(whole.summary.completed, "{}", whole.summary.stop_reason);
     assert!(
@@ -44,35 +43,12 @@ fn driving_the_pieces_is_the_whole_run() {
         "too few rows after ablation: {}",
         want.len()
     );
-
-    let mut p = Protocol::new(setup, tissue);
-    let mut t = 0.0;
-    p.precondition(&mut Collect::default(), &cancel, &mut t)
-        .unwrap();
-    let [x, y] = p.setup.wound.centre;
-    let centre = epimech_model::elements::Vector2::new(x, y);
-    p.ablate(centre, p.setup.wound.radius).unwrap();
-    p.elastic_response().unwrap();
-    let mut got = vec![(
-        0.0,
-        p.tissue.wound_area() / p.summary.wound_area_at_ablation,
-    )];
-    let mut t = 0.0;
-    while t < p.setup.schedule.t_end - 1e-9 {
-        let step = p.scheduled_step(t).unwrap();
-        t = step.record.time_s;
-        got.push((t, step.record.wound_area_rel));
-        if p.closed_by(&step).is_some() {
-            break;
-        }
-    }
-    assert_eq!(got, want);
-    assert_eq!(p.tissue.n_remodel, whole.summary.n_remodel);
+    assert_eq!(rows_with_restart(None), want);
     assert!(whole.summary.n_remodel > 0, "no topology change to compare");
 }
 
-/// The rows after ablation (time, A/A(t_ab), topology changes so far) of the protocol
-/// driven piece by piece; with `restart_at = Some(k)` the tissue is rebuilt from its keyed
+/// The rows from ablation on (time, A/A(t_ab), topology changes so far) of the protocol
+/// driven piece by piece, as the Python `Session` drives it; with `restart_at = Some(k)` the tissue is rebuilt from its keyed
 /// state alone before scheduled step k and driven on by a new `Protocol` (a fresh linear
 /// solver) that carries the summary over: what resuming from a checkpoint of the keyed
 /// state would do.
@@ -87,7 +63,8 @@ fn rows_with_restart(restart_at: Option<usize>) -> Vec<(f64, f64, usize)> {
     let centre = epimech_model::elements::Vector2::new(x, y);
     p.ablate(centre, p.setup.wound.radius).unwrap();
     p.elastic_response().unwrap();
-    let mut rows = Vec::new();
+    let a_ab = p.summary.wound_area_at_ablation;
+    let mut rows = vec![(0.0, p.tissue.wound_area() / a_ab, p.tissue.n_remodel)];
     let mut t = 0.0;
     let mut k = 0;
     while t < p.setup.schedule.t_end - 1e-9 {
