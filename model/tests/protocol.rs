@@ -3,9 +3,11 @@
 //! `Session` drives it, must give the same A(t) to the bit.
 
 use epimech_model::mesh::{hex_disc, Triangulation};
-use epimech_model::protocol::{Collect, Phase, Protocol, ProtocolSetup};
+use epimech_model::protocol::{
+    Collect, Observer, Phase, Progress, Protocol, ProtocolSetup, StepRecord,
+};
 use epimech_model::{Params, Tissue};
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A small jittered disc (the jitter gives the remeshing something to do) and a protocol
 /// cut short, with a purse-string ramp and relaxation and a shrinking target area, so
@@ -99,6 +101,77 @@ fn a_tissue_rebuilt_from_its_keyed_state_steps_on_bit_for_bit() {
             rows_with_restart(Some(k)),
             want,
             "restarted before step {k}"
+        );
+    }
+}
+
+/// Keeps every row, and sets `cancel` once it holds `stop_after` rows, as Ctrl-C would.
+struct StopAfter<'a> {
+    rows: Vec<StepRecord>,
+    stop_after: usize,
+    cancel: &'a AtomicBool,
+}
+
+impl Observer for StopAfter<'_> {
+    fn record(&mut self, r: &StepRecord, _: &Tissue) -> Result<(), String> {
+        self.rows.push(r.clone());
+        if self.rows.len() == self.stop_after {
+            self.cancel.store(true, Ordering::Relaxed);
+        }
+        Ok(())
+    }
+}
+
+/// Each row as text, every float in its shortest exact form.
+fn bits(rows: &[StepRecord]) -> Vec<String> {
+    rows.iter().map(|r| format!("{r:?}")).collect()
+}
+
+#[test]
+fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
+    let (tissue, setup) = setup();
+    let mut whole = Protocol::new(setup.clone(), tissue.clone());
+    let mut want = Collect::default();
+    whole.run(&mut want, &AtomicBool::new(false)).unwrap();
+    let n_pre = want.0.iter().filter(|r| r.phase == "precondition").count();
+    assert!(
+        n_pre > 3 && want.0.len() > n_pre + 10,
+        "rows: {n_pre} of {}",
+        want.0.len()
+    );
+    // Stopped in preconditioning and after ablation (in closure, past a topology change).
+    let first_change = want
+        .0
+        .iter()
+        .position(|r| r.n_remodel > 0 && r.phase == "closure");
+    for stop_after in [n_pre / 2, first_change.unwrap() + 2] {
+        let cancel = AtomicBool::new(false);
+        let mut obs = StopAfter {
+            rows: Vec::new(),
+            stop_after,
+            cancel: &cancel,
+        };
+        let mut progress = Progress::start();
+        let mut p = Protocol::new(setup.clone(), tissue.clone());
+        p.run_from(&mut progress, &mut obs, &cancel).unwrap();
+        assert_eq!(p.summary.stop_reason, "interrupted");
+        assert_eq!(obs.rows.len(), stop_after);
+        // What a checkpoint holds: the keyed state, the progress and the summary.
+        let summary = p.summary.clone();
+        let mut resumed =
+            Protocol::new(setup.clone(), p.tissue.rebuilt_from_keyed_state().unwrap());
+        resumed.summary = summary;
+        cancel.store(false, Ordering::Relaxed);
+        resumed.run_from(&mut progress, &mut obs, &cancel).unwrap();
+        // As text (`{:?}` is exact for floats): the rows before ablation hold NaN.
+        assert_eq!(
+            bits(&obs.rows),
+            bits(&want.0),
+            "stopped after row {stop_after}"
+        );
+        assert_eq!(
+            resumed.summary, whole.summary,
+            "stopped after row {stop_after}"
         );
     }
 }

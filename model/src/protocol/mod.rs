@@ -18,6 +18,8 @@ mod steps;
 
 pub use params::{EffectsParams, ProtocolParams, ProtocolSetup, SolverParams, WoundParams};
 pub use record::StepRecord;
+pub use run::Progress;
+pub use stall::StallWatch;
 pub use steps::{Protocol, ProtocolStep, WOUND_REGION_RINGS};
 
 use crate::{ModelError, Tissue};

@@ -1,5 +1,5 @@
 //! The whole protocol over a built tissue, from preconditioning to closure, as the
-//! `epimech` program runs it.
+//! `epimech` program runs it, and where such a run stands ([`Progress`]), to go on from.
 
 use super::stall::StallWatch;
 use super::steps::cancelled;
@@ -7,6 +7,27 @@ use super::{Observer, Phase, Protocol, ProtocolError};
 use crate::elements::Vector2;
 use crate::ModelError;
 use std::sync::atomic::AtomicBool;
+
+/// Where a run of the protocol stands between two steps: with the tissue and the
+/// summary, everything [`Protocol::run_from`] needs to go on as if it had not stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Progress {
+    /// Preconditioning, `t` seconds after it began; `settled_from` is when every strain
+    /// first came within the tolerance, if it has.
+    Precondition { t: f64, settled_from: Option<f64> },
+    /// Recoil and closure, `t` seconds after ablation, with the rows the stall watch holds.
+    Schedule { t: f64, stall: StallWatch },
+}
+
+impl Progress {
+    /// The start of a run.
+    pub fn start() -> Self {
+        Progress::Precondition {
+            t: 0.0,
+            settled_from: None,
+        }
+    }
+}
 
 impl Protocol {
     /// Runs the protocol, passing every step to `observer`; the outcome is in
@@ -19,7 +40,20 @@ impl Protocol {
         observer: &mut dyn Observer,
         cancel: &AtomicBool,
     ) -> Result<(), ProtocolError> {
-        match self.run_phases(observer, cancel) {
+        self.run_from(&mut Progress::start(), observer, cancel)
+    }
+
+    /// [`Protocol::run`] from `progress`, which it keeps up to date: after a stop by
+    /// `cancel` it is where the run stood, and `run_from` with it (and the summary as it
+    /// was) goes on with the next step.
+    pub fn run_from(
+        &mut self,
+        progress: &mut Progress,
+        observer: &mut dyn Observer,
+        cancel: &AtomicBool,
+    ) -> Result<(), ProtocolError> {
+        self.summary.stop_reason.clear();
+        match self.run_phases(progress, observer, cancel) {
             Ok(()) => {}
             Err(ProtocolError::Model(e)) => {
                 self.summary.stop_reason = format!("stopped: {e}");
@@ -33,50 +67,65 @@ impl Protocol {
         Ok(())
     }
 
-    /// Preconditioning, ablation and its elastic response, then recoil and closure.
+    /// Preconditioning, ablation and its elastic response, then recoil and closure, from
+    /// `progress`.
     fn run_phases(
         &mut self,
+        progress: &mut Progress,
         obs: &mut dyn Observer,
         cancel: &AtomicBool,
     ) -> Result<(), ProtocolError> {
-        let mut t = 0.0;
-        let outcome = self.precondition(obs, cancel, &mut t);
-        self.summary.precondition_time_s = t;
-        outcome?;
-        if !self.summary.stop_reason.is_empty() {
-            return Ok(());
+        if let Progress::Precondition { t, settled_from } = progress {
+            let outcome = self.precondition_from(obs, cancel, t, settled_from);
+            self.summary.precondition_time_s = *t;
+            outcome?;
+            if !self.summary.stop_reason.is_empty() {
+                return Ok(());
+            }
+            self.open_the_wound(obs)?;
+            *progress = Progress::Schedule {
+                t: 0.0,
+                stall: StallWatch::default(),
+            };
         }
+        match progress {
+            Progress::Schedule { t, stall } => self.recoil_and_closure(t, stall, obs, cancel),
+            Progress::Precondition { .. } => Ok(()),
+        }
+    }
+
+    /// The energies before ablation, the ablation and its instantaneous elastic response
+    /// (Δt = 0): the first frame after ablation, to which the measured series is
+    /// normalised.
+    fn open_the_wound(&mut self, obs: &mut dyn Observer) -> Result<(), ProtocolError> {
         self.summary.energy_elastic_before_ablation = self.tissue.energies()?.0;
         self.summary.wound_region_radius = self.wound_region().1;
         self.summary.energy_elastic_region_before_ablation = self.wound_region_energy()?;
         self.ablate_configured()?;
-        // The instantaneous elastic response (Δt = 0): the first frame after ablation, to
-        // which the measured series is normalised.
         let s = self.elastic_response()?;
         let rec = self.record(0.0, Phase::Recoil, s.newton_iterations, s.residual, 0.0)?;
         self.summary.peak_energy_elastic = rec.energy_elastic;
         self.track_energies(&rec)?;
         obs.record(&rec, &self.tissue)
-            .map_err(ProtocolError::Observer)?;
-        self.recoil_and_closure(obs, cancel)
+            .map_err(ProtocolError::Observer)
     }
 
-    /// The scheduled steps after ablation until the wound closes, stalls open or
+    /// The scheduled steps after ablation from `t` until the wound closes, stalls open or
     /// `t_end` is reached.
     fn recoil_and_closure(
         &mut self,
+        t: &mut f64,
+        stall: &mut StallWatch,
         obs: &mut dyn Observer,
         cancel: &AtomicBool,
     ) -> Result<(), ProtocolError> {
-        let mut t = 0.0;
-        let mut stall = StallWatch::default();
-        while t < self.setup.schedule.t_end - 1e-9 {
+        while *t < self.setup.schedule.t_end - 1e-9 {
             if cancelled(cancel, &mut self.summary) {
                 return Ok(());
             }
-            let step = self.scheduled_step(t)?;
+            let step = self.scheduled_step(*t)?;
             let rec = &step.record;
-            t = rec.time_s;
+            *t = rec.time_s;
             self.track_energies(rec)?;
             obs.record(rec, &self.tissue)
                 .map_err(ProtocolError::Observer)?;
@@ -92,7 +141,7 @@ impl Protocol {
             if let Some(c) = closed_by {
                 let s = &mut self.summary;
                 s.closed = true;
-                s.closure_time_s = Some(t);
+                s.closure_time_s = Some(*t);
                 s.closure_criterion = Some(c);
                 s.completed = true;
                 s.stop_reason = "closed".into();

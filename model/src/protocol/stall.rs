@@ -4,8 +4,8 @@ use super::StepRecord;
 
 /// The closure rows since the last topology change, to tell a wound that has stopped
 /// moving (the purse string in equilibrium with the tissue) from one still closing.
-#[derive(Default)]
-pub(super) struct StallWatch {
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StallWatch {
     since_change: Vec<(f64, f64)>,
     n_remodel: usize,
 }

@@ -142,9 +142,20 @@ impl Protocol {
         cancel: &AtomicBool,
         t: &mut f64,
     ) -> Result<(), ProtocolError> {
+        self.precondition_from(obs, cancel, t, &mut None)
+    }
+
+    /// [`Protocol::precondition`] from time `t`, the strains within the tolerance since
+    /// `settled_from` (if they were): how an interrupted preconditioning goes on.
+    pub(super) fn precondition_from(
+        &mut self,
+        obs: &mut dyn Observer,
+        cancel: &AtomicBool,
+        t: &mut f64,
+        settled_from: &mut Option<f64>,
+    ) -> Result<(), ProtocolError> {
         let p = self.setup.schedule.clone();
         let settle = 1.0 / self.tissue.params.material.gamma_v.max(1e-12);
-        let mut settled_from: Option<f64> = None;
         self.summary.precondition_converged = false;
         while *t < p.precondition_max {
             if cancelled(cancel, &mut self.summary) {
@@ -164,8 +175,8 @@ impl Protocol {
                 .map_err(ProtocolError::Observer)?;
             let dev = self.tissue.max_strain_deviation();
             self.summary.precondition_strain_deviation = dev;
-            match settled_from {
-                None if dev <= p.precondition_strain_tol => settled_from = Some(*t),
+            match *settled_from {
+                None if dev <= p.precondition_strain_tol => *settled_from = Some(*t),
                 // Steady for the recoil Δt too: on a disordered tissue the switch of Δt
                 // moves the steady state (docs/MODEL.md §2), and the strains need longer
                 // than one relaxation time to come back within the tolerance.
