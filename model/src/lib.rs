@@ -100,6 +100,15 @@ pub enum FarFieldLoad {
     Traction,
 }
 
+/// What holds the outer edge and what the far field carries (docs/MODEL.md §2b). The
+/// `[boundary]` section of a run's configuration deserialises straight into this type.
+#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoundaryParams {
+    pub outer: OuterBoundary,
+    pub far_field_load: FarFieldLoad,
+}
+
 /// Constitutive parameters, paper Table 1 (D: cell-centre network, V: vertex network).
 ///
 /// The `[material]` section of a run's configuration deserialises straight into this type
@@ -253,6 +262,33 @@ impl Default for Params {
 }
 
 impl Params {
+    /// The model's parameters from the sections of a run: the material, remodelling and
+    /// purse-string sections as they are, the outer boundary, and the effects and the
+    /// lattice converted to lengths: `cell_size` is the lattice spacing, `arc_vertices` α
+    /// in boundary vertices per cell size, and the fluidisation length is in cell sizes.
+    pub fn from_sections(
+        material: MaterialParams,
+        remodel: RemodelParams,
+        purse_string: PurseStringParams,
+        boundary: &BoundaryParams,
+        effects: &protocol::EffectsParams,
+        cell_size: f64,
+        arc_vertices: f64,
+    ) -> Self {
+        Params {
+            material,
+            remodel,
+            purse_string,
+            arc_density: arc_vertices / cell_size,
+            outer: boundary.outer,
+            far_field_load: boundary.far_field_load,
+            drag: effects.drag,
+            fluidisation: effects.fluidisation,
+            fluidisation_length: effects.fluidisation_length * cell_size,
+            cell_size,
+        }
+    }
+
     /// The homeostatic rest lengths of the regular hexagonal lattice of spacing
     /// `cell_size`: nodal bars s/(1 + ε_D), junctions (s/√3)/(1 + ε_V). With these the two
     /// readings of Eq (7) give every bar of that lattice the same tension.

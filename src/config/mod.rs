@@ -125,12 +125,8 @@ pub type WoundConfig = crate::model::protocol::WoundParams;
 /// Condition on the outer edge of the tissue: the model's own type (docs/MODEL.md §2b).
 pub use crate::model::{FarFieldLoad, OuterBoundary};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-pub struct BoundaryConfig {
-    pub outer: OuterBoundary,
-    pub far_field_load: FarFieldLoad,
-}
+/// The `[boundary]` section: the model's own type.
+pub type BoundaryConfig = crate::model::BoundaryParams;
 
 /// Time stepping of the wound protocol (preconditioning, ablation, recoil, closure):
 /// the model's own type.

@@ -119,20 +119,17 @@ fn build_checked(config: &Config, cancel: &AtomicBool) -> Result<Option<Tissue>,
     }
 }
 
-/// Model parameters from a configuration.
+/// Model parameters from a configuration (the model's [`Params::from_sections`]).
 pub fn params(c: &Config) -> Params {
-    Params {
-        material: c.material.clone(),
-        remodel: c.remodel.clone(),
-        purse_string: c.purse_string.clone(),
-        arc_density: c.tissue.boundary_arc_vertices / c.tissue.cell_size,
-        outer: c.boundary.outer,
-        far_field_load: c.boundary.far_field_load,
-        drag: c.effects.drag,
-        fluidisation: c.effects.fluidisation,
-        fluidisation_length: c.effects.fluidisation_length * c.tissue.cell_size,
-        cell_size: c.tissue.cell_size,
-    }
+    Params::from_sections(
+        c.material.clone(),
+        c.remodel.clone(),
+        c.purse_string.clone(),
+        &c.boundary,
+        &c.effects,
+        c.tissue.cell_size,
+        c.tissue.boundary_arc_vertices,
+    )
 }
 
 /// Newton options from a configuration (those a [`Protocol`] of it uses).
