@@ -63,7 +63,7 @@ fn residual_at_the_supports(rim: FarFieldRim) -> (f64, f64) {
     let rim_nodes = outer.nodes.clone();
     let n_rim = rim_nodes.len() + outer.polygon().len();
     let b = &t.built;
-    let before = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
+    let before = nodal_gradient(&b.sets(), &b.x, 0.0).unwrap();
     let reaction = rim_nodes
         .iter()
         .map(|&n| before[n].norm())
@@ -81,7 +81,7 @@ fn residual_at_the_supports(rim: FarFieldRim) -> (f64, f64) {
         "every node is free but the rim vertices that follow"
     );
     assert_eq!(t.far_field.len(), n_rim);
-    let after = nodal_gradient(&b.bodies(), &b.x, 0.0).unwrap();
+    let after = nodal_gradient(&b.sets(), &b.x, 0.0).unwrap();
     let worst = b
         .support
         .stencils

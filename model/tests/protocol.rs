@@ -1,0 +1,177 @@
+//! The model's protocol without the application: a tissue built from the model's own parts,
+//! run whole by `Protocol::run` and driven piece by piece as a host such as the Python
+//! `Session` drives it, must give the same A(t) to the bit.
+
+use epimech_model::mesh::{hex_disc, Triangulation};
+use epimech_model::protocol::{
+    Collect, Observer, Phase, Progress, Protocol, ProtocolSetup, StepRecord,
+};
+use epimech_model::{Params, Tissue};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// A small jittered disc (the jitter gives the remeshing something to do) and a protocol
+/// cut short, with a purse-string ramp and relaxation and a shrinking target area, so
+/// that every piece of the schedule is exercised.
+fn setup() -> (Tissue, ProtocolSetup) {
+    let mut params = Params::default();
+    params.purse_string.ramp_time = 90.0;
+    params.purse_string.relax_rate = 2e-3;
+    let centres = hex_disc(4, 1.0, 0.15, 7).unwrap();
+    let mut tri = Triangulation::delaunay(&centres).unwrap();
+    tri.trim_hull(&centres, 4.0).unwrap();
+    let tissue = Tissue::new(params, centres, tri).unwrap();
+    let mut s = ProtocolSetup::default();
+    s.schedule.recoil_duration = 60.0;
+    s.schedule.t_end = 300.0;
+    s.effects.area_rate = -1e-4;
+    (tissue, s)
+}
+
+#[test]
+fn driving_the_pieces_is_the_whole_run() {
+    let (tissue, setup) = setup();
+    let mut whole = Protocol::new(setup, tissue);
+    let mut rows = Collect::default();
+    whole.run(&mut rows, &AtomicBool::new(false)).unwrap();
+    let want: Vec<(f64, f64, usize)> = rows
+        .0
+        .iter()
+        .filter(|r| r.phase != Phase::Precondition.name())
+        .map(|r| (r.time_s, r.wound_area_rel, r.n_remodel))
+        .collect();
+    assert!(whole.summary.completed, "{}", whole.summary.stop_reason);
+    assert!(
+        want.len() > 10,
+        "too few rows after ablation: {}",
+        want.len()
+    );
+    assert_eq!(rows_with_restart(None), want);
+    assert!(whole.summary.n_remodel > 0, "no topology change to compare");
+}
+
+/// The rows from ablation on (time, A/A(t_ab), topology changes so far) of the protocol
+/// driven piece by piece, as the Python `Session` drives it; with `restart_at = Some(k)` the tissue is rebuilt from its keyed
+/// state alone before scheduled step k and driven on by a new `Protocol` (a fresh linear
+/// solver) that carries the summary over: what resuming from a checkpoint of the keyed
+/// state would do.
+fn rows_with_restart(restart_at: Option<usize>) -> Vec<(f64, f64, usize)> {
+    let (tissue, setup) = setup();
+    let cancel = AtomicBool::new(false);
+    let mut p = Protocol::new(setup, tissue);
+    let mut t = 0.0;
+    p.precondition(&mut Collect::default(), &cancel, &mut t)
+        .unwrap();
+    let [x, y] = p.setup.wound.centre;
+    let centre = epimech_model::elements::Vector2::new(x, y);
+    p.ablate(centre, p.setup.wound.radius).unwrap();
+    p.elastic_response().unwrap();
+    let a_ab = p.summary.wound_area_at_ablation;
+    let mut rows = vec![(0.0, p.tissue.wound_area() / a_ab, p.tissue.n_remodel)];
+    let mut t = 0.0;
+    let mut k = 0;
+    while t < p.setup.schedule.t_end - 1e-9 {
+        if restart_at == Some(k) {
+            let tissue = p.tissue.rebuilt_from_keyed_state().unwrap();
+            let summary = p.summary.clone();
+            p = Protocol::new(p.setup.clone(), tissue);
+            p.summary = summary;
+        }
+        let step = p.scheduled_step(t).unwrap();
+        t = step.record.time_s;
+        rows.push((t, step.record.wound_area_rel, step.record.n_remodel));
+        k += 1;
+        if p.closed_by(&step).is_some() {
+            break;
+        }
+    }
+    rows
+}
+
+#[test]
+fn a_tissue_rebuilt_from_its_keyed_state_steps_on_bit_for_bit() {
+    let want = rows_with_restart(None);
+    // In recoil (step 3), and in closure after topology changes.
+    let in_closure = want.iter().position(|r| r.2 > 0).unwrap() + 2;
+    assert!(
+        in_closure < want.len(),
+        "no closure step after a topology change"
+    );
+    for k in [3, in_closure] {
+        assert_eq!(
+            rows_with_restart(Some(k)),
+            want,
+            "restarted before step {k}"
+        );
+    }
+}
+
+/// Keeps every row, and sets `cancel` once it holds `stop_after` rows, as Ctrl-C would.
+struct StopAfter<'a> {
+    rows: Vec<StepRecord>,
+    stop_after: usize,
+    cancel: &'a AtomicBool,
+}
+
+impl Observer for StopAfter<'_> {
+    fn record(&mut self, r: &StepRecord, _: &Tissue) -> Result<(), String> {
+        self.rows.push(r.clone());
+        if self.rows.len() == self.stop_after {
+            self.cancel.store(true, Ordering::Relaxed);
+        }
+        Ok(())
+    }
+}
+
+/// Each row as text, every float in its shortest exact form.
+fn bits(rows: &[StepRecord]) -> Vec<String> {
+    rows.iter().map(|r| format!("{r:?}")).collect()
+}
+
+#[test]
+fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
+    let (tissue, setup) = setup();
+    let mut whole = Protocol::new(setup.clone(), tissue.clone());
+    let mut want = Collect::default();
+    whole.run(&mut want, &AtomicBool::new(false)).unwrap();
+    let n_pre = want.0.iter().filter(|r| r.phase == "precondition").count();
+    assert!(
+        n_pre > 3 && want.0.len() > n_pre + 10,
+        "rows: {n_pre} of {}",
+        want.0.len()
+    );
+    // Stopped in preconditioning and after ablation (in closure, past a topology change).
+    let first_change = want
+        .0
+        .iter()
+        .position(|r| r.n_remodel > 0 && r.phase == "closure");
+    for stop_after in [n_pre / 2, first_change.unwrap() + 2] {
+        let cancel = AtomicBool::new(false);
+        let mut obs = StopAfter {
+            rows: Vec::new(),
+            stop_after,
+            cancel: &cancel,
+        };
+        let mut progress = Progress::start();
+        let mut p = Protocol::new(setup.clone(), tissue.clone());
+        p.run_from(&mut progress, &mut obs, &cancel).unwrap();
+        assert_eq!(p.summary.stop_reason, "interrupted");
+        assert_eq!(obs.rows.len(), stop_after);
+        // What a checkpoint holds: the keyed state, the progress and the summary.
+        let summary = p.summary.clone();
+        let mut resumed =
+            Protocol::new(setup.clone(), p.tissue.rebuilt_from_keyed_state().unwrap());
+        resumed.summary = summary;
+        cancel.store(false, Ordering::Relaxed);
+        resumed.run_from(&mut progress, &mut obs, &cancel).unwrap();
+        // As text (`{:?}` is exact for floats): the rows before ablation hold NaN.
+        assert_eq!(
+            bits(&obs.rows),
+            bits(&want.0),
+            "stopped after row {stop_after}"
+        );
+        assert_eq!(
+            resumed.summary, whole.summary,
+            "stopped after row {stop_after}"
+        );
+    }
+}
