@@ -3,7 +3,7 @@
 //! the entry, and the symbolic analysis is done once per pattern.
 
 use epimech_core::linsolve::{
-    nested_dissection, solve_positive, LinearError, LinearSolve, LinearSolver, Ordering,
+    nested_dissection, solve_positive, LinearError, LinearSolve, LinearSolver, Ordering, ShiftScan,
 };
 use faer::sparse::{SparseColMat, Triplet};
 
@@ -91,7 +91,13 @@ fn a_shift_growth_that_is_not_above_one_is_an_error_naming_it() {
         // Indefinite: −a, so that the scan is needed.
         let neg: Vec<f64> = a.val().iter().map(|v| -v).collect();
         let m = faer::sparse::SparseColMatRef::new(a.symbolic(), &neg);
-        match solve_positive(&mut LinearSolver::new(), 1, m, &mut x, 0.0, growth) {
+        match solve_positive(
+            &mut LinearSolver::new(),
+            1,
+            m,
+            &mut x,
+            &ShiftScan::fresh(growth),
+        ) {
             Err(LinearError::InvalidOption(msg)) => assert!(msg.contains("shift_growth"), "{msg}"),
             other => panic!("growth {growth}: expected an option error, got {other:?}"),
         }
@@ -150,7 +156,8 @@ fn nested_dissection_of_a_grid_is_a_small_fill_ordering() {
 
 /// The shift scan skips the shifts that a Lanczos bound proves too small (lanczos.rs) but
 /// ends on the shift the full scan from the first one finds, with the same solution, and
-/// factorises fewer times: on grids shifted indefinite by several amounts.
+/// factorises fewer times: on grids shifted indefinite by several amounts; and with the
+/// bound computed first (a scan that expects an indefinite matrix), fewer again.
 #[test]
 fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
     use epimech_core::linsolve::first_shift;
@@ -171,7 +178,7 @@ fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
         let m = faer::sparse::SparseColMatRef::new(a.symbolic(), &values);
         let mut linear = LinearSolver::new();
         let mut x = rhs(n);
-        let p = solve_positive(&mut linear, 1, m, &mut x, 0.0, 4.0).unwrap();
+        let p = solve_positive(&mut linear, 1, m, &mut x, &ShiftScan::fresh(4.0)).unwrap();
         // The full scan by hand: τ = 0, then τ₀·4^k until Cholesky succeeds.
         let mut full = LinearSolver::new();
         let mut y = rhs(n);
@@ -196,6 +203,25 @@ fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
                 p.factorizations < count,
                 "case {case}: nothing skipped ({count})"
             );
+        }
+        // Expecting an indefinite matrix: the bound comes first, and where it proves the
+        // matrix indefinite the unshifted Cholesky is skipped too; a positive definite one
+        // (offset 0.5) is still solved unshifted.
+        let expecting = ShiftScan {
+            expect_indefinite: true,
+            ..ShiftScan::fresh(4.0)
+        };
+        let mut z = rhs(n);
+        let q = solve_positive(&mut LinearSolver::new(), 1, m, &mut z, &expecting).unwrap();
+        assert_eq!(q.shift, tau, "case {case}: expecting indefinite");
+        assert_eq!(z, y, "case {case}: expecting indefinite, the same solution");
+        if tau > 0.0 {
+            assert!(
+                q.factorizations < p.factorizations,
+                "case {case}: the unshifted Cholesky was not skipped"
+            );
+        } else {
+            assert_eq!(q.factorizations, 1, "case {case}");
         }
     }
 }

@@ -4,10 +4,13 @@
 //!
 //! K + τD ≻ 0 exactly when τ > τ* = −λ_min(D^{-1/2} K D^{-1/2}). The smallest Ritz value θ
 //! of any Krylov subspace is never below λ_min (Cauchy interlacing), so −θ ≤ τ*: every τ
-//! up to −θ leaves K + τD indefinite. The bound is only used with a margin (the scan skips
-//! τ ≤ −θ/2, where the pencil's smallest eigenvalue is at most −τ*/2), so that round-off
-//! in the Lanczos recurrence, which moves θ by O(ε‖K‖), cannot make it skip a shift that
-//! would have succeeded: the scan picks the same τ as without the bound.
+//! below −θ leaves K + τD indefinite, its scaled smallest eigenvalue at most τ + θ < 0.
+//! Round-off in the Lanczos recurrence moves θ by O(ε‖K‖), and a Cholesky factorisation
+//! is backward stable to O(nε), so a shift is skipped only where τ + θ is below
+//! −[`MARGIN`]·max(1, |θ|), orders of magnitude beyond both: the skipped factorisations
+//! would all have failed, and the scan ends on the same τ with the same solution as the
+//! full scan. (Until session 7 the margin was half of −θ: the scan then still factorised
+//! the grid shifts between −θ/2 and −θ, which failed.)
 
 use faer::sparse::SparseColMatRef;
 
@@ -15,6 +18,14 @@ use faer::sparse::SparseColMatRef;
 /// tyssue sheets to within a few per cent (docs/PERFORMANCE.md), and a matrix–vector
 /// product each, against a factorisation per skipped shift.
 const STEPS: usize = 24;
+
+/// Relative margin of a shift below the bound before it counts as proven too small.
+const MARGIN: f64 = 1e-6;
+
+/// Whether a shift τ is proven to leave the matrix indefinite by the bound `needed` = −θ.
+pub(super) fn proven_too_small(tau: f64, needed: f64) -> bool {
+    tau < needed - MARGIN * needed.abs().max(1.0)
+}
 
 /// Bisections of the tridiagonal's smallest eigenvalue.
 const BISECTIONS: usize = 60;

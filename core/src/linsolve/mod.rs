@@ -82,52 +82,94 @@ pub struct Positive {
     pub factorizations: usize,
 }
 
+/// What the shift scan of [`solve_positive`] takes from the iterations before it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShiftScan {
+    /// The scan starts at a quarter of this shift when that is above the first shift worth
+    /// trying (0: no hint).
+    pub hint: f64,
+    /// The factor between successive shifts; a finite number above 1.
+    pub growth: f64,
+    /// Whether the last matrix of this solve needed a shift: successive tangents tend to
+    /// be alike, so the Lanczos bound is computed before the unshifted Cholesky, and where
+    /// it proves the matrix indefinite that Cholesky, which would fail, is not done.
+    pub expect_indefinite: bool,
+}
+
+impl ShiftScan {
+    /// A scan from the first shift worth trying, with no knowledge of earlier matrices.
+    pub fn fresh(growth: f64) -> Self {
+        Self {
+            hint: 0.0,
+            growth,
+            expect_indefinite: false,
+        }
+    }
+}
+
 /// Solves `(a + τ D) x = rhs` in place with τ = 0 if Cholesky succeeds there, and otherwise
-/// the smallest of τ_s, gτ_s, g²τ_s, … for which it does (g = `growth`) (Nocedal & Wright, Algorithm 3.3,
-/// with the shift scaled by the diagonal, D as in [`LinearSolve::solve_shifted`]): a descent
-/// direction of an energy even where its Hessian is indefinite, and the plain Newton step
-/// wherever it is positive definite. τ_s is the first shift worth trying ([`first_shift`]),
-/// or a quarter of `hint` (the last iteration's shift) when that is larger: successive
-/// tangents need similar shifts, and scanning up from τ₀ each time took 6–13 factorisations
-/// per shifted iteration on the tyssue sheets (docs/PERFORMANCE.md). Shifts of the scan
-/// that a Lanczos bound proves too small are skipped without a factorisation (lanczos.rs):
-/// the scan ends on the same τ, with half the factorisations on those sheets.
+/// the smallest of τ_s, gτ_s, g²τ_s, … for which it does (g = `scan.growth`) (Nocedal &
+/// Wright, Algorithm 3.3, with the shift scaled by the diagonal, D as in
+/// [`LinearSolve::solve_shifted`]): a descent direction of an energy even where its Hessian
+/// is indefinite, and the plain Newton step wherever it is positive definite. τ_s is the
+/// first shift worth trying ([`first_shift`]), or a quarter of `scan.hint` (the last
+/// iteration's shift) when that is larger: successive tangents need similar shifts, and
+/// scanning up from τ₀ each time took 6–13 factorisations per shifted iteration on the
+/// tyssue sheets (docs/PERFORMANCE.md). Shifts of the scan that a Lanczos bound proves too
+/// small — the unshifted Cholesky among them, where `scan.expect_indefinite` has the bound
+/// computed first — are skipped without a factorisation (lanczos.rs): the scan ends on the
+/// same τ with the same solution, with fewer factorisations.
 pub fn solve_positive<L: LinearSolve + ?Sized>(
     linear: &mut L,
     pattern: u64,
     a: SparseColMatRef<'_, usize, f64>,
     rhs: &mut [f64],
-    hint: f64,
-    growth: f64,
+    scan: &ShiftScan,
 ) -> Result<Positive, LinearError> {
+    let growth = scan.growth;
     if !(growth.is_finite() && growth > 1.0) {
         return Err(LinearError::InvalidOption(format!(
             "shift_growth = {growth}: the shift scan needs a finite factor above 1"
         )));
     }
-    // A singular tangent is not positive definite either: shift it like an indefinite one.
-    let unshifted = match linear.solve_shifted(pattern, a, 0.0, rhs) {
-        Err(LinearError::Singular(_)) => false,
-        other => other?,
+    // The shift every τ below which is proven to leave a + τD indefinite.
+    let needed = |a| -> Result<f64, LinearError> {
+        Ok(-lanczos::smallest_ritz_value(a, &shift_weights(a)?))
     };
-    if unshifted {
-        return Ok(Positive {
-            factorization: Factorization::Cholesky,
-            shift: 0.0,
-            factorizations: 1,
-        });
+    let mut bound = None;
+    if scan.expect_indefinite {
+        bound = Some(needed(a)?);
     }
-    let mut tau = first_shift(a)?.max(0.25 * hint);
-    // Shifts up to half of a lower bound on the one needed cannot succeed (lanczos.rs):
-    // skip them unfactorised. The scan still ends on the same τ.
-    let bound = -lanczos::smallest_ritz_value(a, &shift_weights(a)?);
-    while tau <= 0.5 * bound && tau * growth <= MAX_SHIFT {
+    let proven_indefinite = bound.is_some_and(|b| lanczos::proven_too_small(0.0, b));
+    let mut factorizations = 0;
+    if !proven_indefinite {
+        factorizations += 1;
+        // A singular tangent is not positive definite either: shift it like an indefinite
+        // one.
+        let unshifted = match linear.solve_shifted(pattern, a, 0.0, rhs) {
+            Err(LinearError::Singular(_)) => false,
+            other => other?,
+        };
+        if unshifted {
+            return Ok(Positive {
+                factorization: Factorization::Cholesky,
+                shift: 0.0,
+                factorizations,
+            });
+        }
+    }
+    let bound = match bound {
+        Some(b) => b,
+        None => needed(a)?,
+    };
+    let mut tau = first_shift(a)?.max(0.25 * scan.hint);
+    while lanczos::proven_too_small(tau, bound) && tau * growth <= MAX_SHIFT {
         tau *= growth;
     }
     // A shift of 1e15·scale is far beyond any indefiniteness of a finite tangent, so
     // failing it means the values are not finite.
-    let mut factorizations = 2;
     while tau <= MAX_SHIFT {
+        factorizations += 1;
         if linear.solve_shifted(pattern, a, tau, rhs)? {
             return Ok(Positive {
                 factorization: Factorization::ShiftedCholesky,
@@ -136,7 +178,6 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
             });
         }
         tau *= growth;
-        factorizations += 1;
     }
     Err(LinearError::Singular(
         "no shift made the tangent positive definite".into(),

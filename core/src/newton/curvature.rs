@@ -13,7 +13,7 @@
 
 use super::{dot, norm2, norm_inf, Iteration, Newton, NewtonError, NewtonOptions, System};
 use crate::linsolve::{
-    diagonal, shift_weight, solve_positive, Factorization, LinearError, LinearSolve,
+    diagonal, shift_weight, solve_positive, Factorization, LinearError, LinearSolve, ShiftScan,
 };
 use faer::sparse::SparseColMatRef;
 
@@ -56,8 +56,14 @@ impl Newton {
             report: report.clone(),
         };
         let mut scratch: Vec<f64> = r.iter().map(|v| -v).collect();
-        let p = solve_positive(linear, pattern, k, &mut scratch, 0.0, options.shift_growth)
-            .map_err(|e| linear_err(e, &self.report))?;
+        let p = solve_positive(
+            linear,
+            pattern,
+            k,
+            &mut scratch,
+            &ShiftScan::fresh(options.shift_growth),
+        )
+        .map_err(|e| linear_err(e, &self.report))?;
         if p.shift == 0.0 {
             return Ok(None);
         }

@@ -126,19 +126,14 @@ impl Newton {
         let mut errors = vec![0.0; system.parts()];
         let (mut factorizations, mut evaluations) = (0, 0);
         let mut attempt = 0;
+        let mut scan = self.shift_scan(options);
         loop {
             self.damping.apply(system, k, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let mut dir = direction(
-                linear,
-                pattern,
-                damped,
-                &self.r,
-                test,
-                self.last_shift(options),
-                options.shift_growth,
-            )
-            .map_err(|e| self.linear_error(e))?;
+            let mut dir = direction(linear, pattern, damped, &self.r, test, &scan)
+                .map_err(|e| self.linear_error(e))?;
+            // A re-solve with more damping is likely to need a shift where this one did.
+            scan.expect_indefinite = dir.shift > 0.0;
             // A damped tangent is a modified one, like a shifted one: a solve that ends on
             // such a step has its minimum checked on K itself (`check_minimum`).
             if self.damping.is_active() {

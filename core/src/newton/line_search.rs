@@ -4,7 +4,7 @@
 
 use super::ENERGY_NOISE;
 use super::{dot, norm2, norm_inf, Iteration, Newton, NewtonError, NewtonOptions, System, Test};
-use crate::linsolve::{solve_positive, Factorization, LinearSolve, Positive};
+use crate::linsolve::{solve_positive, Factorization, LinearSolve, Positive, ShiftScan};
 use faer::sparse::SparseColMatRef;
 
 /// The search direction and how it was found.
@@ -23,12 +23,11 @@ pub(super) fn direction<L: LinearSolve + ?Sized>(
     k: SparseColMatRef<'_, usize, f64>,
     r: &[f64],
     test: &Test,
-    hint: f64,
-    growth: f64,
+    scan: &ShiftScan,
 ) -> Result<Direction, crate::linsolve::LinearError> {
     let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
     let p = if test.on_energy {
-        solve_positive(linear, pattern, k, &mut du, hint, growth)?
+        solve_positive(linear, pattern, k, &mut du, scan)?
     } else {
         let factorization = linear.solve(pattern, k, &mut du)?;
         Positive {

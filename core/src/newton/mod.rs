@@ -15,7 +15,7 @@ mod trust_region;
 
 use convergence::{check_minimum, settled};
 
-use crate::linsolve::{Factorization, LinearError, LinearSolve};
+use crate::linsolve::{Factorization, LinearError, LinearSolve, ShiftScan};
 use faer::sparse::SparseColMatRef;
 use thiserror::Error;
 
@@ -348,12 +348,14 @@ impl Newton {
         }
     }
 
-    /// Where the shift scan starts from: the shift of the last iteration's direction (0
-    /// before the first, or when `shift_warm_start` is off).
-    fn last_shift(&self, options: &NewtonOptions) -> f64 {
-        match self.report.history.last() {
-            Some(h) if options.shift_warm_start => h.shift,
-            _ => 0.0,
+    /// What the shift scan takes from the last iteration: its shift as the scan's start
+    /// (0 before the first, or when `shift_warm_start` is off), and whether it needed one.
+    fn shift_scan(&self, options: &NewtonOptions) -> ShiftScan {
+        let last = self.report.history.last().map_or(0.0, |h| h.shift);
+        ShiftScan {
+            hint: if options.shift_warm_start { last } else { 0.0 },
+            growth: options.shift_growth,
+            expect_indefinite: last > 0.0,
         }
     }
 
@@ -395,7 +397,7 @@ impl Newton {
             Ok(v) => v,
             Err(source) => return Err(self.evaluation_error(source)),
         };
-        let hint = self.last_shift(options);
+        let scan = self.shift_scan(options);
         let report = &mut self.report;
         let res = norm_inf(&self.r);
         if !self.evaluated {
@@ -456,16 +458,8 @@ impl Newton {
                     self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
                 }
             } else {
-                let dir = line_search::direction(
-                    linear,
-                    pattern,
-                    k,
-                    &self.r,
-                    &test,
-                    hint,
-                    options.shift_growth,
-                )
-                .map_err(|source| self.linear_error(source))?;
+                let dir = line_search::direction(linear, pattern, k, &self.r, &test, &scan)
+                    .map_err(|source| self.linear_error(source))?;
                 self.line_search_step(system, u, dir, options, &test)
             };
         let it = match attempt {
