@@ -14,10 +14,21 @@
 
 use faer::sparse::SparseColMatRef;
 
-/// Lanczos steps: enough for the most negative eigenvalue of the scaled tangents of the
-/// tyssue sheets to within a few per cent (docs/PERFORMANCE.md), and a matrix–vector
-/// product each, against a factorisation per skipped shift.
+/// Lanczos steps at most: enough for the most negative eigenvalue of the scaled tangents
+/// of the tyssue sheets to within a few per cent (docs/PERFORMANCE.md), and a
+/// matrix–vector product each, against a factorisation per skipped shift.
 const STEPS: usize = 24;
+
+/// Steps between two looks at the smallest Ritz value, and the relative change between
+/// two looks below which it has settled and the recurrence stops: the scan needs the bound
+/// to within its grid's factor, not to many digits, and on the tyssue sheets the products
+/// of the full 24 steps cost about half a factorisation (docs/PERFORMANCE.md). Any
+/// number of steps gives a valid bound.
+const CHECK_EVERY: usize = 4;
+const SETTLED: f64 = 0.02;
+
+/// Bisections of the tridiagonal's smallest eigenvalue.
+const BISECTIONS: usize = 60;
 
 /// Relative margin of a shift below the bound before it counts as proven too small.
 const MARGIN: f64 = 1e-6;
@@ -27,25 +38,24 @@ pub(super) fn proven_too_small(tau: f64, needed: f64) -> bool {
     tau < needed - MARGIN * needed.abs().max(1.0)
 }
 
-/// Bisections of the tridiagonal's smallest eigenvalue.
-const BISECTIONS: usize = 60;
-
 /// An upper estimate of λ_min(D^{-1/2} A D^{-1/2}), never below it in exact arithmetic:
-/// the smallest Ritz value of [`STEPS`] Lanczos steps from a fixed start vector. `a` is
-/// symmetric with both triangles stored, `weights` is D's diagonal (positive).
+/// the smallest Ritz value of at most [`STEPS`] Lanczos steps from a fixed start vector,
+/// stopped early once it has settled. `a` is symmetric with both triangles stored,
+/// `weights` is D's diagonal (positive).
 pub(crate) fn smallest_ritz_value(a: SparseColMatRef<'_, usize, f64>, weights: &[f64]) -> f64 {
     let n = a.ncols();
-    let scaled = scaled_values(a, weights);
-    let a = SparseColMatRef::new(a.symbolic(), &scaled);
+    let scale: Vec<f64> = weights.iter().map(|w| 1.0 / w.sqrt()).collect();
     let mut q: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64 * 0.7).sin()).collect();
     let norm = crate::newton::norm2(&q);
     q.iter_mut().for_each(|x| *x /= norm);
     let mut q_prev = vec![0.0; n];
     let mut w = vec![0.0; n];
+    let mut scaled = vec![0.0; n];
     let (mut alphas, mut betas) = (Vec::with_capacity(STEPS), Vec::with_capacity(STEPS));
     let mut beta_prev = 0.0;
+    let mut last_look = f64::INFINITY;
     for step in 0..STEPS.min(n) {
-        product(a, &q, &mut w);
+        scaled_product(a, &scale, &q, &mut scaled, &mut w);
         for (wi, &p) in w.iter_mut().zip(&q_prev) {
             *wi -= beta_prev * p;
         }
@@ -61,6 +71,13 @@ pub(crate) fn smallest_ritz_value(a: SparseColMatRef<'_, usize, f64>, weights: &
         if step + 1 == STEPS.min(n) || invariant {
             break;
         }
+        if (step + 1) % CHECK_EVERY == 0 {
+            let theta = smallest_tridiagonal_eigenvalue(&alphas, &betas);
+            if last_look - theta <= SETTLED * theta.abs() {
+                break;
+            }
+            last_look = theta;
+        }
         betas.push(beta);
         std::mem::swap(&mut q_prev, &mut q);
         for (qi, &wi) in q.iter_mut().zip(&w) {
@@ -71,25 +88,23 @@ pub(crate) fn smallest_ritz_value(a: SparseColMatRef<'_, usize, f64>, weights: &
     smallest_tridiagonal_eigenvalue(&alphas, &betas)
 }
 
-/// The values of D^{-1/2} A D^{-1/2}, D = diag(`weights`).
-fn scaled_values(a: SparseColMatRef<'_, usize, f64>, weights: &[f64]) -> Vec<f64> {
-    let scale: Vec<f64> = weights.iter().map(|w| 1.0 / w.sqrt()).collect();
-    let (cp, ri, v) = (a.col_ptr(), a.row_idx(), a.val());
-    let mut out = vec![0.0; v.len()];
-    for j in 0..a.ncols() {
-        for k in cp[j]..cp[j + 1] {
-            out[k] = scale[j] * v[k] * scale[ri[k]];
-        }
+/// y = S A S x with S = diag(`scale`), A symmetric with both triangles stored (column j of
+/// A is row j); `sx` is scratch for S x.
+fn scaled_product(
+    a: SparseColMatRef<'_, usize, f64>,
+    scale: &[f64],
+    x: &[f64],
+    sx: &mut [f64],
+    y: &mut [f64],
+) {
+    for ((t, &xi), &si) in sx.iter_mut().zip(x).zip(scale) {
+        *t = si * xi;
     }
-    out
-}
-
-/// y = A x, A symmetric with both triangles stored (column j of A is row j).
-fn product(a: SparseColMatRef<'_, usize, f64>, x: &[f64], y: &mut [f64]) {
     let (cp, ri, v) = (a.col_ptr(), a.row_idx(), a.val());
     for (j, yj) in y.iter_mut().enumerate() {
         let (rows, vals) = (&ri[cp[j]..cp[j + 1]], &v[cp[j]..cp[j + 1]]);
-        *yj = rows.iter().zip(vals).map(|(&i, &aij)| aij * x[i]).sum();
+        let sum: f64 = rows.iter().zip(vals).map(|(&i, &aij)| aij * sx[i]).sum();
+        *yj = scale[j] * sum;
     }
 }
 
