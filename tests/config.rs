@@ -66,7 +66,7 @@ fn table1() -> Config {
             line_search_steps: 12,
             globalisation: epimech::newton::Globalisation::Energy,
             element_bound: true,
-            shift_warm_start: false,
+            shift_warm_start: true,
             shift_growth: 4.0,
         },
         output: OutputConfig {

@@ -72,8 +72,9 @@ struct Relaxed {
 }
 
 /// Relaxes the 95-cell sheet to max |∇E| < 1e-9 over the free components with the default
-/// globalisation, with or without its element-wise step bound.
-fn relax_95(element_bound: bool, max_iterations: usize) -> Relaxed {
+/// globalisation, with or without its element-wise step bound, and with or without the
+/// shift scan's warm start.
+fn relax_95(element_bound: bool, shift_warm_start: bool, max_iterations: usize) -> Relaxed {
     let s = sheet_95();
     let p = Parameters::from_sheet(&s, "S").unwrap();
     let model = VertexModel::new(&s, &p).unwrap();
@@ -88,6 +89,7 @@ fn relax_95(element_bound: bool, max_iterations: usize) -> Relaxed {
         max_iterations,
         line_search_steps: 40,
         element_bound,
+        shift_warm_start,
         ..NewtonOptions::default()
     };
     let result = solve(&mut sys, &mut u, &opts, &mut LinearSolver::new());
@@ -104,7 +106,7 @@ fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
     let s = sheet_95();
     let p = Parameters::from_sheet(&s, "S").unwrap();
     let model = VertexModel::new(&s, &p).unwrap();
-    let relaxed = relax_95(true, 200);
+    let relaxed = relax_95(true, NewtonOptions::default().shift_warm_start, 200);
     let e0 = relaxed.start_energy;
     let report = relaxed.result.unwrap_or_else(|e| panic!("{e}"));
     let gradient = model.full_gradient_norm(&relaxed.positions).unwrap();
@@ -130,15 +132,18 @@ fn the_95_cell_sheet_relaxes_to_a_gradient_below_1e_8() {
 /// search stalls: an edge (vertices 181–186) is driven through zero length, where Λl has a
 /// kink; every full step crosses it, the line search cuts the step of every unknown to
 /// α ~ l/|Δu| ~ 1e-5 and ‖R‖∞ sits at ~0.3 (the edge's pull). The element-wise step bound
-/// damps only the unknowns of the elements whose models fail and converges.
+/// damps only the unknowns of the elements whose models fail and converges. The stall is
+/// that of the scan from τ₀ at every iteration (the warm start off): with the warm start,
+/// the default since session 7, the plain line search happens to converge on this sheet
+/// (23 iterations; a kink makes the path round-off-sensitive, docs/MODEL.md §10).
 #[test]
 fn the_element_bound_converges_where_the_line_search_stalls_at_a_kink() {
-    let iterations = match relax_95(true, 200).result {
+    let iterations = match relax_95(true, false, 200).result {
         Ok(r) => r.iterations(),
         Err(e) => panic!("with the element bound: {e}"),
     };
     assert!(iterations <= 60, "{iterations} iterations");
-    match relax_95(false, 200).result {
+    match relax_95(false, false, 200).result {
         Ok(r) => panic!(
             "the plain line search converged in {} iterations: no stall left to test",
             r.iterations()

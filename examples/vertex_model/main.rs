@@ -3,7 +3,7 @@
 //! relaxed by the core's Newton to max |∇E| < 1e-8.
 //!
 //! `cargo run --release --example vertex_model -- examples/data/tyssue/sheet_95 [--set S]
-//! [--globalisation trust-region|energy|residual] [--no-element-bound] [--warm-start] [--shift-growth G]
+//! [--globalisation trust-region|energy|residual] [--no-element-bound] [--no-warm-start] [--shift-growth G]
 //! [--trace]`
 //!
 //! Prints the start energy (checked against `<set>.E_initial` of params.txt when present),
@@ -52,6 +52,7 @@ fn parse_args() -> Result<Args, Error> {
             "--trace" => trace = true,
             "--no-element-bound" => element_bound = false,
             "--warm-start" => shift_warm_start = true,
+            "--no-warm-start" => shift_warm_start = false,
             "--shift-growth" => {
                 let g = it.next().ok_or("--shift-growth needs a value")?;
                 shift_growth = g

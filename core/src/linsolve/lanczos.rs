@@ -21,11 +21,16 @@ const STEPS: usize = 24;
 
 /// Steps between two looks at the smallest Ritz value, and the relative change between
 /// two looks below which it has settled and the recurrence stops: the scan needs the bound
-/// to within its grid's factor, not to many digits, and on the tyssue sheets the products
-/// of the full 24 steps cost about half a factorisation (docs/PERFORMANCE.md). Any
-/// number of steps gives a valid bound.
-const CHECK_EVERY: usize = 4;
-const SETTLED: f64 = 0.02;
+/// to within its grid's factor, not to many digits, and a step costs about 1/27 of a
+/// factorisation at 6657 unknowns and 1/12 at 1739 (perf profiles of the tyssue sheets),
+/// so the full 24 steps cost two factorisations there. Any number of steps gives a valid
+/// bound. Measured on the tyssue
+/// sheets (Lanczos steps of the example's two relaxations, factorisations of one; 95 / 396 /
+/// 1589 cells): 2 % every 4 steps 520 / 25, 656 / 25, 1776 / 76;
+/// 10 % every 2 (kept) 372 / 25, 544 / 25, 1400 / 76; 25 % every 2 280 / 25, 460 / 26,
+/// 1152 / 77; at most 12 steps 288 / 25, 400 / 27, 1008 / 84 (docs/PERFORMANCE.md).
+const CHECK_EVERY: usize = 2;
+const SETTLED: f64 = 0.1;
 
 /// Bisections of the tridiagonal's smallest eigenvalue.
 const BISECTIONS: usize = 60;

@@ -123,8 +123,9 @@ pub struct NewtonOptions {
     pub element_bound: bool,
     /// Start the shift scan at a quarter of the last iteration's shift instead of τ₀
     /// (fewer factorisations per indefinite iteration: 16 / 21 / 43 iterations on the
-    /// tyssue sheets instead of 19 / 39 / 58). Off by default until it has been run through
-    /// the robustness tests and the data loop (docs/MODEL.md §10).
+    /// tyssue sheets instead of 19 / 39 / 58). On by default since session 7, after the
+    /// robustness tests, the data loop's CI set, the quick stress matrix (0 stops, 18 of
+    /// 19 rows identical) and the default run (identical) (docs/MODEL.md §10).
     pub shift_warm_start: bool,
     /// Factor between successive shifts τ of the `energy` globalisation's scan for a
     /// positive definite K + τD (Nocedal & Wright's Algorithm 3.3 uses 2). Measured on the
@@ -153,7 +154,7 @@ impl Default for NewtonOptions {
             nonmonotone_steps: 1,
             nonmonotone_window: 1,
             element_bound: true,
-            shift_warm_start: false,
+            shift_warm_start: true,
             shift_growth: 4.0,
             globalisation: Globalisation::Energy,
         }
