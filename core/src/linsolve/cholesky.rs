@@ -9,7 +9,7 @@ use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymmetricOrdering,
 };
-use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::linalg::{amd, SupernodalThreshold};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, Par, Side};
 
@@ -73,19 +73,7 @@ impl Cholesky {
         let n = a.nrows();
         let symbolic_error = |e| LinearError::Symbolic(format!("{e:?}"));
         let order = match ordering {
-            Ordering::Amd => {
-                let amd = factorize_symbolic_cholesky(
-                    a.symbolic(),
-                    Side::Lower,
-                    SymmetricOrdering::Amd,
-                    CholeskySymbolicParams::default(),
-                )
-                .map_err(symbolic_error)?;
-                match amd.perm() {
-                    Some(p) => p.arrays().0.to_vec(),
-                    None => (0..n).collect(),
-                }
-            }
+            Ordering::Amd => amd_order(a)?,
             Ordering::Custom(order) => {
                 inverse_permutation(order, n)?;
                 order.clone()
@@ -215,6 +203,30 @@ impl Cholesky {
         rhs.copy_from_slice(&self.solution);
         Ok(true)
     }
+}
+
+/// faer's approximate minimum degree order of `a`'s pattern (both triangles), with the
+/// defaults its symbolic Cholesky analysis uses, so the same permutation: computed alone,
+/// without the analysis of the whole factor that an AMD-ordered symbolic Cholesky would do
+/// only to be discarded (it took half of this analysis on the tyssue sheets).
+fn amd_order(a: SparseColMatRef<'_, usize, f64>) -> Result<Vec<usize>, LinearError> {
+    let n = a.nrows();
+    let pattern = a.symbolic();
+    let mut scratch = MemBuffer::try_new(amd::order_maybe_unsorted_scratch::<usize>(
+        n,
+        pattern.compute_nnz(),
+    ))
+    .map_err(|e| LinearError::Symbolic(format!("AMD scratch memory: {e:?}")))?;
+    let (mut order, mut inverse) = (vec![0usize; n], vec![0usize; n]);
+    amd::order_maybe_unsorted(
+        &mut order,
+        &mut inverse,
+        pattern,
+        CholeskySymbolicParams::default().amd_params,
+        MemStack::new(&mut scratch),
+    )
+    .map_err(|e| LinearError::Symbolic(format!("{e:?}")))?;
+    Ok(order)
 }
 
 /// The lower triangle of P A Pᵀ, P the permutation with `inverse[i]` the new index of
