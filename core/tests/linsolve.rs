@@ -97,6 +97,7 @@ fn a_shift_growth_that_is_not_above_one_is_an_error_naming_it() {
             m,
             &mut x,
             &ShiftScan::fresh(growth),
+            &mut Vec::new(),
         ) {
             Err(LinearError::InvalidOption(msg)) => assert!(msg.contains("shift_growth"), "{msg}"),
             other => panic!("growth {growth}: expected an option error, got {other:?}"),
@@ -178,7 +179,15 @@ fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
         let m = faer::sparse::SparseColMatRef::new(a.symbolic(), &values);
         let mut linear = LinearSolver::new();
         let mut x = rhs(n);
-        let p = solve_positive(&mut linear, 1, m, &mut x, &ShiftScan::fresh(4.0)).unwrap();
+        let p = solve_positive(
+            &mut linear,
+            1,
+            m,
+            &mut x,
+            &ShiftScan::fresh(4.0),
+            &mut Vec::new(),
+        )
+        .unwrap();
         // The full scan by hand: τ = 0, then τ₀·4^k until Cholesky succeeds.
         let mut full = LinearSolver::new();
         let mut y = rhs(n);
@@ -212,7 +221,15 @@ fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
             ..ShiftScan::fresh(4.0)
         };
         let mut z = rhs(n);
-        let q = solve_positive(&mut LinearSolver::new(), 1, m, &mut z, &expecting).unwrap();
+        let q = solve_positive(
+            &mut LinearSolver::new(),
+            1,
+            m,
+            &mut z,
+            &expecting,
+            &mut Vec::new(),
+        )
+        .unwrap();
         assert_eq!(q.shift, tau, "case {case}: expecting indefinite");
         assert_eq!(z, y, "case {case}: expecting indefinite, the same solution");
         if tau > 0.0 {

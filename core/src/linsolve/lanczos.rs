@@ -44,19 +44,26 @@ pub(super) fn proven_too_small(tau: f64, needed: f64) -> bool {
 }
 
 /// An upper estimate of λ_min(D^{-1/2} A D^{-1/2}), never below it in exact arithmetic:
-/// the smallest Ritz value of at most [`STEPS`] Lanczos steps from a fixed start vector,
-/// stopped early once it has settled. `a` is symmetric with both triangles stored,
-/// `weights` is D's diagonal (positive).
-pub(crate) fn smallest_ritz_value(a: SparseColMatRef<'_, usize, f64>, weights: &[f64]) -> f64 {
+/// the smallest Ritz value of at most [`STEPS`] Lanczos steps, stopped early once it has
+/// settled. `a` is symmetric with both triangles stored, `weights` is D's diagonal
+/// (positive). The recurrence starts from `carried`, the Ritz vector the last bound of the
+/// solve left there (successive tangents are alike, so it is close to the wanted mode and
+/// the value settles in fewer steps), mixed with a fixed vector that has components on
+/// every mode; an empty `carried` starts from the fixed vector alone. The Ritz vector of
+/// this bound is left in `carried`. Any start gives a valid bound.
+pub(crate) fn smallest_ritz_value(
+    a: SparseColMatRef<'_, usize, f64>,
+    weights: &[f64],
+    carried: &mut Vec<f64>,
+) -> f64 {
     let n = a.ncols();
     let scale: Vec<f64> = weights.iter().map(|w| 1.0 / w.sqrt()).collect();
-    let mut q: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64 * 0.7).sin()).collect();
-    let norm = crate::newton::norm2(&q);
-    q.iter_mut().for_each(|x| *x /= norm);
+    let mut q = start_vector(n, carried);
     let mut q_prev = vec![0.0; n];
     let mut w = vec![0.0; n];
     let mut scaled = vec![0.0; n];
     let (mut alphas, mut betas) = (Vec::with_capacity(STEPS), Vec::with_capacity(STEPS));
+    let mut basis: Vec<Vec<f64>> = Vec::with_capacity(STEPS);
     let mut beta_prev = 0.0;
     let mut last_look = f64::INFINITY;
     for step in 0..STEPS.min(n) {
@@ -69,6 +76,7 @@ pub(crate) fn smallest_ritz_value(a: SparseColMatRef<'_, usize, f64>, weights: &
             *wi -= alpha * qi;
         }
         alphas.push(alpha);
+        basis.push(q.clone());
         let beta = crate::newton::norm2(&w);
         // An invariant subspace (β = 0 up to round-off) holds exact eigenvalues already.
         let invariant = beta.partial_cmp(&(1e-12 * alpha.abs().max(beta_prev)))
@@ -90,7 +98,68 @@ pub(crate) fn smallest_ritz_value(a: SparseColMatRef<'_, usize, f64>, weights: &
         }
         beta_prev = beta;
     }
-    smallest_tridiagonal_eigenvalue(&alphas, &betas)
+    let theta = smallest_tridiagonal_eigenvalue(&alphas, &betas);
+    *carried = ritz_vector(&basis, &alphas, &betas, theta);
+    theta
+}
+
+/// Weight of the fixed vector in a carried start: enough that no mode is missing from it.
+const FIXED_SHARE: f64 = 0.1;
+
+/// The unit start vector: the fixed one (entries of one sign and varying size), plus
+/// `carried` where it is a finite vector of the right length.
+fn start_vector(n: usize, carried: &[f64]) -> Vec<f64> {
+    let mut q: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64 * 0.7).sin()).collect();
+    let norm = crate::newton::norm2(&q);
+    q.iter_mut().for_each(|x| *x /= norm);
+    let carried_norm = crate::newton::norm2(carried);
+    if carried.len() == n && carried_norm.is_finite() && carried_norm > 0.0 {
+        for (qi, &c) in q.iter_mut().zip(carried) {
+            *qi = FIXED_SHARE * *qi + c / carried_norm;
+        }
+        let norm = crate::newton::norm2(&q);
+        q.iter_mut().for_each(|x| *x /= norm);
+    }
+    q
+}
+
+/// The Ritz vector of the Ritz value `theta`: the Lanczos basis combined with the
+/// tridiagonal's eigenvector (two inverse iterations with T − σI, σ just below `theta`,
+/// the smallest eigenvalue, so that T − σI is positive definite and its LDLᵀ needs no
+/// pivoting). Empty where that fails (a vector that is not finite).
+fn ritz_vector(basis: &[Vec<f64>], alphas: &[f64], betas: &[f64], theta: f64) -> Vec<f64> {
+    let k = alphas.len();
+    let sigma = theta - 1e-6 * theta.abs().max(1.0);
+    let mut s = vec![1.0; k];
+    for _ in 0..2 {
+        // Thomas algorithm on (T − σI) x = s.
+        let (mut d, mut y) = (vec![0.0; k], vec![0.0; k]);
+        for i in 0..k {
+            let (l, prev) = if i > 0 {
+                (betas[i - 1] / d[i - 1], y[i - 1])
+            } else {
+                (0.0, 0.0)
+            };
+            d[i] = alphas[i] - sigma - if i > 0 { l * betas[i - 1] } else { 0.0 };
+            y[i] = s[i] - l * prev;
+        }
+        for i in (0..k).rev() {
+            let next = if i + 1 < k { betas[i] * s[i + 1] } else { 0.0 };
+            s[i] = (y[i] - next) / d[i];
+        }
+        let norm = crate::newton::norm2(&s);
+        s.iter_mut().for_each(|x| *x /= norm);
+    }
+    if !s.iter().all(|v| v.is_finite()) {
+        return Vec::new();
+    }
+    let mut v = vec![0.0; basis.first().map_or(0, Vec::len)];
+    for (q, &c) in basis.iter().zip(&s) {
+        for (vi, &qi) in v.iter_mut().zip(q) {
+            *vi += c * qi;
+        }
+    }
+    v
 }
 
 /// y = S A S x with S = diag(`scale`), A symmetric with both triangles stored (column j of
@@ -165,6 +234,43 @@ fn eigenvalues_below(alphas: &[f64], betas: &[f64], x: f64) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The bound from a carried start is as valid as from the fixed one (never below
+    /// λ_min), and the vector left behind is the Ritz vector of the value returned: on
+    /// 2·tridiag(−1, 2, −1) − 3I of size 40 (λ_min = 4 − 4cos(π/41) − 3 < 0), D = 1.
+    #[test]
+    fn a_carried_start_gives_a_valid_bound_and_leaves_its_ritz_vector() {
+        let n = 40;
+        let mut triplets = Vec::new();
+        for i in 0..n {
+            triplets.push(faer::sparse::Triplet::new(i, i, 1.0));
+            if i + 1 < n {
+                triplets.push(faer::sparse::Triplet::new(i, i + 1, -2.0));
+                triplets.push(faer::sparse::Triplet::new(i + 1, i, -2.0));
+            }
+        }
+        let a = faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
+            .unwrap();
+        let lambda_min = 4.0 - 4.0 * (std::f64::consts::PI / (n as f64 + 1.0)).cos() - 3.0;
+        let weights = vec![1.0; n];
+        let mut carried = Vec::new();
+        for call in 0..3 {
+            let theta = smallest_ritz_value(a.as_ref(), &weights, &mut carried);
+            assert!(
+                theta >= lambda_min - 1e-12,
+                "call {call}: {theta} < {lambda_min}"
+            );
+            assert_eq!(carried.len(), n, "call {call}");
+            let mut av = vec![0.0; n];
+            scaled_product(a.as_ref(), &weights, &carried, &mut vec![0.0; n], &mut av);
+            let quotient =
+                crate::newton::dot(&carried, &av) / crate::newton::dot(&carried, &carried);
+            assert!(
+                (quotient - theta).abs() <= 1e-8 * theta.abs().max(1.0),
+                "call {call}: {quotient} vs {theta}"
+            );
+        }
+    }
 
     #[test]
     fn sturm_count_of_a_known_tridiagonal() {

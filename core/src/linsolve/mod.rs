@@ -118,13 +118,15 @@ impl ShiftScan {
 /// tyssue sheets (docs/PERFORMANCE.md). Shifts of the scan that a Lanczos bound proves too
 /// small — the unshifted Cholesky among them, where `scan.expect_indefinite` has the bound
 /// computed first — are skipped without a factorisation (lanczos.rs): the scan ends on the
-/// same τ with the same solution, with fewer factorisations.
+/// same τ with the same solution, with fewer factorisations. `ritz` carries the bound's
+/// Lanczos start from one call to the next (empty at first; see lanczos.rs).
 pub fn solve_positive<L: LinearSolve + ?Sized>(
     linear: &mut L,
     pattern: u64,
     a: SparseColMatRef<'_, usize, f64>,
     rhs: &mut [f64],
     scan: &ShiftScan,
+    ritz: &mut Vec<f64>,
 ) -> Result<Positive, LinearError> {
     let growth = scan.growth;
     if !(growth.is_finite() && growth > 1.0) {
@@ -133,8 +135,8 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
         )));
     }
     // The shift every τ below which is proven to leave a + τD indefinite.
-    let needed = |a| -> Result<f64, LinearError> {
-        Ok(-lanczos::smallest_ritz_value(a, &shift_weights(a)?))
+    let mut needed = |a| -> Result<f64, LinearError> {
+        Ok(-lanczos::smallest_ritz_value(a, &shift_weights(a)?, ritz))
     };
     let mut bound = None;
     if scan.expect_indefinite {

@@ -62,6 +62,7 @@ impl Newton {
             k,
             &mut scratch,
             &ShiftScan::fresh(options.shift_growth),
+            &mut self.ritz,
         )
         .map_err(|e| linear_err(e, &self.report))?;
         if p.shift == 0.0 {

@@ -130,8 +130,16 @@ impl Newton {
         loop {
             self.damping.apply(system, k, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let mut dir = direction(linear, pattern, damped, &self.r, test, &scan)
-                .map_err(|e| self.linear_error(e))?;
+            let mut dir = direction(
+                linear,
+                pattern,
+                damped,
+                &self.r,
+                test,
+                &scan,
+                &mut self.ritz,
+            )
+            .map_err(|e| self.linear_error(e))?;
             // A re-solve with more damping is likely to need a shift where this one did.
             scan.expect_indefinite = dir.shift > 0.0;
             // A damped tangent is a modified one, like a shifted one: a solve that ends on

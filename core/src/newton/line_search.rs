@@ -24,10 +24,11 @@ pub(super) fn direction<L: LinearSolve + ?Sized>(
     r: &[f64],
     test: &Test,
     scan: &ShiftScan,
+    ritz: &mut Vec<f64>,
 ) -> Result<Direction, crate::linsolve::LinearError> {
     let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
     let p = if test.on_energy {
-        solve_positive(linear, pattern, k, &mut du, scan)?
+        solve_positive(linear, pattern, k, &mut du, scan, ritz)?
     } else {
         let factorization = linear.solve(pattern, k, &mut du)?;
         Positive {

@@ -303,6 +303,8 @@ pub struct Newton {
     last_decrement: f64,
     region: trust_region::Region,
     damping: element_bound::Damping,
+    /// The Lanczos start the shift scan's bound carries between iterations.
+    ritz: Vec<f64>,
     evaluated: bool,
 }
 
@@ -323,6 +325,7 @@ impl Newton {
             last_decrement: f64::INFINITY,
             region: trust_region::Region::default(),
             damping: element_bound::Damping::default(),
+            ritz: Vec::new(),
             evaluated: false,
         }
     }
@@ -444,25 +447,27 @@ impl Newton {
             && on_energy
             && options.element_bound
             && has_parts;
-        let attempt =
-            if (options.globalisation == Globalisation::TrustRegion && on_energy) || bounded {
-                // The trust region solves with K several times between evaluations of R.
-                let symbolic = k
-                    .symbolic()
-                    .to_owned()
-                    .map_err(|e| self.linear_error(LinearError::Symbolic(format!("{e:?}"))))?;
-                let values = k.val().to_vec();
-                let k = SparseColMatRef::new(symbolic.as_ref(), &values);
-                if bounded {
-                    self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)
-                } else {
-                    self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
-                }
+        let attempt = if (options.globalisation == Globalisation::TrustRegion && on_energy)
+            || bounded
+        {
+            // The trust region solves with K several times between evaluations of R.
+            let symbolic = k
+                .symbolic()
+                .to_owned()
+                .map_err(|e| self.linear_error(LinearError::Symbolic(format!("{e:?}"))))?;
+            let values = k.val().to_vec();
+            let k = SparseColMatRef::new(symbolic.as_ref(), &values);
+            if bounded {
+                self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)
             } else {
-                let dir = line_search::direction(linear, pattern, k, &self.r, &test, &scan)
+                self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
+            }
+        } else {
+            let dir =
+                line_search::direction(linear, pattern, k, &self.r, &test, &scan, &mut self.ritz)
                     .map_err(|source| self.linear_error(source))?;
-                self.line_search_step(system, u, dir, options, &test)
-            };
+            self.line_search_step(system, u, dir, options, &test)
+        };
         let it = match attempt {
             // No step lowers W measurably along shifted directions: a saddle is near, and
             // the way off it is its unstable mode (curvature.rs).
