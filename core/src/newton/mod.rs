@@ -15,7 +15,7 @@ mod trust_region;
 
 use convergence::{check_minimum, settled};
 
-use crate::linsolve::{Factorization, LinearError, LinearSolve};
+use crate::linsolve::{Factorization, LinearError, LinearSolve, ShiftScan};
 use faer::sparse::SparseColMatRef;
 use thiserror::Error;
 
@@ -123,8 +123,9 @@ pub struct NewtonOptions {
     pub element_bound: bool,
     /// Start the shift scan at a quarter of the last iteration's shift instead of τ₀
     /// (fewer factorisations per indefinite iteration: 16 / 21 / 43 iterations on the
-    /// tyssue sheets instead of 19 / 39 / 58). Off by default until it has been run through
-    /// the robustness tests and the data loop (docs/MODEL.md §10).
+    /// tyssue sheets instead of 19 / 39 / 58). On by default since session 7, after the
+    /// robustness tests, the data loop's CI set, the quick stress matrix (0 stops, 18 of
+    /// 19 rows identical) and the default run (identical) (docs/MODEL.md §10).
     pub shift_warm_start: bool,
     /// Factor between successive shifts τ of the `energy` globalisation's scan for a
     /// positive definite K + τD (Nocedal & Wright's Algorithm 3.3 uses 2). Measured on the
@@ -153,7 +154,7 @@ impl Default for NewtonOptions {
             nonmonotone_steps: 1,
             nonmonotone_window: 1,
             element_bound: true,
-            shift_warm_start: false,
+            shift_warm_start: true,
             shift_growth: 4.0,
             globalisation: Globalisation::Energy,
         }
@@ -302,6 +303,8 @@ pub struct Newton {
     last_decrement: f64,
     region: trust_region::Region,
     damping: element_bound::Damping,
+    /// The Lanczos start the shift scan's bound carries between iterations.
+    ritz: Vec<f64>,
     evaluated: bool,
 }
 
@@ -322,6 +325,7 @@ impl Newton {
             last_decrement: f64::INFINITY,
             region: trust_region::Region::default(),
             damping: element_bound::Damping::default(),
+            ritz: Vec::new(),
             evaluated: false,
         }
     }
@@ -348,12 +352,14 @@ impl Newton {
         }
     }
 
-    /// Where the shift scan starts from: the shift of the last iteration's direction (0
-    /// before the first, or when `shift_warm_start` is off).
-    fn last_shift(&self, options: &NewtonOptions) -> f64 {
-        match self.report.history.last() {
-            Some(h) if options.shift_warm_start => h.shift,
-            _ => 0.0,
+    /// What the shift scan takes from the last iteration: its shift as the scan's start
+    /// (0 before the first, or when `shift_warm_start` is off), and whether it needed one.
+    fn shift_scan(&self, options: &NewtonOptions) -> ShiftScan {
+        let last = self.report.history.last().map_or(0.0, |h| h.shift);
+        ShiftScan {
+            hint: if options.shift_warm_start { last } else { 0.0 },
+            growth: options.shift_growth,
+            expect_indefinite: last > 0.0,
         }
     }
 
@@ -395,7 +401,7 @@ impl Newton {
             Ok(v) => v,
             Err(source) => return Err(self.evaluation_error(source)),
         };
-        let hint = self.last_shift(options);
+        let scan = self.shift_scan(options);
         let report = &mut self.report;
         let res = norm_inf(&self.r);
         if !self.evaluated {
@@ -441,33 +447,27 @@ impl Newton {
             && on_energy
             && options.element_bound
             && has_parts;
-        let attempt =
-            if (options.globalisation == Globalisation::TrustRegion && on_energy) || bounded {
-                // The trust region solves with K several times between evaluations of R.
-                let symbolic = k
-                    .symbolic()
-                    .to_owned()
-                    .map_err(|e| self.linear_error(LinearError::Symbolic(format!("{e:?}"))))?;
-                let values = k.val().to_vec();
-                let k = SparseColMatRef::new(symbolic.as_ref(), &values);
-                if bounded {
-                    self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)
-                } else {
-                    self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
-                }
+        let attempt = if (options.globalisation == Globalisation::TrustRegion && on_energy)
+            || bounded
+        {
+            // The trust region solves with K several times between evaluations of R.
+            let symbolic = k
+                .symbolic()
+                .to_owned()
+                .map_err(|e| self.linear_error(LinearError::Symbolic(format!("{e:?}"))))?;
+            let values = k.val().to_vec();
+            let k = SparseColMatRef::new(symbolic.as_ref(), &values);
+            if bounded {
+                self.bounded_step(system, u, k.as_ref(), pattern, options, linear, &test)
             } else {
-                let dir = line_search::direction(
-                    linear,
-                    pattern,
-                    k,
-                    &self.r,
-                    &test,
-                    hint,
-                    options.shift_growth,
-                )
-                .map_err(|source| self.linear_error(source))?;
-                self.line_search_step(system, u, dir, options, &test)
-            };
+                self.trust_region_step(system, u, k.as_ref(), pattern, options, linear, &test)
+            }
+        } else {
+            let dir =
+                line_search::direction(linear, pattern, k, &self.r, &test, &scan, &mut self.ritz)
+                    .map_err(|source| self.linear_error(source))?;
+            self.line_search_step(system, u, dir, options, &test)
+        };
         let it = match attempt {
             // No step lowers W measurably along shifted directions: a saddle is near, and
             // the way off it is its unstable mode (curvature.rs).
