@@ -9,14 +9,19 @@ use epimech_model::protocol::{
 use epimech_model::{Params, Tissue};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// A small jittered disc (the jitter gives the remeshing something to do) and a protocol
+/// A small jittered disc (6 rings: with fewer, a flip joins the wound edge to the rim and
+/// the run ends open there; the jitter gives the remeshing something to do) and a protocol
 /// cut short, with a purse-string ramp and relaxation and a shrinking target area, so
 /// that every piece of the schedule is exercised.
 fn setup() -> (Tissue, ProtocolSetup) {
     let mut params = Params::default();
     params.purse_string.ramp_time = 90.0;
     params.purse_string.relax_rate = 2e-3;
-    let centres = hex_disc(4, 1.0, 0.15, 7).unwrap();
+    // Fig 6 (e)–(h)'s purse string and δ: the wound closes through flips and Eq (3)
+    // within the short schedule.
+    params.purse_string.eps_w = 3.0;
+    params.remodel.delta = 0.2;
+    let centres = hex_disc(6, 1.0, 0.15, 7).unwrap();
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
     let tissue = Tissue::new(params, centres, tri).unwrap();
