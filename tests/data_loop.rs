@@ -136,6 +136,62 @@ fn base_fit_reaches_the_truth_on_random_series() {
     }
 }
 
+/// What a series of this design could show of each effect, as the loop reports it
+/// (`epimech::fit::detection`), at the truth's base parameters on its noise-free series:
+/// the preferred-area rate is not detectable at the table's ±1e-4 1/s (the base absorbs
+/// it: effect_signatures_left_by_the_base), every other effect is at the table's smaller
+/// magnitude. A change that lets the design see the area rate, or that hides another
+/// effect, fails here.
+#[test]
+fn the_loop_reports_what_a_series_cannot_show() {
+    use epimech::fit::optimise::{jacobian_u, FitResult};
+    use epimech::fit::{calibrate, detection_limits, library};
+    let opts = options();
+    let data = synthetic_clean(&truth_config());
+    let obj = Objective::new(fit_config(&base_config(), &data, &opts), data, NOISE);
+    let cache = SimCache::default();
+    let t = truth_config();
+    let best = evaluate(
+        &obj,
+        &cache,
+        &opts.base,
+        &[t.material.gamma_v, t.purse_string.eps_w],
+    );
+    let fit = FitResult {
+        specs: opts.base.clone(),
+        jacobian_u: jacobian_u(&obj, &cache, &opts.base, &best),
+        best,
+        termination: "held at the truth".into(),
+        start_chi2: Vec::new(),
+        evaluations: 0,
+        seconds: 0.0,
+    };
+    let threshold = calibrate(&obj, &cache, &fit, &library(), 4000, 0.05, 1).threshold;
+    let limits = detection_limits(&obj, &cache, &fit, &library(), threshold);
+    for l in &limits {
+        eprintln!("{}: {:?}", l.name, l.sides);
+    }
+    let of = |name: &str| limits.iter().find(|l| l.name == name).unwrap();
+    let area = of("area_growth");
+    assert!(
+        !area.detects(0.0, 1e-4) && !area.detects(0.0, -1e-4),
+        "{area:?}"
+    );
+    for (name, value) in [
+        ("purse_ramp", 120.0),
+        ("drag", 100.0),
+        ("fluidisation", 1.5),
+        ("purse_relax", 3e-4),
+    ] {
+        let e = effect(name);
+        assert!(
+            of(name).detects(e.off, value),
+            "{name} {value}: {:?}",
+            of(name)
+        );
+    }
+}
+
 #[test]
 fn no_effect_needs_none() {
     let d = run(&truth_config(), 11, "none", exact);

@@ -79,8 +79,9 @@ fn focus_drift(t: f64, v: f64) -> f64 {
 
 /// Rows of the table of docs/DATA_LOOP.md for the library: the effect `name` at both of
 /// its magnitudes in [`TABLE`], noise seeds 100 + the row's index (as when the table was
-/// one test). An effect must be claimed and recovered within 30 %; one the base absorbs
-/// ([`ALIASED`]) cannot be, and then no other effect may be claimed.
+/// one test). An effect must be claimed and recovered within 30 %, unless the loop itself
+/// reports its magnitude below what the series can show (`Diagnosis::detection`, session
+/// 7: the area rate at ±1e-4 1/s); then nothing may be claimed.
 fn table_rows(name: &str) {
     let mut table = Table::default();
     for (k, &(row, value)) in TABLE.iter().enumerate().filter(|(_, r)| r.0 == name) {
@@ -90,7 +91,14 @@ fn table_rows(name: &str) {
             assert_found(&d, row, value)
         }))
         .is_ok();
-        let ok = found || (ALIASED.contains(&row) && !matches!(d.verdict, Verdict::Explained(_)));
+        let e = effect(row);
+        let unseen = d
+            .detection
+            .iter()
+            .find(|l| l.name == row)
+            .is_some_and(|l| !l.detects(e.off, value));
+        eprintln!("{label}: detection {:?}", d.detection);
+        let ok = found || (unseen && !matches!(d.verdict, Verdict::Explained(_)));
         let fitted = d
             .chosen()
             .and_then(|c| c.fit.value(effect(row).key))

@@ -99,7 +99,7 @@ fn candidate_column(
     let h = p.fd_step();
     let mut values: Vec<f64> = base.values().to_vec();
     values.push(p.from_u(u_off + h));
-    values.extend(cand.params[1..].iter().map(|q| q.off_value()));
+    values.extend(cand.off_values()[1..].iter().copied());
     let r = evaluate(obj, cache, &specs, &values).residuals;
     let col = DVector::from_iterator(
         r.len(),

@@ -20,13 +20,18 @@ pub struct Candidate {
 }
 
 impl Candidate {
+    /// The extra parameters' values with the effect off: the base model exactly.
+    pub fn off_values(&self) -> Vec<f64> {
+        self.params.iter().map(|p| p.off_value()).collect()
+    }
+
     /// Starting values of the extra parameters for the refit: off, and `per_side` points
     /// evenly inside the log range on each side of off that the range allows (at ⅓ and ⅔
     /// for 2; the refit is continuous from each; the extra starts find a basin that the
     /// gradient at off does not point to, e.g. a ramp time shorter than a step is
     /// invisible).
     pub fn starts(&self, per_side: usize) -> Vec<Vec<f64>> {
-        let off: Vec<f64> = self.params.iter().map(|p| p.off_value()).collect();
+        let off = self.off_values();
         let mut out = vec![off.clone()];
         for (j, p) in self.params.iter().enumerate() {
             let (a, b) = p.u_bounds();

@@ -8,12 +8,14 @@
 //! - [`residual`]: errors per phase, structure of the residual, identifiability;
 //! - [`candidates`]: the library of effects;
 //! - [`bootstrap`]: the decision threshold, calibrated under the fitted base model;
+//! - [`detection`]: the smallest magnitude of each effect the series could show;
 //! - [`selection`]: the loop;
 //! - [`verdict`]: what the loop concludes from its fits;
 //! - [`power`]: the rates of its verdicts at a design, from one noise-free run.
 
 pub mod bootstrap;
 pub mod candidates;
+pub mod detection;
 pub mod lm;
 pub mod observation;
 pub mod optimise;
@@ -25,6 +27,7 @@ pub mod verdict;
 
 pub use bootstrap::{calibrate, Calibration};
 pub use candidates::{library, Candidate};
+pub use detection::{detection_limits, Detection, SideLimit};
 pub use lm::LmOptions;
 pub use observation::{simulate, NoiseModel, Trajectory, INTERRUPT};
 pub use optimise::{evaluate, fit, FitOptions, FitResult, Objective, SimCache};

@@ -1,5 +1,6 @@
 //! What is left after a fit: errors overall and per phase, whether the residual is
-//! structured (sign runs, lag-1 autocorrelation) and where it concentrates; and how well
+//! structured (sign runs, lag-1 autocorrelation, its slowest cosine modes) and where it
+//! concentrates; and how well
 //! the parameters are determined (singular values of the Jacobian, ridges).
 
 use super::optimise::{FitResult, Objective};
@@ -47,13 +48,31 @@ pub struct ResidualStats {
     pub runs_z: f64,
     /// Lag-1 autocorrelation of the weighted residual.
     pub lag1: f64,
+    /// χ² of the weighted residual in its [`SLOW_MODES`] slowest cosine modes
+    /// ([`slow_modes_chi2`]): at most χ²(SLOW_MODES) for a noise residual.
+    pub slow_chi2: f64,
 }
+
+/// Cosine modes (0 to 5: a level and five waves, the fastest with a half-period of a
+/// sixth of the window) in which [`slow_modes_chi2`] looks for a smooth signature.
+pub const SLOW_MODES: usize = 6;
+
+/// The 1 % point of χ² with [`SLOW_MODES`] = 6 degrees of freedom.
+pub const SLOW_CHI2_99: f64 = 16.812;
 
 impl ResidualStats {
     /// A residual that independent noise of the stated σ would rarely give: too few
-    /// sign runs or a strong lag-1 correlation (both at about the 1 % level), or χ²
-    /// more than 3 standard deviations above its expectation n − k.
+    /// sign runs or a strong lag-1 correlation (both at about the 1 % level), χ² more
+    /// than 3 standard deviations above its expectation n − k, or a χ² in the slowest
+    /// cosine modes beyond their 1 % point (session 7: the runs and lag-1 tests miss a
+    /// smooth signature spread thinly over many frames, docs/DATA_LOOP.md).
     pub fn structured(&self) -> bool {
+        self.structured_by_runs_lag_or_chi2() || self.slow_chi2 > SLOW_CHI2_99
+    }
+
+    /// The tests of [`Self::structured`] before session 7 (sign runs, lag-1, χ²), for
+    /// measuring what the slow-mode test adds.
+    pub fn structured_by_runs_lag_or_chi2(&self) -> bool {
         let dof = (self.n as f64 - self.k as f64).max(1.0);
         self.runs_z < -2.33 || self.lag1 > 0.5 || self.chi2 > dof + 3.0 * (2.0 * dof).sqrt()
     }
@@ -131,7 +150,34 @@ pub fn describe(
         runs_expected,
         runs_z,
         lag1: lag1(residuals),
+        slow_chi2: slow_modes_chi2(residuals),
     }
+}
+
+/// The weighted residual's χ² in its [`SLOW_MODES`] slowest modes of the orthonormal
+/// cosine basis over the frames (DCT-II: mode j is √(c_j/n)·cos(πj(i + ½)/n), c_0 = 1,
+/// else 2). Under independent unit noise each mode's coefficient is N(0, 1), so this is
+/// χ² with SLOW_MODES degrees of freedom (a fit's own parameters absorb part of the slow
+/// modes, which makes it smaller: the test is conservative). A smooth misfit puts most
+/// of its χ² into few such modes, where the runs and lag-1 tests see it only when it is
+/// large on every frame.
+pub fn slow_modes_chi2(r: &[f64]) -> f64 {
+    let n = r.len();
+    if n <= SLOW_MODES {
+        return 0.0;
+    }
+    let nf = n as f64;
+    (0..SLOW_MODES)
+        .map(|j| {
+            let c = if j == 0 { 1.0 } else { 2.0 };
+            let coef: f64 = r
+                .iter()
+                .enumerate()
+                .map(|(i, x)| x * (std::f64::consts::PI * j as f64 * (i as f64 + 0.5) / nf).cos())
+                .sum();
+            c / nf * coef * coef
+        })
+        .sum()
 }
 
 /// Runs test of the signs (zeros dropped): (runs, expected, z). Under independent signs
@@ -275,5 +321,53 @@ mod tests {
         let (runs, _, z) = runs_test(&[1.0; 10]);
         assert_eq!(runs, 1);
         assert!((z + 3.0).abs() < 1e-12, "{z}");
+    }
+
+    #[test]
+    fn slow_modes_see_a_thin_smooth_signature_and_not_noise() {
+        use crate::fit::bootstrap::Gaussian;
+        let n = 40;
+        let mut g = Gaussian::new(17);
+        let noise = |g: &mut Gaussian| (0..n).map(|_| g.sample()).collect::<Vec<f64>>();
+        // The basis is orthonormal: a slow mode of unit norm has χ² 1 in it, a mode
+        // beyond the slow ones none.
+        let mode = |j: f64| -> Vec<f64> {
+            (0..n)
+                .map(|i| {
+                    let phase = std::f64::consts::PI * j * (i as f64 + 0.5) / n as f64;
+                    (2.0 / n as f64).sqrt() * phase.cos()
+                })
+                .collect()
+        };
+        assert!((slow_modes_chi2(&mode(3.0)) - 1.0).abs() < 1e-12);
+        assert!(slow_modes_chi2(&mode(9.0)) < 1e-20);
+        let level = vec![0.5; n];
+        assert!((slow_modes_chi2(&level) - 0.25 * n as f64).abs() < 1e-12);
+        // Noise: χ²₆, beyond its 1 % point in about 1 % of draws.
+        let reps = 4000;
+        let beyond = (0..reps)
+            .filter(|_| slow_modes_chi2(&noise(&mut g)) > SLOW_CHI2_99)
+            .count() as f64
+            / reps as f64;
+        assert!((beyond - 0.01).abs() < 0.006, "{beyond}");
+        // A smooth signature of χ² 30 (0.87 σ a frame), buried in noise: the runs and
+        // lag-1 tests call it noise most of the time, the slow modes see it.
+        let bump: Vec<f64> = (0..n)
+            .map(|i| (std::f64::consts::PI * i as f64 / (n - 1) as f64).sin() - 0.6)
+            .collect();
+        let scale = (30.0 / bump.iter().map(|x| x * x).sum::<f64>()).sqrt();
+        let (mut old, mut new) = (0, 0);
+        for _ in 0..reps {
+            let r: Vec<f64> = bump
+                .iter()
+                .zip(noise(&mut g))
+                .map(|(b, e)| scale * b + e)
+                .collect();
+            let st = describe((0..n).map(|i| i as f64).collect(), r.clone(), &r, 0);
+            old += usize::from(st.structured_by_runs_lag_or_chi2());
+            new += usize::from(st.structured());
+        }
+        let (old, new) = (old as f64 / reps as f64, new as f64 / reps as f64);
+        assert!(new > 0.9 && new > old + 0.2, "old {old}, new {new}");
     }
 }

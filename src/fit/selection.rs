@@ -3,6 +3,7 @@
 
 use super::bootstrap::{calibrate, Calibration};
 use super::candidates::{library, Candidate};
+use super::detection::{detection_limits, Detection};
 use super::observation::NoiseModel;
 use super::optimise::{evaluate, fit, jacobian_u, FitOptions, FitResult, Objective, SimCache};
 use super::params::{base_params, ParamSpec};
@@ -114,6 +115,8 @@ pub struct Diagnosis {
     pub base: ModelFit,
     pub candidates: Vec<ModelFit>,
     pub calibration: Calibration,
+    /// Per candidate, the smallest magnitude this series could show ([`Detection`]).
+    pub detection: Vec<Detection>,
     pub verdict: Verdict,
     pub simulations: usize,
     pub sim_seconds: f64,
@@ -287,10 +290,19 @@ pub fn diagnose_with(
         0x5eed,
     );
     let verdict = select(&base, &candidates, calibration.threshold);
+    cache.stage("detection limits of every candidate at the base fit");
+    let detection = detection_limits(
+        &obj,
+        cache,
+        &base.fit,
+        &opts.candidates,
+        calibration.threshold,
+    );
     Diagnosis {
         base,
         candidates,
         calibration,
+        detection,
         verdict,
         simulations: cache.count(),
         sim_seconds: cache.sim_seconds(),
@@ -344,7 +356,7 @@ fn repolish_base(
                 .values()
                 .iter()
                 .copied()
-                .chain(cand.params.iter().map(|p| p.off_value()))
+                .chain(cand.off_values())
                 .collect();
             f.best = evaluate(obj, cache, &f.specs, &values);
             f.jacobian_u = jacobian_u(obj, cache, &f.specs, &f.best);

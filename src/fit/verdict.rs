@@ -10,19 +10,21 @@
 //!    stated rate of false claims when the base model is true);
 //! 3. what the candidate leaves is unstructured;
 //! 4. the candidate is told apart from every other candidate that also passes the
-//!    threshold by a one-sided Vuong test at the same rate: two effects whose fits are
-//!    equally close to the data are not a claim of either (drag against a slow purse
-//!    ramp, area growth against fluidisation were such pairs).
+//!    threshold by a pairwise test: two effects that the data do not tell apart are not
+//!    a claim of either (drag against a slow purse ramp, area growth against
+//!    fluidisation were such pairs).
 //!
-//! Cox's pair of tests ([`cox_pair`], [`told_apart`]) is the measured alternative for
-//! (iv) (session 6, docs/DATA_LOOP.md): Vuong's null is that the two models are equally
-//! close to the truth, the case of two wrong models; Cox's pair asks which of the two is
-//! the truth, calibrated under each (under "the rival is true" the log-likelihood ratio
-//! is centred on −D/2, D the χ² the candidate leaves on the rival's noise-free curve).
-//! It needs D ≈ 6 for a power of 0.8 where Vuong's needs D ≈ 25, but at the loop's test
-//! design it claims a library effect on a mechanism outside the library that two
-//! effects reproduce to within the noise in 10.7 % of noise draws (Vuong: 3.6 %), above
-//! the loop's stated 5 %: the rule keeps Vuong's test.
+//! The pairwise test is Cox's pair ([`cox_pair`], [`told_apart_at`]) at 2.5 % per side
+//! since session 7 ([`SHIPPED_PAIRWISE`]); sessions 5 and 6 used a one-sided Vuong test at
+//! 5 % ([`Pairwise::Vuong`]). Vuong's null is that the two models are equally close to
+//! the truth, the case of two wrong models; Cox's pair asks which of the two is the
+//! truth, calibrated under each (under "the rival is true" the log-likelihood ratio is
+//! centred on −D/2, D the χ² the candidate leaves on the rival's noise-free curve). It
+//! needs D ≈ 6 for a power of 0.8 where Vuong's needs D ≈ 25. Its price: an effect
+//! outside the library that a candidate reproduces to within the noise is claimed more
+//! often (the larger wound of the loop's test design: 7.4 % of noise draws at 2.5 % per
+//! side, 10.9 % at 5 %, 3.6 % with Vuong's test; under the null of no effect 0.4 %
+//! with either, docs/DATA_LOOP.md).
 
 use super::selection::ModelFit;
 use nalgebra::{DMatrix, DVector};
@@ -39,8 +41,8 @@ pub enum Verdict {
     /// This candidate passes the threshold, but the residual it leaves is still
     /// structured: it helps, it does not explain.
     Improves(usize),
-    /// The first candidate would be claimed, but the second fits the data as well (Vuong
-    /// test): the data do not tell which of the two it is, and neither is claimed.
+    /// The first candidate would be claimed, but the pairwise test does not tell it from
+    /// the second: the data do not tell which of the two it is, and neither is claimed.
     Ambiguous(usize, usize),
     /// No candidate passes the threshold, and the base residual is structured.
     NoCandidate,
@@ -76,7 +78,7 @@ pub fn vuong_z(a: &[f64], b: &[f64], ka: usize, kb: usize) -> f64 {
 }
 
 /// Orthonormal basis of the column space of `j` (columns without effect dropped).
-fn column_basis(j: &DMatrix<f64>) -> DMatrix<f64> {
+pub(crate) fn column_basis(j: &DMatrix<f64>) -> DMatrix<f64> {
     if j.ncols() == 0 {
         return DMatrix::zeros(j.nrows(), 0);
     }
@@ -133,12 +135,61 @@ pub fn cox_pair(winner: &ModelFit, rival: &ModelFit) -> (f64, f64) {
 /// truth at 5 % and the winner is not (the measured alternative to Vuong's test, see
 /// the module's documentation).
 pub fn told_apart(winner: &ModelFit, rival: &ModelFit) -> bool {
-    let (against_rival, against_winner) = cox_pair(winner, rival);
-    against_rival > NORMAL_95 && against_winner <= NORMAL_95
+    told_apart_at(winner, rival, NORMAL_95)
 }
 
-/// The verdict, by the four conditions of the module's documentation.
+/// [`told_apart`] with each of the two tests at the one-sided normal point `z` (1.645 for
+/// 5 % per side, 1.960 for 2.5 %).
+pub fn told_apart_at(winner: &ModelFit, rival: &ModelFit, z: f64) -> bool {
+    let (against_rival, against_winner) = cox_pair(winner, rival);
+    against_rival > z && against_winner <= z
+}
+
+/// How condition (iv) tells the best candidate from a rival that also passes the
+/// threshold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Pairwise {
+    /// One-sided Vuong test at 5 %: the best must be closer to the data than the rival
+    /// (the rule of sessions 5 and 6).
+    Vuong,
+    /// Cox's pair ([`told_apart_at`]) with each test at this one-sided normal point.
+    Cox(f64),
+}
+
+/// The loop's pairwise test: Cox's pair at 2.5 % per side (session 7, docs/DATA_LOOP.md):
+/// two candidates that mimic each other to within the noise are claimed (either of them)
+/// in at most about 2 × 2.5 % of noise draws.
+pub const SHIPPED_PAIRWISE: Pairwise = Pairwise::Cox(NORMAL_975);
+
+/// The one-sided 2.5 % point of the standard normal.
+pub const NORMAL_975: f64 = 1.959_964;
+
+impl Pairwise {
+    /// `winner` is told apart from `rival` by this test.
+    pub fn tells_apart(self, winner: &ModelFit, rival: &ModelFit) -> bool {
+        match self {
+            Pairwise::Vuong => {
+                let (w, r) = (&winner.fit.best.residuals, &rival.fit.best.residuals);
+                vuong_z(w, r, winner.k, rival.k) >= NORMAL_95
+            }
+            Pairwise::Cox(z) => told_apart_at(winner, rival, z),
+        }
+    }
+}
+
+/// The verdict, by the four conditions of the module's documentation, with the loop's
+/// pairwise test.
 pub fn select(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdict {
+    select_with(base, candidates, threshold, SHIPPED_PAIRWISE)
+}
+
+/// [`select`] with the pairwise test of condition (iv) given.
+pub fn select_with(
+    base: &ModelFit,
+    candidates: &[ModelFit],
+    threshold: f64,
+    pairwise: Pairwise,
+) -> Verdict {
     let passes = |c: &ModelFit| base.bic - c.bic > threshold;
     let best = candidates
         .iter()
@@ -153,18 +204,19 @@ pub fn select(base: &ModelFit, candidates: &[ModelFit], threshold: f64) -> Verdi
     if c.stats.structured() {
         return Verdict::Improves(i);
     }
-    let rival = candidates
+    // The closest rival by BIC that the test does not tell apart.
+    let mut rivals: Vec<(usize, &ModelFit)> = candidates
         .iter()
         .enumerate()
         .filter(|&(j, o)| j != i && passes(o))
-        .map(|(j, o)| {
-            let z = vuong_z(&c.fit.best.residuals, &o.fit.best.residuals, c.k, o.k);
-            (j, z)
-        })
-        .min_by(|a, b| a.1.total_cmp(&b.1));
-    match rival {
-        Some((j, z)) if z < NORMAL_95 => Verdict::Ambiguous(i, j),
-        _ => Verdict::Explained(i),
+        .collect();
+    rivals.sort_by(|a, b| a.1.bic.total_cmp(&b.1.bic));
+    match rivals
+        .into_iter()
+        .find(|(_, o)| !pairwise.tells_apart(c, o))
+    {
+        Some((j, _)) => Verdict::Ambiguous(i, j),
+        None => Verdict::Explained(i),
     }
 }
 
@@ -330,6 +382,55 @@ pub(crate) mod tests {
         }
         let share = |k: usize| k as f64 / reps as f64;
         (share(true_rejected), share(wrong))
+    }
+
+    /// A truth outside both candidates that each reproduces to χ² 3 on its clean curve
+    /// (as relaxation and area shrinkage reproduce the larger wound, docs/DATA_LOOP.md),
+    /// while the two differ from each other: the share of noise draws in which the rule
+    /// claims either of them with the pairwise test `pairwise`.
+    fn mimic_claims(pairwise: Pairwise) -> f64 {
+        let n = 40;
+        let x = |i: usize| i as f64 / n as f64;
+        let level = DMatrix::from_element(n, 1, 1.0);
+        let with = |f: &dyn Fn(f64) -> f64| {
+            let mut j = DMatrix::from_element(n, 2, 1.0);
+            j.set_column(1, &DVector::from_fn(n, |i, _| f(x(i))));
+            j
+        };
+        let (ja, jb) = (with(&|t| t), with(&|t| t * t));
+        let shape = DVector::from_fn(n, |i, _| 0.5 * (x(i) + x(i) * x(i)));
+        let left = residual_of(&column_basis(&ja), &shape).norm_squared();
+        let truth = shape * (3.0 / left).sqrt();
+        let mut g = Gaussian::new(21);
+        let reps = 4000;
+        let claims = (0..reps)
+            .filter(|_| {
+                let y = &truth + DVector::from_fn(n, |_, _| g.sample());
+                let base = least_squares_fit(&level, &y);
+                let cands = [least_squares_fit(&ja, &y), least_squares_fit(&jb, &y)];
+                let v = select_with(&base, &cands, 1.0, pairwise);
+                matches!(v, Verdict::Explained(_))
+            })
+            .count();
+        claims as f64 / reps as f64
+    }
+
+    /// The price of the Cox pair's power (docs/DATA_LOOP.md, session 7): a candidate that
+    /// reproduces an out-of-library truth to within the noise is consistent with the
+    /// data, and once the rival is rejected it is claimed; Vuong's test asks whether it is
+    /// closer than the rival and claims such a mimic far less often. A stricter level
+    /// per side claims it less often than 5 % per side.
+    #[test]
+    fn a_mimic_is_claimed_more_often_by_the_cox_pair_than_by_vuong() {
+        let (shipped, five, vuong) = (
+            mimic_claims(SHIPPED_PAIRWISE),
+            mimic_claims(Pairwise::Cox(NORMAL_95)),
+            mimic_claims(Pairwise::Vuong),
+        );
+        assert!(
+            vuong < 0.5 * shipped && shipped < five,
+            "2.5 % per side {shipped}, 5 % {five}, Vuong {vuong}"
+        );
     }
 
     #[test]

@@ -73,7 +73,7 @@ pub fn with_base(base: Vec<ParamSpec>) -> LoopOptions {
             ..FitOptions::local(12)
         },
         candidate_fit: FitOptions::local(12).refreshing_every(3),
-        candidate_starts_per_side: 2,
+        candidate_starts_per_side: 3,
         noise: NOISE,
         replicates: 4000,
         false_claim_rate: 0.05,

@@ -285,8 +285,8 @@ pub fn verdict_text(d: &Diagnosis) -> String {
             d.base.bic - d.candidates[*i].bic
         ),
         Verdict::Ambiguous(i, j) => format!(
-            "verdict: {} and {} fit the data equally well (ΔBIC {:.1} and {:.1}; Vuong \
-             test): the data do not tell which, neither is claimed",
+            "verdict: {} and {} fit the data equally well (ΔBIC {:.1} and {:.1}; Cox's \
+             pair of tests): the data do not tell which, neither is claimed",
             d.candidates[*i].name,
             d.candidates[*j].name,
             d.delta_bic(*i),
@@ -301,12 +301,47 @@ pub fn verdict_text(d: &Diagnosis) -> String {
     }
 }
 
+/// What the series could show of each candidate: the smallest detectable magnitude per
+/// side of off, and the effects it cannot show at all (a "none needed" says nothing
+/// about them).
+fn detection_text(s: &mut String, d: &Diagnosis) {
+    let _ = writeln!(
+        s,
+        "Smallest magnitude of each candidate this series could show (a claim with power \
+         {:.0} %, at the base fit; below it, no claim is no evidence of absence):\n",
+        100.0 * crate::fit::detection::POWER
+    );
+    for det in &d.detection {
+        let sides: Vec<String> = det
+            .sides
+            .iter()
+            .map(|side| match side.smallest {
+                Some(m) => format!("{m:.3e} (bound {:.3e})", side.bound),
+                None => format!(
+                    "none up to the bound {:.3e} (signature there χ² {:.1})",
+                    side.bound, side.reach
+                ),
+            })
+            .collect();
+        let note = if det.identifiable() {
+            String::new()
+        } else {
+            " — **not identifiable from A(t) on this series**: the base parameters \
+             absorb it"
+                .into()
+        };
+        let _ = writeln!(s, "- {}: {}{note}", det.name, sides.join("; "));
+    }
+    s.push('\n');
+}
+
 /// `out/report.md` with every fit's figure.
 pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(), JobError> {
     let obj = &d.objective;
     let mut s = String::from("# Data loop: fit, residual, candidate effects\n\n");
     method(&mut s, d);
     let _ = writeln!(s, "**{}**\n", verdict_text(d));
+    detection_text(&mut s, d);
     timing(&mut s, d.wall_seconds, d.simulations, d.sim_seconds);
     s.push_str("## Base fit\n\n![base fit](fit_base.png)\n\n");
     fit_section(&mut s, obj, &d.base, config);
@@ -338,7 +373,7 @@ fn method(s: &mut String, d: &Diagnosis) {
          fixed by the data (not the model); χ², AIC = χ² + 2k and BIC = χ² + k·ln n \
          under it. A candidate is chosen when the base residual is structured, it lowers BIC \
          by more than {:.2}, leaves a residual without structure and fits better than \
-         every other candidate that passes (one-sided Vuong test, 5 %). The threshold is calibrated by a parametric bootstrap \
+         every other candidate that passes (Cox's pair of tests, 2.5 % per side). The threshold is calibrated by a parametric bootstrap \
          under the fitted base model ({} replicates of base + noise, linearised refits): \
          the rate of false claims over the whole library is {:.1} % (set for ≤ {:.0} %); \
          per candidate {}.\n",
