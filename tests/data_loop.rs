@@ -212,19 +212,19 @@ fn finds_purse_ramp() {
 }
 
 #[test]
-#[ignore = "not identifiable from A(t) under the far field: the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.3 over 40 frames up to the bound ±2.9e-4 1/s (effect_signatures_left_by_the_base, docs/DATA_LOOP.md)"]
+#[ignore = "at the edge of what A(t) shows under the far field: the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.3 over 40 frames up to the bound ±2.9e-4 1/s (effect_signatures_left_by_the_base), and the loop's own detection limit for shrinkage is ≈ −2.1e-4 1/s at this design (linearised, a lower bound; the_loop_reports_what_a_series_cannot_show), docs/DATA_LOOP.md"]
 fn finds_area_shrinkage() {
     finds("area_growth", -2e-4, 17, "area");
 }
 
 #[test]
-#[ignore = "withheld as ambiguous (drag 270.9, −10 %, against a 99-s ramp, Vuong): at this design the ramp leaves χ² 16.3 on drag 300's clean curve and Vuong's test claims drag in 58 % of noise draws; the Cox pair would (93 %, it passes with it) but claims 10.7 % on the larger-wound mimic (tests/data_loop_design.rs, docs/DATA_LOOP.md)"]
+#[ignore = "a loop run (≈ 250–450 s) beyond the CI set; passes since session 7 (drag 270.9, −10 %, told from a 99-s ramp by the Cox pair at 2.5 % per side; withheld as ambiguous by session 6's Vuong test), docs/DATA_LOOP.md"]
 fn finds_drag() {
     finds("drag", 300.0, 14, "drag");
 }
 
 #[test]
-#[ignore = "fails at this seed (sessions 5 and 6): fluidisation 1.886 (−11 %), its residual structured (Improves); at this design the loop claims ×2 in 90 % of noise draws and says Improves in 1.2 % (tests/data_loop_design.rs), so the seed is in that tail or the refit stops short, docs/DATA_LOOP.md"]
+#[ignore = "fails at this seed (sessions 5, 6 and 7): fluidisation 1.886 (−11 %), its residual structured (Improves); at this design the session-7 loop claims ×2 in 97.8 % of noise draws and says Improves in 1.3 % (tests/data_loop_design.rs), so the seed is in that tail or the refit stops short, docs/DATA_LOOP.md"]
 fn finds_fluidisation() {
     finds("fluidisation", 2.0, 15, "fluid");
 }

@@ -55,7 +55,8 @@ pub fn base_specs() -> Vec<ParamSpec> {
 
 /// The loop tests' options: two base parameters (γ_V, ε_w; k_V is the truth's). Candidate
 /// refits use secant Jacobians between difference ones (every third step) and one
-/// screened start besides off.
+/// screened start besides off, the best of 3 points per side of off (session 7: with 2,
+/// drag 1000's refit ended in a local optimum at 254, docs/DATA_LOOP.md).
 pub fn options() -> LoopOptions {
     with_base(base_specs()[1..].to_vec())
 }
