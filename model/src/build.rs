@@ -430,7 +430,11 @@ fn dof_map(
             fixed[2 * b + usize::from(d.x.abs() >= d.y.abs())] = true;
         }
         (OuterBoundary::FarField, false) => {
-            for id in l.polygon().iter().filter(|id| t.rim_weights.contains_key(id)) {
+            for id in l
+                .polygon()
+                .iter()
+                .filter(|id| t.rim_weights.contains_key(id))
+            {
                 fixed[2 * node_of[id]] = true;
                 fixed[2 * node_of[id] + 1] = true;
             }

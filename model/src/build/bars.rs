@@ -76,12 +76,12 @@ pub(super) fn vertex_interpolation(
         .iter()
         .map(|tr| tr.iter().map(|&i| (i, 1.0 / 3.0)).collect())
         .collect();
-    rows.extend(nodes.boundary_ids.iter().enumerate().map(|(k, id)| {
-        match nodes.following.get(id) {
+    rows.extend(nodes.boundary_ids.iter().enumerate().map(
+        |(k, id)| match nodes.following.get(id) {
             Some(w) => w.to_vec(),
             None => vec![(nc + k, 1.0)],
-        }
-    }));
+        },
+    ));
     Ok(Interpolation::new(nodes.len(), &rows)?)
 }
 
