@@ -7,6 +7,7 @@
 
 use epimech::config::Config;
 use epimech::linsolve::LinearSolver;
+use epimech::mesh::{check_orientation, MeshError};
 use epimech::model::Tissue;
 use epimech::newton::{self, NewtonOptions, NewtonReport, System};
 use epimech::output::StepRecord;
@@ -117,9 +118,10 @@ fn analyse(t: &Tissue, dt: f64, u: &[f64]) -> Result<(), String> {
 fn inverted_detail(t: &Tissue, u: &[f64]) {
     let mut after = t.built.x.clone();
     t.built.assembler.dofs().scatter(u, &mut after);
-    let mut moved = t.clone();
-    moved.built.x = after.clone();
-    let Some(k) = moved.inverted_triangle() else {
+    let centres = &after[..t.built.n_cells];
+    let Err(MeshError::NonPositiveArea { triangle: k, .. }) =
+        check_orientation(t.mesh.n_nodes, t.mesh.triangles(), centres)
+    else {
         return;
     };
     let tri = t.mesh.triangles()[k];
