@@ -69,6 +69,7 @@ fn table1() -> Config {
             element_bound: true,
             shift_warm_start: true,
             shift_growth: 4.0,
+            final_attempt_iterations: 100,
         },
         output: OutputConfig {
             snapshot_every: 30,
@@ -84,6 +85,7 @@ fn table1() -> Config {
             delta: 1.0,
             area_target: epimech::model::AreaTarget::Pressure,
             intercalation_vertex: epimech::model::IntercalationVertex::SideMidpoint,
+            short_ring_edge: 0.3,
         },
         purse_string: epimech::config::PurseStringConfig {
             eps_w: 2.1,
@@ -310,6 +312,18 @@ fn other_ranges_are_enforced() {
         ("[solver]\nmax_iterations = 0\n", "solver.max_iterations"),
         ("[solver]\nrel_tol = 0.0\nabs_tol = 0.0\n", "solver.abs_tol"),
         ("[solver]\nshift_growth = 1.0\n", "solver.shift_growth"),
+        (
+            "[solver]\nfinal_attempt_iterations = 0\n",
+            "solver.final_attempt_iterations",
+        ),
+        (
+            "[remodel]\nshort_ring_edge = 1.0\n",
+            "remodel.short_ring_edge",
+        ),
+        (
+            "[remodel]\nshort_ring_edge = -0.1\n",
+            "remodel.short_ring_edge",
+        ),
         ("[effects]\nfluidisation = 0.0\n", "effects.fluidisation"),
         ("[effects]\ndrag = -1.0\n", "effects.drag"),
         ("[effects]\narea_rate = inf\n", "effects.area_rate"),

@@ -12,6 +12,7 @@ use epimech::mesh::{self, Triangulation};
 use epimech::model::{BarEnergy, BarRole, IntercalationVertex, Tissue};
 use epimech::output::StepRecord;
 use epimech::protocol::{newton_options, params, run, Observer};
+use epimech::stepping::StepOptions;
 use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 
@@ -145,7 +146,8 @@ fn intercalation_jumps(vertex: IntercalationVertex, alpha: f64) -> Vec<(f64, f64
     let mut lin = LinearSolver::new();
     let mut time = 0.0;
     let mut step = |t: &mut Tissue, dt: f64| {
-        t.step(time, dt, &opts, &mut lin, 5).expect("step");
+        t.step(time, dt, &StepOptions::new(opts.clone(), 5), &mut lin)
+            .expect("step");
         time += dt;
     };
     for _ in 0..30 {

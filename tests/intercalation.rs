@@ -2,7 +2,7 @@
 //! threshold 0.1 (1.5 − δ) of its perimeter leaves the boundary; one above it stays.
 
 use epimech::config::Config;
-use epimech::elements::Vector2;
+use epimech::elements::{polygon_area, Vector2};
 use epimech::mesh::{self, Triangulation};
 use epimech::model::{LoopKind, OuterBoundary, Tissue};
 use epimech::protocol::params;
@@ -80,4 +80,79 @@ fn a_boundary_cell_below_the_threshold_leaves_the_free_edge_and_one_above_stays(
     let (long, stays_long, removed_long) = after_remodel(1.0);
     assert!(long > threshold, "the notch's own side gives l/P = {long}");
     assert!(stays_long && removed_long == 0);
+}
+
+/// A free 5-ring disc whose side cell at (4, √3) is moved along the side towards its
+/// neighbour at (3.5, 3√3/2), to `gap` from it, and 0.1 inwards (so that its closing
+/// triangle is positively oriented), with `remodel.short_ring_edge` = `fraction` and
+/// δ = 1.4, whose Eq (3) threshold 0.01 no cell of the disc is below. Returns the tissue,
+/// the outer loop's index, the two cells and their centres' distance over the smaller
+/// of their sizes √A.
+fn crowded(gap: f64, fraction: f64) -> (Tissue, usize, [usize; 2], f64) {
+    let mut centres = mesh::hex_disc(5, 1.0, 0.0, 1).unwrap();
+    let find = |c: &[Vector2<f64>], p: Vector2<f64>| {
+        c.iter()
+            .position(|q| (q - p).norm() < 1e-9)
+            .expect("a lattice cell")
+    };
+    let (side, next) = (
+        Vector2::new(4.0, 3f64.sqrt()),
+        Vector2::new(3.5, 1.5 * 3f64.sqrt()),
+    );
+    let (cell, neighbour) = (find(&centres, side), find(&centres, next));
+    let inward = -Vector2::new(3f64.sqrt() / 2.0, 0.5);
+    centres[cell] = next + (side - next) * gap + 0.1 * inward;
+    let mut tri = Triangulation::delaunay(&centres).unwrap();
+    // The thin triangle of the two cells and the interior one is a contact: trim only
+    // what is flatter.
+    tri.trim_hull(&centres, 20.0).unwrap();
+    let mut p = params(&Config::default());
+    p.outer = OuterBoundary::Free;
+    p.remodel.delta = 1.4;
+    p.remodel.short_ring_edge = fraction;
+    let t = Tissue::new(p, centres, tri).unwrap();
+    let li = t
+        .loops
+        .iter()
+        .position(|l| l.kind == LoopKind::Outer)
+        .unwrap();
+    let size = |c: usize| polygon_area(&t.built.cells.points(c, &t.built.x)).sqrt();
+    let relative =
+        (t.centres[cell] - t.centres[neighbour]).norm() / size(cell).min(size(neighbour));
+    (t, li, [cell, neighbour], relative)
+}
+
+/// Neither cell's l/P is below Eq (3)'s threshold, so Eq (3) as written keeps both on the
+/// edge however close their centres come; under `remodel.short_ring_edge` the one of them
+/// with the smaller l/P whose closing triangle is positive leaves once their distance is
+/// below that fraction of their size, and not before (docs/MODEL.md §5a).
+#[test]
+fn a_vanishing_free_edge_sends_one_of_its_cells_inside_and_only_then() {
+    let threshold = 0.1 * (1.5 - 1.4);
+    for (gap, fraction, leaves) in [(0.1, 0.3, true), (0.1, 0.0, false), (0.6, 0.3, false)] {
+        let (mut t, li, pair, relative) = crowded(gap, fraction);
+        let on_loop = |t: &Tissue, c: usize| t.loops[li].nodes.contains(&c);
+        assert!(pair.iter().all(|&c| on_loop(&t, c)));
+        for (k, &n) in t.loops[li].nodes.iter().enumerate() {
+            assert!(
+                t.side_ratio(li, k) > threshold,
+                "cell {n} is below Eq (3)'s threshold"
+            );
+        }
+        let before = t.loops[li].len();
+        let report = t.remodel().unwrap();
+        let left: Vec<usize> = pair.into_iter().filter(|&c| !on_loop(&t, c)).collect();
+        println!(
+            "gap {gap}, fraction {fraction}: relative distance {relative:.3}, {} \
+             intercalation(s), left the edge: {left:?}",
+            report.intercalations
+        );
+        assert_eq!(relative < fraction, leaves, "relative distance {relative}");
+        if leaves {
+            assert_eq!((left.len(), report.intercalations), (1, 1));
+            assert_eq!(t.loops[li].len(), before - 1);
+        } else {
+            assert!(left.is_empty() && report.intercalations == 0, "{left:?}");
+        }
+    }
 }

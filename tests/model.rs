@@ -11,6 +11,7 @@ use epimech::mesh::{self, Triangulation};
 use epimech::model::{EpmReport, LoopKind, ModelError, OuterBoundary, Params, Tissue};
 use epimech::newton::{NewtonOptions, System};
 use epimech::protocol::{build_tissue, newton_options, params};
+use epimech::stepping::StepOptions;
 use proptest::prelude::*;
 use std::collections::BTreeSet;
 
@@ -30,7 +31,7 @@ fn options() -> NewtonOptions {
 
 /// A driver of the model API with the solver settings of the program.
 struct Drive {
-    opts: NewtonOptions,
+    opts: StepOptions,
     linear: LinearSolver,
     time: f64,
 }
@@ -38,7 +39,7 @@ struct Drive {
 impl Drive {
     fn new() -> Self {
         Self {
-            opts: options(),
+            opts: StepOptions::new(options(), 5),
             linear: LinearSolver::new(),
             time: 0.0,
         }
@@ -47,7 +48,7 @@ impl Drive {
     fn steps(&mut self, t: &mut Tissue, n: usize, dt: f64, remodel: bool) -> Vec<EpmReport> {
         let mut reports = Vec::new();
         for _ in 0..n {
-            t.step(self.time, dt, &self.opts, &mut self.linear, 5)
+            t.step(self.time, dt, &self.opts, &mut self.linear)
                 .unwrap_or_else(|e| panic!("step at t = {}: {e}", self.time));
             self.time += dt;
             if remodel {
@@ -338,7 +339,7 @@ fn flip_events(seed: u64) -> Vec<EpmReport> {
     // A solve can fail after many flips at once (the model's robustness, not the EPM's
     // concern): the events until then are kept.
     for _ in 0..20 {
-        if t.step(d.time, 100.0, &d.opts, &mut d.linear, 5).is_err() {
+        if t.step(d.time, 100.0, &d.opts, &mut d.linear).is_err() {
             break;
         }
         d.time += 100.0;
@@ -562,7 +563,7 @@ fn flips_preserve_area_pressures_when_asked() {
         let d = &mut Drive::new();
         let mut events = 0;
         for _ in 0..20 {
-            if t.step(d.time, 100.0, &d.opts, &mut d.linear, 5).is_err() {
+            if t.step(d.time, 100.0, &d.opts, &mut d.linear).is_err() {
                 break;
             }
             d.time += 100.0;

@@ -22,6 +22,7 @@ fn opened(outer: OuterBoundary, steps: usize) -> (Tissue, Vec<Vector2<f64>>) {
     let (mut t, opts, mut linear) = relaxed(&c, 30, true);
     let before = t.positions()[..t.centres.len()].to_vec();
     t.ablate(Vector2::zeros(), WOUND_RADIUS).unwrap();
+    let opts = epimech::stepping::StepOptions::new(opts, 0);
     t.open_wound(steps, &opts, &mut linear).unwrap();
     (t, before)
 }

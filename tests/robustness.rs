@@ -272,3 +272,44 @@ fn a_wound_that_outgrows_the_patch_ends_at_the_rim() {
         s.stop_reason
     );
 }
+
+/// Two stops of the jitter-0.49 lattice on 7 rings under the far field (docs/ROBUSTNESS.md,
+/// session 8), each checked to come back when its cause is put back:
+/// - seed 2: the instantaneous response to ablation is a large elastic rearrangement that
+///   the globalised Newton takes 35–38 iterations to settle, steadily lowering the
+///   energy; a Δt = 0 solve cannot be cut, so its budget is
+///   `solver.final_attempt_iterations`, not the 30 after which a step is cut;
+/// - seed 1: two neighbouring wound-edge centres drift together (the boundary nodal bar
+///   between them has a length-independent tension) until their triangle inverts; under
+///   `remodel.short_ring_edge` one of the two leaves the ring first.
+#[test]
+fn a_strongly_jittered_tissue_runs_its_ablation_and_its_vanishing_edge() {
+    let jittered = |seed: u64| {
+        let mut c = config(7);
+        c.tissue.jitter = 0.49;
+        c.tissue.seed = seed;
+        c
+    };
+    let (s, _) = simulate(&jittered(2));
+    println!("seed 2: {}", s.stop_reason);
+    assert!(s.completed, "{}", s.stop_reason);
+    let mut short_budget = jittered(2);
+    short_budget.solver.final_attempt_iterations = short_budget.solver.max_iterations;
+    let (s, _) = simulate(&short_budget);
+    assert!(
+        !s.completed && s.stop_reason.contains("instantaneous"),
+        "seed 2 with 30 iterations at Δt = 0: {}",
+        s.stop_reason
+    );
+    let (s, _) = simulate(&jittered(1));
+    println!("seed 1: {} at {:?} s", s.stop_reason, s.closure_time_s);
+    assert!(s.closed, "{}", s.stop_reason);
+    let mut as_written = jittered(1);
+    as_written.remodel.short_ring_edge = 0.0;
+    let (s, _) = simulate(&as_written);
+    assert!(
+        !s.completed && s.stop_reason.contains("inside out"),
+        "seed 1 with Eq (3) as written: {}",
+        s.stop_reason
+    );
+}

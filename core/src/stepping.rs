@@ -57,6 +57,24 @@ pub struct StepOptions {
     pub newton: NewtonOptions,
     /// Halvings of Δt allowed below the step asked for (0: no cut-back).
     pub max_cuts: usize,
+    /// Newton iterations allowed to an attempt with nothing to fall back on: a Δt = 0
+    /// solve, which cannot be cut, or a step already `max_cuts` halvings deep (at least
+    /// `newton.max_iterations`). Elsewhere a solve that needs many iterations is cut,
+    /// since smaller steps converge in fewer; a last attempt that is still lowering the
+    /// energy steadily is better let run than stopped. An instantaneous response of a
+    /// disordered tissue to its ablation takes 35–38 (docs/ROBUSTNESS.md, session 8).
+    pub final_attempt_iterations: usize,
+}
+
+impl StepOptions {
+    /// `newton` for each attempt and `max_cuts` halvings, the rest as by default.
+    pub fn new(newton: NewtonOptions, max_cuts: usize) -> Self {
+        Self {
+            newton,
+            max_cuts,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for StepOptions {
@@ -64,6 +82,7 @@ impl Default for StepOptions {
         Self {
             newton: NewtonOptions::default(),
             max_cuts: 5,
+            final_attempt_iterations: 100,
         }
     }
 }
@@ -159,7 +178,18 @@ fn step_with_cuts<E: Evolving, L: LinearSolve>(
     linear: &mut L,
     depth: usize,
 ) -> Result<StepReport, StepError> {
-    match attempt(system, dt, &options.newton, linear) {
+    let last = depth >= options.max_cuts || dt == 0.0;
+    let final_newton;
+    let newton = if last && options.final_attempt_iterations > options.newton.max_iterations {
+        final_newton = NewtonOptions {
+            max_iterations: options.final_attempt_iterations,
+            ..options.newton.clone()
+        };
+        &final_newton
+    } else {
+        &options.newton
+    };
+    match attempt(system, dt, newton, linear) {
         Ok(report) => {
             system
                 .commit(dt)
@@ -171,7 +201,7 @@ fn step_with_cuts<E: Evolving, L: LinearSolve>(
                 cuts: depth,
             })
         }
-        Err(reason) if depth >= options.max_cuts || dt == 0.0 => Err(StepError::Failed {
+        Err(reason) if last => Err(StepError::Failed {
             time,
             dt,
             cuts: depth,

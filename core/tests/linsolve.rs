@@ -242,3 +242,61 @@ fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
         }
     }
 }
+
+/// The warm start of the shift scan (a quarter of the last iteration's shift) is dropped
+/// where the Lanczos bound shows the matrix needs far less: a tangent that became mildly
+/// indefinite after a large shift gets a shift near its own need, not a quarter of the old
+/// one, which froze Newton's steps for 11 iterations on a jittered tissue (ROBUSTNESS.md,
+/// session 8). Where the hint is of the order of the need, the scan still starts from it.
+#[test]
+fn the_shift_scan_drops_a_warm_start_far_above_the_matrix_need() {
+    let a = grid(12);
+    let n = 144;
+    let mut values = a.val().to_vec();
+    for j in 0..n {
+        let k = (a.col_ptr()[j]..a.col_ptr()[j + 1])
+            .find(|&k| a.row_idx()[k] == j)
+            .unwrap();
+        values[k] -= 2.0;
+    }
+    let m = faer::sparse::SparseColMatRef::new(a.symbolic(), &values);
+    let scan = |hint: f64| ShiftScan {
+        hint,
+        expect_indefinite: true,
+        ..ShiftScan::fresh(4.0)
+    };
+    let solve = |hint: f64| {
+        let mut x = rhs(n);
+        let p = solve_positive(
+            &mut LinearSolver::new(),
+            1,
+            m,
+            &mut x,
+            &scan(hint),
+            &mut Vec::new(),
+        )
+        .unwrap();
+        (p, x)
+    };
+    let (cold, _) = solve(0.0);
+    assert!(cold.shift > 0.0, "the matrix needs a shift");
+    for hint in [1e3, 1e6] {
+        let (p, x) = solve(hint);
+        assert!(
+            p.shift <= 4.0 * cold.shift,
+            "hint {hint}: shift {} against the cold scan's {}",
+            p.shift,
+            cold.shift
+        );
+        // The solution is that of the shift it reports.
+        let mut y = rhs(n);
+        assert!(LinearSolver::new()
+            .solve_shifted(2, m, p.shift, &mut y)
+            .unwrap());
+        assert_eq!(x, y, "hint {hint}");
+    }
+    // A hint of the order of the need is kept: the scan starts at its quarter.
+    let near = 8.0 * cold.shift;
+    let (p, _) = solve(near);
+    assert_eq!(p.shift, 0.25 * near, "a warm start near the need is kept");
+}

@@ -284,6 +284,7 @@ fn a_newton_failure_is_cut_too() {
             ..Default::default()
         },
         max_cuts: 8,
+        final_attempt_iterations: 3,
     };
     let uncut = StepOptions {
         max_cuts: 0,
@@ -308,6 +309,21 @@ fn a_newton_failure_is_cut_too() {
         }
         other => panic!("{other:?}"),
     }
+    // With nothing to fall back on, the attempt may take `final_attempt_iterations`: the
+    // same uncut step converges when that budget is the larger.
+    let last_chance = StepOptions {
+        final_attempt_iterations: 30,
+        ..uncut.clone()
+    };
+    let r = step(
+        &mut equilibrated(&mut linear),
+        0.5,
+        2.0,
+        &last_chance,
+        &mut linear,
+    )
+    .unwrap();
+    assert!(r.cuts == 0 && r.newton_iterations > 3, "{r:?}");
     let mut chain = equilibrated(&mut linear);
     let r = step(&mut chain, 0.5, 2.0, &few, &mut linear).unwrap();
     assert!(

@@ -166,6 +166,10 @@ pub struct RemodelParams {
     pub area_target: AreaTarget,
     /// Where Eq (3) puts the new primary vertex when a wound-edge cell leaves the ring.
     pub intercalation_vertex: IntercalationVertex,
+    /// A free edge's cell-centre edge shorter than this fraction of the smaller of its two
+    /// cells' sizes √A makes the one of them with the smaller l/P leave the edge by Eq (3)
+    /// whatever its l/P (0 = off, the paper as written; docs/MODEL.md §5a) [-].
+    pub short_ring_edge: f64,
 }
 
 impl Default for RemodelParams {
@@ -174,6 +178,7 @@ impl Default for RemodelParams {
             delta: 1.0,
             area_target: AreaTarget::default(),
             intercalation_vertex: IntercalationVertex::default(),
+            short_ring_edge: 0.3,
         }
     }
 }

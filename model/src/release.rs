@@ -11,8 +11,8 @@
 use super::far_field::SupportKey;
 use super::{ModelError, StepReport, Tissue};
 use crate::linsolve::LinearSolver;
-use crate::newton::NewtonOptions;
 use crate::nodal::nodal_gradient;
+use crate::stepping::StepOptions;
 
 impl Tissue {
     /// Solves the response to the cut just made: in one Δt = 0 solve for `steps` = 1 (the
@@ -21,17 +21,17 @@ impl Tissue {
     pub fn open_wound(
         &mut self,
         steps: usize,
-        options: &NewtonOptions,
+        options: &StepOptions,
         linear: &mut LinearSolver,
     ) -> Result<StepReport, ModelError> {
         if steps <= 1 {
-            return self.step(0.0, 0.0, options, linear, 0);
+            return self.step(0.0, 0.0, options, linear);
         }
         self.hold_cut()?;
         let mut total = StepReport::default();
         for k in 1..=steps {
             self.scale_cut_loads(1.0 - k as f64 / steps as f64);
-            let s = self.step(0.0, 0.0, options, linear, 0)?;
+            let s = self.step(0.0, 0.0, options, linear)?;
             total.newton_iterations += s.newton_iterations;
             total.residual = s.residual;
             total.substeps += s.substeps;

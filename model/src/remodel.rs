@@ -91,14 +91,19 @@ impl Tissue {
         Ok(report)
     }
 
-    /// Eq (3) on loop `li`: the best candidate below `threshold`, if any, leaves it.
+    /// Eq (3) on loop `li`: the best candidate below `threshold`, if any, leaves it; failing
+    /// that, a cell at a vanishing edge of the loop does.
     fn intercalate_one(
         &mut self,
         li: usize,
         threshold: f64,
         report: &mut RemodelReport,
     ) -> Result<(), ModelError> {
-        if let Some(&k) = self.intercalation_candidates(li, threshold).first() {
+        let below = self
+            .intercalation_candidates(li, threshold)
+            .first()
+            .copied();
+        if let Some(k) = below.or_else(|| self.short_edge_candidate(li)) {
             self.sync_state();
             self.intercalate(li, k)?;
             report.intercalations += 1;
@@ -189,11 +194,8 @@ impl Tissue {
         let n = l.len();
         let mut found: Vec<(f64, usize)> = Vec::new();
         for k in 0..n {
-            let cell = l.nodes[k];
             let ratio = self.side_ratio(li, k);
-            let (prev, next) = (l.nodes[(k + n - 1) % n], l.nodes[(k + 1) % n]);
-            let ok = orient(self.centres[cell], self.centres[prev], self.centres[next]) > 0.0;
-            if ratio < threshold && ok {
+            if ratio < threshold && self.closes_positively(li, k) {
                 found.push((ratio, k));
             }
         }
@@ -206,6 +208,44 @@ impl Tissue {
             }
         }
         taken
+    }
+
+    /// Whether the triangle that takes boundary cell k out of loop `li` (cell, prev, next)
+    /// would be positively oriented.
+    fn closes_positively(&self, li: usize, k: usize) -> bool {
+        let l = &self.loops[li];
+        let n = l.len();
+        let (cell, prev, next) = (l.nodes[k], l.nodes[(k + n - 1) % n], l.nodes[(k + 1) % n]);
+        orient(self.centres[cell], self.centres[prev], self.centres[next]) > 0.0
+    }
+
+    /// The cell that leaves loop `li` because the loop's shortest cell-centre edge, relative
+    /// to its two cells' smaller size √A, is under `remodel.short_ring_edge` (docs/MODEL.md
+    /// §5a): of the edge's two cells the one with the smaller l/P whose closing triangle is
+    /// positively oriented. At steady state a Maxwell bar's tension does not depend on its
+    /// length, so how a free edge is shared among its nodal bars is neutral and on a
+    /// disordered edge one bar can drift to nothing; no flip can remove a boundary edge.
+    fn short_edge_candidate(&self, li: usize) -> Option<usize> {
+        let fraction = self.params.remodel.short_ring_edge;
+        if fraction <= 0.0 {
+            return None;
+        }
+        let l = &self.loops[li];
+        let n = l.len();
+        let b = &self.built;
+        let size = |cell: usize| polygon_area(&b.cells.points(cell, &b.x)).max(0.0).sqrt();
+        let mut shortest: Option<(f64, usize)> = None;
+        for k in 0..n {
+            let (a, c) = (l.nodes[k], l.nodes[(k + 1) % n]);
+            let relative = (self.centres[a] - self.centres[c]).norm() / size(a).min(size(c));
+            if relative < fraction && shortest.is_none_or(|(s, _)| relative < s) {
+                shortest = Some((relative, k));
+            }
+        }
+        let (_, k) = shortest?;
+        let mut ends = [k, (k + 1) % n];
+        ends.sort_by(|&i, &j| self.side_ratio(li, i).total_cmp(&self.side_ratio(li, j)));
+        ends.into_iter().find(|&k| self.closes_positively(li, k))
     }
 
     /// Closes boundary cell k of loop `li` out of the loop (Fig 2): triangle (cell, prev,

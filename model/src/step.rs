@@ -8,7 +8,7 @@ use crate::element_system::ElementSystem;
 use crate::elements::{polygon_area, Vector2};
 use crate::linsolve::LinearSolver;
 use crate::mesh::Triangulation;
-use crate::newton::{NewtonOptions, SystemError};
+use crate::newton::SystemError;
 use crate::stepping::{self, Evolving, StepError, StepOptions};
 use std::collections::BTreeMap;
 
@@ -213,21 +213,16 @@ impl Tissue {
     }
 
     /// Advances by `dt`: solve equilibrium (Eq 5), then commit the rest lengths. A failed
-    /// solve restores the positions and is retried as two half steps, at most `max_cuts`
-    /// halvings deep (the core's [`stepping::step`]).
+    /// solve restores the positions and is retried as two half steps, at most
+    /// `options.max_cuts` halvings deep (the core's [`stepping::step`]).
     pub fn step(
         &mut self,
         time: f64,
         dt: f64,
-        options: &NewtonOptions,
+        options: &StepOptions,
         linear: &mut LinearSolver,
-        max_cuts: usize,
     ) -> Result<StepReport, ModelError> {
-        let options = StepOptions {
-            newton: options.clone(),
-            max_cuts,
-        };
-        stepping::step(self, time, dt, &options, linear).map_err(|e| match e {
+        stepping::step(self, time, dt, options, linear).map_err(|e| match e {
             StepError::Failed {
                 time,
                 dt,

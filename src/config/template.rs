@@ -172,6 +172,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          (docs/MODEL.md §5).",
     ),
     (
+        "remodel.short_ring_edge",
+        "A cell-centre edge of the wound (or a free outer edge) shorter than this fraction of\n\
+         its two cells' smaller size √A makes the one with the smaller l/P leave the edge by\n\
+         Eq (3), whatever its l/P, as a vanishing boundary edge cannot be flipped; in [0, 1),\n\
+         default 0.3; 0 = off, the paper as written (docs/MODEL.md §5a).",
+    ),
+    (
         "purse_string.eps_w",
         "Purse-string contractility ε_w^c of the wound-edge vertex bars after t_c [-], > −1.\n\
          (Was material.eps_w, still read.)",
@@ -257,6 +264,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "solver.max_iterations",
         "Newton iterations per step before Δt is cut, ≥ 1.",
+    ),
+    (
+        "solver.final_attempt_iterations",
+        "Newton iterations of an attempt with nothing to fall back on: a Δt = 0 solve (the\n\
+         response to ablation, the re-equilibration after a topology change), which cannot\n\
+         be cut, or a step already cut protocol.max_dt_cuts times; ≥ 1, and never fewer\n\
+         than solver.max_iterations (docs/ROBUSTNESS.md, session 8).",
     ),
     (
         "solver.line_search_steps",

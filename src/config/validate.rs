@@ -349,7 +349,9 @@ fn within_material_magnitude(key: &str, v: f64) -> Check {
 /// The `[remodel]` section's range (its other keys are enumerations).
 fn validate_remodel(r: &RemodelConfig) -> Check {
     within_material_magnitude("remodel.delta", r.delta)?;
-    at_least("remodel.delta", r.delta, 0.0)
+    at_least("remodel.delta", r.delta, 0.0)?;
+    // A fraction of a cell's size: from 1 on, every cell of a regular ring would qualify.
+    between("remodel.short_ring_edge", r.short_ring_edge, 0.0, 1.0, true)
 }
 
 /// The `[purse_string]` section's ranges.
@@ -495,6 +497,16 @@ fn validate_solver(s: &SolverConfig) -> Check {
     )?;
     count_at_least("solver.max_iterations", s.max_iterations, 1)?;
     count_at_most("solver.max_iterations", s.max_iterations, MAX_ITERATIONS)?;
+    count_at_least(
+        "solver.final_attempt_iterations",
+        s.final_attempt_iterations,
+        1,
+    )?;
+    count_at_most(
+        "solver.final_attempt_iterations",
+        s.final_attempt_iterations,
+        MAX_ITERATIONS,
+    )?;
     count_at_most(
         "solver.line_search_steps",
         s.line_search_steps,
@@ -575,6 +587,10 @@ impl Config {
                 self.protocol.topology_rounds as u64,
             ),
             ("solver.max_iterations", self.solver.max_iterations as u64),
+            (
+                "solver.final_attempt_iterations",
+                self.solver.final_attempt_iterations as u64,
+            ),
             (
                 "solver.line_search_steps",
                 self.solver.line_search_steps as u64,

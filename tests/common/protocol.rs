@@ -71,8 +71,13 @@ pub fn relaxed(
     let opts = epimech::protocol::newton_options(c);
     let mut linear = epimech::linsolve::LinearSolver::new();
     for k in 0..steps {
-        t.step(100.0 * k as f64, 100.0, &opts, &mut linear, 5)
-            .unwrap();
+        t.step(
+            100.0 * k as f64,
+            100.0,
+            &epimech::stepping::StepOptions::new(opts.clone(), 5),
+            &mut linear,
+        )
+        .unwrap();
         if remodel {
             t.remodel().unwrap();
         }

@@ -4,6 +4,7 @@
 //! unknown key an error), so that the model and the configuration hold one definition.
 
 use crate::newton::{Globalisation, NewtonOptions};
+use crate::stepping::StepOptions;
 use crate::MaterialParams;
 use serde::{Deserialize, Serialize};
 
@@ -119,6 +120,9 @@ pub struct SolverParams {
     pub shift_warm_start: bool,
     /// Factor between successive shifts of the scan, > 1.
     pub shift_growth: f64,
+    /// Newton iterations of an attempt that cannot be cut: a Δt = 0 solve, or a step at
+    /// `protocol.max_dt_cuts` (at least `max_iterations`).
+    pub final_attempt_iterations: usize,
 }
 
 impl Default for SolverParams {
@@ -135,6 +139,7 @@ impl Default for SolverParams {
             element_bound: n.element_bound,
             shift_warm_start: n.shift_warm_start,
             shift_growth: n.shift_growth,
+            final_attempt_iterations: StepOptions::default().final_attempt_iterations,
         }
     }
 }
@@ -155,6 +160,21 @@ impl SolverParams {
             shift_warm_start: self.shift_warm_start,
             shift_growth: self.shift_growth,
             ..NewtonOptions::default()
+        }
+    }
+
+    /// The step options: the Newton options of [`Self::newton_options`], `max_cuts`
+    /// halvings of Δt, and the last attempt's iterations.
+    pub fn step_options(
+        &self,
+        material: &MaterialParams,
+        cell_size: f64,
+        max_cuts: usize,
+    ) -> StepOptions {
+        StepOptions {
+            newton: self.newton_options(material, cell_size),
+            max_cuts,
+            final_attempt_iterations: self.final_attempt_iterations,
         }
     }
 }

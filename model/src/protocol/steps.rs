@@ -5,7 +5,7 @@
 use super::{NonFinite, Observer, Phase, ProtocolError, ProtocolSetup, StepRecord, Summary};
 use crate::elements::Vector2;
 use crate::linsolve::LinearSolver;
-use crate::newton::NewtonOptions;
+use crate::stepping::StepOptions;
 use crate::{ModelError, RemodelReport, StepReport, Tissue};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -19,7 +19,7 @@ pub struct Protocol {
     pub setup: ProtocolSetup,
     pub tissue: Tissue,
     linear: LinearSolver,
-    options: NewtonOptions,
+    options: StepOptions,
     /// Counts and figures so far; `wound_area_at_ablation` (A(t_ab)) normalises A(t).
     pub summary: Summary,
 }
@@ -43,12 +43,16 @@ pub(super) fn cancelled(cancel: &AtomicBool, s: &mut Summary) -> bool {
 }
 
 impl Protocol {
-    /// The protocol of `setup` over `tissue`, with the Newton options of `setup.solver`
-    /// for the tissue's material and cell size.
+    /// The protocol of `setup` over `tissue`, with the step options of `setup.solver` and
+    /// `setup.schedule` for the tissue's material and cell size.
     pub fn new(setup: ProtocolSetup, tissue: Tissue) -> Self {
         let p = &tissue.params;
         Self {
-            options: setup.solver.newton_options(&p.material, p.cell_size),
+            options: setup.solver.step_options(
+                &p.material,
+                p.cell_size,
+                setup.schedule.max_dt_cuts,
+            ),
             summary: Summary {
                 cells: tissue.centres.len(),
                 ..Summary::default()
@@ -62,13 +66,9 @@ impl Protocol {
     /// One step of `dt` from `time` (Δt cut up to `protocol.max_dt_cuts` times), counted
     /// in the summary.
     pub fn step(&mut self, time: f64, dt: f64) -> Result<StepReport, ProtocolError> {
-        let r = self.tissue.step(
-            time,
-            dt,
-            &self.options,
-            &mut self.linear,
-            self.setup.schedule.max_dt_cuts,
-        )?;
+        let r = self
+            .tissue
+            .step(time, dt, &self.options, &mut self.linear)?;
         self.count(&r);
         Ok(r)
     }
