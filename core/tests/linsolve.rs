@@ -65,6 +65,42 @@ fn a_custom_ordering_solves_like_amd_and_the_analysis_is_kept() {
     assert_eq!(custom.symbolic_count, 2);
 }
 
+/// A clone of a solver that has factorised (and so holds the cached analyses) solves the
+/// next matrices of the pattern to the bit as the solver does, by Cholesky and by LU, with
+/// the solver's ordering; it redoes the analysis once, and solving with one leaves the
+/// other's cache as it was.
+#[test]
+fn a_clone_solves_as_the_solver_with_its_settings() {
+    let a = grid(9);
+    let n = a.nrows();
+    let order: Vec<usize> = (0..n).rev().collect();
+    for lu_only in [false, true] {
+        let mut solver = LinearSolver::with_ordering(Ordering::Custom(order.clone()));
+        solver.lu_only = lu_only;
+        let mut x = rhs(n);
+        solver.solve(1, a.as_ref(), &mut x).unwrap();
+        let mut clone = solver.clone();
+        assert_eq!(clone.ordering, Ordering::Custom(order.clone()));
+        assert_eq!(clone.lu_only, lu_only);
+        // Other values on the same pattern: the cached analysis is used by the solver only.
+        let values: Vec<f64> = a
+            .val()
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v * (1.0 + 0.1 * (k as f64).sin().abs()))
+            .collect();
+        let m = faer::sparse::SparseColMatRef::new(a.symbolic(), &values);
+        let (mut from_solver, mut from_clone) = (rhs(n), rhs(n));
+        let before = solver.symbolic_count;
+        let by = solver.solve(1, m, &mut from_solver).unwrap();
+        assert_eq!(solver.symbolic_count, before, "lu_only {lu_only}");
+        assert_eq!(clone.solve(1, m, &mut from_clone).unwrap(), by);
+        assert_eq!(clone.symbolic_count, before + 1, "lu_only {lu_only}");
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&from_clone), bits(&from_solver), "lu_only {lu_only}");
+    }
+}
+
 #[test]
 fn an_ordering_that_is_not_a_permutation_is_an_error_naming_the_entry() {
     let a = grid(3);

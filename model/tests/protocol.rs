@@ -132,10 +132,11 @@ fn bits(rows: &[StepRecord]) -> Vec<String> {
     rows.iter().map(|r| format!("{r:?}")).collect()
 }
 
-#[test]
-fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
+/// The uninterrupted run (its protocol and rows) of [`setup`], and two rows to stop after:
+/// one in preconditioning and one after ablation (in closure, past a topology change).
+fn uninterrupted() -> (Protocol, Vec<StepRecord>, [usize; 2]) {
     let (tissue, setup) = setup();
-    let mut whole = Protocol::new(setup.clone(), tissue.clone());
+    let mut whole = Protocol::new(setup, tissue);
     let mut want = Collect::default();
     whole.run(&mut want, &AtomicBool::new(false)).unwrap();
     let n_pre = want.0.iter().filter(|r| r.phase == "precondition").count();
@@ -144,39 +145,91 @@ fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
         "rows: {n_pre} of {}",
         want.0.len()
     );
-    // Stopped in preconditioning and after ablation (in closure, past a topology change).
     let first_change = want
         .0
         .iter()
-        .position(|r| r.n_remodel > 0 && r.phase == "closure");
-    for stop_after in [n_pre / 2, first_change.unwrap() + 2] {
-        let cancel = AtomicBool::new(false);
-        let mut obs = StopAfter {
-            rows: Vec::new(),
-            stop_after,
-            cancel: &cancel,
-        };
-        let mut progress = Progress::start();
-        let mut p = Protocol::new(setup.clone(), tissue.clone());
-        p.run_from(&mut progress, &mut obs, &cancel).unwrap();
-        assert_eq!(p.summary.stop_reason, "interrupted");
-        assert_eq!(obs.rows.len(), stop_after);
+        .position(|r| r.n_remodel > 0 && r.phase == "closure")
+        .expect("no topology change in closure");
+    (whole, want.0, [n_pre / 2, first_change + 2])
+}
+
+/// The run of [`setup`] stopped by `cancel` once it holds `stop_after` rows, as Ctrl-C
+/// would stop it: the protocol, its progress and its rows.
+fn stopped_after(stop_after: usize) -> (Protocol, Progress, Vec<StepRecord>) {
+    let (tissue, setup) = setup();
+    let cancel = AtomicBool::new(false);
+    let mut obs = StopAfter {
+        rows: Vec::new(),
+        stop_after,
+        cancel: &cancel,
+    };
+    let mut progress = Progress::start();
+    let mut p = Protocol::new(setup, tissue);
+    p.run_from(&mut progress, &mut obs, &cancel).unwrap();
+    assert_eq!(p.summary.stop_reason, "interrupted");
+    assert_eq!(obs.rows.len(), stop_after);
+    (p, progress, obs.rows)
+}
+
+/// Runs `p` on from `progress` to the end, after the `rows` it stopped with; asserts the
+/// rows and the summary are the uninterrupted run's, to the bit.
+fn assert_runs_on_as_the_run(
+    p: &mut Protocol,
+    progress: &mut Progress,
+    rows: Vec<StepRecord>,
+    (whole, want): (&Protocol, &[StepRecord]),
+    what: &str,
+) {
+    let cancel = AtomicBool::new(false);
+    let mut obs = StopAfter {
+        rows,
+        stop_after: usize::MAX,
+        cancel: &cancel,
+    };
+    p.run_from(progress, &mut obs, &cancel).unwrap();
+    // As text (`{:?}` is exact for floats): the rows before ablation hold NaN.
+    assert_eq!(bits(&obs.rows), bits(want), "{what}");
+    assert_eq!(p.summary, whole.summary, "{what}");
+}
+
+#[test]
+fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
+    let (whole, want, stops) = uninterrupted();
+    for stop_after in stops {
+        let (p, mut progress, rows) = stopped_after(stop_after);
         // What a checkpoint holds: the keyed state, the progress and the summary.
-        let summary = p.summary.clone();
-        let mut resumed =
-            Protocol::new(setup.clone(), p.tissue.rebuilt_from_keyed_state().unwrap());
-        resumed.summary = summary;
-        cancel.store(false, Ordering::Relaxed);
-        resumed.run_from(&mut progress, &mut obs, &cancel).unwrap();
-        // As text (`{:?}` is exact for floats): the rows before ablation hold NaN.
-        assert_eq!(
-            bits(&obs.rows),
-            bits(&want.0),
-            "stopped after row {stop_after}"
+        let mut resumed = Protocol::new(
+            p.setup.clone(),
+            p.tissue.rebuilt_from_keyed_state().unwrap(),
         );
-        assert_eq!(
-            resumed.summary, whole.summary,
-            "stopped after row {stop_after}"
+        resumed.summary = p.summary.clone();
+        let what = format!("stopped after row {stop_after}");
+        assert_runs_on_as_the_run(&mut resumed, &mut progress, rows, (&whole, &want), &what);
+    }
+}
+
+/// A protocol cloned where a run stopped (in preconditioning, and in closure past a
+/// topology change) runs on from there to the uninterrupted run's rows and summary, to the
+/// bit, and so does the original after the clone has run to the end: the two share no
+/// state.
+#[test]
+fn a_cloned_protocol_runs_on_as_the_original_and_apart_from_it() {
+    let (whole, want, stops) = uninterrupted();
+    for stop_after in stops {
+        let (mut original, mut progress, rows) = stopped_after(stop_after);
+        let mut clone = original.clone();
+        // The clone first, to the end: had it shared a part of the original's state, the
+        // original's rows below would be the clone's continuation's, not the run's.
+        let what = format!("clone, stopped after row {stop_after}");
+        let (mut clone_progress, clone_rows) = (progress.clone(), rows.clone());
+        assert_runs_on_as_the_run(
+            &mut clone,
+            &mut clone_progress,
+            clone_rows,
+            (&whole, &want),
+            &what,
         );
+        let what = format!("original, stopped after row {stop_after}");
+        assert_runs_on_as_the_run(&mut original, &mut progress, rows, (&whole, &want), &what);
     }
 }

@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import warnings
-from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Type
 
 import numpy as np
 
@@ -13,9 +13,11 @@ from . import _args, _epimech
 from ._config import Inputs, inputs, resolved_inputs
 from ._run import warn_unsteady
 
-#: A call that changes the tissue, as the session's log keeps it for copies: (method
-#: name, positional arguments already checked).
-Call = Tuple[str, Tuple[Any, ...]]
+#: A call that changes the tissue, as the session's log keeps it for pickling: (method
+#: name, positional arguments already checked, the exception it raised or None). A call
+#: that raised is kept too: the model is deterministic, so its replay raises the same
+#: exception and leaves the same state (e.g. an ablation whose elastic response failed).
+Call = Tuple[str, Tuple[Any, ...], Optional[Type[Exception]]]
 
 
 def _restore(config: Dict[str, Dict[str, Any]], log: List[Call]) -> "Session":
@@ -38,14 +40,17 @@ class Session:
     refuse an unrelaxed tissue. The state is read-only properties (arrays are fresh
     copies; lengths in the units of ``tissue.cell_size``, times in s); only ``eps_w`` can
     be set. ``cells()``, ``vertices()``, ``edges()``, ``bonds()``: pandas tables with
-    stable ids. ``copy.copy``, ``copy.deepcopy``, ``copy()`` and pickle give an
-    independent session in the same state (they replay its calls on a fresh tissue: the
-    model is deterministic, so the copy is exact, and it costs the time the calls
-    took). A step that cannot be taken raises ``SimulationError``. One session serves
-    one thread at a time; a call while another thread's call runs is a RuntimeError.
+    stable ids. ``copy()``, ``copy.copy`` and ``copy.deepcopy`` give an independent
+    session in the same state at once (the tissue is cloned: stepped alike, the copy and
+    the original stay equal to the bit). Pickle stores the configuration and the calls
+    that changed the tissue, and unpickling replays them (the model is deterministic, so
+    the state is the same; it costs the time the calls took); a session changed by a call
+    that Ctrl-C interrupted cannot be pickled (its copies can be made). A step that cannot
+    be taken raises ``SimulationError``. One session serves one thread at a time; a call
+    while another thread's call runs is a RuntimeError.
     """
 
-    __slots__ = ("_s", "_lock", "_config", "_log")
+    __slots__ = ("_s", "_lock", "_config", "_log", "_interrupted")
 
     def __init__(self, config: Any = None, **overrides: Any):
         self._start(inputs(config, overrides))
@@ -55,6 +60,9 @@ class Session:
         self._s = _epimech.Session(*args)
         self._config: Dict[str, Dict[str, Any]] = self._s.config()
         self._log: List[Call] = []
+        #: The call that a KeyboardInterrupt (or another BaseException) stopped, if any:
+        #: the state it left cannot be replayed.
+        self._interrupted: Optional[str] = None
 
     @contextlib.contextmanager
     def _busy(self) -> Iterator[Any]:
@@ -79,18 +87,31 @@ class Session:
 
     def _call(self, name: str, *args: Any) -> Any:
         with self._busy() as s:
-            result = getattr(s, name)(*args)
-        self._log.append((name, args))
+            try:
+                result = getattr(s, name)(*args)
+            except Exception as e:
+                self._log.append((name, args, type(e)))
+                raise
+            except BaseException:
+                self._interrupted = self._interrupted or f"{name}()"
+                raise
+        self._log.append((name, args, None))
         return result
 
     def _replay(self, log: List[Call]) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            for name, args in log:
+            for name, args, error in log:
                 if name == "eps_w":
                     self.eps_w = args[0]
-                else:
+                elif error is None:
                     self._call(name, *args)
+                else:
+                    try:
+                        self._call(name, *args)
+                    except error:
+                        continue
+                    raise RuntimeError(f"the replay of {name}{args} did not raise {error.__name__} again")
 
     # --- the protocol's pieces -------------------------------------------------------
 
@@ -154,7 +175,7 @@ class Session:
         v = _args.real("eps_w", value)
         with self._busy() as s:
             s.eps_w = v
-        self._log.append(("eps_w", (v,)))
+        self._log.append(("eps_w", (v,), None))
 
     # --- read-only state -------------------------------------------------------------
 
@@ -277,8 +298,16 @@ class Session:
     # --- copies ----------------------------------------------------------------------
 
     def copy(self) -> "Session":
-        """An independent session in the same state (see the class documentation)."""
-        return _restore(self._config, list(self._log))
+        """An independent session in this one's state, cloned (not replayed): stepped as
+        this one is, it stays equal to it to the bit."""
+        c = Session.__new__(Session)
+        c._lock = threading.Lock()
+        with self._busy() as s:
+            c._s = s.copy()
+        c._config = self._config
+        c._log = list(self._log)
+        c._interrupted = self._interrupted
+        return c
 
     def __copy__(self) -> "Session":
         return self.copy()
@@ -287,6 +316,12 @@ class Session:
         return self.copy()
 
     def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]:
+        if self._interrupted is not None:
+            raise TypeError(
+                f"cannot pickle this Session: Ctrl-C interrupted its {self._interrupted}, and "
+                "a pickle replays the calls, which cannot reproduce the state that left "
+                "(session.copy() or copy.deepcopy copy it in memory)"
+            )
         return _restore, (self._config, list(self._log))
 
     def __repr__(self) -> str:

@@ -45,6 +45,7 @@ fn finite_nonneg(name: &str, v: f64) -> PyResult<()> {
 }
 
 #[pyclass(module = "epimech._epimech")]
+#[derive(Clone)]
 pub struct Session {
     /// The configuration the session was built from.
     config: epimech::config::Config,
@@ -514,6 +515,14 @@ impl Session {
     /// Everything a picture shows, as in `Run.snapshots`.
     fn snapshot(&self, py: Python<'_>) -> PyResult<PyObject> {
         snapshot_to_py(py, &self.snap())
+    }
+
+    /// An independent session in this one's state: the tissue (with its rest lengths,
+    /// supports and rate factors), the protocol's counts, the time and the cell ids are
+    /// cloned, so that the copy stepped as this one is gives the same state to the bit.
+    /// Its linear solver starts with no cached analysis (a cache: the same factors).
+    fn copy(&self, py: Python<'_>) -> Session {
+        py.allow_threads(|| self.clone())
     }
 
     /// The configuration the session was built from, as a nested dict.

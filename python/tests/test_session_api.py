@@ -2,8 +2,10 @@
 the protocol's order enforced, copies, tables with stable ids, clear messages."""
 
 import copy
-import re
+import os
 import pickle
+import re
+import signal
 import threading
 
 import numpy as np
@@ -96,20 +98,82 @@ def test_an_unsteady_preconditioning_warns(tiny):
         epimech.run(tiny, snapshot_every=0)
 
 
+def state(s):
+    """Everything a session shows of its tissue, as bytes where it is an array."""
+    arrays = [s.positions, s.centres, s.cell_ids, s.areas, s.tensions, s.bar_kind]
+    scalars = (s.time, s.ablated, s.wound_area, s.wound_area_rel, s.n_remodel, s.n_cells,
+               s.eps_w, s.purse_contractility, s.energies())
+    return [a.tobytes() for a in arrays], repr(scalars)
+
+
 def test_copy_and_pickle_branch_one_preconditioned_tissue(ready):
     ready.ablate()
     ready.step(5.0)
     ready.eps_w = 3.0
     branches = [ready.copy(), copy.copy(ready), copy.deepcopy(ready), pickle.loads(pickle.dumps(ready))]
     for b in branches:
-        assert b is not ready and b.time == ready.time and b.eps_w == 3.0
-        assert np.array_equal(b.positions, ready.positions)
-    # Independent: stepping a branch leaves the original where it was...
-    branches[0].step(10.0)
-    assert ready.time == 5.0 and branches[1].time == 5.0
-    # ...and the same steps give the same states (the model is deterministic).
-    ready.step(10.0)
-    assert np.array_equal(branches[0].positions, ready.positions)
+        assert b is not ready and state(b) == state(ready)
+    # Independent: stepping a branch leaves the original and the other branches as they
+    # were...
+    before = state(ready)
+    branches[0].purse_string()
+    for _ in range(6):
+        branches[0].step(10.0, remodel=True)
+    assert state(ready) == before and state(branches[1]) == before
+    # ...and the same calls give the same states to the bit, for the clones and for the
+    # replayed pickle alike.
+    for s in [ready] + branches[1:]:
+        s.purse_string()
+        for _ in range(6):
+            s.step(10.0, remodel=True)
+        assert state(s) == state(branches[0])
+    # A copy of a copy after the schedule's own steps, and a pickle of it.
+    twig = copy.deepcopy(branches[0])
+    for s in (branches[0], twig):
+        for _ in range(3):
+            s.advance()
+    assert state(twig) == state(branches[0])
+    assert state(pickle.loads(pickle.dumps(twig))) == state(twig)
+
+
+@pytest.mark.skipif(os.name != "posix", reason="needs SIGINT")
+def test_a_copy_is_the_state_not_a_replay_of_the_calls(tiny):
+    # Ctrl-C stops a preconditioning part way (a slow relaxation that never settles): the
+    # tissue is left partly relaxed and not marked preconditioned, a state no replay of
+    # the session's calls reproduces; the copy has it.
+    tiny["tissue"]["rings"] = 10
+    tiny["material"] = {"gamma_v": 1e-6}
+    tiny["protocol"]["precondition_max"] = 1e8  # 10⁶ steps, the most allowed
+    s = epimech.Session(tiny)
+    built = state(s)
+    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        s.precondition()
+    timer.join()
+    # The lattice keeps its positions; the rest lengths, and so the tensions, relaxed.
+    assert not s.preconditioned and state(s) != built
+    for c in (s.copy(), copy.copy(s), copy.deepcopy(s)):
+        assert state(c) == state(s) and not c.preconditioned
+    with pytest.raises(TypeError, match=r"Ctrl-C interrupted its precondition\(\).*copy"):
+        pickle.dumps(s)
+    with pytest.raises(TypeError, match="Ctrl-C"):
+        pickle.dumps(s.copy())
+
+
+def test_a_pickle_replays_a_call_that_raised(tiny):
+    # Newton with one iteration and no cut of Δt: the instantaneous response to the
+    # ablation cannot converge, and the cells are gone all the same. The replay of the
+    # failed call raises again and leaves the same state.
+    tiny["solver"] = {"max_iterations": 1}
+    tiny["protocol"]["max_dt_cuts"] = 0
+    s = epimech.Session(tiny)
+    s.precondition()
+    cells = s.n_cells
+    with pytest.raises(epimech.SimulationError, match="instantaneous"):
+        s.ablate()
+    assert s.ablated and s.n_cells < cells
+    assert state(pickle.loads(pickle.dumps(s))) == state(s)
 
 
 def test_tables_have_stable_ids_and_connectivity(ready):

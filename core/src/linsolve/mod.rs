@@ -277,6 +277,23 @@ pub struct LinearSolver {
     pub numeric_count: usize,
 }
 
+/// A clone has this solver's settings and counts, and no cached analysis: the caches are
+/// rebuilt from the pattern at the clone's first solve, and every factor is the same as
+/// with them (`core/tests/linsolve.rs`), so a clone solves as this solver does. (The
+/// Cholesky's scratch memory is not `Clone`, and a copy of it would save one analysis.)
+impl Clone for LinearSolver {
+    fn clone(&self) -> Self {
+        Self {
+            llt: None,
+            lu: None,
+            lu_only: self.lu_only,
+            ordering: self.ordering.clone(),
+            symbolic_count: self.symbolic_count,
+            numeric_count: self.numeric_count,
+        }
+    }
+}
+
 impl LinearSolver {
     pub fn new() -> Self {
         Self::default()

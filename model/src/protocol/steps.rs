@@ -13,7 +13,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// figures (the Conclusions compare the energy "of the tissue" at three instants).
 pub const WOUND_REGION_RINGS: f64 = 3.0;
 
-/// A tissue under the wound protocol, with the run's counts.
+/// A tissue under the wound protocol, with the run's counts. A clone is the protocol in
+/// its state, apart from it: stepped as the original is, it gives the same rows to the bit
+/// (`model/tests/protocol.rs`); the Python `Session`'s copies are clones.
+#[derive(Clone)]
 pub struct Protocol {
     /// The schedule, the wound, the Newton controls and the effects the protocol reads.
     pub setup: ProtocolSetup,
