@@ -89,13 +89,15 @@ class Session:
         with self._busy() as s:
             try:
                 result = getattr(s, name)(*args)
+                self._log.append((name, args, None))
             except Exception as e:
                 self._log.append((name, args, type(e)))
                 raise
             except BaseException:
+                # Ctrl-C: within the call, or just after it returned (Python raises it at
+                # the next bytecode); either way the log may not say what the state is.
                 self._interrupted = self._interrupted or f"{name}()"
                 raise
-        self._log.append((name, args, None))
         return result
 
     def _replay(self, log: List[Call]) -> None:

@@ -98,7 +98,7 @@ fn exactly_two<'de, D: serde::Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Er
 }
 
 /// Newton–Raphson controls. The residual criterion is relative because the absolute
-/// floor is about 1e-9 at λ_A ~ 10² (MODEL-NOTES).
+/// floor is about 1e-9 at λ_A ~ 10² (measured in development).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SolverParams {
