@@ -41,8 +41,8 @@ class Session:
     copies; lengths in the units of ``tissue.cell_size``, times in s); only ``eps_w`` can
     be set. ``cells()``, ``vertices()``, ``edges()``, ``bonds()``: pandas tables with
     stable ids. ``copy()``, ``copy.copy`` and ``copy.deepcopy`` give an independent
-    session in the same state at once (the tissue is cloned: stepped alike, the copy and
-    the original stay equal to the bit). Pickle stores the configuration and the calls
+    session in the same state without recomputing it (the tissue is cloned: stepped
+    alike, the copy and the original stay equal to the bit). Pickle stores the configuration and the calls
     that changed the tissue, and unpickling replays them (the model is deterministic, so
     the state is the same; it costs the time the calls took); a session changed by a call
     that Ctrl-C interrupted cannot be pickled (its copies can be made). A step that cannot
