@@ -86,8 +86,7 @@ pub struct Positive {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShiftScan {
     /// The scan starts at a quarter of this shift when that is above the first shift worth
-    /// trying and the matrix is not proven to need far less (0: no hint; see
-    /// `warm_start`).
+    /// trying (0: no hint).
     pub hint: f64,
     /// The factor between successive shifts; a finite number above 1.
     pub growth: f64,
@@ -114,8 +113,7 @@ impl ShiftScan {
 /// [`LinearSolve::solve_shifted`]): a descent direction of an energy even where its Hessian
 /// is indefinite, and the plain Newton step wherever it is positive definite. τ_s is the
 /// first shift worth trying ([`first_shift`]), or a quarter of `scan.hint` (the last
-/// iteration's shift) when that is larger and the Lanczos bound does not show the matrix
-/// to need far less ([`warm_start`]): successive tangents need similar shifts, and
+/// iteration's shift) when that is larger: successive tangents need similar shifts, and
 /// scanning up from τ₀ each time took 6–13 factorisations per shifted iteration on the
 /// tyssue sheets (docs/PERFORMANCE.md). Shifts of the scan that a Lanczos bound proves too
 /// small — the unshifted Cholesky among them, where `scan.expect_indefinite` has the bound
@@ -166,7 +164,7 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
         Some(b) => b,
         None => needed(a)?,
     };
-    let mut tau = first_shift(a)?.max(warm_start(scan, bound));
+    let mut tau = first_shift(a)?.max(0.25 * scan.hint);
     while lanczos::proven_too_small(tau, bound) && tau * growth <= MAX_SHIFT {
         tau *= growth;
     }
@@ -186,23 +184,6 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
     Err(LinearError::Singular(
         "no shift made the tangent positive definite".into(),
     ))
-}
-
-/// Where the scan may start from the last iteration's shift: a quarter of it, unless the
-/// Lanczos bound `needed` shows that this matrix needs less than 1/g² of that quarter. A
-/// large step can take the tangent from a strongly to a mildly indefinite one; a scan that
-/// still started at a quarter of the old shift would succeed there at once, and the shift
-/// would come down by only a factor of 4 per iteration, with the steps frozen by it (11
-/// Newton iterations on a jittered tissue's ablation, from 10⁶ to 0.26: docs/ROBUSTNESS.md,
-/// session 8). The bound never exceeds the shift needed, so where it is small the scan goes
-/// up from it instead, by factors of g.
-fn warm_start(scan: &ShiftScan, needed: f64) -> f64 {
-    let quarter = 0.25 * scan.hint;
-    if needed > 0.0 && quarter > scan.growth * scan.growth * needed {
-        0.0
-    } else {
-        quarter
-    }
 }
 
 /// The largest relative shift the scan tries.
