@@ -216,13 +216,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut last = LastGood::default();
     let summary = protocol::run(&c, &mut last, &AtomicBool::new(false))?;
     println!("{}", summary.stop_reason);
-    let Some((time, tissue)) = last.state else {
-        return Err("the run recorded no step".into());
+    // A run that stopped in its first preconditioning step recorded nothing: replay that
+    // step from the tissue as built.
+    let preconditioning = last.state.is_none();
+    let (time, dt, tissue) = match last.state {
+        Some((time, tissue)) => (
+            time,
+            c.protocol.closure_dt.min(c.protocol.t_end - time),
+            tissue,
+        ),
+        None => (0.0, c.protocol.precondition_dt, protocol::build_tissue(&c)?),
     };
     let mut p = Protocol::new(protocol::setup(&c), tissue);
-    let dt = c.protocol.closure_dt.min(c.protocol.t_end - time);
-    let contractility = p.purse_contractility(time + dt);
-    p.tissue.set_purse_contractility(contractility);
+    if preconditioning {
+        // As `Protocol::precondition` does before the first step.
+        while p.tissue.remodel()?.changes() > 0 {}
+    } else {
+        let contractility = p.purse_contractility(time + dt);
+        p.tissue.set_purse_contractility(contractility);
+    }
     println!("replaying the step from t = {time} s, dt = {dt} s");
     let options = protocol::newton_options(&c);
     let mut linear = LinearSolver::new();

@@ -156,3 +156,25 @@ fn a_vanishing_free_edge_sends_one_of_its_cells_inside_and_only_then() {
         }
     }
 }
+
+/// The protocol applies the topology rules to the tissue as built before its first step:
+/// a free-edge cell already below Eq (3)'s threshold (a corner cell of a segmented image
+/// can start at l/P = 0.007, docs/ROBUSTNESS.md, session 8) leaves the edge at t = 0,
+/// and one above it stays.
+#[test]
+fn preconditioning_starts_from_a_tissue_that_obeys_eq3() {
+    use epimech::protocol::{setup, Collect, Protocol};
+    use std::sync::atomic::AtomicBool;
+    for (shrink, leaves) in [(0.1, true), (1.0, false)] {
+        let (t, li, k) = notched(shrink);
+        let cell = t.loops[li].nodes[k];
+        let mut c = Config::default();
+        c.boundary.outer = OuterBoundary::Free;
+        c.protocol.precondition_max = 0.0;
+        let mut p = Protocol::new(setup(&c), t);
+        p.precondition(&mut Collect::default(), &AtomicBool::new(false), &mut 0.0)
+            .unwrap();
+        let on_edge = p.tissue.loops[li].nodes.contains(&cell);
+        assert_eq!(on_edge, !leaves, "free side scaled by {shrink}");
+    }
+}

@@ -148,6 +148,21 @@ impl Protocol {
         self.precondition_from(obs, cancel, t, &mut None)
     }
 
+    /// The topology rules applied to the tissue as built, before its first step, until
+    /// none is due (at most `protocol.topology_rounds` rounds): a tissue read from a
+    /// segmented image can start with a free-edge cell whose side is far below Eq (3)'s
+    /// threshold (a corner cell of 0.007 l/P), whose few short arc bars leave the first
+    /// step without a minimum nearby (docs/ROBUSTNESS.md, session 8). A lattice needs no
+    /// change, so nothing happens there.
+    fn conform_initial_topology(&mut self) -> Result<(), ProtocolError> {
+        for _ in 0..self.setup.schedule.topology_rounds {
+            if self.tissue.remodel()?.changes() == 0 {
+                break;
+            }
+        }
+        Ok(())
+    }
+
     /// [`Protocol::precondition`] from time `t`, the strains within the tolerance since
     /// `settled_from` (if they were): how an interrupted preconditioning goes on.
     pub(super) fn precondition_from(
@@ -160,6 +175,9 @@ impl Protocol {
         let p = self.setup.schedule.clone();
         let settle = 1.0 / self.tissue.params.material.gamma_v.max(1e-12);
         self.summary.precondition_converged = false;
+        if *t == 0.0 {
+            self.conform_initial_topology()?;
+        }
         while *t < p.precondition_max {
             if cancelled(cancel, &mut self.summary) {
                 break;
