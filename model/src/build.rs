@@ -19,7 +19,9 @@ use bars::{vertex_interpolation, BarGroups, DofNodes};
 
 /// Identity of a vertex across topology changes: a triangle by its sorted nodes, or an
 /// independent boundary vertex by its identifier.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
 pub enum VertexKey {
     Tri([usize; 3]),
     Free(BoundaryId),

@@ -20,7 +20,9 @@ use crate::materials::Material;
 use crate::nodal::{nodal_gradient, second_variation};
 
 /// Which outer DOF node a support holds; stable across rebuilds after ablation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
 pub enum SupportKey {
     Centre(usize),
     Free(BoundaryId),

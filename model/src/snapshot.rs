@@ -2,7 +2,7 @@
 
 /// Which kind of bar a [`BarSample`] is, as in the hybrid model: nodal bars join cell
 /// centres, vertex bars are cell boundaries, wound-edge bars line the wound.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum BarKind {
     Nodal,
     Vertex,
@@ -21,7 +21,7 @@ impl BarKind {
 }
 
 /// One bar: its end points, kind, axial force and strain.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BarSample {
     pub a: [f64; 2],
     pub b: [f64; 2],
@@ -31,7 +31,7 @@ pub struct BarSample {
 }
 
 /// Everything a picture or a VTK file shows of one instant.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Snapshot {
     pub time_s: f64,
     pub phase: String,

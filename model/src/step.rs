@@ -150,16 +150,11 @@ impl Tissue {
         }
     }
 
-    /// A copy whose element groups are rebuilt from the keyed state alone (positions,
-    /// rest lengths, reference areas, supports, loops, mesh): what a checkpoint that stores
-    /// the keyed state restores. With fluidisation on it is not the same tissue: the
-    /// laws' rate factors are taken from the positions at each build (docs/PERFORMANCE.md,
-    /// resumable runs).
+    /// A copy rebuilt from its keyed state alone ([`Tissue::keyed_state`], with every
+    /// bar's rate): what a checkpoint that stores the keyed state restores, and it steps
+    /// on bit for bit, also with fluidisation (docs/PERFORMANCE.md, resumable runs).
     pub fn rebuilt_from_keyed_state(&self) -> Result<Tissue, ModelError> {
-        let mut t = self.clone();
-        t.sync_state();
-        t.rebuild()?;
-        Ok(t)
+        Tissue::from_keyed_state(self.params.clone(), self.keyed_state())
     }
 
     /// Rebuilds the groups after the keyed state or topology changed.

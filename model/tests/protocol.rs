@@ -14,7 +14,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// cut short, with a purse-string ramp and relaxation and a shrinking target area, so
 /// that every piece of the schedule is exercised.
 fn setup() -> (Tissue, ProtocolSetup) {
+    setup_with(Params::default())
+}
+
+/// [`setup`] with fluidisation near the wound (its rates are frozen at each build from
+/// the positions then, which a rebuild from the keyed state must not recompute).
+fn fluidised() -> (Tissue, ProtocolSetup) {
     let mut params = Params::default();
+    params.fluidisation = 3.0;
+    setup_with(params)
+}
+
+fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     params.purse_string.ramp_time = 90.0;
     params.purse_string.relax_rate = 2e-3;
     // Fig 6 (e)–(h)'s purse string and δ: the wound closes through flips and Eq (3)
@@ -134,7 +145,18 @@ fn bits(rows: &[StepRecord]) -> Vec<String> {
 
 #[test]
 fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
-    let (tissue, setup) = setup();
+    stopped_and_resumed_is_uninterrupted(setup());
+}
+
+#[test]
+fn a_fluidised_run_stopped_and_resumed_is_the_uninterrupted_run() {
+    stopped_and_resumed_is_uninterrupted(fluidised());
+}
+
+/// Stops the run of `(tissue, setup)` in preconditioning and in closure past a topology
+/// change, resumes each from the keyed state, the progress and the summary, and compares
+/// every row and the summary with the uninterrupted run's.
+fn stopped_and_resumed_is_uninterrupted((tissue, setup): (Tissue, ProtocolSetup)) {
     let mut whole = Protocol::new(setup.clone(), tissue.clone());
     let mut want = Collect::default();
     whole.run(&mut want, &AtomicBool::new(false)).unwrap();

@@ -88,7 +88,7 @@ impl Observer for Collect {
 }
 
 /// How and why a run ended, with the figures a user asks for first.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Summary {
     pub stop_reason: String,
     pub completed: bool,

@@ -2,7 +2,7 @@
 //! `timeseries.csv` stores it.
 
 /// One accepted time step.
-#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepRecord {
     pub time_s: f64,
     pub phase: String,

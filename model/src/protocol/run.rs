@@ -10,7 +10,7 @@ use std::sync::atomic::AtomicBool;
 
 /// Where a run of the protocol stands between two steps: with the tissue and the
 /// summary, everything [`Protocol::run_from`] needs to go on as if it had not stopped.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Progress {
     /// Preconditioning, `t` seconds after it began; `settled_from` is when every strain
     /// first came within the tolerance, if it has.

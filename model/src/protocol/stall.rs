@@ -4,7 +4,7 @@ use super::StepRecord;
 
 /// The closure rows since the last topology change, to tell a wound that has stopped
 /// moving (the purse string in equilibrium with the tissue) from one still closing.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StallWatch {
     since_change: Vec<(f64, f64)>,
     n_remodel: usize,

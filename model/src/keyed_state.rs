@@ -1,0 +1,322 @@
+//! The tissue's keyed state as plain, serialisable data: what a checkpoint of a run
+//! stores to rebuild the tissue exactly (docs/PERFORMANCE.md, resumable runs).
+//!
+//! A tissue rebuilt from its keyed state steps on bit for bit, with one exception: the
+//! bars' rates (γ times the fluidisation factor) are frozen at each build from the
+//! positions then, and a rebuild would take them from the positions now. So the state
+//! also carries every bar's rate, keyed like its rest length, and the rebuild puts them
+//! back.
+
+use crate::build::{Built, VertexKey};
+use crate::elements::{MaxwellSupport, SupportBranch, Vector2};
+use crate::geometry::{Loop, LoopKind};
+use crate::mesh::Triangulation;
+use crate::{BoundaryId, ModelError, Params, SupportKey, Tissue, WoundSite};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+type Point = [f64; 2];
+
+fn point(p: Vector2<f64>) -> Point {
+    [p.x, p.y]
+}
+
+fn vector(p: Point) -> Vector2<f64> {
+    Vector2::new(p[0], p[1])
+}
+
+/// A boundary loop: its kind, cells, primary vertices and arcs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct LoopState {
+    wound: bool,
+    nodes: Vec<usize>,
+    primaries: Vec<BoundaryId>,
+    arcs: Vec<Vec<BoundaryId>>,
+}
+
+/// One viscoelastic branch of a far-field support.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct BranchState {
+    stiffness: f64,
+    rate: f64,
+    anchor: Point,
+}
+
+/// A far-field support: its branches, constant load and origin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct SupportState {
+    branches: Vec<BranchState>,
+    load: Point,
+    origin: Point,
+}
+
+/// Everything a [`Tissue`] is made of but its parameters, which come from the run's
+/// configuration: [`Tissue::keyed_state`] takes it, [`Tissue::from_keyed_state`] rebuilds
+/// the tissue from it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KeyedState {
+    centres: Vec<Point>,
+    n_nodes: usize,
+    triangles: Vec<[usize; 3]>,
+    loops: Vec<LoopState>,
+    boundary_positions: Vec<(BoundaryId, Point)>,
+    next_boundary_id: BoundaryId,
+    nodal_rest: Vec<((usize, usize), f64)>,
+    vertex_rest: Vec<((VertexKey, VertexKey), f64)>,
+    /// The rate of every bar as built (γ times its fluidisation factor), keyed by bar.
+    nodal_rate: Vec<((usize, usize), f64)>,
+    vertex_rate: Vec<((VertexKey, VertexKey), f64)>,
+    reference_area: Vec<f64>,
+    area_scale: f64,
+    purse_contractility: Option<f64>,
+    wound: Option<(Point, f64)>,
+    n_remodel: usize,
+    far_field: Vec<(SupportKey, SupportState)>,
+    rim_weights: Vec<(BoundaryId, [(usize, f64); 3])>,
+    cut_loads: Vec<(SupportKey, Point)>,
+    cut_load_scale: f64,
+}
+
+fn support_state(s: &MaxwellSupport) -> SupportState {
+    SupportState {
+        branches: s
+            .branches
+            .iter()
+            .map(|b| BranchState {
+                stiffness: b.stiffness,
+                rate: b.rate,
+                anchor: point(b.anchor),
+            })
+            .collect(),
+        load: point(s.load),
+        origin: point(s.origin),
+    }
+}
+
+fn support(s: &SupportState) -> Result<MaxwellSupport, ModelError> {
+    let branches = s
+        .branches
+        .iter()
+        .map(|b| SupportBranch {
+            stiffness: b.stiffness,
+            rate: b.rate,
+            anchor: vector(b.anchor),
+        })
+        .collect();
+    let mut m = MaxwellSupport::new(branches, vector(s.load))?;
+    m.origin = vector(s.origin);
+    Ok(m)
+}
+
+/// The bars' rates in build order, keyed.
+fn rates<K: Copy>(keys: &[K], bars: &[crate::elements::Bar<crate::BarLaw>]) -> Vec<(K, f64)> {
+    keys.iter()
+        .zip(bars)
+        .map(|(&k, b)| (k, b.material.maxwell().rate))
+        .collect()
+}
+
+/// Puts the stored rates back on the bars of a rebuild, which must have the same bars.
+fn restore_rates<K: Ord + Copy + std::fmt::Debug>(
+    what: &str,
+    keys: &[K],
+    bars: &mut [crate::elements::Bar<crate::BarLaw>],
+    stored: &[(K, f64)],
+) -> Result<(), ModelError> {
+    let stored: BTreeMap<K, f64> = stored.iter().copied().collect();
+    if stored.len() != keys.len() {
+        return Err(ModelError::Geometry(format!(
+            "the keyed state holds {} {what} rates, its rebuild {} {what} bars",
+            stored.len(),
+            keys.len()
+        )));
+    }
+    for (k, bar) in keys.iter().zip(bars) {
+        let rate = stored.get(k).ok_or_else(|| {
+            ModelError::Geometry(format!("the keyed state has no rate for {what} bar {k:?}"))
+        })?;
+        bar.material.maxwell_mut().rate = *rate;
+    }
+    Ok(())
+}
+
+impl Tissue {
+    /// The keyed state as [`Tissue::sync_state`] would leave it, with every bar's rate:
+    /// taken from the element groups, the tissue itself unchanged.
+    pub fn keyed_state(&self) -> KeyedState {
+        let b = &self.built;
+        let mut boundary_positions = self.boundary_positions.clone();
+        for (k, id) in b.boundary_ids.iter().enumerate() {
+            boundary_positions.insert(*id, b.x[b.n_cells + k]);
+        }
+        let mut far_field = self.far_field.clone();
+        for (key, s) in b.support_keys.iter().zip(&b.support.elements) {
+            far_field.insert(*key, s.clone());
+        }
+        let rest = |bars: &[crate::elements::Bar<crate::BarLaw>]| {
+            bars.iter().map(|e| e.state.rest_length).collect::<Vec<_>>()
+        };
+        // Sorted by key, as the keyed maps hold them.
+        let nodal_rest: BTreeMap<_, _> = b
+            .nodal_keys
+            .iter()
+            .copied()
+            .zip(rest(&b.nodal.elements))
+            .collect();
+        let vertex_rest: BTreeMap<_, _> = b
+            .vertex_keys
+            .iter()
+            .copied()
+            .zip(rest(&b.vertex.elements))
+            .collect();
+        KeyedState {
+            centres: b.x[..b.n_cells].iter().map(|&p| point(p)).collect(),
+            n_nodes: self.mesh.n_nodes,
+            triangles: self.mesh.triangles.clone(),
+            loops: self
+                .loops
+                .iter()
+                .map(|l| LoopState {
+                    wound: l.kind == LoopKind::Wound,
+                    nodes: l.nodes.clone(),
+                    primaries: l.primaries.clone(),
+                    arcs: l.arcs.clone(),
+                })
+                .collect(),
+            boundary_positions: boundary_positions
+                .into_iter()
+                .map(|(id, p)| (id, point(p)))
+                .collect(),
+            next_boundary_id: self.next_boundary_id,
+            nodal_rest: nodal_rest.into_iter().collect(),
+            vertex_rest: vertex_rest.into_iter().collect(),
+            nodal_rate: rates(&b.nodal_keys, &b.nodal.elements),
+            vertex_rate: rates(&b.vertex_keys, &b.vertex.elements),
+            reference_area: self.reference_area.clone(),
+            area_scale: self.area_scale,
+            purse_contractility: self.purse_contractility,
+            wound: self.wound.map(|w| (point(w.centre), w.radius)),
+            n_remodel: self.n_remodel,
+            far_field: far_field
+                .iter()
+                .map(|(&k, s)| (k, support_state(s)))
+                .collect(),
+            rim_weights: self.rim_weights.iter().map(|(&k, &w)| (k, w)).collect(),
+            cut_loads: self
+                .cut_loads
+                .iter()
+                .map(|(&k, &g)| (k, point(g)))
+                .collect(),
+            cut_load_scale: self.cut_load_scale,
+        }
+    }
+
+    /// The tissue of `params` whose keyed state is `s`, its element groups built from it
+    /// and its bars given their stored rates: the tissue [`Tissue::keyed_state`] was
+    /// taken of, to step on bit for bit. A state that does not make a tissue (a
+    /// triangulation or loop that does not fit, a bar without a rate) is an error.
+    pub fn from_keyed_state(params: Params, s: KeyedState) -> Result<Tissue, ModelError> {
+        let mesh = Triangulation {
+            n_nodes: s.n_nodes,
+            triangles: s.triangles,
+        };
+        mesh.adjacency()?;
+        if s.centres.len() != s.n_nodes || s.reference_area.len() != s.n_nodes {
+            return Err(ModelError::Geometry(format!(
+                "the keyed state has {} centres and {} reference areas for {} nodes",
+                s.centres.len(),
+                s.reference_area.len(),
+                s.n_nodes
+            )));
+        }
+        let far_field = s
+            .far_field
+            .iter()
+            .map(|(k, st)| Ok((*k, support(st)?)))
+            .collect::<Result<_, ModelError>>()?;
+        let mut t = Tissue {
+            params,
+            centres: s.centres.into_iter().map(vector).collect(),
+            mesh,
+            loops: s.loops.into_iter().map(loop_of).collect(),
+            boundary_positions: s
+                .boundary_positions
+                .into_iter()
+                .map(|(id, p)| (id, vector(p)))
+                .collect(),
+            next_boundary_id: s.next_boundary_id,
+            nodal_rest: s.nodal_rest.into_iter().collect(),
+            vertex_rest: s.vertex_rest.into_iter().collect(),
+            reference_area: s.reference_area,
+            area_scale: s.area_scale,
+            purse_contractility: s.purse_contractility,
+            wound: s.wound.map(|(c, radius)| WoundSite {
+                centre: vector(c),
+                radius,
+            }),
+            n_remodel: s.n_remodel,
+            far_field,
+            rim_weights: s.rim_weights.into_iter().collect(),
+            cut_loads: s
+                .cut_loads
+                .into_iter()
+                .map(|(k, g)| (k, vector(g)))
+                .collect(),
+            cut_load_scale: s.cut_load_scale,
+            built: Built::placeholder(),
+        };
+        check_loops(&t)?;
+        t.rebuild()?;
+        let b = &mut t.built;
+        restore_rates("nodal", &b.nodal_keys, &mut b.nodal.elements, &s.nodal_rate)?;
+        restore_rates(
+            "vertex",
+            &b.vertex_keys,
+            &mut b.vertex.elements,
+            &s.vertex_rate,
+        )?;
+        Ok(t)
+    }
+}
+
+fn loop_of(l: LoopState) -> Loop {
+    Loop {
+        kind: if l.wound {
+            LoopKind::Wound
+        } else {
+            LoopKind::Outer
+        },
+        nodes: l.nodes,
+        primaries: l.primaries,
+        arcs: l.arcs,
+    }
+}
+
+/// The loops' cells exist and each boundary vertex has a position, so that the build
+/// indexes nothing that is not there.
+fn check_loops(t: &Tissue) -> Result<(), ModelError> {
+    let n = t.centres.len();
+    for l in &t.loops {
+        if l.primaries.len() != l.nodes.len() || l.arcs.len() != l.nodes.len() {
+            return Err(ModelError::Geometry(format!(
+                "a boundary loop of the keyed state has {} cells, {} primaries and {} arcs",
+                l.nodes.len(),
+                l.primaries.len(),
+                l.arcs.len()
+            )));
+        }
+        if let Some(&c) = l.nodes.iter().find(|&&c| c >= n) {
+            return Err(ModelError::Geometry(format!(
+                "a boundary loop of the keyed state names cell {c} of {n}"
+            )));
+        }
+        for id in l.polygon() {
+            if !t.boundary_positions.contains_key(&id) {
+                return Err(ModelError::Geometry(format!(
+                    "boundary vertex {id} of the keyed state has no position"
+                )));
+            }
+        }
+    }
+    Ok(())
+}
