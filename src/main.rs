@@ -59,6 +59,15 @@ struct RunArgs {
     /// tissue the run ablates. Ctrl-C ends the check after the initial tissue's.
     #[arg(long)]
     check: bool,
+    /// Go on with the interrupted run in DIR from its checkpoint (checkpoint.cbor), with
+    /// the configuration it stored (DIR/config.toml); its outputs end as an
+    /// uninterrupted run's.
+    #[arg(
+        long,
+        value_name = "DIR",
+        conflicts_with_all = ["config", "out", "set", "force", "allow_large", "check"]
+    )]
+    resume: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -235,6 +244,9 @@ fn progress(c: &Config) -> Box<dyn FnMut(&StepRecord)> {
 /// `epimech run`: the protocol into `--out`, or with `--check` up to its first frame
 /// after ablation only.
 fn run_command(args: RunArgs) -> Result<()> {
+    if let Some(dir) = &args.resume {
+        return resume_command(dir);
+    }
     let mut set = args.set;
     if args.allow_large {
         set.push(format!(
@@ -264,16 +276,46 @@ fn run_command(args: RunArgs) -> Result<()> {
         existing,
         &mut epimech::protocol::Collect::default(),
     )?;
+    report_run(&args.out, &s, &c, &warnings, start)
+}
+
+/// The end of a run on the terminal: warnings, where the outputs are, the summary.
+fn report_run(
+    out: &std::path::Path,
+    s: &epimech::protocol::Summary,
+    c: &Config,
+    warnings: &[String],
+    start: std::time::Instant,
+) -> Result<()> {
     for w in warnings {
         eprintln!("warning: {w}");
     }
-    println!("outputs in {}", args.out.display());
-    print_summary(&s, &c);
+    println!("outputs in {}", out.display());
+    print_summary(s, c);
     println!("wall time: {:.2} s", start.elapsed().as_secs_f64());
     if !s.completed {
+        if s.stop_reason == "interrupted" {
+            eprintln!("to go on: epimech run --resume {}", out.display());
+        }
         anyhow::bail!("run did not complete: {}", s.stop_reason);
     }
     Ok(())
+}
+
+/// `epimech run --resume DIR`: the run in DIR from its checkpoint. Ctrl-C before its
+/// first step ends the program at once and leaves the folder as it was (the checkpoint
+/// is still there to resume from).
+fn resume_command(dir: &std::path::Path) -> Result<()> {
+    let start = std::time::Instant::now();
+    let interrupt = Interrupt::install(None);
+    let c = Config::from_file(dir.join("config.toml"))?;
+    let (c, s, warnings) = epimech::app::resume::resume_dir(
+        dir,
+        &interrupt.cancel,
+        Some(interrupt.watch(progress(&c))),
+        &mut epimech::protocol::Collect::default(),
+    )?;
+    report_run(dir, &s, &c, &warnings, start)
 }
 
 /// `run --check`: what [`epimech::app::check::check_run`] found, in one line.

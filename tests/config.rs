@@ -72,6 +72,7 @@ fn table1() -> Config {
         },
         output: OutputConfig {
             snapshot_every: 30,
+            checkpoint_every_s: 300.0,
             vtk: true,
             pictures: true,
             data_file: Some(epimech::config::DEFAULT_DATA_FILE.to_owned()),

@@ -17,6 +17,8 @@ pub enum Existing {
     Refuse,
     /// Remove the earlier run's outputs, then run (`--force`; sweeps redoing a member).
     Replace,
+    /// Keep them: the run goes on from its checkpoint (`run --resume`).
+    Resume,
 }
 
 /// The lock file's name inside the output folder.
@@ -25,12 +27,14 @@ pub const LOCK_FILE: &str = ".epimech.lock";
 /// Files and folders a run writes, which mark a folder as used and are removed by
 /// [`Existing::Replace`].
 fn is_run_output(name: &str) -> bool {
-    const EXACT: [&str; 5] = [
+    const EXACT: [&str; 7] = [
         "timeseries.csv",
         "summary.toml",
         "config.toml",
         "vtk",
         "closure.gif",
+        super::checkpoint::CHECKPOINT_FILE,
+        super::checkpoint::CHECKPOINT_TMP,
     ];
     const PICTURES: [&str; 3] = ["tissue_", "wound_area.", "energy."];
     EXACT.contains(&name)
@@ -108,6 +112,7 @@ pub fn claim(dir: &Path, existing: Existing) -> Result<FolderLock, String> {
                     used.join(", ")
                 ))
             }
+            Existing::Resume => {}
             Existing::Replace => {
                 for name in used {
                     let p = dir.join(&name);

@@ -2,9 +2,11 @@
 //! call them: a wound run with its outputs, parameter sweeps, and the data loop.
 
 pub mod check;
+pub mod checkpoint;
 pub mod diagnose;
 pub mod folder;
 pub mod pace;
+pub mod resume;
 pub mod run;
 pub mod sweep;
 

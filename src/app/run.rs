@@ -1,17 +1,20 @@
 //! `epimech run`: the wound protocol with time series, VTK snapshots and pictures.
 
+use super::checkpoint::{self, Checkpoint};
 use super::folder::{claim, Existing};
 use crate::config::Config;
 use crate::data::Series;
+use crate::model::protocol::{Progress as ModelProgress, Protocol};
 use crate::model::Tissue;
 use crate::output::{
     draw_tissue_scaled, plot_lines, write_movie, LineSeries, MovieRecorder, SeriesStyle, Snapshot,
     StepRecord, TensionScale, TimeSeriesWriter, VtkSeries,
 };
 use crate::protocol::{self, Observer, RunError, Summary};
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::AtomicBool;
-use std::time::Instant;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 /// Called with each record, e.g. to move a progress bar.
 pub type Progress = Box<dyn FnMut(&StepRecord)>;
@@ -37,14 +40,76 @@ pub struct RunOutputs {
     pub progress: Option<Progress>,
 }
 
+/// What the outputs of a run hold between two steps, for its checkpoint: how much of
+/// `timeseries.csv` is written, the rows, the VTK series and the snapshots kept for the
+/// pictures and the movie.
+#[derive(Serialize, Deserialize)]
+pub struct OutputsState {
+    timeseries_bytes: u64,
+    steps: usize,
+    records: Vec<StepRecord>,
+    vtk: Option<Vec<(f64, String)>>,
+    vtk_pre: Option<Vec<(f64, String)>>,
+    after_ablation: Option<Snapshot>,
+    peak: Option<(f64, Snapshot)>,
+    ten_min: Option<Snapshot>,
+    last: Option<Snapshot>,
+    movie: Option<MovieRecorder>,
+}
+
 impl RunOutputs {
     pub fn new(dir: &Path, config: &Config) -> Result<Self, RunError> {
         std::fs::create_dir_all(dir)
             .map_err(|e| RunError::Observer(format!("cannot create {}: {e}", dir.display())))?;
         let series =
             TimeSeriesWriter::in_dir(dir).map_err(|e| RunError::Observer(e.to_string()))?;
+        Ok(Self::over(dir, config, series))
+    }
+
+    /// The outputs of a stopped run in `dir` as its checkpoint left them: the rows and
+    /// VTK files written after it are dropped, and the run goes on appending.
+    pub fn resume(dir: &Path, config: &Config, s: OutputsState) -> Result<Self, RunError> {
+        let out = |e: crate::output::OutputError| RunError::Observer(e.to_string());
+        let series = TimeSeriesWriter::resume(dir.join("timeseries.csv"), s.timeseries_bytes)
+            .map_err(out)?;
+        let mut o = Self::over(dir, config, series);
+        let resume_vtk = |v: Option<VtkSeries>, entries: Option<Vec<(f64, String)>>| {
+            v.map(|v| v.resume(entries.unwrap_or_default())).transpose()
+        };
+        o.vtk = resume_vtk(o.vtk, s.vtk).map_err(out)?;
+        o.vtk_pre = resume_vtk(o.vtk_pre, s.vtk_pre).map_err(out)?;
+        o.steps = s.steps;
+        o.records = s.records;
+        o.after_ablation = s.after_ablation;
+        o.peak = s.peak;
+        o.ten_min = s.ten_min;
+        o.last = s.last;
+        if o.movie.is_some() {
+            o.movie = s.movie;
+        }
+        Ok(o)
+    }
+
+    /// The state of the outputs now, for a checkpoint.
+    pub fn state(&self) -> Result<OutputsState, String> {
+        Ok(OutputsState {
+            timeseries_bytes: self.series.written_bytes().map_err(|e| e.to_string())?,
+            steps: self.steps,
+            records: self.records.clone(),
+            vtk: self.vtk.as_ref().map(|v| v.entries().to_vec()),
+            vtk_pre: self.vtk_pre.as_ref().map(|v| v.entries().to_vec()),
+            after_ablation: self.after_ablation.clone(),
+            peak: self.peak.clone(),
+            ten_min: self.ten_min.clone(),
+            last: self.last.clone(),
+            movie: self.movie.clone(),
+        })
+    }
+
+    /// Outputs of `config` in `dir` that write the rows to `series`, nothing kept yet.
+    fn over(dir: &Path, config: &Config, series: TimeSeriesWriter) -> Self {
         let o = &config.output;
-        Ok(Self {
+        Self {
             dir: dir.to_path_buf(),
             series,
             vtk: (o.vtk && o.snapshot_every > 0).then(|| VtkSeries::new(dir.join("vtk"), "tissue")),
@@ -61,7 +126,7 @@ impl RunOutputs {
             keep_pictures: o.pictures,
             movie: o.movie.then(|| MovieRecorder::new(o.movie_frames)),
             progress: None,
-        })
+        }
     }
 }
 
@@ -281,7 +346,9 @@ pub fn run_to_dir(
 
 /// [`run_to_dir`], with what to do about an earlier run in `dir`, that also passes every
 /// step to `extra` (e.g. to keep snapshots in memory for the Python package). The run
-/// holds the folder's lock until it returns.
+/// holds the folder's lock until it returns, writes `checkpoint.cbor` every
+/// `output.checkpoint_every_s` of wall time and when interrupted, and removes it when it ends
+/// (`run --resume` goes on from it: [`super::resume::resume_dir`]).
 pub fn run_to_dir_with(
     config: &Config,
     dir: &Path,
@@ -290,21 +357,41 @@ pub fn run_to_dir_with(
     existing: Existing,
     extra: &mut dyn Observer,
 ) -> Result<(Summary, Vec<String>), RunError> {
-    struct Tee<'a>(&'a mut RunOutputs, &'a mut dyn Observer);
-    impl Observer for Tee<'_> {
-        fn record(&mut self, r: &StepRecord, tissue: &Tissue) -> Result<(), String> {
-            self.0.record(r, tissue)?;
-            self.1.record(r, tissue)
-        }
-    }
     let start = Instant::now();
     let _lock = claim(dir, existing).map_err(RunError::Observer)?;
     let mut out = RunOutputs::new(dir, config)?;
     out.progress = progress;
-    std::fs::write(dir.join("config.toml"), config.to_commented_toml())
+    let config_toml = config.to_commented_toml();
+    std::fs::write(dir.join("config.toml"), &config_toml)
         .map_err(|e| RunError::Observer(e.to_string()))?;
-    let summary = protocol::run(config, &mut Tee(&mut out, extra), cancel);
-    // Whatever happened, the VTK collection and pictures of what was computed are written.
+    let summary = protocol::protocol_of(config, cancel).and_then(|p| match p {
+        Some(mut p) => {
+            let drive = Drive {
+                config,
+                config_toml: &config_toml,
+                wall_before: 0.0,
+                start,
+                cancel,
+            };
+            drive.run(&mut p, &mut ModelProgress::start(), &mut out, extra)?;
+            Ok(p.summary)
+        }
+        None => Ok(protocol::interrupted_before_start()),
+    });
+    finish(&out, config, summary, 0.0, start)
+}
+
+/// Writes what a run computed, whatever happened (the VTK collection, the pictures and
+/// the movie), then, if it did not fail, `summary.toml` with the wall time since `start`
+/// and `wall_before` seconds of the run's earlier parts.
+pub(super) fn finish(
+    out: &RunOutputs,
+    config: &Config,
+    summary: Result<Summary, RunError>,
+    wall_before: f64,
+    start: Instant,
+) -> Result<(Summary, Vec<String>), RunError> {
+    let dir = &out.dir;
     let mut warnings = Vec::new();
     for v in [&out.vtk, &out.vtk_pre].into_iter().flatten() {
         if let Err(e) = v.write_collection() {
@@ -312,7 +399,7 @@ pub fn run_to_dir_with(
         }
     }
     if config.output.pictures {
-        warnings.extend(write_pictures(&out, config));
+        warnings.extend(write_pictures(out, config));
     }
     if let Some(m) = &out.movie {
         let frames = m.frames();
@@ -325,7 +412,7 @@ pub fn run_to_dir_with(
         }
     }
     let summary = summary?;
-    let wall = start.elapsed().as_secs_f64();
+    let wall = wall_before + start.elapsed().as_secs_f64();
     let notes = if config.output.pictures {
         out.picture_notes(&summary)
     } else {
@@ -333,6 +420,103 @@ pub fn run_to_dir_with(
     };
     write_summary(dir, config, &summary, wall, &notes).map_err(RunError::Observer)?;
     Ok((summary, warnings))
+}
+
+/// Drives a run's protocol to its end or to an interruption, with its checkpoints.
+pub(super) struct Drive<'a> {
+    pub config: &'a Config,
+    /// The run's `config.toml` as written, which the checkpoints name.
+    pub config_toml: &'a str,
+    /// Wall time of the run's earlier parts (0 for a fresh run) [s], and this part's start.
+    pub wall_before: f64,
+    pub start: Instant,
+    /// Ctrl-C.
+    pub cancel: &'a AtomicBool,
+}
+
+/// Passes each step to the outputs and to `extra`, and asks the protocol to pause after
+/// it when a checkpoint is due or Ctrl-C was pressed.
+struct Watched<'a> {
+    out: &'a mut RunOutputs,
+    extra: &'a mut dyn Observer,
+    /// When the next checkpoint is due, if ever.
+    due: Option<Instant>,
+    pause: &'a AtomicBool,
+    cancel: &'a AtomicBool,
+}
+
+impl Observer for Watched<'_> {
+    fn record(&mut self, r: &StepRecord, tissue: &Tissue) -> Result<(), String> {
+        self.out.record(r, tissue)?;
+        self.extra.record(r, tissue)?;
+        let due = self.due.is_some_and(|t| Instant::now() >= t);
+        if due || self.cancel.load(Ordering::Relaxed) {
+            self.pause.store(true, Ordering::Relaxed);
+        }
+        Ok(())
+    }
+}
+
+impl Drive<'_> {
+    /// Runs `p` from `progress`: it pauses (as if interrupted) after the first step that
+    /// ends `output.checkpoint_every_s` of wall time after the last checkpoint (or the
+    /// start), writes a checkpoint and goes on, until the run ends (its checkpoint is then
+    /// removed) or Ctrl-C stops it (the checkpoint of where it stopped is kept). Pausing
+    /// changes nothing in the run (`Protocol::run_from` goes on as if it had not).
+    pub fn run(
+        &self,
+        p: &mut Protocol,
+        progress: &mut ModelProgress,
+        out: &mut RunOutputs,
+        extra: &mut dyn Observer,
+    ) -> Result<(), RunError> {
+        let pause = AtomicBool::new(false);
+        let every = self.config.output.checkpoint_every_s;
+        loop {
+            pause.store(self.cancel.load(Ordering::Relaxed), Ordering::Relaxed);
+            // A cadence past what an `Instant` can hold is never due.
+            let due = Duration::try_from_secs_f64(every)
+                .ok()
+                .filter(|_| every > 0.0)
+                .and_then(|d| Instant::now().checked_add(d));
+            let mut watched = Watched {
+                out,
+                extra,
+                due,
+                pause: &pause,
+                cancel: self.cancel,
+            };
+            p.run_from(progress, &mut watched, &pause)
+                .map_err(|e| RunError::of_protocol(e, self.config))?;
+            if p.summary.stop_reason != "interrupted" {
+                return checkpoint::remove(&out.dir).map_err(RunError::Observer);
+            }
+            self.checkpoint(p, progress, out)?;
+            if self.cancel.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+        }
+    }
+
+    fn checkpoint(
+        &self,
+        p: &Protocol,
+        progress: &ModelProgress,
+        out: &RunOutputs,
+    ) -> Result<(), RunError> {
+        let c = Checkpoint {
+            format: checkpoint::CHECKPOINT_FORMAT,
+            version: env!("CARGO_PKG_VERSION").to_owned(),
+            config_toml: self.config_toml.to_owned(),
+            centres_digest: crate::app::sweep::centres_digest(self.config),
+            wall_time_s: self.wall_before + self.start.elapsed().as_secs_f64(),
+            progress: progress.clone(),
+            summary: p.summary.clone(),
+            tissue: p.tissue.keyed_state(),
+            outputs: out.state().map_err(RunError::Observer)?,
+        };
+        checkpoint::write(&out.dir, &c).map_err(RunError::Observer)
+    }
 }
 
 /// `summary.toml`: parameters used, outcome and counts.

@@ -140,6 +140,9 @@ pub type SolverConfig = crate::model::protocol::SolverParams;
 pub struct OutputConfig {
     /// Snapshot every this many steps (0 = none).
     pub snapshot_every: usize,
+    /// Write `checkpoint.cbor` after the first step that ends this many seconds of wall
+    /// time after the last one (0 = only on Ctrl-C), for `epimech run --resume`.
+    pub checkpoint_every_s: f64,
     pub vtk: bool,
     pub pictures: bool,
     /// Measured A(t) overlaid on the A(t) plot; a missing file is a warning only, so that
@@ -159,6 +162,7 @@ impl Default for OutputConfig {
     fn default() -> Self {
         Self {
             snapshot_every: 30,
+            checkpoint_every_s: 300.0,
             vtk: true,
             pictures: true,
             data_file: Some(DEFAULT_DATA_FILE.to_owned()),

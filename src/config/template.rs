@@ -287,6 +287,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "output.snapshot_every",
         "Write a snapshot every this many steps (0 = none).",
     ),
+    (
+        "output.checkpoint_every_s",
+        "Write checkpoint.cbor after the first step that ends this many seconds of wall\n\
+         time [s] after the last one, and on Ctrl-C, so that `epimech run --resume DIR`\n\
+         goes on from there (0 = on Ctrl-C only; a killed run loses at most this much).\n\
+         A run that ends removes it.",
+    ),
     ("output.vtk", "Write the snapshots as VTK files."),
     ("output.pictures", "Draw the snapshots and the A(t) plot."),
     (

@@ -506,6 +506,7 @@ fn validate_solver(s: &SolverConfig) -> Check {
 impl OutputConfig {
     fn validate(&self) -> Check {
         path("output.data_file", &self.data_file)?;
+        at_least("output.checkpoint_every_s", self.checkpoint_every_s, 0.0)?;
         // Bounds keep a typo from asking for gigabytes of frame buffers.
         let within = |key: &str, v: u64, lo: u64, hi: u64| {
             if (lo..=hi).contains(&v) {

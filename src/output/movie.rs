@@ -29,7 +29,7 @@ const FRAME_MS: u32 = 120;
 const CAPTION: u32 = 44;
 
 /// Snapshots for a movie of at most `frames` frames, offered one per step.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct MovieRecorder {
     frames: usize,
     /// Every `every`-th offered snapshot is kept; doubled whenever the store is full.

@@ -53,6 +53,43 @@ impl TimeSeriesWriter {
         Ok(this)
     }
 
+    /// Reopens a series that a stopped run wrote, cut back to its first `len` bytes (its
+    /// length when the run's checkpoint was taken), to append the rows that follow.
+    pub fn resume(path: impl AsRef<Path>, len: u64) -> Result<Self, OutputError> {
+        use std::io::{Seek, SeekFrom};
+        let path = path.as_ref().to_path_buf();
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&path)
+            .map_err(|e| OutputError::io(&path, e))?;
+        let found = file
+            .metadata()
+            .map_err(|e| OutputError::io(&path, e))?
+            .len();
+        if found < len {
+            return Err(OutputError::input(
+                &path,
+                format!("{found} bytes, shorter than the {len} it had at the checkpoint"),
+            ));
+        }
+        file.set_len(len).map_err(|e| OutputError::io(&path, e))?;
+        file.seek(SeekFrom::End(0))
+            .map_err(|e| OutputError::io(&path, e))?;
+        Ok(TimeSeriesWriter {
+            writer: csv::WriterBuilder::new().from_writer(file),
+            path,
+        })
+    }
+
+    /// The bytes written so far (every row is flushed).
+    pub fn written_bytes(&self) -> Result<u64, OutputError> {
+        let file = self.writer.get_ref();
+        Ok(file
+            .metadata()
+            .map_err(|e| OutputError::io(&self.path, e))?
+            .len())
+    }
+
     /// Creates `timeseries.csv` in `dir`.
     pub fn in_dir(dir: impl AsRef<Path>) -> Result<Self, OutputError> {
         Self::create(dir.as_ref().join("timeseries.csv"))

@@ -274,6 +274,21 @@ impl VtkSeries {
         }
     }
 
+    /// The series of a stopped run, which had written `entries`: files it wrote after
+    /// them (past its checkpoint) are removed, so that the series goes on from there.
+    pub fn resume(mut self, entries: Vec<(f64, String)>) -> Result<Self, OutputError> {
+        self.entries = entries;
+        for k in self.entries.len().. {
+            let later = self.dir.join(format!("{}_{k:05}.vtu", self.stem));
+            match std::fs::remove_file(&later) {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => break,
+                Err(e) => return Err(OutputError::io(&later, e)),
+            }
+        }
+        Ok(self)
+    }
+
     /// Rewrites the `.pvd` of what has been written so far.
     pub fn write_collection(&self) -> Result<PathBuf, OutputError> {
         write_collection(self.dir.join(&self.collection), &self.entries)

@@ -33,6 +33,9 @@ pub enum RunError {
     /// The configuration has no finite equilibrium.
     #[error(transparent)]
     NonFinite(#[from] NonFinite),
+    /// `run --resume` refused: the message names the file and the reason.
+    #[error("cannot resume: {0}")]
+    Resume(String),
 }
 
 impl RunError {
@@ -82,16 +85,26 @@ pub fn run(
     observer: &mut dyn Observer,
     cancel: &AtomicBool,
 ) -> Result<Summary, RunError> {
-    let Some(tissue) = build_checked(config, cancel)? else {
-        return Ok(Summary {
-            stop_reason: "interrupted".into(),
-            ..Summary::default()
-        });
+    let Some(mut p) = protocol_of(config, cancel)? else {
+        return Ok(interrupted_before_start());
     };
-    let mut p = Protocol::new(setup(config), tissue);
     p.run(observer, cancel)
         .map_err(|e| RunError::of_protocol(e, config))?;
     Ok(p.summary)
+}
+
+/// The protocol of `config` over its initial tissue, the wound tried on it, or `None`
+/// once `cancel` is set while the tissue is built.
+pub fn protocol_of(config: &Config, cancel: &AtomicBool) -> Result<Option<Protocol>, RunError> {
+    Ok(build_checked(config, cancel)?.map(|tissue| Protocol::new(setup(config), tissue)))
+}
+
+/// The summary of a run interrupted before its first step.
+pub fn interrupted_before_start() -> Summary {
+    Summary {
+        stop_reason: "interrupted".into(),
+        ..Summary::default()
+    }
 }
 
 /// The initial tissue with the wound tried on it, or `None` once `cancel` is set: building

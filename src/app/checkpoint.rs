@@ -1,0 +1,109 @@
+//! `checkpoint.cbor`: where an `epimech run` stands, to go on from with `run --resume`.
+//!
+//! A checkpoint holds the tissue's keyed state (with every bar's rate), the protocol's
+//! progress and summary, and the outputs' state (the length of `timeseries.csv`, the
+//! rows and snapshots kept for the pictures and the movie, the VTK series), with the
+//! configuration it was made for and the program's version. It is CBOR (`ciborium`,
+//! serde's binary format already built for criterion): compact, and every float exact.
+//! It is written to a temporary file and renamed over the last one, so that a kill
+//! mid-write leaves the previous checkpoint whole. A run that ends (closed, open, or a
+//! numerical stop) removes it: only an interrupted or killed run has one.
+
+use super::run::OutputsState;
+use crate::model::protocol::{Progress, Summary};
+use crate::model::KeyedState;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The checkpoint's name in a run's folder.
+pub const CHECKPOINT_FILE: &str = "checkpoint.cbor";
+
+/// The temporary file a checkpoint is written to before it is renamed.
+pub const CHECKPOINT_TMP: &str = "checkpoint.cbor.tmp";
+
+/// The layout of [`Checkpoint`]; a checkpoint of another layout is refused.
+pub const CHECKPOINT_FORMAT: u32 = 1;
+
+/// What a checkpoint is for: read first, so that a checkpoint of another format or
+/// version is refused by name rather than by a decoding error.
+#[derive(Serialize, Deserialize)]
+struct Header {
+    format: u32,
+    version: String,
+}
+
+/// Everything `run --resume` needs to go on as if the run had not stopped.
+#[derive(Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub format: u32,
+    /// The program's version (`CARGO_PKG_VERSION`) that wrote it.
+    pub version: String,
+    /// The run's `config.toml` as written, to refuse a checkpoint of another
+    /// configuration.
+    pub config_toml: String,
+    /// The centres file by content, if the run has one (its path alone says little).
+    pub centres_digest: Option<String>,
+    /// Wall time of the run up to the checkpoint, over every part of it [s].
+    pub wall_time_s: f64,
+    pub progress: Progress,
+    pub summary: Summary,
+    pub tissue: KeyedState,
+    pub outputs: OutputsState,
+}
+
+fn path(dir: &Path) -> PathBuf {
+    dir.join(CHECKPOINT_FILE)
+}
+
+/// Writes `c` as `dir/checkpoint.cbor`, atomically (a temporary file renamed over it).
+pub fn write(dir: &Path, c: &Checkpoint) -> Result<(), String> {
+    let target = path(dir);
+    let tmp = dir.join(CHECKPOINT_TMP);
+    let mut bytes = Vec::new();
+    ciborium::into_writer(c, &mut bytes)
+        .map_err(|e| format!("{}: cannot encode: {e}", target.display()))?;
+    std::fs::write(&tmp, &bytes).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, &target).map_err(|e| format!("{}: {e}", target.display()))
+}
+
+/// Removes the checkpoint of a run that has ended; a missing one is fine.
+pub fn remove(dir: &Path) -> Result<(), String> {
+    match std::fs::remove_file(path(dir)) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(format!("{}: {e}", path(dir).display()))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Reads `dir/checkpoint.cbor`; refuses, naming the file and the reason, one that is
+/// missing, cannot be decoded, or was written in another format or by another version.
+pub fn read(dir: &Path) -> Result<Checkpoint, String> {
+    let p = path(dir);
+    let bytes = std::fs::read(&p).map_err(|e| match e.kind() {
+        std::io::ErrorKind::NotFound => format!(
+            "{}: no checkpoint (the run stopped before its first step, or its folder is \
+             not a run's); start it again with `epimech run`",
+            p.display()
+        ),
+        _ => format!("{}: {e}", p.display()),
+    })?;
+    let corrupt = |e: &dyn std::fmt::Display| {
+        format!(
+            "{}: not a readable checkpoint ({e}); the file is damaged",
+            p.display()
+        )
+    };
+    let header: Header = ciborium::from_reader(bytes.as_slice()).map_err(|e| corrupt(&e))?;
+    let version = env!("CARGO_PKG_VERSION");
+    if header.format != CHECKPOINT_FORMAT || header.version != version {
+        return Err(format!(
+            "{}: written by epimech {} (checkpoint format {}), this is epimech {version} \
+             (format {CHECKPOINT_FORMAT}); resume it with the version that wrote it",
+            p.display(),
+            header.version,
+            header.format
+        ));
+    }
+    ciborium::from_reader(bytes.as_slice()).map_err(|e| corrupt(&e))
+}

@@ -1,0 +1,316 @@
+//! Issue 21, resumable runs: a run stopped by Ctrl-C (or killed between two checkpoints)
+//! and resumed with `run --resume` ends with every output file of the uninterrupted run,
+//! byte for byte (`summary.toml` but its wall time), also with fluidisation; and a
+//! checkpoint that is damaged, of another configuration, or of a run that has ended is
+//! refused, naming the file.
+
+use epimech::app::checkpoint::{self, CHECKPOINT_FILE};
+use epimech::app::folder::{Existing, LOCK_FILE};
+use epimech::app::resume::resume_dir;
+use epimech::app::run::{run_to_dir, run_to_dir_with};
+use epimech::config::Config;
+use epimech::model::Tissue;
+use epimech::output::StepRecord;
+use epimech::protocol::{Collect, Observer, RunError};
+use rand::{Rng, SeedableRng};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("resume-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A small jittered disc whose wound closes through topology changes within a short
+/// schedule, with every output on (pictures, VTK in both phases, a small movie), so that
+/// each output's state has to survive the checkpoint.
+fn small() -> Config {
+    let mut c = Config::default();
+    c.tissue.rings = 6;
+    c.tissue.jitter = 0.15;
+    c.purse_string.eps_w = 3.0;
+    c.remodel.delta = 0.2;
+    c.protocol.recoil_duration = 60.0;
+    c.protocol.t_end = 300.0;
+    c.output.data_file = None;
+    c.output.snapshot_every = 9;
+    c.output.movie_frames = 4;
+    c.output.movie_width = 64;
+    c.output.movie_height = 64;
+    c
+}
+
+/// Every file under `dir` by relative path, `summary.toml` without its wall time.
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = files_with_summary(dir);
+    if let Some(bytes) = out.get_mut("summary.toml") {
+        let text = String::from_utf8(std::mem::take(bytes)).unwrap();
+        let kept: Vec<&str> = text
+            .lines()
+            .filter(|l| !l.starts_with("wall_time_s"))
+            .collect();
+        *bytes = kept.join("\n").into_bytes();
+    }
+    out
+}
+
+/// Every file under `dir` by relative path.
+fn files_with_summary(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+                continue;
+            }
+            let name = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+            out.insert(name, std::fs::read(&p).unwrap());
+        }
+    }
+    out
+}
+
+/// Asserts that the two folders hold the same files, byte for byte.
+fn assert_same_files(got: &Path, want: &Path, what: &str) {
+    let (g, w) = (files(got), files(want));
+    assert_eq!(
+        g.keys().collect::<Vec<_>>(),
+        w.keys().collect::<Vec<_>>(),
+        "{what}: the file names differ"
+    );
+    for (name, bytes) in &w {
+        assert!(g[name] == *bytes, "{what}: {name} differs");
+    }
+}
+
+/// The uninterrupted run of `c` in `dir`, with its rows.
+fn uninterrupted(c: &Config, dir: &Path) -> Vec<StepRecord> {
+    let mut rows = Collect::default();
+    let never = AtomicBool::new(false);
+    let (s, _) = run_to_dir_with(c, dir, &never, None, Existing::Refuse, &mut rows).unwrap();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert!(
+        !dir.join(CHECKPOINT_FILE).exists(),
+        "an ended run keeps no checkpoint"
+    );
+    rows.0
+}
+
+/// A progress callback that presses Ctrl-C after row `k`.
+fn ctrl_c_after(k: usize, flag: Arc<AtomicBool>) -> Box<dyn FnMut(&StepRecord)> {
+    let mut n = 0;
+    Box::new(move |_: &StepRecord| {
+        n += 1;
+        if n == k {
+            flag.store(true, Ordering::Relaxed);
+        }
+    })
+}
+
+/// Runs `c` in `dir`, pressing Ctrl-C after each row of `stops` in turn (the first in
+/// the run, each later one in the run resumed after the one before), then resumes it
+/// to its end.
+fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) {
+    let flag = Arc::new(AtomicBool::new(false));
+    let (s, _) = run_to_dir(c, dir, &flag, Some(ctrl_c_after(stops[0], flag.clone()))).unwrap();
+    assert_eq!(s.stop_reason, "interrupted");
+    for w in stops.windows(2) {
+        assert!(dir.join(CHECKPOINT_FILE).exists());
+        let flag = Arc::new(AtomicBool::new(false));
+        let progress = ctrl_c_after(w[1] - w[0], flag.clone());
+        let (_, s, _) = resume_dir(dir, &flag, Some(progress), &mut Collect::default()).unwrap();
+        assert_eq!(s.stop_reason, "interrupted", "stopped after row {}", w[1]);
+    }
+    let never = AtomicBool::new(false);
+    let (_, s, _) = resume_dir(dir, &never, None, &mut Collect::default()).unwrap();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert!(!dir.join(CHECKPOINT_FILE).exists());
+}
+
+/// Rows at which to stop: in preconditioning, just after ablation, in closure past the
+/// first topology change, and one at random.
+fn stops(rows: &[StepRecord]) -> Vec<usize> {
+    let n_pre = rows.iter().filter(|r| r.phase == "precondition").count();
+    let changed = rows
+        .iter()
+        .position(|r| r.phase == "closure" && r.n_remodel > 0)
+        .expect("a topology change in closure");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+    let random = rng.gen_range(1..rows.len() - 1);
+    vec![n_pre / 2, n_pre + 1, changed + 2, random]
+}
+
+#[test]
+fn a_run_interrupted_and_resumed_writes_the_files_of_the_uninterrupted_run() {
+    let c = small();
+    let want = scratch("whole");
+    let rows = uninterrupted(&c, &want);
+    for (k, stop) in stops(&rows).into_iter().enumerate() {
+        let dir = scratch(&format!("stopped-{k}"));
+        interrupted_and_resumed(&c, &dir, &[stop]);
+        assert_same_files(&dir, &want, &format!("stopped after row {stop}"));
+    }
+    // Stopped three times, each time resumed.
+    let s = stops(&rows);
+    let dir = scratch("stopped-thrice");
+    interrupted_and_resumed(&c, &dir, &[s[0], s[1], s[2]]);
+    assert_same_files(&dir, &want, "stopped three times");
+}
+
+#[test]
+fn a_fluidised_run_interrupted_in_closure_and_resumed_is_the_uninterrupted_run() {
+    let mut c = small();
+    c.effects.fluidisation = 3.0;
+    let want = scratch("fluidised-whole");
+    let rows = uninterrupted(&c, &want);
+    let s = stops(&rows);
+    let dir = scratch("fluidised-stopped");
+    interrupted_and_resumed(&c, &dir, &[s[2]]);
+    assert_same_files(&dir, &want, "fluidised, stopped in closure");
+}
+
+/// Copies the run's folder as a kill would leave it after row `at`: rows past the last
+/// checkpoint on disk, no summary, a lock of a process that is gone.
+struct KillAfter {
+    dir: PathBuf,
+    copy: PathBuf,
+    at: usize,
+    seen: usize,
+}
+
+impl Observer for KillAfter {
+    fn record(&mut self, _: &StepRecord, _: &Tissue) -> Result<(), String> {
+        self.seen += 1;
+        if self.seen == self.at {
+            copy_dir(&self.dir, &self.copy);
+            std::fs::remove_file(self.copy.join(LOCK_FILE)).unwrap();
+        }
+        Ok(())
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let target = to.join(p.file_name().unwrap());
+        if p.is_dir() {
+            copy_dir(&p, &target);
+        } else {
+            std::fs::copy(&p, &target).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_run_killed_after_a_checkpoint_resumes_from_it() {
+    // A checkpoint after every step: the run, paused for each, writes the files of the
+    // run without checkpoints (but its configuration, which names the cadence).
+    let mut c = small();
+    c.output.checkpoint_every_s = 1e-9;
+    let want = scratch("kill-whole");
+    let copy = scratch("killed");
+    let none = scratch("kill-no-checkpoints");
+    let mut none_c = c.clone();
+    none_c.output.checkpoint_every_s = 0.0;
+    uninterrupted(&none_c, &none);
+    // Killed while row 110 is written (after ablation; 87 rows of preconditioning): the
+    // row is on disk, the checkpoint is the one after row 109.
+    let mut kill = KillAfter {
+        dir: want.clone(),
+        copy: copy.clone(),
+        at: 110,
+        seen: 0,
+    };
+    let never = AtomicBool::new(false);
+    let (s, _) = run_to_dir_with(&c, &want, &never, None, Existing::Refuse, &mut kill).unwrap();
+    assert!(s.completed && kill.seen > kill.at, "{} rows", kill.seen);
+    assert!(copy.join(CHECKPOINT_FILE).exists() && !copy.join("summary.toml").exists());
+    let (_, s, _) = resume_dir(&copy, &never, None, &mut Collect::default()).unwrap();
+    assert!(s.completed, "{}", s.stop_reason);
+    assert_same_files(&copy, &want, "killed after row 110");
+    let (mut with, mut without) = (files(&want), files(&none));
+    for config_named in ["config.toml", "summary.toml"] {
+        with.remove(config_named);
+        without.remove(config_named);
+    }
+    assert!(with == without, "a run with checkpoints wrote other files");
+}
+
+/// A run of `small()` stopped by Ctrl-C after its 30th row, for the refusals.
+fn stopped(name: &str) -> PathBuf {
+    let dir = scratch(name);
+    let flag = Arc::new(AtomicBool::new(false));
+    run_to_dir(&small(), &dir, &flag, Some(ctrl_c_after(30, flag.clone()))).unwrap();
+    assert!(dir.join(CHECKPOINT_FILE).exists());
+    dir
+}
+
+/// The message of a refused resume of `dir`.
+fn refusal(dir: &Path) -> String {
+    let never = AtomicBool::new(false);
+    match resume_dir(dir, &never, None, &mut Collect::default()) {
+        Err(e @ (RunError::Resume(_) | RunError::Config(_))) => e.to_string(),
+        Err(e) => panic!("not a refusal: {e}"),
+        Ok(_) => panic!("resumed"),
+    }
+}
+
+#[test]
+fn a_damaged_checkpoint_is_refused_naming_the_file() {
+    let dir = stopped("damaged");
+    let ck = dir.join(CHECKPOINT_FILE);
+    let bytes = std::fs::read(&ck).unwrap();
+    std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
+    let e = refusal(&dir);
+    assert!(
+        e.contains(&ck.display().to_string()) && e.contains("damaged"),
+        "{e}"
+    );
+    std::fs::write(&ck, b"not a checkpoint").unwrap();
+    let e = refusal(&dir);
+    assert!(e.contains("not a readable checkpoint"), "{e}");
+    std::fs::remove_file(&ck).unwrap();
+    let e = refusal(&dir);
+    assert!(e.contains("no checkpoint"), "{e}");
+    // The refusals changed nothing: the rows are those of the stopped run.
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 31);
+}
+
+#[test]
+fn a_checkpoint_of_another_configuration_or_version_is_refused() {
+    let dir = stopped("changed");
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let changed = text.replace("eps_w = 3.0", "eps_w = 2.5");
+    assert_ne!(changed, text, "no eps_w = 3.0 in\n{text}");
+    std::fs::write(&path, &changed).unwrap();
+    let e = refusal(&dir);
+    assert!(
+        e.contains("another configuration") && e.contains(&path.display().to_string()),
+        "{e}"
+    );
+    std::fs::write(&path, &text).unwrap();
+    let mut c = checkpoint::read(&dir).unwrap();
+    c.version = "0.0.0-other".into();
+    checkpoint::write(&dir, &c).unwrap();
+    let e = refusal(&dir);
+    assert!(e.contains("written by epimech 0.0.0-other"), "{e}");
+}
+
+#[test]
+fn a_run_that_has_ended_is_not_resumed() {
+    let dir = scratch("ended");
+    let (s, _) = run_to_dir(&small(), &dir, &AtomicBool::new(false), None).unwrap();
+    let e = refusal(&dir);
+    assert!(
+        e.contains("has ended") && e.contains(&s.stop_reason) && e.contains("summary.toml"),
+        "{e}"
+    );
+}
