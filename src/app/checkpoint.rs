@@ -59,10 +59,12 @@ fn path(dir: &Path) -> PathBuf {
 pub fn write(dir: &Path, c: &Checkpoint) -> Result<(), String> {
     let target = path(dir);
     let tmp = dir.join(CHECKPOINT_TMP);
-    let mut bytes = Vec::new();
-    ciborium::into_writer(c, &mut bytes)
-        .map_err(|e| format!("{}: cannot encode: {e}", target.display()))?;
-    std::fs::write(&tmp, &bytes).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    let io = |e: &dyn std::fmt::Display| format!("{}: {e}", tmp.display());
+    let file = std::fs::File::create(&tmp).map_err(|e| io(&e))?;
+    let mut w = std::io::BufWriter::new(file);
+    ciborium::into_writer(c, &mut w).map_err(|e| io(&e))?;
+    std::io::Write::flush(&mut w).map_err(|e| io(&e))?;
+    drop(w);
     std::fs::rename(&tmp, &target).map_err(|e| format!("{}: {e}", target.display()))
 }
 
