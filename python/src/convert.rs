@@ -172,25 +172,39 @@ pub fn data_err(e: DataError) -> PyErr {
 /// Errors of a run: what the configuration could not build is a `ValueError`, an output
 /// that could not be written an `OSError`, a model that stopped a `SimulationError`.
 pub fn run_err(e: impl Into<RunError>) -> PyErr {
-    use epimech::model::ModelError;
+    use epimech::protocol::ProtocolError;
     match e.into() {
         RunError::Config(c) => config_err(c),
         RunError::Mesh(m) => PyValueError::new_err(format!("tissue: {m}")),
-        RunError::Model(m @ ModelError::Wound { .. }) => PyValueError::new_err(m.to_string()),
+        RunError::Model(m) | RunError::Protocol(ProtocolError::Model(m)) => model_err(m),
+        // `RunError::from` makes this a model error; a host may hold it unconverted.
+        RunError::Protocol(ProtocolError::PreconditionedWound(m)) => model_err(m),
+        RunError::Observer(o) | RunError::Protocol(ProtocolError::Observer(o)) => {
+            PyOSError::new_err(o)
+        }
+        RunError::Protocol(ProtocolError::NonFinite(e)) => SimulationError::new_err(e.to_string()),
+        e @ RunError::Resume(_) => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// A model error: a wound the tissue cannot take is a `ValueError`, anything else a
+/// `SimulationError`.
+fn model_err(m: epimech::model::ModelError) -> PyErr {
+    use epimech::model::ModelError;
+    match m {
+        m @ ModelError::Wound { .. } => PyValueError::new_err(m.to_string()),
         // Numbers in their shortest form (`{:?}`): a Δt of 1e300 is not 301 digits.
-        RunError::Model(ModelError::Step {
+        ModelError::Step {
             time,
             dt,
             cuts,
             reason,
-        }) => SimulationError::new_err(if dt == 0.0 {
+        } => SimulationError::new_err(if dt == 0.0 {
             format!("the instantaneous (Δt = 0) solve at t = {time:?} s failed: {reason}")
         } else {
             format!("step at t = {time:?} s with dt = {dt:?} s failed after {cuts} cuts: {reason}")
         }),
-        RunError::Model(m) => SimulationError::new_err(m.to_string()),
-        RunError::Observer(o) => PyOSError::new_err(o),
-        RunError::NonFinite(e) => SimulationError::new_err(e.to_string()),
+        m => SimulationError::new_err(m.to_string()),
     }
 }
 

@@ -26,13 +26,16 @@ pub enum RunError {
     Config(#[from] crate::config::ConfigError),
     #[error("tissue: {0}")]
     Mesh(#[from] crate::mesh::MeshError),
+    /// The tissue could not be built.
     #[error("model: {0}")]
     Model(#[from] ModelError),
+    /// An output of the program (its folder, a file) could not be written.
     #[error("output: {0}")]
     Observer(String),
-    /// The configuration has no finite equilibrium.
+    /// The model's protocol stopped with an error (as the model says it: a step that
+    /// failed, an observer that could not take a row, no finite equilibrium).
     #[error(transparent)]
-    NonFinite(#[from] NonFinite),
+    Protocol(ProtocolError),
     /// `run --resume` refused: the message names the file and the reason.
     #[error("cannot resume: {0}")]
     Resume(String),
@@ -56,13 +59,22 @@ impl RunError {
 }
 
 impl From<ProtocolError> for RunError {
-    /// Variant for variant; a wound refused after preconditioning, which only
+    /// The protocol's error as it is; a wound refused after preconditioning, which only
     /// [`RunError::of_protocol`] can name as a configuration error, as a model error.
     fn from(e: ProtocolError) -> Self {
         match e {
-            ProtocolError::Model(e) | ProtocolError::PreconditionedWound(e) => RunError::Model(e),
-            ProtocolError::Observer(o) => RunError::Observer(o),
-            ProtocolError::NonFinite(e) => RunError::NonFinite(e),
+            ProtocolError::PreconditionedWound(e) => RunError::Model(e),
+            e => RunError::Protocol(e),
+        }
+    }
+}
+
+impl RunError {
+    /// The model's error inside, if it is one: of the tissue's build or of the protocol.
+    pub fn model_error(&self) -> Option<&ModelError> {
+        match self {
+            RunError::Model(e) | RunError::Protocol(ProtocolError::Model(e)) => Some(e),
+            _ => None,
         }
     }
 }
@@ -268,5 +280,55 @@ pub fn check_wound_interruptible(
         Err(ModelError::Interrupted) => Err(ModelError::Interrupted.into()),
         Err(e) => Err(refuse(&e)),
         Ok(_) => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A protocol's error reads as it did when `RunError` copied its variants: `model: …`,
+    /// `output: …`, the non-finite quantity as it is, a wound refused after
+    /// preconditioning as a model error.
+    #[test]
+    fn protocol_errors_keep_their_messages() {
+        let step = || ModelError::Step {
+            time: 12.5,
+            dt: 5.0,
+            cuts: 3,
+            reason: "no convergence".into(),
+        };
+        let wound = || ModelError::Wound {
+            cx: 0.0,
+            cy: 1.0,
+            radius: 2.0,
+            what: "holds no cell".into(),
+        };
+        let non_finite = NonFinite {
+            quantity: "energy_elastic",
+            value: f64::NAN,
+            time_s: 3.0,
+            phase: "recoil",
+        };
+        let cases = [
+            (ProtocolError::Model(step()), format!("model: {}", step())),
+            (
+                ProtocolError::Observer("out/x.csv: disk full".into()),
+                "output: out/x.csv: disk full".to_owned(),
+            ),
+            (
+                ProtocolError::NonFinite(non_finite.clone()),
+                non_finite.to_string(),
+            ),
+            (
+                ProtocolError::PreconditionedWound(wound()),
+                format!("model: {}", wound()),
+            ),
+        ];
+        for (e, text) in cases {
+            assert_eq!(RunError::from(e).to_string(), text);
+        }
+        let e = RunError::from(ProtocolError::Model(step()));
+        assert!(matches!(e.model_error(), Some(ModelError::Step { .. })));
     }
 }
