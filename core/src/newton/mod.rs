@@ -389,12 +389,7 @@ impl Newton {
         L: LinearSolve + ?Sized,
     {
         let iteration = self.iteration();
-        if u.len() != system.dim() || self.r.len() != system.dim() {
-            return Err(NewtonError::Dimension {
-                len: u.len(),
-                dim: system.dim(),
-            });
-        }
+        self.check_dimension(system.dim(), u)?;
         let pattern = system.pattern_id();
         let has_parts = system.parts() > 0;
         let (energy, k) = match system.tangent(u, &mut self.r) {
@@ -402,42 +397,20 @@ impl Newton {
             Err(source) => return Err(self.evaluation_error(source)),
         };
         let scan = self.shift_scan(options);
-        let report = &mut self.report;
-        let res = norm_inf(&self.r);
-        if !self.evaluated {
-            report.initial_residual = res;
-            self.evaluated = true;
-        }
-        report.final_residual = res;
-        report.energy = energy;
-        let tol = options.abs_tol + options.rel_tol * report.initial_residual;
-        let on_energy = options.globalisation != Globalisation::Residual && energy.is_finite();
-        let h = &report.history;
-        let settled = settled(h, tol, options, on_energy, self.last_decrement, energy);
-        if res <= tol && settled {
+        let (converged, Test { on_energy, tol }) = self.record_evaluation(energy, options);
+        if converged {
+            let report = &mut self.report;
             report.converged = true;
-            let shifted = h
+            let shifted = report
+                .history
                 .last()
                 .is_some_and(|h| h.factorization == Factorization::ShiftedCholesky);
-            if shifted {
-                match check_minimum(linear, pattern, k, &self.r, iteration, report) {
-                    // R = 0 on a saddle: leave it along the unstable mode and go on.
-                    Err(NewtonError::NotAMinimum { .. }) if step && on_energy => {
-                        if let Some(it) =
-                            self.negative_curvature_step(system, u, options, linear)?
-                        {
-                            self.report.converged = false;
-                            self.report.history.push(it);
-                            return Ok(Some(Test { on_energy, tol }));
-                        }
-                        return Err(NewtonError::NotAMinimum {
-                            report: self.report.clone(),
-                        });
-                    }
-                    other => other?,
-                }
+            if !shifted {
+                return Ok(None);
             }
-            return Ok(None);
+            let minimum = check_minimum(linear, pattern, k, &self.r, iteration, &self.report);
+            let test = Test { on_energy, tol };
+            return self.leave_a_saddle(minimum, system, u, options, linear, step.then_some(test));
         }
         if !step {
             return Ok(Some(Test { on_energy, tol }));
@@ -481,6 +454,64 @@ impl Newton {
         };
         self.report.history.push(it);
         Ok(Some(test))
+    }
+
+    /// `u` and the residual's buffer have the system's dimension `dim`.
+    fn check_dimension(&self, dim: usize, u: &[f64]) -> Result<(), NewtonError> {
+        if u.len() != dim || self.r.len() != dim {
+            return Err(NewtonError::Dimension { len: u.len(), dim });
+        }
+        Ok(())
+    }
+
+    /// Records the residual (R in `self.r`) and the energy of an evaluation in the report;
+    /// returns whether the iterate passes the convergence tests, and the test the next
+    /// step works to.
+    fn record_evaluation(&mut self, energy: f64, options: &NewtonOptions) -> (bool, Test) {
+        let report = &mut self.report;
+        let res = norm_inf(&self.r);
+        if !self.evaluated {
+            report.initial_residual = res;
+            self.evaluated = true;
+        }
+        report.final_residual = res;
+        report.energy = energy;
+        let tol = options.abs_tol + options.rel_tol * report.initial_residual;
+        let on_energy = options.globalisation != Globalisation::Residual && energy.is_finite();
+        let h = &report.history;
+        let settled = settled(h, tol, options, on_energy, self.last_decrement, energy);
+        (res <= tol && settled, Test { on_energy, tol })
+    }
+
+    /// After a converged iterate's check for a minimum (`minimum`): on a saddle (R = 0,
+    /// not a minimum) with `step` (the test of the next step) on the energy, leaves it
+    /// along the unstable mode and goes on; otherwise converged (None) or the error.
+    fn leave_a_saddle<S, L>(
+        &mut self,
+        minimum: Result<(), NewtonError>,
+        system: &mut S,
+        u: &[f64],
+        options: &NewtonOptions,
+        linear: &mut L,
+        step: Option<Test>,
+    ) -> Result<Option<Test>, NewtonError>
+    where
+        S: System + ?Sized,
+        L: LinearSolve + ?Sized,
+    {
+        match (minimum, step) {
+            (Err(NewtonError::NotAMinimum { .. }), Some(test)) if test.on_energy => {
+                if let Some(it) = self.negative_curvature_step(system, u, options, linear)? {
+                    self.report.converged = false;
+                    self.report.history.push(it);
+                    return Ok(Some(test));
+                }
+                Err(NewtonError::NotAMinimum {
+                    report: self.report.clone(),
+                })
+            }
+            (other, _) => other.map(|()| None),
+        }
     }
 
     /// One Newton iteration from `u`: evaluates R and K there and, unless `u` is already

@@ -23,6 +23,34 @@ impl Triangulation {
         points: &[Vector2<f64>],
         remove: &[bool],
     ) -> Result<(Triangulation, Vec<Option<usize>>), MeshError> {
+        self.check_removal_mask(points, remove)?;
+        let lost_some = self.nodes_losing_triangles(points, remove)?;
+        let mut map = vec![None; self.n_nodes];
+        let mut old_of = Vec::with_capacity(self.n_nodes);
+        for (v, m) in map.iter_mut().enumerate() {
+            if !remove[v] {
+                *m = Some(old_of.len());
+                old_of.push(v);
+            }
+        }
+        let triangles: Vec<[usize; 3]> = self
+            .triangles
+            .iter()
+            .filter(|tri| tri.iter().all(|&v| !remove[v]))
+            .map(|tri| tri.map(|v| map[v].unwrap()))
+            .collect();
+        let result = Adjacency::build(old_of.len(), triangles)?;
+        check_remainder(&result, &old_of, &lost_some)?;
+        Ok((result.to_triangulation(), map))
+    }
+
+    /// The removal mask and the points fit the triangulation, and the mask removes
+    /// something.
+    fn check_removal_mask(
+        &self,
+        points: &[Vector2<f64>],
+        remove: &[bool],
+    ) -> Result<(), MeshError> {
         if remove.len() != self.n_nodes {
             return Err(MeshError::MaskLength {
                 expected: self.n_nodes,
@@ -38,6 +66,17 @@ impl Triangulation {
         if !remove.iter().any(|&r| r) {
             return Err(MeshError::NothingRemoved);
         }
+        Ok(())
+    }
+
+    /// The nodes of the triangles that the removal takes away; an error if the wound
+    /// would reach the outer boundary (a removed node on it, or a kept one losing a
+    /// triangle).
+    fn nodes_losing_triangles(
+        &self,
+        points: &[Vector2<f64>],
+        remove: &[bool],
+    ) -> Result<Vec<bool>, MeshError> {
         let adj = self.adjacency()?;
         let (outer, _) = adj.outer_and_holes(points);
         let mut on_outer = vec![false; self.n_nodes];
@@ -64,49 +103,7 @@ impl Triangulation {
                 }
             }
         }
-        let mut map = vec![None; self.n_nodes];
-        let mut old_of = Vec::with_capacity(self.n_nodes);
-        for (v, m) in map.iter_mut().enumerate() {
-            if !remove[v] {
-                *m = Some(old_of.len());
-                old_of.push(v);
-            }
-        }
-        let kept = old_of.len();
-        let triangles: Vec<[usize; 3]> = self
-            .triangles
-            .iter()
-            .filter(|tri| tri.iter().all(|&v| !remove[v]))
-            .map(|tri| tri.map(|v| map[v].unwrap()))
-            .collect();
-        let result = Adjacency::build(kept, triangles)?;
-        for (new, &old) in old_of.iter().enumerate() {
-            if result.incident[new].is_empty() {
-                return Err(MeshError::RemainderNotOnePiece {
-                    reason: format!("node {old} loses all its triangles and would float free"),
-                });
-            }
-        }
-        let pieces = result.n_pieces();
-        if pieces != 1 {
-            return Err(MeshError::RemainderNotOnePiece {
-                reason: format!("the triangles fall apart into {pieces} pieces"),
-            });
-        }
-        for (new, &old) in old_of.iter().enumerate() {
-            if !lost_some[old] {
-                continue;
-            }
-            let n_triangles = result.incident[new].len();
-            if result.fan(new)?.triangles.len() != n_triangles {
-                return Err(MeshError::NonManifold {
-                    node: old,
-                    n_triangles,
-                    chains: result.count_chains(new),
-                });
-            }
-        }
-        Ok((result.to_triangulation(), map))
+        Ok(lost_some)
     }
 
     /// The boundary loop through `node` and the node's predecessor and successor on it.
@@ -269,4 +266,41 @@ impl Triangulation {
         self.triangles.push(tri);
         self.triangles.len() - 1
     }
+}
+
+/// The triangulation left by a removal is one manifold piece: every kept node (`old_of`:
+/// its number before) keeps a triangle, the triangles hang together, and each node that
+/// lost a triangle (`lost_some`, old numbering) has one fan. Errors name old nodes.
+fn check_remainder(
+    result: &Adjacency,
+    old_of: &[usize],
+    lost_some: &[bool],
+) -> Result<(), MeshError> {
+    for (new, &old) in old_of.iter().enumerate() {
+        if result.incident[new].is_empty() {
+            return Err(MeshError::RemainderNotOnePiece {
+                reason: format!("node {old} loses all its triangles and would float free"),
+            });
+        }
+    }
+    let pieces = result.n_pieces();
+    if pieces != 1 {
+        return Err(MeshError::RemainderNotOnePiece {
+            reason: format!("the triangles fall apart into {pieces} pieces"),
+        });
+    }
+    for (new, &old) in old_of.iter().enumerate() {
+        if !lost_some[old] {
+            continue;
+        }
+        let n_triangles = result.incident[new].len();
+        if result.fan(new)?.triangles.len() != n_triangles {
+            return Err(MeshError::NonManifold {
+                node: old,
+                n_triangles,
+                chains: result.count_chains(new),
+            });
+        }
+    }
+    Ok(())
 }
