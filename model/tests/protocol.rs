@@ -20,9 +20,10 @@ fn setup() -> (Tissue, ProtocolSetup) {
 /// [`setup`] with fluidisation near the wound (its rates are frozen at each build from
 /// the positions then, which a rebuild from the keyed state must not recompute).
 fn fluidised() -> (Tissue, ProtocolSetup) {
-    let mut params = Params::default();
-    params.fluidisation = 3.0;
-    setup_with(params)
+    setup_with(Params {
+        fluidisation: 3.0,
+        ..Params::default()
+    })
 }
 
 fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
