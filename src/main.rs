@@ -309,13 +309,13 @@ fn resume_command(dir: &std::path::Path) -> Result<()> {
     let start = std::time::Instant::now();
     let interrupt = Interrupt::install(None);
     let c = Config::from_file(dir.join("config.toml"))?;
-    let (c, s, warnings) = epimech::app::resume::resume_dir(
+    let r = epimech::app::resume::resume_dir(
         dir,
         &interrupt.cancel,
         Some(interrupt.watch(progress(&c))),
         &mut epimech::protocol::Collect::default(),
     )?;
-    report_run(dir, &s, &c, &warnings, start)
+    report_run(dir, &r.summary, &r.config, &r.warnings, start)
 }
 
 /// `run --check`: what [`epimech::app::check::check_run`] found, in one line.

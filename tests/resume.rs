@@ -114,8 +114,8 @@ fn ctrl_c_after(k: usize, flag: Arc<AtomicBool>) -> Box<dyn FnMut(&StepRecord)> 
 
 /// Runs `c` in `dir`, pressing Ctrl-C after each row of `stops` in turn (the first in
 /// the run, each later one in the run resumed after the one before), then resumes it
-/// to its end.
-fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) {
+/// to its end; returns the rows the resumed run gives back (all of them).
+fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepRecord> {
     let flag = Arc::new(AtomicBool::new(false));
     let (s, _) = run_to_dir(c, dir, &flag, Some(ctrl_c_after(stops[0], flag.clone()))).unwrap();
     assert_eq!(s.stop_reason, "interrupted");
@@ -123,13 +123,14 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) {
         assert!(dir.join(CHECKPOINT_FILE).exists());
         let flag = Arc::new(AtomicBool::new(false));
         let progress = ctrl_c_after(w[1] - w[0], flag.clone());
-        let (_, s, _) = resume_dir(dir, &flag, Some(progress), &mut Collect::default()).unwrap();
-        assert_eq!(s.stop_reason, "interrupted", "stopped after row {}", w[1]);
+        let r = resume_dir(dir, &flag, Some(progress), &mut Collect::default()).unwrap();
+        assert_eq!(r.summary.stop_reason, "interrupted", "stopped after row {}", w[1]);
     }
     let never = AtomicBool::new(false);
-    let (_, s, _) = resume_dir(dir, &never, None, &mut Collect::default()).unwrap();
-    assert!(s.completed, "{}", s.stop_reason);
+    let r = resume_dir(dir, &never, None, &mut Collect::default()).unwrap();
+    assert!(r.summary.completed, "{}", r.summary.stop_reason);
     assert!(!dir.join(CHECKPOINT_FILE).exists());
+    r.records
 }
 
 /// Rows at which to stop: in preconditioning, just after ablation, in closure past the
@@ -152,8 +153,10 @@ fn a_run_interrupted_and_resumed_writes_the_files_of_the_uninterrupted_run() {
     let rows = uninterrupted(&c, &want);
     for (k, stop) in stops(&rows).into_iter().enumerate() {
         let dir = scratch(&format!("stopped-{k}"));
-        interrupted_and_resumed(&c, &dir, &[stop]);
+        let resumed = interrupted_and_resumed(&c, &dir, &[stop]);
         assert_same_files(&dir, &want, &format!("stopped after row {stop}"));
+        // As text (`{:?}` is exact): the rows before ablation hold NaN.
+        assert_eq!(format!("{resumed:?}"), format!("{rows:?}"), "stopped after row {stop}");
     }
     // Stopped three times, each time resumed.
     let s = stops(&rows);
@@ -231,8 +234,8 @@ fn a_run_killed_after_a_checkpoint_resumes_from_it() {
     let (s, _) = run_to_dir_with(&c, &want, &never, None, Existing::Refuse, &mut kill).unwrap();
     assert!(s.completed && kill.seen > kill.at, "{} rows", kill.seen);
     assert!(copy.join(CHECKPOINT_FILE).exists() && !copy.join("summary.toml").exists());
-    let (_, s, _) = resume_dir(&copy, &never, None, &mut Collect::default()).unwrap();
-    assert!(s.completed, "{}", s.stop_reason);
+    let r = resume_dir(&copy, &never, None, &mut Collect::default()).unwrap();
+    assert!(r.summary.completed, "{}", r.summary.stop_reason);
     assert_same_files(&copy, &want, "killed after row 110");
     let (mut with, mut without) = (files(&want), files(&none));
     for config_named in ["config.toml", "summary.toml"] {

@@ -35,7 +35,7 @@ from ._config import (
     resolve_config,
 )
 from ._epimech import SimulationError, __version__, config_keys, default_toml
-from ._run import Run, load_run, read_series, run
+from ._run import Run, load_run, read_series, resume, run
 from ._session import Session
 from ._sweep import SweepError, SweepResult, merge, sweep
 
@@ -56,6 +56,7 @@ __all__ = [
     "parse_assignment",
     "read_series",
     "resolve_config",
+    "resume",
     "run",
     "sweep",
     "__version__",

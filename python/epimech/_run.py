@@ -1,4 +1,5 @@
-"""Whole runs of the wound protocol: ``run()``, the ``Run`` it returns and ``load_run()``."""
+"""Whole runs of the wound protocol: ``run()``, ``resume()``, the ``Run`` they return and
+``load_run()``."""
 
 from __future__ import annotations
 
@@ -105,14 +106,43 @@ def run(
     snapshot_every = _args.count("snapshot_every", snapshot_every)
     out_s = None if out is None else os.fspath(out)
     raw = _epimech.run(file, pairs, out_s, snapshot_every, force)
-    result = Run(raw, out_s)
-    interrupt = raw["interrupt"]
+    return _finished(Run(raw, out_s), raw["interrupt"], raise_on_stop)
+
+
+def resume(
+    out: "str | os.PathLike[str]",
+    *,
+    snapshot_every: Optional[int] = None,
+    raise_on_stop: bool = True,
+) -> Run:
+    """Goes on with the run in ``out`` that Ctrl-C stopped (or a kill), from its
+    checkpoint (``checkpoint.cbor``) and with the configuration it stored
+    (``out/config.toml``): ``epimech run --resume out``. Its files end as an uninterrupted
+    run's, and the Run's ``timeseries`` is the whole run's; ``snapshots`` are those after
+    the checkpoint (every ``snapshot_every`` steps, default ``output.snapshot_every``). A
+    run that has ended, a missing or damaged checkpoint, or one whose configuration
+    changed raises ``ValueError`` (naming the file); a stop and Ctrl-C as in ``run()``.
+    """
+    if not isinstance(out, (str, os.PathLike)):
+        raise TypeError(f"out must be a path, not {type(out).__name__}")
+    out_s = os.fspath(out)
+    if snapshot_every is None:
+        config = os.path.join(out_s, "config.toml")
+        snapshot_every = _epimech.resolve_config(config, [])["output"]["snapshot_every"]
+    snapshot_every = _args.count("snapshot_every", snapshot_every)
+    raw = _epimech.resume(out_s, snapshot_every)
+    return _finished(Run(raw, out_s), raw["interrupt"], raise_on_stop)
+
+
+def _finished(result: Run, interrupt: Any, raise_on_stop: bool) -> Run:
+    """``result``, or the interrupt or the stop raised with it as ``.run``; the run's
+    warnings as RuntimeWarnings."""
     if interrupt is not None:
         interrupt.run = result
         raise interrupt
     for w in result.warnings:
-        warnings.warn(w, RuntimeWarning, stacklevel=2)
-    warn_unsteady(result.summary, result.config, stacklevel=3)
+        warnings.warn(w, RuntimeWarning, stacklevel=3)
+    warn_unsteady(result.summary, result.config, stacklevel=4)
     if raise_on_stop and not result.completed:
         err = SimulationError(stop_message(result.summary["stop_reason"]))
         err.run = result

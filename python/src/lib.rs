@@ -87,6 +87,26 @@ fn run(
 ) -> PyResult<PyObject> {
     let config = config_from(file.as_deref(), &assignments)?;
     let (o, interrupt) = runs::run(py, &config, out.as_deref(), force, snapshot_every)?;
+    run_dict(py, &o, &config, interrupt)
+}
+
+/// Goes on with the stopped run in `out` from its checkpoint (`epimech run --resume`).
+/// Returns `run`'s dict: the timeseries of the whole run, the snapshots (every
+/// `snapshot_every` steps) of the part after the checkpoint.
+#[pyfunction]
+#[pyo3(signature = (out, snapshot_every=30))]
+fn resume(py: Python<'_>, out: PathBuf, snapshot_every: usize) -> PyResult<PyObject> {
+    let (o, config, interrupt) = runs::resume(py, &out, snapshot_every)?;
+    run_dict(py, &o, &config, interrupt)
+}
+
+/// A run's outcome as the dict `run` and `resume` return.
+fn run_dict(
+    py: Python<'_>,
+    o: &runs::Outcome,
+    config: &epimech::config::Config,
+    interrupt: Option<PyErr>,
+) -> PyResult<PyObject> {
     let d = PyDict::new(py);
     d.set_item("timeseries", runs::timeseries_to_py(py, &o.keep.records)?)?;
     d.set_item("summary", runs::summary_to_py(py, &o.summary)?)?;
@@ -97,8 +117,8 @@ fn run(
         .map(|s| runs::snapshot_to_py(py, s))
         .collect::<PyResult<Vec<_>>>()?;
     d.set_item("snapshots", PyList::new(py, snaps)?)?;
-    d.set_item("warnings", o.warnings)?;
-    d.set_item("config", serde_to_py(py, &config)?)?;
+    d.set_item("warnings", o.warnings.clone())?;
+    d.set_item("config", serde_to_py(py, config)?)?;
     d.set_item("interrupt", interrupt.map(|e| e.into_value(py)))?;
     d.into_py_any(py)
 }
@@ -284,6 +304,7 @@ fn _epimech(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(resolve_config, m)?)?;
     m.add_function(wrap_pyfunction!(config_to_toml, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(resume, m)?)?;
     m.add_function(wrap_pyfunction!(read_series, m)?)?;
     m.add_function(wrap_pyfunction!(read_summary, m)?)?;
     m.add_function(wrap_pyfunction!(parse_assignment, m)?)?;

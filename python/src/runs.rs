@@ -3,6 +3,7 @@
 
 use crate::convert::{rows_f64, rows_i64, run_err, serde_to_py, SimulationError};
 use epimech::app::folder::Existing;
+use epimech::app::resume::resume_dir;
 use epimech::app::run::run_to_dir_with;
 use epimech::config::Config;
 use epimech::model::Tissue;
@@ -157,6 +158,34 @@ pub fn run(
     });
     match (result?.map_err(run_err), interrupt) {
         (Ok(o), i) => Ok((o, i)),
+        (Err(_), Some(i)) => Err(i),
+        (Err(e), None) => Err(e),
+    }
+}
+
+/// Goes on with the stopped run in `dir` from its checkpoint (`run --resume`), with the
+/// configuration it stored: the outcome's records are the whole run's, its snapshots
+/// those after the checkpoint. After Ctrl-C as [`run`].
+pub fn resume(
+    py: Python<'_>,
+    dir: &Path,
+    snapshot_every: usize,
+) -> PyResult<(Outcome, Config, Option<PyErr>)> {
+    let cancel = AtomicBool::new(false);
+    let (result, interrupt) = detached_keep(py, &cancel, || {
+        let mut keep = Keep::new(snapshot_every);
+        resume_dir(dir, &cancel, None, &mut keep).map(|r| {
+            keep.records = r.records;
+            let o = Outcome {
+                summary: r.summary,
+                warnings: r.warnings,
+                keep,
+            };
+            (o, r.config)
+        })
+    });
+    match (result?.map_err(run_err), interrupt) {
+        (Ok((o, c)), i) => Ok((o, c, i)),
         (Err(_), Some(i)) => Err(i),
         (Err(e), None) => Err(e),
     }

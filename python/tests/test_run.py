@@ -180,6 +180,32 @@ def test_ctrl_c_keeps_the_partial_run():
     assert len(partial.timeseries["time_s"]) == partial.summary["steps"] > 0
 
 
+@pytest.mark.skipif(os.name != "posix", reason="needs SIGINT")
+def test_a_run_stopped_by_ctrl_c_resumes_to_the_uninterrupted_run(tmp_path):
+    # The default 331-cell disc: long enough for Ctrl-C to stop it while it steps.
+    config = {"output": {"data_file": "", "movie_frames": 4, "movie_width": 64, "movie_height": 64}}
+    whole = epimech.run(config, out=tmp_path / "whole", snapshot_every=0)
+    timer = threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    with pytest.raises(KeyboardInterrupt) as e:
+        epimech.run(config, out=tmp_path / "stopped", snapshot_every=0)
+    timer.join()
+    stopped = len(e.value.run.timeseries["time_s"])
+    assert 0 < stopped < len(whole.timeseries["time_s"])
+    assert (tmp_path / "stopped" / "checkpoint.cbor").is_file()
+    resumed = epimech.resume(tmp_path / "stopped", snapshot_every=0)
+    assert resumed.completed and resumed.summary["steps"] == whole.summary["steps"]
+    assert not (tmp_path / "stopped" / "checkpoint.cbor").exists()
+    for k, v in whole.timeseries.items():
+        assert np.array_equal(resumed.timeseries[k], v, equal_nan=k != "phase"), k
+    for name in ["timeseries.csv", "closure.gif", "wound_area.png", "config.toml"]:
+        assert (tmp_path / "stopped" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+    with pytest.raises(ValueError, match="has ended"):
+        epimech.resume(tmp_path / "stopped")
+    with pytest.raises(TypeError, match="out must be a path"):
+        epimech.resume(3)
+
+
 def test_load_run_reads_a_run_folder(tiny, tmp_path):
     made = epimech.run(tiny, out=tmp_path / "r", snapshot_every=0)
     back = epimech.load_run(tmp_path / "r")

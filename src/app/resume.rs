@@ -9,14 +9,25 @@ use super::run::{finish, Drive, Progress, RunOutputs};
 use crate::config::{Config, ConfigError};
 use crate::model::protocol::Protocol;
 use crate::model::Tissue;
+use crate::output::StepRecord;
 use crate::protocol::{self, Observer, RunError, Summary};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
+/// What a resumed run gives back.
+pub struct Resumed {
+    /// The run's configuration, its `config.toml`.
+    pub config: Config,
+    pub summary: Summary,
+    pub warnings: Vec<String>,
+    /// Every row of the run, those before the checkpoint included, exactly as computed.
+    pub records: Vec<StepRecord>,
+}
+
 /// Goes on with the run in `dir` from its checkpoint, as [`super::run::run_to_dir_with`]
-/// would have gone on had it not stopped; returns the run's configuration (its
-/// `config.toml`), the summary and any warnings. Refused, naming the file and the
+/// would have gone on had it not stopped, passing the steps after the checkpoint to
+/// `extra`. Refused, naming the file and the
 /// reason: a run that has ended (`summary.toml` says how), a missing or damaged
 /// checkpoint, one of another version, or one whose configuration or centres file is
 /// not the run's any more.
@@ -25,7 +36,7 @@ pub fn resume_dir(
     cancel: &AtomicBool,
     progress: Option<Progress>,
     extra: &mut dyn Observer,
-) -> Result<(Config, Summary, Vec<String>), RunError> {
+) -> Result<Resumed, RunError> {
     let start = Instant::now();
     let _lock = claim(dir, Existing::Resume).map_err(RunError::Observer)?;
     let config_path = dir.join("config.toml");
@@ -82,7 +93,12 @@ pub fn resume_dir(
         .run(&mut p, &mut at, &mut out, extra)
         .map(|()| p.summary.clone());
     let (summary, warnings) = finish(&out, &config, summary, c.wall_time_s, start)?;
-    Ok((config, summary, warnings))
+    Ok(Resumed {
+        config,
+        summary,
+        warnings,
+        records: std::mem::take(&mut out.records),
+    })
 }
 
 /// Refuses a run whose `summary.toml` says it ended (closed, open, or stopped): only an
