@@ -124,7 +124,11 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepR
         let flag = Arc::new(AtomicBool::new(false));
         let progress = ctrl_c_after(w[1] - w[0], flag.clone());
         let r = resume_dir(dir, &flag, Some(progress), &mut Collect::default()).unwrap();
-        assert_eq!(r.summary.stop_reason, "interrupted", "stopped after row {}", w[1]);
+        assert_eq!(
+            r.summary.stop_reason, "interrupted",
+            "stopped after row {}",
+            w[1]
+        );
     }
     let never = AtomicBool::new(false);
     let r = resume_dir(dir, &never, None, &mut Collect::default()).unwrap();
@@ -156,7 +160,11 @@ fn a_run_interrupted_and_resumed_writes_the_files_of_the_uninterrupted_run() {
         let resumed = interrupted_and_resumed(&c, &dir, &[stop]);
         assert_same_files(&dir, &want, &format!("stopped after row {stop}"));
         // As text (`{:?}` is exact): the rows before ablation hold NaN.
-        assert_eq!(format!("{resumed:?}"), format!("{rows:?}"), "stopped after row {stop}");
+        assert_eq!(
+            format!("{resumed:?}"),
+            format!("{rows:?}"),
+            "stopped after row {stop}"
+        );
     }
     // Stopped three times, each time resumed.
     let s = stops(&rows);
