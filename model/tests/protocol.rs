@@ -14,7 +14,19 @@ use std::sync::atomic::{AtomicBool, Ordering};
 /// cut short, with a purse-string ramp and relaxation and a shrinking target area, so
 /// that every piece of the schedule is exercised.
 fn setup() -> (Tissue, ProtocolSetup) {
-    let mut params = Params::default();
+    setup_with(Params::default())
+}
+
+/// [`setup`] with fluidisation near the wound (its rates are frozen at each build from
+/// the positions then, which a rebuild from the keyed state must not recompute).
+fn fluidised() -> (Tissue, ProtocolSetup) {
+    setup_with(Params {
+        fluidisation: 3.0,
+        ..Params::default()
+    })
+}
+
+fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     params.purse_string.ramp_time = 90.0;
     params.purse_string.relax_rate = 2e-3;
     // Fig 6 (e)–(h)'s purse string and δ: the wound closes through flips and Eq (3)
@@ -132,10 +144,13 @@ fn bits(rows: &[StepRecord]) -> Vec<String> {
     rows.iter().map(|r| format!("{r:?}")).collect()
 }
 
-/// The uninterrupted run (its protocol and rows) of [`setup`], and two rows to stop after:
+/// A run of the protocol tests: its tissue and setup.
+type Case = fn() -> (Tissue, ProtocolSetup);
+
+/// The uninterrupted run (its protocol and rows) of `case`, and two rows to stop after:
 /// one in preconditioning and one after ablation (in closure, past a topology change).
-fn uninterrupted() -> (Protocol, Vec<StepRecord>, [usize; 2]) {
-    let (tissue, setup) = setup();
+fn uninterrupted(case: Case) -> (Protocol, Vec<StepRecord>, [usize; 2]) {
+    let (tissue, setup) = case();
     let mut whole = Protocol::new(setup, tissue);
     let mut want = Collect::default();
     whole.run(&mut want, &AtomicBool::new(false)).unwrap();
@@ -153,10 +168,10 @@ fn uninterrupted() -> (Protocol, Vec<StepRecord>, [usize; 2]) {
     (whole, want.0, [n_pre / 2, first_change + 2])
 }
 
-/// The run of [`setup`] stopped by `cancel` once it holds `stop_after` rows, as Ctrl-C
-/// would stop it: the protocol, its progress and its rows.
-fn stopped_after(stop_after: usize) -> (Protocol, Progress, Vec<StepRecord>) {
-    let (tissue, setup) = setup();
+/// The run of `case` stopped by `cancel` once it holds `stop_after` rows, as Ctrl-C would
+/// stop it: the protocol, its progress and its rows.
+fn stopped_after(case: Case, stop_after: usize) -> (Protocol, Progress, Vec<StepRecord>) {
+    let (tissue, setup) = case();
     let cancel = AtomicBool::new(false);
     let mut obs = StopAfter {
         rows: Vec::new(),
@@ -194,9 +209,23 @@ fn assert_runs_on_as_the_run(
 
 #[test]
 fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
-    let (whole, want, stops) = uninterrupted();
+    resumed_is_uninterrupted(setup);
+}
+
+/// With fluidisation the rate factors are part of the state: a rebuild that recomputed
+/// them from the positions would change the run.
+#[test]
+fn a_fluidised_run_stopped_and_resumed_is_the_uninterrupted_run() {
+    resumed_is_uninterrupted(fluidised);
+}
+
+/// Stops the run of `case` in preconditioning and in closure past a topology change,
+/// resumes each from the keyed state, the progress and the summary (what a checkpoint
+/// holds), and compares every row and the summary with the uninterrupted run's.
+fn resumed_is_uninterrupted(case: Case) {
+    let (whole, want, stops) = uninterrupted(case);
     for stop_after in stops {
-        let (p, mut progress, rows) = stopped_after(stop_after);
+        let (p, mut progress, rows) = stopped_after(case, stop_after);
         // What a checkpoint holds: the keyed state, the progress and the summary.
         let mut resumed = Protocol::new(
             p.setup.clone(),
@@ -214,9 +243,9 @@ fn a_run_stopped_and_resumed_from_its_progress_is_the_uninterrupted_run() {
 /// state.
 #[test]
 fn a_cloned_protocol_runs_on_as_the_original_and_apart_from_it() {
-    let (whole, want, stops) = uninterrupted();
+    let (whole, want, stops) = uninterrupted(setup);
     for stop_after in stops {
-        let (mut original, mut progress, rows) = stopped_after(stop_after);
+        let (mut original, mut progress, rows) = stopped_after(setup, stop_after);
         let mut clone = original.clone();
         // The clone first, to the end: had it shared a part of the original's state, the
         // original's rows below would be the clone's continuation's, not the run's.
