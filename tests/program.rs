@@ -301,7 +301,9 @@ fn printed_default_configuration_parses_back() {
 #[test]
 fn a_run_that_cannot_converge_stops_with_its_outputs() {
     let dir = scratch("diverge");
-    let toml = "[tissue]\nrings = 4\n[solver]\nmax_iterations = 4\n[protocol]\nmax_dt_cuts = 0\n\
+    // With no cut, every attempt is a last one: its budget is `final_attempt_iterations`.
+    let toml = "[tissue]\nrings = 4\n[solver]\nmax_iterations = 4\nfinal_attempt_iterations = 4\n\
+                [protocol]\nmax_dt_cuts = 0\n\
                 [output]\npictures = false\nvtk = false\ndata_file = \"\"\n";
     let (o, err) = run_file(&dir, toml);
     let csv = std::fs::read_to_string(dir.join("out").join("timeseries.csv"))

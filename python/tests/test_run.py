@@ -72,7 +72,7 @@ def test_to_pandas(tiny):
 
 def test_a_run_that_stops_raises_simulation_error_with_the_partial_run(tiny):
     # One Newton iteration and no Δt cuts: the first step after ablation cannot converge.
-    tiny["solver"] = {"max_iterations": 1}
+    tiny["solver"] = {"max_iterations": 1, "final_attempt_iterations": 1}
     tiny["protocol"]["max_dt_cuts"] = 0
     with pytest.raises(epimech.SimulationError) as e:
         epimech.run(tiny)

@@ -131,7 +131,7 @@ def test_session_errors(tiny):
 
 
 def test_a_step_that_fails_raises_simulation_error(tiny):
-    tiny["solver"] = {"max_iterations": 1}
+    tiny["solver"] = {"max_iterations": 1, "final_attempt_iterations": 1}
     tiny["protocol"]["max_dt_cuts"] = 0
     s = epimech.Session(tiny)
     s.precondition()

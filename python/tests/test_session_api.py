@@ -165,7 +165,7 @@ def test_a_pickle_replays_a_call_that_raised(tiny):
     # Newton with one iteration and no cut of Δt: the instantaneous response to the
     # ablation cannot converge, and the cells are gone all the same. The replay of the
     # failed call raises again and leaves the same state.
-    tiny["solver"] = {"max_iterations": 1}
+    tiny["solver"] = {"max_iterations": 1, "final_attempt_iterations": 1}
     tiny["protocol"]["max_dt_cuts"] = 0
     s = epimech.Session(tiny)
     s.precondition()
@@ -215,7 +215,7 @@ def test_messages_are_short_and_say_what_happened(ready, tiny):
         msg = str(e)
         assert re.search(r"dt = [0-9.]+e29\d s", msg), msg
     assert not re.search(r"\d{20}", msg), msg
-    tiny["solver"] = {"max_iterations": 1}
+    tiny["solver"] = {"max_iterations": 1, "final_attempt_iterations": 1}
     tiny["protocol"]["max_dt_cuts"] = 0
     with pytest.raises(epimech.SimulationError) as e:
         epimech.run(tiny)

@@ -79,7 +79,7 @@ def test_merge_raises_where_the_cli_exits_1_and_counts_missing_apart(tmp_path):
 
 def test_a_sweep_whose_every_member_fails_raises(tmp_path):
     bad = spec()
-    bad["base"]["solver"] = {"max_iterations": 1}
+    bad["base"]["solver"] = {"max_iterations": 1, "final_attempt_iterations": 1}
     bad["base"]["protocol"]["max_dt_cuts"] = 0
     with pytest.raises(epimech.SweepError, match="every run failed") as e:
         epimech.sweep(bad, out=tmp_path, jobs=1)

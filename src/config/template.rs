@@ -269,8 +269,8 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "solver.final_attempt_iterations",
         "Newton iterations of an attempt with nothing to fall back on: a Δt = 0 solve (the\n\
          response to ablation, the re-equilibration after a topology change), which cannot\n\
-         be cut, or a step already cut protocol.max_dt_cuts times; ≥ 1, and never fewer\n\
-         than solver.max_iterations (docs/ROBUSTNESS.md, session 8).",
+         be cut, or a step already cut protocol.max_dt_cuts times (with max_dt_cuts = 0,\n\
+         every step); ≥ 1, and never fewer than solver.max_iterations (MODEL.md §9).",
     ),
     (
         "solver.line_search_steps",
