@@ -495,18 +495,16 @@ fn validate_solver(s: &SolverConfig) -> Check {
         0.0,
         MAX_INCREMENT_TOL,
     )?;
-    count_at_least("solver.max_iterations", s.max_iterations, 1)?;
-    count_at_most("solver.max_iterations", s.max_iterations, MAX_ITERATIONS)?;
-    count_at_least(
-        "solver.final_attempt_iterations",
-        s.final_attempt_iterations,
-        1,
-    )?;
-    count_at_most(
-        "solver.final_attempt_iterations",
-        s.final_attempt_iterations,
-        MAX_ITERATIONS,
-    )?;
+    for (key, v) in [
+        ("solver.max_iterations", s.max_iterations),
+        (
+            "solver.final_attempt_iterations",
+            s.final_attempt_iterations,
+        ),
+    ] {
+        count_at_least(key, v, 1)?;
+        count_at_most(key, v, MAX_ITERATIONS)?;
+    }
     count_at_most(
         "solver.line_search_steps",
         s.line_search_steps,
