@@ -296,14 +296,11 @@ fn a_newton_failure_is_cut_too() {
         step(&mut chain, 0.0, 0.5, &StepOptions::default(), linear).unwrap();
         chain
     };
-    let err = step(
-        &mut equilibrated(&mut linear),
-        0.5,
-        2.0,
-        &uncut,
-        &mut linear,
-    );
-    match err {
+    // One step of 2 s from equilibrium, uncut.
+    let from_equilibrium = |opts: &StepOptions, linear: &mut LinearSolver| {
+        step(&mut equilibrated(linear), 0.5, 2.0, opts, linear)
+    };
+    match from_equilibrium(&uncut, &mut linear) {
         Err(StepError::Failed { reason, .. }) => {
             assert!(reason.contains("no convergence"), "{reason}")
         }
@@ -315,14 +312,7 @@ fn a_newton_failure_is_cut_too() {
         final_attempt_iterations: 30,
         ..uncut.clone()
     };
-    let r = step(
-        &mut equilibrated(&mut linear),
-        0.5,
-        2.0,
-        &last_chance,
-        &mut linear,
-    )
-    .unwrap();
+    let r = from_equilibrium(&last_chance, &mut linear).unwrap();
     assert!(r.cuts == 0 && r.newton_iterations > 3, "{r:?}");
     let mut chain = equilibrated(&mut linear);
     let r = step(&mut chain, 0.5, 2.0, &few, &mut linear).unwrap();

@@ -109,11 +109,22 @@ fn support(s: &SupportState) -> Result<MaxwellSupport, ModelError> {
 }
 
 /// The bars' rates in build order, keyed.
-fn rates<K: Copy>(keys: &[K], bars: &[crate::elements::Bar<crate::BarLaw>]) -> Vec<(K, f64)> {
-    keys.iter()
-        .zip(bars)
-        .map(|(&k, b)| (k, b.material.maxwell().rate))
-        .collect()
+/// A value of every bar, keyed by bar and sorted by key, as the keyed maps hold them.
+fn per_bar<K: Ord + Copy>(
+    keys: &[K],
+    bars: &[crate::elements::Bar<crate::BarLaw>],
+    value: fn(&crate::elements::Bar<crate::BarLaw>) -> f64,
+) -> Vec<(K, f64)> {
+    let by_key: BTreeMap<K, f64> = keys.iter().zip(bars).map(|(&k, b)| (k, value(b))).collect();
+    by_key.into_iter().collect()
+}
+
+fn rest(b: &crate::elements::Bar<crate::BarLaw>) -> f64 {
+    b.state.rest_length
+}
+
+fn rate(b: &crate::elements::Bar<crate::BarLaw>) -> f64 {
+    b.material.maxwell().rate
 }
 
 /// Puts the stored rates back on the bars of a rebuild, which must have the same bars.
@@ -153,22 +164,6 @@ impl Tissue {
         for (key, s) in b.support_keys.iter().zip(&b.support.elements) {
             far_field.insert(*key, s.clone());
         }
-        let rest = |bars: &[crate::elements::Bar<crate::BarLaw>]| {
-            bars.iter().map(|e| e.state.rest_length).collect::<Vec<_>>()
-        };
-        // Sorted by key, as the keyed maps hold them.
-        let nodal_rest: BTreeMap<_, _> = b
-            .nodal_keys
-            .iter()
-            .copied()
-            .zip(rest(&b.nodal.elements))
-            .collect();
-        let vertex_rest: BTreeMap<_, _> = b
-            .vertex_keys
-            .iter()
-            .copied()
-            .zip(rest(&b.vertex.elements))
-            .collect();
         KeyedState {
             centres: b.x[..b.n_cells].iter().map(|&p| point(p)).collect(),
             n_nodes: self.mesh.n_nodes,
@@ -188,10 +183,10 @@ impl Tissue {
                 .map(|(id, p)| (id, point(p)))
                 .collect(),
             next_boundary_id: self.next_boundary_id,
-            nodal_rest: nodal_rest.into_iter().collect(),
-            vertex_rest: vertex_rest.into_iter().collect(),
-            nodal_rate: rates(&b.nodal_keys, &b.nodal.elements),
-            vertex_rate: rates(&b.vertex_keys, &b.vertex.elements),
+            nodal_rest: per_bar(&b.nodal_keys, &b.nodal.elements, rest),
+            vertex_rest: per_bar(&b.vertex_keys, &b.vertex.elements, rest),
+            nodal_rate: per_bar(&b.nodal_keys, &b.nodal.elements, rate),
+            vertex_rate: per_bar(&b.vertex_keys, &b.vertex.elements, rate),
             reference_area: self.reference_area.clone(),
             area_scale: self.area_scale,
             purse_contractility: self.purse_contractility,
