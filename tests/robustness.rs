@@ -156,6 +156,31 @@ fn a_free_disc_reaches_ablation_and_closes() {
     assert!(s.closed, "{}", s.stop_reason);
 }
 
+/// Issue 19 item 2 with a free edge: the segmented wing disc of the stress matrix
+/// (examples/data/tissues/wing_disc_wd1.csv, 124 cells). Its first preconditioning step
+/// stopped at every cut (session 8: ‖R‖ 1.4e-5 after 100 iterations, the straight top
+/// edge's tension-free arc vertices in soft indefinite modes held at the grid's first
+/// shift); with the warm-started shift allowed below it (core `linsolve::scan_start`) the
+/// run preconditions to a steady state and closes.
+#[test]
+fn a_free_segmented_tissue_preconditions_and_closes() {
+    let mut c = config(7);
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/data/tissues/wing_disc_wd1.csv"
+    );
+    c.tissue.centres_file = Some(file.to_owned());
+    c.boundary.outer = epimech::config::OuterBoundary::Free;
+    c.wound.radius = 1.5;
+    let (s, _) = simulate(&c);
+    println!(
+        "free wing disc, {} cells: preconditioned in {} s (steady: {}); {} at {:?} s",
+        s.cells, s.precondition_time_s, s.precondition_converged, s.stop_reason, s.closure_time_s
+    );
+    assert!(s.precondition_converged);
+    assert!(s.closed, "{}", s.stop_reason);
+}
+
 /// A free rectangle has corners and straight sides that Eq (3) acts on once the tissue
 /// contracts (it stopped at 1200 s of preconditioning, a triangle inside out).
 #[test]

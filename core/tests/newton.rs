@@ -326,3 +326,76 @@ fn a_symmetric_saddle_is_left_along_its_unstable_mode() {
         assert!(report.energy < 1e-15);
     }
 }
+
+/// Two unknowns coupled by a stiff spring, k (x − y)², and a soft double well along
+/// s = (x + y)/√2, ¼s⁴ − ½s²: at s ≈ 0 the tangent's soft mode has the generalised
+/// eigenvalue −1/k of D^{-1/2}KD^{-1/2}, D = diag K ≈ k, the shape of a free edge whose arc
+/// vertices carry no tension yet (docs/MODEL.md §10). A shift of τ leaves the hilltop by a
+/// factor 1 + 1/(τk − 1) per iteration.
+struct SoftHilltop {
+    stiffness: f64,
+    k: faer::sparse::SparseColMat<usize, f64>,
+}
+
+impl SoftHilltop {
+    fn new(stiffness: f64) -> Self {
+        let entries: Vec<_> = (0..2)
+            .flat_map(|j| (0..2).map(move |i| faer::sparse::Triplet::new(i, j, 0.0)))
+            .collect();
+        Self {
+            stiffness,
+            k: faer::sparse::SparseColMat::try_new_from_triplets(2, 2, &entries).unwrap(),
+        }
+    }
+
+    fn soft(u: &[f64]) -> f64 {
+        (u[0] + u[1]) / std::f64::consts::SQRT_2
+    }
+}
+
+impl System for SoftHilltop {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
+        let (d, s) = (u[0] - u[1], Self::soft(u));
+        let ds = (s * s * s - s) / std::f64::consts::SQRT_2;
+        r[0] = 2.0 * self.stiffness * d + ds;
+        r[1] = -2.0 * self.stiffness * d + ds;
+        Ok(self.stiffness * d * d + 0.25 * s.powi(4) - 0.5 * s * s)
+    }
+    fn tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
+        let w = self.residual(u, r)?;
+        let s = Self::soft(u);
+        let (kd, ks) = (2.0 * self.stiffness, 0.5 * (3.0 * s * s - 1.0));
+        let (diag, off) = (kd + ks, ks - kd);
+        self.k.val_mut().copy_from_slice(&[diag, off, off, diag]);
+        Ok((w, self.k.as_ref()))
+    }
+    fn pattern_id(&self) -> u64 {
+        1
+    }
+}
+
+#[test]
+fn a_soft_hilltop_is_left_with_shifts_below_the_first_grid_shift() {
+    // The grid's first shift 10⁻³ against k = 10⁶ grows s by 1.001 per iteration: about
+    // 7000 iterations from s = 10⁻³ to the well. The warm start may go below it.
+    let mut sys = SoftHilltop::new(1e6);
+    let s0 = 1e-3 / std::f64::consts::SQRT_2;
+    let mut u = vec![s0, s0];
+    let opts = NewtonOptions {
+        max_iterations: 60,
+        ..options(Globalisation::Energy)
+    };
+    let report = solve(&mut sys, &mut u, &opts, &mut LinearSolver::new()).unwrap();
+    let shifts: Vec<f64> = report.history.iter().map(|h| h.shift).collect();
+    println!("{} iterations, shifts {shifts:?}", report.iterations());
+    assert!(report.converged);
+    assert!((SoftHilltop::soft(&u).abs() - 1.0).abs() < 1e-8, "{u:?}");
+    assert!(shifts.iter().any(|&t| t > 0.0 && t < 1e-4), "{shifts:?}");
+}

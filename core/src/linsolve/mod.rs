@@ -85,8 +85,7 @@ pub struct Positive {
 /// What the shift scan of [`solve_positive`] takes from the iterations before it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShiftScan {
-    /// The scan starts at a quarter of this shift when that is above the first shift worth
-    /// trying (0: no hint).
+    /// The scan starts at a quarter of this shift (0: no hint; see [`solve_positive`]).
     pub hint: f64,
     /// The factor between successive shifts; a finite number above 1.
     pub growth: f64,
@@ -113,7 +112,8 @@ impl ShiftScan {
 /// [`LinearSolve::solve_shifted`]): a descent direction of an energy even where its Hessian
 /// is indefinite, and the plain Newton step wherever it is positive definite. τ_s is the
 /// first shift worth trying ([`first_shift`]), or a quarter of `scan.hint` (the last
-/// iteration's shift) when that is larger: successive tangents need similar shifts, and
+/// iteration's shift; also below the first, see [`scan_start`]): successive tangents need
+/// similar shifts, and
 /// scanning up from τ₀ each time took 6–13 factorisations per shifted iteration on the
 /// tyssue sheets (docs/PERFORMANCE.md). Shifts of the scan that a Lanczos bound proves too
 /// small — the unshifted Cholesky among them, where `scan.expect_indefinite` has the bound
@@ -164,7 +164,7 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
         Some(b) => b,
         None => needed(a)?,
     };
-    let mut tau = first_shift(a)?.max(0.25 * scan.hint);
+    let mut tau = scan_start(first_shift(a)?, scan.hint);
     while lanczos::proven_too_small(tau, bound) && tau * growth <= MAX_SHIFT {
         tau *= growth;
     }
@@ -185,6 +185,26 @@ pub fn solve_positive<L: LinearSolve + ?Sized>(
         "no shift made the tangent positive definite".into(),
     ))
 }
+
+/// Where the scan of shifts starts: a quarter of `hint` (the last iteration's shift), or
+/// the first shift worth trying `first` where there is no hint. A hint may take the start
+/// below [`SHIFT_START`], down to [`WARM_SHIFT_FLOOR`]: a tangent that needed the smallest
+/// grid shift may need far less, and the grid alone held the steps of a free edge's
+/// tension-free arc vertices at τ = 10⁻³ for a thousand iterations, its soft modes
+/// (generalised eigenvalues about −10⁻⁷, below what the Lanczos bound resolves)
+/// converging at about τ/λ per iteration (docs/MODEL.md §10). A `first` raised above
+/// [`SHIFT_START`] by a negative diagonal entry is kept: below it that entry stays negative.
+fn scan_start(first: f64, hint: f64) -> f64 {
+    let warm = 0.25 * hint;
+    if hint > 0.0 && first == SHIFT_START {
+        warm.max(WARM_SHIFT_FLOOR)
+    } else {
+        first.max(warm)
+    }
+}
+
+/// The smallest relative shift a warm-started scan starts from.
+const WARM_SHIFT_FLOOR: f64 = 1e-10;
 
 /// The largest relative shift the scan tries.
 const MAX_SHIFT: f64 = 1e15;
