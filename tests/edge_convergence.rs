@@ -241,3 +241,42 @@ fn eq3_does_not_lengthen_the_wound_edge() {
         assert!(perimeter <= 0.02, "perimeter jump {perimeter}");
     }
 }
+
+/// The worst |ΔA/A(t_ab)| over the times both runs recorded.
+fn worst_gap(a: &[StepRecord], b: &[StepRecord]) -> f64 {
+    let at: BTreeMap<u64, f64> = b
+        .iter()
+        .map(|r| (r.time_s.to_bits(), r.wound_area_rel))
+        .collect();
+    a.iter()
+        .filter_map(|r| {
+            at.get(&r.time_s.to_bits())
+                .map(|v| (v - r.wound_area_rel).abs())
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Issue 18 item 1 at the intercalations (docs/MODEL.md §2d, session 9): with the joined
+/// free sides kept, each Eq (3) event's elastic response grows with the bars per side, and
+/// α = 8 and 16 differ by 0.0052 on this closing set; with the sides redressed (their
+/// vertices on the arc that keeps each cell's area, their bars at the line's strain) the
+/// event converges: 0.0014.
+#[test]
+fn redressed_joined_sides_make_the_intercalations_converge_in_alpha() {
+    use epimech::model::JoinedSides;
+    let gap = |sides: JoinedSides| {
+        let run = |alpha: f64| {
+            let mut c = closing(7);
+            c.tissue.boundary_arc_vertices = alpha;
+            c.remodel.joined_sides = sides;
+            let (s, rows) = simulate(&c);
+            assert!(s.closed, "{sides:?}, α = {alpha}: {}", s.stop_reason);
+            rows
+        };
+        worst_gap(&run(8.0), &run(16.0))
+    };
+    let (kept, redressed) = (gap(JoinedSides::Kept), gap(JoinedSides::Redressed));
+    println!("α = 8 vs 16, worst |ΔA/A(t_ab)|: kept {kept:.4}, redressed {redressed:.4}");
+    assert!(redressed < 0.003, "{redressed}");
+    assert!(redressed < 0.5 * kept, "kept {kept}, redressed {redressed}");
+}

@@ -162,6 +162,65 @@ impl Tissue {
     /// Builds the boundary vertices of a loop of cells whose areas should be `target(cell)`,
     /// registers them, and returns the loop and the area each cell reached. Asks
     /// `interrupted` once per cell (a tissue's outer loop has thousands).
+    /// The secondary vertices of a free side from `a` to `b` whose cell, with its other
+    /// vertices `fixed`, then has area `want` (or as near as an arc reaches), and that area.
+    fn dress_side(
+        &self,
+        fixed: &[Vector2<f64>],
+        a: Vector2<f64>,
+        b: Vector2<f64>,
+        want: f64,
+    ) -> (Vec<Vector2<f64>>, f64) {
+        // At least one secondary vertex, so that the arc can carry the area target, and
+        // more where α gives too few to reach it (a hexagonal disc's corner cells).
+        let mut count = ((self.params.arc_density * (b - a).norm()).round() as usize).max(1);
+        // The cell polygon is counter-clockwise and runs a → b along the arc, so the
+        // outside is to the right of the chord. The chord midpoint minus the centre is
+        // no substitute: at a corner cell it vanishes and its sign is round-off.
+        let outward = Vector2::new(b.y - a.y, a.x - b.x);
+        let (mut pts, mut area) = fit_arc(fixed, a, b, outward, count, want);
+        // Only a clipped sagitta leaves a visible gap; bisection's own error is ~1e-15.
+        while (area - want).abs() > 1e-6 * want.abs() && count < 16 {
+            count += 1;
+            (pts, area) = fit_arc(fixed, a, b, outward, count, want);
+        }
+        (pts, area)
+    }
+
+    /// Places the secondary vertices of side `k` of loop `li` anew on the arc between its
+    /// primaries that keeps its cell's current area (as [`Tissue::dress_loop`] places
+    /// them), with new identities.
+    pub(crate) fn redress_side(&mut self, li: usize, k: usize) -> Result<(), ModelError> {
+        let l = &self.loops[li];
+        let n = l.len();
+        let (cell, next) = (l.nodes[k], l.nodes[(k + 1) % n]);
+        let side: Vec<Vector2<f64>> = l
+            .side(k)
+            .iter()
+            .map(|id| self.boundary_positions[id])
+            .collect();
+        let (a, b) = (side[0], side[side.len() - 1]);
+        let tris = self.mesh.triangles().to_vec();
+        let fans = Fans::new(&tris);
+        let fixed = fans.vertices(&tris, &self.centres, cell, Some(next))?;
+        let mut poly = fixed.clone();
+        poly.extend(&side);
+        let (pts, _) = self.dress_side(&fixed, a, b, polygon_area(&poly));
+        let ids: Vec<_> = pts
+            .into_iter()
+            .map(|p| {
+                let id = self.fresh_boundary_id();
+                self.boundary_positions.insert(id, p);
+                id
+            })
+            .collect();
+        let old = std::mem::replace(&mut self.loops[li].arcs[k], ids);
+        for id in old {
+            self.boundary_positions.remove(&id);
+        }
+        Ok(())
+    }
+
     pub(crate) fn dress_loop(
         &mut self,
         kind: LoopKind,
@@ -195,20 +254,7 @@ impl Tissue {
             let cell = nodes[k];
             let (a, b) = (prim_pos[(k + n - 1) % n], prim_pos[k]);
             let fixed = fans.vertices(&tris, &x, cell, Some(nodes[(k + 1) % n]))?;
-            // At least one secondary vertex, so that the arc can carry the area target, and
-            // more where α gives too few to reach it (a hexagonal disc's corner cells).
-            let mut count = ((self.params.arc_density * (b - a).norm()).round() as usize).max(1);
-            // The cell polygon is counter-clockwise and runs a → b along the arc, so the
-            // outside is to the right of the chord. The chord midpoint minus the centre is
-            // no substitute: at a corner cell it vanishes and its sign is round-off.
-            let outward = Vector2::new(b.y - a.y, a.x - b.x);
-            let want = target(cell);
-            let (mut pts, mut area) = fit_arc(&fixed, a, b, outward, count, want);
-            // Only a clipped sagitta leaves a visible gap; bisection's own error is ~1e-15.
-            while (area - want).abs() > 1e-6 * want.abs() && count < 16 {
-                count += 1;
-                (pts, area) = fit_arc(&fixed, a, b, outward, count, want);
-            }
+            let (pts, area) = self.dress_side(&fixed, a, b, target(cell));
             let ids: Vec<_> = pts
                 .into_iter()
                 .map(|p| {

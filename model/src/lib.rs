@@ -73,6 +73,21 @@ pub enum IntercalationVertex {
     SideMidpoint,
 }
 
+/// What Eq (3) does with the free sides of the two cells that meet at the new primary
+/// vertex when a cell leaves a free edge (docs/MODEL.md §2d, session 9).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JoinedSides {
+    /// Their secondary vertices stay where they are; the bars to the new primary are new
+    /// and mapped by the EPM (the default, sessions 1–8).
+    #[default]
+    Kept,
+    /// Their secondary vertices are placed anew on the arc between their primaries that
+    /// keeps each cell's area, as at ablation, and their bars start at the mean strain of
+    /// the loop's other free-side bars: the line's tension carries over.
+    Redressed,
+}
+
 /// Condition on the outer edge of the tissue (docs/MODEL.md §2b).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -172,6 +187,8 @@ pub struct RemodelParams {
     /// cells' sizes √A makes the one of them with the smaller l/P leave the edge by Eq (3)
     /// whatever its l/P (0 = off, the paper as written; docs/MODEL.md §5a) [-].
     pub short_ring_edge: f64,
+    /// The free sides that an Eq (3) intercalation joins at its new primary vertex.
+    pub joined_sides: JoinedSides,
 }
 
 impl Default for RemodelParams {
@@ -181,6 +198,7 @@ impl Default for RemodelParams {
             area_target: AreaTarget::default(),
             intercalation_vertex: IntercalationVertex::default(),
             short_ring_edge: 0.3,
+            joined_sides: JoinedSides::default(),
         }
     }
 }

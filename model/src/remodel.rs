@@ -3,8 +3,9 @@
 
 use super::epm::{self, EpmReport};
 use super::geometry::{barycentre, reflect, LoopKind};
-use super::{IntercalationVertex, ModelError, Tissue};
+use super::{BarRole, IntercalationVertex, JoinedSides, ModelError, Tissue};
 use crate::elements::{polygon_area, Vector2};
+use crate::materials::MaxwellState;
 
 /// Topology changes made between two steps.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -107,18 +108,33 @@ impl Tissue {
             self.sync_state();
             self.intercalate(li, k)?;
             report.intercalations += 1;
-            self.apply_change(report, 1)?;
+            let at_line_strain = self.params.remodel.joined_sides == JoinedSides::Redressed;
+            self.apply_change_with(report, 1, at_line_strain)?;
         }
         Ok(())
     }
 
     fn apply_change(&mut self, report: &mut RemodelReport, n: usize) -> Result<(), ModelError> {
+        self.apply_change_with(report, n, false)
+    }
+
+    /// Rebuilds after `n` changes and maps the new bars; with `at_line_strain` the new
+    /// free-side bars first take their line's strain ([`Tissue::start_arcs_at_line_strain`]).
+    fn apply_change_with(
+        &mut self,
+        report: &mut RemodelReport,
+        n: usize,
+        at_line_strain: bool,
+    ) -> Result<(), ModelError> {
         self.n_remodel += n;
         let pressure = self.params.remodel.area_target == super::AreaTarget::Pressure;
         let before = pressure.then(|| self.cell_areas());
         self.rebuild()?;
         if let Some(before) = before {
             self.preserve_pressures(&before)?;
+        }
+        if at_line_strain {
+            self.start_arcs_at_line_strain();
         }
         let e = epm::map(&mut self.built)?;
         self.built.new_nodal.clear();
@@ -301,7 +317,44 @@ impl Tissue {
         for g in gone {
             self.boundary_positions.remove(&g);
         }
+        if self.params.remodel.joined_sides == JoinedSides::Redressed {
+            let n = self.loops[li].len();
+            self.redress_side(li, (k + n - 1) % n)?;
+            self.redress_side(li, k % n)?;
+        }
         Ok(())
+    }
+
+    /// Gives every new free-side bar the mean strain of the old free-side bars of its
+    /// loop (wound or outer), and takes it out of the EPM: a redressed side continues its
+    /// line, whose bars all carry one tension at one strain under the per-length law.
+    fn start_arcs_at_line_strain(&mut self) {
+        let b = &mut self.built;
+        let loop_of = |role: &BarRole| match role {
+            BarRole::Arc { wound, .. } => Some(*wound),
+            _ => None,
+        };
+        let mut strain = [(0.0, 0usize); 2];
+        for (i, (bar, role)) in b.vertex.elements.iter().zip(&b.vertex_roles).enumerate() {
+            if let (Some(w), false) = (loop_of(role), b.new_vertex.contains(&i)) {
+                let p = b.vertex.points(i, &b.x);
+                let s = &mut strain[usize::from(w)];
+                s.0 += (p[1] - p[0]).norm() / bar.state.rest_length - 1.0;
+                s.1 += 1;
+            }
+        }
+        let mut mapped = Vec::new();
+        for &i in &b.new_vertex {
+            match loop_of(&b.vertex_roles[i]).map(|w| strain[usize::from(w)]) {
+                Some((sum, count)) if count > 0 => {
+                    let p = b.vertex.points(i, &b.x);
+                    let rest_length = (p[1] - p[0]).norm() / (1.0 + sum / count as f64);
+                    b.vertex.elements[i].state = MaxwellState { rest_length };
+                }
+                _ => mapped.push(i),
+            }
+        }
+        b.new_vertex = mapped;
     }
 
     /// The last three wound-edge cells meet: the hole becomes a triangle.

@@ -179,6 +179,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          default 0.3; 0 = off, the paper as written (docs/MODEL.md §5a).",
     ),
     (
+        "remodel.joined_sides",
+        "The free sides of the two cells that an Eq (3) intercalation joins at its new\n\
+         primary: \"kept\" (default), their secondary vertices stay and the bars to the new\n\
+         primary are mapped by the EPM; \"redressed\", placed anew on the arc that keeps\n\
+         each cell's area, their bars at the line's mean strain (docs/MODEL.md §2d).",
+    ),
+    (
         "purse_string.eps_w",
         "Purse-string contractility ε_w^c of the wound-edge vertex bars after t_c [-], > −1.\n\
          (Was material.eps_w, still read.)",
