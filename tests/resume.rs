@@ -10,7 +10,7 @@ use epimech::app::resume::resume_dir;
 use epimech::app::run::{run_to_dir, run_to_dir_with};
 use epimech::config::Config;
 use epimech::model::Tissue;
-use epimech::output::StepRecord;
+use epimech::output::{StepRecord, SNAPSHOT_LOG};
 use epimech::protocol::{Collect, Observer, RunError};
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
@@ -95,8 +95,8 @@ fn uninterrupted(c: &Config, dir: &Path) -> Vec<StepRecord> {
     let (s, _) = run_to_dir_with(c, dir, &never, None, Existing::Refuse, &mut rows).unwrap();
     assert!(s.completed, "{}", s.stop_reason);
     assert!(
-        !dir.join(CHECKPOINT_FILE).exists(),
-        "an ended run keeps no checkpoint"
+        !dir.join(CHECKPOINT_FILE).exists() && !dir.join(SNAPSHOT_LOG).exists(),
+        "an ended run keeps no checkpoint and no snapshot log"
     );
     rows.0
 }
@@ -120,7 +120,7 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepR
     let (s, _) = run_to_dir(c, dir, &flag, Some(ctrl_c_after(stops[0], flag.clone()))).unwrap();
     assert_eq!(s.stop_reason, "interrupted");
     for w in stops.windows(2) {
-        assert!(dir.join(CHECKPOINT_FILE).exists());
+        assert!(dir.join(CHECKPOINT_FILE).exists() && dir.join(SNAPSHOT_LOG).exists());
         let flag = Arc::new(AtomicBool::new(false));
         let progress = ctrl_c_after(w[1] - w[0], flag.clone());
         let r = resume_dir(dir, &flag, Some(progress), &mut Collect::default()).unwrap();
@@ -133,7 +133,7 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepR
     let never = AtomicBool::new(false);
     let r = resume_dir(dir, &never, None, &mut Collect::default()).unwrap();
     assert!(r.summary.completed, "{}", r.summary.stop_reason);
-    assert!(!dir.join(CHECKPOINT_FILE).exists());
+    assert!(!dir.join(CHECKPOINT_FILE).exists() && !dir.join(SNAPSHOT_LOG).exists());
     r.records
 }
 
@@ -253,13 +253,68 @@ fn a_run_killed_after_a_checkpoint_resumes_from_it() {
     assert!(with == without, "a run with checkpoints wrote other files");
 }
 
-/// A run of `small()` stopped by Ctrl-C after its 30th row, for the refusals.
-fn stopped(name: &str) -> PathBuf {
+/// `c` run in a folder `name` and stopped by Ctrl-C after row `at`.
+fn stopped_after(c: &Config, name: &str, at: usize) -> PathBuf {
     let dir = scratch(name);
     let flag = Arc::new(AtomicBool::new(false));
-    run_to_dir(&small(), &dir, &flag, Some(ctrl_c_after(30, flag.clone()))).unwrap();
+    run_to_dir(c, &dir, &flag, Some(ctrl_c_after(at, flag.clone()))).unwrap();
     assert!(dir.join(CHECKPOINT_FILE).exists());
     dir
+}
+
+/// A run of `small()` stopped by Ctrl-C after its 30th row, for the refusals.
+fn stopped(name: &str) -> PathBuf {
+    stopped_after(&small(), name, 30)
+}
+
+fn size(path: &Path) -> u64 {
+    std::fs::metadata(path).unwrap().len()
+}
+
+/// The movie's snapshots are in the log, not in the checkpoint: a movie keeping ten
+/// times the frames grows the log by tens of snapshots, and the checkpoint by their
+/// places only (less than a tenth of what the log grows by: two snapshots' worth).
+#[test]
+fn the_checkpoint_holds_the_movie_snapshots_places_not_the_snapshots() {
+    let few = small();
+    let mut many = few.clone();
+    many.output.movie_frames = 40;
+    let stop = |c: &Config, name| {
+        let rows = uninterrupted(c, &scratch(&format!("{name}-whole")));
+        stopped_after(c, name, rows.len() - 5)
+    };
+    let (a, b) = (stop(&few, "frames-4"), stop(&many, "frames-40"));
+    let log = |d: &Path| size(&d.join(SNAPSHOT_LOG));
+    let ck = |d: &Path| size(&d.join(CHECKPOINT_FILE));
+    assert!(log(&b) > log(&a), "{} {}", log(&b), log(&a));
+    let grew = ck(&b).saturating_sub(ck(&a));
+    assert!(
+        grew < (log(&b) - log(&a)) / 10,
+        "checkpoint {} -> {}, log {} -> {}",
+        ck(&a),
+        ck(&b),
+        log(&a),
+        log(&b)
+    );
+}
+
+#[test]
+fn a_snapshot_log_cut_short_is_refused_naming_it() {
+    let dir = stopped_after(&small(), "log-short", 110);
+    refused_cut_in_half(&dir, SNAPSHOT_LOG);
+}
+
+/// Cuts `dir/name` to half its length and asserts that a resume is refused, naming the
+/// file as damaged.
+fn refused_cut_in_half(dir: &Path, name: &str) {
+    let path = dir.join(name);
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let e = refusal(dir);
+    assert!(
+        e.contains(&path.display().to_string()) && e.contains("damaged"),
+        "{e}"
+    );
 }
 
 /// The message of a refused resume of `dir`.
@@ -276,13 +331,7 @@ fn refusal(dir: &Path) -> String {
 fn a_damaged_checkpoint_is_refused_naming_the_file() {
     let dir = stopped("damaged");
     let ck = dir.join(CHECKPOINT_FILE);
-    let bytes = std::fs::read(&ck).unwrap();
-    std::fs::write(&ck, &bytes[..bytes.len() / 2]).unwrap();
-    let e = refusal(&dir);
-    assert!(
-        e.contains(&ck.display().to_string()) && e.contains("damaged"),
-        "{e}"
-    );
+    refused_cut_in_half(&dir, CHECKPOINT_FILE);
     std::fs::write(&ck, b"not a checkpoint").unwrap();
     let e = refusal(&dir);
     assert!(e.contains("not a readable checkpoint"), "{e}");

@@ -1,8 +1,9 @@
 //! `checkpoint.cbor`: where an `epimech run` stands, to go on from with `run --resume`.
 //!
 //! A checkpoint holds the tissue's keyed state (with every bar's rate), the protocol's
-//! progress and summary, and the outputs' state (the length of `timeseries.csv`, the
-//! rows and snapshots kept for the pictures and the movie, the VTK series), with the
+//! progress and summary, and the outputs' state (the lengths of `timeseries.csv` and of
+//! `snapshots.log`, the rows, the places in the log of the snapshots kept for the
+//! pictures and the movie, the VTK series), with the
 //! configuration it was made for and the program's version. It is CBOR (`ciborium`,
 //! serde's binary format already built for criterion): compact, and every float exact.
 //! It is written to a temporary file and renamed over the last one, so that a kill
@@ -22,7 +23,7 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.cbor";
 pub const CHECKPOINT_TMP: &str = "checkpoint.cbor.tmp";
 
 /// The layout of [`Checkpoint`]; a checkpoint of another layout is refused.
-pub const CHECKPOINT_FORMAT: u32 = 1;
+pub const CHECKPOINT_FORMAT: u32 = 2;
 
 /// What a checkpoint is for: read first, so that a checkpoint of another format or
 /// version is refused by name rather than by a decoding error.

@@ -27,7 +27,7 @@ pub const LOCK_FILE: &str = ".epimech.lock";
 /// Files and folders a run writes, which mark a folder as used and are removed by
 /// [`Existing::Replace`].
 fn is_run_output(name: &str) -> bool {
-    const EXACT: [&str; 7] = [
+    const EXACT: [&str; 8] = [
         "timeseries.csv",
         "summary.toml",
         "config.toml",
@@ -35,6 +35,7 @@ fn is_run_output(name: &str) -> bool {
         "closure.gif",
         super::checkpoint::CHECKPOINT_FILE,
         super::checkpoint::CHECKPOINT_TMP,
+        crate::output::SNAPSHOT_LOG,
     ];
     const PICTURES: [&str; 3] = ["tissue_", "wound_area.", "energy."];
     EXACT.contains(&name)

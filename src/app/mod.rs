@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod diagnose;
 pub mod folder;
 pub mod pace;
+pub mod picture_shots;
 pub mod resume;
 pub mod run;
 pub mod sweep;

@@ -92,7 +92,7 @@ pub fn resume_dir(
     let summary = drive
         .run(&mut p, &mut at, &mut out, extra)
         .map(|()| p.summary.clone());
-    let (summary, warnings) = finish(&out, &config, summary, c.wall_time_s, start)?;
+    let (summary, warnings) = finish(&mut out, &config, summary, c.wall_time_s, start)?;
     Ok(Resumed {
         config,
         summary,

@@ -2,13 +2,15 @@
 
 use super::checkpoint::{self, Checkpoint};
 use super::folder::{claim, Existing};
+use super::picture_shots::{PictureShots, PictureShotsState, PICTURES};
 use crate::config::Config;
 use crate::data::Series;
 use crate::model::protocol::{Progress as ModelProgress, Protocol};
 use crate::model::Tissue;
 use crate::output::{
-    draw_tissue_scaled, plot_lines, write_movie, LineSeries, MovieRecorder, SeriesStyle, Snapshot,
-    StepRecord, TensionScale, TimeSeriesWriter, VtkSeries,
+    draw_tissue_scaled, plot_lines, write_movie, LineSeries, MovieRecorder, MovieState,
+    OutputError, SeriesStyle, Snapshot, SnapshotLog, StepRecord, TensionScale, TimeSeriesWriter,
+    VtkSeries, SNAPSHOT_LOG,
 };
 use crate::protocol::{self, Observer, RunError, Summary};
 use serde::{Deserialize, Serialize};
@@ -20,7 +22,7 @@ use std::time::{Duration, Instant};
 pub type Progress = Box<dyn FnMut(&StepRecord)>;
 
 /// Writes every step to `timeseries.csv` as it comes, VTK every `snapshot_every` steps, and
-/// keeps the four snapshots of Fig 6 for pictures.
+/// keeps the four snapshots of Fig 6 for pictures and the movie's in `snapshots.log`.
 pub struct RunOutputs {
     pub dir: PathBuf,
     series: TimeSeriesWriter,
@@ -31,18 +33,17 @@ pub struct RunOutputs {
     every: usize,
     steps: usize,
     pub records: Vec<StepRecord>,
-    after_ablation: Option<Snapshot>,
-    peak: Option<(f64, Snapshot)>,
-    ten_min: Option<Snapshot>,
-    last: Option<Snapshot>,
+    /// Where the movie's and the pictures' snapshots go (when either is on).
+    log: Option<SnapshotLog>,
+    shots: PictureShots,
     keep_pictures: bool,
     movie: Option<MovieRecorder>,
     pub progress: Option<Progress>,
 }
 
 /// What the outputs of a run hold between two steps, for its checkpoint: how much of
-/// `timeseries.csv` is written, the rows, the VTK series and the snapshots kept for the
-/// pictures and the movie.
+/// `timeseries.csv` and of `snapshots.log` is written, the rows, the VTK series and the
+/// places in the log of the snapshots kept for the pictures and the movie.
 #[derive(Serialize, Deserialize)]
 pub struct OutputsState {
     timeseries_bytes: u64,
@@ -50,11 +51,9 @@ pub struct OutputsState {
     records: Vec<StepRecord>,
     vtk: Option<Vec<(f64, String)>>,
     vtk_pre: Option<Vec<(f64, String)>>,
-    after_ablation: Option<Snapshot>,
-    peak: Option<(f64, Snapshot)>,
-    ten_min: Option<Snapshot>,
-    last: Option<Snapshot>,
-    movie: Option<MovieRecorder>,
+    snapshot_log_bytes: u64,
+    shots: PictureShotsState,
+    movie: Option<MovieState>,
 }
 
 impl RunOutputs {
@@ -63,11 +62,18 @@ impl RunOutputs {
             .map_err(|e| RunError::Observer(format!("cannot create {}: {e}", dir.display())))?;
         let series =
             TimeSeriesWriter::in_dir(dir).map_err(|e| RunError::Observer(e.to_string()))?;
-        Ok(Self::over(dir, config, series))
+        let mut o = Self::over(dir, config, series);
+        if o.movie.is_some() || o.keep_pictures {
+            let log = SnapshotLog::create(dir.join(SNAPSHOT_LOG))
+                .map_err(|e| RunError::Observer(e.to_string()))?;
+            o.log = Some(log);
+        }
+        Ok(o)
     }
 
-    /// The outputs of a stopped run in `dir` as its checkpoint left them: the rows and
-    /// VTK files written after it are dropped, and the run goes on appending.
+    /// The outputs of a stopped run in `dir` as its checkpoint left them: the rows, VTK
+    /// files and logged snapshots written after it are dropped, and the run goes on
+    /// appending.
     pub fn resume(dir: &Path, config: &Config, s: OutputsState) -> Result<Self, RunError> {
         let out = |e: crate::output::OutputError| RunError::Observer(e.to_string());
         let series = TimeSeriesWriter::resume(dir.join("timeseries.csv"), s.timeseries_bytes)
@@ -80,29 +86,39 @@ impl RunOutputs {
         o.vtk_pre = resume_vtk(o.vtk_pre, s.vtk_pre).map_err(out)?;
         o.steps = s.steps;
         o.records = s.records;
-        o.after_ablation = s.after_ablation;
-        o.peak = s.peak;
-        o.ten_min = s.ten_min;
-        o.last = s.last;
-        if o.movie.is_some() {
-            o.movie = s.movie;
+        if o.movie.is_some() || o.keep_pictures {
+            let log = SnapshotLog::resume(dir.join(SNAPSHOT_LOG), s.snapshot_log_bytes)
+                .map_err(|e| RunError::Resume(e.to_string()))?;
+            o.log = Some(log);
+            o.shots = PictureShots::from_state(s.shots);
+            if o.movie.is_some() {
+                o.movie = s.movie.map(MovieRecorder::from_state);
+            }
         }
         Ok(o)
     }
 
-    /// The state of the outputs now, for a checkpoint.
-    pub fn state(&self) -> Result<OutputsState, String> {
+    /// The state of the outputs now, for a checkpoint; the snapshots held in memory go
+    /// to the log.
+    pub fn state(&mut self) -> Result<OutputsState, String> {
+        let text = |e: OutputError| e.to_string();
+        let (shots, movie, snapshot_log_bytes) = match self.log.as_mut() {
+            Some(log) => {
+                let shots = self.shots.state(log).map_err(text)?;
+                let movie = self.movie.as_mut().map(|m| m.state(log));
+                (shots, movie.transpose().map_err(text)?, log.len())
+            }
+            None => (PictureShotsState::default(), None, 0),
+        };
         Ok(OutputsState {
-            timeseries_bytes: self.series.written_bytes().map_err(|e| e.to_string())?,
+            timeseries_bytes: self.series.written_bytes().map_err(text)?,
             steps: self.steps,
             records: self.records.clone(),
             vtk: self.vtk.as_ref().map(|v| v.entries().to_vec()),
             vtk_pre: self.vtk_pre.as_ref().map(|v| v.entries().to_vec()),
-            after_ablation: self.after_ablation.clone(),
-            peak: self.peak.clone(),
-            ten_min: self.ten_min.clone(),
-            last: self.last.clone(),
-            movie: self.movie.clone(),
+            snapshot_log_bytes,
+            shots,
+            movie,
         })
     }
 
@@ -119,10 +135,8 @@ impl RunOutputs {
             every: o.snapshot_every,
             steps: 0,
             records: Vec::new(),
-            after_ablation: None,
-            peak: None,
-            ten_min: None,
-            last: None,
+            log: None,
+            shots: PictureShots::default(),
             keep_pictures: o.pictures,
             movie: o.movie.then(|| MovieRecorder::new(o.movie_frames)),
             progress: None,
@@ -130,18 +144,35 @@ impl RunOutputs {
     }
 }
 
-impl RunOutputs {
+/// The snapshots a run kept, read back for its pictures and movie.
+pub struct Kept {
+    /// In the order of [`PICTURES`].
+    pub shots: [Option<Snapshot>; 4],
+    pub frames: Vec<Snapshot>,
+}
+
+impl Kept {
     /// One tension scale for the run's pictures and its movie, so that all their colours
     /// compare: the scale that covers the pictures' snapshots and the movie's frames.
     pub fn tension_scale(&self) -> TensionScale {
-        let shots = [
-            self.after_ablation.as_ref(),
-            self.peak.as_ref().map(|p| &p.1),
-            self.ten_min.as_ref(),
-            self.last.as_ref(),
-        ];
-        let frames = self.movie.as_ref().map(|m| m.frames()).unwrap_or_default();
-        TensionScale::of(shots.into_iter().flatten().chain(frames))
+        TensionScale::of(self.shots.iter().flatten().chain(&self.frames))
+    }
+}
+
+impl RunOutputs {
+    /// The snapshots kept for the pictures and the movie, from the log where they are.
+    pub fn kept(&self) -> Result<Kept, OutputError> {
+        let Some(log) = &self.log else {
+            return Ok(Kept {
+                shots: Default::default(),
+                frames: Vec::new(),
+            });
+        };
+        let frames = self.movie.as_ref().map(|m| m.load_frames(log));
+        Ok(Kept {
+            shots: self.shots.load(log)?,
+            frames: frames.transpose()?.unwrap_or_default(),
+        })
     }
 
     /// The Fig 6 pictures that a run cannot have, and why: the README lists all four.
@@ -150,27 +181,20 @@ impl RunOutputs {
             Some(t) => format!("the wound closed at {t:.0} s"),
             None => format!("the run ended ({})", s.stop_reason),
         };
-        let mut notes = Vec::new();
-        let mut missing = |name: &str, why: String| notes.push((name.to_owned(), why));
-        if self.after_ablation.is_none() {
-            missing("tissue_after_ablation", format!("{end} before ablation"));
-        }
-        if self.peak.is_none() {
-            missing(
-                "tissue_peak_recoil",
-                format!("{end} before any recoil step"),
-            );
-        }
-        if self.ten_min.is_none() {
-            missing("tissue_10min", format!("{end}, before t = 10 min"));
-        }
-        if self.last.is_none() {
-            missing(
-                "tissue_before_closure",
-                format!("{end} with no wound drawn"),
-            );
-        }
-        notes
+        let why = [
+            format!("{end} before ablation"),
+            format!("{end} before any recoil step"),
+            format!("{end}, before t = 10 min"),
+            format!("{end} with no wound drawn"),
+        ];
+        let taken = self.shots.taken();
+        PICTURES
+            .iter()
+            .zip(why)
+            .zip(taken)
+            .filter(|(_, taken)| !taken)
+            .map(|(((name, _), why), _)| (name.to_string(), why))
+            .collect()
     }
 }
 
@@ -184,8 +208,8 @@ impl Observer for RunOutputs {
         let want_movie = post && self.movie.is_some();
         if want_vtk || want_movie || (post && self.keep_pictures) {
             let snap = tissue.snapshot(r.time_s, &r.phase);
-            if let Some(m) = self.movie.as_mut().filter(|_| post) {
-                m.offer(snap.clone());
+            if let (Some(m), Some(log)) = (self.movie.as_mut().filter(|_| post), &mut self.log) {
+                m.offer(&snap, log).map_err(|e| e.to_string())?;
             }
             if want_vtk {
                 let series = if post {
@@ -198,19 +222,7 @@ impl Observer for RunOutputs {
                 }
             }
             if post && self.keep_pictures {
-                if self.after_ablation.is_none() {
-                    self.after_ablation = Some(snap.clone());
-                }
-                if r.phase == "recoil" && self.peak.as_ref().is_none_or(|p| r.wound_area_rel > p.0)
-                {
-                    self.peak = Some((r.wound_area_rel, snap.clone()));
-                }
-                if self.ten_min.is_none() && r.time_s >= 600.0 {
-                    self.ten_min = Some(snap.clone());
-                }
-                if tissue.wound_loop().is_some() {
-                    self.last = Some(snap);
-                }
+                self.shots.offer(r, snap, tissue.wound_loop().is_some());
             }
         }
         if let Some(p) = self.progress.as_mut() {
@@ -220,9 +232,10 @@ impl Observer for RunOutputs {
     }
 }
 
-/// Pictures of a finished run: Fig 6-style snapshots, A(t)/A(t_ab) with the measured
-/// curve, and W_E(t). Returns warnings (e.g. a missing data file), never fails the run.
-pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
+/// Pictures of a finished run: Fig 6-style snapshots (`kept`'s, on the run's tension
+/// scale), A(t)/A(t_ab) with the measured curve, and W_E(t). Returns warnings (e.g. a
+/// missing data file), never fails the run.
+pub fn write_pictures(out: &RunOutputs, kept: &Kept, config: &Config) -> Vec<String> {
     let mut warnings = Vec::new();
     let warn = |w: &mut Vec<String>, r: Result<(), crate::output::OutputError>| {
         if let Err(e) = r {
@@ -230,22 +243,8 @@ pub fn write_pictures(out: &RunOutputs, config: &Config) -> Vec<String> {
         }
     };
     let d = &out.dir;
-    let shots = [
-        (
-            "tissue_after_ablation",
-            "just after ablation",
-            &out.after_ablation,
-        ),
-        (
-            "tissue_peak_recoil",
-            "at maximum recoil",
-            &out.peak.as_ref().map(|p| p.1.clone()),
-        ),
-        ("tissue_10min", "at 10 min", &out.ten_min),
-        ("tissue_before_closure", "just before closure", &out.last),
-    ];
-    let scale = out.tension_scale();
-    for (name, what, snap) in &shots {
+    let scale = kept.tension_scale();
+    for ((name, what), snap) in PICTURES.iter().zip(&kept.shots) {
         if let Some(s) = snap {
             warn(
                 &mut warnings,
@@ -378,36 +377,33 @@ pub fn run_to_dir_with(
         }
         None => Ok(protocol::interrupted_before_start()),
     });
-    finish(&out, config, summary, 0.0, start)
+    finish(&mut out, config, summary, 0.0, start)
 }
 
 /// Writes what a run computed, whatever happened (the VTK collection, the pictures and
 /// the movie), then, if it did not fail, `summary.toml` with the wall time since `start`
-/// and `wall_before` seconds of the run's earlier parts.
+/// and `wall_before` seconds of the run's earlier parts. The snapshot log goes with the
+/// checkpoint: it is removed unless a checkpoint is left to resume from.
 pub(super) fn finish(
-    out: &RunOutputs,
+    out: &mut RunOutputs,
     config: &Config,
     summary: Result<Summary, RunError>,
     wall_before: f64,
     start: Instant,
 ) -> Result<(Summary, Vec<String>), RunError> {
-    let dir = &out.dir;
+    let dir = out.dir.clone();
     let mut warnings = Vec::new();
     for v in [&out.vtk, &out.vtk_pre].into_iter().flatten() {
         if let Err(e) = v.write_collection() {
             warnings.push(e.to_string());
         }
     }
-    if config.output.pictures {
-        warnings.extend(write_pictures(out, config));
+    match out.kept() {
+        Ok(kept) => warnings.extend(write_kept(out, &kept, config)),
+        Err(e) => warnings.push(format!("pictures and movie not drawn: {e}")),
     }
-    if let Some(m) = &out.movie {
-        let frames = m.frames();
-        let size = (config.output.movie_width, config.output.movie_height);
-        if let Err(e) = (!frames.is_empty())
-            .then(|| write_movie(dir.join("closure.gif"), &frames, size, out.tension_scale()))
-            .transpose()
-        {
+    if !dir.join(checkpoint::CHECKPOINT_FILE).exists() {
+        if let Some(Err(e)) = out.log.take().map(SnapshotLog::remove) {
             warnings.push(e.to_string());
         }
     }
@@ -418,8 +414,25 @@ pub(super) fn finish(
     } else {
         Vec::new()
     };
-    write_summary(dir, config, &summary, wall, &notes).map_err(RunError::Observer)?;
+    write_summary(&dir, config, &summary, wall, &notes).map_err(RunError::Observer)?;
     Ok((summary, warnings))
+}
+
+/// The pictures and closure.gif of `kept`, as `config` asks; returns warnings.
+fn write_kept(out: &RunOutputs, kept: &Kept, config: &Config) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if config.output.pictures {
+        warnings.extend(write_pictures(out, kept, config));
+    }
+    if out.movie.is_some() && !kept.frames.is_empty() {
+        let frames: Vec<&Snapshot> = kept.frames.iter().collect();
+        let size = (config.output.movie_width, config.output.movie_height);
+        let path = out.dir.join("closure.gif");
+        if let Err(e) = write_movie(path, &frames, size, kept.tension_scale()) {
+            warnings.push(e.to_string());
+        }
+    }
+    warnings
 }
 
 /// Drives a run's protocol to its end or to an interruption, with its checkpoints.
@@ -502,7 +515,7 @@ impl Drive<'_> {
         &self,
         p: &Protocol,
         progress: &ModelProgress,
-        out: &RunOutputs,
+        out: &mut RunOutputs,
     ) -> Result<(), RunError> {
         let c = Checkpoint {
             format: checkpoint::CHECKPOINT_FORMAT,
@@ -573,10 +586,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("epimech-scale-{}", std::process::id()));
         let mut out = RunOutputs::new(&dir, &c).unwrap();
         protocol::run(&c, &mut out, &AtomicBool::new(false)).unwrap();
-        let pictures = [&out.after_ablation, &out.ten_min, &out.last];
-        let pictures = TensionScale::of(pictures.into_iter().flatten());
-        let frames = TensionScale::of(out.movie.as_ref().unwrap().frames());
-        let run = out.tension_scale();
+        let kept = out.kept().unwrap();
+        let pictures = TensionScale::of(kept.shots.iter().flatten());
+        let frames = TensionScale::of(&kept.frames);
+        let run = kept.tension_scale();
+        assert!(kept.shots[0].is_some() && kept.frames.len() > 2);
         assert_eq!(run.max, pictures.max.max(frames.max));
         assert!(run.max >= frames.max && run.max >= pictures.max);
         let _ = std::fs::remove_dir_all(dir);

@@ -13,16 +13,18 @@ pub mod movie;
 mod movie_palette;
 pub mod picture;
 pub mod series;
+pub mod snapshot_log;
 pub use epimech_model::snapshot;
 pub mod vtk;
 
-pub use movie::{write_movie, MovieRecorder};
+pub use movie::{write_movie, MovieRecorder, MovieState};
 pub use picture::{
     contour_map, draw_tissue, draw_tissue_scaled, plot_lines, plot_with_residual,
     plot_with_residual_labelled, LineSeries, MapCell, SeriesStyle, TensionScale,
 };
 pub use series::{read_timeseries, StepRecord, TimeSeriesWriter, TIMESERIES_HEADER};
 pub use snapshot::{BarKind, BarSample, Snapshot};
+pub use snapshot_log::{Held, LogEntry, SnapshotLog, SNAPSHOT_LOG};
 pub use vtk::{write_collection, write_pvd, write_vtu, VtkSeries};
 
 /// A failure to write (or read back) an output file; always names the file.
@@ -70,6 +72,29 @@ impl OutputError {
             | OutputError::Input { path, .. } => path,
         }
     }
+}
+
+/// Opens a file that a stopped run wrote, to read and write, cut back to its first `len`
+/// bytes (its length when the run's checkpoint was taken); a shorter file is refused as
+/// damaged.
+pub(crate) fn reopen_cut_back(path: &Path, len: u64) -> Result<std::fs::File, OutputError> {
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(|e| OutputError::io(path, e))?;
+    let found = file.metadata().map_err(|e| OutputError::io(path, e))?.len();
+    if found < len {
+        return Err(OutputError::input(
+            path,
+            format!(
+                "{found} bytes, shorter than the {len} it had at the checkpoint: the file \
+                 is damaged"
+            ),
+        ));
+    }
+    file.set_len(len).map_err(|e| OutputError::io(path, e))?;
+    Ok(file)
 }
 
 /// Creates the parent folder of `path`, so callers can name files in fresh run folders.

@@ -7,20 +7,23 @@
 //! and indexed into one fixed palette of the known colour maps (`movie_palette`).
 //!
 //! A run's length is not known in advance (it ends at closure), so [`MovieRecorder`]
-//! keeps a bounded, evenly thinned set of snapshots as the run goes: memory stays at
-//! about twice the number of frames whatever the number of steps.
+//! keeps a bounded, evenly thinned set of snapshots as the run goes: about twice the
+//! number of frames whatever the number of steps, in the run's snapshot log
+//! (`snapshot_log`), so that memory holds only their places.
 
 use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use super::movie_palette::{MoviePalette, WOUND};
 use super::picture::{
     area_colour, font, font_ready, tension_colour, tick_label, DrawResult, TensionScale,
 };
 use super::snapshot::{BarKind, Snapshot};
+use super::snapshot_log::{Held, LogEntry, SnapshotLog};
 use super::{ensure_parent, OutputError};
 
 /// Display time of one frame [ms]; 40 frames make a movie of about five seconds.
@@ -29,15 +32,27 @@ const FRAME_MS: u32 = 120;
 const CAPTION: u32 = 44;
 
 /// Snapshots for a movie of at most `frames` frames, offered one per step.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone)]
 pub struct MovieRecorder {
     frames: usize,
     /// Every `every`-th offered snapshot is kept; doubled whenever the store is full.
     every: usize,
     offered: usize,
-    kept: Vec<Snapshot>,
-    /// The latest snapshot that was not kept, so the movie ends where the run ended.
-    last: Option<Snapshot>,
+    /// The kept snapshots, each appended to the log when it was offered.
+    kept: Vec<Held>,
+    /// The latest snapshot that was not kept, so the movie ends where the run ended: in
+    /// memory, logged only when a checkpoint needs it.
+    last: Option<Held>,
+}
+
+/// A [`MovieRecorder`] in a checkpoint: its counters and the places of its snapshots.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct MovieState {
+    frames: usize,
+    every: usize,
+    offered: usize,
+    kept: Vec<LogEntry>,
+    last: Option<LogEntry>,
 }
 
 impl MovieRecorder {
@@ -51,16 +66,16 @@ impl MovieRecorder {
         }
     }
 
-    /// Takes the snapshot of one step.
-    pub fn offer(&mut self, snapshot: Snapshot) {
+    /// Takes the snapshot of one step; one that is kept goes to `log` at once.
+    pub fn offer(&mut self, snapshot: &Snapshot, log: &mut SnapshotLog) -> Result<(), OutputError> {
         let on_schedule = self.offered % self.every == 0;
         self.offered += 1;
         if !on_schedule {
-            self.last = Some(snapshot);
-            return;
+            self.last = Some(Held::Memory(snapshot.clone()));
+            return Ok(());
         }
         self.last = None;
-        self.kept.push(snapshot);
+        self.kept.push(Held::Logged(log.append(snapshot)?));
         if self.kept.len() >= 2 * self.frames {
             // The newest one is off the thinned schedule but may be the run's last step.
             self.last = self.kept.pop();
@@ -72,12 +87,13 @@ impl MovieRecorder {
             });
             self.every *= 2;
         }
+        Ok(())
     }
 
     /// The frames of the movie: `frames` snapshots evenly spaced in steps, from the first
     /// to the last offered (all of them when fewer were offered).
-    pub fn frames(&self) -> Vec<&Snapshot> {
-        let all: Vec<&Snapshot> = self.kept.iter().chain(self.last.as_ref()).collect();
+    pub fn frames(&self) -> Vec<&Held> {
+        let all: Vec<&Held> = self.kept.iter().chain(self.last.as_ref()).collect();
         if all.len() <= self.frames {
             return all;
         }
@@ -85,6 +101,40 @@ impl MovieRecorder {
         (0..n)
             .map(|j| all[(j * (all.len() - 1) + (n - 1) / 2) / (n - 1)])
             .collect()
+    }
+
+    /// The [`frames`](Self::frames), read back from `log`.
+    pub fn load_frames(&self, log: &SnapshotLog) -> Result<Vec<Snapshot>, OutputError> {
+        self.frames()
+            .into_iter()
+            .map(|h| h.load(log).map(std::borrow::Cow::into_owned))
+            .collect()
+    }
+
+    /// The recorder's state for a checkpoint, logging the snapshot it holds in memory.
+    pub fn state(&mut self, log: &mut SnapshotLog) -> Result<MovieState, OutputError> {
+        Ok(MovieState {
+            frames: self.frames,
+            every: self.every,
+            offered: self.offered,
+            kept: self
+                .kept
+                .iter_mut()
+                .map(|h| h.log_in(log))
+                .collect::<Result<_, _>>()?,
+            last: self.last.as_mut().map(|h| h.log_in(log)).transpose()?,
+        })
+    }
+
+    /// The recorder a checkpoint's `state` was taken of, over the same log.
+    pub fn from_state(s: MovieState) -> Self {
+        Self {
+            frames: s.frames,
+            every: s.every,
+            offered: s.offered,
+            kept: s.kept.into_iter().map(Held::Logged).collect(),
+            last: s.last.map(Held::Logged),
+        }
     }
 }
 
@@ -246,14 +296,25 @@ mod tests {
         }
     }
 
+    fn log(name: &str) -> SnapshotLog {
+        let p = std::env::temp_dir().join(format!("epimech-{name}-{}", std::process::id()));
+        SnapshotLog::create(p).unwrap()
+    }
+
+    fn times(r: &MovieRecorder, log: &SnapshotLog) -> Vec<f64> {
+        let frames = r.load_frames(log).unwrap();
+        frames.iter().map(|s| s.time_s).collect()
+    }
+
     #[test]
     fn recorder_keeps_bounded_evenly_spaced_frames_ending_at_the_last_step() {
+        let mut log = log("recorder-bounded");
         let mut r = MovieRecorder::new(5);
         for k in 0..1000 {
-            r.offer(snap(k as f64));
+            r.offer(&snap(k as f64), &mut log).unwrap();
             assert!(r.kept.len() < 10, "store grew to {}", r.kept.len());
         }
-        let f: Vec<f64> = r.frames().iter().map(|s| s.time_s).collect();
+        let f = times(&r, &log);
         assert_eq!(f.len(), 5);
         assert_eq!((f[0], f[4]), (0.0, 999.0));
         assert!(f.windows(2).all(|w| w[1] > w[0]), "{f:?}");
@@ -262,14 +323,47 @@ mod tests {
             .iter()
             .fold((f64::MAX, 0.0_f64), |(a, b), &g| (a.min(g), b.max(g)));
         assert!(hi < 2.5 * lo, "uneven spacing {gaps:?}");
+        log.remove().unwrap();
     }
 
     #[test]
     fn recorder_with_few_steps_gives_them_all() {
+        let mut log = log("recorder-few");
         let mut r = MovieRecorder::new(40);
         for k in 0..7 {
-            r.offer(snap(k as f64));
+            r.offer(&snap(k as f64), &mut log).unwrap();
         }
         assert_eq!(r.frames().len(), 7);
+        log.remove().unwrap();
+    }
+
+    /// A recorder rebuilt from its state after any step, over the log cut back to the
+    /// state's length, gives the frames of the one that went on.
+    #[test]
+    fn a_recorder_from_its_state_goes_on_as_the_one_it_was_taken_of() {
+        let mut log = log("recorder-state");
+        let mut r = MovieRecorder::new(3);
+        let mut stops = Vec::new();
+        for k in 0..40 {
+            r.offer(&snap(k as f64), &mut log).unwrap();
+            if k % 7 == 3 {
+                stops.push((k, r.state(&mut log).unwrap(), log.len()));
+            }
+        }
+        let want = times(&r, &log);
+        let path = log.path().to_path_buf();
+        drop(log);
+        let whole = std::fs::read(&path).unwrap();
+        for (stop, state, len) in stops {
+            // Each resume cuts the log back: start from the whole one again.
+            std::fs::write(&path, &whole).unwrap();
+            let mut log = SnapshotLog::resume(&path, len).unwrap();
+            let mut r = MovieRecorder::from_state(state);
+            for k in stop + 1..40 {
+                r.offer(&snap(k as f64), &mut log).unwrap();
+            }
+            assert_eq!(times(&r, &log), want, "stopped after {stop}");
+        }
+        SnapshotLog::resume(&path, 0).unwrap().remove().unwrap();
     }
 }

@@ -58,21 +58,7 @@ impl TimeSeriesWriter {
     pub fn resume(path: impl AsRef<Path>, len: u64) -> Result<Self, OutputError> {
         use std::io::{Seek, SeekFrom};
         let path = path.as_ref().to_path_buf();
-        let mut file = std::fs::OpenOptions::new()
-            .write(true)
-            .open(&path)
-            .map_err(|e| OutputError::io(&path, e))?;
-        let found = file
-            .metadata()
-            .map_err(|e| OutputError::io(&path, e))?
-            .len();
-        if found < len {
-            return Err(OutputError::input(
-                &path,
-                format!("{found} bytes, shorter than the {len} it had at the checkpoint"),
-            ));
-        }
-        file.set_len(len).map_err(|e| OutputError::io(&path, e))?;
+        let mut file = super::reopen_cut_back(&path, len)?;
         file.seek(SeekFrom::End(0))
             .map_err(|e| OutputError::io(&path, e))?;
         Ok(TimeSeriesWriter {
