@@ -13,10 +13,13 @@ use epimech::model::Tissue;
 use epimech::output::{StepRecord, SNAPSHOT_LOG};
 use epimech::protocol::{Collect, Observer, RunError};
 use rand::{Rng, SeedableRng};
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+
+#[path = "common/run_files.rs"]
+mod run_files;
+use run_files::{assert_same_files, files};
 
 fn scratch(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("resume-{name}"));
@@ -41,51 +44,6 @@ fn small() -> Config {
     c.output.movie_width = 64;
     c.output.movie_height = 64;
     c
-}
-
-/// Every file under `dir` by relative path, `summary.toml` without its wall time.
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = files_with_summary(dir);
-    if let Some(bytes) = out.get_mut("summary.toml") {
-        let text = String::from_utf8(std::mem::take(bytes)).unwrap();
-        let kept: Vec<&str> = text
-            .lines()
-            .filter(|l| !l.starts_with("wall_time_s"))
-            .collect();
-        *bytes = kept.join("\n").into_bytes();
-    }
-    out
-}
-
-/// Every file under `dir` by relative path.
-fn files_with_summary(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut todo = vec![dir.to_path_buf()];
-    while let Some(d) = todo.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                todo.push(p);
-                continue;
-            }
-            let name = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
-            out.insert(name, std::fs::read(&p).unwrap());
-        }
-    }
-    out
-}
-
-/// Asserts that the two folders hold the same files, byte for byte.
-fn assert_same_files(got: &Path, want: &Path, what: &str) {
-    let (g, w) = (files(got), files(want));
-    assert_eq!(
-        g.keys().collect::<Vec<_>>(),
-        w.keys().collect::<Vec<_>>(),
-        "{what}: the file names differ"
-    );
-    for (name, bytes) in &w {
-        assert!(g[name] == *bytes, "{what}: {name} differs");
-    }
 }
 
 /// The uninterrupted run of `c` in `dir`, with its rows.

@@ -9,6 +9,10 @@ use epimech::config::SweepSpec;
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
+#[path = "common/run_files.rs"]
+mod run_files;
+use run_files::assert_same_files;
+
 /// A fresh, empty folder for one test.
 fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
@@ -350,5 +354,60 @@ fn a_run_reads_back_whichever_spelling_either_side_used() {
         );
         assert_eq!(run_sweep_spec(&new, &out, &opts).unwrap().ran, 0);
         assert_eq!(run_sweep_spec(&old, &out, &opts).unwrap().ran, 0);
+    }
+}
+
+/// Issue 21: a sweep interrupted during a member goes on with that member from its
+/// checkpoint (not from its start), and every member ends with the files of the
+/// uninterrupted sweep's.
+#[test]
+fn a_member_interrupted_mid_run_resumes_from_its_checkpoint() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    // Members write no pictures, VTK or movie: the time series and summary are compared.
+    let s = SweepSpec::from_toml_str(&spec(
+        "mid-member",
+        150.0,
+        "[[parameter]]\nkey = \"material.eps_w\"\nvalues = [1.8, 2.4]\n",
+    ))
+    .unwrap();
+    let one = |cancel| SweepOptions {
+        jobs: Some(1),
+        cancel,
+        ..SweepOptions::default()
+    };
+    let whole = scratch("mid-member-whole");
+    let want = run_sweep_spec(&s, &whole, &one(None)).unwrap();
+    let member = |out: &Path, i: usize| out.join(&want.rows[i].dir_name);
+    let lines = |p: PathBuf| std::fs::read_to_string(p).map_or(0, |t| t.lines().count());
+    let rows_of_second = lines(member(&whole, 1).join("timeseries.csv"));
+    // Ctrl-C once the second member is two thirds through its rows.
+    let out = scratch("mid-member");
+    let cancel = Arc::new(AtomicBool::new(false));
+    let watch = {
+        let (cancel, dir) = (cancel.clone(), member(&out, 1));
+        std::thread::spawn(move || {
+            // (Or once it has ended, should it outrun this loop: the assertions say so.)
+            while lines(dir.join("timeseries.csv")) < 2 * rows_of_second / 3
+                && !dir.join("summary.toml").exists()
+            {
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+            cancel.store(true, Ordering::Relaxed);
+        })
+    };
+    let first = run_sweep_spec(&s, &out, &one(Some(cancel))).unwrap();
+    watch.join().unwrap();
+    assert!(first.interrupted);
+    assert!(member(&out, 1).join("checkpoint.cbor").is_file());
+    let second = run_sweep_spec(&s, &out, &one(None)).unwrap();
+    assert!(
+        second.rows[0].reused && second.rows[1].resumed,
+        "{second:?}"
+    );
+    for (row, got) in want.rows.iter().zip(&second.rows) {
+        assert_eq!(got.status, Status::Ok, "{}", got.reason);
+        let (a, b) = (member(&out, row.index), member(&whole, row.index));
+        assert_same_files(&a, &b, &row.dir_name);
     }
 }

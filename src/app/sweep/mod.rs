@@ -13,7 +13,8 @@
 //! `shard_I_of_N.csv`; `--merge` joins shards ([`shard`]).
 //!
 //! A run whose folder holds a complete `summary.toml` written for the same configuration
-//! is read back instead of run, so an interrupted or extended sweep only runs what is
+//! is read back instead of run, and one interrupted mid-run goes on from its checkpoint
+//! (as `run --resume` does), so an interrupted or extended sweep only runs what is
 //! missing. A run that fails (invalid configuration, a step that does not converge, a
 //! panic) is a `failed` row; the other runs go on.
 
@@ -29,6 +30,7 @@ pub use table::{
 };
 
 use super::folder::Existing;
+use super::resume::resume_dir;
 use super::run::run_to_dir_with;
 use super::JobError;
 use crate::config::{describe_assignments, Config, SweepSpec};
@@ -271,6 +273,7 @@ fn run_member(
         wall_s: 0.0,
         reused: false,
         started: false,
+        resumed: false,
     };
     let config = match config {
         Ok(c) => c,
@@ -297,15 +300,19 @@ fn run_member(
     // A panic inside one run (a model bug met at some corner of the grid) must not take
     // the other runs down with it.
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let resumed = resume_member(&dir, config, cancel);
+        row.resumed = resumed.is_some();
         // The sweep owns its members' folders: one that is not reusable is redone.
-        run_to_dir_with(
-            config,
-            &dir,
-            cancel,
-            None,
-            Existing::Replace,
-            &mut crate::protocol::Collect::default(),
-        )
+        resumed.unwrap_or_else(|| {
+            run_to_dir_with(
+                config,
+                &dir,
+                cancel,
+                None,
+                Existing::Replace,
+                &mut crate::protocol::Collect::default(),
+            )
+        })
     }));
     row.wall_s = start.elapsed().as_secs_f64();
     match outcome {
@@ -333,6 +340,31 @@ fn run_member(
         }
     }
     row
+}
+
+/// A member that an earlier pass left interrupted, gone on from its checkpoint: None when
+/// `dir` holds no checkpoint of this member's configuration (its `config.toml` is not the
+/// one this member writes) or the checkpoint is refused (damaged, of another build), so
+/// that the member is run again from the start.
+fn resume_member(
+    dir: &Path,
+    config: &Config,
+    cancel: &AtomicBool,
+) -> Option<Result<(crate::protocol::Summary, Vec<String>), crate::protocol::RunError>> {
+    use crate::protocol::RunError;
+    if !dir.join(super::checkpoint::CHECKPOINT_FILE).is_file() {
+        return None;
+    }
+    let written = std::fs::read_to_string(dir.join("config.toml")).ok()?;
+    if written != config.to_commented_toml() {
+        return None;
+    }
+    let mut rows = crate::protocol::Collect::default();
+    match resume_dir(dir, cancel, None, &mut rows) {
+        Ok(r) => Some(Ok((r.summary, r.warnings))),
+        Err(RunError::Resume(_) | RunError::Config(_)) => None,
+        Err(e) => Some(Err(e)),
+    }
 }
 
 fn set_result(row: &mut SweepRow, r: RunResult) {
@@ -382,7 +414,13 @@ impl Progress {
             self.total,
             describe_assignments(&row.assignments),
             outcome,
-            if row.reused { ", read back" } else { "" },
+            if row.reused {
+                ", read back"
+            } else if row.resumed {
+                ", resumed from its checkpoint"
+            } else {
+                ""
+            },
             row.wall_s
         );
         match &self.bar {

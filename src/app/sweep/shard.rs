@@ -130,6 +130,7 @@ pub fn merge_sweep(
             wall_s: 0.0,
             reused: true,
             started: false,
+            resumed: false,
         };
         let config = match config {
             Ok(c) => c,

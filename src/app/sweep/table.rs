@@ -147,6 +147,9 @@ pub struct SweepRow {
     /// Started in this pass (false when read back, invalid, or not started because the
     /// sweep was interrupted).
     pub started: bool,
+    /// Gone on from the checkpoint an interrupted earlier pass left, not run from the
+    /// start.
+    pub resumed: bool,
 }
 
 impl SweepRow {
