@@ -26,6 +26,7 @@ pub use epimech_model::mesh;
 pub mod app;
 pub mod config;
 pub mod data;
+pub mod digest;
 pub mod fit;
 pub mod output;
 pub mod protocol;

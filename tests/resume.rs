@@ -322,6 +322,42 @@ fn a_checkpoint_of_another_configuration_or_version_is_refused() {
     assert!(e.contains("written by epimech 0.0.0-other"), "{e}");
 }
 
+/// Issue 21: a checkpoint written by another build (other sources: the model may differ)
+/// is refused naming both builds, and so is one whose configuration this build reads
+/// otherwise than the build that wrote it.
+#[test]
+fn a_checkpoint_of_another_build_is_refused_naming_both() {
+    let dir = stopped("other-build");
+    let mut c = checkpoint::read(&dir).unwrap();
+    let (build, digest) = (c.build.clone(), c.config_digest.clone());
+    assert_eq!(build, checkpoint::BUILD);
+    c.build = "src-0123456789abcdef".into();
+    c.git_revision = "feedc0ffee00".into();
+    checkpoint::write(&dir, &c).unwrap();
+    let e = refusal(&dir);
+    for part in [
+        "src-0123456789abcdef, git feedc0ffee00",
+        checkpoint::BUILD,
+        "another build",
+    ] {
+        assert!(e.contains(part), "{part} not in: {e}");
+    }
+    c.build = build;
+    c.config_digest = "fnv1a64:0000000000000000".into();
+    checkpoint::write(&dir, &c).unwrap();
+    let e = refusal(&dir);
+    assert!(
+        e.contains("this build reads") && e.contains(&digest) && e.contains("0000000000000000"),
+        "{e}"
+    );
+    // Put back as written, the checkpoint resumes.
+    c.config_digest = digest;
+    checkpoint::write(&dir, &c).unwrap();
+    let never = AtomicBool::new(false);
+    let r = resume_dir(&dir, &never, None, &mut Collect::default()).unwrap();
+    assert!(r.summary.completed, "{}", r.summary.stop_reason);
+}
+
 #[test]
 fn a_run_that_has_ended_is_not_resumed() {
     let dir = scratch("ended");

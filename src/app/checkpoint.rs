@@ -4,13 +4,17 @@
 //! progress and summary, and the outputs' state (the lengths of `timeseries.csv` and of
 //! `snapshots.log`, the rows, the places in the log of the snapshots kept for the
 //! pictures and the movie, the VTK series), with the
-//! configuration it was made for and the program's version. It is CBOR (`ciborium`,
+//! configuration it was made for (its text and a digest of it as this build reads it)
+//! and the build that wrote it: the program's version and a digest of the sources it
+//! was built from (`build.rs`), so that a checkpoint of another build, whose model may
+//! differ, is refused by name. It is CBOR (`ciborium`,
 //! serde's binary format already built for criterion): compact, and every float exact.
 //! It is written to a temporary file and renamed over the last one, so that a kill
 //! mid-write leaves the previous checkpoint whole. A run that ends (closed, open, or a
 //! numerical stop) removes it: only an interrupted or killed run has one.
 
 use super::run::OutputsState;
+use crate::config::Config;
 use crate::model::protocol::{Progress, Summary};
 use crate::model::KeyedState;
 use serde::{Deserialize, Serialize};
@@ -23,14 +27,27 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.cbor";
 pub const CHECKPOINT_TMP: &str = "checkpoint.cbor.tmp";
 
 /// The layout of [`Checkpoint`]; a checkpoint of another layout is refused.
-pub const CHECKPOINT_FORMAT: u32 = 2;
+pub const CHECKPOINT_FORMAT: u32 = 3;
 
-/// What a checkpoint is for: read first, so that a checkpoint of another format or
-/// version is refused by name rather than by a decoding error.
+/// This build: a digest of the sources of every crate that decides a run's results
+/// (`build.rs`), uncommitted changes included.
+pub const BUILD: &str = env!("EPIMECH_BUILD");
+
+/// The git revision this build was made from, when git knew it (empty otherwise): for
+/// the messages only, the sources' digest is what must match.
+pub const GIT_REVISION: &str = env!("EPIMECH_GIT");
+
+/// What a checkpoint is for: read first, so that a checkpoint of another format,
+/// version or build is refused by name rather than by a decoding error.
 #[derive(Serialize, Deserialize)]
 struct Header {
     format: u32,
     version: String,
+    /// Absent in the checkpoints of format 1 and 2, which the format refuses.
+    #[serde(default)]
+    build: String,
+    #[serde(default)]
+    git_revision: String,
 }
 
 /// Everything `run --resume` needs to go on as if the run had not stopped.
@@ -39,9 +56,14 @@ pub struct Checkpoint {
     pub format: u32,
     /// The program's version (`CARGO_PKG_VERSION`) that wrote it.
     pub version: String,
+    /// The build that wrote it ([`BUILD`]) and its git revision ([`GIT_REVISION`]).
+    pub build: String,
+    pub git_revision: String,
     /// The run's `config.toml` as written, to refuse a checkpoint of another
     /// configuration.
     pub config_toml: String,
+    /// The configuration in effect ([`config_digest`]).
+    pub config_digest: String,
     /// The centres file by content, if the run has one (its path alone says little).
     pub centres_digest: Option<String>,
     /// Wall time of the run up to the checkpoint, over every part of it [s].
@@ -50,6 +72,22 @@ pub struct Checkpoint {
     pub summary: Summary,
     pub tissue: KeyedState,
     pub outputs: OutputsState,
+}
+
+/// A digest of the configuration in effect (every value, defaults included, as this
+/// build reads them), to refuse a checkpoint whose `config.toml` reads otherwise now.
+pub fn config_digest(config: &Config) -> String {
+    let text = toml::to_string(config).unwrap_or_default();
+    crate::digest::fnv1a64_text(text.as_bytes())
+}
+
+/// A build for a message: its digest and, when known, its git revision.
+fn build_text(build: &str, git: &str) -> String {
+    match (build, git) {
+        ("", _) => "no build stamp".to_owned(),
+        (b, "") => format!("build {b}"),
+        (b, g) => format!("build {b}, git {g}"),
+    }
 }
 
 fn path(dir: &Path) -> PathBuf {
@@ -99,13 +137,16 @@ pub fn read(dir: &Path) -> Result<Checkpoint, String> {
     };
     let header: Header = ciborium::from_reader(bytes.as_slice()).map_err(|e| corrupt(&e))?;
     let version = env!("CARGO_PKG_VERSION");
-    if header.format != CHECKPOINT_FORMAT || header.version != version {
+    if header.format != CHECKPOINT_FORMAT || header.version != version || header.build != BUILD {
         return Err(format!(
-            "{}: written by epimech {} (checkpoint format {}), this is epimech {version} \
-             (format {CHECKPOINT_FORMAT}); resume it with the version that wrote it",
+            "{}: written by epimech {} ({}, checkpoint format {}), this is epimech \
+             {version} ({}, format {CHECKPOINT_FORMAT}); another build may compute another \
+             run: resume it with the build that wrote it, or start the run again",
             p.display(),
             header.version,
-            header.format
+            build_text(&header.build, &header.git_revision),
+            header.format,
+            build_text(BUILD, GIT_REVISION),
         ));
     }
     ciborium::from_reader(bytes.as_slice()).map_err(|e| corrupt(&e))

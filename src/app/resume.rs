@@ -63,6 +63,16 @@ pub fn resume_dir(
             config_path.display()
         )));
     }
+    if c.config_digest != checkpoint::config_digest(&config) {
+        return Err(RunError::Resume(format!(
+            "{}: written for the configuration {} but this build reads {} as {}; resume \
+             it with the build that wrote it, or start a new run",
+            ck.display(),
+            c.config_digest,
+            config_path.display(),
+            checkpoint::config_digest(&config)
+        )));
+    }
     if c.centres_digest != crate::app::sweep::centres_digest(&config) {
         return Err(RunError::Resume(format!(
             "{}: written for other cell centres: the centres file {} changed since the \

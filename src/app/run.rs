@@ -520,7 +520,10 @@ impl Drive<'_> {
         let c = Checkpoint {
             format: checkpoint::CHECKPOINT_FORMAT,
             version: env!("CARGO_PKG_VERSION").to_owned(),
+            build: checkpoint::BUILD.to_owned(),
+            git_revision: checkpoint::GIT_REVISION.to_owned(),
             config_toml: self.config_toml.to_owned(),
+            config_digest: checkpoint::config_digest(self.config),
             centres_digest: crate::app::sweep::centres_digest(self.config),
             wall_time_s: self.wall_before + self.start.elapsed().as_secs_f64(),
             progress: progress.clone(),
