@@ -6,6 +6,7 @@
 
 use super::picture::{area_colour, tension_colour};
 use plotters::style::RGBColor;
+use std::collections::HashMap;
 
 /// The shade of the wound in a frame.
 pub(crate) const WOUND: RGBColor = RGBColor(214, 226, 238);
@@ -68,16 +69,19 @@ impl MoviePalette {
     }
 
     /// The palette indices of an RGB frame. Frames are flat colours, so runs of one
-    /// colour are looked up once.
+    /// colour are looked up once, and a frame's few distinct colours (a few hundred:
+    /// the maps' samples and the anti-aliased edges between them) once each: the
+    /// nearest-entry search over the whole palette was most of the movie's cost.
     pub(crate) fn indices(&self, rgb: &[u8]) -> Vec<u8> {
         let mut out = Vec::with_capacity(rgb.len() / 3);
+        let mut seen: HashMap<[u8; 3], u8> = HashMap::new();
         let mut last: Option<([u8; 3], u8)> = None;
         for px in rgb.chunks_exact(3) {
             let c = [px[0], px[1], px[2]];
             let i = match last {
                 Some((lc, li)) if lc == c => li,
                 _ => {
-                    let i = self.index(c);
+                    let i = *seen.entry(c).or_insert_with(|| self.index(c));
                     last = Some((c, i));
                     i
                 }
