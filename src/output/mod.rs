@@ -13,6 +13,7 @@ pub mod movie;
 mod movie_palette;
 pub mod picture;
 pub mod series;
+mod snapshot_codec;
 pub mod snapshot_log;
 pub use epimech_model::snapshot;
 pub mod vtk;

@@ -8,8 +8,8 @@
 //! those places, and a resumed run cuts the log back to that length (what a run wrote
 //! after its last checkpoint is dropped) and goes on appending. Snapshots held in memory
 //! for a while (the latest step's, for the pictures) are appended only when a checkpoint
-//! needs them ([`Held::log_in`]). Each record is one snapshot as CBOR (serde's binary
-//! format, every float exact).
+//! needs them ([`Held::log_in`]). Each record is one snapshot as plain numbers
+//! (`snapshot_codec`, every float exact).
 
 use std::borrow::Cow;
 use std::fs::{File, OpenOptions};
@@ -79,9 +79,7 @@ impl SnapshotLog {
 
     /// Appends `s`; returns where it lies.
     pub fn append(&mut self, s: &Snapshot) -> Result<LogEntry, OutputError> {
-        let mut bytes = Vec::new();
-        ciborium::into_writer(s, &mut bytes)
-            .map_err(|e| OutputError::input(&self.path, e.to_string()))?;
+        let bytes = super::snapshot_codec::encode(s);
         let io = |e| OutputError::io(&self.path, e);
         self.file.seek(SeekFrom::Start(self.len)).map_err(io)?;
         self.file.write_all(&bytes).map_err(io)?;
@@ -108,7 +106,7 @@ impl SnapshotLog {
         file.seek(SeekFrom::Start(e.offset)).map_err(io)?;
         let mut bytes = vec![0; e.len as usize];
         file.read_exact(&mut bytes).map_err(io)?;
-        ciborium::from_reader(bytes.as_slice()).map_err(|err| {
+        super::snapshot_codec::decode(&bytes).map_err(|err| {
             damaged(format!(
                 "the record at byte {} does not decode ({err}): the log is damaged",
                 e.offset
