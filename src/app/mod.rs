@@ -9,6 +9,7 @@ pub mod pace;
 pub mod picture_shots;
 pub mod resume;
 pub mod run;
+mod run_pictures;
 pub mod sweep;
 
 /// Errors of the program's jobs, for the binary to print.
