@@ -13,7 +13,7 @@ use crate::geometry::{Loop, LoopKind};
 use crate::mesh::Triangulation;
 use crate::{BoundaryId, ModelError, Params, SupportKey, Tissue, WoundSite};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 type Point = [f64; 2];
 
@@ -287,10 +287,12 @@ fn loop_of(l: LoopState) -> Loop {
     }
 }
 
-/// The loops' cells exist and each boundary vertex has a position, so that the build
+/// The loops' cells exist, each boundary vertex has a position and each rim vertex that
+/// follows the centres is on a loop and made of cells that exist, so that the build
 /// indexes nothing that is not there.
 fn check_loops(t: &Tissue) -> Result<(), ModelError> {
     let n = t.centres.len();
+    check_rim_weights(t)?;
     for l in &t.loops {
         if l.primaries.len() != l.nodes.len() || l.arcs.len() != l.nodes.len() {
             return Err(ModelError::Geometry(format!(
@@ -314,4 +316,62 @@ fn check_loops(t: &Tissue) -> Result<(), ModelError> {
         }
     }
     Ok(())
+}
+
+fn check_rim_weights(t: &Tissue) -> Result<(), ModelError> {
+    let n = t.centres.len();
+    let on_loops: BTreeSet<BoundaryId> = t.loops.iter().flat_map(Loop::polygon).collect();
+    for (id, weights) in &t.rim_weights {
+        if !on_loops.contains(id) {
+            return Err(ModelError::Geometry(format!(
+                "rim vertex {id} of the keyed state is on no boundary loop"
+            )));
+        }
+        if let Some((c, _)) = weights.iter().find(|(c, _)| *c >= n) {
+            return Err(ModelError::Geometry(format!(
+                "rim vertex {id} of the keyed state follows cell {c} of {n}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::elements::Vector2;
+    use crate::mesh::{hex_disc, Triangulation};
+    use crate::{ModelError, Params, Tissue};
+
+    /// A wounded tissue in the default far field, whose rim vertices follow the centres.
+    fn far_field_tissue() -> Tissue {
+        let centres = hex_disc(3, 1.0, 0.1, 3).unwrap();
+        let mut tri = Triangulation::delaunay(&centres).unwrap();
+        tri.trim_hull(&centres, 4.0).unwrap();
+        let mut t = Tissue::new(Params::default(), centres, tri).unwrap();
+        t.ablate(Vector2::zeros(), 0.5).unwrap();
+        t
+    }
+
+    #[test]
+    fn a_rim_vertex_that_does_not_fit_is_an_error_not_a_panic() {
+        let t = far_field_tissue();
+        let state = t.keyed_state();
+        assert!(
+            !state.rim_weights.is_empty(),
+            "no rim vertex follows the centres"
+        );
+        assert!(Tissue::from_keyed_state(t.params.clone(), state.clone()).is_ok());
+        // A weight keyed by a boundary vertex on no loop (the build looked it up), and
+        // one made of a cell that does not exist.
+        let mut off_loop = state.clone();
+        off_loop.rim_weights[0].0 = state.next_boundary_id + 7;
+        let mut no_cell = state.clone();
+        no_cell.rim_weights[0].1[1].0 = state.n_nodes;
+        for (bad, why) in [(off_loop, "on no boundary loop"), (no_cell, "follows cell")] {
+            match Tissue::from_keyed_state(t.params.clone(), bad) {
+                Err(ModelError::Geometry(m)) => assert!(m.contains(why), "{m}"),
+                other => panic!("expected a geometry error, got {:?}", other.err()),
+            }
+        }
+    }
 }

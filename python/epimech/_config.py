@@ -60,11 +60,6 @@ def inputs(config: Any, overrides: Dict[str, Any]) -> Inputs:
     return file, pairs
 
 
-def resolved_inputs(config: Dict[str, Dict[str, Any]]) -> Inputs:
-    """The inputs that rebuild a resolved configuration exactly (every key set)."""
-    return None, _flatten(config, "config")
-
-
 def parse_assignment(text: str) -> Tuple[str, Any]:
     """``"key=value"`` as ``epimech run --set`` reads it: the value in TOML syntax
     (``true``, ``3``, ``2.5``, ``[0.0, 1.0]``, ``"free"``), else a bare string."""

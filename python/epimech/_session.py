@@ -4,26 +4,27 @@ from __future__ import annotations
 
 import contextlib
 import threading
-import warnings
-from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Type
+from typing import Any, Dict, Iterator, Optional, Sequence, Tuple
 
 import numpy as np
 
 from . import _args, _epimech
-from ._config import Inputs, inputs, resolved_inputs
+from ._config import inputs
 from ._run import warn_unsteady
 
-#: A call that changes the tissue, as the session's log keeps it for pickling: (method
-#: name, positional arguments already checked, the exception it raised or None). A call
-#: that raised is kept too: the model is deterministic, so its replay raises the same
-#: exception and leaves the same state (e.g. an ablation whose elastic response failed).
-Call = Tuple[str, Tuple[Any, ...], Optional[Type[Exception]]]
 
-
-def _restore(config: Dict[str, Dict[str, Any]], log: List[Call]) -> "Session":
+def _restore(payload: bytes, *earlier: Any) -> "Session":
+    """The session pickled as ``payload`` (``Session.__reduce__``)."""
+    if earlier or not isinstance(payload, bytes):
+        raise ValueError(
+            "cannot unpickle this Session: an earlier epimech pickled it as its configuration "
+            "and calls; this one pickles the state (rebuild it, or unpickle it with that "
+            "version)"
+        )
     s = Session.__new__(Session)
-    s._start(resolved_inputs(config))
-    s._replay(log)
+    s._lock = threading.Lock()
+    s._s = _epimech.Session.from_state(payload)
+    s._config = s._s.config()
     return s
 
 
@@ -42,27 +43,21 @@ class Session:
     be set. ``cells()``, ``vertices()``, ``edges()``, ``bonds()``: pandas tables with
     stable ids. ``copy()``, ``copy.copy`` and ``copy.deepcopy`` give an independent
     session in the same state without recomputing it (the tissue is cloned: stepped
-    alike, the copy and the original stay equal to the bit). Pickle stores the configuration and the calls
-    that changed the tissue, and unpickling replays them (the model is deterministic, so
-    the state is the same; it costs the time the calls took); a session changed by a call
-    that Ctrl-C interrupted cannot be pickled (its copies can be made). A step that cannot
+    alike, the copy and the original stay equal to the bit). Pickle stores the state
+    itself (the tissue's keyed state with its rest lengths and rates, the time, A(t_ab),
+    the cell ids, the protocol's counts and the configuration): unpickled, the session
+    steps on as the original does, to the bit, whatever calls (or Ctrl-C) made it; a
+    damaged pickle, or one of another version, is a ValueError. A step that cannot
     be taken raises ``SimulationError``. One session serves one thread at a time; a call
     while another thread's call runs is a RuntimeError.
     """
 
-    __slots__ = ("_s", "_lock", "_config", "_log", "_interrupted")
+    __slots__ = ("_s", "_lock", "_config")
 
     def __init__(self, config: Any = None, **overrides: Any):
-        self._start(inputs(config, overrides))
-
-    def _start(self, args: Inputs) -> None:
         self._lock = threading.Lock()
-        self._s = _epimech.Session(*args)
+        self._s = _epimech.Session(*inputs(config, overrides))
         self._config: Dict[str, Dict[str, Any]] = self._s.config()
-        self._log: List[Call] = []
-        #: The call that a KeyboardInterrupt (or another BaseException) stopped, if any:
-        #: the state it left cannot be replayed.
-        self._interrupted: Optional[str] = None
 
     @contextlib.contextmanager
     def _busy(self) -> Iterator[Any]:
@@ -80,40 +75,10 @@ class Session:
         with self._busy() as s:
             return getattr(s, name)
 
-    def _read(self, name: str, *args: Any) -> Any:
-        """A call that does not change the tissue (not logged for copies)."""
+    def _call(self, name: str, *args: Any) -> Any:
+        """The Rust session's method ``name``, called while this thread holds it."""
         with self._busy() as s:
             return getattr(s, name)(*args)
-
-    def _call(self, name: str, *args: Any) -> Any:
-        with self._busy() as s:
-            try:
-                result = getattr(s, name)(*args)
-                self._log.append((name, args, None))
-            except Exception as e:
-                self._log.append((name, args, type(e)))
-                raise
-            except BaseException:
-                # Ctrl-C: within the call, or just after it returned (Python raises it at
-                # the next bytecode); either way the log may not say what the state is.
-                self._interrupted = self._interrupted or f"{name}()"
-                raise
-        return result
-
-    def _replay(self, log: List[Call]) -> None:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            for name, args, error in log:
-                if name == "eps_w":
-                    self.eps_w = args[0]
-                elif error is None:
-                    self._call(name, *args)
-                else:
-                    try:
-                        self._call(name, *args)
-                    except error:
-                        continue
-                    raise RuntimeError(f"the replay of {name}{args} did not raise {error.__name__} again")
 
     # --- the protocol's pieces -------------------------------------------------------
 
@@ -177,7 +142,6 @@ class Session:
         v = _args.real("eps_w", value)
         with self._busy() as s:
             s.eps_w = v
-        self._log.append(("eps_w", (v,), None))
 
     # --- read-only state -------------------------------------------------------------
 
@@ -260,21 +224,21 @@ class Session:
 
     def energies(self) -> Tuple[float, float]:
         """(elastic W_E, area W_A) [force·length]."""
-        return self._read("energies")
+        return self._call("energies")
 
     def snapshot(self) -> Dict[str, Any]:
         """Geometry, bars (endpoints, kind, tension, strain), cells and wound as arrays."""
-        return self._read("snapshot")
+        return self._call("snapshot")
 
     def config(self) -> Dict[str, Dict[str, Any]]:
         """The configuration the session was built from (with ``eps_w`` as now)."""
-        return self._read("config")
+        return self._call("config")
 
     # --- tables ----------------------------------------------------------------------
 
     def _table(self, which: str, index: str) -> Any:
         pd = _args.pandas(f"Session.{which}()")
-        return pd.DataFrame(self._read("table", which)).set_index(index)
+        return pd.DataFrame(self._call("table", which)).set_index(index)
 
     def cells(self) -> Any:
         """Cells by stable ``id``: ``x``, ``y`` (centre) [length], ``area`` [length²],
@@ -307,8 +271,6 @@ class Session:
         with self._busy() as s:
             c._s = s.copy()
         c._config = self._config
-        c._log = list(self._log)
-        c._interrupted = self._interrupted
         return c
 
     def __copy__(self) -> "Session":
@@ -318,13 +280,9 @@ class Session:
         return self.copy()
 
     def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]:
-        if self._interrupted is not None:
-            raise TypeError(
-                f"cannot pickle this Session: Ctrl-C interrupted its {self._interrupted}, and "
-                "a pickle replays the calls, which cannot reproduce the state that left "
-                "(session.copy() or copy.deepcopy copy it in memory)"
-            )
-        return _restore, (self._config, list(self._log))
+        # The state itself, not the calls: exact after any call, Ctrl-C included.
+        with self._busy() as s:
+            return _restore, (s.state(),)
 
     def __repr__(self) -> str:
         with self._busy() as s:

@@ -8,6 +8,7 @@
 mod convert;
 mod runs;
 mod session;
+mod state;
 mod tables;
 
 use convert::{config_err, config_from, data_err, serde_to_py, to_toml, SimulationError};

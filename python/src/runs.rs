@@ -16,10 +16,11 @@ use pyo3::types::{PyDict, PyList};
 use pyo3::IntoPyObjectExt;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError};
 use std::time::Duration;
 
 /// Runs `work` on a new thread; the caller's thread releases the GIL while it waits and
-/// checks for signals every 50 ms. On Ctrl-C (or any pending Python signal that raises)
+/// checks for signals every 50 ms and once `work` is done. On Ctrl-C (or any pending Python signal that raises)
 /// it sets `cancel`, waits for `work` to wind down and returns the signal's exception.
 /// A panic in `work` becomes a `SimulationError` rather than unwinding into Python.
 pub fn detached<T: Send>(
@@ -42,15 +43,29 @@ pub fn detached_keep<T: Send>(
     work: impl FnOnce() -> T + Send,
 ) -> (PyResult<T>, Option<PyErr>) {
     std::thread::scope(|s| {
-        let handle = s.spawn(work);
+        // The worker says when it is done (or, by dropping the sender, that it panicked),
+        // so that short work returns at once rather than at the next 50 ms tick.
+        let (done, mut finished) = mpsc::channel::<()>();
+        let handle = s.spawn(move || {
+            let out = work();
+            let _ = done.send(());
+            out
+        });
         let mut interrupt = None;
-        while !handle.is_finished() {
-            py.allow_threads(|| std::thread::sleep(Duration::from_millis(50)));
+        loop {
+            // The receiver moves in and out: it is `Send` but not `Sync`.
+            let waited;
+            (waited, finished) = py.allow_threads(move || {
+                (finished.recv_timeout(Duration::from_millis(50)), finished)
+            });
             if interrupt.is_none() {
                 if let Err(e) = py.check_signals() {
                     cancel.store(true, Ordering::Relaxed);
                     interrupt = Some(e);
                 }
+            }
+            if !matches!(waited, Err(RecvTimeoutError::Timeout)) {
+                break;
             }
         }
         let outcome = handle.join().map_err(|p| {

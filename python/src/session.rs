@@ -16,7 +16,7 @@ use epimech::protocol::{self, Observer, Protocol, RunError};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use pyo3::IntoPyObjectExt;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -44,21 +44,31 @@ fn finite_nonneg(name: &str, v: f64) -> PyResult<()> {
     }
 }
 
+/// Refuses an ε_w the purse string cannot take (a contractility of -1 or less would
+/// make a junction's rest length vanish or turn).
+pub(crate) fn check_eps_w(eps: f64) -> Result<(), String> {
+    if eps.is_finite() && eps > -1.0 {
+        Ok(())
+    } else {
+        Err(format!("eps_w = {eps} must be finite and > -1"))
+    }
+}
+
 #[pyclass(module = "epimech._epimech")]
 #[derive(Clone)]
 pub struct Session {
     /// The configuration the session was built from.
-    config: epimech::config::Config,
+    pub(crate) config: epimech::config::Config,
     /// The protocol's parameters, the tissue and the solver, as the CLI's run holds them.
-    protocol: Protocol,
+    pub(crate) protocol: Protocol,
     /// Time after ablation [s] (before ablation: since the end of preconditioning).
-    time: f64,
+    pub(crate) time: f64,
     /// Wound area just after ablation, A(t_ab).
-    a_ab: Option<f64>,
+    pub(crate) a_ab: Option<f64>,
     /// Whether `precondition()` has run: the protocol's pieces act on a homeostatic tissue.
-    preconditioned: bool,
+    pub(crate) preconditioned: bool,
     /// Stable id of each current cell: its index in the tissue as built (see `tables`).
-    cell_ids: Vec<usize>,
+    pub(crate) cell_ids: Vec<usize>,
 }
 
 impl Session {
@@ -337,11 +347,7 @@ impl Session {
 
     #[setter]
     fn set_eps_w(&mut self, eps: f64) -> PyResult<()> {
-        if !(eps.is_finite() && eps > -1.0) {
-            return Err(PyValueError::new_err(format!(
-                "eps_w = {eps} must be finite and > -1"
-            )));
-        }
+        check_eps_w(eps).map_err(PyValueError::new_err)?;
         // The tissue's ε_w is the one the protocol's purse string reads.
         let tissue = &mut self.protocol.tissue;
         tissue.params.purse_string.eps_w = eps;
@@ -523,6 +529,28 @@ impl Session {
     /// Its linear solver starts with no cached analysis (a cache: the same factors).
     fn copy(&self, py: Python<'_>) -> Session {
         py.allow_threads(|| self.clone())
+    }
+
+    /// The session's state as bytes, for pickle (`state.rs`): the tissue's keyed state,
+    /// the protocol's summary, the time, A(t_ab), the cell ids and the configuration.
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = py
+            .allow_threads(|| self.to_state_bytes())
+            .map_err(PyValueError::new_err)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// The session whose `state()` is `payload`, to step on as that session would. A
+    /// payload that is damaged, of another version, or whose tissue does not rebuild is
+    /// a ValueError saying which.
+    #[staticmethod]
+    fn from_state(py: Python<'_>, payload: &[u8]) -> PyResult<Session> {
+        // On a worker thread: a large tissue takes seconds to rebuild, and a panic there
+        // (a bug) comes back as an exception.
+        detached(py, &AtomicBool::new(false), || {
+            Session::from_state_bytes(payload)
+        })?
+        .map_err(PyValueError::new_err)
     }
 
     /// The configuration the session was built from, as a nested dict.

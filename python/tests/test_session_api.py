@@ -140,7 +140,7 @@ def test_copy_and_pickle_branch_one_preconditioned_tissue(ready):
 def test_a_copy_is_the_state_not_a_replay_of_the_calls(tiny):
     # Ctrl-C stops a preconditioning part way (a slow relaxation that never settles): the
     # tissue is left partly relaxed and not marked preconditioned, a state no replay of
-    # the session's calls reproduces; the copy has it.
+    # the session's calls reproduces; the copies and the pickles have it.
     tiny["tissue"]["rings"] = 10
     tiny["material"] = {"gamma_v": 1e-6}
     tiny["protocol"]["precondition_max"] = 1e8  # 10⁶ steps, the most allowed
@@ -153,18 +153,48 @@ def test_a_copy_is_the_state_not_a_replay_of_the_calls(tiny):
     timer.join()
     # The lattice keeps its positions; the rest lengths, and so the tensions, relaxed.
     assert not s.preconditioned and state(s) != built
-    for c in (s.copy(), copy.copy(s), copy.deepcopy(s)):
+    copies = [s.copy(), copy.copy(s), copy.deepcopy(s), pickle.loads(pickle.dumps(s))]
+    copies.append(pickle.loads(pickle.dumps(copies[0])))
+    for c in copies:
         assert state(c) == state(s) and not c.preconditioned
-    with pytest.raises(TypeError, match=r"Ctrl-C interrupted its precondition\(\).*copy"):
-        pickle.dumps(s)
-    with pytest.raises(TypeError, match="Ctrl-C"):
-        pickle.dumps(s.copy())
 
 
-def test_a_pickle_replays_a_call_that_raised(tiny):
+def test_a_pickle_is_the_state_and_steps_on_as_the_original(tiny):
+    # The closure phase past topology changes, with ε_w and A₀ changed by hand: the
+    # pickle holds the state (rest lengths, rates, far field, ids, counts), so that it
+    # steps on as the original to the bit, under the schedule and under the caller's steps.
+    tiny["protocol"]["t_end"] = 400.0
+    s = epimech.Session(tiny)
+    s.precondition()
+    s.ablate()
+    s.set_area_scale(1.01)
+    s.purse_string(eps=6.0)  # a strong purse string: the wound edge intercalates early
+    while s.n_remodel == 0 and s.time < 300.0:
+        s.step(10.0, remodel=True)
+    assert s.n_remodel > 0
+    s.eps_w = 5.5
+    for protocol in range(pickle.HIGHEST_PROTOCOL + 1):
+        p = pickle.loads(pickle.dumps(s, protocol=protocol))
+        assert state(p) == state(s) and p.config() == s.config()
+    p = pickle.loads(pickle.dumps(s))
+    for a, b in ((s, p), (p, s)):  # stepped in either order: nothing shared
+        for _ in range(4):
+            a.advance()
+        a.step(7.0, remodel=True)
+    assert state(p) == state(s)
+    # An unpickled session pickles again, and stops where the schedule stops.
+    q = pickle.loads(pickle.dumps(p))
+    while s.time < 400.0 - 1e-9:
+        assert s.advance() == q.advance()
+    assert state(q) == state(s)
+    with pytest.raises(RuntimeError, match="t_end"):
+        q.advance()
+
+
+def test_a_pickle_of_a_session_whose_call_raised_is_its_state(tiny):
     # Newton with one iteration and no cut of Δt: the instantaneous response to the
-    # ablation cannot converge, and the cells are gone all the same. The replay of the
-    # failed call raises again and leaves the same state.
+    # ablation cannot converge, and the cells are gone all the same; the pickle has them
+    # gone (it stores the state, not the calls).
     tiny["solver"] = {"max_iterations": 1, "final_attempt_iterations": 1}
     tiny["protocol"]["max_dt_cuts"] = 0
     s = epimech.Session(tiny)
@@ -173,7 +203,81 @@ def test_a_pickle_replays_a_call_that_raised(tiny):
     with pytest.raises(epimech.SimulationError, match="instantaneous"):
         s.ablate()
     assert s.ablated and s.n_cells < cells
-    assert state(pickle.loads(pickle.dumps(s))) == state(s)
+    p = pickle.loads(pickle.dumps(s))
+    assert state(p) == state(s) and p.ablated
+
+
+def fnv1a64(data):
+    h = 0xCBF29CE484222325
+    for b in data:
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def sealed(body):
+    """A payload as the session writes one: the body, then its digest."""
+    return bytes(body) + fnv1a64(body).to_bytes(8, "little")
+
+
+def test_a_damaged_pickle_is_a_clear_error(ready):
+    ready.ablate()
+    restore, (payload,) = ready.__reduce__()
+    assert state(restore(payload)) == state(ready)
+    body = bytearray(payload[:-8])
+    flipped = bytearray(payload)
+    flipped[len(payload) // 2] ^= 0x10
+    cases = [
+        (b"", "too short"),
+        (payload[:-1], "digest"),
+        (payload[: len(payload) // 2], "digest"),
+        (bytes(flipped), "digest"),
+        (sealed(b"not a session"), "does not decode"),
+        # A CBOR map {"format": 1, "version": "0.0.0"}: another version's payload.
+        (sealed(b"\xa2\x66format\x01\x67version\x650.0.0"), "epimech 0.0.0"),
+        (sealed(body.replace(b"rings = 4", b"rings = 0")), "configuration is not valid"),
+        (sealed(body.replace(b"triangles", b"triangleZ")), "does not decode"),
+    ]
+    for bad, why in cases:
+        with pytest.raises(ValueError, match=f"cannot unpickle this Session: .*{why}"):
+            restore(bad)
+        with pytest.raises(ValueError, match=why):
+            pickle.loads(_pickled(restore, bad))
+    # A pickle of session 8's layout: (configuration, calls).
+    with pytest.raises(ValueError, match="earlier epimech"):
+        pickle.loads(_pickled(restore, ready.config(), [("precondition", (), None)]))
+
+
+def _pickled(restore, *args):
+    """A pickle that calls ``restore(*args)``, as ``pickle.dumps(session)`` is."""
+
+    class Carrier:
+        def __reduce__(self):
+            return restore, args
+
+    return pickle.dumps(Carrier())
+
+
+def test_a_payload_damaged_anywhere_is_refused_or_rebuilt_never_a_panic(tiny):
+    # Every 37th byte of the state changed, the digest recomputed so that the decoder and
+    # the rebuild see the damage: each is a ValueError naming what is wrong, or (a
+    # changed float) a session; never a panic (a SimulationError "a bug", or a crash).
+    tiny["tissue"]["rings"] = 2
+    s = epimech.Session(tiny)
+    s.precondition()
+    s.ablate(radius=0.5)
+    restore, (payload,) = s.__reduce__()
+    body = payload[:-8]
+    refused = rebuilt = 0
+    for i in range(0, len(body), 37):
+        bad = bytearray(body)
+        bad[i] ^= 0xFF
+        try:
+            restore(sealed(bad))
+            rebuilt += 1
+        except ValueError as e:
+            assert str(e).startswith("cannot unpickle this Session: "), e
+            refused += 1
+    assert refused > 0 and rebuilt > 0, (refused, rebuilt)
 
 
 def test_tables_have_stable_ids_and_connectivity(ready):

@@ -4,6 +4,7 @@
 pub mod check;
 pub mod checkpoint;
 pub mod diagnose;
+pub mod digest;
 pub mod folder;
 pub mod pace;
 pub mod resume;

@@ -105,11 +105,7 @@ pub fn same_run(stored: &Config, stored_digest: Option<&str>, config: &Config) -
 /// stored in `summary.toml`; None without a centres file or when it cannot be read.
 pub fn centres_digest(config: &Config) -> Option<String> {
     let bytes = std::fs::read(config.tissue.centres_file.as_ref()?).ok()?;
-    // FNV-1a: a few lines, stable across platforms and versions, enough to tell files
-    // apart (this is an identity check, not a security boundary).
-    let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    });
+    let h = crate::app::digest::fnv1a64(&bytes);
     Some(format!("fnv1a64:{h:016x}"))
 }
 
