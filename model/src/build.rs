@@ -192,10 +192,13 @@ fn order_fan(
 
 /// Effective rate factor for fluidisation at point `p`.
 pub(crate) fn rate_factor(t: &Tissue, p: Vector2<f64>) -> f64 {
+    let e = &t.params.effects;
     match t.wound {
-        Some(w) if t.params.fluidisation != 1.0 => {
+        Some(w) if e.fluidisation != 1.0 => {
             let d = ((p - w.centre).norm() - w.radius).max(0.0);
-            1.0 + (t.params.fluidisation - 1.0) * (-d / t.params.fluidisation_length).exp()
+            // The decay length is in cell sizes.
+            let length = e.fluidisation_length * t.params.cell_size;
+            1.0 + (e.fluidisation - 1.0) * (-d / length).exp()
         }
         _ => 1.0,
     }
@@ -266,9 +269,9 @@ fn cell_group(
 /// The friction of every cell centre with the surroundings (none without drag).
 fn drag_group(t: &Tissue) -> Result<Group<Drag>, ModelError> {
     let mut drag = Group::new();
-    if t.params.drag > 0.0 {
+    if t.params.effects.drag > 0.0 {
         for (i, &p) in t.centres.iter().enumerate() {
-            drag.push(Drag::new(t.params.drag, p)?, Stencil::direct(&[i]));
+            drag.push(Drag::new(t.params.effects.drag, p)?, Stencil::direct(&[i]));
         }
     }
     Ok(drag)

@@ -235,8 +235,8 @@ pub enum FarFieldRim {
     Follow,
 }
 
-/// Every parameter of the model: the material, remodelling and purse-string sections as
-/// configured, and what the geometry and the effects set (in lengths, not cell sizes).
+/// Every parameter of the model: the material, remodelling, purse-string and effects
+/// sections as configured, and what the geometry sets (in lengths, not cell sizes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
     pub material: MaterialParams,
@@ -250,11 +250,9 @@ pub struct Params {
     pub far_field_load: FarFieldLoad,
     /// What the far field's rim vertices are.
     pub far_field_rim: FarFieldRim,
-    /// Viscous friction of every cell centre with the surroundings (0 = none).
-    pub drag: f64,
-    /// Factor on γ near the wound (1 = none) and its decay length.
-    pub fluidisation: f64,
-    pub fluidisation_length: f64,
+    /// The candidate effects: drag, fluidisation (its length in cell sizes) and the
+    /// shrinking reference area.
+    pub effects: protocol::EffectsParams,
     /// Nearest-neighbour spacing of the lattice the tissue was made from: sets ℓ₀ of the
     /// per-length law.
     pub cell_size: f64,
@@ -278,25 +276,23 @@ impl Default for Params {
             outer: OuterBoundary::FarField,
             far_field_load: FarFieldLoad::default(),
             far_field_rim: FarFieldRim::default(),
-            drag: 0.0,
-            fluidisation: 1.0,
-            fluidisation_length: 2.0,
+            effects: protocol::EffectsParams::default(),
             cell_size: 1.0,
         }
     }
 }
 
 impl Params {
-    /// The model's parameters from the sections of a run: the material, remodelling and
-    /// purse-string sections as they are, the outer boundary, and the effects and the
-    /// lattice converted to lengths: `cell_size` is the lattice spacing, `arc_vertices` α
-    /// in boundary vertices per cell size, and the fluidisation length is in cell sizes.
+    /// The model's parameters from the sections of a run: the material, remodelling,
+    /// purse-string and effects sections as they are, the outer boundary, and the lattice
+    /// converted to lengths: `cell_size` is the lattice spacing and `arc_vertices` α in
+    /// boundary vertices per cell size.
     pub fn from_sections(
         material: MaterialParams,
         remodel: RemodelParams,
         purse_string: PurseStringParams,
         boundary: &BoundaryParams,
-        effects: &protocol::EffectsParams,
+        effects: protocol::EffectsParams,
         cell_size: f64,
         arc_vertices: f64,
     ) -> Self {
@@ -308,9 +304,7 @@ impl Params {
             outer: boundary.outer,
             far_field_load: boundary.far_field_load,
             far_field_rim: boundary.far_field_rim,
-            drag: effects.drag,
-            fluidisation: effects.fluidisation,
-            fluidisation_length: effects.fluidisation_length * cell_size,
+            effects,
             cell_size,
         }
     }

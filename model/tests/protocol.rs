@@ -20,10 +20,9 @@ fn setup() -> (Tissue, ProtocolSetup) {
 /// [`setup`] with fluidisation near the wound (its rates are frozen at each build from
 /// the positions then, which a rebuild from the keyed state must not recompute).
 fn fluidised() -> (Tissue, ProtocolSetup) {
-    setup_with(Params {
-        fluidisation: 3.0,
-        ..Params::default()
-    })
+    let mut params = Params::default();
+    params.effects.fluidisation = 3.0;
+    setup_with(params)
 }
 
 fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
@@ -33,6 +32,7 @@ fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     // within the short schedule.
     params.purse_string.eps_w = 3.0;
     params.remodel.delta = 0.2;
+    params.effects.area_rate = -1e-4;
     let centres = hex_disc(6, 1.0, 0.15, 7).unwrap();
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
@@ -40,7 +40,6 @@ fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     let mut s = ProtocolSetup::default();
     s.schedule.recoil_duration = 60.0;
     s.schedule.t_end = 300.0;
-    s.effects.area_rate = -1e-4;
     (tissue, s)
 }
 

@@ -85,7 +85,6 @@ pub fn setup(c: &Config) -> ProtocolSetup {
         schedule: c.protocol.clone(),
         wound: c.wound.clone(),
         solver: c.solver.clone(),
-        effects: c.effects.clone(),
     }
 }
 
@@ -151,7 +150,7 @@ pub fn params(c: &Config) -> Params {
         c.remodel.clone(),
         c.purse_string.clone(),
         &c.boundary,
-        &c.effects,
+        c.effects.clone(),
         c.tissue.cell_size,
         c.tissue.boundary_arc_vertices,
     )

@@ -205,11 +205,10 @@ impl Default for EffectsParams {
 }
 
 /// Every section the protocol reads besides the tissue's own parameters
-/// ([`crate::Params`], which the tissue carries).
+/// ([`crate::Params`], which the tissue carries, `[effects]` with them).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ProtocolSetup {
     pub schedule: ProtocolParams,
     pub wound: WoundParams,
     pub solver: SolverParams,
-    pub effects: EffectsParams,
 }

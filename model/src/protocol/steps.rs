@@ -18,7 +18,8 @@ pub const WOUND_REGION_RINGS: f64 = 3.0;
 /// (`model/tests/protocol.rs`); the Python `Session`'s copies are clones.
 #[derive(Clone)]
 pub struct Protocol {
-    /// The schedule, the wound, the Newton controls and the effects the protocol reads.
+    /// The schedule, the wound and the Newton controls the protocol reads (the effects
+    /// are the tissue's: `tissue.params.effects`).
     pub setup: ProtocolSetup,
     pub tissue: Tissue,
     linear: LinearSolver,
@@ -265,7 +266,7 @@ impl Protocol {
         let tn = t + dt;
         self.tissue
             .set_purse_contractility(self.purse_contractility(tn));
-        let area_rate = self.setup.effects.area_rate;
+        let area_rate = self.tissue.params.effects.area_rate;
         if area_rate != 0.0 {
             self.tissue.set_area_scale((area_rate * tn).exp());
         }
