@@ -15,6 +15,7 @@ use epimech_core::{assembly, dofs, element_system, linsolve, newton, nodal, step
 pub use epimech_core::{elements, materials};
 
 pub mod mesh;
+pub mod param_check;
 pub mod protocol;
 pub mod snapshot;
 

@@ -10,7 +10,7 @@
 use crate::convert::{config_from, rows_f64, run_err, serde_to_py};
 use crate::runs::{check_input_files, detached, snapshot_to_py};
 use epimech::elements::{polygon_area, Vector2};
-use epimech::model::{ModelError, Tissue};
+use epimech::model::{ModelError, PurseStringParams, Tissue};
 use epimech::output::{BarKind, Snapshot, StepRecord};
 use epimech::protocol::{self, Observer, Protocol, RunError};
 use numpy::IntoPyArray;
@@ -44,14 +44,14 @@ fn finite_nonneg(name: &str, v: f64) -> PyResult<()> {
     }
 }
 
-/// Refuses an ε_w the purse string cannot take (a contractility of -1 or less would
-/// make a junction's rest length vanish or turn).
-pub(crate) fn check_eps_w(eps: f64) -> Result<(), String> {
-    if eps.is_finite() && eps > -1.0 {
-        Ok(())
-    } else {
-        Err(format!("eps_w = {eps} must be finite and > -1"))
-    }
+/// Refuses an ε_w the purse string cannot take, by the `[purse_string]` section's own
+/// range check (it names `purse_string.eps_w` and the value).
+pub(crate) fn check_eps_w(purse: &PurseStringParams, eps: f64) -> Result<(), String> {
+    let with = PurseStringParams {
+        eps_w: eps,
+        ..purse.clone()
+    };
+    with.validate().map_err(|e| e.to_string())
 }
 
 #[pyclass(module = "epimech._epimech")]
@@ -347,7 +347,7 @@ impl Session {
 
     #[setter]
     fn set_eps_w(&mut self, eps: f64) -> PyResult<()> {
-        check_eps_w(eps).map_err(PyValueError::new_err)?;
+        check_eps_w(&self.tissue().params.purse_string, eps).map_err(PyValueError::new_err)?;
         // The tissue's ε_w is the one the protocol's purse string reads.
         let tissue = &mut self.protocol.tissue;
         tissue.params.purse_string.eps_w = eps;

@@ -78,7 +78,7 @@ impl Session {
         let state = decode(payload)?;
         let config = Config::from_toml_str(&state.config_toml)
             .map_err(|e| damaged(format_args!("its configuration is not valid ({e})")))?;
-        crate::session::check_eps_w(state.eps_w).map_err(damaged)?;
+        crate::session::check_eps_w(&config.purse_string, state.eps_w).map_err(damaged)?;
         if !state.time.is_finite() {
             return Err(damaged(format_args!(
                 "its time {:?} s is not finite",

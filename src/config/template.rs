@@ -393,17 +393,8 @@ fn push_comment(out: &mut String, doc: &str) {
     }
 }
 
-/// A float as TOML writes it: Rust's `{:?}` keeps the shortest exact form (`1e-8`,
-/// `0.2`, `200.0`) but spells the non-finite values differently.
-pub(crate) fn render_float(v: f64) -> String {
-    if v.is_nan() {
-        "nan".to_owned()
-    } else if v.is_infinite() {
-        if v > 0.0 { "inf" } else { "-inf" }.to_owned()
-    } else {
-        format!("{v:?}")
-    }
-}
+/// A float as TOML writes it (the model's, which its range checks print).
+pub(crate) use crate::model::param_check::render_float;
 
 pub(crate) fn render_value(v: &toml::Value) -> String {
     match v {
