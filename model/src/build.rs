@@ -38,9 +38,10 @@ pub enum BarRole {
     Arc { wound: bool, cell: usize },
 }
 
-/// The element groups of one topology, with the positions they act on.
+/// The tissue as a system of elements for one topology (`Tissue::built`): the element
+/// groups with their keys, the DOF map, the assembler and the positions they act on.
 #[derive(Clone)]
-pub struct Built {
+pub struct TissueSystem {
     pub n_cells: usize,
     /// DOF node of each boundary vertex.
     pub node_of: BTreeMap<BoundaryId, usize>,
@@ -64,14 +65,14 @@ pub struct Built {
     pub x: Vec<Vector2<f64>>,
     /// Boundary vertices that follow the centres: (DOF node, weights over centres). Their
     /// nodes are fixed, no element refers to them, and `x` keeps their positions for the
-    /// keyed state and the outputs ([`Built::follow_rim`]).
+    /// keyed state and the outputs ([`TissueSystem::follow_rim`]).
     pub followers: Vec<(usize, [(usize, f64); 3])>,
     /// Bars that had no state to carry over (filled by the caller: ablation or EPM).
     pub new_nodal: Vec<usize>,
     pub new_vertex: Vec<usize>,
 }
 
-impl Built {
+impl TissueSystem {
     /// An empty build, for a tissue under construction.
     pub(crate) fn placeholder() -> Self {
         let interpolation = Interpolation::new(0, &[]).expect("empty operator");
@@ -310,14 +311,14 @@ fn cut_load_group(
     Ok(cut_loads)
 }
 
-impl Built {
+impl TissueSystem {
     /// Builds every element from `t`. Bars whose key has a stored rest length keep it; the
     /// others start stress-free and are listed in `new_nodal` / `new_vertex`.
     pub fn new(t: &Tissue) -> Result<Self, ModelError> {
         Self::new_interruptible(t, &|| false)
     }
 
-    /// [`Built::new`] that asks `interrupted` once per nodal bar and once per cell, the
+    /// [`TissueSystem::new`] that asks `interrupted` once per nodal bar and once per cell, the
     /// two loops that grow with the tissue, and before the assembler's pattern is built.
     pub fn new_interruptible(
         t: &Tissue,

@@ -9,7 +9,7 @@
 //! into a rest length by the material (instantaneous response, Δt = 0); a tension out of
 //! the law's reach leaves the bar stress-free and is counted.
 
-use super::build::Built;
+use super::build::TissueSystem;
 use super::ModelError;
 use crate::assembly::Group;
 use crate::dofs::DofMap;
@@ -133,7 +133,7 @@ fn length_gradient<M: Material>(
 }
 
 /// Residual at dt = 0 over the free DOFs.
-pub(crate) fn residual(built: &mut Built) -> Result<Vec<f64>, ModelError> {
+pub(crate) fn residual(built: &mut TissueSystem) -> Result<Vec<f64>, ModelError> {
     let mut r = vec![0.0; built.assembler.dofs().n_free()];
     let x = built.x.clone();
     let (assembler, sets) = built.split();
@@ -243,7 +243,7 @@ fn active_set(
 }
 
 /// Sets the states of the tissue's new bars, `built.new_nodal` and `built.new_vertex`.
-pub fn map(built: &mut Built) -> Result<EpmReport, ModelError> {
+pub fn map(built: &mut TissueSystem) -> Result<EpmReport, ModelError> {
     let r0 = residual(built)?;
     let mut report = EpmReport {
         bars: built.new_nodal.len() + built.new_vertex.len(),

@@ -11,7 +11,7 @@
 //! the cells the outer boundary vertices. Each support also carries the constant load the
 //! clamp exerted at ablation, so that attaching it keeps the equilibrium.
 
-use super::build::Built;
+use super::build::TissueSystem;
 use super::geometry::LoopKind;
 use super::{BoundaryId, FarFieldLoad, FarFieldRim, ModelError, Tissue};
 use crate::assembly::{ElementSet, Group};
@@ -76,7 +76,7 @@ fn turning_variation<M: Material>(
 }
 
 /// Total area of the tissue's cells.
-fn tissue_area(b: &Built) -> f64 {
+fn tissue_area(b: &TissueSystem) -> f64 {
     (0..b.cells.len())
         .map(|i| crate::elements::polygon_area(&b.cells.points(i, &b.x)))
         .sum()

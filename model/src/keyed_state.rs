@@ -7,7 +7,7 @@
 //! also carries every bar's rate, keyed like its rest length, and the rebuild puts them
 //! back.
 
-use crate::build::{Built, VertexKey};
+use crate::build::{TissueSystem, VertexKey};
 use crate::elements::{MaxwellSupport, SupportBranch, Vector2};
 use crate::geometry::{Loop, LoopKind};
 use crate::mesh::Triangulation;
@@ -258,7 +258,7 @@ impl Tissue {
                 .map(|(k, g)| (k, vector(g)))
                 .collect(),
             cut_load_scale: s.cut_load_scale,
-            built: Built::placeholder(),
+            built: TissueSystem::placeholder(),
         };
         check_loops(&t)?;
         t.rebuild()?;

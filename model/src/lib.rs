@@ -33,7 +33,7 @@ mod remodel;
 mod rim;
 mod step;
 
-pub use build::{BarRole, Built, VertexKey};
+pub use build::{BarRole, TissueSystem, VertexKey};
 pub use epm::{map_groups, Column, EpmReport, MappedBars, NewBars};
 pub use far_field::{FarFieldModuli, Modulus, SupportKey};
 pub use geometry::{loops_of, Loop, LoopKind};
@@ -401,7 +401,7 @@ pub struct Tissue {
     pub cut_loads: BTreeMap<SupportKey, Vector2<f64>>,
     pub cut_load_scale: f64,
     /// The element groups built from the state above.
-    pub built: Built,
+    pub built: TissueSystem,
 }
 
 impl Tissue {

@@ -1,6 +1,6 @@
 //! Construction, time steps with Δt cutting, commits and observables.
 
-use super::build::Built;
+use super::build::TissueSystem;
 use super::geometry::{loops_of, LoopKind};
 use super::{ModelError, Params, Tissue};
 use crate::assembly::ElementSet;
@@ -72,7 +72,7 @@ impl Tissue {
 
     /// [`Tissue::new`] that asks `interrupted` between its stages, once per cell while the
     /// reference areas are computed and the boundary is dressed, and in the element groups
-    /// ([`Built::new_interruptible`]): `true` ends it with [`ModelError::Interrupted`].
+    /// ([`TissueSystem::new_interruptible`]): `true` ends it with [`ModelError::Interrupted`].
     pub fn new_interruptible(
         params: Params,
         centres: Vec<Vector2<f64>>,
@@ -102,7 +102,7 @@ impl Tissue {
             rim_weights: BTreeMap::new(),
             cut_loads: BTreeMap::new(),
             cut_load_scale: 0.0,
-            built: Built::placeholder(),
+            built: TissueSystem::placeholder(),
         };
         let on_boundary: std::collections::BTreeSet<usize> =
             loops.iter().flat_map(|l| l.1.iter().copied()).collect();
@@ -131,7 +131,7 @@ impl Tissue {
             }
             t.loops.push(lp);
         }
-        t.built = Built::new_interruptible(&t, interrupted)?;
+        t.built = TissueSystem::new_interruptible(&t, interrupted)?;
         Ok(t)
     }
 
@@ -162,12 +162,12 @@ impl Tissue {
         self.rebuild_interruptible(&|| false)
     }
 
-    /// [`Tissue::rebuild`] asking `interrupted` as [`Built::new_interruptible`] does.
+    /// [`Tissue::rebuild`] asking `interrupted` as [`TissueSystem::new_interruptible`] does.
     pub(crate) fn rebuild_interruptible(
         &mut self,
         interrupted: &dyn Fn() -> bool,
     ) -> Result<(), ModelError> {
-        self.built = Built::new_interruptible(self, interrupted)?;
+        self.built = TissueSystem::new_interruptible(self, interrupted)?;
         Ok(())
     }
 
