@@ -3,7 +3,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use epimech::config::Config;
-use epimech::protocol::{run, Collect};
+use epimech::protocol::{run, RecordLog};
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
@@ -14,7 +14,7 @@ fn default_run(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(40));
     g.bench_function("default_run", |b| {
         b.iter(|| {
-            let mut sink = Collect::default();
+            let mut sink = RecordLog::default();
             let s = run(&config, &mut sink, &cancel).expect("default run");
             assert!(s.closed, "the default run closes: {}", s.stop_reason);
         })

@@ -274,7 +274,7 @@ fn run_command(args: RunArgs) -> Result<()> {
         &interrupt.cancel,
         Some(interrupt.watch(progress(&c))),
         existing,
-        &mut epimech::protocol::Collect::default(),
+        &mut epimech::protocol::RecordLog::default(),
     )?;
     report_run(&args.out, &s, &c, &warnings, start)
 }
@@ -313,7 +313,7 @@ fn resume_command(dir: &std::path::Path) -> Result<()> {
         dir,
         &interrupt.cancel,
         Some(interrupt.watch(progress(&c))),
-        &mut epimech::protocol::Collect::default(),
+        &mut epimech::protocol::RecordLog::default(),
     )?;
     report_run(dir, &r.summary, &r.config, &r.warnings, start)
 }

@@ -8,7 +8,7 @@
 //! -- --nocapture`. `EPIMECH_FUZZ_SEED` picks another sequence.
 
 use epimech::config::Config;
-use epimech::protocol::{run, Collect};
+use epimech::protocol::{run, RecordLog};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -184,7 +184,7 @@ fn random_configurations_are_refused_or_run_finitely() {
                 cancel.store(true, Ordering::Relaxed);
             })
         };
-        let mut obs = Collect::default();
+        let mut obs = RecordLog::default();
         let t0 = Instant::now();
         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             run(&config, &mut obs, &cancel)

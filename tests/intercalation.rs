@@ -163,7 +163,7 @@ fn a_vanishing_free_edge_sends_one_of_its_cells_inside_and_only_then() {
 /// and one above it stays.
 #[test]
 fn preconditioning_starts_from_a_tissue_that_obeys_eq3() {
-    use epimech::protocol::{setup, Collect, Protocol};
+    use epimech::protocol::{setup, Protocol, RecordLog};
     use std::sync::atomic::AtomicBool;
     for (shrink, leaves) in [(0.1, true), (1.0, false)] {
         let (t, li, k) = notched(shrink);
@@ -172,7 +172,7 @@ fn preconditioning_starts_from_a_tissue_that_obeys_eq3() {
         c.boundary.outer = OuterBoundary::Free;
         c.protocol.precondition_max = 0.0;
         let mut p = Protocol::new(setup(&c), t);
-        p.precondition(&mut Collect::default(), &AtomicBool::new(false), &mut 0.0)
+        p.precondition(&mut RecordLog::default(), &AtomicBool::new(false), &mut 0.0)
             .unwrap();
         let on_edge = p.tissue.loops[li].nodes.contains(&cell);
         assert_eq!(on_edge, !leaves, "free side scaled by {shrink}");

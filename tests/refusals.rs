@@ -5,7 +5,7 @@
 use epimech::config::{Config, ConfigError, SweepSpec, DEFAULT_DATA_FILE};
 use epimech::data::Series;
 use epimech::fit::selection::{check_data, max_parameters, LoopOptions};
-use epimech::protocol::{run, Collect, RunError};
+use epimech::protocol::{run, RecordLog, RunError};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -38,7 +38,7 @@ fn refused(assignments: &[(&str, toml::Value)], key: &str, value: &str) -> Strin
 
 /// The run of `c` must fail before its first row, with a message naming `what`.
 fn refused_before_running(c: &Config, what: &[&str]) -> String {
-    let mut obs = Collect::default();
+    let mut obs = RecordLog::default();
     let e = run(c, &mut obs, &AtomicBool::new(false)).expect_err("must be refused");
     assert!(obs.0.is_empty(), "{} rows were computed first", obs.0.len());
     let msg = e.to_string();
@@ -277,7 +277,7 @@ fn a_non_finite_energy_stops_the_run_at_its_step() {
     // the step where it does.
     for key in ["effects.area_rate"] {
         let c = quick().with_value(key, 1e300.into()).unwrap();
-        let mut obs = Collect::default();
+        let mut obs = RecordLog::default();
         let s = run(&c, &mut obs, &AtomicBool::new(false)).unwrap();
         println!("{key} = 1e300: {} rows, {}", obs.0.len(), s.stop_reason);
         assert!(!s.completed, "{key}: {}", s.stop_reason);
@@ -323,7 +323,7 @@ fn the_fit_refuses_data_it_cannot_use() {
 fn errors_stay_run_errors_of_the_configuration() {
     let mut c = quick();
     c.tissue.rings = 100_000;
-    let mut obs = Collect::default();
+    let mut obs = RecordLog::default();
     match run(&c, &mut obs, &AtomicBool::new(false)) {
         Err(RunError::Config(e)) => assert!(e.to_string().contains("tissue.rings")),
         other => panic!("{:?}", other.map(|s| s.stop_reason)),
@@ -426,7 +426,7 @@ fn a_wound_that_the_preconditioned_tissue_cannot_take_is_refused() {
     let c = wound_only_the_initial_tissue_takes(&scratch("preconditioned-wound"));
     let (initial, tri) = epimech::protocol::initial_mesh(&c).unwrap();
     epimech::protocol::check_wound(&c, &initial, &tri).expect("fits the initial tissue");
-    let mut obs = Collect::default();
+    let mut obs = RecordLog::default();
     match run(&c, &mut obs, &AtomicBool::new(false)) {
         Err(RunError::Config(e)) => {
             let msg = e.to_string();
@@ -491,9 +491,9 @@ fn an_interrupt_during_the_build_stops_before_the_next_stage() {
     let mut c = quick();
     c.wound.centre = [0.3, 0.0];
     c.wound.radius = 0.05; // contains no cell centre: check_wound would refuse it
-    let refused = run(&c, &mut Collect::default(), &AtomicBool::new(false));
+    let refused = run(&c, &mut RecordLog::default(), &AtomicBool::new(false));
     assert!(matches!(refused, Err(RunError::Config(_))));
-    let mut obs = Collect::default();
+    let mut obs = RecordLog::default();
     let s = run(&c, &mut obs, &AtomicBool::new(true)).expect("interrupted, not refused");
     assert_eq!((s.stop_reason.as_str(), s.steps), ("interrupted", 0));
     assert!(!s.completed && obs.0.is_empty());

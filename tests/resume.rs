@@ -11,7 +11,7 @@ use epimech::app::run::{run_to_dir, run_to_dir_with};
 use epimech::config::Config;
 use epimech::model::Tissue;
 use epimech::output::StepRecord;
-use epimech::protocol::{Collect, Observer, RunError};
+use epimech::protocol::{Observer, RecordLog, RunError};
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -90,7 +90,7 @@ fn assert_same_files(got: &Path, want: &Path, what: &str) {
 
 /// The uninterrupted run of `c` in `dir`, with its rows.
 fn uninterrupted(c: &Config, dir: &Path) -> Vec<StepRecord> {
-    let mut rows = Collect::default();
+    let mut rows = RecordLog::default();
     let never = AtomicBool::new(false);
     let (s, _) = run_to_dir_with(c, dir, &never, None, Existing::Refuse, &mut rows).unwrap();
     assert!(s.completed, "{}", s.stop_reason);
@@ -123,7 +123,7 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepR
         assert!(dir.join(CHECKPOINT_FILE).exists());
         let flag = Arc::new(AtomicBool::new(false));
         let progress = ctrl_c_after(w[1] - w[0], flag.clone());
-        let r = resume_dir(dir, &flag, Some(progress), &mut Collect::default()).unwrap();
+        let r = resume_dir(dir, &flag, Some(progress), &mut RecordLog::default()).unwrap();
         assert_eq!(
             r.summary.stop_reason, "interrupted",
             "stopped after row {}",
@@ -131,7 +131,7 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepR
         );
     }
     let never = AtomicBool::new(false);
-    let r = resume_dir(dir, &never, None, &mut Collect::default()).unwrap();
+    let r = resume_dir(dir, &never, None, &mut RecordLog::default()).unwrap();
     assert!(r.summary.completed, "{}", r.summary.stop_reason);
     assert!(!dir.join(CHECKPOINT_FILE).exists());
     r.records
@@ -242,7 +242,7 @@ fn a_run_killed_after_a_checkpoint_resumes_from_it() {
     let (s, _) = run_to_dir_with(&c, &want, &never, None, Existing::Refuse, &mut kill).unwrap();
     assert!(s.completed && kill.seen > kill.at, "{} rows", kill.seen);
     assert!(copy.join(CHECKPOINT_FILE).exists() && !copy.join("summary.toml").exists());
-    let r = resume_dir(&copy, &never, None, &mut Collect::default()).unwrap();
+    let r = resume_dir(&copy, &never, None, &mut RecordLog::default()).unwrap();
     assert!(r.summary.completed, "{}", r.summary.stop_reason);
     assert_same_files(&copy, &want, "killed after row 110");
     let (mut with, mut without) = (files(&want), files(&none));
@@ -265,7 +265,7 @@ fn stopped(name: &str) -> PathBuf {
 /// The message of a refused resume of `dir`.
 fn refusal(dir: &Path) -> String {
     let never = AtomicBool::new(false);
-    match resume_dir(dir, &never, None, &mut Collect::default()) {
+    match resume_dir(dir, &never, None, &mut RecordLog::default()) {
         Err(e @ (RunError::Resume(_) | RunError::Config(_))) => e.to_string(),
         Err(e) => panic!("not a refusal: {e}"),
         Ok(_) => panic!("resumed"),

@@ -73,7 +73,7 @@ fn an_earlier_run_is_refused_or_replaced_as_a_whole() {
         &AtomicBool::new(false),
         None,
         Existing::Replace,
-        &mut epimech::protocol::Collect::default(),
+        &mut epimech::protocol::RecordLog::default(),
     )
     .unwrap();
     assert!(!dir.join("tissue_10min.png").exists());

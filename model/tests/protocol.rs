@@ -4,7 +4,7 @@
 
 use epimech_model::mesh::{hex_disc, Triangulation};
 use epimech_model::protocol::{
-    Collect, Observer, Phase, Progress, Protocol, ProtocolSetup, StepRecord,
+    Observer, Phase, Progress, Protocol, ProtocolSetup, RecordLog, StepRecord,
 };
 use epimech_model::{Params, Tissue};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -47,7 +47,7 @@ fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
 fn driving_the_pieces_is_the_whole_run() {
     let (tissue, setup) = setup();
     let mut whole = Protocol::new(setup, tissue);
-    let mut rows = Collect::default();
+    let mut rows = RecordLog::default();
     whole.run(&mut rows, &AtomicBool::new(false)).unwrap();
     let want: Vec<(f64, f64, usize)> = rows
         .0
@@ -75,7 +75,7 @@ fn rows_with_restart(restart_at: Option<usize>) -> Vec<(f64, f64, usize)> {
     let cancel = AtomicBool::new(false);
     let mut p = Protocol::new(setup, tissue);
     let mut t = 0.0;
-    p.precondition(&mut Collect::default(), &cancel, &mut t)
+    p.precondition(&mut RecordLog::default(), &cancel, &mut t)
         .unwrap();
     let [x, y] = p.setup.wound.centre;
     let centre = epimech_model::elements::Vector2::new(x, y);
@@ -151,7 +151,7 @@ type Case = fn() -> (Tissue, ProtocolSetup);
 fn uninterrupted(case: Case) -> (Protocol, Vec<StepRecord>, [usize; 2]) {
     let (tissue, setup) = case();
     let mut whole = Protocol::new(setup, tissue);
-    let mut want = Collect::default();
+    let mut want = RecordLog::default();
     whole.run(&mut want, &AtomicBool::new(false)).unwrap();
     let n_pre = want.0.iter().filter(|r| r.phase == "precondition").count();
     assert!(

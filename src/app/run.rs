@@ -340,7 +340,7 @@ pub fn run_to_dir(
         cancel,
         progress,
         Existing::Refuse,
-        &mut protocol::Collect::default(),
+        &mut protocol::RecordLog::default(),
     )
 }
 

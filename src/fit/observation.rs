@@ -3,7 +3,7 @@
 
 use crate::config::Config;
 use crate::data::Series;
-use crate::protocol::{self, Collect};
+use crate::protocol::{self, RecordLog};
 use std::sync::atomic::AtomicBool;
 
 /// A simulated A(t)/A(t_ab) after ablation.
@@ -68,7 +68,7 @@ pub fn simulate(config: &Config) -> Result<Trajectory, String> {
     if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
         return Err("interrupted".into());
     }
-    let mut obs = Collect::default();
+    let mut obs = RecordLog::default();
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         protocol::run(config, &mut obs, &INTERRUPT)
     }));

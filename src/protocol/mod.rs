@@ -8,7 +8,7 @@
 //! of the wound on it, and the errors a configuration adds.
 
 pub use crate::model::protocol::{
-    Collect, NonFinite, Observer, Phase, Protocol, ProtocolError, ProtocolSetup, ProtocolStep,
+    NonFinite, Observer, Phase, Protocol, ProtocolError, ProtocolSetup, ProtocolStep, RecordLog,
     Summary, WOUND_REGION_RINGS,
 };
 

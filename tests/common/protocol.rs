@@ -3,7 +3,7 @@
 
 use epimech::config::Config;
 use epimech::output::StepRecord;
-use epimech::protocol::{run, Collect, Summary};
+use epimech::protocol::{run, RecordLog, Summary};
 use std::sync::atomic::AtomicBool;
 
 /// A disc of `rings` rings with no pictures, VTK or data file.
@@ -32,7 +32,7 @@ pub fn fig6_efgh(mut c: Config) -> Config {
 /// rows keep their own clock and have no A(t_ab) to be normalised by).
 #[allow(dead_code)]
 pub fn simulate(c: &Config) -> (Summary, Vec<StepRecord>) {
-    let mut obs = Collect::default();
+    let mut obs = RecordLog::default();
     let s = run(c, &mut obs, &AtomicBool::new(false)).expect("run");
     let post = obs
         .0

@@ -76,11 +76,11 @@ pub trait Observer {
     fn record(&mut self, record: &StepRecord, tissue: &Tissue) -> Result<(), String>;
 }
 
-/// An observer that keeps the records in memory.
+/// An observer that keeps every record in memory, in order (`.0`).
 #[derive(Default)]
-pub struct Collect(pub Vec<StepRecord>);
+pub struct RecordLog(pub Vec<StepRecord>);
 
-impl Observer for Collect {
+impl Observer for RecordLog {
     fn record(&mut self, r: &StepRecord, _: &Tissue) -> Result<(), String> {
         self.0.push(r.clone());
         Ok(())

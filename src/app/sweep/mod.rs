@@ -304,7 +304,7 @@ fn run_member(
             cancel,
             None,
             Existing::Replace,
-            &mut crate::protocol::Collect::default(),
+            &mut crate::protocol::RecordLog::default(),
         )
     }));
     row.wall_s = start.elapsed().as_secs_f64();
