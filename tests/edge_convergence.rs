@@ -157,7 +157,7 @@ fn intercalation_jumps(vertex: IntercalationVertex, alpha: f64) -> Vec<(f64, f64
     t.ablate(epimech::elements::Vector2::new(0.0, 0.0), 1.5)
         .unwrap();
     step(&mut t, 0.0);
-    let a_ab = t.wound_area();
+    let wound_area_at_ablation = t.wound_area();
     for _ in 0..48 {
         step(&mut t, 5.0);
     }
@@ -172,7 +172,7 @@ fn intercalation_jumps(vertex: IntercalationVertex, alpha: f64) -> Vec<(f64, f64
         let r = t.remodel().expect("remodel");
         if r.intercalations > 0 && t.wound_loop().is_some() {
             jumps.push((
-                (t.wound_area() - a) / a_ab,
+                (t.wound_area() - a) / wound_area_at_ablation,
                 wound_perimeter(&t) / perim - 1.0,
             ));
         }

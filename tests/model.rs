@@ -439,16 +439,16 @@ fn wound_protocol(
     d.steps(t, pre, 100.0, true);
     t.ablate(centre(t), 1.5).unwrap();
     d.steps(t, 1, 0.0, false);
-    let a_ab = t.wound_area();
+    let wound_area_at_ablation = t.wound_area();
     let mut a = vec![1.0];
     for _ in 0..recoil {
         d.steps(t, 1, 5.0, false);
-        a.push(t.wound_area() / a_ab);
+        a.push(t.wound_area() / wound_area_at_ablation);
     }
     t.set_purse_contractility(Some(t.params.purse_string.eps_w));
     for _ in 0..closure {
         d.steps(t, 1, 10.0, true);
-        a.push(t.wound_area() / a_ab);
+        a.push(t.wound_area() / wound_area_at_ablation);
     }
     a
 }

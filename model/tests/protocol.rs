@@ -81,8 +81,12 @@ fn rows_with_restart(restart_at: Option<usize>) -> Vec<(f64, f64, usize)> {
     let centre = epimech_model::elements::Vector2::new(x, y);
     p.ablate(centre, p.setup.wound.radius).unwrap();
     p.elastic_response().unwrap();
-    let a_ab = p.summary.wound_area_at_ablation;
-    let mut rows = vec![(0.0, p.tissue.wound_area() / a_ab, p.tissue.n_remodel)];
+    let wound_area_at_ablation = p.summary.wound_area_at_ablation;
+    let mut rows = vec![(
+        0.0,
+        p.tissue.wound_area() / wound_area_at_ablation,
+        p.tissue.n_remodel,
+    )];
     let mut t = 0.0;
     let mut k = 0;
     while t < p.setup.schedule.t_end - 1e-9 {

@@ -64,7 +64,7 @@ pub struct Session {
     /// Time after ablation [s] (before ablation: since the end of preconditioning).
     pub(crate) time: f64,
     /// Wound area just after ablation, A(t_ab).
-    pub(crate) a_ab: Option<f64>,
+    pub(crate) wound_area_at_ablation: Option<f64>,
     /// Whether `precondition()` has run: the protocol's pieces act on a homeostatic tissue.
     pub(crate) preconditioned: bool,
     /// Stable id of each current cell: its index in the tissue as built (see `tables`).
@@ -110,7 +110,10 @@ impl Session {
     }
 
     fn snap(&self) -> Snapshot {
-        let phase = match (self.a_ab, self.tissue().purse_contractility) {
+        let phase = match (
+            self.wound_area_at_ablation,
+            self.tissue().purse_contractility,
+        ) {
             (None, _) => "precondition",
             (Some(_), None) => "recoil",
             (Some(_), Some(_)) => "closure",
@@ -153,7 +156,7 @@ impl Session {
             protocol: Protocol::new(protocol::setup(&config), tissue),
             config,
             time: 0.0,
-            a_ab: None,
+            wound_area_at_ablation: None,
             preconditioned: false,
             cell_ids: (0..tissue_cells).collect(),
         })
@@ -167,7 +170,7 @@ impl Session {
     /// steps, converged, strain_deviation. Time is then counted from the end, so ablation
     /// is at t = 0.
     fn precondition(&mut self, py: Python<'_>) -> PyResult<PyObject> {
-        if self.a_ab.is_some() {
+        if self.wound_area_at_ablation.is_some() {
             return Err(PyRuntimeError::new_err(
                 "precondition() must come before ablate()",
             ));
@@ -212,7 +215,7 @@ impl Session {
         centre: Option<(f64, f64)>,
         radius: Option<f64>,
     ) -> PyResult<usize> {
-        if self.a_ab.is_some() {
+        if self.wound_area_at_ablation.is_some() {
             return Err(PyRuntimeError::new_err("the tissue is already ablated"));
         }
         let w = &self.protocol.setup.wound;
@@ -239,7 +242,7 @@ impl Session {
         // The cells are gone even if the elastic response fails to converge: the session
         // counts as ablated either way, so that its state and `ablated` agree.
         let response = py.allow_threads(|| self.protocol.elastic_response());
-        self.a_ab = Some(self.tissue().wound_area());
+        self.wound_area_at_ablation = Some(self.tissue().wound_area());
         response.map_err(run_err)?;
         Ok(n)
     }
@@ -283,7 +286,7 @@ impl Session {
     /// or None).
     fn advance(&mut self, py: Python<'_>) -> PyResult<PyObject> {
         self.require_preconditioned("advance()")?;
-        if self.a_ab.is_none() {
+        if self.wound_area_at_ablation.is_none() {
             return Err(PyRuntimeError::new_err(
                 "advance(): call ablate() first (the schedule starts at the ablation)",
             ));
@@ -382,7 +385,7 @@ impl Session {
 
     #[getter]
     fn ablated(&self) -> bool {
-        self.a_ab.is_some()
+        self.wound_area_at_ablation.is_some()
     }
 
     /// Area of the wound A(t), 0 before ablation and once closed.
@@ -394,7 +397,7 @@ impl Session {
     /// A(t)/A(t_ab), NaN before ablation.
     #[getter]
     fn wound_area_rel(&self) -> f64 {
-        match self.a_ab {
+        match self.wound_area_at_ablation {
             Some(a) if a > 0.0 => self.tissue().wound_area() / a,
             _ => f64::NAN,
         }
@@ -567,7 +570,7 @@ impl Session {
             "Session({} cells, t = {:?} s, {}, A/A_ab = {:.4})",
             self.tissue().built.n_cells,
             self.time,
-            if self.a_ab.is_some() {
+            if self.wound_area_at_ablation.is_some() {
                 "ablated"
             } else {
                 "intact"

@@ -62,7 +62,7 @@ impl Session {
             tissue: self.protocol.tissue.keyed_state(),
             summary: self.protocol.summary.clone(),
             time: self.time,
-            wound_area_at_ablation: self.a_ab,
+            wound_area_at_ablation: self.wound_area_at_ablation,
             preconditioned: self.preconditioned,
             cell_ids: self.cell_ids.clone(),
         };
@@ -102,7 +102,7 @@ impl Session {
             config,
             protocol,
             time: state.time,
-            a_ab: state.wound_area_at_ablation,
+            wound_area_at_ablation: state.wound_area_at_ablation,
             preconditioned: state.preconditioned,
             cell_ids: state.cell_ids,
         })

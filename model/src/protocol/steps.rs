@@ -99,8 +99,12 @@ impl Protocol {
         let (we, wa) = self.tissue.energies()?;
         let a = self.tissue.wound_area();
         let max_area_change = self.tissue.max_area_change();
-        let a_ab = self.summary.wound_area_at_ablation;
-        let rel = if a_ab > 0.0 { a / a_ab } else { f64::NAN };
+        let wound_area_at_ablation = self.summary.wound_area_at_ablation;
+        let rel = if wound_area_at_ablation > 0.0 {
+            a / wound_area_at_ablation
+        } else {
+            f64::NAN
+        };
         let mut checked = vec![
             ("energy_elastic", we),
             ("energy_area", wa),
