@@ -13,7 +13,26 @@ pub fn extend(h: u64, bytes: &[u8]) -> u64 {
     })
 }
 
+/// The 64-bit FNV-1a digest of `bytes`.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    extend(FNV_START, bytes)
+}
+
 /// The digest of `bytes`, as the text `fnv1a64:<16 hex digits>`.
 pub fn fnv1a64_text(bytes: &[u8]) -> String {
     format!("fnv1a64:{:016x}", extend(FNV_START, bytes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{fnv1a64, fnv1a64_text};
+
+    #[test]
+    fn digest_is_the_published_fnv1a_64() {
+        // The FNV reference values of "" and "a" (the offset basis and one round).
+        assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_ne!(fnv1a64(b"ab"), fnv1a64(b"ba"));
+        assert_eq!(fnv1a64_text(b"a"), "fnv1a64:af63dc4c8601ec8c");
+    }
 }

@@ -38,9 +38,10 @@ pub enum BarRole {
     Arc { wound: bool, cell: usize },
 }
 
-/// The element groups of one topology, with the positions they act on.
+/// The tissue as a system of elements for one topology (`Tissue::built`): the element
+/// groups with their keys, the DOF map, the assembler and the positions they act on.
 #[derive(Clone)]
-pub struct Built {
+pub struct TissueSystem {
     pub n_cells: usize,
     /// DOF node of each boundary vertex.
     pub node_of: BTreeMap<BoundaryId, usize>,
@@ -64,14 +65,14 @@ pub struct Built {
     pub x: Vec<Vector2<f64>>,
     /// Boundary vertices that follow the centres: (DOF node, weights over centres). Their
     /// nodes are fixed, no element refers to them, and `x` keeps their positions for the
-    /// keyed state and the outputs ([`Built::follow_rim`]).
+    /// keyed state and the outputs ([`TissueSystem::follow_rim`]).
     pub followers: Vec<(usize, [(usize, f64); 3])>,
     /// Bars that had no state to carry over (filled by the caller: ablation or EPM).
     pub new_nodal: Vec<usize>,
     pub new_vertex: Vec<usize>,
 }
 
-impl Built {
+impl TissueSystem {
     /// An empty build, for a tissue under construction.
     pub(crate) fn placeholder() -> Self {
         let interpolation = Interpolation::new(0, &[]).expect("empty operator");
@@ -192,10 +193,13 @@ fn order_fan(
 
 /// Effective rate factor for fluidisation at point `p`.
 pub(crate) fn rate_factor(t: &Tissue, p: Vector2<f64>) -> f64 {
+    let e = &t.params.effects;
     match t.wound {
-        Some(w) if t.params.fluidisation != 1.0 => {
+        Some(w) if e.fluidisation != 1.0 => {
             let d = ((p - w.centre).norm() - w.radius).max(0.0);
-            1.0 + (t.params.fluidisation - 1.0) * (-d / t.params.fluidisation_length).exp()
+            // The decay length is in cell sizes.
+            let length = e.fluidisation_length * t.params.cell_size;
+            1.0 + (e.fluidisation - 1.0) * (-d / length).exp()
         }
         _ => 1.0,
     }
@@ -266,9 +270,9 @@ fn cell_group(
 /// The friction of every cell centre with the surroundings (none without drag).
 fn drag_group(t: &Tissue) -> Result<Group<Drag>, ModelError> {
     let mut drag = Group::new();
-    if t.params.drag > 0.0 {
+    if t.params.effects.drag > 0.0 {
         for (i, &p) in t.centres.iter().enumerate() {
-            drag.push(Drag::new(t.params.drag, p)?, Stencil::direct(&[i]));
+            drag.push(Drag::new(t.params.effects.drag, p)?, Stencil::direct(&[i]));
         }
     }
     Ok(drag)
@@ -307,14 +311,14 @@ fn cut_load_group(
     Ok(cut_loads)
 }
 
-impl Built {
+impl TissueSystem {
     /// Builds every element from `t`. Bars whose key has a stored rest length keep it; the
     /// others start stress-free and are listed in `new_nodal` / `new_vertex`.
     pub fn new(t: &Tissue) -> Result<Self, ModelError> {
         Self::new_interruptible(t, &|| false)
     }
 
-    /// [`Built::new`] that asks `interrupted` once per nodal bar and once per cell, the
+    /// [`TissueSystem::new`] that asks `interrupted` once per nodal bar and once per cell, the
     /// two loops that grow with the tissue, and before the assembler's pattern is built.
     pub fn new_interruptible(
         t: &Tissue,

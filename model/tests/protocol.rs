@@ -4,7 +4,7 @@
 
 use epimech_model::mesh::{hex_disc, Triangulation};
 use epimech_model::protocol::{
-    Collect, Observer, Phase, Progress, Protocol, ProtocolSetup, StepRecord,
+    Observer, Phase, Progress, Protocol, ProtocolSetup, RecordLog, StepRecord,
 };
 use epimech_model::{Params, Tissue};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -20,10 +20,9 @@ fn setup() -> (Tissue, ProtocolSetup) {
 /// [`setup`] with fluidisation near the wound (its rates are frozen at each build from
 /// the positions then, which a rebuild from the keyed state must not recompute).
 fn fluidised() -> (Tissue, ProtocolSetup) {
-    setup_with(Params {
-        fluidisation: 3.0,
-        ..Params::default()
-    })
+    let mut params = Params::default();
+    params.effects.fluidisation = 3.0;
+    setup_with(params)
 }
 
 fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
@@ -33,6 +32,7 @@ fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     // within the short schedule.
     params.purse_string.eps_w = 3.0;
     params.remodel.delta = 0.2;
+    params.effects.area_rate = -1e-4;
     let centres = hex_disc(6, 1.0, 0.15, 7).unwrap();
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
@@ -40,7 +40,6 @@ fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     let mut s = ProtocolSetup::default();
     s.schedule.recoil_duration = 60.0;
     s.schedule.t_end = 300.0;
-    s.effects.area_rate = -1e-4;
     (tissue, s)
 }
 
@@ -48,7 +47,7 @@ fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
 fn driving_the_pieces_is_the_whole_run() {
     let (tissue, setup) = setup();
     let mut whole = Protocol::new(setup, tissue);
-    let mut rows = Collect::default();
+    let mut rows = RecordLog::default();
     whole.run(&mut rows, &AtomicBool::new(false)).unwrap();
     let want: Vec<(f64, f64, usize)> = rows
         .0
@@ -76,14 +75,18 @@ fn rows_with_restart(restart_at: Option<usize>) -> Vec<(f64, f64, usize)> {
     let cancel = AtomicBool::new(false);
     let mut p = Protocol::new(setup, tissue);
     let mut t = 0.0;
-    p.precondition(&mut Collect::default(), &cancel, &mut t)
+    p.precondition(&mut RecordLog::default(), &cancel, &mut t)
         .unwrap();
     let [x, y] = p.setup.wound.centre;
     let centre = epimech_model::elements::Vector2::new(x, y);
     p.ablate(centre, p.setup.wound.radius).unwrap();
     p.elastic_response().unwrap();
-    let a_ab = p.summary.wound_area_at_ablation;
-    let mut rows = vec![(0.0, p.tissue.wound_area() / a_ab, p.tissue.n_remodel)];
+    let wound_area_at_ablation = p.summary.wound_area_at_ablation;
+    let mut rows = vec![(
+        0.0,
+        p.tissue.wound_area() / wound_area_at_ablation,
+        p.tissue.n_remodel,
+    )];
     let mut t = 0.0;
     let mut k = 0;
     while t < p.setup.schedule.t_end - 1e-9 {
@@ -152,7 +155,7 @@ type Case = fn() -> (Tissue, ProtocolSetup);
 fn uninterrupted(case: Case) -> (Protocol, Vec<StepRecord>, [usize; 2]) {
     let (tissue, setup) = case();
     let mut whole = Protocol::new(setup, tissue);
-    let mut want = Collect::default();
+    let mut want = RecordLog::default();
     whole.run(&mut want, &AtomicBool::new(false)).unwrap();
     let n_pre = want.0.iter().filter(|r| r.phase == "precondition").count();
     assert!(

@@ -10,13 +10,13 @@
 use crate::convert::{config_from, rows_f64, run_err, serde_to_py};
 use crate::runs::{check_input_files, detached, snapshot_to_py};
 use epimech::elements::{polygon_area, Vector2};
-use epimech::model::{ModelError, Tissue};
+use epimech::model::{ModelError, PurseStringParams, Tissue};
 use epimech::output::{BarKind, Snapshot, StepRecord};
 use epimech::protocol::{self, Observer, Protocol, RunError};
 use numpy::IntoPyArray;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use pyo3::IntoPyObjectExt;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -44,21 +44,31 @@ fn finite_nonneg(name: &str, v: f64) -> PyResult<()> {
     }
 }
 
+/// Refuses an ε_w the purse string cannot take, by the `[purse_string]` section's own
+/// range check (it names `purse_string.eps_w` and the value).
+pub(crate) fn check_eps_w(purse: &PurseStringParams, eps: f64) -> Result<(), String> {
+    let with = PurseStringParams {
+        eps_w: eps,
+        ..purse.clone()
+    };
+    with.validate().map_err(|e| e.to_string())
+}
+
 #[pyclass(module = "epimech._epimech")]
 #[derive(Clone)]
 pub struct Session {
     /// The configuration the session was built from.
-    config: epimech::config::Config,
+    pub(crate) config: epimech::config::Config,
     /// The protocol's parameters, the tissue and the solver, as the CLI's run holds them.
-    protocol: Protocol,
+    pub(crate) protocol: Protocol,
     /// Time after ablation [s] (before ablation: since the end of preconditioning).
-    time: f64,
+    pub(crate) time: f64,
     /// Wound area just after ablation, A(t_ab).
-    a_ab: Option<f64>,
+    pub(crate) wound_area_at_ablation: Option<f64>,
     /// Whether `precondition()` has run: the protocol's pieces act on a homeostatic tissue.
-    preconditioned: bool,
+    pub(crate) preconditioned: bool,
     /// Stable id of each current cell: its index in the tissue as built (see `tables`).
-    cell_ids: Vec<usize>,
+    pub(crate) cell_ids: Vec<usize>,
 }
 
 impl Session {
@@ -100,7 +110,10 @@ impl Session {
     }
 
     fn snap(&self) -> Snapshot {
-        let phase = match (self.a_ab, self.tissue().purse_contractility) {
+        let phase = match (
+            self.wound_area_at_ablation,
+            self.tissue().purse_contractility,
+        ) {
             (None, _) => "precondition",
             (Some(_), None) => "recoil",
             (Some(_), Some(_)) => "closure",
@@ -143,7 +156,7 @@ impl Session {
             protocol: Protocol::new(protocol::setup(&config), tissue),
             config,
             time: 0.0,
-            a_ab: None,
+            wound_area_at_ablation: None,
             preconditioned: false,
             cell_ids: (0..tissue_cells).collect(),
         })
@@ -157,7 +170,7 @@ impl Session {
     /// steps, converged, strain_deviation. Time is then counted from the end, so ablation
     /// is at t = 0.
     fn precondition(&mut self, py: Python<'_>) -> PyResult<PyObject> {
-        if self.a_ab.is_some() {
+        if self.wound_area_at_ablation.is_some() {
             return Err(PyRuntimeError::new_err(
                 "precondition() must come before ablate()",
             ));
@@ -202,7 +215,7 @@ impl Session {
         centre: Option<(f64, f64)>,
         radius: Option<f64>,
     ) -> PyResult<usize> {
-        if self.a_ab.is_some() {
+        if self.wound_area_at_ablation.is_some() {
             return Err(PyRuntimeError::new_err("the tissue is already ablated"));
         }
         let w = &self.protocol.setup.wound;
@@ -229,7 +242,7 @@ impl Session {
         // The cells are gone even if the elastic response fails to converge: the session
         // counts as ablated either way, so that its state and `ablated` agree.
         let response = py.allow_threads(|| self.protocol.elastic_response());
-        self.a_ab = Some(self.tissue().wound_area());
+        self.wound_area_at_ablation = Some(self.tissue().wound_area());
         response.map_err(run_err)?;
         Ok(n)
     }
@@ -273,7 +286,7 @@ impl Session {
     /// or None).
     fn advance(&mut self, py: Python<'_>) -> PyResult<PyObject> {
         self.require_preconditioned("advance()")?;
-        if self.a_ab.is_none() {
+        if self.wound_area_at_ablation.is_none() {
             return Err(PyRuntimeError::new_err(
                 "advance(): call ablate() first (the schedule starts at the ablation)",
             ));
@@ -337,11 +350,7 @@ impl Session {
 
     #[setter]
     fn set_eps_w(&mut self, eps: f64) -> PyResult<()> {
-        if !(eps.is_finite() && eps > -1.0) {
-            return Err(PyValueError::new_err(format!(
-                "eps_w = {eps} must be finite and > -1"
-            )));
-        }
+        check_eps_w(&self.tissue().params.purse_string, eps).map_err(PyValueError::new_err)?;
         // The tissue's ε_w is the one the protocol's purse string reads.
         let tissue = &mut self.protocol.tissue;
         tissue.params.purse_string.eps_w = eps;
@@ -376,7 +385,7 @@ impl Session {
 
     #[getter]
     fn ablated(&self) -> bool {
-        self.a_ab.is_some()
+        self.wound_area_at_ablation.is_some()
     }
 
     /// Area of the wound A(t), 0 before ablation and once closed.
@@ -388,7 +397,7 @@ impl Session {
     /// A(t)/A(t_ab), NaN before ablation.
     #[getter]
     fn wound_area_rel(&self) -> f64 {
-        match self.a_ab {
+        match self.wound_area_at_ablation {
             Some(a) if a > 0.0 => self.tissue().wound_area() / a,
             _ => f64::NAN,
         }
@@ -525,6 +534,28 @@ impl Session {
         py.allow_threads(|| self.clone())
     }
 
+    /// The session's state as bytes, for pickle (`state.rs`): the tissue's keyed state,
+    /// the protocol's summary, the time, A(t_ab), the cell ids and the configuration.
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = py
+            .allow_threads(|| self.to_state_bytes())
+            .map_err(PyValueError::new_err)?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// The session whose `state()` is `payload`, to step on as that session would. A
+    /// payload that is damaged, of another version, or whose tissue does not rebuild is
+    /// a ValueError saying which.
+    #[staticmethod]
+    fn from_state(py: Python<'_>, payload: &[u8]) -> PyResult<Session> {
+        // On a worker thread: a large tissue takes seconds to rebuild, and a panic there
+        // (a bug) comes back as an exception.
+        detached(py, &AtomicBool::new(false), || {
+            Session::from_state_bytes(payload)
+        })?
+        .map_err(PyValueError::new_err)
+    }
+
     /// The configuration the session was built from, as a nested dict.
     fn config(&self, py: Python<'_>) -> PyResult<PyObject> {
         // The configuration as the session now runs it: ε_w is the tissue's.
@@ -539,7 +570,7 @@ impl Session {
             "Session({} cells, t = {:?} s, {}, A/A_ab = {:.4})",
             self.tissue().built.n_cells,
             self.time,
-            if self.a_ab.is_some() {
+            if self.wound_area_at_ablation.is_some() {
                 "ablated"
             } else {
                 "intact"

@@ -310,7 +310,7 @@ fn run_member(
                 cancel,
                 None,
                 Existing::Replace,
-                &mut crate::protocol::Collect::default(),
+                &mut crate::protocol::RecordLog::default(),
             )
         })
     }));
@@ -359,7 +359,7 @@ fn resume_member(
     if written != config.to_commented_toml() {
         return None;
     }
-    let mut rows = crate::protocol::Collect::default();
+    let mut rows = crate::protocol::RecordLog::default();
     match resume_dir(dir, cancel, None, &mut rows) {
         Ok(r) => Some(Ok((r.summary, r.warnings))),
         Err(RunError::Resume(_) | RunError::Config(_)) => None,
