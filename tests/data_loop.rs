@@ -28,7 +28,7 @@ mod synthetic;
 
 use epimech::config::Config;
 use epimech::data::Series;
-use epimech::fit::selection::{diagnose, fit_base, fit_config, Verdict};
+use epimech::fit::selection::{diagnose, diagnose_with, fit_base, fit_config, Verdict};
 use epimech::fit::SimCache;
 use epimech::fit::{evaluate, simulate, Objective};
 use rand::{Rng, SeedableRng};
@@ -190,6 +190,86 @@ fn the_loop_reports_what_a_series_cannot_show() {
             of(name)
         );
     }
+}
+
+/// Item 7: a loop run reports each stage as it starts and, with every simulation, the
+/// count done and the best χ² so far; the counts never go down, the best never goes up,
+/// the last line has counted every simulation of the loop, and the best is at most the
+/// lowest χ² the loop returns (every fit's optimum is one of its evaluations). A small
+/// loop (ε_w alone, one candidate, two iterations a fit) keeps it cheap.
+#[test]
+fn diagnose_reports_its_progress() {
+    use epimech::fit::{library, FitOptions};
+    use std::sync::{Arc, Mutex};
+    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+    let sink = lines.clone();
+    let cache = SimCache::reporting_to(
+        Box::new(move |l: &str| sink.lock().unwrap().push(l.to_owned())),
+        std::time::Duration::ZERO,
+    );
+    let mut opts = with_base(base_specs()[2..].to_vec());
+    opts.base_fit = FitOptions::local(2);
+    opts.candidate_fit = FitOptions::local(2);
+    opts.candidate_starts_per_side = 1;
+    opts.candidates = library()
+        .into_iter()
+        .filter(|c| c.name == "purse_relax")
+        .collect();
+    opts.replicates = 200;
+    let data = synthetic(&with_effect("purse_relax", 5e-4), 12, "progress", exact);
+    let d = diagnose_with(&data, &base_config(), &opts, &cache);
+    let lines = lines.lock().unwrap().clone();
+    eprintln!(
+        "{} lines, {} simulations, {:.1} s; stage lines:",
+        lines.len(),
+        d.simulations,
+        d.wall_seconds
+    );
+    for l in lines.iter().filter(|l| l.ends_with("so far)")) {
+        eprintln!("  {l}");
+    }
+    // "[t s] stage (N simulations so far)" or "[t s] stage: N simulations, best χ² so far X".
+    let count = |l: &str| -> usize {
+        let head = l.rsplit_once(" simulations").expect("a count").0;
+        head.rsplit([' ', '('])
+            .next()
+            .unwrap()
+            .parse()
+            .expect("a count")
+    };
+    let counts: Vec<usize> = lines.iter().map(|l| count(l)).collect();
+    assert!(counts.windows(2).all(|w| w[0] <= w[1]), "{lines:#?}");
+    assert_eq!(counts.last(), Some(&d.simulations), "{lines:#?}");
+    let best: Vec<f64> = lines
+        .iter()
+        .filter_map(|l| {
+            l.split_once("best χ² so far ")
+                .map(|(_, b)| b.parse().unwrap())
+        })
+        .collect();
+    assert!(best.windows(2).all(|w| w[0] >= w[1]), "{lines:#?}");
+    let lowest = d.base.fit.chi2().min(d.candidates[0].fit.chi2());
+    assert!(
+        best.last().unwrap() <= &(lowest + 0.005),
+        "{lowest}: {lines:#?}"
+    );
+    let relax = format!("purse_relax ended at χ² {:.2}", d.candidates[0].fit.chi2());
+    let stages = [
+        "base fit (",
+        "candidate refits (",
+        relax.as_str(),
+        "base refit",
+        "calibration",
+        "detection limits",
+    ];
+    let at: Vec<Option<usize>> = stages
+        .iter()
+        .map(|s| lines.iter().position(|l| l.contains(s)))
+        .collect();
+    assert!(
+        at.iter().all(Option::is_some) && at.windows(2).all(|w| w[0] < w[1]),
+        "stages {stages:?} at {at:?}: {lines:#?}"
+    );
 }
 
 #[test]

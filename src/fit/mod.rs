@@ -11,7 +11,8 @@
 //! - [`detection`]: the smallest magnitude of each effect the series could show;
 //! - [`selection`]: the loop;
 //! - [`verdict`]: what the loop concludes from its fits;
-//! - [`power`]: the rates of its verdicts at a design, from one noise-free run.
+//! - [`power`]: the rates of its verdicts at a design, from one noise-free run;
+//! - [`progress`]: what a running loop reports (stage, simulations, best χ²).
 
 pub mod bootstrap;
 pub mod candidates;
@@ -21,6 +22,7 @@ pub mod observation;
 pub mod optimise;
 pub mod params;
 pub mod power;
+pub mod progress;
 pub mod residual;
 pub mod selection;
 pub mod verdict;

@@ -4,6 +4,7 @@
 use super::lm::{self, Bounds, LmOptions};
 use super::observation::{simulate, weighted_residuals, NoiseModel, Trajectory};
 use super::params::{apply, ParamSpec};
+use super::progress::{Progress, Sink};
 use crate::config::Config;
 use crate::data::Series;
 use nalgebra::DMatrix;
@@ -11,6 +12,7 @@ use rayon::prelude::*;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 /// Everything a fit needs besides the parameters.
 #[derive(Clone, Debug)]
@@ -47,72 +49,38 @@ pub struct SimCache {
     runs: Mutex<HashMap<String, Arc<Result<Trajectory, String>>>>,
     pub simulations: AtomicUsize,
     pub seconds: Mutex<f64>,
-    /// Best χ² evaluated so far and, when reporting, the start and last report time.
+    /// Best χ² evaluated so far, the stage, and where progress lines go (if anywhere).
     progress: Mutex<Progress>,
 }
 
-#[derive(Default)]
-struct Progress {
-    report: bool,
-    /// What the loop is doing, for the periodic lines.
-    stage: String,
-    best_chi2: Option<f64>,
-    started: Option<std::time::Instant>,
-    last: Option<std::time::Instant>,
-}
-
 impl SimCache {
-    /// A cache that prints a line to stderr every few seconds while the loop runs:
+    /// A cache that prints a line to stderr every 5 s while the loop runs: stage,
     /// simulations done and the best χ² so far, so a minutes-long loop is not silent.
     pub fn reporting() -> SimCache {
-        let c = SimCache::default();
-        let mut p = c.progress.lock().expect("progress lock");
-        p.report = true;
-        p.started = Some(std::time::Instant::now());
-        drop(p);
-        c
+        SimCache::reporting_to(Box::new(|l: &str| eprintln!("{l}")), Duration::from_secs(5))
+    }
+
+    /// A cache that writes progress lines to `sink`: one at each stage, and one with
+    /// the simulations done and the best χ² at most every `every` (item 7).
+    pub fn reporting_to(sink: Sink, every: Duration) -> SimCache {
+        SimCache {
+            progress: Mutex::new(Progress::to(sink, every)),
+            ..SimCache::default()
+        }
     }
 
     /// Records an evaluated χ², and reports if due.
     pub fn note_chi2(&self, chi2: f64) {
+        // The count is read under the lock, so the lines' counts never go down.
         let mut p = self.progress.lock().expect("progress lock");
-        if chi2.is_finite() && p.best_chi2.is_none_or(|b| chi2 < b) {
-            p.best_chi2 = Some(chi2);
-        }
-        if !p.report {
-            return;
-        }
-        let now = std::time::Instant::now();
-        if p.last
-            .is_some_and(|l| now.duration_since(l).as_secs_f64() < 5.0)
-        {
-            return;
-        }
-        p.last = Some(now);
-        let elapsed = p
-            .started
-            .map_or(0.0, |s| now.duration_since(s).as_secs_f64());
-        let best = p
-            .best_chi2
-            .map_or("none yet".to_owned(), |b| format!("{b:.1}"));
-        eprintln!(
-            "[{elapsed:.0} s] {}: {} simulations, best χ² so far {best}",
-            p.stage,
-            self.count()
-        );
+        p.note_chi2(chi2, self.count());
     }
 
     /// Names the loop's current stage, with a line at once when reporting.
     pub fn stage(&self, what: &str) {
+        // The count is read under the lock, so the lines' counts never go down.
         let mut p = self.progress.lock().expect("progress lock");
-        p.stage = what.to_owned();
-        if p.report {
-            let elapsed = p.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
-            eprintln!(
-                "[{elapsed:.0} s] {what} ({} simulations so far)",
-                self.count()
-            );
-        }
+        p.stage(what, self.count());
     }
 
     pub fn trajectory(&self, config: &Config) -> Arc<Result<Trajectory, String>> {

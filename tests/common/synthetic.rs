@@ -139,12 +139,13 @@ pub fn run(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) 
     let data = synthetic(truth, seed, name, measure);
     let d = diagnose(&data, &base_config(), &options());
     eprintln!(
-        "{name}: base χ²={:.2} (n={}) runs z={:.2} lag1={:.2} [{} evaluations, {:.1} s]; \
+        "{name}: base χ²={:.2} (n={}) runs z={:.2} lag1={:.2} slow χ²={:.2} [{} evaluations, {:.1} s]; \
          threshold {:.2}; {}",
         d.base.fit.chi2(),
         d.base.stats.n,
         d.base.stats.runs_z,
         d.base.stats.lag1,
+        d.base.stats.slow_chi2,
         d.base.fit.evaluations,
         d.base.fit.seconds,
         d.calibration.threshold,
@@ -152,12 +153,17 @@ pub fn run(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) 
             .iter()
             .enumerate()
             .map(|(i, c)| format!(
-                "{} ΔBIC={:.1} {:.3e} (σ_u {:.2}, {})",
+                "{} ΔBIC={:.1} {:.3e} (σ_u {:.2}, {}; residual χ² {:.2}, runs z {:.2}, \
+                 lag1 {:.2}, slow χ² {:.2})",
                 c.name,
                 d.delta_bic(i),
                 c.fit.values()[d.base.k],
                 c.ident.sigma_u[d.base.k],
-                c.fit.termination
+                c.fit.termination,
+                c.stats.chi2,
+                c.stats.runs_z,
+                c.stats.lag1,
+                c.stats.slow_chi2
             ))
             .collect::<Vec<_>>()
             .join("; ")
