@@ -156,6 +156,26 @@ fn design_decides_fluidisation() {
     ]);
 }
 
+/// Fluidisation ×2 confined to the wound edge (decay length 0.5 cell sizes where the
+/// candidate's is the configuration's 2): the one-parameter candidate must still be
+/// claimed in at least [`POWER`] of the draws (a two-parameter candidate, factor and
+/// length, is needed if not). The factor is not asked to match: with another length
+/// the same effect has another factor at the edge's mean.
+#[test]
+#[ignore = "1 noise-free loop run: figures in docs/DATA_LOOP.md"]
+fn design_decides_fluidisation_of_another_length() {
+    let mut truth = with_effect("fluidisation", 2.0);
+    truth.effects.fluidisation_length = 0.5;
+    let (d, rates) = design_run("fluidisation ×2, length 0.5", &truth);
+    let fluid = d
+        .candidates
+        .iter()
+        .position(|c| c.name == "fluidisation")
+        .expect("a library effect");
+    let claimed = rates.rate(|v| *v == Verdict::Explained(fluid));
+    assert!(claimed >= POWER, "claimed {claimed}: {:?}", rates.verdicts);
+}
+
 /// Without any effect the loop may claim something in at most 5 % of the replicates, the
 /// rate its threshold is set for. Outside the library (a larger wound, radius 2.6: a
 /// mechanism no effect makes) a claim is a false one unless the claimed effect

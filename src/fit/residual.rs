@@ -370,4 +370,47 @@ mod tests {
         let (old, new) = (old as f64 / reps as f64, new as f64 / reps as f64);
         assert!(new > 0.9 && new > old + 0.2, "old {old}, new {new}");
     }
+
+    /// The price of asking a claimed effect to leave an unstructured residual: noise
+    /// alone over 40 frames is called structured in about 3 % of draws, the union of the
+    /// four tests (sign runs ≈ 1.1 %, χ² ≈ 1.2 %, slow modes ≈ 1.0 %, lag-1 ≈ 0.02 %), and a
+    /// fit's residual (noise with three smooth directions projected out: the χ² and
+    /// slow-mode tests then rarely fire) in about 1.1 %, nearly all of it the runs test's.
+    /// The true effect's refit says `Improves` in about that share of draws whatever its
+    /// magnitude (docs/DATA_LOOP.md, session 9: `finds_fluidisation` at its seed is one).
+    #[test]
+    fn noise_is_called_structured_in_about_three_percent_of_draws() {
+        use crate::fit::bootstrap::Gaussian;
+        use nalgebra::DVector;
+        let (n, reps) = (40, 20000);
+        let mut g = Gaussian::new(23);
+        let t: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        // Level, trend and an early decay: directions a fit of A(t) absorbs.
+        let j = DMatrix::from_fn(n, 3, |i, c| match c {
+            0 => 1.0,
+            1 => i as f64 / n as f64,
+            _ => (-(i as f64) / 6.0).exp(),
+        });
+        let q = j.qr().q();
+        let (mut raw, mut runs_alone, mut fitted) = (0, 0, 0);
+        for _ in 0..reps {
+            let e = DVector::from_fn(n, |_, _| g.sample());
+            let st = describe(t.clone(), e.as_slice().to_vec(), e.as_slice(), 3);
+            raw += usize::from(st.structured());
+            let others = st.lag1 > 0.5 || st.slow_chi2 > SLOW_CHI2_99 || {
+                let dof = (n - 3) as f64;
+                st.chi2 > dof + 3.0 * (2.0 * dof).sqrt()
+            };
+            runs_alone += usize::from(st.structured() && !others);
+            let r = &e - &q * (q.transpose() * &e);
+            let sf = describe(t.clone(), r.as_slice().to_vec(), r.as_slice(), 3);
+            fitted += usize::from(sf.structured());
+        }
+        let rate = |k: usize| k as f64 / reps as f64;
+        let (raw, runs_alone, fitted) = (rate(raw), rate(runs_alone), rate(fitted));
+        eprintln!("structured: noise {raw}, by the runs test alone {runs_alone}, fitted {fitted}");
+        assert!((raw - 0.031).abs() < 0.004, "{raw}");
+        assert!((runs_alone - 0.010).abs() < 0.003, "{runs_alone}");
+        assert!((fitted - 0.011).abs() < 0.003, "fitted {fitted}");
+    }
 }
