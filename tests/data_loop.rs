@@ -304,7 +304,7 @@ fn finds_drag() {
 }
 
 #[test]
-#[ignore = "fails at this seed (sessions 5, 6 and 7): fluidisation 1.886 (−11 %), its residual structured (Improves); at this design the session-7 loop claims ×2 in 97.8 % of noise draws and says Improves in 1.3 % (tests/data_loop_design.rs), so the seed is in that tail or the refit stops short, docs/DATA_LOOP.md"]
+#[ignore = "fails at this seed (sessions 5–9), by the sign-runs test alone: the refit ends at its optimum (1.905, −4.8 %; a refit from the truth ends at the same point) and leaves the noise (χ² 35.4 for 37 degrees of freedom, slow modes 5.2, lag-1 0.31), whose 40 signs have few runs already (15, z −1.76 at the truth); the fit flips one frame of 0.15 σ and the runs test says z −2.40 < −2.33 (Improves). A fitted noise residual is called structured in 1.1 % of draws, nearly all by that test (fit::residual::tests), docs/DATA_LOOP.md session 9"]
 fn finds_fluidisation() {
     finds("fluidisation", 2.0, 15, "fluid");
 }

@@ -160,7 +160,10 @@ fn design_decides_fluidisation() {
 /// candidate's is the configuration's 2): the one-parameter candidate must still be
 /// claimed in at least [`POWER`] of the draws (a two-parameter candidate, factor and
 /// length, is needed if not). The factor is not asked to match: with another length
-/// the same effect has another factor at the edge's mean.
+/// the same effect has another factor at the edge's mean. Session 9: claimed in 94 %,
+/// at factor 3.73 leaving χ² 0.6 over 40 frames on the clean series: A(t) sees one
+/// combination of factor and length, so a fitted length would be a ridge, not a
+/// parameter (docs/DATA_LOOP.md).
 #[test]
 #[ignore = "1 noise-free loop run: figures in docs/DATA_LOOP.md"]
 fn design_decides_fluidisation_of_another_length() {
