@@ -23,8 +23,9 @@
 //! needs D ≈ 6 for a power of 0.8 where Vuong's needs D ≈ 25. Its price: an effect
 //! outside the library that a candidate reproduces to within the noise is claimed more
 //! often (the larger wound of the loop's test design: 7.4 % of noise draws at 2.5 % per
-//! side, 10.9 % at 5 %, 3.6 % with Vuong's test; under the null of no effect 0.4 %
-//! with either, docs/DATA_LOOP.md).
+//! side, 10.9 % at 5 %, 3.6 % with Vuong's test in session 7; 4.9 % at 2.5 % per side
+//! in session 9, where the base itself reproduces that series to χ² 6.7; under the null
+//! of no effect 0.4 % with either, docs/DATA_LOOP.md).
 
 use super::selection::ModelFit;
 use nalgebra::{DMatrix, DVector};
