@@ -53,7 +53,9 @@ fn every_effect_changes_the_wound_area() {
         let mut c = truth_config();
         set(&mut c);
         let t = simulate(&c).unwrap();
-        assert!(t.failure.is_none(), "{:?}", t.failure);
+        // The run must reach the window read below (a stop after it, e.g. relaxation
+        // 3e-3 reopening the wound to the patch's rim at 1200 s, does not matter here).
+        assert!(t.times_s.last().unwrap() >= &540.0, "{:?}", t.failure);
         // Mean difference over 5–9 min (after t_c), in A(t_ab).
         let d: f64 = (10..=18)
             .map(|k| {
@@ -78,6 +80,24 @@ fn every_effect_changes_the_wound_area() {
     eprintln!("ramp {ramp} relax {relax} drag {drag} fluid {fluid} area {area}");
     assert!(fluid.abs() > 0.005, "fluidisation {fluid}");
     assert!(area.abs() > 0.005, "area_rate {area}");
+}
+
+/// A run whose wound reaches the patch's rim ends open before t_end without a failed
+/// step (the model counts it as completed); the fit must see it as a run that stopped:
+/// frames beyond are missing and the failure names the rim. Session 9: the base fit on
+/// the purse-ramp-600 series ended at this point (γ_V 0.016, ε_w 1.81; the rim at 255 s),
+/// docs/DATA_LOOP.md.
+#[test]
+fn a_run_that_reaches_the_rim_is_a_stop_for_the_fit() {
+    let mut c = base_config();
+    c.material.gamma_v = 0.016;
+    c.purse_string.eps_w = 1.81;
+    let t = simulate(&c).unwrap();
+    let f = t.failure.as_deref().unwrap_or("none");
+    assert!(t.closed_at.is_none() && f.contains("rim"), "{f}");
+    let last = *t.times_s.last().unwrap();
+    assert!(last < 0.5 * c.protocol.t_end, "{last}");
+    assert_eq!(t.at(c.protocol.t_end), None);
 }
 
 /// Priority 1: on series from truths drawn at random (base parameters and noise seed),

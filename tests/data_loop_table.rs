@@ -81,7 +81,11 @@ fn focus_drift(t: f64, v: f64) -> f64 {
 /// its magnitudes in [`TABLE`], noise seeds 100 + the row's index (as when the table was
 /// one test). An effect must be claimed and recovered within 30 %, unless the loop itself
 /// reports its magnitude below what the series can show (`Diagnosis::detection`, session
-/// 7: the area rate at ±1e-4 1/s); then nothing may be claimed.
+/// 7: the area rate at ±1e-4 1/s); then nothing may be claimed. The loop's limit counts
+/// only at a base fit whose run reaches every frame: at a run that stops early the
+/// effect may act only where the run does not reach (session 9: on purse ramp 600 s the
+/// base run reaches the rim at 255 s, and the ramp's signature there is 0 at every
+/// magnitude).
 fn table_rows(name: &str) {
     let mut table = Table::default();
     for (k, &(row, value)) in TABLE.iter().enumerate().filter(|(_, r)| r.0 == name) {
@@ -96,7 +100,8 @@ fn table_rows(name: &str) {
             .detection
             .iter()
             .find(|l| l.name == row)
-            .is_some_and(|l| !l.detects(e.off, value));
+            .is_some_and(|l| !l.detects(e.off, value))
+            && d.base.fit.best.prediction.iter().all(Option::is_some);
         eprintln!("{label}: detection {:?}", d.detection);
         let ok = found || (unseen && !matches!(d.verdict, Verdict::Explained(_)));
         let fitted = d

@@ -14,7 +14,8 @@ pub struct Trajectory {
     pub values: Vec<f64>,
     /// Time of closure; the wound area reads 0 from then on.
     pub closed_at: Option<f64>,
-    /// Why the run stopped before `t_end` without closing (a failed step), if it did.
+    /// Why the run stopped before `t_end` without closing (a failed step, or the wound
+    /// reaching the patch's rim), if it did.
     pub failure: Option<String>,
 }
 
@@ -88,7 +89,13 @@ pub fn simulate(config: &Config) -> Result<Trajectory, String> {
         return Err(format!("no step after ablation ({})", summary.stop_reason));
     }
     t.closed_at = summary.closure_time_s;
-    if !summary.completed {
+    // A run can also end open before t_end without a failed step: the wound reached the
+    // patch's rim (the model calls that a completed run). The frames beyond are not
+    // computed either, so for the fit it is a stop like a failure, and is reported.
+    let last = t.times_s.last().copied().unwrap_or(0.0);
+    let stopped_open =
+        t.closed_at.is_none() && last + config.protocol.closure_dt < config.protocol.t_end;
+    if !summary.completed || stopped_open {
         t.failure = Some(summary.stop_reason);
     }
     Ok(t)

@@ -85,7 +85,13 @@ pub fn with_base(base: Vec<ParamSpec>) -> LoopOptions {
 /// The noise-free series of `truth`: A(t)/A(t_ab) every 30 s to the horizon.
 pub fn synthetic_clean(truth: &Config) -> Series {
     let t = simulate(truth).expect("truth simulates");
-    assert!(t.failure.is_none(), "truth run failed: {:?}", t.failure);
+    // A stop after the last frame (the wound reaching the patch's rim in the margin
+    // beyond the horizon) leaves the series whole.
+    assert!(
+        t.failure.is_none() || t.times_s.last().is_some_and(|&l| l >= HORIZON),
+        "truth run failed: {:?}",
+        t.failure
+    );
     assert!(t.closed_at.is_none(), "the truth closes inside the window");
     let frames = (HORIZON / 30.0).round() as usize;
     let times: Vec<f64> = (0..=frames).map(|k| 30.0 * k as f64).collect();
