@@ -318,7 +318,7 @@ fn finds_area_shrinkage() {
 }
 
 #[test]
-#[ignore = "a loop run (≈ 250–450 s) beyond the CI set; passes since session 7 (drag 270.9, −10 %, told from a 99-s ramp by the Cox pair at 2.5 % per side; withheld as ambiguous by session 6's Vuong test), docs/DATA_LOOP.md"]
+#[ignore = "a loop run beyond the CI set; passed in session 7 (drag 270.9, told from a 99-s ramp by the Cox pair), ambiguous on the model of session 8 (session 9: drag 270.9, −10 %, ΔBIC 218.2 against a 90-s ramp at 216.3: not told apart), docs/DATA_LOOP.md"]
 fn finds_drag() {
     finds("drag", 300.0, 14, "drag");
 }
