@@ -306,7 +306,7 @@ fn finds_purse_relax() {
 }
 
 #[test]
-#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set"]
+#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set; passes (session 9: 300.4 s, +0.1 %, 519 simulations)"]
 fn finds_purse_ramp() {
     finds("purse_ramp", 300.0, 16, "ramp");
 }
