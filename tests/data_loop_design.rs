@@ -119,8 +119,9 @@ fn decided(rows: &[(&str, f64)]) {
 /// 254) and claimed in about 0.7 of the replicates: an early purse ramp (57 s, 82 s)
 /// reproduces their clean curves to χ² 6.6 and 6.9, which the pairwise test at 2.5 % per
 /// side resolves in 71 % and 75 % of draws (0.80 and 0.83 at 5 % per side, at the price
-/// of mimic claims outside the library). What may not happen: the ramp claimed for drag
-/// in more than 5 % of draws.
+/// of mimic claims outside the library; session 9, on session 8's model: drag 100 / 300 /
+/// 1000 claimed in 0.644 / 0.886 / 0.877, ramps of 52 / 92 / 67 s at χ² 5.7 / 10.8 /
+/// 10.9). What may not happen: the ramp claimed for drag in more than 5 % of draws.
 #[test]
 #[ignore = "3 noise-free loop runs: figures in docs/DATA_LOOP.md"]
 fn design_decides_drag() {
