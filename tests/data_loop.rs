@@ -28,7 +28,7 @@ mod synthetic;
 
 use epimech::config::Config;
 use epimech::data::Series;
-use epimech::fit::selection::{diagnose, fit_base, fit_config, Verdict};
+use epimech::fit::selection::{diagnose, diagnose_with, fit_base, fit_config, Verdict};
 use epimech::fit::SimCache;
 use epimech::fit::{evaluate, simulate, Objective};
 use rand::{Rng, SeedableRng};
@@ -53,7 +53,9 @@ fn every_effect_changes_the_wound_area() {
         let mut c = truth_config();
         set(&mut c);
         let t = simulate(&c).unwrap();
-        assert!(t.failure.is_none(), "{:?}", t.failure);
+        // The run must reach the window read below (a stop after it, e.g. relaxation
+        // 3e-3 reopening the wound to the patch's rim at 1200 s, does not matter here).
+        assert!(t.times_s.last().unwrap() >= &540.0, "{:?}", t.failure);
         // Mean difference over 5–9 min (after t_c), in A(t_ab).
         let d: f64 = (10..=18)
             .map(|k| {
@@ -78,6 +80,24 @@ fn every_effect_changes_the_wound_area() {
     eprintln!("ramp {ramp} relax {relax} drag {drag} fluid {fluid} area {area}");
     assert!(fluid.abs() > 0.005, "fluidisation {fluid}");
     assert!(area.abs() > 0.005, "area_rate {area}");
+}
+
+/// A run whose wound reaches the patch's rim ends open before t_end without a failed
+/// step (the model counts it as completed); the fit must see it as a run that stopped:
+/// frames beyond are missing and the failure names the rim. Session 9: the base fit on
+/// the purse-ramp-600 series ended at this point (γ_V 0.016, ε_w 1.81; the rim at 255 s),
+/// docs/DATA_LOOP.md.
+#[test]
+fn a_run_that_reaches_the_rim_is_a_stop_for_the_fit() {
+    let mut c = base_config();
+    c.material.gamma_v = 0.016;
+    c.purse_string.eps_w = 1.81;
+    let t = simulate(&c).unwrap();
+    let f = t.failure.as_deref().unwrap_or("none");
+    assert!(t.closed_at.is_none() && f.contains("rim"), "{f}");
+    let last = *t.times_s.last().unwrap();
+    assert!(last < 0.5 * c.protocol.t_end, "{last}");
+    assert_eq!(t.at(c.protocol.t_end), None);
 }
 
 /// Priority 1: on series from truths drawn at random (base parameters and noise seed),
@@ -192,6 +212,86 @@ fn the_loop_reports_what_a_series_cannot_show() {
     }
 }
 
+/// Item 7: a loop run reports each stage as it starts and, with every simulation, the
+/// count done and the best χ² so far; the counts never go down, the best never goes up,
+/// the last line has counted every simulation of the loop, and the best is at most the
+/// lowest χ² the loop returns (every fit's optimum is one of its evaluations). A small
+/// loop (ε_w alone, one candidate, two iterations a fit) keeps it cheap.
+#[test]
+fn diagnose_reports_its_progress() {
+    use epimech::fit::{library, FitOptions};
+    use std::sync::{Arc, Mutex};
+    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+    let sink = lines.clone();
+    let cache = SimCache::reporting_to(
+        Box::new(move |l: &str| sink.lock().unwrap().push(l.to_owned())),
+        std::time::Duration::ZERO,
+    );
+    let mut opts = with_base(base_specs()[2..].to_vec());
+    opts.base_fit = FitOptions::local(2);
+    opts.candidate_fit = FitOptions::local(2);
+    opts.candidate_starts_per_side = 1;
+    opts.candidates = library()
+        .into_iter()
+        .filter(|c| c.name == "purse_relax")
+        .collect();
+    opts.replicates = 200;
+    let data = synthetic(&with_effect("purse_relax", 5e-4), 12, "progress", exact);
+    let d = diagnose_with(&data, &base_config(), &opts, &cache);
+    let lines = lines.lock().unwrap().clone();
+    eprintln!(
+        "{} lines, {} simulations, {:.1} s; stage lines:",
+        lines.len(),
+        d.simulations,
+        d.wall_seconds
+    );
+    for l in lines.iter().filter(|l| l.ends_with("so far)")) {
+        eprintln!("  {l}");
+    }
+    // "[t s] stage (N simulations so far)" or "[t s] stage: N simulations, best χ² so far X".
+    let count = |l: &str| -> usize {
+        let head = l.rsplit_once(" simulations").expect("a count").0;
+        head.rsplit([' ', '('])
+            .next()
+            .unwrap()
+            .parse()
+            .expect("a count")
+    };
+    let counts: Vec<usize> = lines.iter().map(|l| count(l)).collect();
+    assert!(counts.windows(2).all(|w| w[0] <= w[1]), "{lines:#?}");
+    assert_eq!(counts.last(), Some(&d.simulations), "{lines:#?}");
+    let best: Vec<f64> = lines
+        .iter()
+        .filter_map(|l| {
+            l.split_once("best χ² so far ")
+                .map(|(_, b)| b.parse().unwrap())
+        })
+        .collect();
+    assert!(best.windows(2).all(|w| w[0] >= w[1]), "{lines:#?}");
+    let lowest = d.base.fit.chi2().min(d.candidates[0].fit.chi2());
+    assert!(
+        best.last().unwrap() <= &(lowest + 0.005),
+        "{lowest}: {lines:#?}"
+    );
+    let relax = format!("purse_relax ended at χ² {:.2}", d.candidates[0].fit.chi2());
+    let stages = [
+        "base fit (",
+        "candidate refits (",
+        relax.as_str(),
+        "base refit",
+        "calibration",
+        "detection limits",
+    ];
+    let at: Vec<Option<usize>> = stages
+        .iter()
+        .map(|s| lines.iter().position(|l| l.contains(s)))
+        .collect();
+    assert!(
+        at.iter().all(Option::is_some) && at.windows(2).all(|w| w[0] < w[1]),
+        "stages {stages:?} at {at:?}: {lines:#?}"
+    );
+}
+
 #[test]
 fn no_effect_needs_none() {
     let d = run(&truth_config(), 11, "none", exact);
@@ -206,7 +306,7 @@ fn finds_purse_relax() {
 }
 
 #[test]
-#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set"]
+#[ignore = "a loop run (≈ 300–600 simulations) beyond the CI set; passes (session 9: 300.4 s, +0.1 %, 519 simulations)"]
 fn finds_purse_ramp() {
     finds("purse_ramp", 300.0, 16, "ramp");
 }
@@ -218,13 +318,13 @@ fn finds_area_shrinkage() {
 }
 
 #[test]
-#[ignore = "a loop run (≈ 250–450 s) beyond the CI set; passes since session 7 (drag 270.9, −10 %, told from a 99-s ramp by the Cox pair at 2.5 % per side; withheld as ambiguous by session 6's Vuong test), docs/DATA_LOOP.md"]
+#[ignore = "a loop run beyond the CI set; passed in session 7 (drag 270.9, told from a 99-s ramp by the Cox pair), ambiguous on the model of session 8 (session 9: drag 270.9, −10 %, ΔBIC 218.2 against a 90-s ramp at 216.3: not told apart), docs/DATA_LOOP.md"]
 fn finds_drag() {
     finds("drag", 300.0, 14, "drag");
 }
 
 #[test]
-#[ignore = "fails at this seed (sessions 5, 6 and 7): fluidisation 1.886 (−11 %), its residual structured (Improves); at this design the session-7 loop claims ×2 in 97.8 % of noise draws and says Improves in 1.3 % (tests/data_loop_design.rs), so the seed is in that tail or the refit stops short, docs/DATA_LOOP.md"]
+#[ignore = "fails at this seed (sessions 5–9), by the sign-runs test alone: the refit ends at its optimum (1.905, −4.8 %; a refit from the truth ends at the same point) and leaves the noise (χ² 35.4 for 37 degrees of freedom, slow modes 5.2, lag-1 0.31), whose 40 signs have few runs already (15, z −1.76 at the truth); the fit flips one frame of 0.15 σ and the runs test says z −2.40 < −2.33 (Improves). A fitted noise residual is called structured in 1.1 % of draws, nearly all by that test (fit::residual::tests), docs/DATA_LOOP.md session 9"]
 fn finds_fluidisation() {
     finds("fluidisation", 2.0, 15, "fluid");
 }

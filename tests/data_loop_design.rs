@@ -119,8 +119,9 @@ fn decided(rows: &[(&str, f64)]) {
 /// 254) and claimed in about 0.7 of the replicates: an early purse ramp (57 s, 82 s)
 /// reproduces their clean curves to χ² 6.6 and 6.9, which the pairwise test at 2.5 % per
 /// side resolves in 71 % and 75 % of draws (0.80 and 0.83 at 5 % per side, at the price
-/// of mimic claims outside the library). What may not happen: the ramp claimed for drag
-/// in more than 5 % of draws.
+/// of mimic claims outside the library; session 9, on session 8's model: drag 100 / 300 /
+/// 1000 claimed in 0.644 / 0.886 / 0.877, ramps of 52 / 92 / 67 s at χ² 5.7 / 10.8 /
+/// 10.9). What may not happen: the ramp claimed for drag in more than 5 % of draws.
 #[test]
 #[ignore = "3 noise-free loop runs: figures in docs/DATA_LOOP.md"]
 fn design_decides_drag() {
@@ -154,6 +155,29 @@ fn design_decides_fluidisation() {
         ("fluidisation", 2.0),
         ("fluidisation", 3.0),
     ]);
+}
+
+/// Fluidisation ×2 confined to the wound edge (decay length 0.5 cell sizes where the
+/// candidate's is the configuration's 2): the one-parameter candidate must still be
+/// claimed in at least [`POWER`] of the draws (a two-parameter candidate, factor and
+/// length, is needed if not). The factor is not asked to match: with another length
+/// the same effect has another factor at the edge's mean. Session 9: claimed in 94 %,
+/// at factor 3.73 leaving χ² 0.6 over 40 frames on the clean series: A(t) sees one
+/// combination of factor and length, so a fitted length would be a ridge, not a
+/// parameter (docs/DATA_LOOP.md).
+#[test]
+#[ignore = "1 noise-free loop run: figures in docs/DATA_LOOP.md"]
+fn design_decides_fluidisation_of_another_length() {
+    let mut truth = with_effect("fluidisation", 2.0);
+    truth.effects.fluidisation_length = 0.5;
+    let (d, rates) = design_run("fluidisation ×2, length 0.5", &truth);
+    let fluid = d
+        .candidates
+        .iter()
+        .position(|c| c.name == "fluidisation")
+        .expect("a library effect");
+    let claimed = rates.rate(|v| *v == Verdict::Explained(fluid));
+    assert!(claimed >= POWER, "claimed {claimed}: {:?}", rates.verdicts);
 }
 
 /// Without any effect the loop may claim something in at most 5 % of the replicates, the

@@ -85,7 +85,13 @@ pub fn with_base(base: Vec<ParamSpec>) -> LoopOptions {
 /// The noise-free series of `truth`: A(t)/A(t_ab) every 30 s to the horizon.
 pub fn synthetic_clean(truth: &Config) -> Series {
     let t = simulate(truth).expect("truth simulates");
-    assert!(t.failure.is_none(), "truth run failed: {:?}", t.failure);
+    // A stop after the last frame (the wound reaching the patch's rim in the margin
+    // beyond the horizon) leaves the series whole.
+    assert!(
+        t.failure.is_none() || t.times_s.last().is_some_and(|&l| l >= HORIZON),
+        "truth run failed: {:?}",
+        t.failure
+    );
     assert!(t.closed_at.is_none(), "the truth closes inside the window");
     let frames = (HORIZON / 30.0).round() as usize;
     let times: Vec<f64> = (0..=frames).map(|k| 30.0 * k as f64).collect();
@@ -139,12 +145,13 @@ pub fn run(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) 
     let data = synthetic(truth, seed, name, measure);
     let d = diagnose(&data, &base_config(), &options());
     eprintln!(
-        "{name}: base χ²={:.2} (n={}) runs z={:.2} lag1={:.2} [{} evaluations, {:.1} s]; \
+        "{name}: base χ²={:.2} (n={}) runs z={:.2} lag1={:.2} slow χ²={:.2} [{} evaluations, {:.1} s]; \
          threshold {:.2}; {}",
         d.base.fit.chi2(),
         d.base.stats.n,
         d.base.stats.runs_z,
         d.base.stats.lag1,
+        d.base.stats.slow_chi2,
         d.base.fit.evaluations,
         d.base.fit.seconds,
         d.calibration.threshold,
@@ -152,12 +159,17 @@ pub fn run(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) 
             .iter()
             .enumerate()
             .map(|(i, c)| format!(
-                "{} ΔBIC={:.1} {:.3e} (σ_u {:.2}, {})",
+                "{} ΔBIC={:.1} {:.3e} (σ_u {:.2}, {}; residual χ² {:.2}, runs z {:.2}, \
+                 lag1 {:.2}, slow χ² {:.2})",
                 c.name,
                 d.delta_bic(i),
                 c.fit.values()[d.base.k],
                 c.ident.sigma_u[d.base.k],
-                c.fit.termination
+                c.fit.termination,
+                c.stats.chi2,
+                c.stats.runs_z,
+                c.stats.lag1,
+                c.stats.slow_chi2
             ))
             .collect::<Vec<_>>()
             .join("; ")
