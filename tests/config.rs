@@ -87,7 +87,7 @@ fn table1() -> Config {
             area_target: epimech::model::AreaTarget::Pressure,
             intercalation_vertex: epimech::model::IntercalationVertex::SideMidpoint,
             short_ring_edge: 0.3,
-            joined_sides: epimech::model::JoinedSides::Kept,
+            joined_sides: epimech::model::JoinedSides::Redressed,
         },
         purse_string: epimech::config::PurseStringConfig {
             eps_w: 2.1,

@@ -80,12 +80,13 @@ pub enum IntercalationVertex {
 #[serde(rename_all = "snake_case")]
 pub enum JoinedSides {
     /// Their secondary vertices stay where they are; the bars to the new primary are new
-    /// and mapped by the EPM (the default, sessions 1–8).
-    #[default]
+    /// and mapped by the EPM (sessions 1–8): the event's jump grows with α.
     Kept,
     /// Their secondary vertices are placed anew on the arc between their primaries that
     /// keeps each cell's area, as at ablation, and their bars start at the mean strain of
-    /// the loop's other free-side bars: the line's tension carries over.
+    /// the loop's other free-side bars: the line's tension carries over (the default since
+    /// session 9: the event converges in α).
+    #[default]
     Redressed,
 }
 

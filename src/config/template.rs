@@ -181,9 +181,10 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "remodel.joined_sides",
         "The free sides of the two cells that an Eq (3) intercalation joins at its new\n\
-         primary: \"kept\" (default), their secondary vertices stay and the bars to the new\n\
-         primary are mapped by the EPM; \"redressed\", placed anew on the arc that keeps\n\
-         each cell's area, their bars at the line's mean strain (docs/MODEL.md §2d).",
+         primary: \"redressed\" (default), placed anew on the arc that keeps each cell's\n\
+         area, their bars at the line's mean strain, so that the event converges in α;\n\
+         \"kept\", their secondary vertices stay and the bars to the new primary are mapped\n\
+         by the EPM (sessions 1–8; docs/MODEL.md §2d).",
     ),
     (
         "purse_string.eps_w",
