@@ -73,6 +73,9 @@ fn small_closure_step_closes_with_the_energy_globalisation() {
     c.boundary.outer = epimech::config::OuterBoundary::Clamped;
     c.remodel.area_target = epimech::model::AreaTarget::Keep;
     c.remodel.intercalation_vertex = epimech::model::IntercalationVertex::Reflection;
+    // Session 9's re-dressed sides are not that reading: at the same strain a per-bar side
+    // of n bars pulls n times harder, and with them this run stops at 620 s (MODEL.md §2d).
+    c.remodel.joined_sides = epimech::model::JoinedSides::Kept;
     let (s, _) = simulate(&c);
     println!(
         "per bar, keep, energy: {} at {:?} s",
