@@ -269,14 +269,17 @@ struct SymmetricSaddle {
     k: faer::sparse::SparseColMat<usize, f64>,
 }
 
+/// A dense 2 × 2 pattern, values zero, for the two-unknown systems below.
+fn dense_2x2() -> faer::sparse::SparseColMat<usize, f64> {
+    let entries: Vec<_> = (0..2)
+        .flat_map(|j| (0..2).map(move |i| faer::sparse::Triplet::new(i, j, 0.0)))
+        .collect();
+    faer::sparse::SparseColMat::try_new_from_triplets(2, 2, &entries).unwrap()
+}
+
 impl SymmetricSaddle {
     fn new() -> Self {
-        let entries: Vec<_> = (0..2)
-            .flat_map(|j| (0..2).map(move |i| faer::sparse::Triplet::new(i, j, 0.0)))
-            .collect();
-        Self {
-            k: faer::sparse::SparseColMat::try_new_from_triplets(2, 2, &entries).unwrap(),
-        }
+        Self { k: dense_2x2() }
     }
 }
 
@@ -339,12 +342,9 @@ struct SoftHilltop {
 
 impl SoftHilltop {
     fn new(stiffness: f64) -> Self {
-        let entries: Vec<_> = (0..2)
-            .flat_map(|j| (0..2).map(move |i| faer::sparse::Triplet::new(i, j, 0.0)))
-            .collect();
         Self {
             stiffness,
-            k: faer::sparse::SparseColMat::try_new_from_triplets(2, 2, &entries).unwrap(),
+            k: dense_2x2(),
         }
     }
 

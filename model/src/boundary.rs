@@ -2,7 +2,7 @@
 //! sagitta gives the cell a prescribed area.
 
 use super::geometry::{arc_points, barycentre, reflect, Loop, LoopKind};
-use super::{ModelError, Tissue};
+use super::{BoundaryId, ModelError, Tissue};
 use crate::elements::{polygon_area, Vector2};
 
 /// Corner positions of the triangles around `node`, counter-clockwise, starting at the
@@ -187,6 +187,18 @@ impl Tissue {
         (pts, area)
     }
 
+    /// Boundary vertices at `points`, with fresh identities, in order.
+    fn new_boundary_vertices(&mut self, points: Vec<Vector2<f64>>) -> Vec<BoundaryId> {
+        points
+            .into_iter()
+            .map(|p| {
+                let id = self.fresh_boundary_id();
+                self.boundary_positions.insert(id, p);
+                id
+            })
+            .collect()
+    }
+
     /// Places the secondary vertices of side `k` of loop `li` anew on the arc between its
     /// primaries that keeps its cell's current area (as [`Tissue::dress_loop`] places
     /// them), with new identities.
@@ -206,14 +218,7 @@ impl Tissue {
         let mut poly = fixed.clone();
         poly.extend(&side);
         let (pts, _) = self.dress_side(&fixed, a, b, polygon_area(&poly));
-        let ids: Vec<_> = pts
-            .into_iter()
-            .map(|p| {
-                let id = self.fresh_boundary_id();
-                self.boundary_positions.insert(id, p);
-                id
-            })
-            .collect();
+        let ids = self.new_boundary_vertices(pts);
         let old = std::mem::replace(&mut self.loops[li].arcs[k], ids);
         for id in old {
             self.boundary_positions.remove(&id);
@@ -255,14 +260,7 @@ impl Tissue {
             let (a, b) = (prim_pos[(k + n - 1) % n], prim_pos[k]);
             let fixed = fans.vertices(&tris, &x, cell, Some(nodes[(k + 1) % n]))?;
             let (pts, area) = self.dress_side(&fixed, a, b, target(cell));
-            let ids: Vec<_> = pts
-                .into_iter()
-                .map(|p| {
-                    let id = self.fresh_boundary_id();
-                    self.boundary_positions.insert(id, p);
-                    id
-                })
-                .collect();
+            let ids = self.new_boundary_vertices(pts);
             arcs.push(ids);
             reached.push(area);
         }
