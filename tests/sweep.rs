@@ -283,22 +283,25 @@ fn the_same_number_written_twice_is_a_repeated_value() {
     assert!(e.to_string().contains("repeats the value"), "{e}");
 }
 
-/// The shipped studies stay admissible as the validation tightens (issue 9).
+/// The shipped studies (the paper's, issue 9, and the closure-time law's, issue 20) stay
+/// admissible as the validation tightens.
 #[test]
 fn every_shipped_study_expands_into_valid_runs() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/studies");
-    let mut n = 0;
-    for entry in std::fs::read_dir(&dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
-            let spec = SweepSpec::from_file(&path).unwrap();
-            let runs = spec
-                .runs()
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            n += runs.len();
+    for (folder, at_least) in [("examples/studies", 6), ("examples/closure_law", 6 * 11)] {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(folder);
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let spec = SweepSpec::from_file(&path).unwrap();
+                let runs = spec
+                    .runs()
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                n += runs.len();
+            }
         }
+        assert!(n >= at_least, "{folder}: {n} runs");
     }
-    assert!(n >= 6, "{n} runs");
 }
 
 /// `summary.toml`'s configuration as a binary from before issue 22's move stored it: the
