@@ -93,6 +93,7 @@ fn table1() -> Config {
             eps_w: 2.1,
             ramp_time: 0.0,
             relax_rate: 0.0,
+            network: epimech::model::PurseNetwork::Junctions,
         },
         effects: EffectsConfig {
             drag: 0.0,

@@ -5,7 +5,6 @@
 use epimech::config::Config;
 use epimech::element_system::ElementSystem;
 use epimech::elements::{polygon_area, Vector2};
-use epimech::fdcheck::check_system;
 use epimech::linsolve::LinearSolver;
 use epimech::mesh::{self, Triangulation};
 use epimech::model::{EpmReport, LoopKind, ModelError, OuterBoundary, Params, Tissue};
@@ -14,6 +13,10 @@ use epimech::protocol::{build_tissue, newton_options, params};
 use epimech::stepping::StepOptions;
 use proptest::prelude::*;
 use std::collections::BTreeSet;
+
+#[path = "common/tissue_check.rs"]
+mod tissue_check;
+use tissue_check::fd_check_off_equilibrium;
 
 fn v(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
@@ -201,23 +204,12 @@ fn tangent_matches_finite_differences_with_wound_and_boundary_vertices() {
     let free_vertices = (b.n_cells..b.x.len())
         .filter(|&n| dofs.equation(n, 0).is_some())
         .count();
+    let unknowns = dofs.n_free();
     let dt = 10.0;
-    let x = b.x.clone();
-    let (assembler, sets) = b.split();
-    let mut sys = ElementSystem::new(assembler, &sets, x, dt);
-    // Off equilibrium, so that the residual is O(1) and the gradient check means something
-    // (at a converged state the residual is round-off).
-    let u: Vec<f64> = sys
-        .unknowns()
-        .iter()
-        .enumerate()
-        .map(|(k, &x)| x + 0.02 * ((k as f64 * 0.618_034).fract() - 0.5))
-        .collect();
-    let report = check_system(&mut sys, &u, 1e-6).unwrap();
+    let report = fd_check_off_equilibrium(&mut t, dt);
     println!(
-        "FD check at dt = {dt} s on {} unknowns ({free_centres} free centres, \
-         {free_vertices} free boundary vertices): {report}",
-        u.len()
+        "FD check at dt = {dt} s on {unknowns} unknowns ({free_centres} free centres, \
+         {free_vertices} free boundary vertices): {report}"
     );
     assert!(free_centres > 0 && free_vertices > 0);
     assert!(report.tangent_error <= 1e-6, "{report}");

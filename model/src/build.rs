@@ -205,12 +205,12 @@ pub(crate) fn rate_factor(t: &Tissue, p: Vector2<f64>) -> f64 {
     }
 }
 
-pub(crate) fn nodal_law(p: &Params, factor: f64) -> BarLaw {
+pub(crate) fn nodal_law(p: &Params, factor: f64, contractility: f64) -> BarLaw {
     let m = &p.material;
     let maxwell = MaxwellBar {
         stiffness: m.k_d,
         rate: m.gamma_d * factor,
-        contractility: m.eps_d,
+        contractility,
     };
     BarLaw::new(
         m.bar_energy,

@@ -42,6 +42,16 @@ impl Loop {
         v
     }
 
+    /// The loop's edges in the cell-centre mesh: consecutive nodes, each as (smaller,
+    /// larger), the order the tissue keys its nodal bars by.
+    pub fn edges(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let n = self.nodes.len();
+        (0..n).map(move |k| {
+            let (a, b) = (self.nodes[k], self.nodes[(k + 1) % n]);
+            (a.min(b), a.max(b))
+        })
+    }
+
     /// Every boundary vertex once, in loop order.
     pub fn polygon(&self) -> Vec<BoundaryId> {
         (0..self.nodes.len())

@@ -205,6 +205,20 @@ impl Default for RemodelParams {
     }
 }
 
+/// Which bars of the wound front take the purse string's contractility after t_c
+/// (docs/MODEL.md §2e, session 10): the paper gives "the edges at the wound front" ε_w
+/// without saying of which network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PurseNetwork {
+    /// The vertex bars along the wound-edge cells' free sides, the junctions (sessions 1–9).
+    #[default]
+    Junctions,
+    /// Those and the nodal bars that join consecutive wound-edge cell centres, the
+    /// cytoplasm network's own edge of the wound.
+    JunctionsAndCytoplasm,
+}
+
 /// The purse string: the contractility of the wound-edge V bars after t_c and how it
 /// reaches and leaves that value. The `[purse_string]` section of a run's configuration
 /// deserialises straight into this type.
@@ -217,6 +231,8 @@ pub struct PurseStringParams {
     pub ramp_time: f64,
     /// Relaxation rate of ε_w back towards ε_V after t_c (0 = none) [1/s].
     pub relax_rate: f64,
+    /// Which bars of the wound front contract to ε_w.
+    pub network: PurseNetwork,
 }
 
 impl Default for PurseStringParams {
@@ -225,6 +241,7 @@ impl Default for PurseStringParams {
             eps_w: 2.1,
             ramp_time: 0.0,
             relax_rate: 0.0,
+            network: PurseNetwork::Junctions,
         }
     }
 }

@@ -171,7 +171,9 @@ impl Tissue {
         Ok(())
     }
 
-    /// Sets the contractility of the purse-string bars (wound-edge arcs), in place.
+    /// Sets the contractility of the purse-string bars (wound-edge arcs, and with
+    /// `purse_string.network = "junctions_and_cytoplasm"` the nodal bars along the wound),
+    /// in place.
     pub fn set_purse_contractility(&mut self, c: Option<f64>) {
         self.purse_contractility = c;
         let eps = c.unwrap_or(self.params.material.eps_v);
@@ -185,6 +187,41 @@ impl Tissue {
             if let super::BarRole::Arc { wound: true, .. } = role {
                 bar.material.maxwell_mut().contractility = eps;
             }
+        }
+        let front = self.purse_nodal_edges();
+        let on_front = self.nodal_contractility(true);
+        for (bar, key) in self
+            .built
+            .nodal
+            .elements
+            .iter_mut()
+            .zip(&self.built.nodal_keys)
+        {
+            if front.contains(key) {
+                bar.material.maxwell_mut().contractility = on_front;
+            }
+        }
+    }
+
+    /// The nodal edges that carry the purse string: consecutive cells of the wound's
+    /// edge, each as (smaller, larger) node; none unless the configuration puts the purse
+    /// string on the cytoplasm network too.
+    pub(crate) fn purse_nodal_edges(&self) -> std::collections::BTreeSet<(usize, usize)> {
+        if self.params.purse_string.network != crate::PurseNetwork::JunctionsAndCytoplasm {
+            return Default::default();
+        }
+        self.wound_loop()
+            .map(|l| l.edges().collect())
+            .unwrap_or_default()
+    }
+
+    /// A nodal bar's contractility: the purse string's once it acts, on the wound front;
+    /// ε_D otherwise. One value for the whole front, junctions and cytoplasm alike: the
+    /// paper gives "the edges at the wound front" one ε_w.
+    pub(crate) fn nodal_contractility(&self, on_front: bool) -> f64 {
+        match (on_front, self.purse_contractility) {
+            (true, Some(c)) => c,
+            _ => self.params.material.eps_d,
         }
     }
 

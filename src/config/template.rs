@@ -202,6 +202,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          (Was effects.purse_relax_rate, still read.)",
     ),
     (
+        "purse_string.network",
+        "Which bars of the wound front take eps_w after t_c: \"junctions\" (default), the\n\
+         vertex bars along the wound-edge cells' free sides; \"junctions_and_cytoplasm\",\n\
+         those and the nodal bars joining consecutive wound-edge cell centres (the paper's\n\
+         \"edges at the wound front\" read for both networks; docs/MODEL.md §2e).",
+    ),
+    (
         "protocol.precondition_dt",
         "Time step of the pre-ablation relaxation [s], > 0.",
     ),

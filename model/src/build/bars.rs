@@ -171,12 +171,13 @@ impl<'a> BarGroups<'a> {
     }
 
     /// The nodal bar on edge (i, j), with its stored rest length or stress-free.
-    fn add_nodal_bar(&mut self, i: usize, j: usize) -> Result<(), ModelError> {
+    fn add_nodal_bar(&mut self, i: usize, j: usize, contractility: f64) -> Result<(), ModelError> {
         let (t, x) = (self.t, self.x);
         let stencil = self
             .interpolation
             .stencil(&[PointRef::Node(i), PointRef::Node(j)])?;
-        let law = nodal_law(&t.params, rate_factor(t, (x[i] + x[j]) * 0.5));
+        let factor = rate_factor(t, (x[i] + x[j]) * 0.5);
+        let law = nodal_law(&t.params, factor, contractility);
         let bar = match t.nodal_rest.get(&(i, j)) {
             Some(&rest_length) => Bar::new(law, MaxwellState { rest_length })?,
             None => {
@@ -196,11 +197,13 @@ impl<'a> BarGroups<'a> {
         interrupted: &dyn Fn() -> bool,
     ) -> Result<(), ModelError> {
         let eps_v = self.t.params.material.eps_v;
+        let front = self.t.purse_nodal_edges();
         for (&(i, j), ts) in &edge_triangles(self.t.mesh.triangles()) {
             if interrupted() {
                 return Err(ModelError::Interrupted);
             }
-            self.add_nodal_bar(i, j)?;
+            let contractility = self.t.nodal_contractility(front.contains(&pair(i, j)));
+            self.add_nodal_bar(i, j, contractility)?;
             match ts.as_slice() {
                 [a, b] => self.add_vertex_bar(
                     self.tri_vertex(*a),
