@@ -191,6 +191,42 @@ fn nested_dissection_of_a_grid_is_a_small_fill_ordering() {
     assert!(format!("{bad}").contains("coordinates"), "{bad}");
 }
 
+/// A part no larger than a leaf (here the whole 6 × 6 grid, 36 unknowns) is ordered by
+/// minimum degree on its own pattern, not in index order: its factor has AMD's fill, below
+/// the row-by-row band's, and the solution is AMD's to round-off. On a 12 × 12 grid (split
+/// once or more) the factor's fill is below the band's too.
+#[test]
+fn a_nested_dissection_leaf_is_ordered_by_minimum_degree() {
+    let fill_and_solution = |a: &SparseColMat<usize, f64>, ordering: Ordering| {
+        let mut solver = LinearSolver::with_ordering(ordering);
+        let mut x = rhs(a.nrows());
+        assert!(solver.solve_shifted(1, a.as_ref(), 0.0, &mut x).unwrap());
+        (solver.factor_len().unwrap(), x)
+    };
+    for m in [6, 12] {
+        let a = grid(m);
+        let n = a.nrows();
+        let coords: Vec<[f64; 2]> = (0..n).map(|k| [(k % m) as f64, (k / m) as f64]).collect();
+        let order = nested_dissection(&coords, a.symbolic()).unwrap();
+        let (fill_nd, x_nd) = fill_and_solution(&a, Ordering::Custom(order));
+        let (fill_amd, x_amd) = fill_and_solution(&a, Ordering::Amd);
+        let (fill_band, _) = fill_and_solution(&a, Ordering::Custom((0..n).collect()));
+        println!("{m} x {m}: fill nested dissection {fill_nd}, AMD {fill_amd}, band {fill_band}");
+        if m == 6 {
+            assert_eq!(fill_nd, fill_amd, "a single leaf is not ordered by AMD");
+        }
+        assert!(
+            fill_nd < fill_band,
+            "{m} x {m}: {fill_nd} against the band's {fill_band}"
+        );
+        let diff = x_nd
+            .iter()
+            .zip(&x_amd)
+            .fold(0.0f64, |d, (p, q)| d.max((p - q).abs()));
+        assert!(diff < 1e-12, "{m} x {m}: solutions differ by {diff:e}");
+    }
+}
+
 /// The shift scan skips the shifts that a Lanczos bound proves too small (lanczos.rs) but
 /// ends on the shift the full scan from the first one finds, with the same solution, and
 /// factorises fewer times: on grids shifted indefinite by several amounts; and with the

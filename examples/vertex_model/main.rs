@@ -4,12 +4,14 @@
 //!
 //! `cargo run --release --example vertex_model -- examples/data/tyssue/sheet_95 [--set S]
 //! [--globalisation trust-region|energy|residual] [--no-element-bound] [--no-warm-start] [--shift-growth G]
-//! [--trace]`
+//! [--trace] [--breakdown]`
 //!
 //! Prints the start energy (checked against `<set>.E_initial` of params.txt when present),
 //! the relaxed energy, max |∇E| over all components, the iterations and the wall time of the
 //! solve, and the iteration and time at which E first came within 1e-6 of the end energy.
+//! `--breakdown` adds where the time of the relaxation to within 1e-6 went (breakdown.rs).
 
+mod breakdown;
 mod sheet;
 
 use epimech_core::assembly::Assembler;
@@ -28,6 +30,7 @@ struct Args {
     set: String,
     globalisation: Globalisation,
     trace: bool,
+    breakdown: bool,
     max_iterations: usize,
     element_bound: bool,
     shift_warm_start: bool,
@@ -37,6 +40,7 @@ struct Args {
 fn parse_args() -> Result<Args, Error> {
     let mut it = std::env::args().skip(1);
     let (mut sheet, mut set, mut trace, mut max_iterations) = (None, "S".to_string(), false, 500);
+    let mut breakdown = false;
     let mut globalisation = NewtonOptions::default().globalisation;
     let defaults = NewtonOptions::default();
     let mut element_bound = defaults.element_bound;
@@ -50,6 +54,7 @@ fn parse_args() -> Result<Args, Error> {
                 globalisation = g.parse().map_err(|e: String| e)?;
             }
             "--trace" => trace = true,
+            "--breakdown" => breakdown = true,
             "--no-element-bound" => element_bound = false,
             "--warm-start" => shift_warm_start = true,
             "--no-warm-start" => shift_warm_start = false,
@@ -76,6 +81,7 @@ fn parse_args() -> Result<Args, Error> {
         set,
         globalisation,
         trace,
+        breakdown,
         max_iterations,
         element_bound,
         shift_warm_start,
@@ -130,6 +136,34 @@ fn relax(sheet: &Sheet, model: &VertexModel, opts: &NewtonOptions) -> Result<Rel
         positions: system.positions,
         failure,
     })
+}
+
+/// Relaxations timed by [`relax_with_breakdown`]; the fastest is printed.
+const BREAKDOWN_REPEATS: usize = 5;
+
+/// Relaxes as [`relax`] does, with the system's and the solver's calls tallied.
+fn relax_with_breakdown(
+    sheet: &Sheet,
+    model: &VertexModel,
+    opts: &NewtonOptions,
+) -> Result<breakdown::Breakdown, Error> {
+    let sets = model.sets();
+    let t = Instant::now();
+    let mut assembler = Assembler::new(sheet.rigid_body_dofs()?, &sets)?;
+    let pattern = t.elapsed();
+    let mut inner = ElementSystem::new(&mut assembler, &sets, sheet.vertices.clone(), 0.0);
+    let mut u = inner.unknowns();
+    let mut system = breakdown::TimedSystem::new(&mut inner);
+    let mut linear = breakdown::TimedSolver::default();
+    let t = Instant::now();
+    let iterations = match solve(&mut system, &mut u, opts, &mut linear) {
+        Ok(r) => r.iterations(),
+        Err(e) => e.report().iterations(),
+    };
+    let solve = t.elapsed();
+    Ok(breakdown::Breakdown::new(
+        &system, &linear, pattern, solve, iterations,
+    ))
 }
 
 /// The sheet's size and its start energy, against params.txt's where it has one.
@@ -234,6 +268,14 @@ fn main() -> Result<(), Error> {
             k + 1,
             t
         );
+        if args.breakdown {
+            let opts = options(&args, k + 1);
+            let mut fastest = relax_with_breakdown(&sheet, &model, &opts)?;
+            for _ in 1..BREAKDOWN_REPEATS {
+                fastest = fastest.faster(relax_with_breakdown(&sheet, &model, &opts)?);
+            }
+            fastest.print(BREAKDOWN_REPEATS);
+        }
     }
     Ok(())
 }

@@ -10,7 +10,7 @@ use faer::sparse::linalg::cholesky::{
     SymmetricOrdering,
 };
 use faer::sparse::linalg::{amd, SupernodalThreshold};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
 use faer::{Conj, Par, Side};
 
 /// Numeric factorisations with at least this many values in the factor run on every
@@ -73,7 +73,7 @@ impl Cholesky {
         let n = a.nrows();
         let symbolic_error = |e| LinearError::Symbolic(format!("{e:?}"));
         let order = match ordering {
-            Ordering::Amd => amd_order(a)?,
+            Ordering::Amd => amd_order(a.symbolic())?,
             Ordering::Custom(order) => {
                 inverse_permutation(order, n)?;
                 order.clone()
@@ -205,13 +205,15 @@ impl Cholesky {
     }
 }
 
-/// faer's approximate minimum degree order of `a`'s pattern (both triangles), with the
+/// faer's approximate minimum degree order of `pattern` (both triangles), with the
 /// defaults its symbolic Cholesky analysis uses, so the same permutation: computed alone,
 /// without the analysis of the whole factor that an AMD-ordered symbolic Cholesky would do
 /// only to be discarded (it took half of this analysis on the tyssue sheets).
-fn amd_order(a: SparseColMatRef<'_, usize, f64>) -> Result<Vec<usize>, LinearError> {
-    let n = a.nrows();
-    let pattern = a.symbolic();
+/// Also the order of a nested dissection's leaves (dissection.rs).
+pub(super) fn amd_order(
+    pattern: SymbolicSparseColMatRef<'_, usize>,
+) -> Result<Vec<usize>, LinearError> {
+    let n = pattern.nrows();
     let mut scratch = MemBuffer::try_new(amd::order_maybe_unsorted_scratch::<usize>(
         n,
         pattern.compute_nnz(),

@@ -2,16 +2,23 @@
 //! bisection (George 1973). The unknowns are split at the median of their coordinate
 //! along the longer side of their bounding box; the unknowns of the first half coupled
 //! to the second half form the separator, eliminated last; each remaining half is
-//! ordered the same way. On a planar mesh the separators have O(√n) unknowns, so the
-//! factor has O(n log n) values against the larger fill of a minimum-degree ordering at
-//! 10⁴–10⁵ cells (docs/PERFORMANCE.md). Fed to [`super::Ordering::Custom`].
+//! ordered the same way, down to parts of at most [`LEAF`] unknowns, which are ordered by
+//! minimum degree (faer's AMD of the part's own pattern), as METIS-style orderings do: a
+//! split of a small part saves less fill than its separator costs. On a planar mesh the
+//! separators have O(√n) unknowns, so the factor has O(n log n) values. Fed to
+//! [`super::Ordering::Custom`]; measured against AMD in docs/PERFORMANCE.md.
 
+use super::cholesky::amd_order;
 use super::LinearError;
-use faer::sparse::SymbolicSparseColMatRef;
+use faer::sparse::{SymbolicSparseColMat, SymbolicSparseColMatRef};
 
-/// Parts of at most this many unknowns are not split further: their own order is kept
-/// (the unknowns of one node are adjacent in a tissue's numbering).
-const LEAF: usize = 8;
+/// Parts of at most this many unknowns are not split further but ordered by minimum
+/// degree. Factor values on a hexagonal lattice of 50 176 nodes coupled to their second
+/// neighbours (2 unknowns each, as the hybrid model's tangent), leaves of 8 / 64 / 256 /
+/// 1024: 28.31 / 28.33 / 28.62 / 29.44 ·10⁶, AMD 29.97 ·10⁶ (docs/PERFORMANCE.md,
+/// session 10): the separators, not the leaves, make the fill; 64 keeps the recursion
+/// short at no cost in fill.
+const LEAF: usize = 64;
 
 /// `order[k]` = the unknown eliminated k-th, for a matrix with pattern `pattern` (both
 /// triangles) whose unknown i sits at `coords[i]`. An error where the counts disagree or a
@@ -38,9 +45,10 @@ pub fn nested_dissection(
         coords,
         pattern,
         side: vec![Side::Outside; n],
+        local: vec![usize::MAX; n],
         order: Vec::with_capacity(n),
     };
-    dissection.order_part((0..n).collect());
+    dissection.order_part((0..n).collect())?;
     Ok(dissection.order)
 }
 
@@ -56,16 +64,17 @@ struct Dissection<'a> {
     pattern: SymbolicSparseColMatRef<'a, usize>,
     /// Where each unknown of the part being split lies; `Outside` for every other one.
     side: Vec<Side>,
+    /// Index of each unknown within the leaf being ordered; `usize::MAX` elsewhere.
+    local: Vec<usize>,
     order: Vec<usize>,
 }
 
 impl Dissection<'_> {
     /// Appends the order of `part`: its two halves, then its separator.
-    fn order_part(&mut self, mut part: Vec<usize>) {
+    fn order_part(&mut self, mut part: Vec<usize>) -> Result<(), LinearError> {
         if part.len() <= LEAF {
             part.sort_unstable();
-            self.order.extend(part);
-            return;
+            return self.order_leaf(&part);
         }
         let axis = self.longer_axis(&part);
         let mid = part.len() / 2;
@@ -87,11 +96,40 @@ impl Dissection<'_> {
         for &i in first.iter().chain(&second).chain(&separator) {
             self.side[i] = Side::Outside;
         }
-        self.order_part(first);
-        self.order_part(second);
+        self.order_part(first)?;
+        self.order_part(second)?;
         let mut separator = separator;
         separator.sort_unstable();
         self.order.extend(separator);
+        Ok(())
+    }
+
+    /// Appends the minimum-degree order of `leaf` (sorted) on the pattern it induces: its
+    /// couplings to unknowns outside it (separators, eliminated later) are left out.
+    fn order_leaf(&mut self, leaf: &[usize]) -> Result<(), LinearError> {
+        for (k, &i) in leaf.iter().enumerate() {
+            self.local[i] = k;
+        }
+        let mut col_ptr = Vec::with_capacity(leaf.len() + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for &i in leaf {
+            row_idx.extend(
+                self.pattern
+                    .row_idx_of_col(i)
+                    .map(|j| self.local[j])
+                    .filter(|&j| j != usize::MAX),
+            );
+            col_ptr.push(row_idx.len());
+        }
+        for &i in leaf {
+            self.local[i] = usize::MAX;
+        }
+        let m = leaf.len();
+        let induced = SymbolicSparseColMat::new_unsorted_checked(m, m, col_ptr, None, row_idx);
+        let order = amd_order(induced.as_ref())?;
+        self.order.extend(order.iter().map(|&k| leaf[k]));
+        Ok(())
     }
 
     /// Whether unknown i is coupled to an unknown of the second half.

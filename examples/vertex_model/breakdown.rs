@@ -1,0 +1,234 @@
+//! `--breakdown`: where a relaxation's time goes. The system and the linear solver are
+//! wrapped so that each call the Newton driver makes through their traits is counted and
+//! timed; what the driver does itself (the Lanczos bound of the shift scan, the element
+//! bound's copies of K, the vector updates) is the solve's time less these. Instrumentation
+//! only: the wrapped calls are the same calls in the same order, so the iterates are too.
+
+use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
+use epimech_core::newton::{System, SystemError};
+use faer::sparse::SparseColMatRef;
+use std::time::{Duration, Instant};
+
+/// Calls of one kind and their total time.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Tally {
+    pub calls: usize,
+    pub time: Duration,
+}
+
+impl Tally {
+    fn add(&mut self, since: Instant) {
+        self.calls += 1;
+        self.time += since.elapsed();
+    }
+
+    fn ms(&self) -> f64 {
+        1e3 * self.time.as_secs_f64()
+    }
+}
+
+/// A system whose trait calls are tallied.
+pub struct TimedSystem<'s, S: System> {
+    pub inner: &'s mut S,
+    pub tangent: Tally,
+    pub residual: Tally,
+    pub model_errors: Tally,
+}
+
+impl<'s, S: System> TimedSystem<'s, S> {
+    pub fn new(inner: &'s mut S) -> Self {
+        Self {
+            inner,
+            tangent: Tally::default(),
+            residual: Tally::default(),
+            model_errors: Tally::default(),
+        }
+    }
+}
+
+impl<S: System> System for TimedSystem<'_, S> {
+    fn dim(&self) -> usize {
+        self.inner.dim()
+    }
+
+    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
+        let t = Instant::now();
+        let e = self.inner.residual(u, r);
+        self.residual.add(t);
+        e
+    }
+
+    fn tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
+        let t = Instant::now();
+        let out = self.inner.tangent(u, r);
+        self.tangent.add(t);
+        out
+    }
+
+    fn pattern_id(&self) -> u64 {
+        self.inner.pattern_id()
+    }
+
+    fn parts(&self) -> usize {
+        self.inner.parts()
+    }
+
+    fn part_unknowns(&self, p: usize, out: &mut Vec<usize>) {
+        self.inner.part_unknowns(p, out)
+    }
+
+    fn part_model_errors(
+        &mut self,
+        u: &[f64],
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<(), SystemError> {
+        let t = Instant::now();
+        let out = self.inner.part_model_errors(u, du, errors);
+        self.model_errors.add(t);
+        out
+    }
+}
+
+/// The default linear solver with its factorisations tallied: those that did a symbolic
+/// analysis first, the numeric ones that succeeded and those that failed (a shift too
+/// small; a failed Cholesky stops at its first non-positive pivot).
+#[derive(Default)]
+pub struct TimedSolver {
+    pub inner: LinearSolver,
+    pub analysed: Tally,
+    pub succeeded: Tally,
+    pub failed: Tally,
+}
+
+impl TimedSolver {
+    fn tally(&mut self, since: Instant, symbolic_before: usize, ok: bool) {
+        let tally = if self.inner.symbolic_count > symbolic_before {
+            &mut self.analysed
+        } else if ok {
+            &mut self.succeeded
+        } else {
+            &mut self.failed
+        };
+        tally.add(since);
+    }
+}
+
+impl LinearSolve for TimedSolver {
+    fn solve(
+        &mut self,
+        pattern: u64,
+        a: SparseColMatRef<'_, usize, f64>,
+        rhs: &mut [f64],
+    ) -> Result<Factorization, LinearError> {
+        let (t, before) = (Instant::now(), self.inner.symbolic_count);
+        let out = self.inner.solve(pattern, a, rhs);
+        self.tally(t, before, out.is_ok());
+        out
+    }
+
+    fn solve_shifted(
+        &mut self,
+        pattern: u64,
+        a: SparseColMatRef<'_, usize, f64>,
+        tau: f64,
+        rhs: &mut [f64],
+    ) -> Result<bool, LinearError> {
+        let (t, before) = (Instant::now(), self.inner.symbolic_count);
+        let out = self.inner.solve_shifted(pattern, a, tau, rhs);
+        self.tally(t, before, matches!(out, Ok(true)));
+        out
+    }
+}
+
+/// The tallies of one relaxation, by row, and the time of the whole solve.
+pub struct Breakdown {
+    rows: Vec<(&'static str, Tally)>,
+    solve: Duration,
+    iterations: usize,
+}
+
+impl Breakdown {
+    /// The tallies of a relaxation of `iterations` iterations that took `solve` in all
+    /// (`pattern`: the assembler's construction before it).
+    pub fn new<S: System>(
+        system: &TimedSystem<'_, S>,
+        linear: &TimedSolver,
+        pattern: Duration,
+        solve: Duration,
+        iterations: usize,
+    ) -> Self {
+        let rows = vec![
+            (
+                "pattern (Assembler::new, before the solve)",
+                Tally {
+                    calls: 1,
+                    time: pattern,
+                },
+            ),
+            ("tangent assembly (with R and W)", system.tangent),
+            (
+                "residual evaluations (line search, full-step tests)",
+                system.residual,
+            ),
+            ("element model errors (element bound)", system.model_errors),
+            (
+                "symbolic analysis + first numeric factorisation",
+                linear.analysed,
+            ),
+            (
+                "numeric factorisation + solves, succeeded",
+                linear.succeeded,
+            ),
+            (
+                "numeric factorisation, failed (shift too small)",
+                linear.failed,
+            ),
+        ];
+        Self {
+            rows,
+            solve,
+            iterations,
+        }
+    }
+
+    /// The faster of two relaxations (the same calls: a repeat of the same deterministic
+    /// relaxation), so that a run slowed by other processes on a shared machine drops out.
+    pub fn faster(self, other: Self) -> Self {
+        if other.solve < self.solve {
+            other
+        } else {
+            self
+        }
+    }
+
+    pub fn print(&self, repeats: usize) {
+        let iterations = self.iterations.max(1) as f64;
+        let solve_ms = 1e3 * self.solve.as_secs_f64();
+        let counted: f64 = self.rows[1..].iter().map(|(_, t)| t.ms()).sum();
+        println!(
+            "breakdown of the solve ({} iterations, {solve_ms:.2} ms; the fastest of {repeats}):",
+            self.iterations
+        );
+        for (what, t) in &self.rows {
+            println!(
+                "  {what:<55} {:>4} calls {:>9.3} ms  {:>5.1} %  {:>7.3} ms/iteration",
+                t.calls,
+                t.ms(),
+                100.0 * t.ms() / solve_ms,
+                t.ms() / iterations
+            );
+        }
+        let rest = solve_ms - counted;
+        println!(
+            "  {:<55}            {rest:>9.3} ms  {:>5.1} %  {:>7.3} ms/iteration",
+            "the driver itself (Lanczos bound, copies of K, updates)",
+            100.0 * rest / solve_ms,
+            rest / iterations
+        );
+    }
+}
