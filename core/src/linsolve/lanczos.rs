@@ -19,6 +19,24 @@ use faer::sparse::SparseColMatRef;
 /// matrix–vector product each, against a factorisation per skipped shift.
 const STEPS: usize = 24;
 
+/// Lanczos steps at most for systems of fewer than [`SMALL`] unknowns. A skipped shift
+/// saves a factorisation that would fail at its first non-positive pivot; on a small
+/// system that costs less than a few products with K (measured on the 95-cell tyssue
+/// sheet, 453 unknowns: two failed factorisations 0.03 ms in all, the driver's own share
+/// of the solve, mostly this bound, 23 %; docs/PERFORMANCE.md, session 10). Any number of
+/// steps gives a valid bound, so the iterates do not depend on it.
+const SMALL_STEPS: usize = 8;
+const SMALL: usize = 1000;
+
+/// The step budget for a system of `n` unknowns.
+fn max_steps(n: usize) -> usize {
+    if n < SMALL {
+        SMALL_STEPS.min(n)
+    } else {
+        STEPS.min(n)
+    }
+}
+
 /// Steps between two looks at the smallest Ritz value, and the relative change between
 /// two looks below which it has settled and the recurrence stops: the scan needs the bound
 /// to within its grid's factor, not to many digits, and a step costs about 1/27 of a
@@ -44,7 +62,7 @@ pub(super) fn proven_too_small(tau: f64, needed: f64) -> bool {
 }
 
 /// An upper estimate of λ_min(D^{-1/2} A D^{-1/2}), never below it in exact arithmetic:
-/// the smallest Ritz value of at most [`STEPS`] Lanczos steps, stopped early once it has
+/// the smallest Ritz value of at most [`max_steps`] Lanczos steps, stopped early once it has
 /// settled. `a` is symmetric with both triangles stored, `weights` is D's diagonal
 /// (positive). The recurrence starts from `carried`, the Ritz vector the last bound of the
 /// solve left there (successive tangents are alike, so it is close to the wanted mode and
@@ -62,11 +80,12 @@ pub(crate) fn smallest_ritz_value(
     let mut q_prev = vec![0.0; n];
     let mut w = vec![0.0; n];
     let mut scaled = vec![0.0; n];
-    let (mut alphas, mut betas) = (Vec::with_capacity(STEPS), Vec::with_capacity(STEPS));
-    let mut basis: Vec<Vec<f64>> = Vec::with_capacity(STEPS);
+    let steps = max_steps(n);
+    let (mut alphas, mut betas) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
+    let mut basis: Vec<Vec<f64>> = Vec::with_capacity(steps);
     let mut beta_prev = 0.0;
     let mut last_look = f64::INFINITY;
-    for step in 0..STEPS.min(n) {
+    for step in 0..steps {
         scaled_product(a, &scale, &q, &mut scaled, &mut w);
         for (wi, &p) in w.iter_mut().zip(&q_prev) {
             *wi -= beta_prev * p;
@@ -81,7 +100,7 @@ pub(crate) fn smallest_ritz_value(
         // An invariant subspace (β = 0 up to round-off) holds exact eigenvalues already.
         let invariant = beta.partial_cmp(&(1e-12 * alpha.abs().max(beta_prev)))
             != Some(std::cmp::Ordering::Greater);
-        if step + 1 == STEPS.min(n) || invariant {
+        if step + 1 == steps || invariant {
             break;
         }
         if (step + 1) % CHECK_EVERY == 0 {
