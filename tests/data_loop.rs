@@ -100,6 +100,33 @@ fn a_run_that_reaches_the_rim_is_a_stop_for_the_fit() {
     assert_eq!(t.at(c.protocol.t_end), None);
 }
 
+/// The purse-ramp-600 incident of session 9 as a check of the missing-frame cost: on that
+/// series' clean curve, the run that stops at the rim (its 32 frames after 255 s missing)
+/// must score more than a complete run that fits badly (the truth's base values with the
+/// paper's step purse string: 43721 at the tests' noise, where the rim run scored 7065
+/// under session 9's 10 σ a frame). And the rim run's last value is inside the range the
+/// cost bounds (a wound no larger than the patch).
+#[test]
+fn a_run_that_stops_at_the_rim_never_beats_a_complete_run() {
+    let data = synthetic_clean(&with_effect("purse_ramp", 600.0));
+    let opts = options();
+    let obj = Objective::new(fit_config(&base_config(), &data, &opts), data, NOISE);
+    let cache = SimCache::default();
+    let complete = evaluate(&obj, &cache, &opts.base, &[0.005, 2.1]);
+    let rim = evaluate(&obj, &cache, &opts.base, &[0.016, 1.81]);
+    let (c, r) = (complete.chi2(), rim.chi2());
+    assert!(complete.prediction.iter().all(Option::is_some), "{:?}", complete.failure);
+    assert!(rim.failure.as_deref().unwrap_or("").contains("rim"), "{:?}", rim.failure);
+    let reached = rim.trajectory.as_ref().unwrap().values.iter().copied();
+    let largest = reached.fold(0.0, f64::max);
+    assert!(largest < obj.costs.top, "{largest} against {}", obj.costs.top);
+    eprintln!(
+        "complete χ² {c:.1}, rim χ² {r:.3e}; missing frame {:.1} σ, range top {:.3}",
+        obj.costs.missing, obj.costs.top
+    );
+    assert!(r > c + 1.0, "the rim run {r} against the complete run {c}");
+}
+
 /// Priority 1: on series from truths drawn at random (base parameters and noise seed),
 /// the base fit ends at least as low as the truth: χ²_fit ≤ χ²_truth + 1.
 #[test]

@@ -139,19 +139,78 @@ impl NoiseModel {
     }
 }
 
-/// Weighted residuals (model − data)/σ for the frames after the first (which is 100 %
-/// by definition on both sides and carries no information). A frame the run did not
-/// reach costs `PENALTY` σ, so that a failed run is a bad fit rather than an error.
-pub fn weighted_residuals(pred: &[Option<f64>], data: &Series, sigma: &[f64]) -> Vec<f64> {
-    (1..data.len())
-        .map(|i| match pred[i] {
-            Some(p) => (p - data.values[i]) / sigma[i],
-            None => PENALTY,
-        })
-        .collect()
+/// What a frame costs when the run does not predict it.
+///
+/// A frame is *missing* when the run stopped before it (a failed step, the wound at the
+/// patch's rim) or when its prediction is outside the range a complete run can show,
+/// [0, `top`]: `top` is the patch's capacity (the whole patch as wound, in units of the
+/// wound's own size; no wound inside the patch can be larger) or the data's largest value
+/// if that is larger. Inside that range a frame's residual is at most
+/// b_i = max(y_i, top − y_i)/σ_i, so no complete run can score more than Σ b_i²; a
+/// missing frame costs `missing` = √(Σ b_i² + 1), and a run with a missing frame scores
+/// more than any complete run, by at least one χ² unit (one frame's 1σ). The fit can then
+/// never prefer a run that stops, whatever the noise level or how badly every complete
+/// run fits; among runs that stop, one that gets further is better. (Session 9's fixed
+/// 10 σ a frame was cheaper than the complete runs' misfit at 1 % noise, so a fit chose a
+/// run that stopped at the rim: docs/DATA_LOOP.md, session 10.)
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameCosts {
+    /// Largest prediction a complete run can make, in units of the data.
+    pub top: f64,
+    /// Weighted residual of a missing frame.
+    pub missing: f64,
 }
 
-pub const PENALTY: f64 = 10.0;
+impl FrameCosts {
+    /// The costs for `data` with weights `sigma` and a patch of `capacity`.
+    pub fn new(data: &Series, sigma: &[f64], capacity: f64) -> Self {
+        let top = data.values.iter().copied().fold(capacity, f64::max);
+        let worst: f64 = (1..data.len())
+            .map(|i| {
+                let y = data.values[i];
+                (y.max(top - y) / sigma[i]).powi(2)
+            })
+            .sum();
+        Self {
+            top,
+            missing: (worst + 1.0).sqrt(),
+        }
+    }
+
+    /// The residual of one frame: (p − y)/σ, or `missing`.
+    fn residual(&self, p: Option<f64>, y: f64, sigma: f64) -> f64 {
+        match p {
+            Some(p) if (0.0..=self.top).contains(&p) => (p - y) / sigma,
+            _ => self.missing,
+        }
+    }
+}
+
+/// The patch's capacity for a wound: its cells over the cells the configured wound
+/// removes (the wound's area if it took the whole patch, in units of its own at the cut,
+/// every cell at its reference area). Built and cut on the initial tissue, no step run.
+pub fn patch_capacity(config: &Config) -> Result<f64, String> {
+    let mut tissue = protocol::build_tissue(config).map_err(|e| e.to_string())?;
+    let cells = tissue.centres.len();
+    let w = &config.wound;
+    let centre = crate::elements::Vector2::new(w.centre[0], w.centre[1]);
+    let removed = tissue.ablate(centre, w.radius).map_err(|e| e.to_string())?;
+    Ok(cells as f64 / removed.max(1) as f64)
+}
+
+/// Weighted residuals (model − data)/σ for the frames after the first (which is 100 %
+/// by definition on both sides and carries no information); a frame the run did not
+/// predict costs `costs.missing`, so that a failed run is a bad fit rather than an error.
+pub fn weighted_residuals(
+    pred: &[Option<f64>],
+    data: &Series,
+    sigma: &[f64],
+    costs: &FrameCosts,
+) -> Vec<f64> {
+    (1..data.len())
+        .map(|i| costs.residual(pred[i], data.values[i], sigma[i]))
+        .collect()
+}
 
 #[cfg(test)]
 mod tests {
@@ -181,5 +240,103 @@ mod tests {
     fn offset_renormalises_to_the_first_frame() {
         let p = traj().observe(&[0.0, 10.0], 10.0);
         assert_eq!(p, vec![Some(1.0), Some(2.0)]);
+    }
+
+    /// 40 frames every 30 s of a smooth curve, the tests' 1 % + 0.5 % noise.
+    fn series_and_sigma() -> (Series, Vec<f64>) {
+        let times_s: Vec<f64> = (0..=40).map(|k| 30.0 * k as f64).collect();
+        let values = times_s
+            .iter()
+            .map(|t| 1.0 + 0.4 * (t / 200.0).min(1.0) - 0.5 * (t / 1200.0))
+            .collect();
+        let data = Series {
+            times_s,
+            values,
+            std: None,
+            source: "test".into(),
+        };
+        let noise = NoiseModel {
+            relative: 0.01,
+            floor: 0.005,
+        };
+        let sigma = noise.sigmas(&data);
+        (data, sigma)
+    }
+
+    fn chi2(pred: &[Option<f64>], data: &Series, sigma: &[f64], costs: &FrameCosts) -> f64 {
+        let r = weighted_residuals(pred, data, sigma, costs);
+        r.iter().map(|x| x * x).sum()
+    }
+
+    /// Priority 1 of session 10: a run that misses a frame scores more than every complete
+    /// run, the worst one included (each frame at the end of the range farther from the
+    /// data), however well it fits the frames it reached. Session 9's fixed 10 σ a frame
+    /// fails this: a run exact up to frame 8 and missing 32 frames scored 3200, the
+    /// complete runs here score up to ~10⁷.
+    #[test]
+    fn a_run_that_stops_scores_more_than_any_complete_run() {
+        use rand::{Rng, SeedableRng};
+        let (data, sigma) = series_and_sigma();
+        let costs = FrameCosts::new(&data, &sigma, 61.0 / 7.0);
+        let worst: Vec<Option<f64>> = data
+            .values
+            .iter()
+            .map(|&y| Some(if y > 0.5 * costs.top { 0.0 } else { costs.top }))
+            .collect();
+        let worst_chi2 = chi2(&worst, &data, &sigma, &costs);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(10);
+        for _ in 0..2000 {
+            let stop = rng.gen_range(1..data.len());
+            let scale = rng.gen_range(0.0..1.0f64).powi(3);
+            let complete: Vec<Option<f64>> = data
+                .values
+                .iter()
+                .map(|&y| Some((y + scale * rng.gen_range(-y..costs.top - y)).clamp(0.0, costs.top)))
+                .collect();
+            let mut stops = data.values.iter().map(|&y| Some(y)).collect::<Vec<_>>();
+            stops.truncate(stop);
+            stops.resize(data.len(), None);
+            let (c, s) = (chi2(&complete, &data, &sigma, &costs), chi2(&stops, &data, &sigma, &costs));
+            assert!(c <= worst_chi2 && s >= worst_chi2 + 1.0, "stop at {stop}: {s} against {c}");
+        }
+        // The more frames a run misses, the more it costs.
+        let missing = |k: usize| {
+            let mut p: Vec<Option<f64>> = data.values.iter().map(|&y| Some(y)).collect();
+            p[data.len() - k..].iter_mut().for_each(|x| *x = None);
+            chi2(&p, &data, &sigma, &costs)
+        };
+        assert!(missing(1) < missing(2) && missing(2) < missing(32));
+    }
+
+    /// A prediction outside the range a complete run can show (negative, or a wound larger
+    /// than the patch) is not a prediction: it costs what a missing frame costs.
+    #[test]
+    fn a_prediction_beyond_the_patch_is_a_missing_frame() {
+        let (data, sigma) = series_and_sigma();
+        let costs = FrameCosts::new(&data, &sigma, 5.0);
+        let y = data.values[3];
+        let at = |p: f64| costs.residual(Some(p), y, sigma[3]);
+        assert_eq!(at(5.0 + 1e-9), costs.missing);
+        assert_eq!(at(-1e-9), costs.missing);
+        assert_eq!(costs.residual(None, y, sigma[3]), costs.missing);
+        assert!((at(5.0) - (5.0 - y) / sigma[3]).abs() < 1e-12);
+        // The data's own largest value is always inside the range.
+        let small = FrameCosts::new(&data, &sigma, 0.5);
+        let top = data.values.iter().copied().fold(0.0, f64::max);
+        assert_eq!(small.top, top);
+    }
+
+    /// The capacity is the patch's cells over the wound's: a disc of r rings has
+    /// 1 + 3r(r + 1) cells, and the default wound (radius 1.5) takes the centre cell and
+    /// its first ring.
+    #[test]
+    fn the_capacity_is_the_patch_over_the_wound() {
+        for rings in [3usize, 4, 5] {
+            let mut c = Config::default();
+            c.tissue.rings = rings;
+            let cells = 1 + 3 * rings * (rings + 1);
+            let got = patch_capacity(&c).unwrap();
+            assert!((got - cells as f64 / 7.0).abs() < 1e-12, "{rings} rings: {got}");
+        }
     }
 }

@@ -2,7 +2,9 @@
 //! Levenberg–Marquardt of [`super::lm`] from the best of them and from the given starts.
 
 use super::lm::{self, Bounds, LmOptions};
-use super::observation::{simulate, weighted_residuals, NoiseModel, Trajectory};
+use super::observation::{
+    patch_capacity, simulate, weighted_residuals, FrameCosts, NoiseModel, Trajectory,
+};
 use super::params::{apply, ParamSpec};
 use super::progress::{Progress, Sink};
 use crate::config::Config;
@@ -22,16 +24,23 @@ pub struct Objective {
     pub data: Series,
     pub sigma: Vec<f64>,
     pub noise: NoiseModel,
+    /// What a frame costs that a run does not predict (more than any complete run's misfit).
+    pub costs: FrameCosts,
 }
 
 impl Objective {
     pub fn new(config: Config, data: Series, noise: NoiseModel) -> Self {
         let sigma = noise.sigmas(&data);
+        // A configuration whose tissue cannot be built fails every run; the data's own
+        // range then bounds the (unused) complete runs.
+        let capacity = patch_capacity(&config).unwrap_or(0.0);
+        let costs = FrameCosts::new(&data, &sigma, capacity);
         Self {
             config,
             data,
             sigma,
             noise,
+            costs,
         }
     }
 
@@ -141,7 +150,7 @@ pub fn evaluate(
         .map_or(0.0, |(_, &v)| v);
     let failed = |msg: String| Evaluation {
         values: values.to_vec(),
-        residuals: vec![super::observation::PENALTY; obj.n_obs()],
+        residuals: vec![obj.costs.missing; obj.n_obs()],
         prediction: vec![None; obj.data.len()],
         trajectory: None,
         failure: Some(msg),
@@ -154,7 +163,7 @@ pub fn evaluate(
         Err(e) => failed(e.clone()),
         Ok(t) => {
             let prediction = t.observe(&obj.data.times_s, offset);
-            let residuals = weighted_residuals(&prediction, &obj.data, &obj.sigma);
+            let residuals = weighted_residuals(&prediction, &obj.data, &obj.sigma, &obj.costs);
             cache.note_chi2(residuals.iter().map(|r| r * r).sum());
             Evaluation {
                 values: values.to_vec(),
