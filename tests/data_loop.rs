@@ -115,11 +115,23 @@ fn a_run_that_stops_at_the_rim_never_beats_a_complete_run() {
     let complete = evaluate(&obj, &cache, &opts.base, &[0.005, 2.1]);
     let rim = evaluate(&obj, &cache, &opts.base, &[0.016, 1.81]);
     let (c, r) = (complete.chi2(), rim.chi2());
-    assert!(complete.prediction.iter().all(Option::is_some), "{:?}", complete.failure);
-    assert!(rim.failure.as_deref().unwrap_or("").contains("rim"), "{:?}", rim.failure);
+    assert!(
+        complete.prediction.iter().all(Option::is_some),
+        "{:?}",
+        complete.failure
+    );
+    assert!(
+        rim.failure.as_deref().unwrap_or("").contains("rim"),
+        "{:?}",
+        rim.failure
+    );
     let reached = rim.trajectory.as_ref().unwrap().values.iter().copied();
     let largest = reached.fold(0.0, f64::max);
-    assert!(largest < obj.costs.top, "{largest} against {}", obj.costs.top);
+    assert!(
+        largest < obj.costs.top,
+        "{largest} against {}",
+        obj.costs.top
+    );
     eprintln!(
         "complete χ² {c:.1}, rim χ² {r:.3e}; missing frame {:.1} σ, range top {:.3}",
         obj.costs.missing, obj.costs.top

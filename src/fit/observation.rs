@@ -291,13 +291,21 @@ mod tests {
             let complete: Vec<Option<f64>> = data
                 .values
                 .iter()
-                .map(|&y| Some((y + scale * rng.gen_range(-y..costs.top - y)).clamp(0.0, costs.top)))
+                .map(|&y| {
+                    Some((y + scale * rng.gen_range(-y..costs.top - y)).clamp(0.0, costs.top))
+                })
                 .collect();
             let mut stops = data.values.iter().map(|&y| Some(y)).collect::<Vec<_>>();
             stops.truncate(stop);
             stops.resize(data.len(), None);
-            let (c, s) = (chi2(&complete, &data, &sigma, &costs), chi2(&stops, &data, &sigma, &costs));
-            assert!(c <= worst_chi2 && s >= worst_chi2 + 1.0, "stop at {stop}: {s} against {c}");
+            let (c, s) = (
+                chi2(&complete, &data, &sigma, &costs),
+                chi2(&stops, &data, &sigma, &costs),
+            );
+            assert!(
+                c <= worst_chi2 && s >= worst_chi2 + 1.0,
+                "stop at {stop}: {s} against {c}"
+            );
         }
         // The more frames a run misses, the more it costs.
         let missing = |k: usize| {
@@ -336,7 +344,10 @@ mod tests {
             c.tissue.rings = rings;
             let cells = 1 + 3 * rings * (rings + 1);
             let got = patch_capacity(&c).unwrap();
-            assert!((got - cells as f64 / 7.0).abs() < 1e-12, "{rings} rings: {got}");
+            assert!(
+                (got - cells as f64 / 7.0).abs() < 1e-12,
+                "{rings} rings: {got}"
+            );
         }
     }
 }

@@ -46,6 +46,9 @@ pub struct ResidualStats {
     pub runs: usize,
     pub runs_expected: f64,
     pub runs_z: f64,
+    /// P(this few runs or fewer) under independent signs, exact ([`runs_lower_tail`]):
+    /// what the test decides on (z is the normal approximation, for reading).
+    pub runs_p: f64,
     /// Lag-1 autocorrelation of the weighted residual.
     pub lag1: f64,
     /// χ² of the weighted residual in its [`SLOW_MODES`] slowest cosine modes
@@ -74,7 +77,7 @@ impl ResidualStats {
     /// measuring what the slow-mode test adds.
     pub fn structured_by_runs_lag_or_chi2(&self) -> bool {
         let dof = (self.n as f64 - self.k as f64).max(1.0);
-        self.runs_z < -2.33 || self.lag1 > 0.5 || self.chi2 > dof + 3.0 * (2.0 * dof).sqrt()
+        self.runs_p < RUNS_ALPHA || self.lag1 > 0.5 || self.chi2 > dof + 3.0 * (2.0 * dof).sqrt()
     }
 }
 
@@ -137,6 +140,7 @@ pub fn describe(
         })
         .collect();
     let (runs, runs_expected, runs_z) = runs_test(residuals);
+    let signs = residuals.iter().filter(|x| **x != 0.0).count();
     ResidualStats {
         rms_percent: rms(&error_percent),
         max_percent: maxabs(&error_percent),
@@ -149,6 +153,7 @@ pub fn describe(
         runs,
         runs_expected,
         runs_z,
+        runs_p: runs_lower_tail(runs, signs),
         lag1: lag1(residuals),
         slow_chi2: slow_modes_chi2(residuals),
     }
@@ -195,6 +200,33 @@ pub fn runs_test(r: &[f64]) -> (usize, f64, f64) {
     let mean = (m + 1.0) / 2.0;
     let sd = ((m - 1.0) / 4.0).sqrt();
     (runs, mean, (runs as f64 - mean) / sd)
+}
+
+/// Level of the sign-runs test: a residual has too few runs when the exact probability of
+/// so few or fewer under independent signs is below 1 %.
+pub const RUNS_ALPHA: f64 = 0.01;
+
+/// P(R ≤ `runs`) for the sign runs R of `m` independent signs of probability ½ each:
+/// R − 1 is binomial(m − 1, ½), summed exactly (in logarithms, so any m). Until session
+/// 9 the test compared the normal approximation's z with −2.33; R is discrete, and at
+/// m = 40 the z of 13 runs is −2.40 while P(R ≤ 13) is 1.19 %: the test called a
+/// residual structured at "1 %" that noise gives in 1.2 % of draws, and the runs test's
+/// rate on noise was 1.2 % instead of at most 1 % (docs/DATA_LOOP.md, session 10).
+pub fn runs_lower_tail(runs: usize, m: usize) -> f64 {
+    if m < 2 || runs >= m {
+        return 1.0;
+    }
+    let n = (m - 1) as f64;
+    let ln_half_n = -n * std::f64::consts::LN_2;
+    // ln C(n, i) by the running product C(n, i) = C(n, i − 1)·(n − i + 1)/i.
+    let mut ln_c = 0.0;
+    let mut terms = vec![ln_half_n];
+    for i in 1..runs {
+        ln_c += ((n - i as f64 + 1.0) / i as f64).ln();
+        terms.push(ln_c + ln_half_n);
+    }
+    let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (top.exp() * terms.iter().map(|t| (t - top).exp()).sum::<f64>()).min(1.0)
 }
 
 /// Lag-1 autocorrelation about zero (the residual of a good fit has mean ≈ 0, and a
@@ -323,6 +355,37 @@ mod tests {
         assert!((z + 3.0).abs() < 1e-12, "{z}");
     }
 
+    /// The exact tail against every one of the 2¹² sign sequences of 12 frames.
+    #[test]
+    fn the_runs_tail_is_exact() {
+        let m = 12;
+        let mut count = vec![0usize; m + 1];
+        for bits in 0u32..(1 << m) {
+            let r: Vec<f64> = (0..m)
+                .map(|i| if bits >> i & 1 == 1 { 1.0 } else { -1.0 })
+                .collect();
+            count[runs_test(&r).0] += 1;
+        }
+        let mut below = 0;
+        for (runs, c) in count.iter().enumerate().skip(1) {
+            below += c;
+            let want = below as f64 / f64::from(1u32 << m);
+            let got = runs_lower_tail(runs, m);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "{runs} runs: {got} against {want}"
+            );
+        }
+        // Session 9's case: 13 runs of 40 signs is not beyond 1 % (z −2.40 said it was).
+        let p = runs_lower_tail(13, 40);
+        assert!(
+            p > RUNS_ALPHA && runs_lower_tail(12, 40) < RUNS_ALPHA,
+            "{p}"
+        );
+        // Any length: binomial(1999, ½) is symmetric, so P(R − 1 ≤ 999) = ½.
+        assert!((runs_lower_tail(1000, 2000) - 0.5).abs() < 1e-9);
+    }
+
     #[test]
     fn slow_modes_see_a_thin_smooth_signature_and_not_noise() {
         use crate::fit::bootstrap::Gaussian;
@@ -372,14 +435,14 @@ mod tests {
     }
 
     /// The price of asking a claimed effect to leave an unstructured residual: noise
-    /// alone over 40 frames is called structured in about 3 % of draws, the union of the
-    /// four tests (sign runs ≈ 1.1 %, χ² ≈ 1.2 %, slow modes ≈ 1.0 %, lag-1 ≈ 0.02 %), and a
-    /// fit's residual (noise with three smooth directions projected out: the χ² and
-    /// slow-mode tests then rarely fire) in about 1.1 %, nearly all of it the runs test's.
-    /// The true effect's refit says `Improves` in about that share of draws whatever its
-    /// magnitude (docs/DATA_LOOP.md, session 9: `finds_fluidisation` at its seed is one).
+    /// alone over 40 frames is called structured in the union of the four tests' rates
+    /// (session 9: 3.1 %, with the runs test at 1.1 %; session 10, the runs test exact:
+    /// its rate is its exact size, 0.47 % at 40 frames), and a fit's residual (noise with
+    /// three smooth directions projected out: the χ² and slow-mode tests then rarely fire)
+    /// less often. The true effect's refit says `Improves` in about that share of draws
+    /// whatever its magnitude (docs/DATA_LOOP.md, sessions 9–10).
     #[test]
-    fn noise_is_called_structured_in_about_three_percent_of_draws() {
+    fn noise_is_called_structured_at_the_tests_stated_rates() {
         use crate::fit::bootstrap::Gaussian;
         use nalgebra::DVector;
         let (n, reps) = (40, 20000);
@@ -392,7 +455,7 @@ mod tests {
             _ => (-(i as f64) / 6.0).exp(),
         });
         let q = j.qr().q();
-        let (mut raw, mut runs_alone, mut fitted) = (0, 0, 0);
+        let (mut raw, mut runs_alone, mut by_runs, mut fitted) = (0, 0, 0, 0);
         for _ in 0..reps {
             let e = DVector::from_fn(n, |_, _| g.sample());
             let st = describe(t.clone(), e.as_slice().to_vec(), e.as_slice(), 3);
@@ -402,15 +465,29 @@ mod tests {
                 st.chi2 > dof + 3.0 * (2.0 * dof).sqrt()
             };
             runs_alone += usize::from(st.structured() && !others);
+            by_runs += usize::from(st.runs_p < RUNS_ALPHA);
             let r = &e - &q * (q.transpose() * &e);
             let sf = describe(t.clone(), r.as_slice().to_vec(), r.as_slice(), 3);
             fitted += usize::from(sf.structured());
         }
         let rate = |k: usize| k as f64 / reps as f64;
         let (raw, runs_alone, fitted) = (rate(raw), rate(runs_alone), rate(fitted));
-        eprintln!("structured: noise {raw}, by the runs test alone {runs_alone}, fitted {fitted}");
-        assert!((raw - 0.031).abs() < 0.004, "{raw}");
-        assert!((runs_alone - 0.010).abs() < 0.003, "{runs_alone}");
-        assert!((fitted - 0.011).abs() < 0.003, "fitted {fitted}");
+        let by_runs = rate(by_runs);
+        // The runs test's exact size at 40 signs: the largest tail below its level.
+        let size = (1..n)
+            .map(|r| runs_lower_tail(r, n))
+            .take_while(|&p| p < RUNS_ALPHA)
+            .last()
+            .unwrap();
+        eprintln!(
+            "structured: noise {raw} (runs test {by_runs}, its size {size:.4}; alone \
+             {runs_alone}), fitted {fitted}"
+        );
+        let se = (size * (1.0 - size) / reps as f64).sqrt();
+        assert!(
+            size <= RUNS_ALPHA && (by_runs - size).abs() < 4.0 * se,
+            "{by_runs} {size}"
+        );
+        assert!(fitted < raw && raw < 0.03, "noise {raw}, fitted {fitted}");
     }
 }
