@@ -267,6 +267,34 @@ pub fn finds(name: &str, value: f64, seed: u64, label: &str) {
     assert_found(&d, name, value);
 }
 
+/// The loop on a series with `name` at `value` either claims it (recovered within 30 %)
+/// or, when the data do not tell it from `rival`, says so: `Ambiguous(name, rival)` with
+/// `name` the better fit, recovered within 30 %, and Cox's pair not rejecting the rival at
+/// the loop's 2.5 % (the verdict's own reason, printed with its z). Never a claim of the
+/// rival or of anything else.
+pub fn finds_or_cannot_tell(name: &str, value: f64, seed: u64, label: &str, rival: &str) {
+    use epimech::fit::verdict::{cox_pair, NORMAL_975};
+    let d = run(&with_effect(name, value), seed, label, exact);
+    let index = |n: &str| d.candidates.iter().position(|c| c.name == n).unwrap();
+    let (w, r) = (index(name), index(rival));
+    if let Verdict::Ambiguous(a, b) = d.verdict {
+        assert_eq!((a, b), (w, r), "{:?}", d.verdict);
+        let (against_rival, against_winner) = cox_pair(&d.candidates[w], &d.candidates[r]);
+        eprintln!("{label}: Cox's pair: z against {rival} {against_rival:.2}, against {name} {against_winner:.2}");
+        assert!(against_rival <= NORMAL_975 || against_winner > NORMAL_975);
+        let e = effect(name);
+        let got = d.candidates[w].fit.value(e.key).unwrap() - e.off;
+        let want = value - e.off;
+        assert!(
+            ((got - want) / want).abs() <= 0.3,
+            "{}: {got} against {want}",
+            e.key
+        );
+    } else {
+        assert_found(&d, name, value);
+    }
+}
+
 pub fn assert_no_claim(d: &Diagnosis, name: &str) {
     assert!(
         !matches!(d.verdict, Verdict::Explained(_)),

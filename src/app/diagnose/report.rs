@@ -210,11 +210,12 @@ fn phase_table(s: &mut String, st: &ResidualStats) {
 fn residual_structure(s: &mut String, st: &ResidualStats) {
     let _ = writeln!(
         s,
-        "\nResidual structure: {} sign runs (expected {:.1} for independent noise, z = {:.2}); \
-         lag-1 autocorrelation {:.2}. {}\n",
+        "\nResidual structure: {} sign runs (expected {:.1} for independent noise, z = {:.2}, \
+         P(so few or fewer) = {:.2} %); lag-1 autocorrelation {:.2}. {}\n",
         st.runs,
         st.runs_expected,
         st.runs_z,
+        100.0 * st.runs_p,
         st.lag1,
         if st.structured() {
             "**Structured**: not noise."
@@ -277,7 +278,7 @@ pub fn verdict_text(d: &Diagnosis) -> String {
             .into(),
         Verdict::NoCandidate => format!(
             "verdict: no candidate explains the residual (none improves BIC by more than \
-             {margin})"
+             {margin:.2})"
         ),
         Verdict::Explained(i) => format!(
             "verdict: {} explains the residual (ΔBIC = {:.1})",
