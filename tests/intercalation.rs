@@ -23,7 +23,7 @@ fn notched(shrink: f64) -> (Tissue, usize, usize) {
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
     let mut p = params(&Config::default());
-    p.outer = OuterBoundary::Free;
+    p.boundary.outer = OuterBoundary::Free;
     p.remodel.delta = 0.0;
     let mut t = Tissue::new(p, centres, tri).unwrap();
     let li = t
@@ -107,7 +107,7 @@ fn crowded(gap: f64, fraction: f64) -> (Tissue, usize, [usize; 2], f64) {
     // what is flatter.
     tri.trim_hull(&centres, 20.0).unwrap();
     let mut p = params(&Config::default());
-    p.outer = OuterBoundary::Free;
+    p.boundary.outer = OuterBoundary::Free;
     p.remodel.delta = 1.4;
     p.remodel.short_ring_edge = fraction;
     let t = Tissue::new(p, centres, tri).unwrap();

@@ -457,7 +457,7 @@ fn tissue_on(centres: Vec<Vector2<f64>>, clamped: bool) -> Tissue {
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
     let mut p = params(&Config::default());
-    p.outer = if clamped {
+    p.boundary.outer = if clamped {
         OuterBoundary::Clamped
     } else {
         OuterBoundary::Free

@@ -62,7 +62,7 @@ impl Tissue {
         }
         self.sync_state();
         // The far field stands for intact tissue: its moduli come from the patch before the cut.
-        let far_field = match self.params.outer {
+        let far_field = match self.params.boundary.outer {
             super::OuterBoundary::FarField => Some(self.far_field_moduli()?),
             _ => None,
         };

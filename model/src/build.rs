@@ -406,7 +406,7 @@ fn dof_map(
     let Some(l) = outer else {
         return DofMap::new(n_nodes, &fixed);
     };
-    match (t.params.outer, t.far_field.is_empty()) {
+    match (t.params.boundary.outer, t.far_field.is_empty()) {
         (OuterBoundary::Clamped, _) | (OuterBoundary::FarField, true) => {
             let fix = |f: &mut Vec<bool>, n: usize| {
                 f[2 * n] = true;

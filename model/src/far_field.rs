@@ -155,7 +155,7 @@ impl Tissue {
         for (rim, modulus) in [(&centres, &m.nodal), (&vertices, &m.vertex)] {
             let pts: Vec<Vector2<f64>> = rim.iter().map(|&(_, n)| b.x[n]).collect();
             let reaction: Vec<Vector2<f64>> = rim.iter().map(|&(_, n)| gradient[n]).collect();
-            let loads = match self.params.far_field_load {
+            let loads = match self.params.boundary.far_field_load {
                 FarFieldLoad::Reaction => reaction,
                 FarFieldLoad::Traction => smooth_traction(&pts, &reaction),
             };
@@ -177,7 +177,7 @@ impl Tissue {
             }
         }
         self.far_field = supports;
-        if self.params.far_field_rim == FarFieldRim::Follow {
+        if self.params.boundary.far_field_rim == FarFieldRim::Follow {
             self.rim_weights = self.rim_weights_now()?;
         }
         self.rebuild()

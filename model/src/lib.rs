@@ -255,8 +255,8 @@ pub enum FarFieldRim {
     Follow,
 }
 
-/// Every parameter of the model: the material, remodelling, purse-string and effects
-/// sections as configured, and what the geometry sets (in lengths, not cell sizes).
+/// Every parameter of the model: the material, remodelling, purse-string, boundary and
+/// effects sections as configured, and what the geometry sets (in lengths, not cell sizes).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
     pub material: MaterialParams,
@@ -264,12 +264,8 @@ pub struct Params {
     pub purse_string: PurseStringParams,
     /// α of Appendix A: secondary boundary vertices per unit arc length.
     pub arc_density: f64,
-    /// What holds the outer boundary.
-    pub outer: OuterBoundary,
-    /// The far-field supports' load.
-    pub far_field_load: FarFieldLoad,
-    /// What the far field's rim vertices are.
-    pub far_field_rim: FarFieldRim,
+    /// What holds the outer edge and what the far field carries (`[boundary]`).
+    pub boundary: BoundaryParams,
     /// The candidate effects: drag, fluidisation (its length in cell sizes) and the
     /// shrinking reference area.
     pub effects: protocol::EffectsParams,
@@ -293,9 +289,7 @@ impl Default for Params {
             remodel: RemodelParams::default(),
             purse_string: PurseStringParams::default(),
             arc_density: 1.0,
-            outer: OuterBoundary::FarField,
-            far_field_load: FarFieldLoad::default(),
-            far_field_rim: FarFieldRim::default(),
+            boundary: BoundaryParams::default(),
             effects: protocol::EffectsParams::default(),
             cell_size: 1.0,
         }
@@ -304,14 +298,14 @@ impl Default for Params {
 
 impl Params {
     /// The model's parameters from the sections of a run: the material, remodelling,
-    /// purse-string and effects sections as they are, the outer boundary, and the lattice
+    /// purse-string, boundary and effects sections as they are, and the lattice
     /// converted to lengths: `cell_size` is the lattice spacing and `arc_vertices` α in
     /// boundary vertices per cell size.
     pub fn from_sections(
         material: MaterialParams,
         remodel: RemodelParams,
         purse_string: PurseStringParams,
-        boundary: &BoundaryParams,
+        boundary: BoundaryParams,
         effects: protocol::EffectsParams,
         cell_size: f64,
         arc_vertices: f64,
@@ -321,9 +315,7 @@ impl Params {
             remodel,
             purse_string,
             arc_density: arc_vertices / cell_size,
-            outer: boundary.outer,
-            far_field_load: boundary.far_field_load,
-            far_field_rim: boundary.far_field_rim,
+            boundary,
             effects,
             cell_size,
         }

@@ -84,7 +84,7 @@ impl Tissue {
         }
         // Eq (3) holds on every free edge: on a free outer boundary too. A clamped or
         // far-field edge is held node by node, so its cells stay where they are.
-        if self.params.outer == super::OuterBoundary::Free {
+        if self.params.boundary.outer == super::OuterBoundary::Free {
             if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Outer) {
                 self.intercalate_one(li, threshold, &mut report)?;
             }

@@ -149,7 +149,7 @@ pub fn params(c: &Config) -> Params {
         c.material.clone(),
         c.remodel.clone(),
         c.purse_string.clone(),
-        &c.boundary,
+        c.boundary.clone(),
         c.effects.clone(),
         c.tissue.cell_size,
         c.tissue.boundary_arc_vertices,
@@ -267,8 +267,8 @@ pub fn check_wound_interruptible(
     };
     let interrupted = || cancel.load(Ordering::Relaxed);
     let mut p = params(c);
-    if p.outer == OuterBoundary::FarField {
-        p.outer = OuterBoundary::Clamped;
+    if p.boundary.outer == OuterBoundary::FarField {
+        p.boundary.outer = OuterBoundary::Clamped;
     }
     let mut trial = Tissue::new_interruptible(p, centres.to_vec(), tri.clone(), &interrupted)?;
     if interrupted() {

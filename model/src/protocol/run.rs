@@ -92,7 +92,7 @@ impl Protocol {
             *progress = Progress::Schedule {
                 t: 0.0,
                 stall: StallWatch::default(),
-                rim_watch: self.tissue.params.outer == crate::OuterBoundary::FarField
+                rim_watch: self.tissue.params.boundary.outer == crate::OuterBoundary::FarField
                     && !self.tissue.wound_meets_rim(),
             };
         }
