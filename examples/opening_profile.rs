@@ -30,7 +30,7 @@ struct Opening {
 
 fn wound_tensions(t: &Tissue) -> Result<(f64, f64), String> {
     use epimech::model::BarRole;
-    let b = &t.built;
+    let b = &t.system;
     let Some(w) = t.wound_loop() else {
         return Ok((f64::NAN, f64::NAN));
     };
@@ -62,7 +62,7 @@ fn wound_tensions(t: &Tissue) -> Result<(f64, f64), String> {
 }
 
 fn lowest_eigenvalues(t: &Tissue) -> Result<Vec<f64>, String> {
-    let b = &t.built;
+    let b = &t.system;
     let dofs = b.assembler.dofs().clone();
     let sets = b.sets();
     let mut asm = epimech::assembly::Assembler::new(dofs, &sets).map_err(|e| e.to_string())?;

@@ -43,7 +43,7 @@ fn print_history(dt: f64, report: &NewtonReport) {
 
 /// Which DOF node (and so which cell centre or boundary vertex) a free unknown moves.
 fn node_of(t: &Tissue, unknown: usize) -> String {
-    let b = &t.built;
+    let b = &t.system;
     let node = (0..b.x.len())
         .find(|&n| (0..2).any(|c| b.assembler.dofs().equation(n, c) == Some(unknown)))
         .unwrap_or(usize::MAX);
@@ -59,7 +59,7 @@ fn node_of(t: &Tissue, unknown: usize) -> String {
 /// The four shortest vertex bars: a bar near zero length has a direction known only to
 /// round-off, and so a residual floor of order T·ε·|x|/l.
 fn shortest_bars(t: &Tissue) {
-    let b = &t.built;
+    let b = &t.system;
     let mut bars: Vec<(f64, usize)> = (0..b.vertex.elements.len())
         .map(|i| {
             let p = b.vertex.points(i, &b.x);
@@ -116,9 +116,9 @@ fn analyse(t: &Tissue, dt: f64, u: &[f64]) -> Result<(), String> {
 /// triangle's corners before and at the converged iterate `u`, and the boundary loops
 /// (wound, outer edge) each corner is on.
 fn inverted_detail(t: &Tissue, u: &[f64]) {
-    let mut after = t.built.x.clone();
-    t.built.assembler.dofs().scatter(u, &mut after);
-    let centres = &after[..t.built.n_cells];
+    let mut after = t.system.x.clone();
+    t.system.assembler.dofs().scatter(u, &mut after);
+    let centres = &after[..t.system.n_cells];
     let Err(MeshError::NonPositiveArea { triangle: k, .. }) =
         check_orientation(t.mesh.n_nodes, t.mesh.triangles(), centres)
     else {
@@ -130,7 +130,7 @@ fn inverted_detail(t: &Tissue, u: &[f64]) {
     };
     println!(
         "triangle {tri:?}: signed area {:.3e} before, {:.3e} at the converged iterate",
-        area(&t.built.x),
+        area(&t.system.x),
         area(&after)
     );
     for &n in &tri {
@@ -142,7 +142,7 @@ fn inverted_detail(t: &Tissue, u: &[f64]) {
                 Some(format!("{:?} loop (position {k} of {})", l.kind, l.len()))
             })
             .collect();
-        let (p, q) = (t.built.x[n], after[n]);
+        let (p, q) = (t.system.x[n], after[n]);
         println!(
             "    centre {n}: ({:.4}, {:.4}) → ({:.4}, {:.4}); {}",
             p.x,

@@ -88,7 +88,7 @@ impl Observer for SideRatios {
         if r.phase == "precondition" {
             return Ok(());
         }
-        let b = &t.built;
+        let b = &t.system;
         let mut sides: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
         for (i, role) in b.vertex_roles.iter().enumerate() {
             if let BarRole::Arc { wound: true, cell } = *role {
@@ -182,7 +182,7 @@ fn intercalation_jumps(vertex: IntercalationVertex, alpha: f64) -> Vec<(f64, f64
 
 fn wound_perimeter(t: &Tissue) -> f64 {
     let Some(l) = t.wound_loop() else { return 0.0 };
-    let b = &t.built;
+    let b = &t.system;
     let pts: Vec<_> = l.polygon().iter().map(|id| b.x[b.node_of[id]]).collect();
     (0..pts.len())
         .map(|i| (pts[(i + 1) % pts.len()] - pts[i]).norm())

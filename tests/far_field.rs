@@ -62,14 +62,14 @@ fn residual_at_the_supports(rim: FarFieldRim) -> (f64, f64) {
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer).unwrap();
     let rim_nodes = outer.nodes.clone();
     let n_rim = rim_nodes.len() + outer.polygon().len();
-    let b = &t.built;
+    let b = &t.system;
     let before = nodal_gradient(&b.sets(), &b.x, 0.0).unwrap();
     let reaction = rim_nodes
         .iter()
         .map(|&n| before[n].norm())
         .fold(0.0, f64::max);
     t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
-    let b = &t.built;
+    let b = &t.system;
     let followers = t.rim_weights.len();
     match rim {
         FarFieldRim::Free => assert_eq!(followers, 0),
@@ -167,7 +167,7 @@ fn the_traction_load_is_the_reactions_isotropic_part_spread_along_the_rim() {
     // (`the_far_field_replaces_the_clamp_in_equilibrium`).
     let reaction = jittered_cut(FarFieldLoad::Reaction).far_field;
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer).unwrap();
-    let b = &t.built;
+    let b = &t.system;
     let rim = |keys: Vec<(SupportKey, usize)>| -> RimLoads {
         keys.into_iter()
             .map(|(key, n)| (b.x[n], t.far_field[&key].load, reaction[&key].load))

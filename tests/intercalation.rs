@@ -39,16 +39,16 @@ fn notched(shrink: f64) -> (Tissue, usize, usize) {
     let nodes: Vec<usize> = t.loops[li]
         .side(k)
         .iter()
-        .map(|id| t.built.node_of[id])
+        .map(|id| t.system.node_of[id])
         .collect();
-    let mid = nodes.iter().map(|&n| t.built.x[n]).sum::<Vector2<f64>>() / nodes.len() as f64;
+    let mid = nodes.iter().map(|&n| t.system.x[n]).sum::<Vector2<f64>>() / nodes.len() as f64;
     for n in nodes {
-        t.built.x[n] = mid + (t.built.x[n] - mid) * shrink;
+        t.system.x[n] = mid + (t.system.x[n] - mid) * shrink;
     }
     // Eq (3) reads the committed state, which remodelling syncs from the positions.
-    for (k, id) in t.built.boundary_ids.iter().enumerate() {
+    for (k, id) in t.system.boundary_ids.iter().enumerate() {
         t.boundary_positions
-            .insert(*id, t.built.x[t.built.n_cells + k]);
+            .insert(*id, t.system.x[t.system.n_cells + k]);
     }
     (t, li, k)
 }
@@ -116,7 +116,7 @@ fn crowded(gap: f64, fraction: f64) -> (Tissue, usize, [usize; 2], f64) {
         .iter()
         .position(|l| l.kind == LoopKind::Outer)
         .unwrap();
-    let size = |c: usize| polygon_area(&t.built.cells.points(c, &t.built.x)).sqrt();
+    let size = |c: usize| polygon_area(&t.system.cells.points(c, &t.system.x)).sqrt();
     let relative =
         (t.centres[cell] - t.centres[neighbour]).norm() / size(cell).min(size(neighbour));
     (t, li, [cell, neighbour], relative)

@@ -63,7 +63,7 @@ impl Drive {
 }
 
 fn residual(t: &mut Tissue, dt: f64) -> Vec<f64> {
-    let b = &mut t.built;
+    let b = &mut t.system;
     let x = b.x.clone();
     let (assembler, sets) = b.split();
     let mut sys = ElementSystem::new(assembler, &sets, x, dt);
@@ -86,7 +86,7 @@ fn boundary_cells(t: &Tissue, kind: LoopKind) -> Vec<usize> {
 }
 
 fn cell_area(t: &Tissue, i: usize) -> f64 {
-    polygon_area(&t.built.cells.points(i, &t.built.x))
+    polygon_area(&t.system.cells.points(i, &t.system.x))
 }
 
 /// Area of an interior cell from the mesh alone: the triangle barycentres around its
@@ -122,7 +122,7 @@ fn curved_boundary_cells_start_with_their_target_area() {
     let mut worst_outer: f64 = 0.0;
     for &i in &outer {
         let a = cell_area(&t, i);
-        let a0 = t.built.cells.elements[i].reference_area;
+        let a0 = t.system.cells.elements[i].reference_area;
         worst_outer = worst_outer
             .max((a - mean).abs() / mean)
             .max((a0 - mean).abs() / mean);
@@ -133,14 +133,14 @@ fn curved_boundary_cells_start_with_their_target_area() {
     let before: Vec<f64> = (0..t.centres.len()).map(|i| cell_area(&t, i)).collect();
     let (centre, radius) = (v(0.0, 0.0), 1.5);
     let kept: Vec<usize> = (0..t.centres.len())
-        .filter(|&i| (t.built.x[i] - centre).norm() >= radius)
+        .filter(|&i| (t.system.x[i] - centre).norm() >= radius)
         .collect();
     t.ablate(centre, radius).unwrap();
     let edge = boundary_cells(&t, LoopKind::Wound);
     let mut worst_wound: f64 = 0.0;
     for &i in &edge {
         let target = before[kept[i]];
-        let a0 = t.built.cells.elements[i].reference_area;
+        let a0 = t.system.cells.elements[i].reference_area;
         worst_wound = worst_wound
             .max((cell_area(&t, i) - target).abs() / target)
             .max((a0 - target).abs() / target);
@@ -159,7 +159,7 @@ fn curved_boundary_cells_start_with_their_target_area() {
 #[test]
 fn initial_tissue_is_at_equilibrium() {
     let mut t = build_tissue(&config(5)).unwrap();
-    let b = &t.built;
+    let b = &t.system;
     let mut worst_bar: f64 = 0.0;
     for g in [&b.nodal, &b.vertex] {
         for (i, bar) in g.elements.iter().enumerate() {
@@ -172,7 +172,7 @@ fn initial_tissue_is_at_equilibrium() {
     let r = norm_inf(&residual(&mut t, 0.0));
     // The same residual after moving one interior centre, to show the check can see a
     // force: a stress-free tissue is only at equilibrium where it is.
-    t.built.x[0] += v(0.05, -0.03);
+    t.system.x[0] += v(0.05, -0.03);
     let moved = norm_inf(&residual(&mut t, 0.0));
     println!(
         "initial state: max |l − L|/l = {worst_bar:.1e}, max |A − A0|/A0 = {worst_area:.1e}, \
@@ -193,7 +193,7 @@ fn tangent_matches_finite_differences_with_wound_and_boundary_vertices() {
     d.steps(&mut t, 6, 5.0, false);
     t.set_purse_contractility(Some(Params::default().purse_string.eps_w));
     d.steps(&mut t, 3, 10.0, true);
-    let b = &mut t.built;
+    let b = &mut t.system;
     let dofs = b.assembler.dofs();
     let free_centres = (0..b.n_cells)
         .filter(|&n| dofs.equation(n, 0).is_some())
@@ -261,7 +261,7 @@ fn ablation_removes_the_circle_and_leaves_a_simple_hole() {
     let poly: Vec<Vector2<f64>> = l
         .polygon()
         .iter()
-        .map(|id| t.built.x[t.built.node_of[id]])
+        .map(|id| t.system.x[t.system.node_of[id]])
         .collect();
     let n = poly.len();
     let mut crossings = 0;
@@ -397,7 +397,7 @@ proptest! {
             .map(|(i, &m)| if outer.contains(&i) { (0.0, 0.0) } else { m })
             .collect();
         for (i, (dx, dy)) in moves.iter().enumerate().take(t.centres.len()) {
-            t.built.x[i] += v(*dx, *dy);
+            t.system.x[i] += v(*dx, *dy);
         }
         t.params.remodel.delta = delta;
         let n_tri = t.mesh.n_triangles();
@@ -514,7 +514,7 @@ fn free_boundary_result_does_not_depend_on_the_pinned_dofs() {
     for (name, centres, middle) in copies {
         let mut t = tissue_on(centres, false);
         // Recoil only: the free tissue collapses soon after (see the clamped/free test).
-        let a = wound_protocol(&mut t, &|t: &Tissue| t.built.x[middle], 3, 24, 0);
+        let a = wound_protocol(&mut t, &|t: &Tissue| t.system.x[middle], 3, 24, 0);
         series.push((name, a));
     }
     let reference = &series[0].1;
@@ -537,7 +537,7 @@ fn free_boundary_result_does_not_depend_on_the_pinned_dofs() {
 
 /// Area pressures (A − A₀)/A₀² of every cell at the current state.
 fn area_pressures(t: &Tissue) -> Vec<f64> {
-    let b = &t.built;
+    let b = &t.system;
     (0..b.cells.elements.len())
         .map(|i| {
             let a0 = b.cells.elements[i].reference_area;

@@ -84,7 +84,7 @@ fn releasing_the_cut_in_steps_ends_on_the_clamped_equilibrium() {
     let (sudden, _) = opened(OuterBoundary::Clamped, 1);
     let (stepped, _) = opened(OuterBoundary::Clamped, 5);
     let (a1, a5) = (sudden.wound_area(), stepped.wound_area());
-    let b = &stepped.built;
+    let b = &stepped.system;
     let g = nodal_gradient(&b.sets(), &b.x, 0.0).unwrap();
     let dofs = b.assembler.dofs();
     let free_residual = (0..b.x.len())

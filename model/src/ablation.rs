@@ -70,7 +70,7 @@ impl Tissue {
         let n_removed = remove.iter().filter(|&&r| r).count();
         // Current areas, by old cell index, to be kept by the wound-edge cells.
         let areas: Vec<f64> = (0..self.centres.len())
-            .map(|i| polygon_area(&self.built.cells.points(i, &self.built.x)))
+            .map(|i| polygon_area(&self.system.cells.points(i, &self.system.x)))
             .collect();
         let cut = self.cut(&remove, circle)?;
         self.renumber_keyed_state(&cut.map, &remove);
@@ -186,7 +186,7 @@ impl Tissue {
     /// The wound edge's new bars at ε = ε_V: they replace junctions that were at that
     /// state.
     fn start_wound_edge_homeostatic(&mut self) {
-        let b = &mut self.built;
+        let b = &mut self.system;
         for &i in &b.new_vertex {
             let p = b.vertex.points(i, &b.x);
             let bar = &mut b.vertex.elements[i];

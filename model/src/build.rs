@@ -38,7 +38,7 @@ pub enum BarRole {
     Arc { wound: bool, cell: usize },
 }
 
-/// The tissue as a system of elements for one topology (`Tissue::built`): the element
+/// The tissue as a system of elements for one topology (`Tissue::system`): the element
 /// groups with their keys, the DOF map, the assembler and the positions they act on.
 #[derive(Clone)]
 pub struct TissueSystem {

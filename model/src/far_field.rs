@@ -85,7 +85,7 @@ fn tissue_area(b: &TissueSystem) -> f64 {
 impl Tissue {
     /// The patch's shear moduli by an affine shear at Δt = 0 (mean of the two shears).
     pub fn far_field_moduli(&self) -> Result<FarFieldModuli, ModelError> {
-        let b = &self.built;
+        let b = &self.system;
         let area = tissue_area(b);
         let p = &self.params.material;
         let mut m = FarFieldModuli {
@@ -134,7 +134,7 @@ impl Tissue {
     /// Replaces the clamp of the outer boundary by the far-field supports, each loaded
     /// with the clamp's reaction at the current state (Δt = 0).
     pub(crate) fn attach_far_field(&mut self, m: &FarFieldModuli) -> Result<(), ModelError> {
-        let b = &self.built;
+        let b = &self.system;
         let outer = self
             .loops
             .iter()

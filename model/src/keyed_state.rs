@@ -155,7 +155,7 @@ impl Tissue {
     /// The keyed state as [`Tissue::sync_state`] would leave it, with every bar's rate:
     /// taken from the element groups, the tissue itself unchanged.
     pub fn keyed_state(&self) -> KeyedState {
-        let b = &self.built;
+        let b = &self.system;
         let mut boundary_positions = self.boundary_positions.clone();
         for (k, id) in b.boundary_ids.iter().enumerate() {
             boundary_positions.insert(*id, b.x[b.n_cells + k]);
@@ -258,11 +258,11 @@ impl Tissue {
                 .map(|(k, g)| (k, vector(g)))
                 .collect(),
             cut_load_scale: s.cut_load_scale,
-            built: TissueSystem::placeholder(),
+            system: TissueSystem::placeholder(),
         };
         check_loops(&t)?;
         t.rebuild()?;
-        let b = &mut t.built;
+        let b = &mut t.system;
         restore_rates("nodal", &b.nodal_keys, &mut b.nodal.elements, &s.nodal_rate)?;
         restore_rates(
             "vertex",

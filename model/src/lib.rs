@@ -412,7 +412,7 @@ pub struct Tissue {
     pub cut_loads: BTreeMap<SupportKey, Vector2<f64>>,
     pub cut_load_scale: f64,
     /// The element groups built from the state above.
-    pub built: TissueSystem,
+    pub system: TissueSystem,
 }
 
 impl Tissue {
@@ -429,6 +429,6 @@ impl Tissue {
     /// Positions of all DOF nodes in the order of the current build: cell centres, then
     /// boundary vertices.
     pub fn positions(&self) -> &[Vector2<f64>] {
-        &self.built.x
+        &self.system.x
     }
 }

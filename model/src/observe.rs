@@ -9,7 +9,7 @@ use crate::snapshot::{BarKind, BarSample, Snapshot};
 impl Tissue {
     /// Geometry and per-bar tension and strain at the committed state (Δt = 0).
     pub fn snapshot(&self, time_s: f64, phase: &str) -> Snapshot {
-        let b = &self.built;
+        let b = &self.system;
         let xy = |p: crate::elements::Vector2<f64>| [p.x, p.y];
         let mut bars = Vec::with_capacity(b.nodal.elements.len() + b.vertex.elements.len());
         for (g, nodal) in [(&b.nodal, true), (&b.vertex, false)] {

@@ -46,7 +46,7 @@ impl Tissue {
     /// ablated cells exerted on it, which is the residual of the cut state.
     fn hold_cut(&mut self) -> Result<(), ModelError> {
         self.sync_state();
-        let b = &self.built;
+        let b = &self.system;
         let g = nodal_gradient(&b.sets(), &b.x, 0.0)?;
         self.cut_loads = g
             .into_iter()
@@ -69,7 +69,7 @@ impl Tissue {
     fn scale_cut_loads(&mut self, scale: f64) {
         self.cut_load_scale = scale;
         for (load, g) in self
-            .built
+            .system
             .cut_loads
             .elements
             .iter_mut()

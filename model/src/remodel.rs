@@ -136,16 +136,16 @@ impl Tissue {
         if at_line_strain {
             self.start_arcs_at_line_strain();
         }
-        let e = epm::map(&mut self.built)?;
-        self.built.new_nodal.clear();
-        self.built.new_vertex.clear();
+        let e = epm::map(&mut self.system)?;
+        self.system.new_nodal.clear();
+        self.system.new_vertex.clear();
         report.epm.get_or_insert_with(EpmReport::default).add(&e);
         Ok(())
     }
 
     /// (A, A₀) of every cell in the current build.
     fn cell_areas(&self) -> Vec<(f64, f64)> {
-        let b = &self.built;
+        let b = &self.system;
         (0..b.cells.elements.len())
             .map(|i| {
                 (
@@ -180,7 +180,7 @@ impl Tissue {
                 )));
             }
             self.reference_area[i] = a0_new / self.area_scale;
-            self.built.cells.elements[i].reference_area = a0_new;
+            self.system.cells.elements[i].reference_area = a0_new;
         }
         Ok(())
     }
@@ -195,7 +195,7 @@ impl Tissue {
             .map(|id| self.boundary_positions[id])
             .collect();
         let side_len: f64 = side.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-        let poly = self.built.cells.points(l.nodes[k], &self.built.x);
+        let poly = self.system.cells.points(l.nodes[k], &self.system.x);
         let perim: f64 = (0..poly.len())
             .map(|i| (poly[(i + 1) % poly.len()] - poly[i]).norm())
             .sum();
@@ -248,7 +248,7 @@ impl Tissue {
         }
         let l = &self.loops[li];
         let n = l.len();
-        let b = &self.built;
+        let b = &self.system;
         let size = |cell: usize| polygon_area(&b.cells.points(cell, &b.x)).max(0.0).sqrt();
         let mut shortest: Option<(f64, usize)> = None;
         for k in 0..n {
@@ -329,7 +329,7 @@ impl Tissue {
     /// loop (wound or outer), and takes it out of the EPM: a redressed side continues its
     /// line, whose bars all carry one tension at one strain under the per-length law.
     fn start_arcs_at_line_strain(&mut self) {
-        let b = &mut self.built;
+        let b = &mut self.system;
         let loop_of = |role: &BarRole| match role {
             BarRole::Arc { wound, .. } => Some(*wound),
             _ => None,

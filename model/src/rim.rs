@@ -63,7 +63,7 @@ impl Tissue {
             .iter()
             .find(|l| l.kind == LoopKind::Outer)
             .ok_or_else(|| ModelError::Geometry("the far field needs an outer boundary".into()))?;
-        let x = &self.built.x;
+        let x = &self.system.x;
         let on_edge = boundary_triangles(self.mesh.triangles());
         let n = outer.len();
         let edge_triangle = |k: usize| -> Result<[usize; 3], ModelError> {
@@ -72,7 +72,7 @@ impl Tissue {
                 ModelError::Geometry(format!("no triangle on the outer edge ({a}, {b})"))
             })
         };
-        let position = |id: &BoundaryId| x[self.built.node_of[id]];
+        let position = |id: &BoundaryId| x[self.system.node_of[id]];
         let mut weights = BTreeMap::new();
         for k in 0..n {
             let here = edge_triangle(k)?;

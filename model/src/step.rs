@@ -29,20 +29,20 @@ impl Evolving for Tissue {
     type Remesh = super::RemodelReport;
 
     fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
-        let x = self.built.x.clone();
-        let (assembler, sets) = self.built.split();
+        let x = self.system.x.clone();
+        let (assembler, sets) = self.system.split();
         let system = ElementSystem::new(assembler, sets.to_vec(), x, dt);
         let u = system.unknowns();
         Ok((system, u))
     }
 
     fn accept(&mut self, u: &[f64], _dt: f64) -> Result<(), String> {
-        let saved = self.built.x.clone();
-        self.built.assembler.dofs().scatter(u, &mut self.built.x);
-        self.built.follow_rim();
+        let saved = self.system.x.clone();
+        self.system.assembler.dofs().scatter(u, &mut self.system.x);
+        self.system.follow_rim();
         match self.inversion() {
             Some(reason) => {
-                self.built.x = saved;
+                self.system.x = saved;
                 Err(reason)
             }
             None => Ok(()),
@@ -102,7 +102,7 @@ impl Tissue {
             rim_weights: BTreeMap::new(),
             cut_loads: BTreeMap::new(),
             cut_load_scale: 0.0,
-            built: TissueSystem::placeholder(),
+            system: TissueSystem::placeholder(),
         };
         let on_boundary: std::collections::BTreeSet<usize> =
             loops.iter().flat_map(|l| l.1.iter().copied()).collect();
@@ -131,14 +131,14 @@ impl Tissue {
             }
             t.loops.push(lp);
         }
-        t.built = TissueSystem::new_interruptible(&t, interrupted)?;
+        t.system = TissueSystem::new_interruptible(&t, interrupted)?;
         Ok(t)
     }
 
     /// Copies positions and internal states from the element groups into the keyed state,
     /// before a topology change.
     pub(crate) fn sync_state(&mut self) {
-        let b = &self.built;
+        let b = &self.system;
         self.centres.copy_from_slice(&b.x[..b.n_cells]);
         for (k, id) in b.boundary_ids.iter().enumerate() {
             self.boundary_positions.insert(*id, b.x[b.n_cells + k]);
@@ -167,7 +167,7 @@ impl Tissue {
         &mut self,
         interrupted: &dyn Fn() -> bool,
     ) -> Result<(), ModelError> {
-        self.built = TissueSystem::new_interruptible(self, interrupted)?;
+        self.system = TissueSystem::new_interruptible(self, interrupted)?;
         Ok(())
     }
 
@@ -176,11 +176,11 @@ impl Tissue {
         self.purse_contractility = c;
         let eps = c.unwrap_or(self.params.material.eps_v);
         for (bar, role) in self
-            .built
+            .system
             .vertex
             .elements
             .iter_mut()
-            .zip(&self.built.vertex_roles)
+            .zip(&self.system.vertex_roles)
         {
             if let super::BarRole::Arc { wound: true, .. } = role {
                 bar.material.maxwell_mut().contractility = eps;
@@ -191,13 +191,13 @@ impl Tissue {
     /// Sets the multiplier on every reference area, in place.
     pub fn set_area_scale(&mut self, s: f64) {
         self.area_scale = s;
-        for (i, c) in self.built.cells.elements.iter_mut().enumerate() {
+        for (i, c) in self.system.cells.elements.iter_mut().enumerate() {
             c.reference_area = self.reference_area[i] * s;
         }
     }
 
     fn commit(&mut self, dt: f64) -> Result<(), ModelError> {
-        let b = &mut self.built;
+        let b = &mut self.system;
         b.nodal.commit(&b.x, dt)?;
         b.vertex.commit(&b.x, dt)?;
         b.cells.commit(&b.x, dt)?;
@@ -260,7 +260,7 @@ impl Tissue {
 
     /// The first cell-centre triangle with non-positive area at the current positions.
     pub fn inverted_triangle(&self) -> Option<usize> {
-        let x = &self.built.x[..self.built.n_cells];
+        let x = &self.system.x[..self.system.n_cells];
         match crate::mesh::check_orientation(self.mesh.n_nodes, self.mesh.triangles(), x) {
             Err(crate::mesh::MeshError::NonPositiveArea { triangle, .. }) => Some(triangle),
             _ => None,
@@ -275,7 +275,7 @@ impl Tissue {
         let pts: Vec<Vector2<f64>> = l
             .polygon()
             .iter()
-            .map(|id| self.built.x[self.built.node_of[id]])
+            .map(|id| self.system.x[self.system.node_of[id]])
             .collect();
         polygon_area(&pts).abs()
     }
@@ -302,7 +302,7 @@ impl Tissue {
 
     /// (elastic W_E = W_D + W_V, area W_A) at the committed state.
     pub fn energies(&self) -> Result<(f64, f64), ModelError> {
-        let b = &self.built;
+        let b = &self.system;
         let sum = |g: &dyn ElementSet| -> Result<f64, ModelError> {
             let mut s = 0.0;
             for i in 0..g.len() {
@@ -321,7 +321,7 @@ impl Tissue {
         centre: Vector2<f64>,
         radius: f64,
     ) -> Result<f64, ModelError> {
-        let b = &self.built;
+        let b = &self.system;
         let mut total = 0.0;
         for g in [&b.nodal, &b.vertex] {
             for i in 0..g.elements.len() {
@@ -336,7 +336,7 @@ impl Tissue {
 
     /// max |A − A₀|/A₀ over the cells.
     pub fn max_area_change(&self) -> f64 {
-        let b = &self.built;
+        let b = &self.system;
         (0..b.cells.elements.len())
             .map(|i| {
                 b.cells.elements[i]
@@ -349,7 +349,7 @@ impl Tissue {
     /// max |ε − ε_c| / ε_c over all bars at the committed state: the distance from the
     /// homeostatic state that ends preconditioning.
     pub fn max_strain_deviation(&self) -> f64 {
-        let b = &self.built;
+        let b = &self.system;
         let mut worst: f64 = 0.0;
         for g in [&b.nodal, &b.vertex] {
             for (i, bar) in g.elements.iter().enumerate() {

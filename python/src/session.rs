@@ -151,7 +151,7 @@ impl Session {
             protocol::build_tissue_interruptible(&config, &cancel)
         })?
         .map_err(run_err)?;
-        let tissue_cells = tissue.built.n_cells;
+        let tissue_cells = tissue.system.n_cells;
         Ok(Session {
             protocol: Protocol::new(protocol::setup(&config), tissue),
             config,
@@ -233,7 +233,7 @@ impl Session {
         }
         self.require_preconditioned("ablate()")?;
         self.time = 0.0;
-        let b = &self.tissue().built;
+        let b = &self.tissue().system;
         let before = b.x[..b.n_cells].to_vec();
         let n = py
             .allow_threads(|| self.protocol.ablate(Vector2::new(cx, cy), r))
@@ -410,7 +410,7 @@ impl Session {
 
     #[getter]
     fn n_cells(&self) -> usize {
-        self.tissue().built.n_cells
+        self.tissue().system.n_cells
     }
 
     /// (elastic W_E, area W_A) energies at the current state.
@@ -433,7 +433,7 @@ impl Session {
     /// Cell centres, (n_cells, 2).
     #[getter]
     fn centres(&self, py: Python<'_>) -> PyResult<PyObject> {
-        let b = &self.tissue().built;
+        let b = &self.tissue().system;
         let p: Vec<[f64; 2]> = b.x[..b.n_cells].iter().map(|v| [v.x, v.y]).collect();
         rows_f64(py, &p)
     }
@@ -568,7 +568,7 @@ impl Session {
         format!(
             // Debug prints a float in its shortest form (1e300, not 301 digits).
             "Session({} cells, t = {:?} s, {}, A/A_ab = {:.4})",
-            self.tissue().built.n_cells,
+            self.tissue().system.n_cells,
             self.time,
             if self.wound_area_at_ablation.is_some() {
                 "ablated"

@@ -89,7 +89,7 @@ impl Session {
         params.purse_string.eps_w = state.eps_w;
         let tissue = Tissue::from_keyed_state(params, state.tissue)
             .map_err(|e| damaged(format_args!("its tissue does not rebuild ({e})")))?;
-        let cells = tissue.built.n_cells;
+        let cells = tissue.system.n_cells;
         if state.cell_ids.len() != cells {
             return Err(damaged(format_args!(
                 "it has {} cell ids for {cells} cells",

@@ -37,7 +37,7 @@ fn ints(py: Python<'_>, v: Vec<i64>) -> PyResult<PyObject> {
 
 /// Cells: `id`, `x`, `y` (centre), `area`, `area_ratio` (A/A₀).
 pub fn cells(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject> {
-    let b = &t.built;
+    let b = &t.system;
     let d = PyDict::new(py);
     d.set_item("id", ints(py, ids.iter().map(|&i| i as i64).collect())?)?;
     d.set_item(
@@ -62,7 +62,7 @@ pub fn cells(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject> {
 /// Vertices: `id`, `x`, `y`, `boundary` (an independent boundary vertex rather than a
 /// triangle's), each once, sorted by id.
 pub fn vertices(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject> {
-    let b = &t.built;
+    let b = &t.system;
     let mut at: BTreeMap<String, ([f64; 2], bool)> = BTreeMap::new();
     for (i, keys) in b.vertex_keys.iter().enumerate() {
         let p = b.vertex.points(i, &b.x);
@@ -83,7 +83,7 @@ pub fn vertices(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject>
 /// order of their group: the snapshot lists the nodal bars first, then the vertex bars.
 fn mechanics(t: &Tissue, nodal: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let snap = t.snapshot(0.0, "");
-    let n = t.built.nodal.elements.len();
+    let n = t.system.nodal.elements.len();
     let bars = if nodal {
         &snap.bars[..n]
     } else {
@@ -101,7 +101,7 @@ fn mechanics(t: &Tissue, nodal: bool) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
 /// `kind` ("junction", "spoke", "arc", "wound_edge"), `cell` (the cell an arc bounds, -1
 /// otherwise), `tension`, `strain`, `length`.
 pub fn edges(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject> {
-    let b = &t.built;
+    let b = &t.system;
     let (tension, strain, length) = mechanics(t, false);
     let (mut id, mut srce, mut trgt, mut kind, mut cell) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -135,7 +135,7 @@ pub fn edges(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject> {
 /// Nodal bonds (centre-to-centre bars): `cell_a` < `cell_b` (cell ids), `tension`,
 /// `strain`, `length`.
 pub fn bonds(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject> {
-    let b = &t.built;
+    let b = &t.system;
     let (tension, strain, length) = mechanics(t, true);
     let pairs: Vec<(i64, i64)> = b
         .nodal_keys
