@@ -98,6 +98,18 @@ def test_an_unsteady_preconditioning_warns(tiny):
         epimech.run(tiny, snapshot_every=0)
 
 
+def test_a_tissue_that_cannot_relax_warns_after_the_whole_preconditioning(tiny):
+    # Issue 24 item 7 as reported: `material.gamma_v = 0` (the junctions never remodel,
+    # so the strains never settle) ran the whole preconditioning and carried on silently.
+    tiny["material"] = {"gamma_v": 0.0}
+    s = epimech.Session(tiny)
+    with pytest.warns(RuntimeWarning, match="did not reach a steady state"):
+        r = s.precondition()
+    assert not r["converged"] and r["time_s"] == s.config()["protocol"]["precondition_max"]
+    assert s.preconditioned  # a warning, not a refusal: the tissue may still be wounded
+    assert s.ablate() == 7
+
+
 def state(s):
     """Everything a session shows of its tissue, as bytes where it is an array."""
     arrays = [s.positions, s.centres, s.cell_ids, s.areas, s.tensions, s.bar_kind]

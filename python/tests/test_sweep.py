@@ -137,3 +137,77 @@ def test_runs_made_elsewhere_are_read_back_not_rerun(tmp_path):
         summary.write_text(text.replace('data_file = ""', 'data_file = "/other/build/data/wing_disc_wound_area.csv"'))
     again = epimech.sweep(spec(), out=tmp_path, jobs=1)
     assert again.ran == 0 and list(again.table["status"]) == ["ok"] * 3
+
+
+CLI = os.environ.get("EPIMECH_CLI")
+STUDY = """name = "two_builds"
+[base.tissue]
+rings = 4
+[base.protocol]
+recoil_duration = 60.0
+t_end = 120.0
+[base.output]
+movie = false
+[[parameter]]
+key = "purse_string.eps_w"
+values = [1.8, 2.4, 3.0]
+"""
+
+
+@pytest.mark.skipif(not CLI, reason="EPIMECH_CLI names the epimech program (scripts/test sets it after the Rust part)")
+def test_the_program_and_the_package_read_each_others_runs(tmp_path):
+    # Two builds in two folders, as the issue's portable-build section has them: the
+    # program (cargo's target folder) and the installed package (site-packages), with the
+    # default measured series (built into each). A shard of each merges, either way; a
+    # Python sweep into the program's sweep folder reads its runs back, reruns none.
+    import subprocess
+
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY)
+
+    def program(*args):
+        r = subprocess.run([CLI, "sweep", str(study), *map(str, args)], capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+
+    program("--out", tmp_path / "a", "--jobs", 1, "--shard", "0/2")
+    epimech.sweep(study, out=tmp_path / "b", jobs=1, shard=(1, 2))
+    merged = epimech.merge(study, [tmp_path / "a", tmp_path / "b"], tmp_path / "m")
+    assert merged.missing == 0 and merged.failed == 0 and len(merged) == 3
+    program("--out", tmp_path / "m2", "--merge", tmp_path / "a", tmp_path / "b")
+    program("--out", tmp_path / "whole", "--jobs", 1)
+    again = epimech.sweep(study, out=tmp_path / "whole", jobs=1)
+    assert again.ran == 0 and list(again.table["status"]) == ["ok"] * 3
+
+
+@pytest.mark.skipif(os.name != "posix", reason="needs SIGINT")
+def test_a_member_stopped_by_ctrl_c_resumes_from_its_checkpoint(tmp_path, capfd):
+    # Issue 21 item 4 from Python: Ctrl-C while the second member runs leaves its
+    # checkpoint; the same sweep again reads the first back, resumes the second (its
+    # progress line says so) and ends with the files of the uninterrupted sweep.
+    study = spec(values=(1.8, 2.4))
+    study["base"]["tissue"]["rings"] = 8
+    study["base"]["protocol"]["t_end"] = 600.0
+    whole = epimech.sweep(study, out=tmp_path / "whole", jobs=1)
+    second = tmp_path / "stopped" / str(whole.table["dir"][1])
+    rows = len((tmp_path / "whole" / second.name / "timeseries.csv").read_text().splitlines())
+
+    def interrupt_two_thirds_through():
+        series = second / "timeseries.csv"
+        while not (series.is_file() and len(series.read_text().splitlines()) >= 2 * rows // 3):
+            time.sleep(0.001)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    watch = threading.Thread(target=interrupt_two_thirds_through)
+    watch.start()
+    with pytest.raises(KeyboardInterrupt):
+        epimech.sweep(study, out=tmp_path / "stopped", jobs=1)
+    watch.join()
+    assert (second / "checkpoint.cbor").is_file()
+    capfd.readouterr()
+    again = epimech.sweep(study, out=tmp_path / "stopped", jobs=1)
+    assert "resumed from its checkpoint" in "".join(capfd.readouterr())
+    assert again.failed == 0 and list(again.table["status"]) == ["ok"] * 2
+    assert not (second / "checkpoint.cbor").exists()
+    for d in whole.table["dir"]:
+        a, b = tmp_path / "whole" / str(d), tmp_path / "stopped" / str(d)
+        assert (a / "timeseries.csv").read_bytes() == (b / "timeseries.csv").read_bytes(), d
