@@ -125,6 +125,52 @@ struct Column {
     name: &'static str,
 }
 
+/// The columns read so far, each value checked as it comes: times increasing, values and
+/// standard deviations not negative.
+#[derive(Default)]
+struct Rows {
+    times_s: Vec<f64>,
+    values: Vec<f64>,
+    std: Vec<f64>,
+}
+
+impl Rows {
+    /// Adds `value` (already in SI / relative units) of column `col` on `line`.
+    fn push(&mut self, path: &Path, line: u64, col: &Column, value: f64) -> Result<(), DataError> {
+        match col.role {
+            Role::Time => {
+                if let Some(&previous_s) = self.times_s.last() {
+                    if value <= previous_s {
+                        return Err(DataError::NonIncreasing {
+                            path: path.to_path_buf(),
+                            line,
+                            time_s: value,
+                            previous_s,
+                        });
+                    }
+                }
+                self.times_s.push(value);
+            }
+            Role::Value | Role::Std => {
+                if value < 0.0 {
+                    return Err(DataError::Negative {
+                        path: path.to_path_buf(),
+                        line,
+                        column: col.name.to_string(),
+                        value: value / col.scale,
+                    });
+                }
+                if col.role == Role::Value {
+                    self.values.push(value);
+                } else {
+                    self.std.push(value);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 fn recognise(name: &str) -> Option<Column> {
     let (role, scale, name) = match name {
         "time_min" => (Role::Time, 60.0, "time_min"),
@@ -180,9 +226,7 @@ impl Series {
             .from_reader(bytes);
 
         let mut columns: Option<(u64, Vec<Column>)> = None;
-        let mut times_s = Vec::new();
-        let mut values = Vec::new();
-        let mut std = Vec::new();
+        let mut rows = Rows::default();
         let mut record = csv::StringRecord::new();
         loop {
             let line = reader.position().line();
@@ -216,37 +260,7 @@ impl Series {
             }
             for (col, text) in cols.iter().zip(record.iter()) {
                 let value = parse_number(path, line, col.name, text)?;
-                let value = value * col.scale;
-                match col.role {
-                    Role::Time => {
-                        if let Some(&previous_s) = times_s.last() {
-                            if value <= previous_s {
-                                return Err(DataError::NonIncreasing {
-                                    path: path.to_path_buf(),
-                                    line,
-                                    time_s: value,
-                                    previous_s,
-                                });
-                            }
-                        }
-                        times_s.push(value);
-                    }
-                    Role::Value | Role::Std => {
-                        if value < 0.0 {
-                            return Err(DataError::Negative {
-                                path: path.to_path_buf(),
-                                line,
-                                column: col.name.to_string(),
-                                value: value / col.scale,
-                            });
-                        }
-                        if col.role == Role::Value {
-                            values.push(value);
-                        } else {
-                            std.push(value);
-                        }
-                    }
-                }
+                rows.push(path, line, col, value * col.scale)?;
             }
         }
         let Some((header_line, cols)) = columns else {
@@ -254,7 +268,7 @@ impl Series {
                 path: path.to_path_buf(),
             });
         };
-        if times_s.is_empty() {
+        if rows.times_s.is_empty() {
             return Err(DataError::NoRows {
                 path: path.to_path_buf(),
                 line: header_line,
@@ -262,9 +276,9 @@ impl Series {
         }
         let has_std = cols.iter().any(|c| c.role == Role::Std);
         Ok(Series {
-            times_s,
-            values,
-            std: has_std.then_some(std),
+            times_s: rows.times_s,
+            values: rows.values,
+            std: has_std.then_some(rows.std),
             source: path.display().to_string(),
         })
     }

@@ -54,8 +54,9 @@ impl LocalEval {
 ///
 /// Within a time step of length `dt` the energy must be a function of the point positions
 /// alone (any internal state is advanced implicitly), so that `gradient` is the exact
-/// derivative of `energy` and `hessian` that of `gradient`. [`Element::commit`] then
-/// stores the state of the converged step.
+/// derivative of `energy` and `hessian` that of `gradient` (so the Hessian is symmetric,
+/// which the core's Cholesky factorisation relies on). [`Element::commit`] then stores
+/// the state of the converged step.
 pub trait Element: Send + Sync {
     /// Number of local points; fixed for the element's life.
     fn n_points(&self) -> usize;
@@ -73,9 +74,4 @@ pub trait Element: Send + Sync {
 
     /// Stores the internal state reached at the end of a converged step.
     fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError>;
-
-    /// Whether the Hessian is symmetric (true for every element derived from a potential).
-    fn is_symmetric(&self) -> bool {
-        true
-    }
 }
