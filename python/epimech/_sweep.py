@@ -44,9 +44,10 @@ def _column(values: List[str]) -> np.ndarray:
 
 class SweepResult:
     """A sweep's table (``sweep.csv`` or a shard's): ``table`` maps each column to one
-    numpy array (float with NaN for "none", bool, or str); ``failed`` counts runs that
-    failed, ``missing`` members found in no merged folder (not counted as failed), ``ran``
-    the runs computed by this call (the others were read back); ``to_pandas()``."""
+    numpy array (``index`` int, else float with NaN for "none", bool, or str); ``failed``
+    counts runs that failed, ``missing`` members found in no merged folder (not counted as
+    failed), ``ran`` the runs computed by this call (the others were read back);
+    ``to_pandas()``."""
 
     def __init__(self, raw: Dict[str, Any]):
         self.path = os.fspath(raw["table"])
@@ -62,6 +63,10 @@ class SweepResult:
         self.table: Dict[str, np.ndarray] = {
             h: _column([r[i] for r in body]) for i, h in enumerate(header)
         }
+        if body:
+            # A member's index is a count, never missing; the other numeric columns may
+            # be (NaN for a failed member) or be floats written without a decimal point.
+            self.table["index"] = self.table["index"].astype(np.int64)
 
     def __len__(self) -> int:
         return len(self.table["index"])

@@ -109,6 +109,7 @@ def test_table_columns_are_numpy_arrays_of_one_type(tmp_path):
     assert r.table["status"].dtype.kind == "U" and r.table["dir"].dtype.kind == "U"
     assert r.table["reason"].dtype.kind == "U" and list(r.table["reason"]) == [""] * 3
     assert r.table["material.eps_w"].dtype == np.float64
+    assert r.table["index"].dtype == np.int64 and list(r.table["index"]) == [0, 1, 2]
     pd = pytest.importorskip("pandas")
     df = r.to_pandas()
     assert list(df["reason"]) == [""] * 3 and list(df.columns) == r.columns
