@@ -10,7 +10,7 @@ use epimech::app::resume::resume_dir;
 use epimech::app::run::{run_to_dir, run_to_dir_with};
 use epimech::config::Config;
 use epimech::model::Tissue;
-use epimech::output::{StepRecord, SNAPSHOT_LOG};
+use epimech::output::{logs_in, StepRecord};
 use epimech::protocol::{Observer, RecordLog, RunError};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
@@ -53,7 +53,7 @@ fn uninterrupted(c: &Config, dir: &Path) -> Vec<StepRecord> {
     let (s, _) = run_to_dir_with(c, dir, &never, None, Existing::Refuse, &mut rows).unwrap();
     assert!(s.completed, "{}", s.stop_reason);
     assert!(
-        !dir.join(CHECKPOINT_FILE).exists() && !dir.join(SNAPSHOT_LOG).exists(),
+        !dir.join(CHECKPOINT_FILE).exists() && logs_in(dir).is_empty(),
         "an ended run keeps no checkpoint and no snapshot log"
     );
     rows.0
@@ -78,7 +78,8 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepR
     let (s, _) = run_to_dir(c, dir, &flag, Some(ctrl_c_after(stops[0], flag.clone()))).unwrap();
     assert_eq!(s.stop_reason, "interrupted");
     for w in stops.windows(2) {
-        assert!(dir.join(CHECKPOINT_FILE).exists() && dir.join(SNAPSHOT_LOG).exists());
+        // One generation of the log: the one the checkpoint names.
+        assert!(dir.join(CHECKPOINT_FILE).exists() && logs_in(dir).len() == 1);
         let flag = Arc::new(AtomicBool::new(false));
         let progress = ctrl_c_after(w[1] - w[0], flag.clone());
         let r = resume_dir(dir, &flag, Some(progress), &mut RecordLog::default()).unwrap();
@@ -91,7 +92,7 @@ fn interrupted_and_resumed(c: &Config, dir: &Path, stops: &[usize]) -> Vec<StepR
     let never = AtomicBool::new(false);
     let r = resume_dir(dir, &never, None, &mut RecordLog::default()).unwrap();
     assert!(r.summary.completed, "{}", r.summary.stop_reason);
-    assert!(!dir.join(CHECKPOINT_FILE).exists() && !dir.join(SNAPSHOT_LOG).exists());
+    assert!(!dir.join(CHECKPOINT_FILE).exists() && logs_in(dir).is_empty());
     r.records
 }
 
@@ -225,6 +226,13 @@ fn stopped(name: &str) -> PathBuf {
     stopped_after(&small(), name, 30)
 }
 
+/// The one snapshot log of a stopped run's folder (of whichever generation).
+fn the_log(dir: &Path) -> PathBuf {
+    let logs = logs_in(dir);
+    assert_eq!(logs.len(), 1, "{logs:?}");
+    dir.join(&logs[0])
+}
+
 fn size(path: &Path) -> u64 {
     std::fs::metadata(path).unwrap().len()
 }
@@ -242,7 +250,7 @@ fn the_checkpoint_holds_the_movie_snapshots_places_not_the_snapshots() {
         stopped_after(c, name, rows.len() - 5)
     };
     let (a, b) = (stop(&few, "frames-4"), stop(&many, "frames-40"));
-    let log = |d: &Path| size(&d.join(SNAPSHOT_LOG));
+    let log = |d: &Path| size(&the_log(d));
     let ck = |d: &Path| size(&d.join(CHECKPOINT_FILE));
     assert!(log(&b) > log(&a), "{} {}", log(&b), log(&a));
     let grew = ck(&b).saturating_sub(ck(&a));
@@ -259,7 +267,13 @@ fn the_checkpoint_holds_the_movie_snapshots_places_not_the_snapshots() {
 #[test]
 fn a_snapshot_log_cut_short_is_refused_naming_it() {
     let dir = stopped_after(&small(), "log-short", 110);
-    refused_cut_in_half(&dir, SNAPSHOT_LOG);
+    let name = the_log(&dir)
+        .file_name()
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_owned();
+    refused_cut_in_half(&dir, &name);
 }
 
 /// Cuts `dir/name` to half its length and asserts that a resume is refused, naming the
@@ -367,4 +381,44 @@ fn a_run_that_has_ended_is_not_resumed() {
         e.contains("has ended") && e.contains(&s.stop_reason) && e.contains("summary.toml"),
         "{e}"
     );
+}
+
+/// The movie's thinning and each checkpoint's logging of the snapshots held in memory
+/// leave dead records; at a checkpoint where they outweigh the live ones the log is
+/// rewritten as its next generation. With a checkpoint after every step, a run stopped
+/// in closure has a compacted log; stale generations beside it (a kill between a
+/// compaction and the removal of the old log, or before its checkpoint) are removed when
+/// it resumes; stopped again and resumed to the end, it writes the uninterrupted run's
+/// files, byte for byte.
+#[test]
+fn a_log_mostly_dead_is_compacted_at_a_checkpoint_and_the_outputs_stay_the_same() {
+    let mut c = small();
+    c.output.checkpoint_every_s = 1e-9;
+    let want = scratch("compact-whole");
+    let rows = uninterrupted(&c, &want);
+    // Late in closure (the logs are written from ablation on): compacted by then.
+    let first = rows.len() - 10;
+    let dir = stopped_after(&c, "compact", first);
+    let log = the_log(&dir);
+    let name = log.file_name().unwrap().to_str().unwrap().to_owned();
+    let generation = epimech::output::log_generation(&name).unwrap();
+    assert!(generation >= 1, "{name}: the log was never compacted");
+    for stale in [0, generation + 1, generation + 7] {
+        std::fs::copy(&log, dir.join(epimech::output::log_name(stale))).unwrap();
+    }
+    let flag = Arc::new(AtomicBool::new(false));
+    let progress = ctrl_c_after(3, flag.clone());
+    let r = resume_dir(&dir, &flag, Some(progress), &mut RecordLog::default()).unwrap();
+    assert_eq!(r.summary.stop_reason, "interrupted");
+    let log = the_log(&dir); // one log: the stale generations are gone
+    let later = epimech::output::log_generation(log.file_name().unwrap().to_str().unwrap());
+    assert!(
+        later >= Some(generation),
+        "{log:?} after generation {generation}"
+    );
+    let never = AtomicBool::new(false);
+    let r = resume_dir(&dir, &never, None, &mut RecordLog::default()).unwrap();
+    assert!(r.summary.completed, "{}", r.summary.stop_reason);
+    assert!(logs_in(&dir).is_empty());
+    assert_same_files(&dir, &want, "compacted, stopped twice");
 }

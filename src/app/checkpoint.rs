@@ -26,8 +26,9 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.cbor";
 /// The temporary file a checkpoint is written to before it is renamed.
 pub const CHECKPOINT_TMP: &str = "checkpoint.cbor.tmp";
 
-/// The layout of [`Checkpoint`]; a checkpoint of another layout is refused.
-pub const CHECKPOINT_FORMAT: u32 = 3;
+/// The layout of [`Checkpoint`]; a checkpoint of another layout is refused. (4: the
+/// snapshot log's generation, since the log is compacted.)
+pub const CHECKPOINT_FORMAT: u32 = 4;
 
 /// This build: a digest of the sources of every crate that decides a run's results
 /// (`build.rs`), uncommitted changes included.

@@ -39,6 +39,7 @@ fn is_run_output(name: &str) -> bool {
     ];
     const PICTURES: [&str; 3] = ["tissue_", "wound_area.", "energy."];
     EXACT.contains(&name)
+        || crate::output::log_generation(name).is_some()
         || PICTURES.iter().any(|p| name.starts_with(p))
             && (name.ends_with(".png") || name.ends_with(".svg"))
 }

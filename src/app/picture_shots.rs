@@ -5,6 +5,7 @@
 
 use crate::output::{Held, LogEntry, OutputError, Snapshot, SnapshotLog, StepRecord};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// Each picture's file name and what it shows, in the order of [`PictureShots::load`].
 pub const PICTURES: [(&str, &str); 4] = [
@@ -25,7 +26,7 @@ pub struct PictureShots {
 }
 
 /// [`PictureShots`] in a checkpoint: the places of its snapshots in the log.
-#[derive(Debug, Default, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct PictureShotsState {
     after_ablation: Option<LogEntry>,
     peak: Option<(f64, LogEntry)>,
@@ -88,6 +89,32 @@ impl PictureShots {
             ten_min: place(&mut self.ten_min)?,
             last: place(&mut self.last)?,
         })
+    }
+
+    /// The places in the log of the snapshots it holds.
+    pub fn places(s: &PictureShotsState) -> Vec<LogEntry> {
+        let peak = s.peak.map(|(_, e)| e);
+        [s.after_ablation, peak, s.ten_min, s.last]
+            .into_iter()
+            .flatten()
+            .collect()
+    }
+
+    /// `s` over a compacted log: each place as `moved` maps it (every place of
+    /// [`PictureShots::places`] is a key of it).
+    pub fn remap(s: &mut PictureShotsState, moved: &BTreeMap<LogEntry, LogEntry>) {
+        let peak = s.peak.as_mut().map(|(_, e)| e);
+        for e in [
+            s.after_ablation.as_mut(),
+            peak,
+            s.ten_min.as_mut(),
+            s.last.as_mut(),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            *e = moved[e];
+        }
     }
 
     /// The shots a checkpoint's `state` was taken of, over the same log.

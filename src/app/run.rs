@@ -8,8 +8,8 @@ use crate::config::Config;
 use crate::model::protocol::{Progress as ModelProgress, Protocol};
 use crate::model::Tissue;
 use crate::output::{
-    write_movie, MovieRecorder, MovieState, OutputError, Snapshot, SnapshotLog, StepRecord,
-    TensionScale, TimeSeriesWriter, VtkSeries, SNAPSHOT_LOG,
+    log_name, logs_in, write_movie, MovieRecorder, MovieState, OutputError, Snapshot, SnapshotLog,
+    StepRecord, TensionScale, TimeSeriesWriter, VtkSeries,
 };
 use crate::protocol::{self, Observer, RunError, Summary};
 use serde::{Deserialize, Serialize};
@@ -34,6 +34,10 @@ pub struct RunOutputs {
     pub records: Vec<StepRecord>,
     /// Where the movie's and the pictures' snapshots go (when either is on).
     log: Option<SnapshotLog>,
+    /// The generation of `log` (its file name, `log_name`).
+    log_generation: u64,
+    /// The log a compaction replaced, removed once a checkpoint names the new one.
+    retired_log: Option<SnapshotLog>,
     shots: PictureShots,
     keep_pictures: bool,
     movie: Option<MovieRecorder>,
@@ -51,6 +55,8 @@ pub struct OutputsState {
     vtk: Option<Vec<(f64, String)>>,
     vtk_pre: Option<Vec<(f64, String)>>,
     snapshot_log_bytes: u64,
+    /// Which generation of the log the places are in (`log_name`).
+    snapshot_log_generation: u64,
     shots: PictureShotsState,
     movie: Option<MovieState>,
 }
@@ -63,7 +69,7 @@ impl RunOutputs {
             TimeSeriesWriter::in_dir(dir).map_err(|e| RunError::Observer(e.to_string()))?;
         let mut o = Self::over(dir, config, series);
         if o.movie.is_some() || o.keep_pictures {
-            let log = SnapshotLog::create(dir.join(SNAPSHOT_LOG))
+            let log = SnapshotLog::create(dir.join(log_name(0)))
                 .map_err(|e| RunError::Observer(e.to_string()))?;
             o.log = Some(log);
         }
@@ -86,9 +92,18 @@ impl RunOutputs {
         o.steps = s.steps;
         o.records = s.records;
         if o.movie.is_some() || o.keep_pictures {
-            let log = SnapshotLog::resume(dir.join(SNAPSHOT_LOG), s.snapshot_log_bytes)
+            let name = log_name(s.snapshot_log_generation);
+            let log = SnapshotLog::resume(dir.join(&name), s.snapshot_log_bytes)
                 .map_err(|e| RunError::Resume(e.to_string()))?;
+            // A generation the checkpoint does not name: a compaction's old log (killed
+            // before its removal) or its new one (killed before the checkpoint).
+            for stale in logs_in(dir).into_iter().filter(|n| *n != name) {
+                std::fs::remove_file(dir.join(&stale)).map_err(|e| {
+                    RunError::Resume(format!("cannot remove {}: {e}", dir.join(&stale).display()))
+                })?;
+            }
             o.log = Some(log);
+            o.log_generation = s.snapshot_log_generation;
             o.shots = PictureShots::from_state(s.shots);
             if o.movie.is_some() {
                 o.movie = s.movie.map(MovieRecorder::from_state);
@@ -98,17 +113,19 @@ impl RunOutputs {
     }
 
     /// The state of the outputs now, for a checkpoint; the snapshots held in memory go
-    /// to the log.
+    /// to the log, and the log is compacted if its dead records outweigh the live ones.
     pub fn state(&mut self) -> Result<OutputsState, String> {
         let text = |e: OutputError| e.to_string();
-        let (shots, movie, snapshot_log_bytes) = match self.log.as_mut() {
+        let (mut shots, mut movie) = match self.log.as_mut() {
             Some(log) => {
                 let shots = self.shots.state(log).map_err(text)?;
                 let movie = self.movie.as_mut().map(|m| m.state(log));
-                (shots, movie.transpose().map_err(text)?, log.len())
+                (shots, movie.transpose().map_err(text)?)
             }
-            None => (PictureShotsState::default(), None, 0),
+            None => (PictureShotsState::default(), None),
         };
+        self.compact_log(&mut shots, &mut movie).map_err(text)?;
+        let snapshot_log_bytes = self.log.as_ref().map_or(0, SnapshotLog::len);
         Ok(OutputsState {
             timeseries_bytes: self.series.written_bytes().map_err(text)?,
             steps: self.steps,
@@ -116,9 +133,50 @@ impl RunOutputs {
             vtk: self.vtk.as_ref().map(|v| v.entries().to_vec()),
             vtk_pre: self.vtk_pre.as_ref().map(|v| v.entries().to_vec()),
             snapshot_log_bytes,
+            snapshot_log_generation: self.log_generation,
             shots,
             movie,
         })
+    }
+
+    /// Copies the live records of the log (those `shots` and `movie` hold, the movie's
+    /// thinning having dropped the others' places) to the log's next generation when the
+    /// dead ones outweigh them, so that the log stays within twice what it holds; the
+    /// states, the pictures and the movie then hold the new places. The old log is kept
+    /// until a checkpoint names the new one ([`RunOutputs::checkpoint_written`]); while
+    /// it is, no other compaction starts, so the last checkpoint's log is always on disk.
+    fn compact_log(
+        &mut self,
+        shots: &mut PictureShotsState,
+        movie: &mut Option<MovieState>,
+    ) -> Result<(), OutputError> {
+        let Some(log) = self.log.as_ref() else {
+            return Ok(());
+        };
+        let mut live = PictureShots::places(shots);
+        live.extend(movie.iter().flat_map(MovieState::places));
+        if self.retired_log.is_some() || !log.mostly_dead(&live) {
+            return Ok(());
+        }
+        let generation = self.log_generation + 1;
+        let (new, moved) = log.compacted(self.dir.join(log_name(generation)), &live)?;
+        PictureShots::remap(shots, &moved);
+        self.shots = PictureShots::from_state(shots.clone());
+        if let Some(m) = movie.as_mut() {
+            m.remap(&moved);
+            self.movie = Some(MovieRecorder::from_state(m.clone()));
+        }
+        self.retired_log = self.log.replace(new);
+        self.log_generation = generation;
+        Ok(())
+    }
+
+    /// Called once a checkpoint is written: the log a compaction replaced is no longer
+    /// named by any checkpoint, so it goes. (Should that fail, a resumed run removes it.)
+    pub fn checkpoint_written(&mut self) {
+        if let Some(old) = self.retired_log.take() {
+            let _ = old.remove();
+        }
     }
 
     /// Outputs of `config` in `dir` that write the rows to `series`, nothing kept yet.
@@ -135,6 +193,8 @@ impl RunOutputs {
             steps: 0,
             records: Vec::new(),
             log: None,
+            log_generation: 0,
+            retired_log: None,
             shots: PictureShots::default(),
             keep_pictures: o.pictures,
             movie: o.movie.then(|| MovieRecorder::new(o.movie_frames)),
@@ -309,7 +369,8 @@ pub(super) fn finish(
         Err(e) => warnings.push(format!("pictures and movie not drawn: {e}")),
     }
     if !dir.join(checkpoint::CHECKPOINT_FILE).exists() {
-        if let Some(Err(e)) = out.log.take().map(SnapshotLog::remove) {
+        let logs = [out.log.take(), out.retired_log.take()];
+        for e in logs.into_iter().flatten().filter_map(|l| l.remove().err()) {
             warnings.push(e.to_string());
         }
     }
@@ -437,7 +498,9 @@ impl Drive<'_> {
             tissue: p.tissue.keyed_state(),
             outputs: out.state().map_err(RunError::Observer)?,
         };
-        checkpoint::write(&out.dir, &c).map_err(RunError::Observer)
+        checkpoint::write(&out.dir, &c).map_err(RunError::Observer)?;
+        out.checkpoint_written();
+        Ok(())
     }
 }
 

@@ -25,7 +25,9 @@ pub use picture::{
 };
 pub use series::{read_timeseries, StepRecord, TimeSeriesWriter, TIMESERIES_HEADER};
 pub use snapshot::{BarKind, BarSample, Snapshot};
-pub use snapshot_log::{Held, LogEntry, SnapshotLog, SNAPSHOT_LOG};
+pub use snapshot_log::{
+    log_generation, log_name, logs_in, Held, LogEntry, SnapshotLog, SNAPSHOT_LOG,
+};
 pub use vtk::{write_collection, write_pvd, write_vtu, VtkSeries};
 
 /// A failure to write (or read back) an output file; always names the file.

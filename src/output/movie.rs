@@ -25,6 +25,7 @@ use super::picture::{
 use super::snapshot::{BarKind, Snapshot};
 use super::snapshot_log::{Held, LogEntry, SnapshotLog};
 use super::{ensure_parent, OutputError};
+use std::collections::BTreeMap;
 
 /// Display time of one frame [ms]; 40 frames make a movie of about five seconds.
 const FRAME_MS: u32 = 120;
@@ -53,6 +54,21 @@ pub struct MovieState {
     offered: usize,
     kept: Vec<LogEntry>,
     last: Option<LogEntry>,
+}
+
+impl MovieState {
+    /// The places in the log of the snapshots it holds.
+    pub fn places(&self) -> impl Iterator<Item = LogEntry> + '_ {
+        self.kept.iter().chain(&self.last).copied()
+    }
+
+    /// The same state over a compacted log: each place as `moved` maps it (every place
+    /// of [`MovieState::places`] is a key of it).
+    pub fn remap(&mut self, moved: &BTreeMap<LogEntry, LogEntry>) {
+        for e in self.kept.iter_mut().chain(&mut self.last) {
+            *e = moved[e];
+        }
+    }
 }
 
 impl MovieRecorder {
