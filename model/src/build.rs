@@ -38,7 +38,7 @@ pub enum BarRole {
     Arc { wound: bool, cell: usize },
 }
 
-/// The tissue as a system of elements for one topology (`Tissue::built`): the element
+/// The tissue as a system of elements for one topology (`Tissue::system`): the element
 /// groups with their keys, the DOF map, the assembler and the positions they act on.
 #[derive(Clone)]
 pub struct TissueSystem {
@@ -406,7 +406,7 @@ fn dof_map(
     let Some(l) = outer else {
         return DofMap::new(n_nodes, &fixed);
     };
-    match (t.params.outer, t.far_field.is_empty()) {
+    match (t.params.boundary.outer, t.far_field.is_empty()) {
         (OuterBoundary::Clamped, _) | (OuterBoundary::FarField, true) => {
             let fix = |f: &mut Vec<bool>, n: usize| {
                 f[2 * n] = true;

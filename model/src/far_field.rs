@@ -85,7 +85,7 @@ fn tissue_area(b: &TissueSystem) -> f64 {
 impl Tissue {
     /// The patch's shear moduli by an affine shear at Δt = 0 (mean of the two shears).
     pub fn far_field_moduli(&self) -> Result<FarFieldModuli, ModelError> {
-        let b = &self.built;
+        let b = &self.system;
         let area = tissue_area(b);
         let p = &self.params.material;
         let mut m = FarFieldModuli {
@@ -134,7 +134,7 @@ impl Tissue {
     /// Replaces the clamp of the outer boundary by the far-field supports, each loaded
     /// with the clamp's reaction at the current state (Δt = 0).
     pub(crate) fn attach_far_field(&mut self, m: &FarFieldModuli) -> Result<(), ModelError> {
-        let b = &self.built;
+        let b = &self.system;
         let outer = self
             .loops
             .iter()
@@ -155,7 +155,7 @@ impl Tissue {
         for (rim, modulus) in [(&centres, &m.nodal), (&vertices, &m.vertex)] {
             let pts: Vec<Vector2<f64>> = rim.iter().map(|&(_, n)| b.x[n]).collect();
             let reaction: Vec<Vector2<f64>> = rim.iter().map(|&(_, n)| gradient[n]).collect();
-            let loads = match self.params.far_field_load {
+            let loads = match self.params.boundary.far_field_load {
                 FarFieldLoad::Reaction => reaction,
                 FarFieldLoad::Traction => smooth_traction(&pts, &reaction),
             };
@@ -177,7 +177,7 @@ impl Tissue {
             }
         }
         self.far_field = supports;
-        if self.params.far_field_rim == FarFieldRim::Follow {
+        if self.params.boundary.far_field_rim == FarFieldRim::Follow {
             self.rim_weights = self.rim_weights_now()?;
         }
         self.rebuild()
