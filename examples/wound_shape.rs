@@ -51,7 +51,7 @@ impl Observer for WoundShape {
         let Some(l) = t.wound_loop() else {
             return Ok(());
         };
-        let at = |id| t.built.x[t.built.node_of[&id]];
+        let at = |id| t.system.x[t.system.node_of[&id]];
         let polygon: Vec<_> = l.polygon().iter().map(|&i| at(i)).collect();
         let primaries: Vec<_> = l.primaries.iter().map(|&i| at(i)).collect();
         let mut arcs_minus_polygon = 0.0;

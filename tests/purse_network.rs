@@ -51,7 +51,7 @@ fn wound_front(t: &Tissue) -> BTreeSet<(usize, usize)> {
 /// The nodal bars' contractilities, those on the wound front and the others.
 fn nodal_contractilities(t: &Tissue) -> (Vec<f64>, Vec<f64>) {
     let front = wound_front(t);
-    let b = &t.built;
+    let b = &t.system;
     let (mut on, mut off) = (Vec::new(), Vec::new());
     for (bar, key) in b.nodal.elements.iter().zip(&b.nodal_keys) {
         let c = bar.material.maxwell().contractility;

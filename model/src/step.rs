@@ -191,11 +191,11 @@ impl Tissue {
         let front = self.purse_nodal_edges();
         let on_front = self.nodal_contractility(true);
         for (bar, key) in self
-            .built
+            .system
             .nodal
             .elements
             .iter_mut()
-            .zip(&self.built.nodal_keys)
+            .zip(&self.system.nodal_keys)
         {
             if front.contains(key) {
                 bar.material.maxwell_mut().contractility = on_front;

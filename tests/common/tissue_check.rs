@@ -8,7 +8,7 @@ use epimech::model::Tissue;
 /// equilibrium by up to ±0.01 per unknown (a deterministic pattern): at a converged state
 /// the residual is round-off and the gradient check would mean nothing.
 pub fn fd_check_off_equilibrium(t: &mut Tissue, dt: f64) -> FdReport {
-    let b = &mut t.built;
+    let b = &mut t.system;
     let x = b.x.clone();
     let (assembler, sets) = b.split();
     let mut sys = ElementSystem::new(assembler, &sets, x, dt);
