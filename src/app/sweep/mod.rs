@@ -263,27 +263,10 @@ fn run_member(
 ) -> SweepRow {
     let name = dir_name(index, n_runs, assignments);
     let dir = out.join(&name);
-    let mut row = SweepRow {
-        index,
-        dir_name: name,
-        assignments: assignments.clone(),
-        status: Status::Failed,
-        reason: String::new(),
-        result: None,
-        wall_s: 0.0,
-        reused: false,
-        started: false,
-        resumed: false,
-    };
+    let mut row = SweepRow::pending(index, name, assignments, false);
     let config = match config {
         Ok(c) => c,
-        Err(e) => {
-            row.reason = e.clone();
-            // A note in the run's folder, so that the folder listing explains itself.
-            let _ = std::fs::create_dir_all(&dir)
-                .and_then(|_| std::fs::write(dir.join("error.txt"), format!("{e}\n")));
-            return row;
-        }
+        Err(e) => return row.refused(out, e),
     };
     if let Some((result, wall)) = read_back(&dir, config) {
         row.reused = true;
@@ -315,16 +298,27 @@ fn run_member(
         })
     }));
     row.wall_s = start.elapsed().as_secs_f64();
+    record_outcome(&mut row, outcome, &dir, config);
+    row
+}
+
+/// What a member's run (or its panic) left, into its row.
+fn record_outcome(
+    row: &mut SweepRow,
+    outcome: std::thread::Result<MemberRun>,
+    dir: &Path,
+    config: &Config,
+) {
     match outcome {
         Ok(Ok((summary, _warnings))) => {
             // Taken from the file when possible, so that this pass and a resumed one
             // report the same numbers, wall time included.
-            let fresh = read_back(&dir, config)
+            let fresh = read_back(dir, config)
                 .or_else(|| RunResult::from_summary(&summary).map(|r| (r, row.wall_s)));
             match fresh {
                 Some((r, wall)) => {
                     row.wall_s = wall;
-                    set_result(&mut row, r);
+                    set_result(row, r);
                 }
                 None => row.reason = "summary could not be read".into(),
             }
@@ -339,18 +333,16 @@ fn run_member(
             row.reason = format!("panicked: {msg}");
         }
     }
-    row
 }
+
+/// What one member's run returns: its summary and warnings, or why it stopped.
+type MemberRun = Result<(crate::protocol::Summary, Vec<String>), crate::protocol::RunError>;
 
 /// A member that an earlier pass left interrupted, gone on from its checkpoint: None when
 /// `dir` holds no checkpoint of this member's configuration (its `config.toml` is not the
 /// one this member writes) or the checkpoint is refused (damaged, of another build), so
 /// that the member is run again from the start.
-fn resume_member(
-    dir: &Path,
-    config: &Config,
-    cancel: &AtomicBool,
-) -> Option<Result<(crate::protocol::Summary, Vec<String>), crate::protocol::RunError>> {
+fn resume_member(dir: &Path, config: &Config, cancel: &AtomicBool) -> Option<MemberRun> {
     use crate::protocol::RunError;
     if !dir.join(super::checkpoint::CHECKPOINT_FILE).is_file() {
         return None;

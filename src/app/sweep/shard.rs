@@ -10,7 +10,7 @@
 use super::table::{dir_name, read_back, write_csv, Status, SweepRow};
 use super::{members, write_pictures, SweepReport};
 use crate::app::JobError;
-use crate::config::SweepSpec;
+use crate::config::{Config, SweepSpec};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -112,63 +112,16 @@ pub fn merge_sweep(
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     std::fs::write(out.join("sweep.toml"), toml::to_string_pretty(spec)?)
         .map_err(|e| format!("{}: {e}", out.join("sweep.toml").display()))?;
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    };
     let mut missing = 0;
     let mut rows = Vec::with_capacity(n);
     for (index, (assignments, config)) in members.iter().enumerate() {
-        let name = dir_name(index, n, assignments);
-        let mut row = SweepRow {
-            index,
-            dir_name: name.clone(),
-            assignments: assignments.clone(),
-            status: Status::Failed,
-            reason: String::new(),
-            result: None,
-            wall_s: 0.0,
-            reused: true,
-            started: false,
-            resumed: false,
+        let row = SweepRow::pending(index, dir_name(index, n, assignments), assignments, true);
+        let (row, found) = match config {
+            Ok(config) => merged_row(row, config, dirs, out)?,
+            // As the unsharded sweep: the error, and a note in the run's folder.
+            Err(e) => (row.refused(out, e), true),
         };
-        let config = match config {
-            Ok(c) => c,
-            Err(e) => {
-                // As the unsharded sweep: the error, and a note in the run's folder.
-                row.reason = e.clone();
-                let dir = out.join(&name);
-                let _ = std::fs::create_dir_all(&dir)
-                    .and_then(|_| std::fs::write(dir.join("error.txt"), format!("{e}\n")));
-                rows.push(row);
-                continue;
-            }
-        };
-        let found = dirs
-            .iter()
-            .find_map(|d| read_back(&d.join(&name), config).map(|r| (d, r)));
-        match found {
-            Some((d, (result, wall))) => {
-                if !same(&d.join(&name), &out.join(&name)) {
-                    copy_dir(&d.join(&name), &out.join(&name))
-                        .map_err(|e| format!("copying {}: {e}", d.join(&name).display()))?;
-                }
-                row.wall_s = wall;
-                if result.completed {
-                    row.status = Status::Ok;
-                } else {
-                    row.reason = result.stop_reason.clone();
-                }
-                row.result = Some(result);
-            }
-            None => match reason_in_tables(dirs, index, &name) {
-                Some(reason) => row.reason = reason,
-                None => {
-                    missing += 1;
-                    row.reason = "missing: in none of the merged folders".into();
-                }
-            },
-        }
+        missing += usize::from(!found);
         rows.push(row);
     }
     let keys: Vec<String> = spec.parameters.iter().map(|p| p.key.clone()).collect();
@@ -184,6 +137,48 @@ pub fn merge_sweep(
         },
         missing,
     ))
+}
+
+/// A member's row from the first merged folder that holds its finished run (copied into
+/// `out` unless it is there already), else the reason a shard's table gives; and whether
+/// any merged folder knew the member (false: missing).
+fn merged_row(
+    mut row: SweepRow,
+    config: &Config,
+    dirs: &[PathBuf],
+    out: &Path,
+) -> Result<(SweepRow, bool), JobError> {
+    let name = row.dir_name.clone();
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    };
+    let found = dirs
+        .iter()
+        .find_map(|d| read_back(&d.join(&name), config).map(|r| (d, r)));
+    match found {
+        Some((d, (result, wall))) => {
+            if !same(&d.join(&name), &out.join(&name)) {
+                copy_dir(&d.join(&name), &out.join(&name))
+                    .map_err(|e| format!("copying {}: {e}", d.join(&name).display()))?;
+            }
+            row.wall_s = wall;
+            if result.completed {
+                row.status = Status::Ok;
+            } else {
+                row.reason = result.stop_reason.clone();
+            }
+            row.result = Some(result);
+        }
+        None => match reason_in_tables(dirs, row.index, &name) {
+            Some(reason) => row.reason = reason,
+            None => {
+                row.reason = "missing: in none of the merged folders".into();
+                return Ok((row, false));
+            }
+        },
+    }
+    Ok((row, true))
 }
 
 #[cfg(test)]

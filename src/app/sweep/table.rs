@@ -148,6 +148,38 @@ pub struct SweepRow {
 }
 
 impl SweepRow {
+    /// A member's row before anything is known of its run: failed, with no reason yet;
+    /// `reused` for a merge, which only reads runs back.
+    pub(crate) fn pending(
+        index: usize,
+        dir_name: String,
+        assignments: &[(String, toml::Value)],
+        reused: bool,
+    ) -> Self {
+        SweepRow {
+            index,
+            dir_name,
+            assignments: assignments.to_vec(),
+            status: Status::Failed,
+            reason: String::new(),
+            result: None,
+            wall_s: 0.0,
+            reused,
+            started: false,
+            resumed: false,
+        }
+    }
+
+    /// A member whose configuration is invalid: the error as its reason, and a note in
+    /// its folder, so that the folder listing explains itself.
+    pub(crate) fn refused(mut self, out: &std::path::Path, error: &str) -> Self {
+        self.reason = error.to_owned();
+        let dir = out.join(&self.dir_name);
+        let _ = std::fs::create_dir_all(&dir)
+            .and_then(|_| std::fs::write(dir.join("error.txt"), format!("{error}\n")));
+        self
+    }
+
     /// Closure time of a run that completed and closed.
     pub fn closure_time_s(&self) -> Option<f64> {
         match (&self.status, &self.result) {
