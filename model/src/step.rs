@@ -189,6 +189,9 @@ impl Tissue {
             }
         }
         let front = self.purse_nodal_edges();
+        if front.is_empty() {
+            return;
+        }
         let on_front = self.nodal_contractility(true);
         for (bar, key) in self
             .system
