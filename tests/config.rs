@@ -2,9 +2,9 @@
 //! key overrides and sweeps.
 
 use epimech::config::{
-    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, FarFieldLoad, FarFieldRim,
-    MaterialConfig, OuterBoundary, OutputConfig, ProtocolConfig, SolverConfig, SweepSpec,
-    TissueConfig, TissueShape, WoundConfig,
+    default_toml, BoundaryConfig, Config, ConfigError, EffectsConfig, FarFieldLoad,
+    FarFieldModuliFrom, FarFieldRim, MaterialConfig, OuterBoundary, OutputConfig, ProtocolConfig,
+    SolverConfig, SweepSpec, TissueConfig, TissueShape, WoundConfig,
 };
 use std::collections::BTreeSet;
 
@@ -43,6 +43,7 @@ fn table1() -> Config {
             outer: OuterBoundary::FarField,
             far_field_load: FarFieldLoad::Reaction,
             far_field_rim: FarFieldRim::Follow,
+            far_field_moduli: FarFieldModuliFrom::Bulk,
         },
         protocol: ProtocolConfig {
             precondition_dt: 100.0,

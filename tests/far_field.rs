@@ -8,7 +8,9 @@ mod common;
 use common::{config, relaxed, simulate, worst_difference};
 use epimech::config::Config;
 use epimech::elements::Vector2;
-use epimech::model::{FarFieldLoad, FarFieldRim, LoopKind, OuterBoundary, SupportKey};
+use epimech::model::{
+    FarFieldLoad, FarFieldModuliFrom, FarFieldRim, LoopKind, Modulus, OuterBoundary, SupportKey,
+};
 use epimech::nodal::nodal_gradient;
 use epimech::output::StepRecord;
 use epimech::protocol::build_tissue;
@@ -16,9 +18,11 @@ use epimech::protocol::build_tissue;
 /// Relative errors of the nodal and vertex relaxing moduli of a stress-free regular disc
 /// against the infinite lattice: μ_D = (√3/4) κ_D for the triangular network of spacing s,
 /// μ_V = κ_V / (4√3) for the honeycomb of its triangles' barycentres, with κ = dT/dl the
-/// axial stiffness of a stress-free bar under the per-length law, k / (ℓ₀ l).
-fn lattice_errors(rings: usize) -> (f64, f64, f64) {
-    let c = config(rings);
+/// axial stiffness of a stress-free bar under the per-length law, k / (ℓ₀ l). Measured on
+/// the part of the patch `from` names.
+fn lattice_errors(rings: usize, from: FarFieldModuliFrom) -> (f64, f64, f64) {
+    let mut c = config(rings);
+    c.boundary.far_field_moduli = from;
     let t = build_tissue(&c).unwrap();
     let m = t.far_field_moduli().unwrap();
     let p = &t.params;
@@ -28,7 +32,7 @@ fn lattice_errors(rings: usize) -> (f64, f64, f64) {
     let mu_v = p.material.k_v / (ell.vertex * sv) / (4.0 * 3f64.sqrt());
     let persistent = m.nodal.persistent.max(m.vertex.persistent);
     println!(
-        "{rings} rings: μ_D {:.5} (lattice {mu_d:.5}), μ_V {:.5} (lattice {mu_v:.5}), persistent {persistent:.1e}",
+        "{from:?}, {rings} rings: μ_D {:.5} (lattice {mu_d:.5}), μ_V {:.5} (lattice {mu_v:.5}), persistent {persistent:.1e}",
         m.nodal.relaxing, m.vertex.relaxing
     );
     (
@@ -39,16 +43,74 @@ fn lattice_errors(rings: usize) -> (f64, f64, f64) {
 }
 
 #[test]
-fn moduli_of_a_regular_disc_approach_the_lattice_formulas() {
-    let (d10, v10, p10) = lattice_errors(10);
-    let (d20, v20, p20) = lattice_errors(20);
+fn bulk_moduli_of_a_regular_disc_are_the_lattice_formulas_at_any_size() {
+    for rings in [3, 6, 10] {
+        let (d, v, p) = lattice_errors(rings, FarFieldModuliFrom::Bulk);
+        // Every element kept has the bulk's energy density: only round-off is left.
+        assert!(d < 1e-9 && v < 1e-9, "{rings} rings: nodal {d}, vertex {v}");
+        assert!(p < 1e-9, "a stress-free network has no tension to turn");
+    }
+}
+
+#[test]
+fn whole_patch_moduli_approach_the_lattice_formulas_as_one_over_the_rings() {
+    let (d10, v10, p10) = lattice_errors(10, FarFieldModuliFrom::Patch);
+    let (d20, v20, p20) = lattice_errors(20, FarFieldModuliFrom::Patch);
     println!("errors: nodal {d10:.4} → {d20:.4}, vertex {v10:.4} → {v20:.4}");
     // The patch's edge lacks bars (nodal) or adds arcs and spokes (vertex): an O(1/rings)
     // error that halves with the rings.
     assert!(d20 < 0.1 && v20 < 0.1, "nodal {d20}, vertex {v20}");
     assert!(d20 < 0.7 * d10 && v20 < 0.7 * v10);
+    assert!(d10 > 0.01 && v10 > 0.01, "the rim's error is there to see");
     // A stress-free network has no tension to turn and no area pressure.
     assert!(p10 < 1e-9 && p20 < 1e-9);
+}
+
+#[test]
+fn bulk_moduli_of_a_disordered_preconditioned_patch_do_not_depend_on_its_size() {
+    let moduli = |rings: usize, from: FarFieldModuliFrom| {
+        let mut c = config(rings);
+        c.tissue.jitter = 0.2;
+        c.boundary.far_field_moduli = from;
+        let (t, _, _) = relaxed(&c, 5, false);
+        let m = t.far_field_moduli().unwrap();
+        println!("{from:?}, {rings} rings, jitter 0.2: {m:?}");
+        m
+    };
+    let spread = |a: &Modulus, b: &Modulus| {
+        let rel = |x: f64, y: f64| (x - y).abs() / y;
+        rel(a.relaxing, b.relaxing).max(rel(a.persistent, b.persistent))
+    };
+    let (b6, b12) = (
+        moduli(6, FarFieldModuliFrom::Bulk),
+        moduli(12, FarFieldModuliFrom::Bulk),
+    );
+    let (p6, p12) = (
+        moduli(6, FarFieldModuliFrom::Patch),
+        moduli(12, FarFieldModuliFrom::Patch),
+    );
+    let bulk = spread(&b6.vertex, &b12.vertex).max(spread(&b6.nodal, &b12.nodal));
+    let patch = spread(&p6.vertex, &p12.vertex).max(spread(&p6.nodal, &p12.nodal));
+    println!("6 against 12 rings: bulk {bulk:.4}, whole patch {patch:.4}");
+    assert!(bulk < 0.5 * patch, "bulk {bulk}, whole patch {patch}");
+}
+
+#[test]
+fn bulk_moduli_refuse_a_patch_without_a_bulk() {
+    // A 3 × 3 rectangle: every element reaches a centre of the outer loop.
+    let mut c = config(2);
+    c.tissue.shape = epimech::config::TissueShape::Rectangle;
+    (c.tissue.nx, c.tissue.ny) = (3, 3);
+    c.wound.radius = 0.3;
+    c.boundary.far_field_moduli = FarFieldModuliFrom::Bulk;
+    let t = build_tissue(&c).unwrap();
+    let e = t.far_field_moduli().unwrap_err().to_string();
+    assert!(
+        e.contains("boundary.far_field_moduli") && e.contains("9 cells"),
+        "{e}"
+    );
+    c.boundary.far_field_moduli = FarFieldModuliFrom::Patch;
+    assert!(build_tissue(&c).unwrap().far_field_moduli().is_ok());
 }
 
 /// Cuts a relaxed 6-ring disc under the far field with rim reading `rim`, and returns the

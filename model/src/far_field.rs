@@ -11,11 +11,14 @@
 //! the cells the outer boundary vertices. Each support also carries the constant load the
 //! clamp exerted at ablation, so that attaching it keeps the equilibrium.
 
-use super::build::TissueSystem;
+use super::build::{TissueSystem, VertexKey};
 use super::geometry::LoopKind;
-use super::{BoundaryId, FarFieldLoad, FarFieldRim, ModelError, Tissue};
+use super::law::BarLaw;
+use super::{BoundaryId, FarFieldLoad, FarFieldModuliFrom, FarFieldRim, ModelError, Tissue};
 use crate::assembly::{ElementSet, Group};
-use crate::elements::{Bar, MaxwellSupport, SupportBranch, Vector2};
+use crate::elements::{
+    polygon_area, AreaCell, Bar, Element, MaxwellSupport, Stencil, SupportBranch, Vector2,
+};
 use crate::materials::Material;
 use crate::nodal::{nodal_gradient, second_variation};
 
@@ -75,18 +78,109 @@ fn turning_variation<M: Material>(
     Ok(total)
 }
 
-/// Total area of the tissue's cells.
-fn tissue_area(b: &TissueSystem) -> f64 {
-    (0..b.cells.len())
-        .map(|i| crate::elements::polygon_area(&b.cells.points(i, &b.x)))
-        .sum()
+/// The patch's elements that the far field's moduli are measured on, each network's with
+/// the total area they stand for.
+struct Sample {
+    nodal: Group<Bar<BarLaw>>,
+    vertex: Group<Bar<BarLaw>>,
+    cells: Group<AreaCell>,
+    /// Areas that the nodal bars, the vertex bars and the cells stand for.
+    areas: [f64; 3],
+}
+
+/// The elements of `group` for which `keep` gives the area each stands for.
+fn subgroup<E: Element + Clone>(
+    group: &Group<E>,
+    keep: impl Fn(usize) -> Option<f64>,
+) -> (Group<E>, f64) {
+    let mut sub = Group::new();
+    let mut area = 0.0;
+    for i in 0..group.elements.len() {
+        if let Some(a) = keep(i) {
+            sub.push(group.elements[i].clone(), group.stencils[i].clone());
+            area += a;
+        }
+    }
+    (sub, area)
+}
+
+fn cell_area(b: &TissueSystem, i: usize) -> f64 {
+    polygon_area(&b.cells.points(i, &b.x))
 }
 
 impl Tissue {
-    /// The patch's shear moduli by an affine shear at Δt = 0 (mean of the two shears).
+    /// The whole patch, over its cells' area.
+    fn whole_patch(&self) -> Sample {
+        let b = &self.system;
+        let area = (0..b.cells.len()).map(|i| cell_area(b, i)).sum();
+        Sample {
+            nodal: b.nodal.clone(),
+            vertex: b.vertex.clone(),
+            cells: b.cells.clone(),
+            areas: [area; 3],
+        }
+    }
+
+    /// The patch's bulk: the elements whose stencils reach neither a boundary vertex nor
+    /// a centre of the outer loop. A nodal bar, and the junction that crosses it, stands
+    /// for a third of its two triangles; a cell for its own area. On a regular lattice
+    /// every element so kept has the bulk's energy density, whatever the patch's size.
+    fn bulk(&self) -> Result<Sample, ModelError> {
+        let b = &self.system;
+        let mut rim = vec![false; b.n_cells];
+        for l in self.loops.iter().filter(|l| l.kind == LoopKind::Outer) {
+            l.nodes.iter().for_each(|&n| rim[n] = true);
+        }
+        let inside = |s: &Stencil| s.nodes().iter().all(|&n| n < b.n_cells && !rim[n]);
+        let tri_area = |t: &[usize; 3]| {
+            let [p, q, r] = t.map(|n| self.centres[n]);
+            0.5 * (q - p).perp(&(r - p)).abs()
+        };
+        let tris = self.mesh.triangles();
+        let adjacency = self.mesh.adjacency()?;
+        let edge_share = |i: usize, j: usize| match adjacency.edge_triangles(i, j) {
+            Some((t, other)) => {
+                (tri_area(&tris[t]) + other.map_or(0.0, |o| tri_area(&tris[o]))) / 3.0
+            }
+            None => 0.0,
+        };
+        let (nodal, a_nodal) = subgroup(&b.nodal, |k| {
+            let (i, j) = b.nodal_keys[k];
+            inside(&b.nodal.stencils[k]).then(|| edge_share(i, j))
+        });
+        let (vertex, a_vertex) = subgroup(&b.vertex, |k| match b.vertex_keys[k] {
+            (VertexKey::Tri(p), VertexKey::Tri(q)) if inside(&b.vertex.stencils[k]) => {
+                Some((tri_area(&p) + tri_area(&q)) / 3.0)
+            }
+            _ => None,
+        });
+        let (cells, a_cells) = subgroup(&b.cells, |i| {
+            inside(&b.cells.stencils[i]).then(|| cell_area(b, i))
+        });
+        let areas = [a_nodal, a_vertex, a_cells];
+        if areas.iter().any(|&a| a <= 0.0) {
+            return Err(ModelError::Geometry(format!(
+                "boundary.far_field_moduli = \"bulk\" needs cells away from the rim, and the \
+                 patch of {} cells has none (\"patch\" measures on the whole patch)",
+                b.n_cells
+            )));
+        }
+        Ok(Sample {
+            nodal,
+            vertex,
+            cells,
+            areas,
+        })
+    }
+
+    /// The patch's shear moduli by an affine shear at Δt = 0 (mean of the two shears), on
+    /// the part of the patch `boundary.far_field_moduli` names.
     pub fn far_field_moduli(&self) -> Result<FarFieldModuli, ModelError> {
         let b = &self.system;
-        let area = tissue_area(b);
+        let sample = match self.params.boundary.far_field_moduli {
+            FarFieldModuliFrom::Bulk => self.bulk()?,
+            FarFieldModuliFrom::Patch => self.whole_patch(),
+        };
         let p = &self.params.material;
         let mut m = FarFieldModuli {
             nodal: Modulus {
@@ -100,16 +194,16 @@ impl Tissue {
         };
         // w = μ E:E per unit area, and ½ uᵀHu = w·area: μ = uᵀHu / (2 · 2 · area) per
         // shear, averaged over the two.
-        let scale = 1.0 / (4.0 * area * SHEARS.len() as f64);
+        let [nodal, vertex, cells] = sample.areas.map(|a| 1.0 / (4.0 * a * SHEARS.len() as f64));
         for e in &SHEARS {
             let u: Vec<Vector2<f64>> = b.x.iter().map(|&q| apply(e, q)).collect();
             let var = |g: &dyn ElementSet| second_variation(&[g], &b.x, 0.0, &u);
-            let turning_d = turning_variation(&b.nodal, &b.x, e)?;
-            let turning_v = turning_variation(&b.vertex, &b.x, e)?;
-            m.nodal.relaxing += (var(&b.nodal)? - turning_d) * scale;
-            m.nodal.persistent += turning_d * scale;
-            m.vertex.relaxing += (var(&b.vertex)? - turning_v) * scale;
-            m.vertex.persistent += (turning_v + var(&b.cells)?) * scale;
+            let turning_d = turning_variation(&sample.nodal, &b.x, e)?;
+            let turning_v = turning_variation(&sample.vertex, &b.x, e)?;
+            m.nodal.relaxing += (var(&sample.nodal)? - turning_d) * nodal;
+            m.nodal.persistent += turning_d * nodal;
+            m.vertex.relaxing += (var(&sample.vertex)? - turning_v) * vertex;
+            m.vertex.persistent += turning_v * vertex + var(&sample.cells)? * cells;
         }
         // A stress-free patch (the initial tissue, checked by `run --check`) has no turning
         // part: it sums to zero up to round-off, which counts as zero. Anything below that

@@ -120,6 +120,20 @@ pub enum FarFieldLoad {
     Traction,
 }
 
+/// Which part of the intact patch the far field's moduli are measured on (docs/MODEL.md
+/// §2b, session 11).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FarFieldModuliFrom {
+    /// The elements that touch neither a boundary vertex nor a cell of the outer loop,
+    /// each over the area it stands for: the tissue's bulk, which the exterior is.
+    #[default]
+    Bulk,
+    /// Every element over the whole patch's area (sessions 4–10): the rim's arcs, spokes
+    /// and missing bars make an error of order 1/rings.
+    Patch,
+}
+
 /// What holds the outer edge and what the far field carries (docs/MODEL.md §2b). The
 /// `[boundary]` section of a run's configuration deserialises straight into this type.
 #[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -128,6 +142,7 @@ pub struct BoundaryParams {
     pub outer: OuterBoundary,
     pub far_field_load: FarFieldLoad,
     pub far_field_rim: FarFieldRim,
+    pub far_field_moduli: FarFieldModuliFrom,
 }
 
 /// Constitutive parameters, paper Table 1 (D: cell-centre network, V: vertex network).

@@ -123,7 +123,7 @@ pub type MaterialConfig = crate::model::MaterialParams;
 pub type WoundConfig = crate::model::protocol::WoundParams;
 
 /// Condition on the outer edge of the tissue: the model's own type (docs/MODEL.md §2b).
-pub use crate::model::{FarFieldLoad, FarFieldRim, OuterBoundary};
+pub use crate::model::{FarFieldLoad, FarFieldModuliFrom, FarFieldRim, OuterBoundary};
 
 /// The `[boundary]` section: the model's own type.
 pub type BoundaryConfig = crate::model::BoundaryParams;

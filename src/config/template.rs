@@ -154,6 +154,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          session 6; their spokes and free sides can collapse on large wounds).",
     ),
     (
+        "boundary.far_field_moduli",
+        "Where the far field's shear moduli are measured on the intact patch (docs/MODEL.md\n\
+         §2b). \"bulk\" (default): the elements that reach no boundary vertex and no cell of\n\
+         the outer loop, each over the area it stands for, as the tissue beyond the patch\n\
+         is bulk. \"patch\": every element over the whole patch (up to session 10; the\n\
+         rim's arcs and spokes make the exterior about 6 % too stiff at 10 rings).",
+    ),
+    (
         "remodel.delta",
         "Intercalation tolerance δ of Eq (3) [-], ≥ 0. (Was material.delta, still read.)",
     ),
