@@ -10,6 +10,7 @@
 
 mod area;
 mod bar;
+mod curved_bar;
 mod drag;
 mod edge;
 mod error;
@@ -19,6 +20,7 @@ mod support;
 
 pub use area::{polygon_area, AreaCell};
 pub use bar::Bar;
+pub use curved_bar::{CurveShape, CurvedBar, Span};
 pub use drag::Drag;
 pub use edge::{LineTension, PerimeterCell};
 pub use error::ElementError;
