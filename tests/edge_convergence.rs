@@ -5,7 +5,7 @@
 #[path = "common/protocol.rs"]
 mod common;
 
-use common::{config, simulate};
+use common::{config, simulate, worst_difference};
 use epimech::config::Config;
 use epimech::linsolve::LinearSolver;
 use epimech::mesh::{self, Triangulation};
@@ -242,20 +242,6 @@ fn eq3_does_not_lengthen_the_wound_edge() {
     }
 }
 
-/// The worst |ΔA/A(t_ab)| over the times both runs recorded.
-fn worst_gap(a: &[StepRecord], b: &[StepRecord]) -> f64 {
-    let at: BTreeMap<u64, f64> = b
-        .iter()
-        .map(|r| (r.time_s.to_bits(), r.wound_area_rel))
-        .collect();
-    a.iter()
-        .filter_map(|r| {
-            at.get(&r.time_s.to_bits())
-                .map(|v| (v - r.wound_area_rel).abs())
-        })
-        .fold(0.0, f64::max)
-}
-
 /// Issue 18 item 1 at the intercalations (docs/MODEL.md §2d, session 9): with the joined
 /// free sides kept, each Eq (3) event's elastic response grows with the bars per side, and
 /// α = 8 and 16 differ by 0.0052 on this closing set; with the sides redressed (their
@@ -273,7 +259,7 @@ fn redressed_joined_sides_make_the_intercalations_converge_in_alpha() {
             assert!(s.closed, "{sides:?}, α = {alpha}: {}", s.stop_reason);
             rows
         };
-        worst_gap(&run(8.0), &run(16.0))
+        worst_difference(&run(8.0), &run(16.0))
     };
     let (kept, redressed) = (gap(JoinedSides::Kept), gap(JoinedSides::Redressed));
     println!("α = 8 vs 16, worst |ΔA/A(t_ab)|: kept {kept:.4}, redressed {redressed:.4}");

@@ -2,9 +2,7 @@
 //! tangent against finite differences at random curved states, its length against the arc
 //! it stands for (fourth order in the bar where the chord is second), and its invariances.
 
-use epimech_core::elements::{
-    Bar, CurveShape, CurvedBar, Element, ElementError, LocalEval, Span, Vector2,
-};
+use epimech_core::elements::{Bar, CurveShape, Element, ElementError, Span, Vector2};
 use epimech_core::fdcheck::check_element;
 use epimech_core::materials::{Material, MaxwellBar, MaxwellLine, MaxwellState};
 use proptest::prelude::*;
@@ -27,8 +25,8 @@ fn law() -> MaxwellLine {
     }
 }
 
-fn bar(shape: CurveShape, rest_length: f64) -> CurvedBar<MaxwellLine> {
-    CurvedBar::new(law(), MaxwellState { rest_length }, shape).unwrap()
+fn bar(shape: CurveShape, rest_length: f64) -> Bar<MaxwellLine> {
+    Bar::curved(law(), MaxwellState { rest_length }, shape).unwrap()
 }
 
 /// `n` points along an arc of curvature `kappa` with spacing `h`, then moved by `noise`.
@@ -128,26 +126,35 @@ fn on_a_straight_side_every_shape_is_the_chord() {
 }
 
 #[test]
-fn the_chord_shape_is_the_two_point_bar() {
-    let pts = [Vector2::new(0.1, -0.2), Vector2::new(0.9, 0.3)];
-    let state = MaxwellState { rest_length: 0.4 };
-    let curved = CurvedBar::new(law(), state, CurveShape::Chord).unwrap();
-    let straight = Bar::new(law(), state).unwrap();
-    let eval = |e: &dyn Element| {
-        let mut out = LocalEval::default();
-        out.reset(2);
-        e.evaluate(&pts, 10.0, &mut out).unwrap();
-        out
-    };
-    let (a, b) = (eval(&curved), eval(&straight));
-    assert!((a.energy - b.energy).abs() < 1e-14);
-    for (x, y) in a
-        .gradient
-        .iter()
-        .zip(&b.gradient)
-        .chain(a.hessian.iter().zip(&b.hessian))
-    {
-        assert!((x - y).abs() < 1e-12 * (1.0 + y.abs()), "{x} against {y}");
+fn the_length_and_its_derivatives_agree_with_differences_for_every_shape() {
+    // What the mapping after a topology change reads (the length's gradient), beside the
+    // element's own tangent above.
+    let noise = [0.03, -0.02, 0.01, 0.04, -0.05, 0.02, 0.0, -0.01];
+    let h = 1e-6;
+    for shape in SHAPES {
+        let mut pts = chain(shape.n_points(), 0.6, 0.9, &noise);
+        let b = bar(shape, 0.3);
+        let (_, grad, hess) = b.length(&pts).unwrap();
+        let m = grad.len();
+        for j in 0..m {
+            let orig = pts[j / 2][j % 2];
+            pts[j / 2][j % 2] = orig + h;
+            let (lp, gp, _) = b.length(&pts).unwrap();
+            pts[j / 2][j % 2] = orig - h;
+            let (lm, gm, _) = b.length(&pts).unwrap();
+            pts[j / 2][j % 2] = orig;
+            assert!(
+                ((lp - lm) / (2.0 * h) - grad[j]).abs() < 1e-8,
+                "{shape:?} gradient {j}"
+            );
+            for i in 0..m {
+                let fd = (gp[i] - gm[i]) / (2.0 * h);
+                assert!(
+                    (fd - hess[i * m + j]).abs() < 1e-6,
+                    "{shape:?} Hessian ({i}, {j})"
+                );
+            }
+        }
     }
 }
 
@@ -178,4 +185,35 @@ fn wrong_points_are_errors_not_panics() {
         p.energy(&same, 0.0),
         Err(ElementError::ZeroLength(_))
     ));
+}
+
+/// A disc's cell whose whole boundary is one free side of n bars: its area to the curve
+/// against πR², against the polygon's.
+fn disc_errors(n: usize) -> (f64, f64) {
+    use epimech_core::elements::{polygon_area, AreaCell};
+    let pts: Vec<Vector2<f64>> = (0..=n)
+        .map(|k| {
+            let phi = std::f64::consts::TAU * k as f64 / n as f64;
+            Vector2::new(phi.cos(), phi.sin())
+        })
+        .collect();
+    // The side runs once round, from the first corner back to a copy of it.
+    let cell = AreaCell::new(1.0, 1.0, n + 1)
+        .unwrap()
+        .with_arc_side(0, n)
+        .unwrap();
+    let exact = std::f64::consts::PI;
+    let curve = (cell.area(&pts) - exact).abs() / exact;
+    let polygon = (polygon_area(&pts) - exact).abs() / exact;
+    (curve, polygon)
+}
+
+#[test]
+fn a_cells_area_to_its_arc_is_fourth_order_where_the_polygons_is_second() {
+    let (c12, p12) = disc_errors(12);
+    let (c24, p24) = disc_errors(24);
+    println!("12 → 24 bars: polygon {p12:.3e} → {p24:.3e}, curve {c12:.3e} → {c24:.3e}");
+    assert!((3.5..4.5).contains(&(p12 / p24)));
+    assert!(c12 / c24 > 12.0, "{}", c12 / c24);
+    assert!(c12 < 0.1 * p12);
 }

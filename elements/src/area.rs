@@ -14,6 +14,39 @@ pub fn polygon_area(points: &[Vector2<f64>]) -> f64 {
         * 0.5
 }
 
+/// The weights w_j of the triangles (v_{j−1}, v_j, v_{j+1}) of a chain of `bars` bars
+/// whose sum Σ w_j · area(v_{j−1}, v_j, v_{j+1}) is the area between the smooth curve
+/// through the chain's vertices and its chords (docs/MODEL.md §2d, session 11). A parabola through
+/// three consecutive vertices leaves a sixth of their triangle between itself and each of
+/// its two chords; a bar inside the chain lies under two such parabolas and takes the
+/// mean, an end bar under one. For a circle of curvature κ cut into bars of length h this
+/// is κh³/12 a bar, the circular segment, to leading order.
+fn arc_weights(bars: usize) -> impl Iterator<Item = (usize, f64)> {
+    let share = move |bar: usize| {
+        if bar == 0 || bar + 1 == bars {
+            1.0
+        } else {
+            0.5
+        }
+    };
+    (1..bars).map(move |j| (j, (share(j - 1) + share(j)) / 6.0))
+}
+
+/// The signed area between a free side's arc and the chords of its bars: positive where
+/// the chain, run in a counter-clockwise cell's order, bulges out of the cell. Zero for a
+/// side of one bar (no vertex tells its curvature).
+pub fn arc_segments(chain: &[Vector2<f64>]) -> f64 {
+    if chain.len() < 3 {
+        return 0.0;
+    }
+    arc_weights(chain.len() - 1)
+        .map(|(j, w)| {
+            let (a, b, c) = (chain[j - 1], chain[j], chain[j + 1]);
+            w * 0.5 * ((b - a).perp(&(c - a)))
+        })
+        .sum()
+}
+
 /// Area penalty of one cell, Eq (8): W = ½ λ_A ((A − A₀)/A₀)², over a polygon whose corners
 /// run counter-clockwise.
 #[derive(Clone, Debug)]
@@ -23,6 +56,8 @@ pub struct AreaCell {
     /// A₀: the reference area. Public so that a protocol may let it change between steps.
     pub reference_area: f64,
     corners: usize,
+    /// Runs of corners (first, bars) that are free sides whose area counts to their arc.
+    arc_sides: Vec<(usize, usize)>,
 }
 
 impl AreaCell {
@@ -38,12 +73,48 @@ impl AreaCell {
             penalty,
             reference_area,
             corners,
+            arc_sides: Vec::new(),
         })
+    }
+
+    /// The same cell with the corners `first..=first + bars` a free side whose area is
+    /// counted to the smooth curve through them, [`arc_segments`], not to its chords.
+    pub fn with_arc_side(mut self, first: usize, bars: usize) -> Result<Self, ElementError> {
+        if bars == 0 || first + bars >= self.corners {
+            return Err(ElementError::InvalidParameter {
+                name: "arc side",
+                value: (first + bars) as f64,
+                expect: "a run of at least one bar inside the polygon's corners",
+            });
+        }
+        self.arc_sides.push((first, bars));
+        Ok(self)
+    }
+
+    /// The cell's area A: its polygon's, and its free sides' arcs where it has any.
+    pub fn area(&self, points: &[Vector2<f64>]) -> f64 {
+        polygon_area(points)
+            + self
+                .arc_sides
+                .iter()
+                .map(|&(first, bars)| arc_segments(&points[first..=first + bars]))
+                .sum::<f64>()
     }
 
     /// (A − A₀)/A₀ at the given corners.
     pub fn relative_change(&self, points: &[Vector2<f64>]) -> f64 {
-        (polygon_area(points) - self.reference_area) / self.reference_area
+        (self.area(points) - self.reference_area) / self.reference_area
+    }
+
+    /// The cross products c·(p_a × p_b), as (a, b, c), whose sum is the arcs' area.
+    fn arc_terms(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        self.arc_sides.iter().flat_map(|&(first, bars)| {
+            arc_weights(bars).flat_map(move |(j, w)| {
+                let (a, b, c) = (first + j - 1, first + j, first + j + 1);
+                // area(a, b, c) = ½ (a × b + b × c + c × a)
+                [(a, b, 0.5 * w), (b, c, 0.5 * w), (c, a, 0.5 * w)]
+            })
+        })
     }
 }
 
@@ -77,6 +148,13 @@ impl Element for AreaCell {
             da[2 * k] = 0.5 * (next.y - prev.y);
             da[2 * k + 1] = 0.5 * (prev.x - next.x);
         }
+        for (a, b, c) in self.arc_terms() {
+            let (pa, pb) = (points[a], points[b]);
+            da[2 * a] += c * pb.y;
+            da[2 * a + 1] -= c * pb.x;
+            da[2 * b] -= c * pa.y;
+            da[2 * b + 1] += c * pa.x;
+        }
         let g = self.penalty * s / a0;
         let c = self.penalty / (a0 * a0);
         for r in 0..m {
@@ -93,6 +171,13 @@ impl Element for AreaCell {
             out.hessian[yn * m + xk] += 0.5 * g;
             out.hessian[yk * m + xn] -= 0.5 * g;
             out.hessian[xn * m + yk] -= 0.5 * g;
+        }
+        for (a, b, c) in self.arc_terms() {
+            let (xa, ya, xb, yb) = (2 * a, 2 * a + 1, 2 * b, 2 * b + 1);
+            out.hessian[xa * m + yb] += c * g;
+            out.hessian[yb * m + xa] += c * g;
+            out.hessian[ya * m + xb] -= c * g;
+            out.hessian[xb * m + ya] -= c * g;
         }
         Ok(())
     }

@@ -1,10 +1,12 @@
+use crate::curved_bar::{curve_length, CurveShape};
 use crate::edge::{edge, length_block};
 use crate::error::{check_evaluation, check_points};
 use crate::{Element, ElementError, LocalEval, Vector2};
 use epimech_materials::{Material, Response};
 use nalgebra::Matrix4;
 
-/// A two-point bar with a one-dimensional law: W(l), l = |p₁ − p₀|.
+/// A bar with a one-dimensional law: W(l), l = |p₁ − p₀| for a two-point bar, or l along
+/// the curve through the bar and its neighbours on a curved side ([`Bar::curved`]).
 ///
 /// The same type is the nodal bar W_D^{ij} (points are cell centres) and the vertex bar
 /// W_V^{IJ} (points are vertices, interpolated or independent): the difference lies only in
@@ -13,12 +15,65 @@ use nalgebra::Matrix4;
 pub struct Bar<M: Material> {
     pub material: M,
     pub state: M::State,
+    shape: CurveShape,
 }
 
 impl<M: Material> Bar<M> {
+    /// A two-point bar.
     pub fn new(material: M, state: M::State) -> Result<Self, ElementError> {
+        Self::curved(material, state, CurveShape::Chord)
+    }
+
+    /// A bar whose length is read as `shape` says from its points (its stencil then has
+    /// `shape.n_points()` of them, the bar's own two at `shape.ends()`).
+    pub fn curved(material: M, state: M::State, shape: CurveShape) -> Result<Self, ElementError> {
         material.validate()?;
-        Ok(Self { material, state })
+        Ok(Self {
+            material,
+            state,
+            shape,
+        })
+    }
+
+    pub fn shape(&self) -> CurveShape {
+        self.shape
+    }
+
+    /// The bar's two end points among its points.
+    pub fn end_points(&self, points: &[Vector2<f64>]) -> (Vector2<f64>, Vector2<f64>) {
+        let (a, b) = self.shape.ends();
+        (points[a], points[b])
+    }
+
+    /// The bar's length at its points: its chord's for a two-point bar, NaN where a curved
+    /// bar's curve degenerates (its points coincide), which its evaluation reports.
+    pub fn length_at(&self, points: &[Vector2<f64>]) -> f64 {
+        match self.shape {
+            CurveShape::Chord => (points[1] - points[0]).norm(),
+            _ => curve_length(self.shape, points).map_or(f64::NAN, |c| c.0),
+        }
+    }
+
+    /// The bar's length at its points, with its gradient and Hessian with respect to them.
+    pub fn length(
+        &self,
+        points: &[Vector2<f64>],
+    ) -> Result<(f64, Vec<f64>, Vec<f64>), ElementError> {
+        check_points(points, self.shape.n_points())?;
+        if self.shape == CurveShape::Chord {
+            let (l, n) = edge(points[0], points[1])?;
+            let k = length_block(n, l, 1.0, 0.0);
+            let mut hess = vec![0.0; 16];
+            for (r, c, sign) in [(0, 0, 1.0), (1, 1, 1.0), (0, 1, -1.0), (1, 0, -1.0)] {
+                for a in 0..2 {
+                    for b in 0..2 {
+                        hess[(2 * r + a) * 4 + 2 * c + b] = sign * k[(a, b)];
+                    }
+                }
+            }
+            return Ok((l, vec![-n.x, -n.y, n.x, n.y], hess));
+        }
+        curve_length(self.shape, points)
     }
 
     /// A bar that is stress-free at length `l`.
@@ -28,25 +83,52 @@ impl<M: Material> Bar<M> {
             return Err(ElementError::ZeroLength(l));
         }
         let state = material.stress_free(l);
-        Ok(Self { material, state })
+        Self::new(material, state)
     }
 
-    /// Length, unit direction and the law's response at the current points.
+    /// Length, unit direction of the chord between the bar's ends, and the law's response
+    /// at the current points.
     pub fn response(
         &self,
         points: &[Vector2<f64>],
         dt: f64,
     ) -> Result<(f64, Vector2<f64>, Response<f64>), ElementError> {
-        check_points(points, 2)?;
-        let (l, n) = edge(points[0], points[1])?;
+        check_points(points, self.shape.n_points())?;
+        let (a, b) = self.shape.ends();
+        let (chord, n) = edge(points[a], points[b])?;
+        let l = match self.shape {
+            CurveShape::Chord => chord,
+            _ => curve_length(self.shape, points)?.0,
+        };
         let resp = self.material.response(&self.state, l, dt)?;
         Ok((l, n, resp))
+    }
+
+    /// The law's energy, gradient and Hessian of a curved bar, from its length's.
+    fn evaluate_curved(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        let (l, grad, hess) = curve_length(self.shape, points)?;
+        let r = self.material.response(&self.state, l, dt)?;
+        out.energy = r.energy;
+        let m = grad.len();
+        for i in 0..m {
+            out.gradient[i] = r.force * grad[i];
+            for j in 0..m {
+                out.hessian[i * m + j] =
+                    r.stiffness * grad[i] * grad[j] + r.force * hess[i * m + j];
+            }
+        }
+        Ok(())
     }
 }
 
 impl<M: Material> Element for Bar<M> {
     fn n_points(&self) -> usize {
-        2
+        self.shape.n_points()
     }
 
     fn energy(&self, points: &[Vector2<f64>], dt: f64) -> Result<f64, ElementError> {
@@ -59,7 +141,10 @@ impl<M: Material> Element for Bar<M> {
         dt: f64,
         out: &mut LocalEval,
     ) -> Result<(), ElementError> {
-        check_evaluation(points, 2, out)?;
+        check_evaluation(points, self.shape.n_points(), out)?;
+        if self.shape != CurveShape::Chord {
+            return self.evaluate_curved(points, dt, out);
+        }
         let (l, n, r) = self.response(points, dt)?;
         out.energy = r.energy;
         let f = n * r.force;
@@ -79,8 +164,11 @@ impl<M: Material> Element for Bar<M> {
     }
 
     fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError> {
-        check_points(points, 2)?;
-        let l = (points[1] - points[0]).norm();
+        check_points(points, self.shape.n_points())?;
+        let l = match self.shape {
+            CurveShape::Chord => (points[1] - points[0]).norm(),
+            _ => curve_length(self.shape, points)?.0,
+        };
         self.state = self.material.advance(&self.state, l, dt)?;
         Ok(())
     }

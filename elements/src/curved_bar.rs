@@ -1,5 +1,6 @@
-//! A bar of a curved cell side: its length is measured along the parabola through it and
-//! its neighbours on the side, not along its chord (docs/MODEL.md §2d, session 11).
+//! The length of a bar of a curved cell side, read along the parabola through it and its
+//! neighbours on the side instead of along its chord ([`crate::Bar::curved`]; docs/MODEL.md
+//! §2d, session 11).
 //!
 //! A free side cut into a few chords is short of its arc by a second-order error in the
 //! bar length, which moves every answer with the number of bars (issue 18 item 1). Along a
@@ -7,9 +8,7 @@
 //! through (p₀, p₁, p₂) takes them at t = 0, ½, 1: x(t) = Σ Nᵢ(t) pᵢ, so x′(t) is linear in
 //! the points and the length ∫|x′| dt, by Gauss quadrature, has exact derivatives.
 
-use crate::error::{check_evaluation, check_points};
-use crate::{Element, ElementError, LocalEval, Vector2};
-use epimech_materials::{Material, Response};
+use crate::{ElementError, Vector2};
 
 /// Which half of the parabola through three points a bar is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -125,105 +124,17 @@ fn add_span(
     Ok(length)
 }
 
-/// A bar with a one-dimensional law W(l), l its length along the curve of [`CurveShape`].
-#[derive(Clone, Debug)]
-pub struct CurvedBar<M: Material> {
-    pub material: M,
-    pub state: M::State,
-    pub shape: CurveShape,
-}
-
-impl<M: Material> CurvedBar<M> {
-    pub fn new(material: M, state: M::State, shape: CurveShape) -> Result<Self, ElementError> {
-        material.validate()?;
-        Ok(Self {
-            material,
-            state,
-            shape,
-        })
+/// The length of a bar of `shape` at `points` (already checked: as many as the shape has,
+/// all finite), with its gradient and Hessian with respect to them.
+pub(crate) fn curve_length(
+    shape: CurveShape,
+    points: &[Vector2<f64>],
+) -> Result<(f64, Vec<f64>, Vec<f64>), ElementError> {
+    let m = 2 * points.len();
+    let (mut grad, mut hess) = (vec![0.0; m], vec![0.0; m * m]);
+    let mut l = 0.0;
+    for &(w, first, span) in shape.spans() {
+        l += add_span(points, first, span, w, &mut grad, &mut hess)?;
     }
-
-    /// The bar's length with its gradient and Hessian with respect to its points.
-    pub fn length(
-        &self,
-        points: &[Vector2<f64>],
-    ) -> Result<(f64, Vec<f64>, Vec<f64>), ElementError> {
-        check_points(points, self.shape.n_points())?;
-        let m = 2 * points.len();
-        let (mut grad, mut hess) = (vec![0.0; m], vec![0.0; m * m]);
-        if self.shape == CurveShape::Chord {
-            let d = points[1] - points[0];
-            let l = d.norm();
-            if l <= 0.0 {
-                return Err(ElementError::ZeroLength(l));
-            }
-            let n = d / l;
-            let projector = [[1.0 - n.x * n.x, -n.x * n.y], [-n.y * n.x, 1.0 - n.y * n.y]];
-            for (e, sign) in [(0, -1.0), (1, 1.0)] {
-                grad[2 * e] = sign * n.x;
-                grad[2 * e + 1] = sign * n.y;
-                for f in 0..2 {
-                    let s = if e == f { 1.0 / l } else { -1.0 / l };
-                    for (a, row) in projector.iter().enumerate() {
-                        for (b, p) in row.iter().enumerate() {
-                            hess[(2 * e + a) * m + 2 * f + b] = s * p;
-                        }
-                    }
-                }
-            }
-            return Ok((l, grad, hess));
-        }
-        let mut l = 0.0;
-        for &(w, first, span) in self.shape.spans() {
-            l += add_span(points, first, span, w, &mut grad, &mut hess)?;
-        }
-        Ok((l, grad, hess))
-    }
-
-    /// Length and the law's response at the current points.
-    pub fn response(
-        &self,
-        points: &[Vector2<f64>],
-        dt: f64,
-    ) -> Result<(f64, Response<f64>), ElementError> {
-        let (l, _, _) = self.length(points)?;
-        Ok((l, self.material.response(&self.state, l, dt)?))
-    }
-}
-
-impl<M: Material> Element for CurvedBar<M> {
-    fn n_points(&self) -> usize {
-        self.shape.n_points()
-    }
-
-    fn energy(&self, points: &[Vector2<f64>], dt: f64) -> Result<f64, ElementError> {
-        Ok(self.response(points, dt)?.1.energy)
-    }
-
-    fn evaluate(
-        &self,
-        points: &[Vector2<f64>],
-        dt: f64,
-        out: &mut LocalEval,
-    ) -> Result<(), ElementError> {
-        check_evaluation(points, self.shape.n_points(), out)?;
-        let (l, grad, hess) = self.length(points)?;
-        let r = self.material.response(&self.state, l, dt)?;
-        out.energy = r.energy;
-        let m = grad.len();
-        for i in 0..m {
-            out.gradient[i] = r.force * grad[i];
-            for j in 0..m {
-                out.hessian[i * m + j] =
-                    r.stiffness * grad[i] * grad[j] + r.force * hess[i * m + j];
-            }
-        }
-        Ok(())
-    }
-
-    fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError> {
-        let (l, _, _) = self.length(points)?;
-        self.state = self.material.advance(&self.state, l, dt)?;
-        Ok(())
-    }
+    Ok((l, grad, hess))
 }

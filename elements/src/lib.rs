@@ -18,9 +18,9 @@ mod interpolation;
 mod stencil;
 mod support;
 
-pub use area::{polygon_area, AreaCell};
+pub use area::{arc_segments, polygon_area, AreaCell};
 pub use bar::Bar;
-pub use curved_bar::{CurveShape, CurvedBar, Span};
+pub use curved_bar::{CurveShape, Span};
 pub use drag::Drag;
 pub use edge::{LineTension, PerimeterCell};
 pub use error::ElementError;

@@ -4,7 +4,7 @@
 use super::build::{sorted3, VertexKey};
 use super::geometry::{loops_of, LoopKind};
 use super::{ModelError, Tissue, WoundSite};
-use crate::elements::{polygon_area, Vector2};
+use crate::elements::Vector2;
 use crate::materials::MaxwellState;
 use crate::mesh::{MeshError, Triangulation};
 
@@ -70,7 +70,7 @@ impl Tissue {
         let n_removed = remove.iter().filter(|&&r| r).count();
         // Current areas, by old cell index, to be kept by the wound-edge cells.
         let areas: Vec<f64> = (0..self.centres.len())
-            .map(|i| polygon_area(&self.system.cells.points(i, &self.system.x)))
+            .map(|i| self.system.cell_area(i))
             .collect();
         let cut = self.cut(&remove, circle)?;
         self.renumber_keyed_state(&cut.map, &remove);
@@ -191,7 +191,7 @@ impl Tissue {
             let p = b.vertex.points(i, &b.x);
             let bar = &mut b.vertex.elements[i];
             bar.state = MaxwellState {
-                rest_length: (p[1] - p[0]).norm() / (1.0 + self.params.material.eps_v),
+                rest_length: bar.length_at(&p) / (1.0 + self.params.material.eps_v),
             };
         }
         b.new_vertex.clear();

@@ -2,8 +2,8 @@
 //! sagitta gives the cell a prescribed area.
 
 use super::geometry::{arc_points, barycentre, reflect, Loop, LoopKind};
-use super::{BoundaryId, ModelError, Tissue};
-use crate::elements::{polygon_area, Vector2};
+use super::{BoundaryId, FreeSide, ModelError, Tissue};
+use crate::elements::{arc_segments, polygon_area, Vector2};
 
 /// Corner positions of the triangles around `node`, counter-clockwise, starting at the
 /// triangle whose next corner is `from` (for a boundary cell) or anywhere (interior).
@@ -124,6 +124,7 @@ fn fit_arc(
     outward: Vector2<f64>,
     count: usize,
     target: f64,
+    cell_area: &dyn Fn(&[Vector2<f64>], usize) -> f64,
 ) -> (Vec<Vector2<f64>>, f64) {
     let area = |h: f64| {
         let arc = arc_points(a, b, h, outward, count);
@@ -131,7 +132,7 @@ fn fit_arc(
         poly.push(a);
         poly.extend(&arc);
         poly.push(b);
-        (arc, polygon_area(&poly))
+        (arc, cell_area(&poly, fixed.len()))
     };
     let half = 0.5 * (b - a).norm();
     let (mut lo, mut hi) = (-0.95 * half, 0.95 * half);
@@ -178,13 +179,24 @@ impl Tissue {
         // outside is to the right of the chord. The chord midpoint minus the centre is
         // no substitute: at a corner cell it vanishes and its sign is round-off.
         let outward = Vector2::new(b.y - a.y, a.x - b.x);
-        let (mut pts, mut area) = fit_arc(fixed, a, b, outward, count, want);
+        let area = |poly: &[Vector2<f64>], first: usize| self.side_cell_area(poly, first);
+        let (mut pts, mut reached) = fit_arc(fixed, a, b, outward, count, want, &area);
         // Only a clipped sagitta leaves a visible gap; bisection's own error is ~1e-15.
-        while (area - want).abs() > 1e-6 * want.abs() && count < 16 {
+        while (reached - want).abs() > 1e-6 * want.abs() && count < 16 {
             count += 1;
-            (pts, area) = fit_arc(fixed, a, b, outward, count, want);
+            (pts, reached) = fit_arc(fixed, a, b, outward, count, want, &area);
         }
-        (pts, area)
+        (pts, reached)
+    }
+
+    /// The area a cell whose free side is `poly[first..]` has in Eq (8), under the
+    /// configured reading: what its element will count once built.
+    fn side_cell_area(&self, poly: &[Vector2<f64>], first: usize) -> f64 {
+        let arcs = match self.params.material.free_side {
+            FreeSide::Chords => 0.0,
+            FreeSide::Curves => arc_segments(&poly[first..]),
+        };
+        polygon_area(poly) + arcs
     }
 
     /// Boundary vertices at `points`, with fresh identities, in order.
@@ -217,7 +229,7 @@ impl Tissue {
         let fixed = fans.vertices(&tris, &self.centres, cell, Some(next))?;
         let mut poly = fixed.clone();
         poly.extend(&side);
-        let (pts, _) = self.dress_side(&fixed, a, b, polygon_area(&poly));
+        let (pts, _) = self.dress_side(&fixed, a, b, self.side_cell_area(&poly, fixed.len()));
         let ids = self.new_boundary_vertices(pts);
         let old = std::mem::replace(&mut self.loops[li].arcs[k], ids);
         for id in old {

@@ -2,7 +2,7 @@
 
 use super::far_field::SupportKey;
 use super::geometry::LoopKind;
-use super::law::BarLaw;
+use super::law::{BarLaw, FreeSide};
 use super::OuterBoundary;
 use super::{BoundaryId, ModelError, Params, Tissue};
 use crate::assembly::{Assembler, ElementSet, Group};
@@ -73,6 +73,11 @@ pub struct TissueSystem {
 }
 
 impl TissueSystem {
+    /// Cell i's area at the current positions, as its element counts it in Eq (8).
+    pub fn cell_area(&self, i: usize) -> f64 {
+        self.cells.elements[i].area(&self.cells.points(i, &self.x))
+    }
+
     /// An empty build, for a tissue under construction.
     pub(crate) fn placeholder() -> Self {
         let interpolation = Interpolation::new(0, &[]).expect("empty operator");
@@ -257,11 +262,15 @@ fn cell_group(
             .into_iter()
             .map(PointRef::Vertex)
             .collect();
+        let first = pts.len();
         if let Some((l, k)) = side_of {
             pts.extend(l.side(k).iter().map(|id| nodes.boundary(id)));
         }
         let a0 = t.reference_area[i] * t.area_scale;
-        let cell = AreaCell::new(t.params.material.lambda_a, a0, pts.len())?;
+        let mut cell = AreaCell::new(t.params.material.lambda_a, a0, pts.len())?;
+        if side_of.is_some() && t.params.material.free_side == FreeSide::Curves {
+            cell = cell.with_arc_side(first, pts.len() - 1 - first)?;
+        }
         cells.push(cell, interpolation.stencil(&pts)?);
     }
     Ok(cells)

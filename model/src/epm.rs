@@ -82,7 +82,7 @@ impl<M: Material> MappedBars for NewBars<'_, M> {
             .map(|&i| {
                 let (bar, stencil) = (&self.group.elements[i], &self.group.stencils[i]);
                 let pts = self.group.points(i, x);
-                let length = (pts[1] - pts[0]).norm();
+                let length = bar.length_at(&pts);
                 Column {
                     length,
                     homeostatic: bar.material.homeostatic_force(length).unwrap_or(0.0),
@@ -106,7 +106,7 @@ impl<M: Material> MappedBars for NewBars<'_, M> {
     }
 }
 
-/// Equation-space gradient of the length of a two-point bar with stencil `stencil`.
+/// Equation-space gradient of the length of a bar with stencil `stencil`.
 fn length_gradient<M: Material>(
     x: &[Vector2<f64>],
     dofs: &DofMap,
@@ -115,11 +115,13 @@ fn length_gradient<M: Material>(
 ) -> Vec<(usize, f64)> {
     let mut pts = Vec::new();
     stencil.gather(x, &mut pts);
-    let d = pts[1] - pts[0];
-    let n = d / d.norm();
     let mut local = LocalEval::default();
     local.reset(bar.n_points());
-    local.gradient.copy_from_slice(&[-n.x, -n.y, n.x, n.y]);
+    match bar.length(&pts) {
+        Ok((_, gradient, _)) => local.gradient.copy_from_slice(&gradient),
+        // A bar of zero length has no direction: NaN, which the mapping's solve reports.
+        Err(_) => local.gradient.fill(f64::NAN),
+    }
     let (mut g, mut h) = (Vec::new(), Vec::new());
     local.hessian.fill(0.0);
     stencil.scatter(&local, &mut g, &mut h);

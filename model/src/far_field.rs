@@ -11,14 +11,12 @@
 //! the cells the outer boundary vertices. Each support also carries the constant load the
 //! clamp exerted at ablation, so that attaching it keeps the equilibrium.
 
-use super::build::{TissueSystem, VertexKey};
+use super::build::VertexKey;
 use super::geometry::LoopKind;
 use super::law::BarLaw;
 use super::{BoundaryId, FarFieldLoad, FarFieldModuliFrom, FarFieldRim, ModelError, Tissue};
 use crate::assembly::{ElementSet, Group};
-use crate::elements::{
-    polygon_area, AreaCell, Bar, Element, MaxwellSupport, Stencil, SupportBranch, Vector2,
-};
+use crate::elements::{AreaCell, Bar, Element, MaxwellSupport, Stencil, SupportBranch, Vector2};
 use crate::materials::Material;
 use crate::nodal::{nodal_gradient, second_variation};
 
@@ -68,8 +66,11 @@ fn turning_variation<M: Material>(
     let mut total = 0.0;
     for (i, bar) in group.elements.iter().enumerate() {
         let p = group.points(i, x);
-        let d = p[1] - p[0];
-        let (l, _, response) = bar.response(&p, 0.0)?;
+        // A curved bar turns with the chord between its ends.
+        let (a, z) = bar.end_points(&p);
+        let d = z - a;
+        let (_, _, response) = bar.response(&p, 0.0)?;
+        let l = d.norm();
         let tension = response.force;
         let du = apply(e, d);
         let axial = du.dot(&d) / l;
@@ -104,15 +105,11 @@ fn subgroup<E: Element + Clone>(
     (sub, area)
 }
 
-fn cell_area(b: &TissueSystem, i: usize) -> f64 {
-    polygon_area(&b.cells.points(i, &b.x))
-}
-
 impl Tissue {
     /// The whole patch, over its cells' area.
     fn whole_patch(&self) -> Sample {
         let b = &self.system;
-        let area = (0..b.cells.len()).map(|i| cell_area(b, i)).sum();
+        let area = (0..b.cells.len()).map(|i| b.cell_area(i)).sum();
         Sample {
             nodal: b.nodal.clone(),
             vertex: b.vertex.clone(),
@@ -155,7 +152,7 @@ impl Tissue {
             _ => None,
         });
         let (cells, a_cells) = subgroup(&b.cells, |i| {
-            inside(&b.cells.stencils[i]).then(|| cell_area(b, i))
+            inside(&b.cells.stencils[i]).then(|| b.cell_area(i))
         });
         let areas = [a_nodal, a_vertex, a_cells];
         if areas.iter().any(|&a| a <= 0.0) {

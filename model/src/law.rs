@@ -31,6 +31,22 @@ pub enum StepForce {
     UpdatedEnergy,
 }
 
+/// What a free cell side is in Eqs (7) and (8): its bars' lengths and its cell's area
+/// (docs/MODEL.md §2d, session 11).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FreeSide {
+    /// Its bars are chords and its cell a polygon (the paper as written): the side is
+    /// short of the arc it stands for by a second-order error in the bar length, so the
+    /// answers move with α.
+    #[default]
+    Chords,
+    /// The smooth curve through its vertices, parabolas through consecutive triples: each
+    /// bar's length along it ([`crate::elements::CurveShape`]) and the cell's area to it
+    /// ([`crate::elements::arc_segments`]), both of fourth order.
+    Curves,
+}
+
 /// One bar's law, under either reading of Eq (7) and of the step force.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BarLaw {

@@ -38,7 +38,7 @@ pub use epm::{map_groups, Column, EpmReport, MappedBars, NewBars};
 pub use far_field::{FarFieldModuli, Modulus, SupportKey};
 pub use geometry::{loops_of, Loop, LoopKind};
 pub use keyed_state::KeyedState;
-pub use law::{BarEnergy, BarLaw, StepForce};
+pub use law::{BarEnergy, BarLaw, FreeSide, StepForce};
 pub use remodel::RemodelReport;
 pub use step::StepReport;
 
@@ -170,6 +170,8 @@ pub struct MaterialParams {
     pub bar_energy: BarEnergy,
     /// What a step's equilibrium equation is made of (docs/MODEL.md §2c).
     pub step_force: StepForce,
+    /// What a free cell side's bars and its cell's area are read on (docs/MODEL.md §2d).
+    pub free_side: FreeSide,
 }
 
 impl Default for MaterialParams {
@@ -184,6 +186,7 @@ impl Default for MaterialParams {
             lambda_a: 200.0,
             bar_energy: BarEnergy::PerLength,
             step_force: StepForce::Tension,
+            free_side: FreeSide::Chords,
         }
     }
 }

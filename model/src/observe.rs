@@ -2,7 +2,6 @@
 
 use super::build::BarRole;
 use super::Tissue;
-use crate::elements::polygon_area;
 use crate::materials::Material;
 use crate::snapshot::{BarKind, BarSample, Snapshot};
 
@@ -15,7 +14,8 @@ impl Tissue {
         for (g, nodal) in [(&b.nodal, true), (&b.vertex, false)] {
             for (i, bar) in g.elements.iter().enumerate() {
                 let p = g.points(i, &b.x);
-                let l = (p[1] - p[0]).norm();
+                let l = bar.length_at(&p);
+                let (a, z) = bar.end_points(&p);
                 let (tension, strain) = bar
                     .material
                     .response(&bar.state, l, 0.0)
@@ -28,8 +28,8 @@ impl Tissue {
                     BarKind::Vertex
                 };
                 bars.push(BarSample {
-                    a: xy(p[0]),
-                    b: xy(p[1]),
+                    a: xy(a),
+                    b: xy(z),
                     kind,
                     tension,
                     strain,
@@ -40,7 +40,7 @@ impl Tissue {
         let mut ratio = Vec::with_capacity(b.cells.elements.len());
         for (i, c) in b.cells.elements.iter().enumerate() {
             let p = b.cells.points(i, &b.x);
-            ratio.push(polygon_area(&p) / c.reference_area);
+            ratio.push(c.area(&p) / c.reference_area);
             cells.push(p.into_iter().map(xy).collect());
         }
         let wound = self.wound_loop().map(|l| {

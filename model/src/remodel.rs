@@ -4,7 +4,7 @@
 use super::epm::{self, EpmReport};
 use super::geometry::{barycentre, reflect, LoopKind};
 use super::{BarRole, IntercalationVertex, JoinedSides, ModelError, Tissue};
-use crate::elements::{polygon_area, Vector2};
+use crate::elements::Vector2;
 use crate::materials::MaxwellState;
 
 /// Topology changes made between two steps.
@@ -147,12 +147,7 @@ impl Tissue {
     fn cell_areas(&self) -> Vec<(f64, f64)> {
         let b = &self.system;
         (0..b.cells.elements.len())
-            .map(|i| {
-                (
-                    polygon_area(&b.cells.points(i, &b.x)),
-                    b.cells.elements[i].reference_area,
-                )
-            })
+            .map(|i| (b.cell_area(i), b.cells.elements[i].reference_area))
             .collect()
     }
 
@@ -249,7 +244,7 @@ impl Tissue {
         let l = &self.loops[li];
         let n = l.len();
         let b = &self.system;
-        let size = |cell: usize| polygon_area(&b.cells.points(cell, &b.x)).max(0.0).sqrt();
+        let size = |cell: usize| b.cell_area(cell).max(0.0).sqrt();
         let mut shortest: Option<(f64, usize)> = None;
         for k in 0..n {
             let (a, c) = (l.nodes[k], l.nodes[(k + 1) % n]);
@@ -339,7 +334,7 @@ impl Tissue {
             if let (Some(w), false) = (loop_of(role), b.new_vertex.contains(&i)) {
                 let p = b.vertex.points(i, &b.x);
                 let s = &mut strain[usize::from(w)];
-                s.0 += (p[1] - p[0]).norm() / bar.state.rest_length - 1.0;
+                s.0 += bar.length_at(&p) / bar.state.rest_length - 1.0;
                 s.1 += 1;
             }
         }
@@ -348,7 +343,8 @@ impl Tissue {
             match loop_of(&b.vertex_roles[i]).map(|w| strain[usize::from(w)]) {
                 Some((sum, count)) if count > 0 => {
                     let p = b.vertex.points(i, &b.x);
-                    let rest_length = (p[1] - p[0]).norm() / (1.0 + sum / count as f64);
+                    let length = b.vertex.elements[i].length_at(&p);
+                    let rest_length = length / (1.0 + sum / count as f64);
                     b.vertex.elements[i].state = MaxwellState { rest_length };
                 }
                 _ => mapped.push(i),

@@ -2,10 +2,10 @@
 
 use super::build::TissueSystem;
 use super::geometry::{loops_of, LoopKind};
-use super::{ModelError, Params, Tissue};
+use super::{BoundaryId, FreeSide, ModelError, Params, Tissue};
 use crate::assembly::ElementSet;
 use crate::element_system::ElementSystem;
-use crate::elements::{polygon_area, Vector2};
+use crate::elements::{arc_segments, polygon_area, Vector2};
 use crate::linsolve::LinearSolver;
 use crate::mesh::Triangulation;
 use crate::newton::SystemError;
@@ -312,12 +312,18 @@ impl Tissue {
         let Some(l) = self.wound_loop() else {
             return 0.0;
         };
-        let pts: Vec<Vector2<f64>> = l
-            .polygon()
-            .iter()
-            .map(|id| self.system.x[self.system.node_of[id]])
-            .collect();
-        polygon_area(&pts).abs()
+        let at = |ids: &[BoundaryId]| -> Vec<Vector2<f64>> {
+            ids.iter()
+                .map(|id| self.system.x[self.system.node_of[id]])
+                .collect()
+        };
+        let polygon = polygon_area(&at(&l.polygon())).abs();
+        if self.params.material.free_side == FreeSide::Chords {
+            return polygon;
+        }
+        // What a cell's arc adds to the cell it takes from the wound.
+        let arcs: f64 = (0..l.len()).map(|k| arc_segments(&at(&l.side(k)))).sum();
+        polygon - arcs
     }
 
     /// Whether a cell-centre triangle joins a cell of the wound edge to a cell of the outer
@@ -365,8 +371,8 @@ impl Tissue {
         let mut total = 0.0;
         for g in [&b.nodal, &b.vertex] {
             for i in 0..g.elements.len() {
-                let p = g.points(i, &b.x);
-                if (0.5 * (p[0] + p[1]) - centre).norm() < radius {
+                let (a, z) = g.elements[i].end_points(&g.points(i, &b.x));
+                if (0.5 * (a + z) - centre).norm() < radius {
                     total += g.stencil(i).energy(g.element(i), &b.x, 0.0)?;
                 }
             }
@@ -394,7 +400,7 @@ impl Tissue {
         for g in [&b.nodal, &b.vertex] {
             for (i, bar) in g.elements.iter().enumerate() {
                 let p = g.points(i, &b.x);
-                let strain = (p[1] - p[0]).norm() / bar.state.rest_length - 1.0;
+                let strain = bar.length_at(&p) / bar.state.rest_length - 1.0;
                 let c = bar.material.maxwell().contractility;
                 worst = worst.max((strain - c).abs() / c.abs().max(1e-12));
             }

@@ -65,8 +65,8 @@ pub fn vertices(py: Python<'_>, t: &Tissue, ids: &[usize]) -> PyResult<PyObject>
     let b = &t.system;
     let mut at: BTreeMap<String, ([f64; 2], bool)> = BTreeMap::new();
     for (i, keys) in b.vertex_keys.iter().enumerate() {
-        let p = b.vertex.points(i, &b.x);
-        for (k, q) in [(&keys.0, p[0]), (&keys.1, p[1])] {
+        let (a, z) = b.vertex.elements[i].end_points(&b.vertex.points(i, &b.x));
+        for (k, q) in [(&keys.0, a), (&keys.1, z)] {
             let free = matches!(k, VertexKey::Free(_));
             at.insert(vertex_id(k, ids), ([q.x, q.y], free));
         }

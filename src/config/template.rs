@@ -122,6 +122,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          W(l, L_{n+1}(l)), which adds a term of order γΔt (sessions 1–3).",
     ),
     (
+        "material.free_side",
+        "What a free cell side is in Eqs (7) and (8) (docs/MODEL.md §2d, session 11).\n\
+         \"chords\" (default, the paper as written): its bars are chords and its cell a\n\
+         polygon, second order in the bar length, so answers move with\n\
+         tissue.boundary_arc_vertices. \"curves\": the parabolas through consecutive\n\
+         vertices of the side carry both its bars' lengths and its cell's area (fourth order).",
+    ),
+    (
         "wound.centre",
         "Centre [x, y] of the ablated circle [length].",
     ),

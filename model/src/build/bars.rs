@@ -3,10 +3,10 @@
 
 use super::{nodal_law, pair, rate_factor, sorted3, vertex_law, BarRole, VertexKey};
 use crate::assembly::Group;
-use crate::elements::{Bar, Interpolation, PointRef, Vector2};
-use crate::geometry::LoopKind;
-use crate::law::BarLaw;
-use crate::materials::MaxwellState;
+use crate::elements::{Bar, CurveShape, Interpolation, PointRef, Span, Vector2};
+use crate::geometry::{Loop, LoopKind};
+use crate::law::{BarLaw, FreeSide};
+use crate::materials::{Material, MaxwellState};
 use crate::{BoundaryId, ModelError, Tissue};
 use std::collections::BTreeMap;
 
@@ -150,23 +150,69 @@ impl<'a> BarGroups<'a> {
         role: BarRole,
         contractility: f64,
     ) -> Result<(), ModelError> {
-        let t = self.t;
-        let stencil = self.interpolation.stencil(&[a.1, b.1])?;
         let key = pair(a.0, b.0);
+        self.add_shaped_vertex_bar(key, &[a.1, b.1], CurveShape::Chord, role, contractility)
+    }
+
+    /// A vertex bar keyed `key` whose length `shape` reads from `points` (its ends at
+    /// `shape.ends()`), with its stored rest length or stress-free.
+    fn add_shaped_vertex_bar(
+        &mut self,
+        key: (VertexKey, VertexKey),
+        points: &[PointRef],
+        shape: CurveShape,
+        role: BarRole,
+        contractility: f64,
+    ) -> Result<(), ModelError> {
+        let t = self.t;
+        let stencil = self.interpolation.stencil(points)?;
         let mut pts = Vec::new();
         stencil.gather(self.x, &mut pts);
-        let factor = rate_factor(t, (pts[0] + pts[1]) * 0.5);
+        let (ea, eb) = shape.ends();
+        let factor = rate_factor(t, (pts[ea] + pts[eb]) * 0.5);
         let law = vertex_law(&t.params, factor, contractility);
         let bar = match t.vertex_rest.get(&key) {
-            Some(&rest_length) => Bar::new(law, MaxwellState { rest_length })?,
+            Some(&rest_length) => Bar::curved(law, MaxwellState { rest_length }, shape)?,
             None => {
                 self.new_vertex.push(self.vertex.elements.len());
-                Bar::stress_free(law, (pts[1] - pts[0]).norm())?
+                let probe = Bar::curved(law, MaxwellState { rest_length: 1.0 }, shape)?;
+                let length = probe.length(&pts)?.0;
+                Bar::curved(law, law.stress_free(length), shape)?
             }
         };
         self.vertex.push(bar, stencil);
         self.vertex_keys.push(key);
         self.vertex_roles.push(role);
+        Ok(())
+    }
+
+    /// The bars of free side k of loop `l`: chords, or under `material.free_side =
+    /// "curves"` each read along the parabolas through its neighbours on the side.
+    fn add_side_bars(
+        &mut self,
+        l: &Loop,
+        k: usize,
+        nodes: &DofNodes,
+        role: BarRole,
+        contractility: f64,
+    ) -> Result<(), ModelError> {
+        let ids = l.side(k);
+        let bars = ids.len() - 1;
+        let curved = self.t.params.material.free_side == FreeSide::Curves && bars >= 2;
+        for j in 0..bars {
+            let (first, shape) = match (curved, j) {
+                (false, _) => (j, CurveShape::Chord),
+                (true, 0) => (0, CurveShape::Parabola(Span::First)),
+                (true, j) if j + 1 == bars => (j - 1, CurveShape::Parabola(Span::Second)),
+                (true, j) => (j - 1, CurveShape::Mean),
+            };
+            let points: Vec<PointRef> = ids[first..first + shape.n_points()]
+                .iter()
+                .map(|id| nodes.boundary(id))
+                .collect();
+            let key = pair(VertexKey::Free(ids[j]), VertexKey::Free(ids[j + 1]));
+            self.add_shaped_vertex_bar(key, &points, shape, role, contractility)?;
+        }
         Ok(())
     }
 
@@ -253,14 +299,8 @@ impl<'a> BarGroups<'a> {
                 let pk = l.primaries[k];
                 let primary = (VertexKey::Free(pk), nodes.boundary(&pk));
                 self.add_vertex_bar(self.tri_vertex(tk), primary, BarRole::Spoke, eps_v)?;
-                for w in l.side(k).windows(2) {
-                    self.add_vertex_bar(
-                        (VertexKey::Free(w[0]), nodes.boundary(&w[0])),
-                        (VertexKey::Free(w[1]), nodes.boundary(&w[1])),
-                        BarRole::Arc { wound, cell: a },
-                        arc_contractility,
-                    )?;
-                }
+                let role = BarRole::Arc { wound, cell: a };
+                self.add_side_bars(l, k, nodes, role, arc_contractility)?;
             }
         }
         Ok(on_loop)

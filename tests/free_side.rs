@@ -1,0 +1,117 @@
+//! `material.free_side` (issue 18 item 1, docs/MODEL.md §2d session 11): a free cell side
+//! read as the curve through its vertices, its bars' lengths and its cell's area both, so
+//! that one secondary vertex a side gives the answer of many.
+
+#[path = "common/protocol.rs"]
+mod common;
+#[path = "common/tissue_check.rs"]
+mod tissue_check;
+
+use common::{config, simulate, worst_difference};
+use epimech::assembly::Group;
+use epimech::element_system::ElementSystem;
+use epimech::elements::Element;
+use epimech::elements::{CurveShape, Span, Vector2};
+use epimech::fdcheck::{check_element, check_system};
+use epimech::linsolve::LinearSolver;
+use epimech::model::{BarRole, FreeSide};
+use epimech::protocol::{build_tissue, newton_options};
+use epimech::stepping::StepOptions;
+use tissue_check::off_equilibrium;
+
+#[test]
+fn curved_free_sides_have_an_exact_tangent() {
+    let mut c = config(5);
+    c.material.free_side = FreeSide::Curves;
+    // Sides of three and more bars: end bars on one parabola, inner bars on two.
+    c.tissue.boundary_arc_vertices = 4.0;
+    let mut t = build_tissue(&c).unwrap();
+    let opts = StepOptions::new(newton_options(&c), 5);
+    let mut linear = LinearSolver::new();
+    let mut time = 0.0;
+    for dt in [100.0, 100.0, 100.0, 0.0, 5.0, 5.0, 5.0] {
+        if dt == 0.0 {
+            t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
+        }
+        t.step(time, dt, &opts, &mut linear).unwrap();
+        time += dt;
+    }
+    t.set_purse_contractility(Some(t.params.purse_string.eps_w));
+    t.step(time, 10.0, &opts, &mut linear).unwrap();
+    let b = &t.system;
+    let arcs: Vec<CurveShape> = b
+        .vertex
+        .elements
+        .iter()
+        .zip(&b.vertex_roles)
+        .filter(|(_, r)| matches!(r, BarRole::Arc { wound: true, .. }))
+        .map(|(bar, _)| bar.shape())
+        .collect();
+    for shape in [
+        CurveShape::Parabola(Span::First),
+        CurveShape::Parabola(Span::Second),
+        CurveShape::Mean,
+    ] {
+        assert!(
+            arcs.contains(&shape),
+            "no wound-edge bar of shape {shape:?}"
+        );
+    }
+    assert!(
+        !arcs.contains(&CurveShape::Chord),
+        "every wound side has two bars or more"
+    );
+    // Each curved bar and each cell, at its own points.
+    for (group, worst) in [
+        ("vertex bars", worst_element(&b.vertex, &b.x)),
+        ("cells", worst_element(&b.cells, &b.x)),
+    ] {
+        println!("{group}: worst element FD error {worst:.2e}");
+        assert!(worst < 1e-6, "{group}: {worst}");
+    }
+    // The whole system. Its energy is ~10³, so below h ≈ 1e-5 round-off, ∝ 1/h, makes the
+    // gradient check's error (2.4e-7 / 1.1e-6 / 3.8e-5 at h = 1e-5 / 1e-6 / 1e-7 here).
+    let b = &mut t.system;
+    let x = b.x.clone();
+    let (assembler, sets) = b.split();
+    let mut sys = ElementSystem::new(assembler, &sets, x, 10.0);
+    let u = off_equilibrium(&sys.unknowns());
+    let report = check_system(&mut sys, &u, 1e-5).unwrap();
+    println!("curved free sides, after ablation with the purse string on: {report}");
+    assert!(report.worst() < 1e-6, "{report}");
+}
+
+/// The worst FD error of the elements of `group` at positions `x`.
+fn worst_element<E: Element>(group: &Group<E>, x: &[Vector2<f64>]) -> f64 {
+    (0..group.elements.len())
+        .map(|i| {
+            let p = group.points(i, x);
+            check_element(&group.elements[i], &p, 10.0, 1e-6)
+                .unwrap()
+                .worst()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// On Fig 6 (e)–(h)'s set (7 rings), where the wound closes through intercalations, α = 1
+/// against 8 differs by 0.091 with chords and by 0.0072 with curves (session 11).
+#[test]
+fn curved_free_sides_make_one_secondary_vertex_a_side_converge() {
+    let gap = |side: FreeSide| {
+        let run = |alpha: f64| {
+            let mut c = config(7);
+            c.purse_string.eps_w = 3.0;
+            c.remodel.delta = 0.2;
+            c.material.free_side = side;
+            c.tissue.boundary_arc_vertices = alpha;
+            let (s, rows) = simulate(&c);
+            assert!(s.closed, "{side:?}, α = {alpha}: {}", s.stop_reason);
+            rows
+        };
+        worst_difference(&run(1.0), &run(8.0))
+    };
+    let (chords, curves) = (gap(FreeSide::Chords), gap(FreeSide::Curves));
+    println!("α = 1 vs 8, worst |ΔA/A(t_ab)|: chords {chords:.4}, curves {curves:.4}");
+    assert!(curves < 0.03, "{curves}");
+    assert!(curves < 0.25 * chords, "chords {chords}, curves {curves}");
+}
