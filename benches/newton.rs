@@ -8,7 +8,8 @@
 #[path = "../tests/core/tissue.rs"]
 mod tissue;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion};
 use epimech::assembly::{Assembler, ElementSet};
 use epimech::dofs::DofMap;
 use epimech::linsolve::{nested_dissection, Factorization, LinearSolve, LinearSolver, Ordering};
@@ -117,6 +118,92 @@ fn split(c: &Case) -> Factorization {
     f
 }
 
+/// Fewer, longer samples for the 10⁵-cell case, whose iteration takes seconds.
+fn set_sampling(group: &mut BenchmarkGroup<'_, WallTime>, cells: usize) {
+    if cells >= 100_000 {
+        group.sample_size(10);
+        group.warm_up_time(Duration::from_secs(1));
+        group.measurement_time(Duration::from_secs(15));
+    } else {
+        group.sample_size(20);
+        group.warm_up_time(Duration::from_secs(1));
+        group.measurement_time(Duration::from_secs(5));
+    }
+}
+
+/// A nested-dissection order of the unknowns from their nodes' coordinates, timed.
+fn nested_dissection_order(
+    asm: &mut Assembler,
+    sets: &[&dyn ElementSet],
+    x: &[epimech::elements::Vector2<f64>],
+    r: &mut [f64],
+) -> Vec<usize> {
+    let coords = unknown_coords(asm.dofs(), x);
+    let (_, k) = asm.tangent(sets, x, 10.0, r).unwrap();
+    let t = Instant::now();
+    let order = nested_dissection(&coords, k.symbolic()).unwrap();
+    println!(
+        "nested dissection of {} unknowns: {:.3} s",
+        r.len(),
+        secs(t)
+    );
+    order
+}
+
+/// Assembly alone, then the whole iteration under AMD and under nested dissection, on
+/// the near-converged case `c` whose first solve used `f`.
+fn bench_iterations(group: &mut BenchmarkGroup<'_, WallTime>, c: &Case, f: Factorization) {
+    let sets = c.model.sets();
+    let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
+    let mut asm = Assembler::new(dofs, &sets).unwrap();
+    let mut r = vec![0.0; asm.dofs().n_free()];
+    group.bench_function(BenchmarkId::new("assembly", c.cells), |b| {
+        b.iter(|| {
+            let (e, k) = asm.tangent(&sets, &c.x, 10.0, &mut r).unwrap();
+            std::hint::black_box((e, k.compute_nnz()));
+        })
+    });
+    if f == Factorization::Lu && c.cells >= 100_000 {
+        println!(
+            "tangent indefinite at {} cells: LU iterations take minutes, skipped",
+            c.cells
+        );
+        return;
+    }
+    let mut linear = LinearSolver::new();
+    group.bench_function(BenchmarkId::new("iteration", c.cells), |b| {
+        b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut linear)))
+    });
+    assert!(linear.symbolic_count <= 2, "symbolic analysis redone");
+    let order = nested_dissection_order(&mut asm, &sets, &c.x, &mut r);
+    let mut nd = LinearSolver::with_ordering(Ordering::Custom(order));
+    group.bench_function(BenchmarkId::new("iteration_nd", c.cells), |b| {
+        b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut nd)))
+    });
+    println!(
+        "factor values at {} cells: AMD {}, nested dissection {}",
+        c.cells,
+        linear.factor_len().unwrap_or(0),
+        nd.factor_len().unwrap_or(0)
+    );
+}
+
+/// The iteration on a strained tissue of about `n` cells, whose indefinite tangent
+/// sends the solver to its LU fallback.
+fn bench_lu_fallback(group: &mut BenchmarkGroup<'_, WallTime>, n: usize) {
+    let c = case(n, 5.0);
+    split(&c);
+    let sets = c.model.sets();
+    let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
+    let mut asm = Assembler::new(dofs, &sets).unwrap();
+    let mut r = vec![0.0; asm.dofs().n_free()];
+    let mut linear = LinearSolver::new();
+    group.sample_size(10);
+    group.bench_function(BenchmarkId::new("iteration_lu_fallback", c.cells), |b| {
+        b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut linear)))
+    });
+}
+
 fn bench(cr: &mut Criterion) {
     faer::set_global_parallelism(faer::Par::Seq);
     let max: usize = std::env::var("EPIMECH_BENCH_MAX")
@@ -134,71 +221,10 @@ fn bench(cr: &mut Criterion) {
         let c = case(n, 0.2);
         println!("built {} cells in {:.3} s", c.cells, secs(t));
         let f = split(&c);
-        if n >= 100_000 {
-            group.sample_size(10);
-            group.warm_up_time(Duration::from_secs(1));
-            group.measurement_time(Duration::from_secs(15));
-        } else {
-            group.sample_size(20);
-            group.warm_up_time(Duration::from_secs(1));
-            group.measurement_time(Duration::from_secs(5));
-        }
-        let sets = c.model.sets();
-        let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
-        let mut asm = Assembler::new(dofs, &sets).unwrap();
-        let mut r = vec![0.0; asm.dofs().n_free()];
-        group.bench_function(BenchmarkId::new("assembly", c.cells), |b| {
-            b.iter(|| {
-                let (e, k) = asm.tangent(&sets, &c.x, 10.0, &mut r).unwrap();
-                std::hint::black_box((e, k.compute_nnz()));
-            })
-        });
-        if f == Factorization::Lu && n >= 100_000 {
-            println!("tangent indefinite at {n} cells: LU iterations take minutes, skipped");
-            continue;
-        }
-        let mut linear = LinearSolver::new();
-        group.bench_function(BenchmarkId::new("iteration", c.cells), |b| {
-            b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut linear)))
-        });
-        assert!(linear.symbolic_count <= 2, "symbolic analysis redone");
-        // The same iteration under nested dissection from the node coordinates.
-        let order = {
-            let coords = unknown_coords(asm.dofs(), &c.x);
-            let (_, k) = asm.tangent(&sets, &c.x, 10.0, &mut r).unwrap();
-            let t = Instant::now();
-            let order = nested_dissection(&coords, k.symbolic()).unwrap();
-            println!(
-                "nested dissection of {} unknowns: {:.3} s",
-                r.len(),
-                secs(t)
-            );
-            order
-        };
-        let mut nd = LinearSolver::with_ordering(Ordering::Custom(order));
-        group.bench_function(BenchmarkId::new("iteration_nd", c.cells), |b| {
-            b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut nd)))
-        });
-        println!(
-            "factor values at {} cells: AMD {}, nested dissection {}",
-            c.cells,
-            linear.factor_len().unwrap_or(0),
-            nd.factor_len().unwrap_or(0)
-        );
+        set_sampling(&mut group, n);
+        bench_iterations(&mut group, &c, f);
         if n <= 10_000 {
-            let c = case(n, 5.0);
-            split(&c);
-            let sets = c.model.sets();
-            let dofs = DofMap::with_fixed_nodes(c.lat.n_nodes(), &c.lat.boundary).unwrap();
-            let mut asm = Assembler::new(dofs, &sets).unwrap();
-            let mut r = vec![0.0; asm.dofs().n_free()];
-            let mut linear = LinearSolver::new();
-            group.sample_size(10);
-            group.bench_function(BenchmarkId::new("iteration_lu_fallback", c.cells), |b| {
-                b.iter(|| {
-                    std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut linear))
-                })
-            });
+            bench_lu_fallback(&mut group, n);
         }
     }
     group.finish();

@@ -257,55 +257,152 @@ impl Linearisation {
     }
 }
 
-/// Moves to a lower point that a difference Jacobian evaluated (a step along one axis):
-/// the Jacobian already satisfies the secant condition along it, so it is kept, marked
-/// stale.
-fn take_better(
-    better: Option<Evaluated>,
-    lin: &mut Linearisation,
-    u: &mut Vec<f64>,
-    r: &mut Vec<f64>,
-    c2: &mut f64,
-) -> bool {
-    let Some((ub, rb)) = better else {
-        return false;
-    };
-    *c2 = chi2(&rb);
-    (*u, *r) = (ub, rb);
-    lin.fresh = false;
-    lin.since_refresh = 1;
-    true
+/// A run in progress: the current point, its residuals and χ², the Jacobian it steps
+/// with, the damping and the steps taken so far.
+struct Search {
+    u: Vec<f64>,
+    r: Vec<f64>,
+    c2: f64,
+    lin: Linearisation,
+    lambda: f64,
+    iterations: usize,
 }
 
-/// Moves to the accepted step's point `(ut, rt)`, with a difference Jacobian there when
-/// due (and then to a lower shifted point of it, if any: returns true) or a secant
-/// update.
-fn accept<F>(
-    f: &F,
-    b: &Bounds,
-    lin: &mut Linearisation,
-    opts: &LmOptions,
-    at: (&mut Vec<f64>, &mut Vec<f64>, &mut f64),
-    ut: Vec<f64>,
-    rt: Vec<f64>,
-) -> bool
-where
-    F: Fn(&[f64]) -> Vec<f64> + Sync,
-{
-    let (u, r, c2) = at;
-    lin.since_refresh += 1;
-    let better = if lin.since_refresh >= opts.refresh_every.max(1) {
-        lin.refresh(f, b, &ut, &rt, opts)
-    } else {
-        let s: Vec<f64> = ut.iter().zip(u.iter()).map(|(a, c)| a - c).collect();
-        let dr: Vec<f64> = rt.iter().zip(r.iter()).map(|(a, c)| a - c).collect();
-        broyden_update(&mut lin.jac, &s, &dr);
-        lin.fresh = false;
-        None
-    };
-    *c2 = chi2(&rt);
-    (*u, *r) = (ut, rt);
-    take_better(better, lin, u, r, c2)
+impl Search {
+    /// At `u0` in the box, with a difference Jacobian there (and at a lower shifted point
+    /// of it, if any).
+    fn start<F>(f: &F, b: &Bounds, u0: &[f64], opts: &LmOptions) -> Search
+    where
+        F: Fn(&[f64]) -> Vec<f64> + Sync,
+    {
+        let mut u = u0.to_vec();
+        b.clamp(&mut u);
+        let r = f(&u);
+        let c2 = chi2(&r);
+        let lin = Linearisation {
+            jac: DMatrix::zeros(0, 0),
+            fresh: false,
+            since_refresh: 0,
+            evaluations: 1,
+        };
+        let mut search = Search {
+            u,
+            r,
+            c2,
+            lin,
+            lambda: 1e-3,
+            iterations: 0,
+        };
+        search.refresh_and_take_better(f, b, opts);
+        search
+    }
+
+    /// A difference Jacobian at the current point, and a move to a lower shifted point
+    /// of it, if any (returns true).
+    fn refresh_and_take_better<F>(&mut self, f: &F, b: &Bounds, opts: &LmOptions) -> bool
+    where
+        F: Fn(&[f64]) -> Vec<f64> + Sync,
+    {
+        let better = self.lin.refresh(f, b, &self.u, &self.r, opts);
+        self.take_better(better)
+    }
+
+    /// Moves to a lower point that a difference Jacobian evaluated (a step along one
+    /// axis): the Jacobian already satisfies the secant condition along it, so it is
+    /// kept, marked stale.
+    fn take_better(&mut self, better: Option<Evaluated>) -> bool {
+        let Some((ub, rb)) = better else {
+            return false;
+        };
+        self.c2 = chi2(&rb);
+        (self.u, self.r) = (ub, rb);
+        self.lin.fresh = false;
+        self.lin.since_refresh = 1;
+        true
+    }
+
+    /// Moves to the accepted step's point `(ut, rt)`, with a difference Jacobian there
+    /// when due (and then to a lower shifted point of it, if any: returns true) or a
+    /// secant update.
+    fn accept<F>(&mut self, f: &F, b: &Bounds, opts: &LmOptions, ut: Vec<f64>, rt: Vec<f64>) -> bool
+    where
+        F: Fn(&[f64]) -> Vec<f64> + Sync,
+    {
+        self.lin.since_refresh += 1;
+        let better = if self.lin.since_refresh >= opts.refresh_every.max(1) {
+            self.lin.refresh(f, b, &ut, &rt, opts)
+        } else {
+            let s: Vec<f64> = ut.iter().zip(&self.u).map(|(a, c)| a - c).collect();
+            let dr: Vec<f64> = rt.iter().zip(&self.r).map(|(a, c)| a - c).collect();
+            broyden_update(&mut self.lin.jac, &s, &dr);
+            self.lin.fresh = false;
+            None
+        };
+        self.c2 = chi2(&rt);
+        (self.u, self.r) = (ut, rt);
+        self.take_better(better)
+    }
+
+    /// One damped step from the current point: `None` to go on, or why the run may
+    /// stop (which only a difference Jacobian may confirm).
+    fn iterate<F>(&mut self, f: &F, b: &Bounds, opts: &LmOptions) -> Option<&'static str>
+    where
+        F: Fn(&[f64]) -> Vec<f64> + Sync,
+    {
+        if free_set(&self.lin.jac, &self.r, &self.u, b).is_empty() {
+            return Some("converged: every parameter held at a bound");
+        }
+        let trial = descend(
+            f,
+            b,
+            &self.lin.jac,
+            &self.u,
+            &self.r,
+            self.c2,
+            &mut self.lambda,
+            opts,
+            &mut self.lin.evaluations,
+        );
+        match trial {
+            Ok((ut, rt, ct)) => {
+                self.iterations += 1;
+                let gain = self.c2 - ct;
+                let moved_on = self.accept(f, b, opts, ut, rt);
+                // A small gain only means convergence near the Gauss–Newton step: with
+                // heavy damping the step is short and so is its gain, far from the
+                // optimum.
+                (!moved_on && gain < opts.chi2_tol && self.lambda <= NEAR_GAUSS_NEWTON)
+                    .then_some("converged: χ² decrease below tolerance")
+            }
+            Err(true) => Some("converged: step below tolerance"),
+            Err(false) => Some("converged: no descent along the damped steps"),
+        }
+    }
+
+    /// The outcome, with a difference Jacobian at the returned point; a lower shifted
+    /// point found on the way is taken (a few times at most, then kept as it is).
+    fn finish<F>(mut self, f: &F, b: &Bounds, opts: &LmOptions, termination: &str) -> LmOutcome
+    where
+        F: Fn(&[f64]) -> Vec<f64> + Sync,
+    {
+        for _ in 0..3 {
+            if self.lin.fresh {
+                break;
+            }
+            self.refresh_and_take_better(f, b, opts);
+        }
+        if !self.lin.fresh {
+            self.lin.refresh(f, b, &self.u, &self.r, opts);
+        }
+        LmOutcome {
+            u: self.u,
+            residuals: self.r,
+            jacobian: self.lin.jac,
+            evaluations: self.lin.evaluations,
+            iterations: self.iterations,
+            termination: termination.to_owned(),
+        }
+    }
 }
 
 /// Minimises Σ f(u)² over the box from `u0`.
@@ -313,86 +410,25 @@ pub fn minimise<F>(f: &F, b: &Bounds, u0: &[f64], opts: LmOptions) -> LmOutcome
 where
     F: Fn(&[f64]) -> Vec<f64> + Sync,
 {
-    let mut u = u0.to_vec();
-    b.clamp(&mut u);
-    let mut r = f(&u);
-    let mut c2 = chi2(&r);
-    let mut lin = Linearisation {
-        jac: DMatrix::zeros(0, 0),
-        fresh: false,
-        since_refresh: 0,
-        evaluations: 1,
-    };
-    let better = lin.refresh(f, b, &u, &r, &opts);
-    take_better(better, &mut lin, &mut u, &mut r, &mut c2);
-    let mut lambda = 1e-3;
-    let mut iterations = 0;
+    let mut search = Search::start(f, b, u0, &opts);
     let termination = loop {
-        if iterations >= opts.max_iterations {
-            break "iteration limit".to_owned();
+        if search.iterations >= opts.max_iterations {
+            break "iteration limit";
         }
-        let stop = if free_set(&lin.jac, &r, &u, b).is_empty() {
-            Some("converged: every parameter held at a bound")
-        } else {
-            match descend(
-                f,
-                b,
-                &lin.jac,
-                &u,
-                &r,
-                c2,
-                &mut lambda,
-                &opts,
-                &mut lin.evaluations,
-            ) {
-                Ok((ut, rt, ct)) => {
-                    iterations += 1;
-                    let gain = c2 - ct;
-                    let moved_on = accept(f, b, &mut lin, &opts, (&mut u, &mut r, &mut c2), ut, rt);
-                    // A small gain only means convergence near the Gauss–Newton step:
-                    // with heavy damping the step is short and so is its gain, far
-                    // from the optimum.
-                    (!moved_on && gain < opts.chi2_tol && lambda <= NEAR_GAUSS_NEWTON)
-                        .then_some("converged: χ² decrease below tolerance")
-                }
-                Err(true) => Some("converged: step below tolerance"),
-                Err(false) => Some("converged: no descent along the damped steps"),
-            }
-        };
-        match stop {
+        match search.iterate(f, b, &opts) {
             None => {}
             // Only a difference Jacobian may end the run: the secant one may be what
             // failed, so retry on differences.
-            Some(_) if !lin.fresh => {
-                let better = lin.refresh(f, b, &u, &r, &opts);
-                if take_better(better, &mut lin, &mut u, &mut r, &mut c2) {
-                    iterations += 1;
+            Some(_) if !search.lin.fresh => {
+                if search.refresh_and_take_better(f, b, &opts) {
+                    search.iterations += 1;
                 }
-                lambda = lambda.min(1e-3);
+                search.lambda = search.lambda.min(1e-3);
             }
-            Some(why) => break why.to_owned(),
+            Some(why) => break why,
         }
     };
-    // The returned Jacobian is a difference one at the returned point; a lower shifted
-    // point found on the way is taken (a few times at most, then kept as it is).
-    for _ in 0..3 {
-        if lin.fresh {
-            break;
-        }
-        let better = lin.refresh(f, b, &u, &r, &opts);
-        take_better(better, &mut lin, &mut u, &mut r, &mut c2);
-    }
-    if !lin.fresh {
-        lin.refresh(f, b, &u, &r, &opts);
-    }
-    LmOutcome {
-        u,
-        residuals: r,
-        jacobian: lin.jac,
-        evaluations: lin.evaluations,
-        iterations,
-        termination,
-    }
+    search.finish(f, b, &opts, termination)
 }
 
 /// `count` points of the Halton sequence in the box (bases 2, 3, 5, …): a deterministic

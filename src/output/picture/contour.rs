@@ -7,8 +7,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::{
-    colour_bar, font, font_at, render, sequential_colour, side_legend, tick_label, DrawResult,
-    Glyph, Paint,
+    colour_bar, font, font_at, render, sequential_colour, side_legend, tick_label, Chart,
+    DrawError, DrawResult, Glyph, Paint,
 };
 use crate::output::OutputError;
 
@@ -160,10 +160,23 @@ impl Paint for Contour<'_> {
         let root = root.margin(10, 0, 0, 0).titled(self.title, font(24.0))?;
         let (w, h) = root.dim_in_pixel();
         let (main, side) = root.split_horizontally(w - SIDE_W);
-        // The map is drawn in grid-index space, one equal cell per grid point, so
-        // ticks sit on the sampled values and log-spaced sweeps are not squashed.
+        let mut chart = self.grid_chart(&main)?;
+        self.draw_cells(&mut chart)?;
+        self.label_cells(&mut chart)?;
+        let (bar, legend) = side.split_vertically(h * 62 / 100);
+        self.paint_key(&bar, &legend)
+    }
+}
+
+impl Contour<'_> {
+    /// The map's axes in grid-index space, one equal cell per grid point, so ticks sit
+    /// on the sampled values and log-spaced sweeps are not squashed.
+    fn grid_chart<'a, DB: DrawingBackend>(
+        &self,
+        area: &'a DrawingArea<DB, Shift>,
+    ) -> Result<Chart<'a, DB>, DrawError<DB>> {
         let (nx, ny) = (self.xs.len(), self.ys.len());
-        let mut chart = ChartBuilder::on(&main)
+        let mut chart = ChartBuilder::on(area)
             .margin(14)
             .x_label_area_size(50)
             .y_label_area_size(80)
@@ -182,52 +195,82 @@ impl Paint for Contour<'_> {
             .label_style(font(15.0))
             .axis_desc_style(font(17.0))
             .draw()?;
-        let span = self.hi - self.lo;
-        let rect = |i: usize, j: usize| {
-            let (x, y) = (i as f64, j as f64);
-            [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)]
-        };
-        let cells = || {
-            self.values
-                .iter()
-                .enumerate()
-                .flat_map(|(i, col)| col.iter().enumerate().map(move |(j, v)| (i, j, *v)))
-        };
-        let colour = |v: f64| sequential_colour((v - self.lo) / span);
-        chart.draw_series(
-            cells().map(|(i, j, c)| Rectangle::new(rect(i, j), c.fill(colour).filled())),
-        )?;
-        // Thin white grid lines separate equal neighbours; cells without a value get a
-        // grey frame so that white reads as "did not close", not as a colour.
-        chart.draw_series(cells().map(|(i, j, c)| {
+        Ok(chart)
+    }
+
+    /// Every grid point `(i, j)` with what the map shows there.
+    fn cells(&self) -> impl Iterator<Item = (usize, usize, MapCell)> + '_ {
+        self.values
+            .iter()
+            .enumerate()
+            .flat_map(|(i, col)| col.iter().enumerate().map(move |(j, v)| (i, j, *v)))
+    }
+
+    /// Where `v` lies on the colour scale, 0 at the lowest value and 1 at the highest.
+    fn scale_fraction(&self, v: f64) -> f64 {
+        (v - self.lo) / (self.hi - self.lo)
+    }
+
+    fn colour(&self, v: f64) -> RGBColor {
+        sequential_colour(self.scale_fraction(v))
+    }
+
+    /// The cells filled, then framed: thin white lines separate equal neighbours, and
+    /// cells without a value get a grey frame so that white reads as "did not close",
+    /// not as a colour.
+    fn draw_cells<'a, DB: DrawingBackend + 'a>(&self, chart: &mut Chart<'a, DB>) -> DrawResult<DB> {
+        chart.draw_series(self.cells().map(|(i, j, c)| {
+            Rectangle::new(cell_rect(i, j), c.fill(|v| self.colour(v)).filled())
+        }))?;
+        chart.draw_series(self.cells().map(|(i, j, c)| {
             let style = if c.value().is_some() {
                 WHITE.stroke_width(1)
             } else {
                 RGBColor(170, 170, 170).stroke_width(1)
             };
-            Rectangle::new(rect(i, j), style)
+            Rectangle::new(cell_rect(i, j), style)
         }))?;
+        Ok(())
+    }
 
+    /// Each value written in its cell, where the cells are large enough for the text.
+    fn label_cells<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+    ) -> DrawResult<DB> {
+        let (nx, ny) = (self.xs.len(), self.ys.len());
         let (pw, ph) = chart.plotting_area().dim_in_pixel();
-        if pw as usize / nx >= 44 && ph as usize / ny >= 22 {
-            for (i, j, c) in cells() {
-                let Some(v) = c.value() else { continue };
-                let centre = (i as f64, j as f64);
-                let f = (v - self.lo) / span;
-                // The colour map is dark below about 0.6, light above.
-                let ink = if f < 0.6 { WHITE } else { BLACK };
-                let style = font_at(13.0, HPos::Center, VPos::Center).color(&ink);
-                chart.draw_series(std::iter::once(Text::new(cell_text(v), centre, style)))?;
-            }
+        if pw as usize / nx < 44 || ph as usize / ny < 22 {
+            return Ok(());
         }
+        for (i, j, c) in self.cells() {
+            let Some(v) = c.value() else { continue };
+            let centre = (i as f64, j as f64);
+            // The colour map is dark below about 0.6, light above.
+            let ink = if self.scale_fraction(v) < 0.6 {
+                WHITE
+            } else {
+                BLACK
+            };
+            let style = font_at(13.0, HPos::Center, VPos::Center).color(&ink);
+            chart.draw_series(std::iter::once(Text::new(cell_text(v), centre, style)))?;
+        }
+        Ok(())
+    }
 
-        let (bar, legend) = side.split_vertically(h * 62 / 100);
+    /// The colour bar, and a legend of the kinds of cell without a value that the map
+    /// holds.
+    fn paint_key<DB: DrawingBackend>(
+        &self,
+        bar: &DrawingArea<DB, Shift>,
+        legend: &DrawingArea<DB, Shift>,
+    ) -> DrawResult<DB> {
         colour_bar(
-            &bar,
+            bar,
             self.colour_label,
             self.lo,
             self.hi,
-            &|v| sequential_colour((v - self.lo) / span),
+            &|v| self.colour(v),
             &tick_label,
         )?;
         let kinds = [
@@ -238,11 +281,17 @@ impl Paint for Contour<'_> {
         let shown: Vec<(Glyph, &str)> = kinds
             .iter()
             .filter(|(k, _)| self.values.iter().flatten().any(|c| c == k))
-            .map(|&(k, name)| (Glyph::Swatch(k.fill(colour)), name))
+            .map(|&(k, name)| (Glyph::Swatch(k.fill(|v| self.colour(v))), name))
             .collect();
-        side_legend(&legend, (8, 24), &shown)?;
+        side_legend(legend, (8, 24), &shown)?;
         Ok(())
     }
+}
+
+/// The rectangle of grid point `(i, j)` in grid-index space.
+fn cell_rect(i: usize, j: usize) -> [(f64, f64); 2] {
+    let (x, y) = (i as f64, j as f64);
+    [(x - 0.5, y - 0.5), (x + 0.5, y + 0.5)]
 }
 
 #[cfg(test)]

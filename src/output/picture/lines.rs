@@ -2,12 +2,11 @@
 
 use std::path::Path;
 
-use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 
-use super::{font, padded, palette, render, tick_label, DrawResult, Paint};
+use super::{font, padded, palette, render, tick_label, Chart, DrawResult, Paint};
 use crate::output::OutputError;
 
 /// How a [`LineSeries`] is drawn.
@@ -81,8 +80,6 @@ impl LineSeries {
         ext
     }
 }
-
-type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 fn union(series: &[&LineSeries]) -> Option<(f64, f64, f64, f64)> {
     series

@@ -7,8 +7,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 
 use super::{
-    area_colour, colour_bar, font, font_at, render, side_legend, tension_colour, tick_label,
-    DrawResult, Glyph, Paint,
+    area_colour, colour_bar, font, font_at, render, side_legend, tension_colour, tick_label, Chart,
+    DrawError, DrawResult, Glyph, Paint,
 };
 use crate::output::snapshot::{BarKind, Snapshot};
 use crate::output::OutputError;
@@ -139,14 +139,24 @@ impl Paint for Tissue<'_> {
 
 impl Tissue<'_> {
     fn paint_tissue<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
-        let s = self.s;
-        let (lo, hi) = s.bounds().expect("checked in draw_tissue");
+        let mut chart = self.equal_aspect_chart(area)?;
+        self.draw_wound_and_cells(&mut chart)?;
+        self.draw_nodal_mesh(&mut chart)?;
+        self.draw_tension_bars(&mut chart)?;
+        self.draw_centres_and_wound_outline(&mut chart)
+    }
+
+    /// Axes around the snapshot on which one unit is the same number of pixels in x
+    /// and y: the data range is widened along the short side.
+    fn equal_aspect_chart<'a, DB: DrawingBackend>(
+        &self,
+        area: &'a DrawingArea<DB, Shift>,
+    ) -> Result<Chart<'a, DB>, DrawError<DB>> {
+        let (lo, hi) = self.s.bounds().expect("checked in draw_tissue");
         let (margin, x_lab, y_lab) = (12, 40, 60);
         let (w, h) = area.dim_in_pixel();
         let pw = (w as f64 - 2.0 * margin as f64 - y_lab as f64).max(10.0);
         let ph = (h as f64 - 2.0 * margin as f64 - x_lab as f64).max(10.0);
-        // Equal aspect: widen the data range along the short side so that one unit is
-        // the same number of pixels in x and y.
         let (cx, cy) = (0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]));
         let dx = (hi[0] - lo[0]).max(1e-12) * 1.06;
         let dy = (hi[1] - lo[1]).max(1e-12) * 1.06;
@@ -164,8 +174,15 @@ impl Tissue<'_> {
             .y_label_formatter(&tick_label)
             .label_style(font(14.0))
             .draw()?;
+        Ok(chart)
+    }
 
-        let xy = |p: &[f64; 2]| (p[0], p[1]);
+    /// The wound filled, under the cells filled by A/A0.
+    fn draw_wound_and_cells<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+    ) -> DrawResult<DB> {
+        let s = self.s;
         if let Some(wound) = s.wound.as_ref().filter(|w| w.len() >= 3) {
             chart.draw_series(std::iter::once(Polygon::new(
                 wound.iter().map(xy).collect::<Vec<_>>(),
@@ -178,11 +195,19 @@ impl Tissue<'_> {
                 area_colour(r).filled(),
             )
         }))?;
+        Ok(())
+    }
 
+    /// The nodal bars, faint; without them, the triangulation, which is then the only
+    /// view of the nodal mesh.
+    fn draw_nodal_mesh<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+    ) -> DrawResult<DB> {
+        let s = self.s;
         let nodal: Vec<_> = s.bars.iter().filter(|b| b.kind == BarKind::Nodal).collect();
         let faint = RGBColor(150, 150, 150).mix(0.7).stroke_width(1);
         if nodal.is_empty() {
-            // Without nodal bars the triangulation is the only view of the nodal mesh.
             chart.draw_series(s.triangles.iter().map(|t| {
                 let mut p: Vec<_> = t.iter().map(|&k| xy(&s.centres[k])).collect();
                 p.push(p[0]);
@@ -195,10 +220,17 @@ impl Tissue<'_> {
                     .map(|b| PathElement::new(vec![xy(&b.a), xy(&b.b)], faint)),
             )?;
         }
+        Ok(())
+    }
 
+    /// The vertex and wound-edge bars coloured by tension, the wound edge thicker.
+    fn draw_tension_bars<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+    ) -> DrawResult<DB> {
         // A grey casing under each coloured bar keeps low-tension (white) bars visible.
         for (kind, width) in [(BarKind::Vertex, 3), (BarKind::WoundEdge, 6)] {
-            let bars: Vec<_> = s.bars.iter().filter(|b| b.kind == kind).collect();
+            let bars: Vec<_> = self.s.bars.iter().filter(|b| b.kind == kind).collect();
             let casing = RGBColor(120, 120, 120).stroke_width(width + 2);
             chart.draw_series(
                 bars.iter()
@@ -209,6 +241,15 @@ impl Tissue<'_> {
                 PathElement::new(vec![xy(&b.a), xy(&b.b)], c.stroke_width(width))
             }))?;
         }
+        Ok(())
+    }
+
+    /// The cell centres as dots, on top, and the wound's outline.
+    fn draw_centres_and_wound_outline<'a, DB: DrawingBackend + 'a>(
+        &self,
+        chart: &mut Chart<'a, DB>,
+    ) -> DrawResult<DB> {
+        let s = self.s;
         chart.draw_series(
             s.centres
                 .iter()
@@ -264,6 +305,11 @@ impl Tissue<'_> {
         ))?;
         Ok(())
     }
+}
+
+/// A point of the snapshot in chart coordinates.
+fn xy(p: &[f64; 2]) -> (f64, f64) {
+    (p[0], p[1])
 }
 
 fn area_colour_log2(l: f64) -> RGBColor {
