@@ -300,6 +300,15 @@ fn assembling_twice_gives_identical_matrices() {
         let b = tangent_values(&mut asm, &sets, &x);
         assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
         assert_eq!(a.len(), b.len());
+        // A residual alone (the elements' gradient-only path) is the tangent's residual
+        // and energy bit for bit, and the tangent's own state is not disturbed by it.
+        let mut r = vec![0.0; asm.dofs().n_free()];
+        let mut rt = r.clone();
+        let w = asm.residual(&sets, &x, 10.0, &mut r).unwrap();
+        let (wt, _) = asm.tangent(&sets, &x, 10.0, &mut rt).unwrap();
+        assert_eq!(w.to_bits(), wt.to_bits());
+        assert!(r.iter().zip(&rt).all(|(p, q)| p.to_bits() == q.to_bits()));
+        assert!(r.iter().any(|&v| v.abs() > 1e-6), "a strained state");
         // The tangent of a potential is symmetric.
         let mut r = vec![0.0; asm.dofs().n_free()];
         let (_, k) = asm.tangent(&sets, &x, 10.0, &mut r).unwrap();

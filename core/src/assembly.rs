@@ -376,14 +376,20 @@ impl Assembler {
         let set = sets[b.group];
         let (stencil, element) = (set.stencil(b.index), set.element(b.index));
         stencil.gather(x, &mut s.points);
-        s.local.reset(element.n_points());
-        element
-            .evaluate(&s.points, dt, &mut s.local)
-            .map_err(|source| AssemblyError::Element {
-                group: b.group,
-                index: b.index,
-                source,
-            })?;
+        // A residual alone takes the element's gradient-only path, which skips the
+        // Hessian (its n² zeroing and fill) and gives the same gradient bit for bit.
+        let evaluated = if values.is_some() {
+            s.local.reset(element.n_points());
+            element.evaluate(&s.points, dt, &mut s.local)
+        } else {
+            s.local.reset_gradient(element.n_points());
+            element.gradient(&s.points, dt, &mut s.local)
+        };
+        evaluated.map_err(|source| AssemblyError::Element {
+            group: b.group,
+            index: b.index,
+            source,
+        })?;
         if let Some(vals) = values {
             stencil.scatter_with(&s.local, &mut s.grad, &mut s.hess, &mut s.work);
             let nn = s.grad.len();

@@ -1,4 +1,4 @@
-use crate::error::{check_evaluation, check_non_negative, check_points};
+use crate::error::{check_evaluation, check_gradient_buffer, check_non_negative, check_points};
 use crate::{Element, ElementError, LocalEval, Vector2};
 
 /// Signed area of a polygon by the shoelace formula (Appendix B), positive when the corners
@@ -45,6 +45,26 @@ impl AreaCell {
     pub fn relative_change(&self, points: &[Vector2<f64>]) -> f64 {
         (polygon_area(points) - self.reference_area) / self.reference_area
     }
+
+    /// Energy and gradient into `out`; ∇A and the factor g = λ_A s/A₀ of the gradient
+    /// g∇A, for the Hessian.
+    fn energy_gradient(&self, points: &[Vector2<f64>], out: &mut LocalEval) -> (Vec<f64>, f64) {
+        let n = self.corners;
+        let s = self.relative_change(points);
+        out.energy = 0.5 * self.penalty * s * s;
+        // ∂A/∂x_k = ½(y_{k+1} − y_{k−1}), ∂A/∂y_k = ½(x_{k−1} − x_{k+1}).
+        let mut da = vec![0.0; 2 * n];
+        for k in 0..n {
+            let (prev, next) = (points[(k + n - 1) % n], points[(k + 1) % n]);
+            da[2 * k] = 0.5 * (next.y - prev.y);
+            da[2 * k + 1] = 0.5 * (prev.x - next.x);
+        }
+        let g = self.penalty * s / self.reference_area;
+        for (o, &d) in out.gradient.iter_mut().zip(&da) {
+            *o = g * d;
+        }
+        (da, g)
+    }
 }
 
 impl Element for AreaCell {
@@ -66,21 +86,11 @@ impl Element for AreaCell {
     ) -> Result<(), ElementError> {
         check_evaluation(points, self.corners, out)?;
         let n = self.corners;
-        let a0 = self.reference_area;
-        let s = self.relative_change(points);
-        out.energy = 0.5 * self.penalty * s * s;
         let m = 2 * n;
-        // ∂A/∂x_k = ½(y_{k+1} − y_{k−1}), ∂A/∂y_k = ½(x_{k−1} − x_{k+1}).
-        let mut da = vec![0.0; m];
-        for k in 0..n {
-            let (prev, next) = (points[(k + n - 1) % n], points[(k + 1) % n]);
-            da[2 * k] = 0.5 * (next.y - prev.y);
-            da[2 * k + 1] = 0.5 * (prev.x - next.x);
-        }
-        let g = self.penalty * s / a0;
+        let (da, g) = self.energy_gradient(points, out);
+        let a0 = self.reference_area;
         let c = self.penalty / (a0 * a0);
         for r in 0..m {
-            out.gradient[r] = g * da[r];
             for col in 0..m {
                 out.hessian[r * m + col] = c * da[r] * da[col];
             }
@@ -94,6 +104,17 @@ impl Element for AreaCell {
             out.hessian[yk * m + xn] -= 0.5 * g;
             out.hessian[xn * m + yk] -= 0.5 * g;
         }
+        Ok(())
+    }
+
+    fn gradient(
+        &self,
+        points: &[Vector2<f64>],
+        _dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        check_gradient_buffer(points, self.corners, out)?;
+        self.energy_gradient(points, out);
         Ok(())
     }
 

@@ -1,5 +1,5 @@
-use crate::edge::{edge, length_block};
-use crate::error::{check_evaluation, check_points};
+use crate::edge::{edge, length_block, two_point_gradient};
+use crate::error::{check_evaluation, check_gradient_buffer, check_points};
 use crate::{Element, ElementError, LocalEval, Vector2};
 use epimech_materials::{Material, Response};
 use nalgebra::Matrix4;
@@ -42,6 +42,20 @@ impl<M: Material> Bar<M> {
         let resp = self.material.response(&self.state, l, dt)?;
         Ok((l, n, resp))
     }
+
+    /// Energy and gradient into `out`, and what the Hessian is built from: the length,
+    /// the unit direction and the law's response.
+    fn energy_gradient(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(f64, Vector2<f64>, Response<f64>), ElementError> {
+        let (l, n, r) = self.response(points, dt)?;
+        out.energy = r.energy;
+        two_point_gradient(out, n * r.force);
+        Ok((l, n, r))
+    }
 }
 
 impl<M: Material> Element for Bar<M> {
@@ -60,10 +74,7 @@ impl<M: Material> Element for Bar<M> {
         out: &mut LocalEval,
     ) -> Result<(), ElementError> {
         check_evaluation(points, 2, out)?;
-        let (l, n, r) = self.response(points, dt)?;
-        out.energy = r.energy;
-        let f = n * r.force;
-        out.gradient[..4].copy_from_slice(&[-f.x, -f.y, f.x, f.y]);
+        let (l, n, r) = self.energy_gradient(points, dt, out)?;
         let k = length_block(n, l, r.force, r.stiffness);
         let mut h = Matrix4::<f64>::zeros();
         h.fixed_view_mut::<2, 2>(0, 0).copy_from(&k);
@@ -76,6 +87,16 @@ impl<M: Material> Element for Bar<M> {
             }
         }
         Ok(())
+    }
+
+    fn gradient(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        check_gradient_buffer(points, 2, out)?;
+        self.energy_gradient(points, dt, out).map(|_| ())
     }
 
     fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError> {

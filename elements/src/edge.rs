@@ -2,7 +2,7 @@
 //! perimeter term ½ΓP² of a polygon (P the sum of its edge lengths), as in the vertex models
 //! of Farhadifar et al. (2007).
 
-use crate::error::{check_evaluation, check_non_negative, check_points};
+use crate::error::{check_evaluation, check_gradient_buffer, check_non_negative, check_points};
 use crate::{Element, ElementError, LocalEval, Vector2};
 use nalgebra::Matrix2;
 
@@ -23,6 +23,12 @@ pub(crate) fn edge(a: Vector2<f64>, b: Vector2<f64>) -> Result<(f64, Vector2<f64
 pub(crate) fn length_block(n: Vector2<f64>, l: f64, force: f64, stiffness: f64) -> Matrix2<f64> {
     let nn = n * n.transpose();
     nn * stiffness + (Matrix2::identity() - nn) * (force / l)
+}
+
+/// The gradient (−f, f) of an energy of one edge's length, `f` = W′(l) n, into the first
+/// four entries of `out`'s gradient.
+pub(crate) fn two_point_gradient(out: &mut LocalEval, f: Vector2<f64>) {
+    out.gradient[..4].copy_from_slice(&[-f.x, -f.y, f.x, f.y]);
 }
 
 /// Adds `scale`·[K −K; −K K] into the rows and columns of points `i` and `j` of a row-major
@@ -56,6 +62,18 @@ impl LineTension {
         }
         Ok(Self { tension })
     }
+
+    /// Energy and gradient into `out`; the edge's length and direction for the Hessian.
+    fn energy_gradient(
+        &self,
+        points: &[Vector2<f64>],
+        out: &mut LocalEval,
+    ) -> Result<(f64, Vector2<f64>), ElementError> {
+        let (l, n) = edge(points[0], points[1])?;
+        out.energy = self.tension * l;
+        two_point_gradient(out, n * self.tension);
+        Ok((l, n))
+    }
 }
 
 impl Element for LineTension {
@@ -75,10 +93,7 @@ impl Element for LineTension {
         out: &mut LocalEval,
     ) -> Result<(), ElementError> {
         check_evaluation(points, 2, out)?;
-        let (l, n) = edge(points[0], points[1])?;
-        out.energy = self.tension * l;
-        let f = n * self.tension;
-        out.gradient[..4].copy_from_slice(&[-f.x, -f.y, f.x, f.y]);
+        let (l, n) = self.energy_gradient(points, out)?;
         add_pair(
             &mut out.hessian,
             4,
@@ -88,6 +103,16 @@ impl Element for LineTension {
             1.0,
         );
         Ok(())
+    }
+
+    fn gradient(
+        &self,
+        points: &[Vector2<f64>],
+        _dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        check_gradient_buffer(points, 2, out)?;
+        self.energy_gradient(points, out).map(|_| ())
     }
 
     fn commit(&mut self, points: &[Vector2<f64>], _dt: f64) -> Result<(), ElementError> {
@@ -122,6 +147,45 @@ impl PerimeterCell {
         let n = points.len();
         (0..n).try_fold(0.0, |p, k| Ok(p + edge(points[k], points[(k + 1) % n])?.0))
     }
+
+    /// Energy and gradient into `out`, and what the Hessian is built from.
+    fn energy_gradient(
+        &self,
+        points: &[Vector2<f64>],
+        out: &mut LocalEval,
+    ) -> Result<Outline, ElementError> {
+        let n = self.corners;
+        // dP/dp over all corners, and P itself.
+        let mut dp = vec![0.0; 2 * n];
+        let mut p = 0.0;
+        let mut edges = Vec::with_capacity(n);
+        for k in 0..n {
+            let next = (k + 1) % n;
+            let (l, t) = edge(points[k], points[next])?;
+            p += l;
+            dp[2 * k] -= t.x;
+            dp[2 * k + 1] -= t.y;
+            dp[2 * next] += t.x;
+            dp[2 * next + 1] += t.y;
+            edges.push((k, next, l, t));
+        }
+        let g = self.contractility * p;
+        out.energy = 0.5 * g * p;
+        for (o, &d) in out.gradient.iter_mut().zip(&dp) {
+            *o = g * d;
+        }
+        Ok(Outline { dp, edges, g })
+    }
+}
+
+/// A polygon's outline as the perimeter term's Hessian needs it.
+struct Outline {
+    /// ∇P over all corners.
+    dp: Vec<f64>,
+    /// Per edge: its corner, the next corner, its length and unit direction.
+    edges: Vec<(usize, usize, f64, Vector2<f64>)>,
+    /// ΓP, the factor of ∇P in the gradient.
+    g: f64,
 }
 
 impl Element for PerimeterCell {
@@ -141,26 +205,10 @@ impl Element for PerimeterCell {
         out: &mut LocalEval,
     ) -> Result<(), ElementError> {
         check_evaluation(points, self.corners, out)?;
-        let (n, m) = (self.corners, 2 * self.corners);
-        // dP/dp over all corners, and P itself.
-        let mut dp = vec![0.0; m];
-        let mut p = 0.0;
-        let mut edges = Vec::with_capacity(n);
-        for k in 0..n {
-            let next = (k + 1) % n;
-            let (l, t) = edge(points[k], points[next])?;
-            p += l;
-            dp[2 * k] -= t.x;
-            dp[2 * k + 1] -= t.y;
-            dp[2 * next] += t.x;
-            dp[2 * next + 1] += t.y;
-            edges.push((k, next, l, t));
-        }
-        let g = self.contractility * p;
-        out.energy = 0.5 * g * p;
+        let m = 2 * self.corners;
+        let Outline { dp, edges, g } = self.energy_gradient(points, out)?;
         // d²W = Γ (∇P ∇Pᵀ + P ∇²P), ∇²P the sum of each edge's d²l.
         for r in 0..m {
-            out.gradient[r] = g * dp[r];
             for c in 0..m {
                 out.hessian[r * m + c] = self.contractility * dp[r] * dp[c];
             }
@@ -176,6 +224,16 @@ impl Element for PerimeterCell {
             );
         }
         Ok(())
+    }
+
+    fn gradient(
+        &self,
+        points: &[Vector2<f64>],
+        _dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        check_gradient_buffer(points, self.corners, out)?;
+        self.energy_gradient(points, out).map(|_| ())
     }
 
     fn commit(&mut self, points: &[Vector2<f64>], _dt: f64) -> Result<(), ElementError> {

@@ -44,15 +44,32 @@ pub(crate) fn check_points(
     check_finite(points)
 }
 
+/// [`check_points`], and an error unless `out`'s gradient was reset to `expected` points
+/// (by [`crate::LocalEval::reset_gradient`] or [`crate::LocalEval::reset`]).
+pub(crate) fn check_gradient_buffer(
+    points: &[nalgebra::Vector2<f64>],
+    expected: usize,
+    out: &crate::LocalEval,
+) -> Result<(), ElementError> {
+    check_points(points, expected)?;
+    if out.gradient.len() != 2 * expected {
+        return Err(ElementError::BufferSize {
+            expected,
+            found: out.gradient.len() / 2,
+        });
+    }
+    Ok(())
+}
+
 /// [`check_points`], and an error unless `out` was reset to `expected` points.
 pub(crate) fn check_evaluation(
     points: &[nalgebra::Vector2<f64>],
     expected: usize,
     out: &crate::LocalEval,
 ) -> Result<(), ElementError> {
-    check_points(points, expected)?;
+    check_gradient_buffer(points, expected, out)?;
     let m = 2 * expected;
-    if out.gradient.len() != m || out.hessian.len() != m * m {
+    if out.hessian.len() != m * m {
         return Err(ElementError::BufferSize {
             expected,
             found: out.gradient.len() / 2,

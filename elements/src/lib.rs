@@ -48,6 +48,15 @@ impl LocalEval {
         self.hessian.clear();
         self.hessian.resize(n * n, 0.0);
     }
+
+    /// Resizes the gradient for `n_points` points and zeroes it, and empties the Hessian:
+    /// the buffer of [`Element::gradient`], which needs no n² zeroing.
+    pub fn reset_gradient(&mut self, n_points: usize) {
+        self.energy = 0.0;
+        self.gradient.clear();
+        self.gradient.resize(2 * n_points, 0.0);
+        self.hessian.clear();
+    }
 }
 
 /// A term of the total potential, evaluated at its local points.
@@ -71,6 +80,22 @@ pub trait Element: Send + Sync {
         dt: f64,
         out: &mut LocalEval,
     ) -> Result<(), ElementError>;
+
+    /// Energy and gradient alone into `out`, whose Hessian is left unspecified: the
+    /// residual evaluations of line searches call this. `out` must have been reset by
+    /// [`LocalEval::reset_gradient`] or [`LocalEval::reset`]. The default does the whole
+    /// [`Element::evaluate`]; an element whose Hessian costs more than its gradient
+    /// overrides it, and must give `evaluate`'s energy and gradient bit for bit, so that a
+    /// solve's iterates do not depend on which of the two computed a residual.
+    fn gradient(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        out.reset(self.n_points());
+        self.evaluate(points, dt, out)
+    }
 
     /// Stores the internal state reached at the end of a converged step.
     fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError>;

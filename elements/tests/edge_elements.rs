@@ -4,20 +4,14 @@
 use epimech_elements::{Element, ElementError, LineTension, LocalEval, PerimeterCell, Vector2};
 use proptest::prelude::*;
 
+mod common;
+use common::{polygon, worst};
+
 fn eval<E: Element>(e: &E, pts: &[Vector2<f64>]) -> LocalEval {
     let mut out = LocalEval::default();
     out.reset(e.n_points());
     e.evaluate(pts, 0.0, &mut out).unwrap();
     out
-}
-
-/// Worst relative error, entries judged against max(own size, 1e-3 · largest entry).
-fn worst(a: &[f64], b: &[f64]) -> f64 {
-    let scale = a.iter().chain(b).fold(0.0f64, |m, x| m.max(x.abs())) * 1e-3;
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(scale).max(1e-300))
-        .fold(0.0, f64::max)
 }
 
 /// Central differences of the energy (gradient) and of the analytic gradient (Hessian).
@@ -36,16 +30,6 @@ fn fd<E: Element>(e: &E, pts: &[Vector2<f64>], h: f64) -> (Vec<f64>, Vec<f64>) {
         }
     }
     (g, hess)
-}
-
-/// A jittered regular polygon with `n` corners, counter-clockwise.
-fn polygon(n: usize, jitter: &[f64]) -> Vec<Vector2<f64>> {
-    (0..n)
-        .map(|k| {
-            let t = std::f64::consts::TAU * k as f64 / n as f64;
-            Vector2::new(t.cos() + jitter[2 * k], t.sin() + jitter[2 * k + 1])
-        })
-        .collect()
 }
 
 proptest! {

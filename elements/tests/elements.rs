@@ -9,6 +9,9 @@ use epimech_elements::{
 };
 use proptest::prelude::*;
 
+mod common;
+use common::worst;
+
 fn v(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
 }
@@ -18,15 +21,6 @@ fn eval<E: Element + ?Sized>(e: &E, pts: &[Vector2<f64>], dt: f64) -> LocalEval 
     out.reset(e.n_points());
     e.evaluate(pts, dt, &mut out).unwrap();
     out
-}
-
-/// Worst relative error, entries judged against max(own size, 1e-3 · largest entry).
-fn worst(a: &[f64], b: &[f64]) -> f64 {
-    let scale = a.iter().chain(b).fold(0.0f64, |m, x| m.max(x.abs())) * 1e-3;
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs() / x.abs().max(y.abs()).max(scale).max(1e-300))
-        .fold(0.0, f64::max)
 }
 
 /// Gradient with respect to the stencil's nodes from central differences of the energy,
