@@ -1,6 +1,6 @@
 use crate::curved_bar::{curve_length, CurveShape};
-use crate::edge::{edge, length_block};
-use crate::error::{check_evaluation, check_points};
+use crate::edge::{edge, length_block, two_point_gradient};
+use crate::error::{check_evaluation, check_gradient_buffer, check_points};
 use crate::{Element, ElementError, LocalEval, Vector2};
 use epimech_materials::{Material, Response};
 use nalgebra::Matrix4;
@@ -104,12 +104,14 @@ impl<M: Material> Bar<M> {
         Ok((l, n, resp))
     }
 
-    /// The law's energy, gradient and Hessian of a curved bar, from its length's.
+    /// The law's energy and gradient of a curved bar into `out`, and its Hessian if
+    /// `with_hessian`, from its length's.
     fn evaluate_curved(
         &self,
         points: &[Vector2<f64>],
         dt: f64,
         out: &mut LocalEval,
+        with_hessian: bool,
     ) -> Result<(), ElementError> {
         let (l, grad, hess) = curve_length(self.shape, points)?;
         let r = self.material.response(&self.state, l, dt)?;
@@ -117,12 +119,28 @@ impl<M: Material> Bar<M> {
         let m = grad.len();
         for i in 0..m {
             out.gradient[i] = r.force * grad[i];
-            for j in 0..m {
-                out.hessian[i * m + j] =
-                    r.stiffness * grad[i] * grad[j] + r.force * hess[i * m + j];
+            if with_hessian {
+                for j in 0..m {
+                    out.hessian[i * m + j] =
+                        r.stiffness * grad[i] * grad[j] + r.force * hess[i * m + j];
+                }
             }
         }
         Ok(())
+    }
+
+    /// Energy and gradient of a two-point bar into `out`, and what the Hessian is built
+    /// from: the length, the unit direction and the law's response.
+    fn energy_gradient(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(f64, Vector2<f64>, Response<f64>), ElementError> {
+        let (l, n, r) = self.response(points, dt)?;
+        out.energy = r.energy;
+        two_point_gradient(out, n * r.force);
+        Ok((l, n, r))
     }
 }
 
@@ -143,12 +161,9 @@ impl<M: Material> Element for Bar<M> {
     ) -> Result<(), ElementError> {
         check_evaluation(points, self.shape.n_points(), out)?;
         if self.shape != CurveShape::Chord {
-            return self.evaluate_curved(points, dt, out);
+            return self.evaluate_curved(points, dt, out, true);
         }
-        let (l, n, r) = self.response(points, dt)?;
-        out.energy = r.energy;
-        let f = n * r.force;
-        out.gradient[..4].copy_from_slice(&[-f.x, -f.y, f.x, f.y]);
+        let (l, n, r) = self.energy_gradient(points, dt, out)?;
         let k = length_block(n, l, r.force, r.stiffness);
         let mut h = Matrix4::<f64>::zeros();
         h.fixed_view_mut::<2, 2>(0, 0).copy_from(&k);
@@ -161,6 +176,19 @@ impl<M: Material> Element for Bar<M> {
             }
         }
         Ok(())
+    }
+
+    fn gradient(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        check_gradient_buffer(points, self.shape.n_points(), out)?;
+        if self.shape != CurveShape::Chord {
+            return self.evaluate_curved(points, dt, out, false);
+        }
+        self.energy_gradient(points, dt, out).map(|_| ())
     }
 
     fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError> {
