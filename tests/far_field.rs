@@ -289,3 +289,27 @@ fn the_traction_load_is_the_reactions_isotropic_part_spread_along_the_rim() {
         assert!(reaction_spread.1 > 1.5 * reaction_spread.0);
     }
 }
+
+/// The rim's followed vertices keep the regular disc's six-fold symmetry: after ablation
+/// the six symmetric wound-edge cells have one l/P (Eq 3) to round-off. With the
+/// follower's triangle picked by round-off where a vertex is equidistant from two, they
+/// differed by 6e-6, enough to split six symmetric GDT flips over three steps on 10 rings
+/// (docs/MODEL.md §2b, session 11).
+#[test]
+fn the_followed_rim_keeps_the_lattices_symmetry() {
+    let mut c = config(10);
+    c.boundary.far_field_rim = FarFieldRim::Follow;
+    let (mut t, opts, mut linear) = relaxed(&c, 5, false);
+    t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
+    let step = epimech::stepping::StepOptions::new(opts, 5);
+    t.step(500.0, 0.0, &step, &mut linear).unwrap();
+    let li = t.loops.iter().position(|l| l.kind == LoopKind::Wound).unwrap();
+    let mut ratios: Vec<f64> = (0..t.loops[li].len()).map(|k| t.side_ratio(li, k)).collect();
+    ratios.sort_by(f64::total_cmp);
+    assert_eq!(ratios.len(), 12, "a ring of 12 cells around the wound");
+    for class in ratios.chunks(6) {
+        let spread = (class[5] - class[0]) / class[0];
+        println!("six symmetric cells: l/P {:.9}, spread {spread:.1e}", class[0]);
+        assert!(spread < 1e-9, "{class:?}");
+    }
+}

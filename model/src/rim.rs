@@ -84,7 +84,12 @@ impl Tissue {
             let centroid = |t: [usize; 3]| (x[t[0]] + x[t[1]] + x[t[2]]) / 3.0;
             for id in &outer.arcs[k] {
                 let p = position(id);
-                let nearer = if (centroid(before) - p).norm() < (centroid(here) - p).norm() {
+                // A vertex as near to both (a regular disc's side has its middle vertex
+                // there) follows its side's own triangle: left to round-off, the pick
+                // would differ from side to side and break the lattice's symmetry.
+                let (to_before, to_here) =
+                    ((centroid(before) - p).norm(), (centroid(here) - p).norm());
+                let nearer = if to_before < to_here * (1.0 - 1e-9) {
                     before
                 } else {
                     here
