@@ -33,6 +33,10 @@ pub struct VerdictRates {
     pub base_structured: f64,
     /// Per candidate: mean Δχ² (base − candidate) over the replicates.
     pub mean_delta_chi2: Vec<f64>,
+    /// Per replicate: its verdict and each candidate's own parameter (its first beyond
+    /// the base's) after the linearised refit, as a value: how far a claim's magnitude
+    /// strays from the truth at this noise.
+    pub draws: Vec<(Verdict, Vec<f64>)>,
 }
 
 impl VerdictRates {
@@ -43,6 +47,22 @@ impl VerdictRates {
             .filter(|(v, _)| which(v))
             .map(|(_, r)| r)
             .sum()
+    }
+
+    /// The share of replicates whose verdict satisfies `which` and whose candidate `c`
+    /// ends at a value that `close` accepts (e.g. within 30 % of the true magnitude).
+    pub fn rate_with_value(
+        &self,
+        which: impl Fn(&Verdict) -> bool,
+        c: usize,
+        close: impl Fn(f64) -> bool,
+    ) -> f64 {
+        let hits = self
+            .draws
+            .iter()
+            .filter(|(v, values)| which(v) && close(values[c]))
+            .count();
+        hits as f64 / self.draws.len().max(1) as f64
     }
 }
 
@@ -88,7 +108,7 @@ impl Linearised {
     /// x = argmin |s − ε + J x|, leaving (s − ε) + J x; a held parameter that x would move
     /// out of its box keeps its value (its column is dropped and the step recomputed,
     /// one pass of the active set). At ε = 0 this is s itself when the fit is stationary.
-    fn residual(&self, eps: &DVector<f64>) -> DVector<f64> {
+    fn residual(&self, eps: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
         let moved = &self.signature - eps;
         let step = least_squares(&self.jacobian, &(-&moved));
         let leaving: Vec<usize> = self
@@ -98,14 +118,18 @@ impl Linearised {
             .map(|&(j, _)| j)
             .collect();
         if leaving.is_empty() {
-            return &moved + &self.jacobian * step;
+            return (&moved + &self.jacobian * &step, step);
         }
         let keep: Vec<usize> = (0..self.jacobian.ncols())
             .filter(|j| !leaving.contains(j))
             .collect();
         let reduced = self.jacobian.select_columns(&keep);
-        let step = least_squares(&reduced, &(-&moved));
-        &moved + reduced * step
+        let part = least_squares(&reduced, &(-&moved));
+        let mut full = DVector::zeros(self.jacobian.ncols());
+        for (&j, x) in keep.iter().zip(part.iter()) {
+            full[j] = *x;
+        }
+        (&moved + reduced * part, full)
     }
 }
 
@@ -188,13 +212,19 @@ pub fn rates_for(
     let mut tally: Vec<(Verdict, usize)> = Vec::new();
     let mut structured = 0;
     let mut delta = vec![0.0; candidates.len()];
+    let mut draws = Vec::with_capacity(replicates);
     for _ in 0..replicates {
         let eps = DVector::from_fn(n, |_, _| rng.sample());
-        let b = replicate_fit(base, &lin_base.residual(&eps), sigma);
+        let b = replicate_fit(base, &lin_base.residual(&eps).0, sigma);
+        let mut values = Vec::with_capacity(candidates.len());
         let cs: Vec<ModelFit> = candidates
             .iter()
             .zip(&lin)
-            .map(|(c, l)| replicate_fit(c, &l.residual(&eps), sigma))
+            .map(|(c, l)| {
+                let (r, step) = l.residual(&eps);
+                values.push(own_value(c, base.k, &step));
+                replicate_fit(c, &r, sigma)
+            })
             .collect();
         structured += usize::from(b.stats.structured());
         for (acc, c) in delta.iter_mut().zip(&cs) {
@@ -203,8 +233,9 @@ pub fn rates_for(
         let v = rule(&b, &cs, threshold);
         match tally.iter_mut().find(|(w, _)| *w == v) {
             Some((_, k)) => *k += 1,
-            None => tally.push((v, 1)),
+            None => tally.push((v.clone(), 1)),
         }
+        draws.push((v, values));
     }
     tally.sort_by_key(|t| std::cmp::Reverse(t.1));
     let share = |k: usize| k as f64 / replicates.max(1) as f64;
@@ -216,6 +247,16 @@ pub fn rates_for(
             .into_iter()
             .map(|x| x / replicates.max(1) as f64)
             .collect(),
+        draws,
+    }
+}
+
+/// Candidate `m`'s own parameter (column `k`, after the base's) moved by the linearised
+/// refit's `step` in u, as a value (NaN for a fit without it).
+fn own_value(m: &ModelFit, k: usize, step: &DVector<f64>) -> f64 {
+    match (m.fit.specs.get(k), m.fit.values().get(k)) {
+        (Some(spec), Some(&v)) => spec.from_u(spec.to_u(v) + step[k]),
+        _ => f64::NAN,
     }
 }
 
@@ -283,6 +324,32 @@ mod tests {
             "{r:?}"
         );
         assert!(r.rate(|v| *v == Verdict::NoneNeeded) > 0.9, "{r:?}");
+    }
+
+    /// The linearised refit's value of the true effect's parameter scatters around the
+    /// truth with the least-squares standard error 1/|trend| (the level absorbs nothing
+    /// of the mean-free trend column), so a claim within 1.96 of it happens in ≈ 95 % of
+    /// the claimed draws.
+    #[test]
+    fn the_refitted_magnitude_scatters_by_its_standard_error() {
+        let sigma = vec![0.01; 40];
+        let (base, cands) = trend_case(3.0);
+        let se = 1.0 / cands[0].fit.jacobian_u.column(1).norm();
+        let r = rates_for(&base, &cands, &sigma, 1.0, 4000, 4, &select);
+        let values: Vec<f64> = r.draws.iter().map(|(_, v)| v[0]).collect();
+        let mean = values.iter().sum::<f64>() / values.len() as f64;
+        let sd = (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>()
+            / (values.len() - 1) as f64)
+            .sqrt();
+        assert!((mean - 5.0).abs() < 0.1 * se, "{mean} {se}");
+        assert!((sd / se - 1.0).abs() < 0.05, "{sd} {se}");
+        let claimed = r.rate(|v| *v == Verdict::Explained(0));
+        let close = r.rate_with_value(
+            |v| *v == Verdict::Explained(0),
+            0,
+            |v| (v - 5.0).abs() <= 1.96 * se,
+        );
+        assert!((close / claimed - 0.95).abs() < 0.015, "{close} {claimed}");
     }
 
     #[test]

@@ -336,6 +336,50 @@ fn detection_text(s: &mut String, d: &Diagnosis) {
     s.push('\n');
 }
 
+/// What the base residual asks of an effect, and how each candidate's signature lies
+/// against it (`fit::detection::Alignment`): an effect is claimed only if its refit
+/// removes more than threshold + ln n of χ², which needs a signature whose cosine with
+/// the residual's reverse is at least the one printed.
+fn alignment_text(s: &mut String, d: &Diagnosis) {
+    let Some(first) = d.detection.iter().flat_map(|det| &det.sides).next() else {
+        return;
+    };
+    let a = &first.alignment;
+    let needed = d.calibration.threshold + (d.base.stats.n as f64).ln();
+    let cos = a
+        .cosine_needed(needed)
+        .map_or("more than the whole residual".into(), |c| {
+            format!("cos ≥ {c:.2}")
+        });
+    let _ = writeln!(
+        s,
+        "What the base residual asks of an effect (linearised refit, the base parameters \
+         refitted around it): the residual holds χ² {:.2}; a claim must remove more than \
+         {needed:.2} (threshold + ln n), so the effect's signature must point against the \
+         residual with {cos}. Each candidate's signature at the first magnitude of its \
+         detection grid (cos with the residual's reverse, overall and per phase; 1 takes \
+         its shape, < 0 adds to it) and the most χ² any magnitude up to the bound \
+         removes:\n",
+        a.residual_chi2
+    );
+    for det in &d.detection {
+        for side in &det.sides {
+            let al = &side.alignment;
+            let phases: Vec<String> = al.by_phase.iter().map(|c| format!("{c:+.2}")).collect();
+            let _ = writeln!(
+                s,
+                "- {} towards {:.3e}: cos {:+.2} (per phase {}), removes at most {:.2}",
+                det.name,
+                side.bound,
+                al.cosine,
+                phases.join(" / "),
+                al.best_gain
+            );
+        }
+    }
+    s.push('\n');
+}
+
 /// `out/report.md` with every fit's figure.
 pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(), JobError> {
     let obj = &d.objective;
@@ -343,6 +387,7 @@ pub fn write_diagnosis(d: &Diagnosis, config: &Config, out: &Path) -> Result<(),
     method(&mut s, d);
     let _ = writeln!(s, "**{}**\n", verdict_text(d));
     detection_text(&mut s, d);
+    alignment_text(&mut s, d);
     timing(&mut s, d.wall_seconds, d.simulations, d.sim_seconds);
     s.push_str("## Base fit\n\n![base fit](fit_base.png)\n\n");
     fit_section(&mut s, obj, &d.base, config);
