@@ -82,9 +82,11 @@ fn design_run(label: &str, truth: &epimech::config::Config) -> (Diagnosis, Verdi
     (d, rates)
 }
 
-/// One library row: the share of replicates that claim the true effect `name` under the
-/// loop's rule, and the fitted magnitude's relative error on the clean series.
-fn design_row(name: &str, value: f64) -> (f64, f64) {
+/// One library row under the loop's rule: the share of replicates that claim the true
+/// effect `name`, the share that claim it with the linearised refit's magnitude within
+/// 30 % of the truth's (a table row's two conditions), and the fitted magnitude's
+/// relative error on the clean series.
+fn design_row(name: &str, value: f64) -> (f64, f64, f64) {
     let (d, rates) = design_run(&format!("{name} {value:e}"), &with_effect(name, value));
     let truth = d
         .candidates
@@ -93,8 +95,11 @@ fn design_row(name: &str, value: f64) -> (f64, f64) {
         .expect("a library effect");
     let e = effect(name);
     let fitted = d.candidates[truth].fit.value(e.key).unwrap();
+    let claimed = |v: &Verdict| *v == Verdict::Explained(truth);
+    let close = |v: f64| ((v - value) / (value - e.off)).abs() <= 0.3;
     (
-        rates.rate(|v| *v == Verdict::Explained(truth)),
+        rates.rate(claimed),
+        rates.rate_with_value(claimed, truth, close),
         (fitted - value) / (value - e.off),
     )
 }
@@ -104,7 +109,7 @@ fn design_row(name: &str, value: f64) -> (f64, f64) {
 fn decided(rows: &[(&str, f64)]) {
     let mut weak = Vec::new();
     for &(name, value) in rows {
-        let (claimed, error) = design_row(name, value);
+        let (claimed, _, error) = design_row(name, value);
         if claimed < POWER || error.abs() > 0.3 {
             weak.push(format!(
                 "{name} {value:e}: claimed {claimed:.3}, error {error:+.2}"
@@ -155,6 +160,40 @@ fn design_decides_fluidisation() {
         ("fluidisation", 2.0),
         ("fluidisation", 3.0),
     ]);
+}
+
+/// The decision table's lower fluidisation factor passes its row with the table's
+/// stated power: the design claims it *and* its linearised refit recovers it within 30 %
+/// (the row's two conditions) in at least [`TABLE_POWER`] of the draws. A table row is
+/// one noise draw; at a magnitude claimed in 0.856 of draws (×1.5, session 10) one row
+/// in seven fails by construction, so the table tests magnitudes the loop decides with
+/// the power it states. The factor is the smallest on a grid of [`FLUIDISATION_STEP`]
+/// that reaches it; the step below is printed (docs/DATA_LOOP.md, session 11: claimed
+/// and within 30 % in 0.9295 / 0.946 / 0.9525 / 0.959 at ×1.875 / 2 / 2.125 / 2.25; the
+/// claim alone reaches 0.95 at ×1.75, 0.974, and stays below ≈ 0.98 at any factor, so
+/// 0.99 is out of reach).
+#[test]
+#[ignore = "2 noise-free loop runs: figures in docs/DATA_LOOP.md"]
+fn table_fluidisation_has_the_stated_power() {
+    let rows = [
+        FLUIDISATION_AT_TABLE_POWER,
+        FLUIDISATION_AT_TABLE_POWER - FLUIDISATION_STEP,
+    ];
+    let rates: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|&value| {
+            let (claimed, passed, _) = design_row("fluidisation", value);
+            (claimed, passed)
+        })
+        .collect();
+    for (value, (claimed, passed)) in rows.iter().zip(&rates) {
+        eprintln!("fluidisation ×{value}: claimed {claimed:.4}, claimed within 30 % {passed:.4}");
+    }
+    let (_, passed) = rates[0];
+    assert!(
+        passed >= TABLE_POWER,
+        "×{FLUIDISATION_AT_TABLE_POWER}: claimed within 30 % in {passed}"
+    );
 }
 
 /// Fluidisation ×2 confined to the wound edge (decay length 0.5 cell sizes where the

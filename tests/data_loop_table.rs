@@ -10,18 +10,23 @@ mod decision_table;
 mod synthetic;
 
 use decision_table::Table;
+use epimech::data::Series;
 use epimech::fit::selection::Verdict;
 use epimech::fit::SimCache;
-use epimech::fit::{evaluate, FitOptions, Objective};
+use epimech::fit::{evaluate, FitOptions, FitResult, Objective};
+use nalgebra::{DMatrix, DVector};
 use synthetic::*;
 
-/// Every library effect at two magnitudes: the table of docs/DATA_LOOP.md.
+/// Every library effect at two magnitudes: the table of docs/DATA_LOOP.md. The lower
+/// fluidisation factor is the smallest the design decides with [`TABLE_POWER`] (claimed
+/// and within 30 %; session 11; until session 10 ×1.5, claimed in 0.856 of the design's
+/// draws, docs/DATA_LOOP.md).
 const TABLE: [(&str, f64); 10] = [
     ("purse_ramp", 120.0),
     ("purse_ramp", 600.0),
     ("drag", 100.0),
     ("drag", 1000.0),
-    ("fluidisation", 1.5),
+    ("fluidisation", FLUIDISATION_AT_TABLE_POWER),
     ("fluidisation", 3.0),
     ("area_growth", 1e-4),
     ("area_growth", -1e-4),
@@ -37,17 +42,53 @@ const ALIASED: [&str; 1] = ["area_growth"];
 /// calibrated threshold (≈ 2) and a margin of a few σ of a χ² fluctuation.
 const IDENTIFIABLE: f64 = 25.0;
 
+/// The noise draw of seed `seed` on the clean series `clean` along the signature the
+/// base fit `refit` leaves there: (z, |s|), s the weighted residual with the base
+/// Jacobian projected out (weights of the noisy series, as its fit has them) and z the
+/// weighted noise's component on s/|s|. Under the noise model z ~ N(0, 1); since the
+/// noisy residual is s − e, a draw with z > 0 cancels that much of the signature, and a
+/// refit of the effect finds about (1 − z/|s|) of its size where the signature grows in
+/// proportion to it.
+fn noise_along_signature(clean: &Series, refit: &FitResult, seed: u64) -> (f64, f64) {
+    let data = noisy(clean, seed, exact);
+    let sigma = Objective::new(base_config(), data.clone(), NOISE).sigma;
+    let clean_sigma = Objective::new(base_config(), clean.clone(), NOISE).sigma;
+    let n = clean.values.len() - 1;
+    let frame = |i: usize, y: &[f64]| {
+        refit.best.prediction[i + 1].map_or(0.0, |p| (p - y[i + 1]) / sigma[i + 1])
+    };
+    let r = DVector::from_fn(n, |i, _| frame(i, &clean.values));
+    let e = DVector::from_fn(n, |i, _| {
+        (data.values[i + 1] - clean.values[i + 1]) / sigma[i + 1]
+    });
+    let j = DMatrix::from_fn(n, refit.jacobian_u.ncols(), |i, c| {
+        refit.jacobian_u[(i, c)] * clean_sigma[i + 1] / sigma[i + 1]
+    });
+    // The columns' span only: a parameter without effect here absorbs nothing.
+    let svd = j.svd(true, false);
+    let cut = 1e-10 * svd.singular_values.max();
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&c| svd.singular_values[c] > cut)
+        .collect();
+    let q = svd.u.expect("requested U").select_columns(&keep);
+    let s = &r - &q * (q.transpose() * &r);
+    let norm = s.norm();
+    ((s.dot(&e)) / norm, norm)
+}
+
 /// Why an effect is or is not found, before any noise: on the noise-free series of each
 /// magnitude of [`TABLE`], the χ² of the base held at the truth's parameters (the
 /// effect's size) and of the base refitted to it (what the base cannot absorb: the
 /// effect's signature). The identifiable effects must leave at least [`IDENTIFIABLE`];
 /// area growth is asserted to be absorbed (a change of the model that makes it visible
-/// fails here, and `finds_area_shrinkage` should then be run).
+/// fails here, and `finds_area_shrinkage` should then be run). Each line also gives the
+/// table row's noise draw along that signature ([`noise_along_signature`], no
+/// simulation): how much of the signature the row's draw cancels.
 #[test]
 fn effect_signatures_left_by_the_base() {
     let specs = &options().base;
     let mut wrong = Vec::new();
-    for &(name, value) in &TABLE {
+    for (k, &(name, value)) in TABLE.iter().enumerate() {
         let data = synthetic_clean(&with_effect(name, value));
         let obj = Objective::new(base_config(), data, NOISE);
         let cache = SimCache::default();
@@ -57,10 +98,13 @@ fn effect_signatures_left_by_the_base() {
             .collect();
         let held = evaluate(&obj, &cache, specs, &truth).chi2();
         let refit = epimech::fit::fit(&obj, &cache, specs, &[truth], FitOptions::local(15));
+        let (z, norm) = noise_along_signature(&obj.data, &refit, 100 + k as u64);
         let line = format!(
-            "{name} {value:e}: held base χ² {held:.1}, refitted base χ² {:.2} at {:?}",
+            "{name} {value:e}: held base χ² {held:.1}, refitted base χ² {:.2} at {:?}; the \
+             row's noise draw (seed {}) along the signature: z {z:+.2} of |s| {norm:.2}",
             refit.chi2(),
-            refit.values()
+            refit.values(),
+            100 + k
         );
         eprintln!("{line}");
         let aliased = ALIASED.contains(&name);

@@ -111,7 +111,17 @@ pub fn synthetic_clean(truth: &Config) -> Series {
 /// Simulates `truth`, samples it every 30 s to the horizon, distorts it by `measure`,
 /// adds noise, writes and reads back.
 pub fn synthetic(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) -> Series {
-    let clean = synthetic_clean(truth);
+    let s = noisy(&synthetic_clean(truth), seed, measure);
+    let dir = std::env::temp_dir().join(format!("epimech_data_loop_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.csv"));
+    s.write(&path).unwrap();
+    Series::read(&path).unwrap()
+}
+
+/// The clean series distorted by `measure`, with the noise draw of `seed` (every frame
+/// but the first, the reference).
+pub fn noisy(clean: &Series, seed: u64, measure: fn(f64, f64) -> f64) -> Series {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let values: Vec<f64> = clean
         .values
@@ -127,12 +137,10 @@ pub fn synthetic(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) ->
             }
         })
         .collect();
-    let s = Series { values, ..clean };
-    let dir = std::env::temp_dir().join(format!("epimech_data_loop_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(format!("{name}.csv"));
-    s.write(&path).unwrap();
-    Series::read(&path).unwrap()
+    Series {
+        values,
+        ..clean.clone()
+    }
 }
 
 pub fn exact(_: f64, v: f64) -> f64 {
@@ -189,6 +197,20 @@ pub fn run(truth: &Config, seed: u64, name: &str, measure: fn(f64, f64) -> f64) 
     }
     d
 }
+
+/// The power the decision table's magnitudes are chosen for (tests/data_loop_table.rs):
+/// the share of noise draws in which the design claims the effect
+/// (tests/data_loop_design.rs).
+pub const TABLE_POWER: f64 = 0.95;
+
+/// The fluidisation factor of the table's lower row: the smallest on a grid of
+/// [`FLUIDISATION_STEP`] that the design claims and recovers within 30 % in
+/// [`TABLE_POWER`] of its draws (`table_fluidisation_has_the_stated_power`; session 11:
+/// ×2 0.946, ×2.125 0.9525).
+pub const FLUIDISATION_AT_TABLE_POWER: f64 = 2.125;
+
+/// The grid on which that factor was searched (docs/DATA_LOOP.md, session 11).
+pub const FLUIDISATION_STEP: f64 = 0.125;
 
 /// One library effect: its key, how it is set, and its magnitude (distance from off).
 pub struct Effect {
