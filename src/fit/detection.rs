@@ -25,7 +25,7 @@
 use super::bootstrap::power;
 use super::candidates::Candidate;
 use super::optimise::{evaluate, FitResult, Objective, SimCache};
-use super::residual::PHASES;
+use super::residual::{in_phase, PHASES};
 use super::verdict::column_basis;
 use nalgebra::{DMatrix, DVector};
 
@@ -53,9 +53,10 @@ pub struct SideLimit {
 /// what of the residual's shape the effect could take, in the linearised refit.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Alignment {
-    /// cos of the angle between the signature at the smallest grid magnitude (the
-    /// effect's direction as it leaves off) and −r_b: 1 removes the residual's shape,
-    /// 0 is unrelated to it, < 0 adds to it.
+    /// cos of the angle between the signature at the grid's first magnitude (a quarter
+    /// of the log range from off: the effect's direction as it leaves off, for a
+    /// signature that keeps its shape) and −r_b: 1 removes the residual's shape, 0 is
+    /// unrelated to it, < 0 adds to it.
     pub cosine: f64,
     /// The same cosine over each phase's frames ([`PHASES`]; 0 for a phase without
     /// frames or signature): where the effect goes the residual's way and where not.
@@ -89,11 +90,7 @@ impl Alignment {
         let first = signatures.first().cloned().unwrap_or_else(|| rb * 0.0);
         let by_phase = PHASES
             .iter()
-            .map(|&(_, a, b)| {
-                cos(&first, &wanted, &|i| {
-                    times_min[i] > a + 1e-9 && times_min[i] <= b + 1e-9
-                })
-            })
+            .map(|&(_, a, b)| cos(&first, &wanted, &|i| in_phase(times_min[i], a, b)))
             .collect();
         let residual_chi2 = rb.norm_squared();
         Self {
@@ -107,7 +104,7 @@ impl Alignment {
         }
     }
 
-    /// The |cos| a signature needs for the linearised refit to remove `needed` of χ²
+    /// The cos a signature needs for the linearised refit to remove `needed` of χ²
     /// from this residual (`None`: more than the whole residual).
     pub fn cosine_needed(&self, needed: f64) -> Option<f64> {
         (needed <= self.residual_chi2).then(|| (needed / self.residual_chi2).sqrt())

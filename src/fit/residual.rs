@@ -15,6 +15,12 @@ pub const PHASES: [(&str, f64, f64); 3] = [
     ("late closure 30–60 min", 30.0, 60.0),
 ];
 
+/// Whether a frame at `t_min` belongs to the phase (a, b] [min]: a frame on a border
+/// belongs to the phase it ends.
+pub fn in_phase(t_min: f64, a: f64, b: f64) -> bool {
+    t_min > a + 1e-9 && t_min <= b + 1e-9
+}
+
 /// Errors of one phase, in % of A(t_ab).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PhaseError {
@@ -122,10 +128,7 @@ pub fn describe(
     let phases = PHASES
         .iter()
         .map(|&(name, a, b)| {
-            let idx: Vec<usize> = (0..n)
-                // Windows are (a, b]: a frame on a border belongs to the phase it ends.
-                .filter(|&i| times_min[i] > a + 1e-9 && times_min[i] <= b + 1e-9)
-                .collect();
+            let idx: Vec<usize> = (0..n).filter(|&i| in_phase(times_min[i], a, b)).collect();
             let errs: Vec<f64> = idx.iter().map(|&i| error_percent[i]).collect();
             let c: f64 = idx.iter().map(|&i| residuals[i].powi(2)).sum();
             let f = finite(&errs);
