@@ -303,13 +303,22 @@ fn the_followed_rim_keeps_the_lattices_symmetry() {
     t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
     let step = epimech::stepping::StepOptions::new(opts, 5);
     t.step(500.0, 0.0, &step, &mut linear).unwrap();
-    let li = t.loops.iter().position(|l| l.kind == LoopKind::Wound).unwrap();
-    let mut ratios: Vec<f64> = (0..t.loops[li].len()).map(|k| t.side_ratio(li, k)).collect();
+    let li = t
+        .loops
+        .iter()
+        .position(|l| l.kind == LoopKind::Wound)
+        .unwrap();
+    let mut ratios: Vec<f64> = (0..t.loops[li].len())
+        .map(|k| t.side_ratio(li, k))
+        .collect();
     ratios.sort_by(f64::total_cmp);
     assert_eq!(ratios.len(), 12, "a ring of 12 cells around the wound");
     for class in ratios.chunks(6) {
         let spread = (class[5] - class[0]) / class[0];
-        println!("six symmetric cells: l/P {:.9}, spread {spread:.1e}", class[0]);
+        println!(
+            "six symmetric cells: l/P {:.9}, spread {spread:.1e}",
+            class[0]
+        );
         assert!(spread < 1e-9, "{class:?}");
     }
 }
