@@ -34,7 +34,7 @@ fn table1() -> Config {
             lambda_a: 200.0,
             bar_energy: epimech::model::BarEnergy::PerLength,
             step_force: epimech::model::StepForce::Tension,
-            free_side: epimech::model::FreeSide::Chords,
+            free_side: epimech::model::FreeSide::Curves,
         },
         wound: WoundConfig {
             centre: [0.0, 0.0],

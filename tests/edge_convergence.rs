@@ -93,7 +93,8 @@ impl Observer for SideRatios {
         for (i, role) in b.vertex_roles.iter().enumerate() {
             if let BarRole::Arc { wound: true, cell } = *role {
                 let p = b.vertex.points(i, &b.x);
-                sides.entry(cell).or_default().push((p[1] - p[0]).norm());
+                let length = b.vertex.elements[i].length_at(&p);
+                sides.entry(cell).or_default().push(length);
             }
         }
         for lengths in sides.values().filter(|l| l.len() > 1) {
@@ -255,6 +256,9 @@ fn redressed_joined_sides_make_the_intercalations_converge_in_alpha() {
             let mut c = closing(7);
             c.tissue.boundary_arc_vertices = alpha;
             c.remodel.joined_sides = sides;
+            // Session 9's measurement, on chords: with curved sides "kept" stops at 720 s
+            // at α = 8 (docs/MODEL.md §2d, session 11).
+            c.material.free_side = epimech::model::FreeSide::Chords;
             let (s, rows) = simulate(&c);
             assert!(s.closed, "{sides:?}, α = {alpha}: {}", s.stop_reason);
             rows

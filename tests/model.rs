@@ -88,8 +88,10 @@ fn boundary_cells(t: &Tissue, kind: LoopKind) -> Vec<usize> {
         .collect()
 }
 
+/// Cell i's area as its element counts it (to the arc of a free side under the default
+/// `material.free_side = "curves"`).
 fn cell_area(t: &Tissue, i: usize) -> f64 {
-    polygon_area(&t.system.cells.points(i, &t.system.x))
+    t.system.cell_area(i)
 }
 
 /// Area of an interior cell from the mesh alone: the triangle barycentres around its
@@ -167,7 +169,7 @@ fn initial_tissue_is_at_equilibrium() {
     for g in [&b.nodal, &b.vertex] {
         for (i, bar) in g.elements.iter().enumerate() {
             let p = g.points(i, &b.x);
-            let l = (p[1] - p[0]).norm();
+            let l = bar.length_at(&p);
             worst_bar = worst_bar.max((l - bar.state.rest_length).abs() / l);
         }
     }
@@ -533,7 +535,7 @@ fn area_pressures(t: &Tissue) -> Vec<f64> {
     (0..b.cells.elements.len())
         .map(|i| {
             let a0 = b.cells.elements[i].reference_area;
-            (polygon_area(&b.cells.points(i, &b.x)) - a0) / (a0 * a0)
+            (b.cell_area(i) - a0) / (a0 * a0)
         })
         .collect()
 }

@@ -76,6 +76,7 @@ fn small_closure_step_closes_with_the_energy_globalisation() {
     // Session 9's re-dressed sides are not that reading: at the same strain a per-bar side
     // of n bars pulls n times harder, and with them this run stops at 620 s (MODEL.md §2d).
     c.remodel.joined_sides = epimech::model::JoinedSides::Kept;
+    c.material.free_side = epimech::model::FreeSide::Chords;
     let (s, _) = simulate(&c);
     println!(
         "per bar, keep, energy: {} at {:?} s",
@@ -316,6 +317,10 @@ fn a_strongly_jittered_tissue_runs_its_ablation_and_its_vanishing_edge() {
         let mut c = config(7);
         c.tissue.jitter = 0.49;
         c.tissue.seed = seed;
+        // Session 8's stops were on chords; with curved free sides (the default since
+        // session 11) seed 2's response settles within 30 iterations, so its cause cannot
+        // be put back there (docs/ROBUSTNESS.md, session 11).
+        c.material.free_side = epimech::model::FreeSide::Chords;
         c
     };
     let (s, _) = simulate(&jittered(2));

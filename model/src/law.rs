@@ -36,14 +36,15 @@ pub enum StepForce {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FreeSide {
-    /// Its bars are chords and its cell a polygon (the paper as written): the side is
-    /// short of the arc it stands for by a second-order error in the bar length, so the
-    /// answers move with α.
-    #[default]
+    /// Its bars are chords and its cell a polygon (the paper as written, sessions 1–10):
+    /// the side is short of the arc it stands for by a second-order error in the bar
+    /// length, so the answers move with α.
     Chords,
     /// The smooth curve through its vertices, parabolas through consecutive triples: each
     /// bar's length along it ([`crate::elements::CurveShape`]) and the cell's area to it
-    /// ([`crate::elements::arc_segments`]), both of fourth order.
+    /// ([`crate::elements::arc_segments`]), both of fourth order (the default since
+    /// session 11: the answers converge in α).
+    #[default]
     Curves,
 }
 

@@ -186,7 +186,7 @@ impl Default for MaterialParams {
             lambda_a: 200.0,
             bar_energy: BarEnergy::PerLength,
             step_force: StepForce::Tension,
-            free_side: FreeSide::Chords,
+            free_side: FreeSide::Curves,
         }
     }
 }

@@ -124,10 +124,10 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "material.free_side",
         "What a free cell side is in Eqs (7) and (8) (docs/MODEL.md §2d, session 11).\n\
-         \"chords\" (default, the paper as written): its bars are chords and its cell a\n\
-         polygon, second order in the bar length, so answers move with\n\
-         tissue.boundary_arc_vertices. \"curves\": the parabolas through consecutive\n\
-         vertices of the side carry both its bars' lengths and its cell's area (fourth order).",
+         \"curves\" (default): the parabolas through consecutive vertices of the side carry\n\
+         both its bars' lengths and its cell's area (fourth order in the bar, so answers\n\
+         converge in tissue.boundary_arc_vertices). \"chords\": its bars are chords and its\n\
+         cell a polygon (the paper as written; second order, answers move with α).",
     ),
     (
         "wound.centre",
