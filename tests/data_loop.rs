@@ -82,16 +82,20 @@ fn every_effect_changes_the_wound_area() {
     assert!(area.abs() > 0.005, "area_rate {area}");
 }
 
+/// (γ_V, ε_w) of a base run whose wound reaches the patch's rim at 255 s.
+const RIM_RUN: [f64; 2] = [0.032, 1.81];
+
 /// A run whose wound reaches the patch's rim ends open before t_end without a failed
 /// step (the model counts it as completed); the fit must see it as a run that stopped:
 /// frames beyond are missing and the failure names the rim. Session 9: the base fit on
-/// the purse-ramp-600 series ended at this point (γ_V 0.016, ε_w 1.81; the rim at 255 s),
-/// docs/DATA_LOOP.md.
+/// the purse-ramp-600 series ended at such a point (γ_V 0.016, ε_w 1.81; the rim at
+/// 255 s), docs/DATA_LOOP.md. Since session 11's curved free sides that point stays open
+/// to t_end; with γ_V 0.032 the wound reaches the rim at 255 s again.
 #[test]
 fn a_run_that_reaches_the_rim_is_a_stop_for_the_fit() {
     let mut c = base_config();
-    c.material.gamma_v = 0.016;
-    c.purse_string.eps_w = 1.81;
+    c.material.gamma_v = RIM_RUN[0];
+    c.purse_string.eps_w = RIM_RUN[1];
     let t = simulate(&c).unwrap();
     let f = t.failure.as_deref().unwrap_or("none");
     assert!(t.closed_at.is_none() && f.contains("rim"), "{f}");
@@ -113,7 +117,7 @@ fn a_run_that_stops_at_the_rim_never_beats_a_complete_run() {
     let obj = Objective::new(fit_config(&base_config(), &data, &opts), data, NOISE);
     let cache = SimCache::default();
     let complete = evaluate(&obj, &cache, &opts.base, &[0.005, 2.1]);
-    let rim = evaluate(&obj, &cache, &opts.base, &[0.016, 1.81]);
+    let rim = evaluate(&obj, &cache, &opts.base, &RIM_RUN);
     let (c, r) = (complete.chi2(), rim.chi2());
     assert!(
         complete.prediction.iter().all(Option::is_some),
