@@ -2,7 +2,8 @@
 //! mechanics from one of the measurement (docs/MODEL.md §2d, session 10).
 //!
 //! `cargo run --release --example wound_shape -- "T1,T2,…" [key=value]...` prints, at each
-//! listed time after ablation, A/A(t_ab) from the wound polygon (what the run reports),
+//! listed time after ablation, A/A(t_ab) from the wound polygon (what the run reports under
+//! `material.free_side = "chords"`; under the default `"curves"` it counts the arcs too),
 //! from its primary vertices alone, and with each free side read as the circular arc
 //! through its end points and its middle vertex, and the shortest free side.
 //! If two runs differ in the primaries' polygon as much as in the full one, the

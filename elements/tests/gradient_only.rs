@@ -81,9 +81,12 @@ proptest! {
         check(&Bar::new(law, MaxwellState { rest_length: rest }).unwrap(), &pts[..2], dt)?;
         // Curved free-side bars and a cell whose last corners are a free side's arc.
         for shape in [CurveShape::Parabola(Span::First), CurveShape::Parabola(Span::Second), CurveShape::Mean] {
+            // A side of k vertices, from a polygon of at least that many.
             let k = shape.n_points();
-            let bar = Bar::curved(law, MaxwellState { rest_length: rest }, shape).unwrap();
-            check(&bar, &pts[..k], dt)?;
+            if k <= n {
+                let bar = Bar::curved(law, MaxwellState { rest_length: rest }, shape).unwrap();
+                check(&bar, &pts[..k], dt)?;
+            }
         }
         let arc = AreaCell::new(coefficient, 2.5, n).unwrap().with_arc_side(1, n - 2).unwrap();
         check(&arc, &pts, dt)?;
