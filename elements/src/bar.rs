@@ -48,10 +48,7 @@ impl<M: Material> Bar<M> {
     /// The bar's length at its points: its chord's for a two-point bar, NaN where a curved
     /// bar's curve degenerates (its points coincide), which its evaluation reports.
     pub fn length_at(&self, points: &[Vector2<f64>]) -> f64 {
-        match self.shape {
-            CurveShape::Chord => (points[1] - points[0]).norm(),
-            _ => curve_length(self.shape, points).map_or(f64::NAN, |c| c.0),
-        }
+        self.shape.length(points).unwrap_or(f64::NAN)
     }
 
     /// The bar's length at its points, with its gradient and Hessian with respect to them.
@@ -78,12 +75,21 @@ impl<M: Material> Bar<M> {
 
     /// A bar that is stress-free at length `l`.
     pub fn stress_free(material: M, l: f64) -> Result<Self, ElementError> {
+        Self::stress_free_curved(material, l, CurveShape::Chord)
+    }
+
+    /// A bar of `shape` that is stress-free at length `l`.
+    pub fn stress_free_curved(
+        material: M,
+        l: f64,
+        shape: CurveShape,
+    ) -> Result<Self, ElementError> {
         material.validate()?;
         if !(l.is_finite() && l > 0.0) {
             return Err(ElementError::ZeroLength(l));
         }
         let state = material.stress_free(l);
-        Self::new(material, state)
+        Self::curved(material, state, shape)
     }
 
     /// Length, unit direction of the chord between the bar's ends, and the law's response
@@ -98,7 +104,7 @@ impl<M: Material> Bar<M> {
         let (chord, n) = edge(points[a], points[b])?;
         let l = match self.shape {
             CurveShape::Chord => chord,
-            _ => curve_length(self.shape, points)?.0,
+            shape => shape.length(points)?,
         };
         let resp = self.material.response(&self.state, l, dt)?;
         Ok((l, n, resp))
@@ -193,10 +199,7 @@ impl<M: Material> Element for Bar<M> {
 
     fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError> {
         check_points(points, self.shape.n_points())?;
-        let l = match self.shape {
-            CurveShape::Chord => (points[1] - points[0]).norm(),
-            _ => curve_length(self.shape, points)?.0,
-        };
+        let l = self.shape.length(points)?;
         self.state = self.material.advance(&self.state, l, dt)?;
         Ok(())
     }

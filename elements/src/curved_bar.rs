@@ -41,6 +41,14 @@ impl CurveShape {
         }
     }
 
+    /// The length a bar of this shape has at `points`: its chord's for a two-point bar.
+    pub fn length(self, points: &[Vector2<f64>]) -> Result<f64, ElementError> {
+        match self {
+            CurveShape::Chord => Ok((points[1] - points[0]).norm()),
+            _ => curve_length(self, points).map(|c| c.0),
+        }
+    }
+
     /// The local indices of the bar's two ends.
     pub fn ends(self) -> (usize, usize) {
         match self {

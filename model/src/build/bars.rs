@@ -6,7 +6,7 @@ use crate::assembly::Group;
 use crate::elements::{Bar, CurveShape, Interpolation, PointRef, Span, Vector2};
 use crate::geometry::{Loop, LoopKind};
 use crate::law::{BarLaw, FreeSide};
-use crate::materials::{Material, MaxwellState};
+use crate::materials::MaxwellState;
 use crate::{BoundaryId, ModelError, Tissue};
 use std::collections::BTreeMap;
 
@@ -175,9 +175,7 @@ impl<'a> BarGroups<'a> {
             Some(&rest_length) => Bar::curved(law, MaxwellState { rest_length }, shape)?,
             None => {
                 self.new_vertex.push(self.vertex.elements.len());
-                let probe = Bar::curved(law, MaxwellState { rest_length: 1.0 }, shape)?;
-                let length = probe.length(&pts)?.0;
-                Bar::curved(law, law.stress_free(length), shape)?
+                Bar::stress_free_curved(law, shape.length(&pts)?, shape)?
             }
         };
         self.vertex.push(bar, stencil);
