@@ -10,7 +10,8 @@ use epimech_core::assembly::Assembler;
 use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::Vector2;
 use epimech_core::linsolve::LinearSolver;
-use epimech_core::newton::{solve, NewtonError, NewtonOptions, NewtonReport};
+use epimech_core::newton::{solve, NewtonError, NewtonOptions, NewtonReport, System, SystemError};
+use faer::sparse::SparseColMatRef;
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::Path;
 
@@ -153,4 +154,101 @@ fn the_element_bound_converges_where_the_line_search_stalls_at_a_kink() {
             assert!(residual > 1e-3, "stalled at ‖R‖∞ = {residual:e}");
         }
     }
+}
+
+/// A system that hides [`System::energy_only`] of the one it wraps, so that the line
+/// search evaluates R at every trial point.
+struct ResidualOnly<'a, S: System>(&'a mut S);
+
+impl<S: System> System for ResidualOnly<'_, S> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
+        self.0.residual(u, r)
+    }
+    fn tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
+        self.0.tangent(u, r)
+    }
+    fn pattern_id(&self) -> u64 {
+        self.0.pattern_id()
+    }
+    fn parts(&self) -> usize {
+        self.0.parts()
+    }
+    fn part_unknowns(&self, p: usize, out: &mut Vec<usize>) {
+        self.0.part_unknowns(p, out)
+    }
+    fn part_model_errors(
+        &mut self,
+        u: &[f64],
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<(), SystemError> {
+        self.0.part_model_errors(u, du, errors)
+    }
+}
+
+/// The line search's energy-only trial points (`System::energy_only`) leave the solve
+/// exactly as it was with a residual at every trial point: on the 95-cell sheet, through
+/// its shifted, damped and quadratic phases, every iteration's energy, residual norm,
+/// increment, step, shift and counts are the same bits, and the residual norms that the
+/// next tangent supplied are all there (none left NaN).
+#[test]
+fn energy_only_trial_points_leave_every_iterate_unchanged() {
+    let s = sheet_95();
+    let p = Parameters::from_sheet(&s, "S").unwrap();
+    let model = VertexModel::new(&s, &p).unwrap();
+    let sets = model.sets();
+    let opts = NewtonOptions {
+        rel_tol: 0.0,
+        abs_tol: 1e-9,
+        max_iterations: 200,
+        line_search_steps: 40,
+        ..NewtonOptions::default()
+    };
+    let run = |hide: bool| {
+        let mut asm = Assembler::new(s.rigid_body_dofs().unwrap(), &sets).unwrap();
+        let mut sys = ElementSystem::new(&mut asm, &sets, s.vertices.clone(), 0.0);
+        let mut u = sys.unknowns();
+        assert!(sys.energy_only(&u).is_some());
+        let report = if hide {
+            solve(
+                &mut ResidualOnly(&mut sys),
+                &mut u,
+                &opts,
+                &mut LinearSolver::new(),
+            )
+        } else {
+            solve(&mut sys, &mut u, &opts, &mut LinearSolver::new())
+        };
+        (report.unwrap_or_else(|e| panic!("{e}")), u)
+    };
+    let (with, u_with) = run(false);
+    let (without, u_without) = run(true);
+    assert!(with.iterations() > 10 && with.converged);
+    let shifted = with.history.iter().filter(|h| h.shift > 0.0).count();
+    assert!(shifted > 0, "the path has shifted steps");
+    assert_eq!(with.history.len(), without.history.len());
+    for (a, b) in with.history.iter().zip(&without.history) {
+        let fields = |h: &epimech_core::newton::Iteration| {
+            [h.residual, h.energy, h.increment, h.step, h.shift].map(f64::to_bits)
+        };
+        assert!(!a.residual.is_nan());
+        assert_eq!(fields(a), fields(b));
+        assert_eq!(
+            (a.factorizations, a.evaluations),
+            (b.factorizations, b.evaluations)
+        );
+    }
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&u_with), bits(&u_without));
+    assert_eq!(
+        with.final_residual.to_bits(),
+        without.final_residual.to_bits()
+    );
 }

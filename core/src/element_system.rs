@@ -83,6 +83,10 @@ impl System for ElementSystem<'_> {
         out.extend(self.assembler.block_unknowns(p));
     }
 
+    fn energy_only(&mut self, u: &[f64]) -> Option<Result<f64, SystemError>> {
+        Some(self.energy(u))
+    }
+
     fn part_model_errors(
         &mut self,
         u: &[f64],

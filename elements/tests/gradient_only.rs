@@ -1,8 +1,9 @@
 //! The gradient-only path of the elements (`Element::gradient`, what a residual
 //! evaluation calls): at random non-trivial states it gives `evaluate`'s energy and
 //! gradient bit for bit (so a solve's iterates do not depend on which of the two computed
-//! a residual), its gradient matches central differences of the energy, it needs no
-//! Hessian buffer, and a buffer of the wrong size is refused.
+//! a residual), `Element::energy` gives that energy bit for bit too (a line search may
+//! judge a trial point on it alone), its gradient matches central differences of the
+//! energy, it needs no Hessian buffer, and a buffer of the wrong size is refused.
 
 use epimech_elements::materials::{MaxwellBar, MaxwellState};
 use epimech_elements::{
@@ -49,6 +50,15 @@ fn check<E: Element>(e: &E, pts: &[Vector2<f64>], dt: f64) -> Result<(), TestCas
     let a = full(e, pts, dt);
     let g = gradient_only(e, pts, dt);
     prop_assert_eq!(a.energy.to_bits(), g.energy.to_bits());
+    // The energy-only call too: a line search may judge a trial point on it.
+    let w = e.energy(pts, dt).unwrap();
+    prop_assert_eq!(
+        a.energy.to_bits(),
+        w.to_bits(),
+        "energy {} against {}",
+        w,
+        a.energy
+    );
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     prop_assert_eq!(bits(&a.gradient), bits(&g.gradient));
     let fd = fd_gradient(e, pts, dt, 1e-6);

@@ -32,6 +32,7 @@ pub struct TimedSystem<'s, S: System> {
     pub inner: &'s mut S,
     pub tangent: Tally,
     pub residual: Tally,
+    pub energy: Tally,
     pub model_errors: Tally,
 }
 
@@ -41,6 +42,7 @@ impl<'s, S: System> TimedSystem<'s, S> {
             inner,
             tangent: Tally::default(),
             residual: Tally::default(),
+            energy: Tally::default(),
             model_errors: Tally::default(),
         }
     }
@@ -71,6 +73,13 @@ impl<S: System> System for TimedSystem<'_, S> {
 
     fn pattern_id(&self) -> u64 {
         self.inner.pattern_id()
+    }
+
+    fn energy_only(&mut self, u: &[f64]) -> Option<Result<f64, SystemError>> {
+        let t = Instant::now();
+        let out = self.inner.energy_only(u);
+        self.energy.add(t);
+        out
     }
 
     fn parts(&self) -> usize {
@@ -175,6 +184,7 @@ impl Breakdown {
                 "residual evaluations (line search, full-step tests)",
                 system.residual,
             ),
+            ("energy-only evaluations (line search)", system.energy),
             ("element model errors (element bound)", system.model_errors),
             (
                 "symbolic analysis + first numeric factorisation",

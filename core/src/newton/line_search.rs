@@ -45,7 +45,52 @@ pub(super) fn direction<L: LinearSolve + ?Sized>(
     })
 }
 
+/// What the line search judges a trial point against.
+struct Criteria {
+    /// ‖R‖₂ at u.
+    r0: f64,
+    /// Whether R at u is within its tolerance already (`test.tol`).
+    at_floor: bool,
+    /// The Armijo test's reference energy and the slope RᵀΔu at u.
+    w_ref: f64,
+    slope: f64,
+    /// Decrease of W below which a step is judged on ‖R‖.
+    w_floor: f64,
+    armijo: f64,
+    on_energy: bool,
+    tol: f64,
+}
+
 impl Newton {
+    /// Evaluates the trial point in `self.trial`, a step α = `step` along the direction,
+    /// and returns its energy where it is accepted, with whether its residual was left to
+    /// the next tangent (an energy-only evaluation, [`System::energy_only`]).
+    fn judge_trial<S: System + ?Sized>(
+        &mut self,
+        system: &mut S,
+        step: f64,
+        c: &Criteria,
+    ) -> Option<(f64, bool)> {
+        let on_w = c.on_energy && (step * c.slope).abs() > c.w_floor;
+        let armijo = |wt: f64| wt.is_finite() && wt <= c.w_ref + c.armijo * step * c.slope;
+        // Judged on W alone (not at the residual's floor, where R decides): no gradient
+        // is needed unless the point is accepted, and then the next tangent computes it.
+        if on_w && !c.at_floor {
+            if let Some(w) = system.energy_only(&self.trial) {
+                return w.ok().filter(|&wt| armijo(wt)).map(|wt| (wt, true));
+            }
+        }
+        let wt = system.residual(&self.trial, &mut self.trial_r).ok()?;
+        let rt = norm2(&self.trial_r);
+        let decrease = if on_w {
+            armijo(wt)
+        } else {
+            rt <= (1.0 - c.armijo * step) * c.r0
+        };
+        let floor = c.at_floor && norm_inf(&self.trial_r) <= c.tol;
+        (rt.is_finite() && (decrease || floor)).then_some((wt, false))
+    }
+
     /// Backtracks along `dir` until W (or ‖R‖) decreases enough, leaving the accepted
     /// point in `self.trial`.
     pub(super) fn line_search_step<S: System + ?Sized>(
@@ -65,7 +110,16 @@ impl Newton {
         let w0 = self.report.energy;
         let w_ref = self.reference_energy(options);
         let slope = dot(&self.r, du);
-        let w_floor = ENERGY_NOISE * w0.abs().max(1.0);
+        let criteria = Criteria {
+            r0,
+            at_floor,
+            w_ref,
+            slope,
+            w_floor: ENERGY_NOISE * w0.abs().max(1.0),
+            armijo: options.armijo,
+            on_energy: test.on_energy,
+            tol: test.tol,
+        };
         let mut step = 1.0;
         let mut accepted = None;
         let mut evaluations = 0;
@@ -74,19 +128,9 @@ impl Newton {
                 *t = ui + step * d;
             }
             evaluations += 1;
-            if let Ok(wt) = system.residual(&self.trial, &mut self.trial_r) {
-                let rt = norm2(&self.trial_r);
-                let residual_decrease = rt <= (1.0 - options.armijo * step) * r0;
-                let decrease = if test.on_energy && (step * slope).abs() > w_floor {
-                    wt.is_finite() && wt <= w_ref + options.armijo * step * slope
-                } else {
-                    residual_decrease
-                };
-                if rt.is_finite() && (decrease || (at_floor && norm_inf(&self.trial_r) <= test.tol))
-                {
-                    accepted = Some(wt);
-                    break;
-                }
+            accepted = self.judge_trial(system, step, &criteria);
+            if accepted.is_some() {
+                break;
             }
             step *= 0.5;
         }
@@ -99,11 +143,11 @@ impl Newton {
             if let Ok(wt) = system.residual(&self.trial, &mut self.trial_r) {
                 if norm2(&self.trial_r).is_finite() {
                     self.nonmonotone_left -= 1;
-                    accepted = Some(wt);
+                    accepted = Some((wt, false));
                 }
             }
         }
-        let Some(energy) = accepted else {
+        let Some((energy, deferred)) = accepted else {
             return Err(NewtonError::LineSearch {
                 iteration: self.report.history.len(),
                 residual: self.report.final_residual,
@@ -112,7 +156,11 @@ impl Newton {
         };
         self.last_decrement = -step * slope;
         Ok(Iteration {
-            residual: norm_inf(&self.trial_r),
+            residual: if deferred {
+                f64::NAN
+            } else {
+                norm_inf(&self.trial_r)
+            },
             energy,
             increment: step * norm_inf(du),
             step,

@@ -40,6 +40,15 @@ pub trait System {
     /// Changes exactly when the sparsity pattern of the tangent changes.
     fn pattern_id(&self) -> u64;
 
+    /// The energy alone at `u`, where the system computes it for less than
+    /// [`System::residual`] and bit for bit as that call returns it: the `energy`
+    /// globalisation's line search then judges its trial points on W alone and leaves the
+    /// accepted point's residual to the next [`System::tangent`] ([`Iteration::residual`]).
+    /// None (the default) where there is no such path: the line search evaluates R.
+    fn energy_only(&mut self, _u: &[f64]) -> Option<Result<f64, SystemError>> {
+        None
+    }
+
     /// Number of parts (elements) whose energies sum to W, for the element-wise step bound
     /// of the `energy` globalisation; 0 (the default) where the system has none.
     fn parts(&self) -> usize {
@@ -164,7 +173,9 @@ impl Default for NewtonOptions {
 /// One Newton iteration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Iteration {
-    /// ‖R‖∞ after the update.
+    /// ‖R‖∞ after the update: from the line search's residual evaluation, or, where it
+    /// accepted the update on [`System::energy_only`], from the next evaluation's tangent
+    /// (NaN until then: after the last [`Newton::step`] of a host's own loop).
     pub residual: f64,
     /// The energy after the update (NaN when the system has none).
     pub energy: f64,
@@ -470,6 +481,11 @@ impl Newton {
     fn record_evaluation(&mut self, energy: f64, options: &NewtonOptions) -> (bool, Test) {
         let report = &mut self.report;
         let res = norm_inf(&self.r);
+        // An update accepted on the energy alone has its residual from this evaluation:
+        // the tangent's R is the residual's bit for bit.
+        if let Some(last) = report.history.last_mut().filter(|h| h.residual.is_nan()) {
+            last.residual = res;
+        }
         if !self.evaluated {
             report.initial_residual = res;
             self.evaluated = true;
