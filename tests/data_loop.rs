@@ -273,6 +273,7 @@ fn diagnose_reports_its_progress() {
     let mut opts = with_base(base_specs()[2..].to_vec());
     opts.base_fit = FitOptions::local(2);
     opts.candidate_fit = FitOptions::local(2);
+    opts.base_refit = FitOptions::local(2);
     opts.candidate_starts_per_side = 1;
     opts.candidates = library()
         .into_iter()

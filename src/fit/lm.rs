@@ -28,6 +28,13 @@ pub struct LmOptions {
     /// without descent are only accepted on a fresh one, and the returned Jacobian is
     /// always a difference one.
     pub refresh_every: usize,
+    /// Bound-aware steps ([`bounded_step`]): a parameter whose damped step would leave
+    /// the box is put on the bound it crosses and the others' step is solved again with
+    /// it held there. Off: the step is clamped to the box, which keeps the others'
+    /// components as if the clamped one had moved the whole way (along a ridge, a step
+    /// that ends far from the box's minimum); every loop figure up to session 11 was
+    /// measured with the clamp.
+    pub bound_aware: bool,
 }
 
 impl Default for LmOptions {
@@ -38,6 +45,7 @@ impl Default for LmOptions {
             step_tol: 1e-4,
             central: false,
             refresh_every: 1,
+            bound_aware: false,
         }
     }
 }
@@ -163,6 +171,48 @@ fn damped_step(jac: &DMatrix<f64>, r: &[f64], free: &[usize], lambda: f64) -> Op
     Some(full)
 }
 
+/// The damped step over `free` with every parameter whose step would leave the box put
+/// on the bound it crosses, and the step of the others solved again with those held
+/// there (the residual shifted by their part of the linear model). Each pass holds at
+/// least one more parameter, so there are at most `free.len()` passes; for λ → 0 on a
+/// linear problem whose held set is the box minimum's, the step lands on that minimum,
+/// which a clamped step does not when the held parameter is correlated with the others.
+pub fn bounded_step(
+    jac: &DMatrix<f64>,
+    r: &[f64],
+    u: &[f64],
+    b: &Bounds,
+    free: &[usize],
+    lambda: f64,
+) -> Option<Vec<f64>> {
+    let mut free = free.to_vec();
+    let mut held = vec![0.0; u.len()];
+    loop {
+        if free.is_empty() {
+            return Some(held);
+        }
+        let shift = jac * DVector::from_column_slice(&held);
+        let shifted: Vec<f64> = r.iter().zip(shift.iter()).map(|(a, c)| a + c).collect();
+        let mut step = damped_step(jac, &shifted, &free, lambda)?;
+        let crossing: Vec<usize> = free
+            .iter()
+            .copied()
+            .filter(|&j| u[j] + step[j] > b.hi[j] || u[j] + step[j] < b.lo[j])
+            .collect();
+        if crossing.is_empty() {
+            // The damped step is 0 for every parameter not free, held ones included.
+            for (x, h) in step.iter_mut().zip(&held) {
+                *x += h;
+            }
+            return Some(step);
+        }
+        for &j in &crossing {
+            held[j] = (u[j] + step[j]).clamp(b.lo[j], b.hi[j]) - u[j];
+        }
+        free.retain(|j| !crossing.contains(j));
+    }
+}
+
 /// Parameters a step may move: not at a bound that the gradient pushes against.
 fn free_set(jac: &DMatrix<f64>, r: &[f64], u: &[f64], b: &Bounds) -> Vec<usize> {
     let g = jac.transpose() * DVector::from_column_slice(r);
@@ -204,7 +254,12 @@ where
 {
     let free = free_set(jac, r, u, b);
     for _ in 0..12 {
-        let Some(step) = damped_step(jac, r, &free, *lambda) else {
+        let step = if opts.bound_aware {
+            bounded_step(jac, r, u, b, &free, *lambda)
+        } else {
+            damped_step(jac, r, &free, *lambda)
+        };
+        let Some(step) = step else {
             *lambda *= 10.0;
             continue;
         };
@@ -458,139 +513,4 @@ fn radical_inverse(mut i: u64, base: u64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A curve-fitting problem with a known minimum inside the box, and one whose
-    /// unconstrained minimum lies beyond a bound.
-    fn exp_fit(a: f64, k: f64) -> impl Fn(&[f64]) -> Vec<f64> + Sync {
-        move |u: &[f64]| {
-            (0..20)
-                .map(|i| {
-                    let t = i as f64 * 0.2;
-                    u[0] * (-u[1] * t).exp() - a * (-k * t).exp()
-                })
-                .collect()
-        }
-    }
-
-    fn bounds(lo: [f64; 2], hi: [f64; 2]) -> Bounds {
-        Bounds {
-            lo: lo.to_vec(),
-            hi: hi.to_vec(),
-            step: vec![1e-6; 2],
-        }
-    }
-
-    #[test]
-    fn finds_an_interior_minimum() {
-        let f = exp_fit(2.0, 0.7);
-        let out = minimise(
-            &f,
-            &bounds([0.0, 0.0], [5.0, 5.0]),
-            &[4.0, 3.0],
-            LmOptions::default(),
-        );
-        assert!(
-            (out.u[0] - 2.0).abs() < 1e-4 && (out.u[1] - 0.7).abs() < 1e-4,
-            "{out:?}"
-        );
-    }
-
-    #[test]
-    fn secant_updates_reach_the_same_minimum_with_fewer_evaluations() {
-        let f = exp_fit(2.0, 0.7);
-        let b = bounds([0.0, 0.0], [5.0, 5.0]);
-        let every = minimise(&f, &b, &[4.0, 3.0], LmOptions::default());
-        let secant = minimise(
-            &f,
-            &b,
-            &[4.0, 3.0],
-            LmOptions {
-                refresh_every: 4,
-                max_iterations: 60,
-                ..LmOptions::default()
-            },
-        );
-        assert!(
-            (secant.u[0] - 2.0).abs() < 1e-4 && (secant.u[1] - 0.7).abs() < 1e-4,
-            "{secant:?}"
-        );
-        assert!(secant.termination.starts_with("converged"), "{secant:?}");
-        // The returned Jacobian is a difference one at the end point, not the secant.
-        let fresh = jacobian(&f, &b, &secant.u, &secant.residuals);
-        assert!((&fresh - &secant.jacobian).norm() <= 1e-12 * fresh.norm());
-        assert!(
-            secant.evaluations < every.evaluations,
-            "{} against {}",
-            secant.evaluations,
-            every.evaluations
-        );
-    }
-
-    #[test]
-    fn returns_the_lowest_point_it_evaluated_even_off_the_damped_steps() {
-        // A smooth bowl with χ² = 1 at its bottom u = 2, and a narrow well of χ² 0 at
-        // 1.02, which only the forward difference from the start 1.0 lands in (a
-        // remodelling event makes the wound-area χ² jump like this).
-        let seen = std::sync::Mutex::new(Vec::new());
-        let f = |u: &[f64]| {
-            let r = if (u[0] - 1.02).abs() < 1e-3 {
-                vec![0.0, 0.0]
-            } else {
-                vec![u[0] - 2.0, 1.0]
-            };
-            seen.lock().unwrap().push(chi2(&r));
-            r
-        };
-        let b = Bounds {
-            lo: vec![0.0],
-            hi: vec![5.0],
-            step: vec![0.02],
-        };
-        let out = minimise(&f, &b, &[1.0], LmOptions::default());
-        let lowest = seen
-            .lock()
-            .unwrap()
-            .iter()
-            .copied()
-            .fold(f64::INFINITY, f64::min);
-        assert_eq!(chi2(&out.residuals), lowest, "{out:?}");
-        assert!((out.u[0] - 1.02).abs() < 1e-3, "{out:?}");
-    }
-
-    #[test]
-    fn stops_on_a_bound_and_keeps_it_exactly() {
-        // The decay rate would be −0.3 unconstrained; the box says ≥ 0.
-        let f = exp_fit(2.0, -0.3);
-        let out = minimise(
-            &f,
-            &bounds([0.0, 0.0], [5.0, 5.0]),
-            &[1.0, 1.0],
-            LmOptions::default(),
-        );
-        assert_eq!(out.u[1], 0.0, "{out:?}");
-        assert!(
-            out.termination.starts_with("converged"),
-            "{}",
-            out.termination
-        );
-    }
-
-    #[test]
-    fn halton_points_fill_the_box() {
-        let b = bounds([-1.0, 10.0], [1.0, 20.0]);
-        let p = halton_points(&b, 16);
-        assert!(p
-            .iter()
-            .all(|x| x[0] > -1.0 && x[0] < 1.0 && x[1] > 10.0 && x[1] < 20.0));
-        // Every quarter of the first axis gets 4 of 16 points.
-        for q in 0..4 {
-            let lo = -1.0 + 0.5 * q as f64;
-            assert_eq!(
-                p.iter().filter(|x| x[0] >= lo && x[0] < lo + 0.5).count(),
-                4
-            );
-        }
-    }
-}
+mod tests;

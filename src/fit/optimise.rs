@@ -234,6 +234,17 @@ impl FitOptions {
         }
     }
 
+    /// Bound-aware steps ([`LmOptions::bound_aware`]) instead of clamped ones.
+    pub fn bound_aware(self) -> Self {
+        Self {
+            lm: LmOptions {
+                bound_aware: true,
+                ..self.lm
+            },
+            ..self
+        }
+    }
+
     /// Difference Jacobians every `every` accepted steps, secant updates in between
     /// ([`LmOptions::refresh_every`]).
     pub fn refreshing_every(self, every: usize) -> Self {

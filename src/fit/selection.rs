@@ -33,6 +33,10 @@ pub struct LoopOptions {
     /// this many per side of off).
     pub candidate_fit: FitOptions,
     pub candidate_starts_per_side: usize,
+    /// The base refit from the candidates' base parameters (`repolish_base`): the
+    /// base χ² every ΔBIC, the calibration and the residual an effect must explain are
+    /// read at, so it is run to convergence rather than to a budget.
+    pub base_refit: FitOptions,
     pub noise: NoiseModel,
     /// Null replicates of the calibration and the false-claim rate it is set for.
     pub replicates: usize,
@@ -69,6 +73,16 @@ impl LoopOptions {
             },
             candidate_fit: FitOptions::local(5).refreshing_every(3),
             candidate_starts_per_side: 1,
+            // Item 1's converged options (a difference Jacobian every step, then the
+            // central-difference polish) with bound-aware steps, from the two lowest
+            // candidates' base points; until session 11 the candidates' 5-step budget,
+            // which ended at its iteration limit on the measured series
+            // (docs/DATA_LOOP.md, session 12).
+            base_refit: FitOptions {
+                polish: true,
+                ..FitOptions::local(20)
+            }
+            .bound_aware(),
             noise: NoiseModel::default(),
             replicates: 4000,
             false_claim_rate: 0.05,
@@ -237,30 +251,21 @@ pub fn fit_candidate(
     ModelFit::new(&cand.name, obj, f, t.elapsed().as_secs_f64())
 }
 
-/// The whole loop.
-pub fn diagnose(data: &Series, config: &Config, opts: &LoopOptions) -> Diagnosis {
-    diagnose_with(data, config, opts, &SimCache::default())
-}
-
-/// [`diagnose`] with a given cache, e.g. [`SimCache::reporting`] for progress lines.
-pub fn diagnose_with(
-    data: &Series,
-    config: &Config,
-    opts: &LoopOptions,
+/// Every candidate's refit from the base fit `base` (in parallel), with a progress line
+/// as each ends.
+pub fn fit_candidates(
+    obj: &Objective,
     cache: &SimCache,
-) -> Diagnosis {
-    let wall = Instant::now();
-    let obj = Objective::new(fit_config(config, data, opts), data.clone(), opts.noise);
-    let base = fit_base(&obj, cache, opts);
-    cache.stage(&format!("base χ² {:.2}; candidate refits", base.fit.chi2()));
-    let starts = base_starts(&obj, opts);
+    opts: &LoopOptions,
+    base: &ModelFit,
+) -> Vec<ModelFit> {
+    let starts = base_starts(obj, opts);
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let candidates: Vec<ModelFit> = opts
-        .candidates
+    opts.candidates
         .par_iter()
         .map(|c| {
             let m = fit_candidate(
-                &obj,
+                obj,
                 cache,
                 &base.fit,
                 &starts,
@@ -277,7 +282,26 @@ pub fn diagnose_with(
             ));
             m
         })
-        .collect();
+        .collect()
+}
+
+/// The whole loop.
+pub fn diagnose(data: &Series, config: &Config, opts: &LoopOptions) -> Diagnosis {
+    diagnose_with(data, config, opts, &SimCache::default())
+}
+
+/// [`diagnose`] with a given cache, e.g. [`SimCache::reporting`] for progress lines.
+pub fn diagnose_with(
+    data: &Series,
+    config: &Config,
+    opts: &LoopOptions,
+    cache: &SimCache,
+) -> Diagnosis {
+    let wall = Instant::now();
+    let obj = Objective::new(fit_config(config, data, opts), data.clone(), opts.noise);
+    let base = fit_base(&obj, cache, opts);
+    cache.stage(&format!("base χ² {:.2}; candidate refits", base.fit.chi2()));
+    let candidates = fit_candidates(&obj, cache, opts, &base);
     let (base, candidates) = repolish_base(&obj, cache, opts, base, candidates);
     cache.stage("calibration (parametric bootstrap under the base fit)");
     let calibration = calibrate(
@@ -338,7 +362,7 @@ fn repolish_base(
     screened.sort_by(|a, b| a.0.total_cmp(&b.0));
     let starts: Vec<Vec<f64>> = screened.into_iter().take(2).map(|(_, v)| v).collect();
     let t = Instant::now();
-    let refit = fit(obj, cache, &opts.base, &starts, opts.candidate_fit);
+    let refit = fit(obj, cache, &opts.base, &starts, opts.base_refit);
     if refit.chi2() >= base.fit.chi2() {
         return (base, candidates);
     }

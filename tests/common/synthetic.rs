@@ -75,6 +75,9 @@ pub fn with_base(base: Vec<ParamSpec>) -> LoopOptions {
         },
         candidate_fit: FitOptions::local(12).refreshing_every(3),
         candidate_starts_per_side: 3,
+        // The candidates' options, as every table figure was measured with; the base
+        // fit above is already item 1's converged one.
+        base_refit: FitOptions::local(12).refreshing_every(3),
         noise: NOISE,
         replicates: 4000,
         false_claim_rate: 0.05,
