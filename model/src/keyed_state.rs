@@ -259,6 +259,7 @@ impl Tissue {
                 .collect(),
             cut_load_scale: s.cut_load_scale,
             system: TissueSystem::placeholder(),
+            gdt_adjacency: Default::default(),
         };
         check_loops(&t)?;
         t.rebuild()?;

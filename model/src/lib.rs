@@ -448,6 +448,9 @@ pub struct Tissue {
     pub cut_load_scale: f64,
     /// The element groups built from the state above.
     pub system: TissueSystem,
+    /// The mesh's adjacency as the last remodel left it (a cache, not state: rebuilt
+    /// whenever the mesh's triangles are not its own).
+    gdt_adjacency: crate::mesh::AdjacencyCache,
 }
 
 impl Tissue {

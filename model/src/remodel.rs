@@ -65,7 +65,11 @@ impl Tissue {
     pub fn remodel(&mut self) -> Result<RemodelReport, ModelError> {
         self.sync_state();
         let mut report = RemodelReport::default();
-        let flips = self.mesh.gdt(&self.centres, self.params.remodel.delta)?;
+        let flips = self.mesh.gdt_with(
+            &self.centres,
+            self.params.remodel.delta,
+            &mut self.gdt_adjacency,
+        )?;
         report.flips = flips.len();
         if report.flips > 0 {
             let n = report.flips;

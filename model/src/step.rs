@@ -103,6 +103,7 @@ impl Tissue {
             cut_loads: BTreeMap::new(),
             cut_load_scale: 0.0,
             system: TissueSystem::placeholder(),
+            gdt_adjacency: Default::default(),
         };
         let on_boundary: std::collections::BTreeSet<usize> =
             loops.iter().flat_map(|l| l.1.iter().copied()).collect();

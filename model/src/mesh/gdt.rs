@@ -119,6 +119,23 @@ impl Adjacency {
     }
 }
 
+/// The adjacency of the triangulation [`Triangulation::gdt_with`] last left, kept for
+/// its next call. Holds no state of its own: it is used only when its triangles are the
+/// triangulation's, so an edited triangulation (ablation, intercalation, closure) is
+/// simply rebuilt.
+#[derive(Debug, Clone, Default)]
+pub struct AdjacencyCache(Option<Adjacency>);
+
+impl AdjacencyCache {
+    /// The cached adjacency if it is that of `tri`, else a new one (emptying the cache).
+    fn take_for(&mut self, tri: &Triangulation) -> Result<Adjacency, MeshError> {
+        match self.0.take() {
+            Some(a) if a.n_nodes == tri.n_nodes && a.triangles == tri.triangles => Ok(a),
+            _ => tri.adjacency(),
+        }
+    }
+}
+
 fn insert_sorted(v: &mut Vec<usize>, x: usize) {
     if let Err(pos) = v.binary_search(&x) {
         v.insert(pos, x);
@@ -149,6 +166,20 @@ impl Triangulation {
     /// non-positive area at `points` (flipping a tangled mesh is not defined); the cap of
     /// sweeps reached.
     pub fn gdt(&mut self, points: &[Vector2<f64>], delta: f64) -> Result<Vec<Flip>, MeshError> {
+        self.gdt_with(points, delta, &mut AdjacencyCache::default())
+    }
+
+    /// [`gdt`](Self::gdt) that takes its adjacency from `cache` when the cache holds the
+    /// adjacency of exactly these triangles, and leaves the adjacency of the result there.
+    /// A remeshing step without a topology change then compares the triangles instead of
+    /// rebuilding the adjacency (O(n log n) with allocations); the flips and the result
+    /// are those of `gdt`, since an adjacency updated by flips is the rebuilt one.
+    pub fn gdt_with(
+        &mut self,
+        points: &[Vector2<f64>],
+        delta: f64,
+        cache: &mut AdjacencyCache,
+    ) -> Result<Vec<Flip>, MeshError> {
         if !(delta.is_finite() && delta >= 0.0) {
             return Err(MeshError::InvalidParameter {
                 name: "delta",
@@ -157,7 +188,7 @@ impl Triangulation {
             });
         }
         super::quality::check_orientation(self.n_nodes, &self.triangles, points)?;
-        let mut adj = self.adjacency()?;
+        let mut adj = cache.take_for(self)?;
         let max_sweeps = 100 + self.triangles.len();
         let mut flips = Vec::new();
         for _ in 0..max_sweeps {
@@ -171,7 +202,8 @@ impl Triangulation {
                 }
             }
             if flips.len() == before {
-                self.triangles = adj.triangles;
+                self.triangles.clone_from(&adj.triangles);
+                cache.0 = Some(adj);
                 return Ok(flips);
             }
         }
@@ -264,6 +296,39 @@ mod tests {
         }
         assert!(n > 10, "{n} flips");
         adjacency_matches_rebuild(&adj);
+    }
+
+    #[test]
+    fn a_kept_adjacency_gives_the_flips_of_a_fresh_one_and_follows_edits() {
+        let p = crate::mesh::hex_disc(5, 1.0, 0.3, 7).unwrap();
+        let (mut fresh, mut kept) = (
+            Triangulation::delaunay(&p).unwrap(),
+            Triangulation::delaunay(&p).unwrap(),
+        );
+        let mut cache = AdjacencyCache::default();
+        let mut total = 0;
+        // A shear growing step by step, as positions do between remodels; some steps make
+        // no flip (the cache is reused as is), some several (it is updated by them).
+        for step in 0..12 {
+            let s = 0.1 * step as f64;
+            let q: Vec<_> = p.iter().map(|v| Vector2::new(v.x + s * v.y, v.y)).collect();
+            let a = fresh.gdt(&q, 0.5).unwrap();
+            let b = kept.gdt_with(&q, 0.5, &mut cache).unwrap();
+            assert_eq!(a, b, "step {step}");
+            assert_eq!(fresh, kept, "step {step}");
+            let held = cache.0.as_ref().expect("kept after a converged gdt");
+            assert_eq!(held.triangles, kept.triangles);
+            adjacency_matches_rebuild(held);
+            total += a.len();
+            // An edit the cache did not see: it must not be used for the edited mesh.
+            if step == 6 {
+                let (x, y) = fresh.adjacency().unwrap().interior_edges()[3];
+                for t in [&mut fresh, &mut kept] {
+                    t.flip_edge(&q, x, y).unwrap();
+                }
+            }
+        }
+        assert!(total > 10, "{total} flips");
     }
 
     fn adjacency_matches_rebuild(t: &Adjacency) {

@@ -29,7 +29,7 @@ mod topology;
 mod triangulation;
 
 pub use error::MeshError;
-pub use gdt::{max_aspect_improves, Flip};
+pub use gdt::{max_aspect_improves, AdjacencyCache, Flip};
 pub use generate::{hex_disc, hex_rectangle, parse_centres_csv, read_centres_csv};
 pub use quality::{
     aspect_ratio, check_orientation, in_circle, orient, polygon_signed_area, signed_area,
