@@ -7,8 +7,12 @@ use crate::{Element, ElementError, LocalEval, Vector2};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stencil {
     nodes: Vec<usize>,
-    /// For each local point, (index into `nodes`, weight).
-    points: Vec<Vec<(usize, f64)>>,
+    /// Local point k's weights are `weights[starts[k]..starts[k + 1]]`, each (index into
+    /// `nodes`, weight): one flat list rather than a list per point, so that the
+    /// assembly's inner loops (gather and scatter, every element of every evaluation) walk
+    /// one array.
+    starts: Vec<usize>,
+    weights: Vec<(usize, f64)>,
 }
 
 impl Stencil {
@@ -29,15 +33,26 @@ impl Stencil {
         let mut nodes: Vec<usize> = rows.iter().flatten().map(|&(n, _)| n).collect();
         nodes.sort_unstable();
         nodes.dedup();
-        let points = rows
-            .iter()
-            .map(|row| {
+        let mut starts = Vec::with_capacity(rows.len() + 1);
+        starts.push(0);
+        let mut weights = Vec::new();
+        for row in rows {
+            weights.extend(
                 row.iter()
-                    .map(|&(n, w)| (nodes.binary_search(&n).unwrap_or_default(), w))
-                    .collect()
-            })
-            .collect();
-        Self { nodes, points }
+                    .map(|&(n, w)| (nodes.binary_search(&n).unwrap_or_default(), w)),
+            );
+            starts.push(weights.len());
+        }
+        Self {
+            nodes,
+            starts,
+            weights,
+        }
+    }
+
+    /// The weights of each local point in turn.
+    fn rows(&self) -> impl Iterator<Item = &[(usize, f64)]> + '_ {
+        self.starts.windows(2).map(|w| &self.weights[w[0]..w[1]])
     }
 
     /// Each local point is one node, with weight one.
@@ -52,7 +67,7 @@ impl Stencil {
     }
 
     pub fn n_points(&self) -> usize {
-        self.points.len()
+        self.starts.len() - 1
     }
 
     /// Local point positions from the global node positions.
@@ -63,7 +78,7 @@ impl Stencil {
     /// once instead.
     pub fn gather(&self, x: &[Vector2<f64>], out: &mut Vec<Vector2<f64>>) {
         out.clear();
-        out.extend(self.points.iter().map(|row| {
+        out.extend(self.rows().map(|row| {
             row.iter()
                 .map(|&(a, w)| x[self.nodes[a]] * w)
                 .sum::<Vector2<f64>>()
@@ -74,7 +89,7 @@ impl Stencil {
     pub fn scatter_gradient(&self, local: &LocalEval, grad: &mut Vec<f64>) {
         grad.clear();
         grad.resize(2 * self.nodes.len(), 0.0);
-        for (k, row) in self.points.iter().enumerate() {
+        for (k, row) in self.rows().enumerate() {
             for &(a, w) in row {
                 grad[2 * a] += w * local.gradient[2 * k];
                 grad[2 * a + 1] += w * local.gradient[2 * k + 1];
@@ -97,25 +112,31 @@ impl Stencil {
         hess: &mut Vec<f64>,
         work: &mut Vec<f64>,
     ) {
-        let np = 2 * self.points.len();
+        let np = 2 * self.n_points();
         let nn = 2 * self.nodes.len();
         self.scatter_gradient(local, grad);
-        // T = H W (np × nn), then Wᵀ T.
+        // T = H W (np × nn), then Wᵀ T; every entry sums its terms in the order of the
+        // points and their weights.
         work.clear();
         work.resize(np * nn, 0.0);
         let t = work;
-        for r in 0..np {
-            for (l, row) in self.points.iter().enumerate() {
+        // (chunks of length 0 are not defined: with no node or no point, T is empty)
+        let rows_of = |v: usize| v.max(1);
+        for (t_row, h_row) in t
+            .chunks_exact_mut(rows_of(nn))
+            .zip(local.hessian.chunks_exact(rows_of(np)))
+        {
+            for (h, row) in h_row.chunks_exact(2).zip(self.rows()) {
                 for &(b, w) in row {
-                    for d in 0..2 {
-                        t[r * nn + 2 * b + d] += local.hessian[r * np + 2 * l + d] * w;
-                    }
+                    let t_b = &mut t_row[2 * b..2 * b + 2];
+                    t_b[0] += h[0] * w;
+                    t_b[1] += h[1] * w;
                 }
             }
         }
         hess.clear();
         hess.resize(nn * nn, 0.0);
-        for (k, row) in self.points.iter().enumerate() {
+        for (k, row) in self.rows().enumerate() {
             for &(a, w) in row {
                 for c in 0..2 {
                     let src = &t[(2 * k + c) * nn..(2 * k + c + 1) * nn];
@@ -143,8 +164,111 @@ impl Stencil {
                 n_nodes: x.len(),
             });
         }
-        let mut pts = Vec::with_capacity(self.points.len());
+        let mut pts = Vec::with_capacity(self.n_points());
         self.gather(x, &mut pts);
         element.energy(&pts, dt)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The chain rule as it was written over one weight list per point (before the flat
+    /// rows), kept here as the reference the flat loops must match bit for bit.
+    fn nested_reference(rows: &[Vec<(usize, f64)>], local: &LocalEval) -> (Vec<f64>, Vec<f64>) {
+        let mut nodes: Vec<usize> = rows.iter().flatten().map(|&(n, _)| n).collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        let points: Vec<Vec<(usize, f64)>> = rows
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .map(|&(n, w)| (nodes.binary_search(&n).unwrap(), w))
+                    .collect()
+            })
+            .collect();
+        let (np, nn) = (2 * points.len(), 2 * nodes.len());
+        let mut grad = vec![0.0; nn];
+        for (k, row) in points.iter().enumerate() {
+            for &(a, w) in row {
+                grad[2 * a] += w * local.gradient[2 * k];
+                grad[2 * a + 1] += w * local.gradient[2 * k + 1];
+            }
+        }
+        let mut t = vec![0.0; np * nn];
+        for r in 0..np {
+            for (l, row) in points.iter().enumerate() {
+                for &(b, w) in row {
+                    for d in 0..2 {
+                        t[r * nn + 2 * b + d] += local.hessian[r * np + 2 * l + d] * w;
+                    }
+                }
+            }
+        }
+        let mut hess = vec![0.0; nn * nn];
+        for (k, row) in points.iter().enumerate() {
+            for &(a, w) in row {
+                for c in 0..2 {
+                    for d in 0..nn {
+                        hess[(2 * a + c) * nn + d] += w * t[(2 * k + c) * nn + d];
+                    }
+                }
+            }
+        }
+        (grad, hess)
+    }
+
+    #[test]
+    fn flat_rows_scatter_exactly_as_the_nested_lists_did() {
+        // Deterministic "random" values: a linear congruential sequence in (-1, 1).
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        // Shared nodes, rows of one to four weights, a node repeated across rows, a
+        // weight of one, and nodes given out of order.
+        let rows = vec![
+            vec![(7, 1.0 / 3.0), (2, 1.0 / 3.0), (9, 1.0 / 3.0)],
+            vec![(2, 0.25), (4, 0.5), (9, 0.25)],
+            vec![(11, 1.0)],
+            vec![(4, 0.1), (7, 0.2), (11, 0.3), (3, 0.4)],
+        ];
+        let s = Stencil::new(&rows).unwrap();
+        assert_eq!(s.n_points(), 4);
+        assert_eq!(s.nodes(), &[2, 3, 4, 7, 9, 11]);
+        let mut local = LocalEval::default();
+        local.reset(4);
+        local.gradient.iter_mut().for_each(|g| *g = next());
+        local.hessian.iter_mut().for_each(|h| *h = next());
+        let (g_ref, h_ref) = nested_reference(&rows, &local);
+        let (mut g, mut h, mut work) = (Vec::new(), Vec::new(), vec![5.0; 3]);
+        s.scatter_with(&local, &mut g, &mut h, &mut work);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&g), bits(&g_ref));
+        assert_eq!(bits(&h), bits(&h_ref));
+        // The gather through the flat rows: each point its weighted sum, in row order.
+        let x: Vec<Vector2<f64>> = (0..12).map(|_| Vector2::new(next(), next())).collect();
+        let mut pts = Vec::new();
+        s.gather(&x, &mut pts);
+        for (p, row) in pts.iter().zip(&rows) {
+            let want = row.iter().map(|&(n, w)| x[n] * w).sum::<Vector2<f64>>();
+            assert_eq!(
+                (p.x.to_bits(), p.y.to_bits()),
+                (want.x.to_bits(), want.y.to_bits())
+            );
+        }
+    }
+
+    #[test]
+    fn a_stencil_without_points_scatters_nothing() {
+        let s = Stencil::new(&[]).unwrap();
+        assert_eq!(s.n_points(), 0);
+        let mut local = LocalEval::default();
+        local.reset(0);
+        let (mut g, mut h, mut work) = (vec![1.0], vec![1.0], Vec::new());
+        s.scatter_with(&local, &mut g, &mut h, &mut work);
+        assert!(g.is_empty() && h.is_empty());
     }
 }
