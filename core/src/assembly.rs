@@ -312,12 +312,27 @@ impl Assembler {
         x: &[Vector2<f64>],
         residual: Option<&[f64]>,
     ) -> Result<(), AssemblyError> {
+        self.check_sets(sets)?;
+        self.check_lengths(x, residual)
+    }
+
+    /// An error unless `sets` have the topology the pattern was built for.
+    pub fn check_sets(&self, sets: &[&dyn ElementSet]) -> Result<(), AssemblyError> {
         if !same_topology(&self.topology, sets) {
             return Err(AssemblyError::StaleTopology {
                 expected: fingerprint(&self.topology),
                 found: fingerprint(&topology(sets)),
             });
         }
+        Ok(())
+    }
+
+    /// An error unless `x` (and `residual`, when given) have the DOF map's lengths.
+    fn check_lengths(
+        &self,
+        x: &[Vector2<f64>],
+        residual: Option<&[f64]>,
+    ) -> Result<(), AssemblyError> {
         let length = |what, expected, found| {
             if expected == found {
                 Ok(())
@@ -416,8 +431,13 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
         with_tangent: bool,
+        sets_checked: bool,
     ) -> Result<f64, AssemblyError> {
-        self.check_shape(sets, x, Some(residual))?;
+        if sets_checked {
+            self.check_lengths(x, Some(residual))?;
+        } else {
+            self.check_shape(sets, x, Some(residual))?;
+        }
         let blocks = &self.blocks;
         let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
         if with_tangent {
@@ -496,7 +516,21 @@ impl Assembler {
         du: &[f64],
         errors: &mut [f64],
     ) -> Result<(), AssemblyError> {
-        self.check_shape(sets, x, Some(du))?;
+        self.check_sets(sets)?;
+        self.model_errors_of_checked(sets, x, dt, du, errors)
+    }
+
+    /// [`Assembler::model_errors`] for sets [`Assembler::check_sets`] accepted and that
+    /// cannot have changed since (the caller has held them borrowed since).
+    pub(crate) fn model_errors_of_checked(
+        &self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<(), AssemblyError> {
+        self.check_lengths(x, Some(du))?;
         if self.tangent_energies.len() != self.blocks.len() || errors.len() != self.blocks.len() {
             return Err(AssemblyError::Length {
                 what: "the model errors (after a tangent)",
@@ -543,7 +577,19 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        self.run(sets, x, dt, residual, false)
+        self.run(sets, x, dt, residual, false, false)
+    }
+
+    /// [`Assembler::residual`] for sets [`Assembler::check_sets`] accepted and that cannot
+    /// have changed since (the caller has held them borrowed since).
+    pub(crate) fn residual_of_checked(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<f64, AssemblyError> {
+        self.run(sets, x, dt, residual, false, true)
     }
 
     /// Energy, residual and tangent K = ∂²W/∂u² (both triangles stored).
@@ -554,7 +600,30 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        let energy = self.run(sets, x, dt, residual, true)?;
+        self.tangent_with(sets, x, dt, residual, false)
+    }
+
+    /// [`Assembler::tangent`] for sets [`Assembler::check_sets`] accepted and that cannot
+    /// have changed since (the caller has held them borrowed since).
+    pub(crate) fn tangent_of_checked(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        self.tangent_with(sets, x, dt, residual, true)
+    }
+
+    fn tangent_with(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+        sets_checked: bool,
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        let energy = self.run(sets, x, dt, residual, true, sets_checked)?;
         // Summed in the order of the element entries, so that duplicates add up the same
         // way on every call.
         let out = self.matrix.val_mut();

@@ -15,6 +15,11 @@ pub struct ElementSystem<'a> {
     pub sets: Cow<'a, [&'a dyn ElementSet]>,
     pub positions: Vec<Vector2<f64>>,
     pub dt: f64,
+    /// The addresses of the sets whose topology the assembler last accepted. The sets are
+    /// borrowed for the system's life, so the same sets cannot have changed since: each
+    /// evaluation compares these few addresses instead of every element's stencil
+    /// (which cost about 3 % of the default run). Replacing `sets` re-checks.
+    checked: Vec<usize>,
 }
 
 impl<'a> ElementSystem<'a> {
@@ -30,7 +35,22 @@ impl<'a> ElementSystem<'a> {
             sets: sets.into(),
             positions,
             dt,
+            checked: Vec::new(),
         }
+    }
+
+    /// Checks the sets' topology against the assembler's unless these very sets passed.
+    fn check_sets(&mut self) -> Result<(), SystemError> {
+        let addresses = self
+            .sets
+            .iter()
+            .map(|s| *s as *const dyn ElementSet as *const () as usize);
+        if !self.checked.iter().copied().eq(addresses.clone()) {
+            self.checked.clear();
+            self.assembler.check_sets(&self.sets)?;
+            self.checked.extend(addresses);
+        }
+        Ok(())
     }
 
     /// The current unknowns.
@@ -53,10 +73,11 @@ impl System for ElementSystem<'_> {
     }
 
     fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
+        self.check_sets()?;
         self.assembler.dofs().scatter(u, &mut self.positions);
         Ok(self
             .assembler
-            .residual(&self.sets, &self.positions, self.dt, r)?)
+            .residual_of_checked(&self.sets, &self.positions, self.dt, r)?)
     }
 
     fn tangent(
@@ -64,10 +85,11 @@ impl System for ElementSystem<'_> {
         u: &[f64],
         r: &mut [f64],
     ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
+        self.check_sets()?;
         self.assembler.dofs().scatter(u, &mut self.positions);
         let (e, k) = self
             .assembler
-            .tangent(&self.sets, &self.positions, self.dt, r)?;
+            .tangent_of_checked(&self.sets, &self.positions, self.dt, r)?;
         Ok((e, k.as_ref()))
     }
 
@@ -89,10 +111,15 @@ impl System for ElementSystem<'_> {
         du: &[f64],
         errors: &mut [f64],
     ) -> Result<(), SystemError> {
+        self.check_sets()?;
         let trial: Vec<f64> = u.iter().zip(du).map(|(a, b)| a + b).collect();
         self.assembler.dofs().scatter(&trial, &mut self.positions);
-        Ok(self
-            .assembler
-            .model_errors(&self.sets, &self.positions, self.dt, du, errors)?)
+        Ok(self.assembler.model_errors_of_checked(
+            &self.sets,
+            &self.positions,
+            self.dt,
+            du,
+            errors,
+        )?)
     }
 }

@@ -214,6 +214,45 @@ fn a_stale_assembler_is_an_error_even_with_unchanged_group_sizes() {
 }
 
 #[test]
+fn an_element_system_checks_its_sets_once_and_again_when_they_are_replaced() {
+    use epimech_core::newton::System;
+    let mut g = Group::new();
+    g.push(spring(1.0), Stencil::direct(&[0, 1]));
+    g.push(spring(1.0), Stencil::direct(&[2, 3]));
+    let x = vec![v(0.0, 0.0), v(1.0, 0.0), v(0.0, 1.0), v(1.0, 1.2)];
+    let mut asm = {
+        let sets: [&dyn ElementSet; 1] = [&g];
+        Assembler::new(DofMap::all_free(4), &sets).unwrap()
+    };
+    let mut moved = g.clone();
+    moved.stencils[1] = Stencil::direct(&[1, 2]);
+    let stale = |e: String| e.contains("topology changed");
+    let mut sys = ElementSystem::new(&mut asm, vec![&moved as &dyn ElementSet], x.clone(), 0.0);
+    let u = sys.unknowns();
+    let mut r = vec![0.0; 8];
+    // Every evaluation of stale sets is refused, not only the first.
+    for _ in 0..2 {
+        assert!(stale(sys.residual(&u, &mut r).unwrap_err().to_string()));
+        assert!(stale(sys.tangent(&u, &mut r).unwrap_err().to_string()));
+    }
+    // The assembler's own sets pass, once checked, evaluation after evaluation.
+    sys.sets = vec![&g as &dyn ElementSet].into();
+    for _ in 0..2 {
+        assert!(sys.residual(&u, &mut r).is_ok());
+        assert!(sys.tangent(&u, &mut r).is_ok());
+    }
+    let mut errors = vec![0.0; 2];
+    assert!(sys.part_model_errors(&u, &[0.0; 8], &mut errors).is_ok());
+    // Replaced by the stale sets again: checked again, and refused.
+    sys.sets = vec![&moved as &dyn ElementSet].into();
+    assert!(stale(sys.residual(&u, &mut r).unwrap_err().to_string()));
+    let err = sys
+        .part_model_errors(&u, &[0.0; 8], &mut errors)
+        .unwrap_err();
+    assert!(stale(err.to_string()), "{err}");
+}
+
+#[test]
 fn elements_refuse_the_wrong_number_of_points_and_an_unsized_buffer() {
     let bar = spring(1.0);
     let one = [v(0.0, 0.0)];
