@@ -15,6 +15,8 @@ use thiserror::Error;
 const PARALLEL_THRESHOLD: usize = 4096;
 
 mod pattern;
+mod topology;
+use topology::{fingerprint, same_topology, topology};
 
 static NEXT_PATTERN: AtomicU64 = AtomicU64::new(1);
 
@@ -56,65 +58,6 @@ pub enum AssemblyError {
     },
     #[error("the element sets' topology changed since the assembler was built (fingerprint {found:#x}, built for {expected:#x}): build a new assembler")]
     StaleTopology { expected: u64, found: u64 },
-}
-
-/// What the assembler's pattern depends on, as integers: the number of sets, and per
-/// set its length and per element its stencil's point count, node count and nodes.
-fn topology(sets: &[&dyn ElementSet]) -> Vec<usize> {
-    let mut t = vec![sets.len()];
-    for set in sets {
-        t.push(set.len());
-        for i in 0..set.len() {
-            let s = set.stencil(i);
-            t.extend([s.n_points(), s.nodes().len()]);
-            t.extend_from_slice(s.nodes());
-        }
-    }
-    t
-}
-
-/// Whether `sets` have the topology `t` (of [`topology`]), compared without building
-/// theirs: every assembly checks it, and hashing it cost 8 % of the default run.
-fn same_topology(t: &[usize], sets: &[&dyn ElementSet]) -> bool {
-    // Takes `v` off the front of `rest` if it is there.
-    fn take(rest: &mut &[usize], v: &[usize]) -> bool {
-        match rest.strip_prefix(v) {
-            Some(r) => {
-                *rest = r;
-                true
-            }
-            None => false,
-        }
-    }
-    let mut rest = t;
-    if !take(&mut rest, &[sets.len()]) {
-        return false;
-    }
-    for set in sets {
-        if !take(&mut rest, &[set.len()]) {
-            return false;
-        }
-        for i in 0..set.len() {
-            let s = set.stencil(i);
-            let nodes = s.nodes();
-            if !(take(&mut rest, &[s.n_points(), nodes.len()]) && take(&mut rest, nodes)) {
-                return false;
-            }
-        }
-    }
-    rest.is_empty()
-}
-
-/// A hash of a topology (FNV-1a over its integers), to name it in an error.
-fn fingerprint(topology: &[usize]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &v in topology {
-        for b in (v as u64).to_le_bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    h
 }
 
 /// A set of elements that the assembler visits. Implemented by [`Group`]; implement it
@@ -312,12 +255,27 @@ impl Assembler {
         x: &[Vector2<f64>],
         residual: Option<&[f64]>,
     ) -> Result<(), AssemblyError> {
+        self.check_sets(sets)?;
+        self.check_lengths(x, residual)
+    }
+
+    /// An error unless `sets` have the topology the pattern was built for.
+    pub fn check_sets(&self, sets: &[&dyn ElementSet]) -> Result<(), AssemblyError> {
         if !same_topology(&self.topology, sets) {
             return Err(AssemblyError::StaleTopology {
                 expected: fingerprint(&self.topology),
                 found: fingerprint(&topology(sets)),
             });
         }
+        Ok(())
+    }
+
+    /// An error unless `x` (and `residual`, when given) have the DOF map's lengths.
+    fn check_lengths(
+        &self,
+        x: &[Vector2<f64>],
+        residual: Option<&[f64]>,
+    ) -> Result<(), AssemblyError> {
         let length = |what, expected, found| {
             if expected == found {
                 Ok(())
@@ -416,8 +374,13 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
         with_tangent: bool,
+        sets_checked: bool,
     ) -> Result<f64, AssemblyError> {
-        self.check_shape(sets, x, Some(residual))?;
+        if sets_checked {
+            self.check_lengths(x, Some(residual))?;
+        } else {
+            self.check_shape(sets, x, Some(residual))?;
+        }
         let blocks = &self.blocks;
         let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
         if with_tangent {
@@ -496,7 +459,21 @@ impl Assembler {
         du: &[f64],
         errors: &mut [f64],
     ) -> Result<(), AssemblyError> {
-        self.check_shape(sets, x, Some(du))?;
+        self.check_sets(sets)?;
+        self.model_errors_of_checked(sets, x, dt, du, errors)
+    }
+
+    /// [`Assembler::model_errors`] for sets [`Assembler::check_sets`] accepted and that
+    /// cannot have changed since (the caller has held them borrowed since).
+    pub(crate) fn model_errors_of_checked(
+        &self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<(), AssemblyError> {
+        self.check_lengths(x, Some(du))?;
         if self.tangent_energies.len() != self.blocks.len() || errors.len() != self.blocks.len() {
             return Err(AssemblyError::Length {
                 what: "the model errors (after a tangent)",
@@ -543,7 +520,19 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        self.run(sets, x, dt, residual, false)
+        self.run(sets, x, dt, residual, false, false)
+    }
+
+    /// [`Assembler::residual`] for sets [`Assembler::check_sets`] accepted and that cannot
+    /// have changed since (the caller has held them borrowed since).
+    pub(crate) fn residual_of_checked(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<f64, AssemblyError> {
+        self.run(sets, x, dt, residual, false, true)
     }
 
     /// Energy, residual and tangent K = ∂²W/∂u² (both triangles stored).
@@ -554,7 +543,30 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        let energy = self.run(sets, x, dt, residual, true)?;
+        self.tangent_with(sets, x, dt, residual, false)
+    }
+
+    /// [`Assembler::tangent`] for sets [`Assembler::check_sets`] accepted and that cannot
+    /// have changed since (the caller has held them borrowed since).
+    pub(crate) fn tangent_of_checked(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        self.tangent_with(sets, x, dt, residual, true)
+    }
+
+    fn tangent_with(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+        sets_checked: bool,
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        let energy = self.run(sets, x, dt, residual, true, sets_checked)?;
         // Summed in the order of the element entries, so that duplicates add up the same
         // way on every call.
         let out = self.matrix.val_mut();
