@@ -9,7 +9,8 @@ use common::{config, relaxed, simulate, worst_difference};
 use epimech::config::Config;
 use epimech::elements::Vector2;
 use epimech::model::{
-    FarFieldLoad, FarFieldModuliFrom, FarFieldRim, LoopKind, Modulus, OuterBoundary, SupportKey,
+    BarRole, FarFieldLoad, FarFieldModuliFrom, FarFieldRim, LoopKind, Modulus, OuterBoundary,
+    SupportKey, VertexKey,
 };
 use epimech::nodal::nodal_gradient;
 use epimech::output::StepRecord;
@@ -320,5 +321,50 @@ fn the_followed_rim_keeps_the_lattices_symmetry() {
             class[0]
         );
         assert!(spread < 1e-9, "{class:?}");
+    }
+}
+
+/// The wound edge's new bars (spokes and free sides) start at the junctions' strain ε_V
+/// under every outer boundary (docs/MODEL.md §7). Attaching the far field rebuilds the
+/// groups from the keyed state, and on main that rebuild drops the new bars' states, so
+/// under the far field they start stress-free (strain 0). The fix is on branch
+/// `s12-edge-fix`; it changes every far-field run, so it lands with the reruns §7 names.
+#[test]
+#[ignore = "fails on main by design: it pins the wound-edge bug of docs/MODEL.md §7 (session 12), far-field wound-edge bars at strain 0 instead of eps_V; passes with the one-line fix (sync_state before rebuild in Tissue::attach_far_field, branch s12-edge-fix); un-ignore when that fix lands"]
+fn new_wound_edge_bars_start_at_the_junctions_strain_under_every_outer_boundary() {
+    for outer in [OuterBoundary::Clamped, OuterBoundary::FarField] {
+        let mut c = config(6);
+        c.boundary.outer = outer;
+        let (mut t, _, _) = relaxed(&c, 5, false);
+        t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
+        let b = &t.system;
+        let eps_v = c.material.eps_v;
+        let wound = t.loops.iter().find(|l| l.kind == LoopKind::Wound).unwrap();
+        let wound_ids = wound.polygon();
+        let on_wound = |k: &VertexKey| matches!(k, VertexKey::Free(id) if wound_ids.contains(id));
+        let mut checked = 0;
+        for (i, role) in b.vertex_roles.iter().enumerate() {
+            let (ka, kb) = &b.vertex_keys[i];
+            let on_wound_edge = match role {
+                BarRole::Arc { wound, .. } => *wound,
+                BarRole::Spoke => on_wound(ka) || on_wound(kb),
+                BarRole::Interior => false,
+            };
+            if !on_wound_edge {
+                continue;
+            }
+            let bar = &b.vertex.elements[i];
+            let strain = bar.length_at(&b.vertex.points(i, &b.x)) / bar.state.rest_length - 1.0;
+            assert!(
+                (strain - eps_v).abs() < 1e-9,
+                "{outer:?}: wound-edge bar {i} ({role:?}) starts at strain {strain}, not ε_V = {eps_v}"
+            );
+            checked += 1;
+        }
+        println!("{outer:?}: {checked} wound-edge bars at ε_V");
+        assert!(
+            checked >= 24,
+            "{outer:?}: only {checked} wound-edge bars found"
+        );
     }
 }
