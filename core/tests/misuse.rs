@@ -183,18 +183,22 @@ fn short_position_and_residual_vectors_are_errors() {
     assert!(asm.residual(&sets, &x, 0.0, &mut r).is_ok());
 }
 
-#[test]
-fn a_stale_assembler_is_an_error_even_with_unchanged_group_sizes() {
-    // Four vertices, two bars; a "T1" moves the second bar to other nodes, keeping the
-    // number of bars: the sizes match, the topology does not.
+/// Four vertices and two bars, (0, 1) and (2, 3), with an assembler for that topology.
+fn two_bars() -> (Group<Bar<LinearSpring>>, Vec<Vector2<f64>>, Assembler) {
     let mut g = Group::new();
     g.push(spring(1.0), Stencil::direct(&[0, 1]));
     g.push(spring(1.0), Stencil::direct(&[2, 3]));
     let x = vec![v(0.0, 0.0), v(1.0, 0.0), v(0.0, 1.0), v(1.0, 1.2)];
-    let mut asm = {
-        let sets: [&dyn ElementSet; 1] = [&g];
-        Assembler::new(DofMap::all_free(4), &sets).unwrap()
-    };
+    let sets: [&dyn ElementSet; 1] = [&g];
+    let asm = Assembler::new(DofMap::all_free(4), &sets).unwrap();
+    (g, x, asm)
+}
+
+#[test]
+fn a_stale_assembler_is_an_error_even_with_unchanged_group_sizes() {
+    // Four vertices, two bars; a "T1" moves the second bar to other nodes, keeping the
+    // number of bars: the sizes match, the topology does not.
+    let (mut g, x, mut asm) = two_bars();
     g.stencils[1] = Stencil::direct(&[1, 2]);
     let sets: [&dyn ElementSet; 1] = [&g];
     let mut r = vec![0.0; 8];
@@ -216,14 +220,7 @@ fn a_stale_assembler_is_an_error_even_with_unchanged_group_sizes() {
 #[test]
 fn an_element_system_checks_its_sets_once_and_again_when_they_are_replaced() {
     use epimech_core::newton::System;
-    let mut g = Group::new();
-    g.push(spring(1.0), Stencil::direct(&[0, 1]));
-    g.push(spring(1.0), Stencil::direct(&[2, 3]));
-    let x = vec![v(0.0, 0.0), v(1.0, 0.0), v(0.0, 1.0), v(1.0, 1.2)];
-    let mut asm = {
-        let sets: [&dyn ElementSet; 1] = [&g];
-        Assembler::new(DofMap::all_free(4), &sets).unwrap()
-    };
+    let (g, x, mut asm) = two_bars();
     let mut moved = g.clone();
     moved.stencils[1] = Stencil::direct(&[1, 2]);
     let stale = |e: String| e.contains("topology changed");
