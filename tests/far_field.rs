@@ -326,11 +326,9 @@ fn the_followed_rim_keeps_the_lattices_symmetry() {
 
 /// The wound edge's new bars (spokes and free sides) start at the junctions' strain ε_V
 /// under every outer boundary (docs/MODEL.md §7). Attaching the far field rebuilds the
-/// groups from the keyed state, and on main that rebuild drops the new bars' states, so
-/// under the far field they start stress-free (strain 0). The fix is on branch
-/// `s12-edge-fix`; it changes every far-field run, so it lands with the reruns §7 names.
+/// groups from the keyed state; until session 13 that state lacked the new bars' states,
+/// so under the far field they started stress-free (strain 0).
 #[test]
-#[ignore = "fails on main by design: it pins the wound-edge bug of docs/MODEL.md §7 (session 12), far-field wound-edge bars at strain 0 instead of eps_V; passes with the one-line fix (sync_state before rebuild in Tissue::attach_far_field, branch s12-edge-fix); un-ignore when that fix lands"]
 fn new_wound_edge_bars_start_at_the_junctions_strain_under_every_outer_boundary() {
     for outer in [OuterBoundary::Clamped, OuterBoundary::FarField] {
         let mut c = config(6);

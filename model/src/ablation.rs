@@ -195,5 +195,8 @@ impl Tissue {
             };
         }
         b.new_vertex.clear();
+        // Every later rebuild (the far field's attach, a release, a remodel) starts from
+        // the keyed state: without this the new bars come back stress-free.
+        self.sync_state();
     }
 }
