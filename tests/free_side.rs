@@ -7,7 +7,7 @@ mod common;
 #[path = "common/tissue_check.rs"]
 mod tissue_check;
 
-use common::{config, simulate, worst_difference};
+use common::{before_first_event, config, simulate, worst_difference, worst_difference_within};
 use epimech::assembly::Group;
 use epimech::element_system::ElementSystem;
 use epimech::elements::Element;
@@ -94,10 +94,16 @@ fn worst_element<E: Element>(group: &Group<E>, x: &[Vector2<f64>]) -> f64 {
 }
 
 /// On Fig 6 (e)–(h)'s set (7 rings), where the wound closes through intercalations, α = 1
-/// against 8 differs by 0.091 with chords and by 0.0072 with curves (session 11).
+/// against 8 (session 13, the wound edge at ε_V at ablation). Until the first
+/// intercalation the curve is smooth in time, and the difference there is the free
+/// sides' geometry: curves 0.0013, chords 0.0197. After it A(t) jumps at each event, and
+/// the last intercalation, taken one closure step earlier at α = 8, leaves a pointwise
+/// difference of a whole jump (0.032 at closure Δt 10 s, 0.033 at 5 s) that no refinement
+/// removes; with event times free to differ by one closure step the whole runs differ by
+/// 0.0018 (curves) and 0.020 (chords; docs/MODEL.md §2d session 13).
 #[test]
 fn curved_free_sides_make_one_secondary_vertex_a_side_converge() {
-    let gap = |side: FreeSide| {
+    let gaps = |side: FreeSide| {
         let run = |alpha: f64| {
             let mut c = config(7);
             c.purse_string.eps_w = 3.0;
@@ -106,12 +112,28 @@ fn curved_free_sides_make_one_secondary_vertex_a_side_converge() {
             c.tissue.boundary_arc_vertices = alpha;
             let (s, rows) = simulate(&c);
             assert!(s.closed, "{side:?}, α = {alpha}: {}", s.stop_reason);
-            rows
+            (s.closure_time_s.unwrap(), rows)
         };
-        worst_difference(&run(1.0), &run(8.0))
+        let ((t1, a1), (t8, a8)) = (run(1.0), run(8.0));
+        let smooth = worst_difference(before_first_event(&a1), before_first_event(&a8));
+        let step = config(7).protocol.closure_dt;
+        let whole = worst_difference_within(&a1, &a8, step);
+        [smooth, whole, (t1 - t8).abs() / step]
     };
-    let (chords, curves) = (gap(FreeSide::Chords), gap(FreeSide::Curves));
-    println!("α = 1 vs 8, worst |ΔA/A(t_ab)|: chords {chords:.4}, curves {curves:.4}");
-    assert!(curves < 0.03, "{curves}");
-    assert!(curves < 0.25 * chords, "chords {chords}, curves {curves}");
+    let (chords, curves) = (gaps(FreeSide::Chords), gaps(FreeSide::Curves));
+    println!(
+        "α = 1 vs 8 [smooth part, whole run within a step, closure lag in steps]: \
+         chords {chords:.4?}, curves {curves:.4?}"
+    );
+    assert!(curves[0] < 0.005, "{curves:?}");
+    assert!(
+        curves[0] < 0.25 * chords[0],
+        "chords {chords:?}, curves {curves:?}"
+    );
+    assert!(curves[1] < 0.005, "{curves:?}");
+    assert!(
+        curves[1] < 0.25 * chords[1],
+        "chords {chords:?}, curves {curves:?}"
+    );
+    assert!(curves[2] <= 1.0 + 1e-9, "{curves:?}");
 }

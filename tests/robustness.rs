@@ -304,10 +304,12 @@ fn a_wound_that_outgrows_the_patch_ends_at_the_rim() {
 
 /// Two stops of the jitter-0.49 lattice on 7 rings under the far field (docs/ROBUSTNESS.md,
 /// session 8), each checked to come back when its cause is put back:
-/// - seed 2: the instantaneous response to ablation is a large elastic rearrangement that
-///   the globalised Newton takes 35–38 iterations to settle, steadily lowering the
-///   energy; a Δt = 0 solve cannot be cut, so its budget is
-///   `solver.final_attempt_iterations`, not the 30 after which a step is cut;
+/// - seed 2: the instantaneous response to ablation was a large elastic rearrangement that
+///   the globalised Newton took 35–38 iterations to settle, steadily lowering the energy;
+///   a Δt = 0 solve cannot be cut, so its budget is `solver.final_attempt_iterations`, not
+///   the `max_iterations` after which a step is cut. Since session 13 the wound edge
+///   starts at ε_V under the far field too (docs/MODEL.md §7), the response is small and
+///   settles in 7 iterations, so the budgets are checked one below what the run took;
 /// - seed 1: two neighbouring wound-edge centres drift together (the boundary nodal bar
 ///   between them has a length-independent tension) until their triangle inverts; under
 ///   `remodel.short_ring_edge` one of the two leaves the ring first.
@@ -323,15 +325,34 @@ fn a_strongly_jittered_tissue_runs_its_ablation_and_its_vanishing_edge() {
         c.material.free_side = epimech::model::FreeSide::Chords;
         c
     };
-    let (s, _) = simulate(&jittered(2));
-    println!("seed 2: {}", s.stop_reason);
+    let (s, rows) = simulate(&jittered(2));
+    let at_ablation = rows[0].newton_iterations;
+    println!(
+        "seed 2: {}, {at_ablation} iterations at Δt = 0",
+        s.stop_reason
+    );
     assert!(s.completed, "{}", s.stop_reason);
-    let mut short_budget = jittered(2);
-    short_budget.solver.final_attempt_iterations = short_budget.solver.max_iterations;
-    let (s, _) = simulate(&short_budget);
+    // With fewer iterations than it took allowed to every solve, the Δt = 0 one fails;
+    // allowed only to the steps that can be cut, it still gets its own budget.
+    assert!(at_ablation > 1 && at_ablation <= jittered(2).solver.max_iterations);
+    let budget = |final_attempt: usize| {
+        let mut c = jittered(2);
+        c.solver.max_iterations = at_ablation - 1;
+        c.solver.final_attempt_iterations = final_attempt;
+        simulate(&c)
+    };
+    let (s, rows) = budget(jittered(2).solver.final_attempt_iterations);
+    assert!(
+        rows.len() > 1 && !s.stop_reason.contains("instantaneous"),
+        "seed 2, {} iterations for the steps: {}",
+        at_ablation - 1,
+        s.stop_reason
+    );
+    let (s, _) = budget(at_ablation - 1);
     assert!(
         !s.completed && s.stop_reason.contains("instantaneous"),
-        "seed 2 with 30 iterations at Δt = 0: {}",
+        "seed 2 with {} iterations at Δt = 0: {}",
+        at_ablation - 1,
         s.stop_reason
     );
     let (s, _) = simulate(&jittered(1));

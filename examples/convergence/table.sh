@@ -16,7 +16,8 @@ for r in $rings; do for a in $alphas; do for dt in $dts; do
     --set protocol.closure_dt="$dt" --set protocol.t_end=3600 --set protocol.stall_window=0 \
     --set output.movie=false --set output.pictures=false --set output.vtk=false \
     --set output.data_file= "$@" > "$d.log" 2>&1 || true
-  a60=$(awk -F, 'NR > 1 && $2 != "precondition" { v = $4 } END { print v }' "$d/timeseries.csv")
+  # A(60 min): the last row at or before 3600 s after ablation (t_end may be later).
+  a60=$(awk -F, 'NR > 1 && $2 != "precondition" && $1 + 0 <= 3600 { v = $4 } END { print v }' "$d/timeseries.csv")
   peak=$(sed -n 's/^peak recoil: \(.*\)/\1/p' "$d.log")
   closure=$(sed -n 's/^closure: \([^(]*\).*/\1/p' "$d.log")
   nrem=$(sed -n 's/^N_remodel: //p' "$d.log")

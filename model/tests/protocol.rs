@@ -27,7 +27,9 @@ fn fluidised() -> (Tissue, ProtocolSetup) {
 
 fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     params.purse_string.ramp_time = 90.0;
-    params.purse_string.relax_rate = 2e-3;
+    // Slow enough that the wound reaches Eq (3) before the string relaxes: at 2e-3, with
+    // the wound edge at ε_V since session 13, it stalls at 0.69 A(t_ab) and reopens.
+    params.purse_string.relax_rate = 5e-4;
     // Fig 6 (e)–(h)'s purse string and δ: the wound closes through flips and Eq (3)
     // within the short schedule.
     params.purse_string.eps_w = 3.0;
@@ -39,7 +41,8 @@ fn setup_with(mut params: Params) -> (Tissue, ProtocolSetup) {
     let tissue = Tissue::new(params, centres, tri).unwrap();
     let mut s = ProtocolSetup::default();
     s.schedule.recoil_duration = 60.0;
-    s.schedule.t_end = 300.0;
+    // Its first intercalations come at about 360 s (session 13).
+    s.schedule.t_end = 600.0;
     (tissue, s)
 }
 

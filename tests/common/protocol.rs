@@ -55,6 +55,60 @@ pub fn worst_difference(a: &[StepRecord], b: &[StepRecord]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// max |ΔA/A(t_ab)| between two runs when event times may differ by up to `tol_s`: each
+/// point of one run is compared with the other run's curve, linear between its rows,
+/// anywhere within `tol_s` of the point's time, both ways (at `tol_s` = 0, the pointwise
+/// difference at common times). A curve that jumps at topology events differs pointwise
+/// by a whole jump when one run takes an event a step before the other; this counts that
+/// as a time error of at most `tol_s` instead (docs/MODEL.md §2d, session 13).
+#[allow(dead_code)]
+pub fn worst_difference_within(a: &[StepRecord], b: &[StepRecord], tol_s: f64) -> f64 {
+    let one_way = |a: &[StepRecord], b: &[StepRecord]| {
+        a.iter()
+            .filter_map(|r| {
+                b.windows(2)
+                    .filter_map(|w| gap_to_segment(r, &w[0], &w[1], tol_s))
+                    .reduce(f64::min)
+            })
+            .fold(0.0, f64::max)
+    };
+    one_way(a, b).max(one_way(b, a))
+}
+
+/// The least |A − f(s)| of row `r` against the line f from row `p` to row `q`, over the
+/// times s of that segment within `tol_s` of `r`'s time; `None` if there are none.
+fn gap_to_segment(r: &StepRecord, p: &StepRecord, q: &StepRecord, tol_s: f64) -> Option<f64> {
+    let lo = p.time_s.max(r.time_s - tol_s - 1e-9);
+    let hi = q.time_s.min(r.time_s + tol_s + 1e-9);
+    if lo > hi {
+        return None;
+    }
+    let span = q.time_s - p.time_s;
+    let at = |s: f64| {
+        let w = if span > 0.0 {
+            (s - p.time_s) / span
+        } else {
+            0.0
+        };
+        p.wound_area_rel + w * (q.wound_area_rel - p.wound_area_rel)
+    };
+    let (fa, fb) = (at(lo), at(hi));
+    let v = r.wound_area_rel;
+    Some(if fa.min(fb) <= v && v <= fa.max(fb) {
+        0.0
+    } else {
+        (v - fa).abs().min((v - fb).abs())
+    })
+}
+
+/// The rows of `rows` before its first topology change after ablation.
+#[allow(dead_code)]
+pub fn before_first_event(rows: &[StepRecord]) -> &[StepRecord] {
+    let start = rows.first().map_or(0, |r| r.n_remodel);
+    let k = rows.partition_point(|r| r.n_remodel == start);
+    &rows[..k]
+}
+
 /// The tissue of `c` after `steps` steps of 100 s (each followed by remodelling if
 /// `remodel`), with the Newton options and linear solver it was stepped with.
 #[allow(dead_code)]

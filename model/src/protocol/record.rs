@@ -12,7 +12,7 @@ pub struct StepRecord {
     pub energy_total: f64,
     pub energy_elastic: f64,
     pub energy_area: f64,
-    /// Number of remodelling events (edge flips) in this step.
+    /// Topology changes (flips, intercalations, the closure) so far in the run.
     pub n_remodel: usize,
     pub newton_iterations: usize,
     pub residual_norm: f64,
