@@ -30,7 +30,7 @@ use epimech::config::Config;
 use epimech::data::Series;
 use epimech::fit::selection::{diagnose, diagnose_with, fit_base, fit_config, Verdict};
 use epimech::fit::SimCache;
-use epimech::fit::{evaluate, simulate, Objective};
+use epimech::fit::{evaluate, simulate, Objective, Trajectory};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use synthetic::*;
@@ -66,18 +66,35 @@ fn every_effect_changes_the_wound_area() {
             / 9.0;
         d
     };
-    // A slower or decaying purse string, and friction, close more slowly: more area.
+    // A slower or decaying purse string closes more slowly: more area.
     let ramp = probe(&|c| c.purse_string.ramp_time = 600.0);
     let relax = probe(&|c| c.purse_string.relax_rate = 3e-3);
-    let drag = probe(&|c| c.effects.drag = 3000.0);
     assert!(ramp > 0.01, "ramp {ramp}");
     assert!(relax > 0.01, "relax {relax}");
-    assert!(drag > 0.005, "drag {drag}");
+    // Friction slows the motion in each phase: less recoil before the purse string
+    // starts (A(t_c) − 1), and less area lost in the closure well after t_c
+    // (A(10 min) − A(20 min)), while the wound still closes. Its sign in the 5–9 min
+    // window is not physics: it is the smaller recoil (less area) against the slower
+    // closure (more area). On the session-4 model the second won (+0.12); since the
+    // wound-edge fix (main 5433f96, docs/MODEL.md §7) the recoil is larger and the first
+    // wins (drag 3000: −0.145), docs/DATA_LOOP.md session 13.
+    let drag = {
+        let mut c = truth_config();
+        c.effects.drag = 3000.0;
+        simulate(&c).unwrap()
+    };
+    let t_c = truth_config().protocol.recoil_duration;
+    let recoil = |t: &Trajectory| t.at(t_c).unwrap() - 1.0;
+    let closure = |t: &Trajectory| t.at(600.0).unwrap() - t.at(1200.0).unwrap();
+    let (rb, rd, cb, cd) = (recoil(&base), recoil(&drag), closure(&base), closure(&drag));
+    eprintln!("recoil base {rb:.4} drag {rd:.4}; closure 10–20 min base {cb:.4} drag {cd:.4}");
+    assert!(rb > 0.1 && rd < rb - 0.05, "recoil base {rb} drag {rd}");
+    assert!(cd > 0.0 && cd < cb - 0.05, "closure base {cb} drag {cd}");
     // Faster remodelling near the wound and a change of preferred area both move A(t);
     // their sign depends on the state, so only the size is checked.
     let fluid = probe(&|c| c.effects.fluidisation = 2.0);
     let area = probe(&|c| c.effects.area_rate = 1e-4);
-    eprintln!("ramp {ramp} relax {relax} drag {drag} fluid {fluid} area {area}");
+    eprintln!("ramp {ramp} relax {relax} fluid {fluid} area {area}");
     assert!(fluid.abs() > 0.005, "fluidisation {fluid}");
     assert!(area.abs() > 0.005, "area_rate {area}");
 }
