@@ -5,7 +5,7 @@
 #[path = "common/protocol.rs"]
 mod common;
 
-use common::{config, relaxed, simulate, worst_difference};
+use common::{config, relaxed, simulate, worst_difference, worst_difference_within};
 use epimech::config::Config;
 use epimech::elements::Vector2;
 use epimech::model::{
@@ -179,8 +179,13 @@ fn the_far_field_replaces_the_clamp_in_equilibrium() {
 }
 
 fn patch_run(outer: OuterBoundary, rings: usize) -> Vec<StepRecord> {
+    patch_run_with(outer, rings, |_| ())
+}
+
+fn patch_run_with(outer: OuterBoundary, rings: usize, set: fn(&mut Config)) -> Vec<StepRecord> {
     let mut c: Config = config(rings);
     c.boundary.outer = outer;
+    set(&mut c);
     c.protocol.t_end = 1200.0;
     c.protocol.stall_window = 0.0;
     let (s, rows) = simulate(&c);
@@ -205,6 +210,38 @@ fn far_field_answers_do_not_depend_on_the_patch_size_where_the_clamp_does() {
     println!("8 vs 16 rings, worst |ΔA/A(t_ab)|: far field {far:.4}, clamped {clamped:.4}");
     assert!(far <= 0.03, "far field 8 vs 16 rings: {far}");
     assert!(clamped > 3.0 * far, "clamped {clamped} vs far field {far}");
+}
+
+/// Issue 18 item 4 without the purse string (ε_w = ε_V), from 10 rings on: the wound
+/// opens for the whole run, through a burst of six intercalations at 820 s on 12, 16, 20
+/// and 40 rings that 10 rings takes one step earlier (session 13, 10 against 40 rings:
+/// 0.171 pointwise at the burst, 0.0073 with event times to within a step) and 8 rings
+/// three steps earlier (0.17 either way; docs/MODEL.md §2b).
+#[test]
+fn without_the_purse_string_the_far_field_opening_does_not_depend_on_the_patch_size() {
+    let no_purse = |c: &mut Config| {
+        c.purse_string.eps_w = c.material.eps_v;
+        c.protocol.t_end = 1500.0;
+    };
+    let small = patch_run_with(OuterBoundary::FarField, 10, no_purse);
+    let large = patch_run_with(OuterBoundary::FarField, 16, no_purse);
+    let step = config(10).protocol.closure_dt;
+    let within = worst_difference_within(&small, &large, step);
+    let changes = large.last().unwrap().n_remodel - large[0].n_remodel;
+    println!(
+        "no purse string, 10 vs 16 rings: {within:.4} with event times to within {step} s, \
+         {:.4} pointwise; {changes} topology changes on 16 rings",
+        worst_difference(&small, &large)
+    );
+    assert!(
+        changes > 0,
+        "no topology change: the burst is not in the run"
+    );
+    assert!(
+        large.last().unwrap().wound_area_rel > 2.0,
+        "the wound must open"
+    );
+    assert!(within <= 0.03, "10 vs 16 rings: {within}");
 }
 
 /// (position, load, reaction) of one support.
