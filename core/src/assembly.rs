@@ -151,6 +151,16 @@ fn check_element(
     }
 }
 
+/// Which Hessian an assembly pass computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Hessian {
+    /// None: a residual alone.
+    None,
+    Exact,
+    /// Every element's [`Element::convex_evaluate`].
+    Convex,
+}
+
 #[derive(Clone, Debug)]
 struct Block {
     group: usize,
@@ -180,6 +190,10 @@ pub struct Assembler {
     /// array of the tangent: assembly is one pass of additions, no search or sort.
     slots: Vec<usize>,
     values: Vec<f64>,
+    /// The element entries of the last convexified tangent ([`Assembler::convex_tangent`]),
+    /// kept apart from `values` so that the element models of
+    /// [`Assembler::model_errors`] stay the exact ones.
+    convex_values: Vec<f64>,
     grads: Vec<f64>,
     scratch: Scratch,
     pattern_id: u64,
@@ -229,6 +243,7 @@ impl Assembler {
             blocks,
             slots,
             values: vec![0.0; n_values],
+            convex_values: Vec::new(),
             grads: vec![0.0; n_grads],
             scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
@@ -322,6 +337,7 @@ impl Assembler {
         Ok(parts.iter().sum())
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn eval_block(
         sets: &[&dyn ElementSet],
         b: &Block,
@@ -329,6 +345,7 @@ impl Assembler {
         dt: f64,
         s: &mut Scratch,
         values: Option<&mut [f64]>,
+        convex: bool,
         grad: &mut [f64],
     ) -> Result<f64, AssemblyError> {
         let set = sets[b.group];
@@ -338,7 +355,11 @@ impl Assembler {
         // Hessian (its n² zeroing and fill) and gives the same gradient bit for bit.
         let evaluated = if values.is_some() {
             s.local.reset(element.n_points());
-            element.evaluate(&s.points, dt, &mut s.local)
+            if convex {
+                element.convex_evaluate(&s.points, dt, &mut s.local)
+            } else {
+                element.evaluate(&s.points, dt, &mut s.local)
+            }
         } else {
             s.local.reset_gradient(element.n_points());
             element.gradient(&s.points, dt, &mut s.local)
@@ -373,9 +394,11 @@ impl Assembler {
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
-        with_tangent: bool,
+        hessian: Hessian,
         sets_checked: bool,
     ) -> Result<f64, AssemblyError> {
+        let with_tangent = hessian != Hessian::None;
+        let convex = hessian == Hessian::Convex;
         if sets_checked {
             self.check_lengths(x, Some(residual))?;
         } else {
@@ -384,7 +407,14 @@ impl Assembler {
         let blocks = &self.blocks;
         let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
         if with_tangent {
-            let mut rest = self.values.as_mut_slice();
+            if convex {
+                self.convex_values.resize(self.values.len(), 0.0);
+            }
+            let mut rest = if convex {
+                self.convex_values.as_mut_slice()
+            } else {
+                self.values.as_mut_slice()
+            };
             for b in blocks {
                 let (head, tail) = rest.split_at_mut(b.free.len() * b.free.len());
                 chunks.push(Some(head));
@@ -408,7 +438,7 @@ impl Assembler {
                 .zip(chunks.into_par_iter())
                 .zip(gchunks.into_par_iter())
                 .map_init(Scratch::default, |s, ((b, v), g)| {
-                    Self::eval_block(sets, b, x, dt, s, v, g)
+                    Self::eval_block(sets, b, x, dt, s, v, convex, g)
                 })
                 .collect::<Result<_, _>>()?
         } else {
@@ -417,7 +447,7 @@ impl Assembler {
                 .iter()
                 .zip(chunks)
                 .zip(gchunks)
-                .map(|((b, v), g)| Self::eval_block(sets, b, x, dt, s, v, g))
+                .map(|((b, v), g)| Self::eval_block(sets, b, x, dt, s, v, convex, g))
                 .collect::<Result<_, _>>()?
         };
         residual.fill(0.0);
@@ -520,7 +550,7 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        self.run(sets, x, dt, residual, false, false)
+        self.run(sets, x, dt, residual, Hessian::None, false)
     }
 
     /// [`Assembler::residual`] for sets [`Assembler::check_sets`] accepted and that cannot
@@ -532,7 +562,7 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        self.run(sets, x, dt, residual, false, true)
+        self.run(sets, x, dt, residual, Hessian::None, true)
     }
 
     /// Energy, residual and tangent K = ∂²W/∂u² (both triangles stored).
@@ -543,7 +573,7 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        self.tangent_with(sets, x, dt, residual, false)
+        self.tangent_with(sets, x, dt, residual, Hessian::Exact, false)
     }
 
     /// [`Assembler::tangent`] for sets [`Assembler::check_sets`] accepted and that cannot
@@ -555,7 +585,34 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        self.tangent_with(sets, x, dt, residual, true)
+        self.tangent_with(sets, x, dt, residual, Hessian::Exact, true)
+    }
+
+    /// Energy, residual and the convexified tangent: [`Assembler::tangent`] with every
+    /// element's Hessian from [`Element::convex_evaluate`] (semidefinite where the element
+    /// knows a closed form, the exact Hessian otherwise). Energy and residual are the
+    /// tangent's bit for bit; the element models of [`Assembler::model_errors`] stay
+    /// those of the last exact tangent.
+    pub fn convex_tangent(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        self.tangent_with(sets, x, dt, residual, Hessian::Convex, false)
+    }
+
+    /// [`Assembler::convex_tangent`] for sets [`Assembler::check_sets`] accepted and that
+    /// cannot have changed since.
+    pub(crate) fn convex_tangent_of_checked(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        self.tangent_with(sets, x, dt, residual, Hessian::Convex, true)
     }
 
     fn tangent_with(
@@ -564,14 +621,20 @@ impl Assembler {
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
+        hessian: Hessian,
         sets_checked: bool,
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        let energy = self.run(sets, x, dt, residual, true, sets_checked)?;
+        let energy = self.run(sets, x, dt, residual, hessian, sets_checked)?;
         // Summed in the order of the element entries, so that duplicates add up the same
         // way on every call.
         let out = self.matrix.val_mut();
         out.fill(0.0);
-        for (&slot, &v) in self.slots.iter().zip(&self.values) {
+        let values = if hessian == Hessian::Convex {
+            &self.convex_values
+        } else {
+            &self.values
+        };
+        for (&slot, &v) in self.slots.iter().zip(values) {
             out[slot] += v;
         }
         Ok((energy, &self.matrix))

@@ -93,6 +93,23 @@ impl System for ElementSystem<'_> {
         Ok((e, k.as_ref()))
     }
 
+    fn convex_tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Option<Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError>> {
+        if let Err(e) = self.check_sets() {
+            return Some(Err(e));
+        }
+        self.assembler.dofs().scatter(u, &mut self.positions);
+        Some(
+            self.assembler
+                .convex_tangent_of_checked(&self.sets, &self.positions, self.dt, r)
+                .map(|(e, k)| (e, k.as_ref()))
+                .map_err(Into::into),
+        )
+    }
+
     fn pattern_id(&self) -> u64 {
         self.assembler.pattern_id()
     }

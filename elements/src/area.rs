@@ -47,6 +47,23 @@ pub fn arc_segments(chain: &[Vector2<f64>]) -> f64 {
         .sum()
 }
 
+/// The first row of |C|, C = ½(P − Pᵀ) for the cyclic shift P of `n` corners: the
+/// polygon's area is A = ½ zᵀMz with M = [[0, C], [Cᵀ, 0]] over z = (x, y), and since C
+/// is normal, |M| = (M²)^½ = diag(|C|, |C|). C is circulant with eigenvalues
+/// i sin(2πk/n), so |C| is the symmetric circulant of the |sin(2πk/n)|:
+/// |C|_ij = (1/n) Σ_k |sin(2πk/n)| cos(2πk(i − j)/n).
+fn abs_shoelace_row(n: usize) -> Vec<f64> {
+    let w = 2.0 * std::f64::consts::PI / n as f64;
+    (0..n)
+        .map(|d| {
+            (0..n)
+                .map(|k| (w * k as f64).sin().abs() * (w * (k * d) as f64).cos())
+                .sum::<f64>()
+                / n as f64
+        })
+        .collect()
+}
+
 /// Area penalty of one cell, Eq (8): W = ½ λ_A ((A − A₀)/A₀)², over a polygon whose corners
 /// run counter-clockwise.
 #[derive(Clone, Debug)]
@@ -56,6 +73,9 @@ pub struct AreaCell {
     /// A₀: the reference area. Public so that a protocol may let it change between steps.
     pub reference_area: f64,
     corners: usize,
+    /// The first row of the circulant |C| (`abs_shoelace_row`), for the convexified
+    /// Hessian.
+    abs_row: Vec<f64>,
     /// Runs of corners (first, bars) that are free sides whose area counts to their arc.
     arc_sides: Vec<(usize, usize)>,
 }
@@ -73,6 +93,7 @@ impl AreaCell {
             penalty,
             reference_area,
             corners,
+            abs_row: abs_shoelace_row(corners),
             arc_sides: Vec::new(),
         })
     }
@@ -143,6 +164,43 @@ impl AreaCell {
         }
         (da, g)
     }
+
+    /// Energy and gradient into `out`, and the Hessian's rank-one part c∇A∇Aᵀ
+    /// (c = λ_A/A₀²); returns g = λ_A s/A₀, the factor of ∇²A in the Hessian.
+    fn gauss_newton(&self, points: &[Vector2<f64>], out: &mut LocalEval) -> f64 {
+        let m = 2 * self.corners;
+        let (da, g) = self.energy_gradient(points, out);
+        let a0 = self.reference_area;
+        let c = self.penalty / (a0 * a0);
+        for r in 0..m {
+            for col in 0..m {
+                out.hessian[r * m + col] = c * da[r] * da[col];
+            }
+        }
+        g
+    }
+
+    /// Adds g_poly times the polygon's ∇²A and g_arc times the arcs' to the Hessian.
+    fn add_area_curvature(&self, g_poly: f64, g_arc: f64, out: &mut LocalEval) {
+        let n = self.corners;
+        let m = 2 * n;
+        // ∇²A is constant: ±½ between x_k and y_{k±1}.
+        for k in 0..n {
+            let next = (k + 1) % n;
+            let (xk, yk, xn, yn) = (2 * k, 2 * k + 1, 2 * next, 2 * next + 1);
+            out.hessian[xk * m + yn] += 0.5 * g_poly;
+            out.hessian[yn * m + xk] += 0.5 * g_poly;
+            out.hessian[yk * m + xn] -= 0.5 * g_poly;
+            out.hessian[xn * m + yk] -= 0.5 * g_poly;
+        }
+        for (a, b, c) in self.arc_terms() {
+            let (xa, ya, xb, yb) = (2 * a, 2 * a + 1, 2 * b, 2 * b + 1);
+            out.hessian[xa * m + yb] += c * g_arc;
+            out.hessian[yb * m + xa] += c * g_arc;
+            out.hessian[ya * m + xb] -= c * g_arc;
+            out.hessian[xb * m + ya] -= c * g_arc;
+        }
+    }
 }
 
 impl Element for AreaCell {
@@ -163,31 +221,40 @@ impl Element for AreaCell {
         out: &mut LocalEval,
     ) -> Result<(), ElementError> {
         check_evaluation(points, self.corners, out)?;
+        let g = self.gauss_newton(points, out);
+        self.add_area_curvature(g, g, out);
+        Ok(())
+    }
+
+    /// The Hessian c∇A∇Aᵀ + g∇²A made positive semidefinite in closed form (c = λ_A/A₀²,
+    /// g = λ_A s/A₀): the polygon's g∇²A = gM is replaced by its positive part
+    /// (gM)₊ = ½(|g||M| + gM) (`abs_shoelace_row`), which differs from gM by the
+    /// semidefinite ½(|g||M| − gM); so the result is semidefinite, at least the exact
+    /// Hessian in the Loewner order, and equal to it at g = 0 (A = A₀), the only state
+    /// where the exact one is semidefinite (gM has at least two negative eigenvalues
+    /// otherwise, and the rank-one term lifts at most one). With arc sides, whose
+    /// curvature is not circulant, the whole g∇²A is dropped (Gauss–Newton).
+    fn convex_evaluate(
+        &self,
+        points: &[Vector2<f64>],
+        _dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        check_evaluation(points, self.corners, out)?;
+        let g = self.gauss_newton(points, out);
+        if !self.arc_sides.is_empty() {
+            return Ok(());
+        }
+        self.add_area_curvature(0.5 * g, 0.0, out);
         let n = self.corners;
         let m = 2 * n;
-        let (da, g) = self.energy_gradient(points, out);
-        let a0 = self.reference_area;
-        let c = self.penalty / (a0 * a0);
-        for r in 0..m {
-            for col in 0..m {
-                out.hessian[r * m + col] = c * da[r] * da[col];
+        let h = 0.5 * g.abs();
+        for i in 0..n {
+            for j in 0..n {
+                let v = h * self.abs_row[(j + n - i) % n];
+                out.hessian[2 * i * m + 2 * j] += v;
+                out.hessian[(2 * i + 1) * m + 2 * j + 1] += v;
             }
-        }
-        // ∇²A is constant: ±½ between x_k and y_{k±1}.
-        for k in 0..n {
-            let next = (k + 1) % n;
-            let (xk, yk, xn, yn) = (2 * k, 2 * k + 1, 2 * next, 2 * next + 1);
-            out.hessian[xk * m + yn] += 0.5 * g;
-            out.hessian[yn * m + xk] += 0.5 * g;
-            out.hessian[yk * m + xn] -= 0.5 * g;
-            out.hessian[xn * m + yk] -= 0.5 * g;
-        }
-        for (a, b, c) in self.arc_terms() {
-            let (xa, ya, xb, yb) = (2 * a, 2 * a + 1, 2 * b, 2 * b + 1);
-            out.hessian[xa * m + yb] += c * g;
-            out.hessian[yb * m + xa] += c * g;
-            out.hessian[ya * m + xb] -= c * g;
-            out.hessian[xb * m + ya] -= c * g;
         }
         Ok(())
     }

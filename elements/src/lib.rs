@@ -99,6 +99,22 @@ pub trait Element: Send + Sync {
         self.evaluate(points, dt, out)
     }
 
+    /// Energy, gradient and a positive semidefinite approximation of the Hessian into a
+    /// buffer already reset to `n_points`: the convexified tangent of the core's Newton
+    /// (`NewtonOptions::convexify`). Energy and gradient must be [`Element::evaluate`]'s
+    /// bit for bit, and the Hessian must equal `evaluate`'s wherever that is positive
+    /// semidefinite. The default is `evaluate` itself: right for an element whose energy
+    /// is convex, and for one with no cheap semidefinite form (the driver's shift then
+    /// covers what it leaves indefinite).
+    fn convex_evaluate(
+        &self,
+        points: &[Vector2<f64>],
+        dt: f64,
+        out: &mut LocalEval,
+    ) -> Result<(), ElementError> {
+        self.evaluate(points, dt, out)
+    }
+
     /// Stores the internal state reached at the end of a converged step.
     fn commit(&mut self, points: &[Vector2<f64>], dt: f64) -> Result<(), ElementError>;
 }

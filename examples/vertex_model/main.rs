@@ -4,6 +4,7 @@
 //!
 //! `cargo run --release --example vertex_model -- examples/data/tyssue/sheet_95 [--set S]
 //! [--globalisation trust-region|energy|residual] [--no-element-bound] [--no-warm-start] [--shift-growth G]
+//! [--convexify]
 //! [--trace] [--breakdown]`
 //!
 //! Prints the start energy (checked against `<set>.E_initial` of params.txt when present),
@@ -35,6 +36,7 @@ struct Args {
     element_bound: bool,
     shift_warm_start: bool,
     shift_growth: f64,
+    convexify: bool,
 }
 
 fn parse_args() -> Result<Args, Error> {
@@ -46,6 +48,7 @@ fn parse_args() -> Result<Args, Error> {
     let mut element_bound = defaults.element_bound;
     let mut shift_warm_start = defaults.shift_warm_start;
     let mut shift_growth = defaults.shift_growth;
+    let mut convexify = defaults.convexify;
     while let Some(a) = it.next() {
         match a.as_str() {
             "--set" => set = it.next().ok_or("--set needs a value (S or F)")?,
@@ -56,6 +59,7 @@ fn parse_args() -> Result<Args, Error> {
             "--trace" => trace = true,
             "--breakdown" => breakdown = true,
             "--no-element-bound" => element_bound = false,
+            "--convexify" => convexify = true,
             "--warm-start" => shift_warm_start = true,
             "--no-warm-start" => shift_warm_start = false,
             "--shift-growth" => {
@@ -86,6 +90,7 @@ fn parse_args() -> Result<Args, Error> {
         element_bound,
         shift_warm_start,
         shift_growth,
+        convexify,
     })
 }
 
@@ -96,6 +101,7 @@ fn options(args: &Args, max_iterations: usize) -> NewtonOptions {
         element_bound: args.element_bound,
         shift_warm_start: args.shift_warm_start,
         shift_growth: args.shift_growth,
+        convexify: args.convexify,
         globalisation: args.globalisation,
         rel_tol: 0.0,
         abs_tol: 1e-9,
@@ -195,7 +201,7 @@ fn print_start(args: &Args, sheet: &Sheet, model: &VertexModel) -> Result<(), Er
 fn print_trace(report: &NewtonReport) {
     for (k, it) in report.history.iter().enumerate() {
         println!(
-            "  it {:3}: E = {:.15}  ‖R‖∞ = {:.3e}  ‖Δu‖∞ = {:.3e}  α = {:.3e}  τ = {:.2e}  {} factorisations, {} evaluations  {:?}",
+            "  it {:3}: E = {:.15}  ‖R‖∞ = {:.3e}  ‖Δu‖∞ = {:.3e}  α = {:.3e}  τ = {:.2e}  {} factorisations, {} evaluations  {:?}{}",
             k + 1,
             it.energy,
             it.residual,
@@ -204,7 +210,8 @@ fn print_trace(report: &NewtonReport) {
             it.shift,
             it.factorizations,
             it.evaluations,
-            it.factorization
+            it.factorization,
+            if it.convexified { " convexified" } else { "" }
         );
     }
 }

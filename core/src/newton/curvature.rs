@@ -123,6 +123,7 @@ impl Newton {
                         factorization: Factorization::ShiftedCholesky,
                         factorizations,
                         evaluations,
+                        convexified: false,
                     }));
                 }
             }

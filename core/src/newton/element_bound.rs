@@ -8,7 +8,7 @@
 
 use super::line_search::{direction, Direction};
 use super::{Iteration, Newton, NewtonError, NewtonOptions, System, Test};
-use crate::linsolve::{diagonal_positions, Factorization, LinearSolve};
+use crate::linsolve::{diagonal_positions, Factorization, LinearError, LinearSolve};
 use faer::sparse::SparseColMatRef;
 use std::collections::BTreeMap;
 
@@ -127,19 +127,61 @@ impl Newton {
         let (mut factorizations, mut evaluations) = (0, 0);
         let mut attempt = 0;
         let mut scan = self.shift_scan(options);
+        // The convexified tangent's values, once K (damped) has failed at τ = 0.
+        let mut convex: Option<Vec<f64>> = None;
         loop {
-            self.damping.apply(system, k, &diagonal, &mut values);
+            let base = match &convex {
+                Some(v) => SparseColMatRef::new(k.symbolic(), v),
+                None => k,
+            };
+            self.damping.apply(system, base, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let mut dir = direction(
-                linear,
-                pattern,
-                damped,
-                &self.r,
-                test,
-                &scan,
-                &mut self.ritz,
-            )
-            .map_err(|e| self.linear_error(e))?;
+            let mut dir = if options.convexify && !self.no_convex_tangent && convex.is_none() {
+                let (dir, failed) = self.unshifted(linear, pattern, damped)?;
+                factorizations += failed;
+                match dir {
+                    Some(dir) => dir,
+                    None => {
+                        match self.convex_values(system, u, k.val().len())? {
+                            Some(v) => convex = Some(v),
+                            // The system has no convexified tangent: shift K, now and
+                            // in every later iteration.
+                            None => {
+                                self.no_convex_tangent = true;
+                                factorizations -= failed;
+                            }
+                        }
+                        if convex.is_some() {
+                            continue;
+                        }
+                        direction(
+                            linear,
+                            pattern,
+                            damped,
+                            &self.r,
+                            test,
+                            &scan,
+                            &mut self.ritz,
+                        )
+                        .map_err(|e| self.linear_error(e))?
+                    }
+                }
+            } else {
+                direction(
+                    linear,
+                    pattern,
+                    damped,
+                    &self.r,
+                    test,
+                    &scan,
+                    &mut self.ritz,
+                )
+                .map_err(|e| self.linear_error(e))?
+            };
+            if convex.is_some() {
+                dir.convex = true;
+                dir.factorization = Factorization::ShiftedCholesky;
+            }
             // A re-solve with more damping is likely to need a shift where this one did.
             scan.expect_indefinite = dir.shift > 0.0;
             // A damped tangent is a modified one, like a shifted one: a solve that ends on
@@ -172,6 +214,55 @@ impl Newton {
             }
             attempt += 1;
         }
+    }
+
+    /// The Newton direction −K⁻¹R where `k` is positive definite at τ = 0 (None where it
+    /// is not, or is singular), with the failed factorisations (0 or 1).
+    fn unshifted<L: LinearSolve + ?Sized>(
+        &self,
+        linear: &mut L,
+        pattern: u64,
+        k: SparseColMatRef<'_, usize, f64>,
+    ) -> Result<(Option<Direction>, usize), NewtonError> {
+        let mut du: Vec<f64> = self.r.iter().map(|v| -v).collect();
+        let positive = match linear.solve_shifted(pattern, k, 0.0, &mut du) {
+            Err(LinearError::Singular(_)) => false,
+            other => other.map_err(|e| self.linear_error(e))?,
+        };
+        Ok(if positive {
+            let dir = Direction {
+                du,
+                factorization: Factorization::Cholesky,
+                shift: 0.0,
+                factorizations: 1,
+                convex: false,
+            };
+            (Some(dir), 0)
+        } else {
+            (None, 1)
+        })
+    }
+
+    /// The values of the system's convexified tangent at `u` (the pattern of the tangent,
+    /// `len` values), or None where the system has none.
+    fn convex_values<S: System + ?Sized>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        len: usize,
+    ) -> Result<Option<Vec<f64>>, NewtonError> {
+        let mut r = vec![0.0; self.r.len()];
+        let Some(result) = system.convex_tangent(u, &mut r) else {
+            return Ok(None);
+        };
+        let (_, kc) = result.map_err(|e| self.evaluation_error(e))?;
+        if kc.val().len() != len {
+            let found = kc.val().len();
+            return Err(self.evaluation_error(
+                format!("the convexified tangent has {found} values, the tangent {len}").into(),
+            ));
+        }
+        Ok(Some(kc.val().to_vec()))
     }
 
     /// The full step along `dir` if it passes the Armijo test, without backtracking or the

@@ -14,6 +14,8 @@ pub(super) struct Direction {
     pub factorization: Factorization,
     pub shift: f64,
     pub factorizations: usize,
+    /// Solved with the convexified tangent.
+    pub convex: bool,
 }
 
 /// −K⁻¹R, with K shifted until positive definite when the step is judged on W.
@@ -42,6 +44,7 @@ pub(super) fn direction<L: LinearSolve + ?Sized>(
         factorization: p.factorization,
         shift: p.shift,
         factorizations: p.factorizations,
+        convex: false,
     })
 }
 
@@ -168,6 +171,7 @@ impl Newton {
             factorization: dir.factorization,
             factorizations: dir.factorizations,
             evaluations,
+            convexified: dir.convex,
         })
     }
 }

@@ -37,6 +37,18 @@ pub trait System {
         r: &mut [f64],
     ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError>;
 
+    /// R, the energy and a convexified tangent at `u`: the tangent's pattern, R and W bit
+    /// for bit, with each part's Hessian replaced by a positive semidefinite form where
+    /// the system knows one ([`NewtonOptions::convexify`]). None (the default) where it has
+    /// none.
+    fn convex_tangent(
+        &mut self,
+        _u: &[f64],
+        _r: &mut [f64],
+    ) -> Option<Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError>> {
+        None
+    }
+
     /// Changes exactly when the sparsity pattern of the tangent changes.
     fn pattern_id(&self) -> u64;
 
@@ -149,6 +161,13 @@ pub struct NewtonOptions {
     /// before the quadratic phase.
     pub nonmonotone_steps: usize,
     pub globalisation: Globalisation,
+    /// Where the tangent K is not positive definite at τ = 0, take the direction from the
+    /// system's convexified tangent ([`System::convex_tangent`]: each element's Hessian
+    /// made semidefinite in closed form) instead of shifting K by τD, so that an
+    /// indefinite element bends its own unknowns' step rather than every unknown's. For
+    /// the `energy` globalisation with the element bound; off by default (docs/MODEL.md
+    /// §10, session 13).
+    pub convexify: bool,
 }
 
 impl Default for NewtonOptions {
@@ -166,6 +185,7 @@ impl Default for NewtonOptions {
             shift_warm_start: true,
             shift_growth: 4.0,
             globalisation: Globalisation::Energy,
+            convexify: false,
         }
     }
 }
@@ -190,6 +210,9 @@ pub struct Iteration {
     pub factorizations: usize,
     /// Residual evaluations done in this iteration (line-search or trial steps).
     pub evaluations: usize,
+    /// Whether the direction came from the convexified tangent
+    /// ([`NewtonOptions::convexify`]).
+    pub convexified: bool,
 }
 
 /// What happened in a solve, returned on success and inside every error.
@@ -317,6 +340,8 @@ pub struct Newton {
     /// The Lanczos start the shift scan's bound carries between iterations.
     ritz: Vec<f64>,
     evaluated: bool,
+    /// The system returned no convexified tangent ([`NewtonOptions::convexify`]).
+    no_convex_tangent: bool,
 }
 
 /// The residual test's outcome at the current iterate.
@@ -338,6 +363,7 @@ impl Newton {
             damping: element_bound::Damping::default(),
             ritz: Vec::new(),
             evaluated: false,
+            no_convex_tangent: false,
         }
     }
 

@@ -167,6 +167,7 @@ impl Newton {
                 },
                 factorizations,
                 evaluations,
+                convexified: false,
             });
         }
         Err(NewtonError::LineSearch {

@@ -1,0 +1,139 @@
+//! The convexified tangent of the core's Newton (`NewtonOptions::convexify`, issue 25,
+//! docs/MODEL.md §10) on the tyssue sheets of the vertex-model example: it relaxes all
+//! three from the files' state to max |∇E| < 1e-8 over every component (held ones
+//! included) at the minima of the issue, takes convexified directions where K is
+//! indefinite and ends on plain Cholesky steps of K; and a system with no convexified
+//! tangent takes the same iterates as without the option.
+
+#[path = "../examples/vertex_model/sheet.rs"]
+mod sheet;
+
+use epimech_core::assembly::Assembler;
+use epimech_core::element_system::ElementSystem;
+use epimech_core::linsolve::{Factorization, LinearSolver};
+use epimech_core::newton::{solve, NewtonOptions, NewtonReport, System, SystemError};
+use faer::sparse::SparseColMatRef;
+use sheet::{Parameters, Sheet, VertexModel};
+use std::path::Path;
+
+fn sheet(cells: usize) -> Sheet {
+    let dir =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("examples/data/tyssue/sheet_{cells}"));
+    Sheet::read(&dir).unwrap()
+}
+
+fn options(convexify: bool) -> NewtonOptions {
+    NewtonOptions {
+        rel_tol: 0.0,
+        abs_tol: 1e-9,
+        max_iterations: 200,
+        line_search_steps: 40,
+        convexify,
+        ..NewtonOptions::default()
+    }
+}
+
+/// A system that hides [`System::convex_tangent`] of the one it wraps.
+struct NoConvex<'a, S: System>(&'a mut S);
+
+impl<S: System> System for NoConvex<'_, S> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
+        self.0.residual(u, r)
+    }
+    fn tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
+        self.0.tangent(u, r)
+    }
+    fn pattern_id(&self) -> u64 {
+        self.0.pattern_id()
+    }
+    fn energy_only(&mut self, u: &[f64]) -> Option<Result<f64, SystemError>> {
+        self.0.energy_only(u)
+    }
+    fn parts(&self) -> usize {
+        self.0.parts()
+    }
+    fn part_unknowns(&self, p: usize, out: &mut Vec<usize>) {
+        self.0.part_unknowns(p, out)
+    }
+    fn part_model_errors(
+        &mut self,
+        u: &[f64],
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<(), SystemError> {
+        self.0.part_model_errors(u, du, errors)
+    }
+}
+
+/// Relaxes a sheet; with `hide`, through [`NoConvex`]. The report and the max |∇E| over
+/// all components at the end.
+fn relax(s: &Sheet, options: &NewtonOptions, hide: bool) -> (NewtonReport, f64) {
+    let p = Parameters::from_sheet(s, "S").unwrap();
+    let model = VertexModel::new(s, &p).unwrap();
+    let sets = model.sets();
+    let mut asm = Assembler::new(s.rigid_body_dofs().unwrap(), &sets).unwrap();
+    let mut sys = ElementSystem::new(&mut asm, &sets, s.vertices.clone(), 0.0);
+    let mut u = sys.unknowns();
+    let mut linear = LinearSolver::new();
+    let result = if hide {
+        solve(&mut NoConvex(&mut sys), &mut u, options, &mut linear)
+    } else {
+        solve(&mut sys, &mut u, options, &mut linear)
+    };
+    let report = result.unwrap_or_else(|e| panic!("{e}"));
+    sys.assembler.dofs().scatter(&u, &mut sys.positions);
+    let gradient = model.full_gradient_norm(&sys.positions).unwrap();
+    (report, gradient)
+}
+
+#[test]
+fn the_convexified_newton_relaxes_all_three_sheets_to_their_minima() {
+    // The minima of issue 25 (the reference runs), to the digits it gives.
+    for (cells, minimum, digits) in [
+        (95, 32.31760, 1e-5),
+        (396, 133.36985003474598, 1e-10),
+        (1589, 539.27929, 1e-5),
+    ] {
+        let (report, gradient) = relax(&sheet(cells), &options(true), false);
+        assert!(gradient < 1e-8, "{cells} cells: max |∇E| = {gradient:e}");
+        assert!(
+            (report.energy - minimum).abs() <= digits * minimum,
+            "{cells} cells: E = {} against {minimum}",
+            report.energy
+        );
+        let convexified = report.history.iter().filter(|h| h.convexified).count();
+        assert!(convexified > 0, "{cells} cells: no convexified direction");
+        let last = report.history.last().unwrap();
+        assert!(!last.convexified && last.factorization == Factorization::Cholesky);
+    }
+}
+
+#[test]
+fn without_a_convexified_tangent_the_option_changes_nothing() {
+    let s = sheet(95);
+    let (off, _) = relax(&s, &options(false), false);
+    let (hidden, _) = relax(&s, &options(true), true);
+    let (on, _) = relax(&s, &options(true), false);
+    // The same iterates; the first indefinite iteration tried K at τ = 0 once more.
+    let fields = |r: &NewtonReport| {
+        let f = |h: &epimech_core::newton::Iteration| {
+            [h.residual, h.energy, h.increment, h.step, h.shift].map(f64::to_bits)
+        };
+        r.history.iter().map(f).collect::<Vec<_>>()
+    };
+    assert_eq!(fields(&off), fields(&hidden));
+    assert_eq!(off.energy.to_bits(), hidden.energy.to_bits());
+    assert!(hidden.history.iter().all(|h| !h.convexified));
+    assert_ne!(
+        fields(&off),
+        fields(&on),
+        "the option does nothing on the sheet"
+    );
+}
