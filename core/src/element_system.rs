@@ -2,7 +2,7 @@
 
 use crate::assembly::{Assembler, ElementSet};
 use crate::elements::Vector2;
-use crate::newton::{System, SystemError};
+use crate::newton::{System, SystemError, Tangent};
 use faer::sparse::SparseColMatRef;
 use std::borrow::Cow;
 
@@ -97,7 +97,7 @@ impl System for ElementSystem<'_> {
         &mut self,
         u: &[f64],
         r: &mut [f64],
-    ) -> Option<Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError>> {
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
         if let Err(e) = self.check_sets() {
             return Some(Err(e));
         }

@@ -5,7 +5,7 @@
 //! only: the wrapped calls are the same calls in the same order, so the iterates are too.
 
 use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
-use epimech_core::newton::{System, SystemError};
+use epimech_core::newton::{System, SystemError, Tangent};
 use faer::sparse::SparseColMatRef;
 use std::time::{Duration, Instant};
 
@@ -31,6 +31,7 @@ impl Tally {
 pub struct TimedSystem<'s, S: System> {
     pub inner: &'s mut S,
     pub tangent: Tally,
+    pub convex_tangent: Tally,
     pub residual: Tally,
     pub energy: Tally,
     pub model_errors: Tally,
@@ -41,6 +42,7 @@ impl<'s, S: System> TimedSystem<'s, S> {
         Self {
             inner,
             tangent: Tally::default(),
+            convex_tangent: Tally::default(),
             residual: Tally::default(),
             energy: Tally::default(),
             model_errors: Tally::default(),
@@ -68,6 +70,17 @@ impl<S: System> System for TimedSystem<'_, S> {
         let t = Instant::now();
         let out = self.inner.tangent(u, r);
         self.tangent.add(t);
+        out
+    }
+
+    fn convex_tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
+        let t = Instant::now();
+        let out = self.inner.convex_tangent(u, r);
+        self.convex_tangent.add(t);
         out
     }
 
@@ -180,6 +193,10 @@ impl Breakdown {
                 },
             ),
             ("tangent assembly (with R and W)", system.tangent),
+            (
+                "convexified tangent assembly (--convexify)",
+                system.convex_tangent,
+            ),
             (
                 "residual evaluations (line search, full-step tests)",
                 system.residual,

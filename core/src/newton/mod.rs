@@ -10,10 +10,12 @@
 mod convergence;
 mod curvature;
 mod element_bound;
+mod globalisation;
 mod line_search;
 mod trust_region;
 
 use convergence::{check_minimum, settled};
+pub use globalisation::Globalisation;
 
 use crate::linsolve::{Factorization, LinearError, LinearSolve, ShiftScan};
 use faer::sparse::SparseColMatRef;
@@ -21,6 +23,9 @@ use thiserror::Error;
 
 /// The error type a [`System`] may return; the driver passes it on untouched.
 pub type SystemError = Box<dyn std::error::Error + Send + Sync>;
+
+/// The energy and the tangent a [`System`] returns (the residual written beside it).
+pub type Tangent<'a> = (f64, SparseColMatRef<'a, usize, f64>);
 
 /// A nonlinear system R(u) = 0, usually the gradient of an energy.
 pub trait System {
@@ -45,7 +50,7 @@ pub trait System {
         &mut self,
         _u: &[f64],
         _r: &mut [f64],
-    ) -> Option<Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError>> {
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
         None
     }
 
@@ -79,41 +84,6 @@ pub trait System {
         _errors: &mut [f64],
     ) -> Result<(), SystemError> {
         Err("the system has no parts".into())
-    }
-}
-
-/// What a Newton step must decrease to be accepted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
-pub enum Globalisation {
-    /// The energy the system returns (Armijo on W), with the direction from Cholesky of the
-    /// tangent shifted until positive definite: every step is a descent step, so the
-    /// iteration cannot stall at a point where ‖R‖ has a local minimum but W does not, and
-    /// it does not converge to saddles. Falls back to `Residual` when the energy is NaN.
-    #[default]
-    Energy,
-    /// ‖R‖₂ (Armijo on the residual norm), Cholesky or LU of the tangent as it is: a root
-    /// finder for systems that are not the gradient of an energy.
-    Residual,
-    /// A trust region on the energy: the step solves (K + λD)Δu = −R, and the shift λ is
-    /// set by how well the quadratic model predicted the last change of W, not by the
-    /// smallest shift that makes K + λD positive definite. Falls back to `Residual` when the
-    /// energy is NaN.
-    TrustRegion,
-}
-
-impl std::str::FromStr for Globalisation {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "energy" => Ok(Self::Energy),
-            "residual" => Ok(Self::Residual),
-            "trust-region" => Ok(Self::TrustRegion),
-            _ => Err(format!(
-                "globalisation `{s}`: expected energy, residual or trust-region"
-            )),
-        }
     }
 }
 
