@@ -14,6 +14,7 @@ use thiserror::Error;
 /// Below this many elements the thread hand-off costs more than it saves.
 const PARALLEL_THRESHOLD: usize = 4096;
 
+mod models;
 mod pattern;
 mod topology;
 use topology::{fingerprint, same_topology, topology};
@@ -151,6 +152,16 @@ fn check_element(
     }
 }
 
+/// Which Hessian an assembly pass computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Hessian {
+    /// None: a residual alone.
+    None,
+    Exact,
+    /// Every element's [`Element::convex_evaluate`].
+    Convex,
+}
+
 #[derive(Clone, Debug)]
 struct Block {
     group: usize,
@@ -180,6 +191,10 @@ pub struct Assembler {
     /// array of the tangent: assembly is one pass of additions, no search or sort.
     slots: Vec<usize>,
     values: Vec<f64>,
+    /// The element entries of the last convexified tangent ([`Assembler::convex_tangent`]),
+    /// kept apart from `values` so that the element models of
+    /// [`Assembler::model_errors`] stay the exact ones.
+    convex_values: Vec<f64>,
     grads: Vec<f64>,
     scratch: Scratch,
     pattern_id: u64,
@@ -229,6 +244,7 @@ impl Assembler {
             blocks,
             slots,
             values: vec![0.0; n_values],
+            convex_values: Vec::new(),
             grads: vec![0.0; n_grads],
             scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
@@ -322,6 +338,7 @@ impl Assembler {
         Ok(parts.iter().sum())
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn eval_block(
         sets: &[&dyn ElementSet],
         b: &Block,
@@ -329,6 +346,7 @@ impl Assembler {
         dt: f64,
         s: &mut Scratch,
         values: Option<&mut [f64]>,
+        convex: bool,
         grad: &mut [f64],
     ) -> Result<f64, AssemblyError> {
         let set = sets[b.group];
@@ -338,7 +356,11 @@ impl Assembler {
         // Hessian (its n² zeroing and fill) and gives the same gradient bit for bit.
         let evaluated = if values.is_some() {
             s.local.reset(element.n_points());
-            element.evaluate(&s.points, dt, &mut s.local)
+            if convex {
+                element.convex_evaluate(&s.points, dt, &mut s.local)
+            } else {
+                element.evaluate(&s.points, dt, &mut s.local)
+            }
         } else {
             s.local.reset_gradient(element.n_points());
             element.gradient(&s.points, dt, &mut s.local)
@@ -373,9 +395,11 @@ impl Assembler {
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
-        with_tangent: bool,
+        hessian: Hessian,
         sets_checked: bool,
     ) -> Result<f64, AssemblyError> {
+        let with_tangent = hessian != Hessian::None;
+        let convex = hessian == Hessian::Convex;
         if sets_checked {
             self.check_lengths(x, Some(residual))?;
         } else {
@@ -384,7 +408,14 @@ impl Assembler {
         let blocks = &self.blocks;
         let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
         if with_tangent {
-            let mut rest = self.values.as_mut_slice();
+            if convex {
+                self.convex_values.resize(self.values.len(), 0.0);
+            }
+            let mut rest = if convex {
+                self.convex_values.as_mut_slice()
+            } else {
+                self.values.as_mut_slice()
+            };
             for b in blocks {
                 let (head, tail) = rest.split_at_mut(b.free.len() * b.free.len());
                 chunks.push(Some(head));
@@ -408,7 +439,7 @@ impl Assembler {
                 .zip(chunks.into_par_iter())
                 .zip(gchunks.into_par_iter())
                 .map_init(Scratch::default, |s, ((b, v), g)| {
-                    Self::eval_block(sets, b, x, dt, s, v, g)
+                    Self::eval_block(sets, b, x, dt, s, v, convex, g)
                 })
                 .collect::<Result<_, _>>()?
         } else {
@@ -417,7 +448,7 @@ impl Assembler {
                 .iter()
                 .zip(chunks)
                 .zip(gchunks)
-                .map(|((b, v), g)| Self::eval_block(sets, b, x, dt, s, v, g))
+                .map(|((b, v), g)| Self::eval_block(sets, b, x, dt, s, v, convex, g))
                 .collect::<Result<_, _>>()?
         };
         residual.fill(0.0);
@@ -446,72 +477,6 @@ impl Assembler {
         self.blocks[b].free.iter().map(|&(_, eq)| eq)
     }
 
-    /// Per block, how much its energy at `x` (the last tangent's positions moved by the
-    /// increment `du` of the unknowns) exceeds what its quadratic model at the last
-    /// tangent predicts: E_b(x) − E_b − g_bᵀdu_b − ½du_bᵀH_b du_b. Large where the
-    /// step crosses a kink of an element (an edge through zero length), small where the
-    /// element is smooth on the step's scale.
-    pub fn model_errors(
-        &self,
-        sets: &[&dyn ElementSet],
-        x: &[Vector2<f64>],
-        dt: f64,
-        du: &[f64],
-        errors: &mut [f64],
-    ) -> Result<(), AssemblyError> {
-        self.check_sets(sets)?;
-        self.model_errors_of_checked(sets, x, dt, du, errors)
-    }
-
-    /// [`Assembler::model_errors`] for sets [`Assembler::check_sets`] accepted and that
-    /// cannot have changed since (the caller has held them borrowed since).
-    pub(crate) fn model_errors_of_checked(
-        &self,
-        sets: &[&dyn ElementSet],
-        x: &[Vector2<f64>],
-        dt: f64,
-        du: &[f64],
-        errors: &mut [f64],
-    ) -> Result<(), AssemblyError> {
-        self.check_lengths(x, Some(du))?;
-        if self.tangent_energies.len() != self.blocks.len() || errors.len() != self.blocks.len() {
-            return Err(AssemblyError::Length {
-                what: "the model errors (after a tangent)",
-                expected: self.blocks.len(),
-                found: errors.len().min(self.tangent_energies.len()),
-            });
-        }
-        let (mut kg, mut kh) = (0, 0);
-        for (i, b) in self.blocks.iter().enumerate() {
-            let set = sets[b.group];
-            let e = set
-                .stencil(b.index)
-                .energy(set.element(b.index), x, dt)
-                .map_err(|source| AssemblyError::Element {
-                    group: b.group,
-                    index: b.index,
-                    source,
-                })?;
-            let f = b.free.len();
-            let g = &self.tangent_grads[kg..kg + f];
-            let h = &self.values[kh..kh + f * f];
-            let mut model = 0.0;
-            for (c, &(_, ec)) in b.free.iter().enumerate() {
-                let hd: f64 = b
-                    .free
-                    .iter()
-                    .enumerate()
-                    .map(|(r, &(_, er))| h[c * f + r] * du[er])
-                    .sum();
-                model += du[ec] * (g[c] + 0.5 * hd);
-            }
-            errors[i] = e - self.tangent_energies[i] - model;
-            kg += f;
-            kh += f * f;
-        }
-        Ok(())
-    }
-
     /// Energy, and the residual r = ∂W/∂u written into `residual`.
     pub fn residual(
         &mut self,
@@ -520,7 +485,7 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        self.run(sets, x, dt, residual, false, false)
+        self.run(sets, x, dt, residual, Hessian::None, false)
     }
 
     /// [`Assembler::residual`] for sets [`Assembler::check_sets`] accepted and that cannot
@@ -532,7 +497,7 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<f64, AssemblyError> {
-        self.run(sets, x, dt, residual, false, true)
+        self.run(sets, x, dt, residual, Hessian::None, true)
     }
 
     /// Energy, residual and tangent K = ∂²W/∂u² (both triangles stored).
@@ -543,7 +508,7 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        self.tangent_with(sets, x, dt, residual, false)
+        self.tangent_with(sets, x, dt, residual, Hessian::Exact, false)
     }
 
     /// [`Assembler::tangent`] for sets [`Assembler::check_sets`] accepted and that cannot
@@ -555,7 +520,34 @@ impl Assembler {
         dt: f64,
         residual: &mut [f64],
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        self.tangent_with(sets, x, dt, residual, true)
+        self.tangent_with(sets, x, dt, residual, Hessian::Exact, true)
+    }
+
+    /// Energy, residual and the convexified tangent: [`Assembler::tangent`] with every
+    /// element's Hessian from [`Element::convex_evaluate`] (semidefinite where the element
+    /// knows a closed form, the exact Hessian otherwise). Energy and residual are the
+    /// tangent's bit for bit; the element models of [`Assembler::model_errors`] stay
+    /// those of the last exact tangent.
+    pub fn convex_tangent(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        self.tangent_with(sets, x, dt, residual, Hessian::Convex, false)
+    }
+
+    /// [`Assembler::convex_tangent`] for sets [`Assembler::check_sets`] accepted and that
+    /// cannot have changed since.
+    pub(crate) fn convex_tangent_of_checked(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        residual: &mut [f64],
+    ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
+        self.tangent_with(sets, x, dt, residual, Hessian::Convex, true)
     }
 
     fn tangent_with(
@@ -564,14 +556,20 @@ impl Assembler {
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
+        hessian: Hessian,
         sets_checked: bool,
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        let energy = self.run(sets, x, dt, residual, true, sets_checked)?;
+        let energy = self.run(sets, x, dt, residual, hessian, sets_checked)?;
         // Summed in the order of the element entries, so that duplicates add up the same
         // way on every call.
         let out = self.matrix.val_mut();
         out.fill(0.0);
-        for (&slot, &v) in self.slots.iter().zip(&self.values) {
+        let values = if hessian == Hessian::Convex {
+            &self.convex_values
+        } else {
+            &self.values
+        };
+        for (&slot, &v) in self.slots.iter().zip(values) {
             out[slot] += v;
         }
         Ok((energy, &self.matrix))

@@ -2,7 +2,7 @@
 
 use crate::assembly::{Assembler, ElementSet};
 use crate::elements::Vector2;
-use crate::newton::{System, SystemError};
+use crate::newton::{System, SystemError, Tangent};
 use faer::sparse::SparseColMatRef;
 use std::borrow::Cow;
 
@@ -91,6 +91,23 @@ impl System for ElementSystem<'_> {
             .assembler
             .tangent_of_checked(&self.sets, &self.positions, self.dt, r)?;
         Ok((e, k.as_ref()))
+    }
+
+    fn convex_tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
+        if let Err(e) = self.check_sets() {
+            return Some(Err(e));
+        }
+        self.assembler.dofs().scatter(u, &mut self.positions);
+        Some(
+            self.assembler
+                .convex_tangent_of_checked(&self.sets, &self.positions, self.dt, r)
+                .map(|(e, k)| (e, k.as_ref()))
+                .map_err(Into::into),
+        )
     }
 
     fn pattern_id(&self) -> u64 {

@@ -10,10 +10,12 @@
 mod convergence;
 mod curvature;
 mod element_bound;
+mod globalisation;
 mod line_search;
 mod trust_region;
 
 use convergence::{check_minimum, settled};
+pub use globalisation::Globalisation;
 
 use crate::linsolve::{Factorization, LinearError, LinearSolve, ShiftScan};
 use faer::sparse::SparseColMatRef;
@@ -21,6 +23,9 @@ use thiserror::Error;
 
 /// The error type a [`System`] may return; the driver passes it on untouched.
 pub type SystemError = Box<dyn std::error::Error + Send + Sync>;
+
+/// The energy and the tangent a [`System`] returns (the residual written beside it).
+pub type Tangent<'a> = (f64, SparseColMatRef<'a, usize, f64>);
 
 /// A nonlinear system R(u) = 0, usually the gradient of an energy.
 pub trait System {
@@ -36,6 +41,18 @@ pub trait System {
         u: &[f64],
         r: &mut [f64],
     ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError>;
+
+    /// R, the energy and a convexified tangent at `u`: the tangent's pattern, R and W bit
+    /// for bit, with each part's Hessian replaced by a positive semidefinite form where
+    /// the system knows one ([`NewtonOptions::convexify`]). None (the default) where it has
+    /// none.
+    fn convex_tangent(
+        &mut self,
+        _u: &[f64],
+        _r: &mut [f64],
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
+        None
+    }
 
     /// Changes exactly when the sparsity pattern of the tangent changes.
     fn pattern_id(&self) -> u64;
@@ -67,41 +84,6 @@ pub trait System {
         _errors: &mut [f64],
     ) -> Result<(), SystemError> {
         Err("the system has no parts".into())
-    }
-}
-
-/// What a Newton step must decrease to be accepted.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
-pub enum Globalisation {
-    /// The energy the system returns (Armijo on W), with the direction from Cholesky of the
-    /// tangent shifted until positive definite: every step is a descent step, so the
-    /// iteration cannot stall at a point where ‖R‖ has a local minimum but W does not, and
-    /// it does not converge to saddles. Falls back to `Residual` when the energy is NaN.
-    #[default]
-    Energy,
-    /// ‖R‖₂ (Armijo on the residual norm), Cholesky or LU of the tangent as it is: a root
-    /// finder for systems that are not the gradient of an energy.
-    Residual,
-    /// A trust region on the energy: the step solves (K + λD)Δu = −R, and the shift λ is
-    /// set by how well the quadratic model predicted the last change of W, not by the
-    /// smallest shift that makes K + λD positive definite. Falls back to `Residual` when the
-    /// energy is NaN.
-    TrustRegion,
-}
-
-impl std::str::FromStr for Globalisation {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "energy" => Ok(Self::Energy),
-            "residual" => Ok(Self::Residual),
-            "trust-region" => Ok(Self::TrustRegion),
-            _ => Err(format!(
-                "globalisation `{s}`: expected energy, residual or trust-region"
-            )),
-        }
     }
 }
 
@@ -149,6 +131,13 @@ pub struct NewtonOptions {
     /// before the quadratic phase.
     pub nonmonotone_steps: usize,
     pub globalisation: Globalisation,
+    /// Where the tangent K is not positive definite at τ = 0, take the direction from the
+    /// system's convexified tangent ([`System::convex_tangent`]: each element's Hessian
+    /// made semidefinite in closed form) instead of shifting K by τD, so that an
+    /// indefinite element bends its own unknowns' step rather than every unknown's. For
+    /// the `energy` globalisation with the element bound; off by default (docs/MODEL.md
+    /// §10, session 13).
+    pub convexify: bool,
 }
 
 impl Default for NewtonOptions {
@@ -166,6 +155,7 @@ impl Default for NewtonOptions {
             shift_warm_start: true,
             shift_growth: 4.0,
             globalisation: Globalisation::Energy,
+            convexify: false,
         }
     }
 }
@@ -190,6 +180,9 @@ pub struct Iteration {
     pub factorizations: usize,
     /// Residual evaluations done in this iteration (line-search or trial steps).
     pub evaluations: usize,
+    /// Whether the direction came from the convexified tangent
+    /// ([`NewtonOptions::convexify`]).
+    pub convexified: bool,
 }
 
 /// What happened in a solve, returned on success and inside every error.
@@ -317,6 +310,8 @@ pub struct Newton {
     /// The Lanczos start the shift scan's bound carries between iterations.
     ritz: Vec<f64>,
     evaluated: bool,
+    /// The system returned no convexified tangent ([`NewtonOptions::convexify`]).
+    no_convex_tangent: bool,
 }
 
 /// The residual test's outcome at the current iterate.
@@ -338,6 +333,7 @@ impl Newton {
             damping: element_bound::Damping::default(),
             ritz: Vec::new(),
             evaluated: false,
+            no_convex_tangent: false,
         }
     }
 
