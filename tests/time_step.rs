@@ -55,3 +55,33 @@ fn topology_changes_within_a_step_make_the_wound_area_converge_under_dt() {
         "without rounds {lagged}, with {within}"
     );
 }
+
+/// The comparison itself (no simulation): a jump taken one step later is a time error
+/// within one step and a whole jump pointwise; an offset in area stays an area error at
+/// any tolerance, and a lag of two steps is not forgiven by a tolerance of one.
+#[test]
+fn the_event_tolerant_comparison_counts_a_lag_as_time_and_an_offset_as_area() {
+    let curve = |jump_at: f64, offset: f64| -> Vec<StepRecord> {
+        (0..20)
+            .map(|k| {
+                let t = 10.0 * k as f64;
+                let a = if t < jump_at { 1.0 } else { 0.5 };
+                StepRecord {
+                    time_s: t,
+                    wound_area_rel: a + offset,
+                    ..Default::default()
+                }
+            })
+            .collect()
+    };
+    let base = curve(100.0, 0.0);
+    let lagged = curve(110.0, 0.0);
+    assert!((worst_difference(&base, &lagged) - 0.5).abs() < 1e-12);
+    assert!(worst_difference_within(&base, &lagged, 10.0) < 1e-12);
+    assert!((worst_difference_within(&base, &lagged, 0.0) - 0.5).abs() < 1e-9);
+    let two_steps = curve(120.0, 0.0);
+    assert!(worst_difference_within(&base, &two_steps, 10.0) > 0.4);
+    let offset = curve(100.0, 0.02);
+    let d = worst_difference_within(&base, &offset, 10.0);
+    assert!((d - 0.02).abs() < 1e-12, "{d}");
+}

@@ -57,8 +57,8 @@ pub fn worst_difference(a: &[StepRecord], b: &[StepRecord]) -> f64 {
 
 /// max |ΔA/A(t_ab)| between two runs when event times may differ by up to `tol_s`: each
 /// point of one run is compared with the other run's curve, linear between its rows,
-/// anywhere within `tol_s` of the point's time, both ways (at `tol_s` = 0, the pointwise
-/// difference at common times). A curve that jumps at topology events differs pointwise
+/// anywhere within `tol_s` of the point's time, both ways (at `tol_s` = 0, the difference
+/// to the other curve at the same time). A curve that jumps at topology events differs pointwise
 /// by a whole jump when one run takes an event a step before the other; this counts that
 /// as a time error of at most `tol_s` instead (docs/MODEL.md §2d, session 13).
 #[allow(dead_code)]
