@@ -136,38 +136,29 @@ impl Newton {
             };
             self.damping.apply(system, base, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let mut dir = if options.convexify && !self.no_convex_tangent && convex.is_none() {
+            let mut unshifted = None;
+            if options.convexify && !self.no_convex_tangent && convex.is_none() {
                 let (dir, failed) = self.unshifted(linear, pattern, damped)?;
                 factorizations += failed;
-                match dir {
-                    Some(dir) => dir,
-                    None => {
-                        match self.convex_values(system, u, k.val().len())? {
-                            Some(v) => convex = Some(v),
-                            // The system has no convexified tangent: shift K, now and
-                            // in every later iteration.
-                            None => {
-                                self.no_convex_tangent = true;
-                                factorizations -= failed;
-                            }
-                        }
-                        if convex.is_some() {
+                if dir.is_none() {
+                    match self.convex_values(system, u, k.val().len())? {
+                        Some(v) => {
+                            convex = Some(v);
                             continue;
                         }
-                        direction(
-                            linear,
-                            pattern,
-                            damped,
-                            &self.r,
-                            test,
-                            &scan,
-                            &mut self.ritz,
-                        )
-                        .map_err(|e| self.linear_error(e))?
+                        // The system has no convexified tangent: shift K, now and in
+                        // every later iteration.
+                        None => {
+                            self.no_convex_tangent = true;
+                            factorizations -= failed;
+                        }
                     }
                 }
-            } else {
-                direction(
+                unshifted = dir;
+            }
+            let mut dir = match unshifted {
+                Some(dir) => dir,
+                None => direction(
                     linear,
                     pattern,
                     damped,
@@ -176,7 +167,7 @@ impl Newton {
                     &scan,
                     &mut self.ritz,
                 )
-                .map_err(|e| self.linear_error(e))?
+                .map_err(|e| self.linear_error(e))?,
             };
             if convex.is_some() {
                 dir.convex = true;
