@@ -1,7 +1,9 @@
 //! Replays the step a run stopped in and prints what stopped it: the iteration history of
 //! each Newton solve of the step's Δt cuts, and at the last iterate of the deepest failing
 //! solve the tangent's lowest eigenvalues, the DOF nodes their modes live on, and the
-//! largest residual entries (issue 19 item 5: which element, which mode).
+//! largest residual entries (issue 19 item 5: which element, which mode). A step that
+//! goes through is followed by its topology rounds, each round's changes printed: a stop
+//! in a round's Δt = 0 response shows there.
 //!
 //! `cargo run --release --example trace_stop -- [key=value]...`
 
@@ -238,7 +240,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("replaying the step from t = {time} s, dt = {dt} s");
     let options = protocol::newton_options(&c);
     let mut linear = LinearSolver::new();
-    replay(
+    let stepped = replay(
         &mut p.tissue,
         dt,
         0,
@@ -246,5 +248,58 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &options,
         &mut linear,
     )?;
+    if stepped && !preconditioning {
+        replay_topology_rounds(
+            &mut p.tissue,
+            c.protocol.topology_rounds,
+            &options,
+            &mut linear,
+        )?;
+    }
     Ok(())
+}
+
+/// The step's topology rounds as the protocol runs them (remodel, then the Δt = 0
+/// response, until none is due): a stop can come in one of these solves rather than in the
+/// step's own. Prints each round's changes and the triangles they made or removed. Each
+/// response is solved once, as with `solver.remeshes_along = 0`: a refusal printed here
+/// is what the protocol then follows along its way (docs/MODEL.md §4).
+fn replay_topology_rounds(
+    t: &mut Tissue,
+    rounds: usize,
+    options: &NewtonOptions,
+    linear: &mut LinearSolver,
+) -> Result<(), Box<dyn std::error::Error>> {
+    for round in 1..=rounds.max(1) {
+        let before: Vec<[usize; 3]> = t.mesh.triangles().to_vec();
+        let report = t.remodel()?;
+        println!(
+            "topology round {round}: {} flips, {} intercalations, closed {}",
+            report.flips, report.intercalations, report.closed
+        );
+        print_changed_triangles(&before, t.mesh.triangles());
+        if report.changes() == 0 || report.closed || rounds == 0 {
+            return Ok(());
+        }
+        if !replay(t, 0.0, 0, 0, options, linear)? {
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
+/// The cell-centre triangles present in one list and not the other (corners sorted).
+fn print_changed_triangles(before: &[[usize; 3]], after: &[[usize; 3]]) {
+    let sorted = |v: &[[usize; 3]]| -> std::collections::BTreeSet<[usize; 3]> {
+        v.iter()
+            .map(|t| {
+                let mut t = *t;
+                t.sort_unstable();
+                t
+            })
+            .collect()
+    };
+    let (b, a) = (sorted(before), sorted(after));
+    println!("    removed {:?}", b.difference(&a).collect::<Vec<_>>());
+    println!("    made    {:?}", a.difference(&b).collect::<Vec<_>>());
 }

@@ -72,6 +72,7 @@ fn table1() -> Config {
             shift_warm_start: true,
             shift_growth: 4.0,
             final_attempt_iterations: 100,
+            remeshes_along: 8,
         },
         output: OutputConfig {
             snapshot_every: 30,

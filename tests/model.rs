@@ -3,12 +3,11 @@
 //! what it measured (`--nocapture`).
 
 use epimech::config::Config;
-use epimech::element_system::ElementSystem;
 use epimech::elements::{polygon_area, Vector2};
 use epimech::linsolve::LinearSolver;
 use epimech::mesh::{self, Triangulation};
 use epimech::model::{EpmReport, LoopKind, ModelError, OuterBoundary, Params, Tissue};
-use epimech::newton::{NewtonOptions, System};
+use epimech::newton::NewtonOptions;
 use epimech::protocol::{build_tissue, newton_options, params};
 use epimech::stepping::StepOptions;
 use proptest::prelude::*;
@@ -16,7 +15,7 @@ use std::collections::BTreeSet;
 
 #[path = "common/tissue_check.rs"]
 mod tissue_check;
-use tissue_check::fd_check_off_equilibrium;
+use tissue_check::{fd_check_off_equilibrium, residual};
 
 fn v(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
@@ -63,17 +62,6 @@ impl Drive {
         }
         reports
     }
-}
-
-fn residual(t: &mut Tissue, dt: f64) -> Vec<f64> {
-    let b = &mut t.system;
-    let x = b.x.clone();
-    let (assembler, sets) = b.split();
-    let mut sys = ElementSystem::new(assembler, &sets, x, dt);
-    let u = sys.unknowns();
-    let mut r = vec![0.0; sys.dim()];
-    sys.residual(&u, &mut r).expect("residual");
-    r
 }
 
 fn norm_inf(r: &[f64]) -> f64 {

@@ -53,6 +53,19 @@ impl<'a> ElementSystem<'a> {
         Ok(())
     }
 
+    /// [`ElementSystem::new`] and the unknowns Newton starts from, the positions' own:
+    /// what [`crate::stepping::Evolving::step_system`] hands out for a model of element sets.
+    pub fn starting_at(
+        assembler: &'a mut Assembler,
+        sets: impl Into<Cow<'a, [&'a dyn ElementSet]>>,
+        positions: Vec<Vector2<f64>>,
+        dt: f64,
+    ) -> (Self, Vec<f64>) {
+        let system = Self::new(assembler, sets, positions, dt);
+        let u = system.unknowns();
+        (system, u)
+    }
+
     /// The current unknowns.
     pub fn unknowns(&self) -> Vec<f64> {
         self.assembler.dofs().gather(&self.positions)

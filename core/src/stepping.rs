@@ -11,7 +11,10 @@
 //! Cutting is recursive, not adaptive: a step of Δt that needed a cut is still reported
 //! as one step, its halves are solved one after the other, and the next step starts again
 //! at the Δt the caller asks for. A step that fails at Δt = 0 (an instantaneous response)
-//! is not cut, since halving it gives the same problem.
+//! is not cut, since halving it gives the same problem. An instantaneous response whose
+//! end state the model refuses can instead be followed along its way: the driver stops at
+//! a fraction of the way that is still admissible, lets the model update its
+//! discretisation there ([`Evolving::remesh_along`]) and solves on from that state.
 
 use crate::linsolve::LinearSolve;
 use crate::newton::{self, NewtonOptions, System, SystemError};
@@ -39,7 +42,9 @@ pub trait Evolving {
     /// Takes the converged unknowns `u` of a step of length `dt` as the end-of-step state,
     /// or refuses them with the reason (the driver then cuts the step), leaving the state
     /// as it was. Refuse what the residual cannot see: an inverted element, a step too
-    /// large for the accuracy wanted.
+    /// large for the accuracy wanted. The driver may call it again before a commit, to
+    /// find how far along a refused instantaneous response the state stays admissible:
+    /// each call takes its `u` afresh.
     fn accept(&mut self, u: &[f64], dt: f64) -> Result<(), String>;
 
     /// Stores the internal state reached at the end of the accepted step (rest lengths,
@@ -49,6 +54,17 @@ pub trait Evolving {
     /// Changes the topology after a committed step at time `time`, by the model's own
     /// rules, and says what changed.
     fn remesh(&mut self, time: f64) -> Result<Self::Remesh, SystemError>;
+
+    /// Updates the discretisation at the current state, which lies part of the way along
+    /// an instantaneous (Δt = 0) response whose end state [`Evolving::accept`] refused
+    /// (a mesh that the response tangles, where the connectivity would have followed the
+    /// motion). Only what keeps the discretisation valid may change (a mesh's
+    /// connectivity, not the model's physical events), and the internal variables are
+    /// mapped so that the residual stays what it was: the state is not an equilibrium.
+    /// Returns the number of changes; 0, the default, leaves the refusal standing.
+    fn remesh_along(&mut self) -> Result<usize, SystemError> {
+        Ok(0)
+    }
 }
 
 /// The Newton tolerances of each attempt and how deep a step may be cut.
@@ -64,6 +80,10 @@ pub struct StepOptions {
     /// energy steadily is better let run than stopped. An instantaneous response of a
     /// disordered tissue to its ablation takes 35–38 (docs/ROBUSTNESS.md, session 8).
     pub final_attempt_iterations: usize,
+    /// How many times an instantaneous (Δt = 0) response whose end state is refused may
+    /// stop part of the way and let the model update its discretisation there
+    /// ([`Evolving::remesh_along`]) before the refusal stands (0: it stands at once).
+    pub max_remeshes_along: usize,
 }
 
 impl StepOptions {
@@ -83,6 +103,7 @@ impl Default for StepOptions {
             newton: NewtonOptions::default(),
             max_cuts: 5,
             final_attempt_iterations: 100,
+            max_remeshes_along: 8,
         }
     }
 }
@@ -97,6 +118,9 @@ pub struct StepReport {
     pub substeps: usize,
     /// Deepest halving of Δt that was needed.
     pub cuts: usize,
+    /// Discretisation updates made part of the way along a refused instantaneous
+    /// response ([`Evolving::remesh_along`]).
+    pub remeshes_along: usize,
 }
 
 #[derive(Debug, Error)]
@@ -134,20 +158,45 @@ fn describe_step(time: f64, dt: f64, cuts: usize) -> String {
     }
 }
 
+/// Why an attempt at a step failed.
+enum AttemptError {
+    /// No converged solution.
+    Solve(String),
+    /// A converged solution that the model refused.
+    Refused(Refusal),
+}
+
+impl AttemptError {
+    fn reason(self) -> String {
+        match self {
+            Self::Solve(reason) | Self::Refused(Refusal { reason, .. }) => reason,
+        }
+    }
+}
+
 /// One attempt at a step: Newton on the step's system, then the model's own check.
 fn attempt<E: Evolving, L: LinearSolve>(
     system: &mut E,
     dt: f64,
     newton: &NewtonOptions,
     linear: &mut L,
-) -> Result<newton::NewtonReport, String> {
-    let (report, u) = {
-        let (mut step, mut u) = system.step_system(dt).map_err(|e| e.to_string())?;
-        let report = newton::solve(&mut step, &mut u, newton, linear).map_err(|e| e.to_string())?;
-        (report, u)
+) -> Result<newton::NewtonReport, AttemptError> {
+    let (report, start, u) = {
+        let solve = |e: &dyn std::fmt::Display| AttemptError::Solve(e.to_string());
+        let (mut step, mut u) = system.step_system(dt).map_err(|e| solve(&e))?;
+        let start = u.clone();
+        let report = newton::solve(&mut step, &mut u, newton, linear).map_err(|e| solve(&e))?;
+        (report, start, u)
     };
-    system.accept(&u, dt)?;
-    Ok(report)
+    match system.accept(&u, dt) {
+        Ok(()) => Ok(report),
+        Err(reason) => Err(AttemptError::Refused(Refusal {
+            reason,
+            start,
+            end: u,
+            iterations: report.iterations(),
+        })),
+    }
 }
 
 /// Advances `system` from `time` by `dt` and commits: an attempt that fails or is refused
@@ -199,13 +248,17 @@ fn step_with_cuts<E: Evolving, L: LinearSolve>(
                 residual: report.final_residual,
                 substeps: 1,
                 cuts: depth,
+                remeshes_along: 0,
             })
         }
-        Err(reason) if last => Err(StepError::Failed {
+        Err(AttemptError::Refused(refused)) if dt == 0.0 && options.max_remeshes_along > 0 => {
+            follow_response(system, time, refused, newton, options, linear)
+        }
+        Err(e) if last => Err(StepError::Failed {
             time,
             dt,
             cuts: depth,
-            reason,
+            reason: e.reason(),
         }),
         Err(_) => {
             let half = dt / 2.0;
@@ -216,9 +269,117 @@ fn step_with_cuts<E: Evolving, L: LinearSolve>(
                 residual: b.residual,
                 substeps: a.substeps + b.substeps,
                 cuts: a.cuts.max(b.cuts),
+                remeshes_along: a.remeshes_along + b.remeshes_along,
             })
         }
     }
+}
+
+/// A converged solution `end`, reached from `start` in `iterations`, that the model
+/// refused for `reason`.
+struct Refusal {
+    reason: String,
+    start: Vec<f64>,
+    end: Vec<f64>,
+    iterations: usize,
+}
+
+/// How far along an admissible stretch of a refused response the driver stops to remesh:
+/// short of the first inadmissible state by a margin, as interior-point methods stay a
+/// fraction short of their boundary, so that the elements there are still sound.
+const FRACTION_TO_BOUNDARY: f64 = 0.9;
+
+/// Bisections of the admissible fraction of a refused response.
+const ADMISSIBLE_BISECTIONS: usize = 40;
+
+/// The point a fraction `s` of the way from `start` to `end`.
+fn along(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
+    start
+        .iter()
+        .zip(end)
+        .map(|(a, b)| a + s * (b - a))
+        .collect()
+}
+
+/// The largest fraction of the straight way from `start` to `end` that the model accepts,
+/// to [`ADMISSIBLE_BISECTIONS`] halvings (0 when not even the start is accepted).
+fn admissible_fraction<E: Evolving>(system: &mut E, start: &[f64], end: &[f64]) -> f64 {
+    if system.accept(start, 0.0).is_err() {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..ADMISSIBLE_BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        if system.accept(&along(start, end, mid), 0.0).is_ok() {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// A refused instantaneous response followed along its way: the state moves to
+/// [`FRACTION_TO_BOUNDARY`] of the admissible stretch of the straight way from the start
+/// to the refused end, the model updates its discretisation there, and the response is
+/// solved again from that state, at most `options.max_remeshes_along` times. The way is
+/// straight because a Δt = 0 response has no path of its own: it is an equilibrium.
+fn follow_response<E: Evolving, L: LinearSolve>(
+    system: &mut E,
+    time: f64,
+    mut refused: Refusal,
+    newton: &NewtonOptions,
+    options: &StepOptions,
+    linear: &mut L,
+) -> Result<StepReport, StepError> {
+    let fail = |reason: String| StepError::Failed {
+        time,
+        dt: 0.0,
+        cuts: 0,
+        reason,
+    };
+    let mut iterations = 0;
+    for remeshes in 1..=options.max_remeshes_along {
+        iterations += refused.iterations;
+        let s = FRACTION_TO_BOUNDARY * admissible_fraction(system, &refused.start, &refused.end);
+        if s == 0.0
+            || system
+                .accept(&along(&refused.start, &refused.end, s), 0.0)
+                .is_err()
+        {
+            return Err(fail(refused.reason));
+        }
+        system.commit(0.0).map_err(|source| StepError::Commit {
+            time,
+            dt: 0.0,
+            source,
+        })?;
+        let changes = system
+            .remesh_along()
+            .map_err(|source| StepError::Remesh { time, source })?;
+        if changes == 0 {
+            return Err(fail(refused.reason));
+        }
+        match attempt(system, 0.0, newton, linear) {
+            Ok(report) => {
+                system.commit(0.0).map_err(|source| StepError::Commit {
+                    time,
+                    dt: 0.0,
+                    source,
+                })?;
+                return Ok(StepReport {
+                    newton_iterations: iterations + report.iterations(),
+                    residual: report.final_residual,
+                    substeps: 1,
+                    cuts: 0,
+                    remeshes_along: remeshes,
+                });
+            }
+            Err(AttemptError::Refused(again)) => refused = again,
+            Err(e) => return Err(fail(e.reason())),
+        }
+    }
+    Err(fail(refused.reason))
 }
 
 /// The steps of an [`advance`], each with what the remesh after it changed.

@@ -23,6 +23,13 @@ struct Chain {
     max_rest_change: f64,
     /// End times of the remeshes the driver asked for.
     remeshed_at: Vec<f64>,
+    /// Node 1 is admitted only left of this, as a mesh admits only positive triangles;
+    /// an update along a refused response lifts the limit, as a flip makes a flattening
+    /// triangle sound, if `updates_along` says it can.
+    node1_limit: f64,
+    updates_along: bool,
+    /// Node 1's position at each update along a response.
+    updated_at: Vec<f64>,
     /// The Δt of every committed (sub-)step.
     committed: Vec<f64>,
 }
@@ -54,6 +61,9 @@ impl Chain {
             max_rest_change,
             remeshed_at: Vec::new(),
             committed: Vec::new(),
+            node1_limit: f64::INFINITY,
+            updates_along: false,
+            updated_at: Vec::new(),
         }
     }
 
@@ -80,14 +90,23 @@ impl Evolving for Chain {
 
     fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
         let sets: Vec<&dyn ElementSet> = vec![&self.bars];
-        let system = ElementSystem::new(&mut self.assembler, sets, self.x.clone(), dt);
-        let u = system.unknowns();
-        Ok((system, u))
+        Ok(ElementSystem::starting_at(
+            &mut self.assembler,
+            sets,
+            self.x.clone(),
+            dt,
+        ))
     }
 
     fn accept(&mut self, u: &[f64], dt: f64) -> Result<(), String> {
         let mut x = self.x.clone();
         self.assembler.dofs().scatter(u, &mut x);
+        if x[1].x > self.node1_limit {
+            return Err(format!(
+                "node 1 at {} is right of {}",
+                x[1].x, self.node1_limit
+            ));
+        }
         for (i, bar) in self.bars.elements.iter().enumerate() {
             let p = self.bars.points(i, &x);
             let next = bar
@@ -113,6 +132,15 @@ impl Evolving for Chain {
     fn remesh(&mut self, time: f64) -> Result<(), SystemError> {
         self.remeshed_at.push(time);
         Ok(())
+    }
+
+    fn remesh_along(&mut self) -> Result<usize, SystemError> {
+        self.updated_at.push(self.x[1].x);
+        if !self.updates_along {
+            return Ok(0);
+        }
+        self.node1_limit = f64::INFINITY;
+        Ok(1)
     }
 }
 
@@ -285,6 +313,7 @@ fn a_newton_failure_is_cut_too() {
         },
         max_cuts: 8,
         final_attempt_iterations: 3,
+        ..StepOptions::default()
     };
     let uncut = StepOptions {
         max_cuts: 0,
@@ -321,4 +350,59 @@ fn a_newton_failure_is_cut_too() {
         "{r:?}"
     );
     assert_eq!(chain.committed[1..].iter().sum::<f64>(), 2.0);
+}
+
+/// A two-bar chain of stiffnesses 1 and 2 at uniform spacing 1.5: out of balance, its
+/// Δt = 0 response moves node 1 right, the softer bar stretching more. Node 1 is
+/// admitted only left of `limit`.
+fn unbalanced_pair(limit: f64, updates_along: bool) -> Chain {
+    let mut chain = Chain::new(2, f64::INFINITY);
+    chain.node1_limit = limit;
+    chain.updates_along = updates_along;
+    chain
+}
+
+/// The Δt = 0 response with `remeshes` updates along it allowed: how many it took.
+fn respond(chain: &mut Chain, remeshes: usize) -> Result<usize, StepError> {
+    let options = StepOptions {
+        max_remeshes_along: remeshes,
+        ..StepOptions::default()
+    };
+    let report = step(chain, 0.0, 0.0, &options, &mut LinearSolver::new())?;
+    Ok(report.remeshes_along)
+}
+
+#[test]
+fn a_refused_response_is_updated_part_of_the_way_and_ends_at_the_updated_equilibrium() {
+    let mut free = unbalanced_pair(f64::INFINITY, false);
+    assert_eq!(respond(&mut free, 0).unwrap(), 0);
+    let end = free.x[1].x;
+    let limit = 1.6;
+    assert!(
+        end > limit,
+        "the response must cross the limit: it ends at {end}"
+    );
+    let mut pair = unbalanced_pair(limit, true);
+    assert_eq!(respond(&mut pair, 8).unwrap(), 1);
+    // 0.9 of the admissible stretch from 1.5 towards the refused end.
+    let expected = 1.5 + 0.9 * (limit - 1.5);
+    println!(
+        "updated at x = {:?} (expected {expected}), ended at {} (free equilibrium {end})",
+        pair.updated_at, pair.x[1].x
+    );
+    assert_eq!(pair.updated_at.len(), 1);
+    assert!((pair.updated_at[0] - expected).abs() < 1e-9);
+    assert!((pair.x[1].x - end).abs() < 1e-9);
+}
+
+#[test]
+fn a_refusal_stands_without_an_update_or_with_none_allowed() {
+    let mut inert = unbalanced_pair(1.6, false);
+    let err = respond(&mut inert, 8).unwrap_err().to_string();
+    assert!(err.contains("right of 1.6"), "{err}");
+    assert_eq!(inert.updated_at.len(), 1, "the model was asked once");
+    let mut off = unbalanced_pair(1.6, true);
+    let err = respond(&mut off, 0).unwrap_err().to_string();
+    assert!(err.contains("right of 1.6"), "{err}");
+    assert!(off.updated_at.is_empty(), "with 0 the model is never asked");
 }

@@ -153,9 +153,12 @@ impl Evolving for Patch {
 
     fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
         let sets: Vec<&dyn ElementSet> = vec![&self.areas, &self.junctions, &self.adhesions];
-        let system = ElementSystem::new(&mut self.assembler, sets, self.x.clone(), dt);
-        let u = system.unknowns();
-        Ok((system, u))
+        Ok(ElementSystem::starting_at(
+            &mut self.assembler,
+            sets,
+            self.x.clone(),
+            dt,
+        ))
     }
 
     /// Refuses a solution with a cell turned inside out: the energy has minima there too.

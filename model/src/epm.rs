@@ -244,9 +244,21 @@ fn active_set(
     Ok(t)
 }
 
-/// Sets the states of the tissue's new bars, `built.new_nodal` and `built.new_vertex`.
-pub fn map(built: &mut TissueSystem) -> Result<EpmReport, ModelError> {
-    let r0 = residual(built)?;
+/// Sets the states of the tissue's new bars, `built.new_nodal` and `built.new_vertex`, so
+/// that the residual is as near as they can bring it to `reference` (the residual before
+/// the change, where the state is not an equilibrium; none: zero, equilibrium kept).
+pub fn map(built: &mut TissueSystem, reference: Option<&[f64]>) -> Result<EpmReport, ModelError> {
+    let mut r0 = residual(built)?;
+    if let Some(reference) = reference {
+        if reference.len() != r0.len() {
+            return Err(ModelError::Geometry(format!(
+                "EPM: the reference residual has {} entries, the tissue {} free unknowns",
+                reference.len(),
+                r0.len()
+            )));
+        }
+        r0.iter_mut().zip(reference).for_each(|(r, q)| *r -= q);
+    }
     let mut report = EpmReport {
         bars: built.new_nodal.len() + built.new_vertex.len(),
         residual_stress_free: norm2(&r0),
@@ -267,6 +279,10 @@ pub fn map(built: &mut TissueSystem) -> Result<EpmReport, ModelError> {
     let dofs = built.assembler.dofs();
     let (_, unreachable) = map_groups(&mut [&mut nodal, &mut vertex], &built.x, dofs, &r0)?;
     report.unreachable = unreachable;
-    report.residual_mapped = norm2(&residual(built)?);
+    let mut mapped = residual(built)?;
+    if let Some(reference) = reference {
+        mapped.iter_mut().zip(reference).for_each(|(r, q)| *r -= q);
+    }
+    report.residual_mapped = norm2(&mapped);
     Ok(report)
 }

@@ -303,10 +303,17 @@ impl SolverParams {
             s.line_search_steps,
             MAX_LINE_SEARCH_STEPS,
         )?;
+        count_at_most(
+            "solver.remeshes_along",
+            s.remeshes_along,
+            MAX_REMESHES_ALONG,
+        )?;
         above("solver.shift_growth", s.shift_growth, 1.0)
     }
 }
 
+/// Upper bound of `solver.remeshes_along`: each is a bisection and a Δt = 0 solve.
+pub const MAX_REMESHES_ALONG: usize = 64;
 /// Most Δt halvings for one failed step (2⁻³⁰ of Δt).
 pub const MAX_DT_CUTS: usize = 30;
 /// More release steps than this only repeat the same branch at a higher cost.

@@ -113,22 +113,47 @@ impl Tissue {
             self.intercalate(li, k)?;
             report.intercalations += 1;
             let at_line_strain = self.params.remodel.joined_sides == JoinedSides::Redressed;
-            self.apply_change_with(report, 1, at_line_strain)?;
+            self.apply_change_with(report, 1, at_line_strain, None)?;
         }
         Ok(())
     }
 
     fn apply_change(&mut self, report: &mut RemodelReport, n: usize) -> Result<(), ModelError> {
-        self.apply_change_with(report, n, false)
+        self.apply_change_with(report, n, false, None)
     }
 
-    /// Rebuilds after `n` changes and maps the new bars; with `at_line_strain` the new
-    /// free-side bars first take their line's strain ([`Tissue::start_arcs_at_line_strain`]).
+    /// The graded-Delaunay flips alone, at a state part of the way along an instantaneous
+    /// response whose end tangles the mesh (docs/MODEL.md §4, "Along a response"): the
+    /// connectivity follows the motion as it would have between steps, and the new bars
+    /// are mapped to keep the residual the old connectivity has here, since this state
+    /// is not an equilibrium. Eq (3) waits for the response's end.
+    pub fn flip_along_response(&mut self) -> Result<RemodelReport, ModelError> {
+        self.sync_state();
+        let reference = epm::residual(&mut self.system)?;
+        let flips = self.mesh.gdt_with(
+            &self.centres,
+            self.params.remodel.delta,
+            &mut self.gdt_adjacency,
+        )?;
+        let mut report = RemodelReport {
+            flips: flips.len(),
+            ..RemodelReport::default()
+        };
+        if report.flips > 0 {
+            self.apply_change_with(&mut report, flips.len(), false, Some(&reference))?;
+        }
+        Ok(report)
+    }
+
+    /// Rebuilds after `n` changes and maps the new bars (towards the residual `reference`,
+    /// none: equilibrium); with `at_line_strain` the new free-side bars first take their
+    /// line's strain ([`Tissue::start_arcs_at_line_strain`]).
     fn apply_change_with(
         &mut self,
         report: &mut RemodelReport,
         n: usize,
         at_line_strain: bool,
+        reference: Option<&[f64]>,
     ) -> Result<(), ModelError> {
         self.n_remodel += n;
         let pressure = self.params.remodel.area_target == super::AreaTarget::Pressure;
@@ -140,7 +165,7 @@ impl Tissue {
         if at_line_strain {
             self.start_arcs_at_line_strain();
         }
-        let e = epm::map(&mut self.system)?;
+        let e = epm::map(&mut self.system, reference)?;
         self.system.new_nodal.clear();
         self.system.new_vertex.clear();
         report.epm.get_or_insert_with(EpmReport::default).add(&e);

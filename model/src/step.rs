@@ -31,9 +31,7 @@ impl Evolving for Tissue {
     fn step_system(&mut self, dt: f64) -> Result<(ElementSystem<'_>, Vec<f64>), SystemError> {
         let x = self.system.x.clone();
         let (assembler, sets) = self.system.split();
-        let system = ElementSystem::new(assembler, sets.to_vec(), x, dt);
-        let u = system.unknowns();
-        Ok((system, u))
+        Ok(ElementSystem::starting_at(assembler, sets.to_vec(), x, dt))
     }
 
     fn accept(&mut self, u: &[f64], _dt: f64) -> Result<(), String> {
@@ -55,6 +53,10 @@ impl Evolving for Tissue {
 
     fn remesh(&mut self, _time: f64) -> Result<super::RemodelReport, SystemError> {
         Ok(self.remodel()?)
+    }
+
+    fn remesh_along(&mut self) -> Result<usize, SystemError> {
+        Ok(self.flip_along_response()?.flips)
     }
 }
 

@@ -297,6 +297,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Newton iterations per step before Δt is cut, ≥ 1.",
     ),
     (
+        "solver.remeshes_along",
+        "How many times an instantaneous (Δt = 0) response whose equilibrium turns a\n\
+         cell-centre triangle inside out may stop short of that, let the graded-Delaunay\n\
+         flips follow the motion there, and solve on (MODEL.md §4); 0: such a response\n\
+         stops the run, ≤ 64.",
+    ),
+    (
         "solver.final_attempt_iterations",
         "Newton iterations of an attempt with nothing to fall back on: a Δt = 0 solve (the\n\
          response to ablation, the re-equilibration after a topology change), which cannot\n\

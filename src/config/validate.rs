@@ -224,6 +224,7 @@ impl Config {
                 "solver.final_attempt_iterations",
                 self.solver.final_attempt_iterations as u64,
             ),
+            ("solver.remeshes_along", self.solver.remeshes_along as u64),
             (
                 "solver.line_search_steps",
                 self.solver.line_search_steps as u64,

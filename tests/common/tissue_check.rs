@@ -17,6 +17,20 @@ pub fn fd_check_off_equilibrium(t: &mut Tissue, dt: f64) -> FdReport {
     check_system(&mut sys, &u, 1e-6).unwrap()
 }
 
+#[allow(dead_code)]
+/// The residual over the tissue's free unknowns at its positions, for a step of `dt`.
+pub fn residual(t: &mut Tissue, dt: f64) -> Vec<f64> {
+    use epimech::newton::System;
+    let b = &mut t.system;
+    let x = b.x.clone();
+    let (assembler, sets) = b.split();
+    let mut sys = ElementSystem::new(assembler, &sets, x, dt);
+    let u = sys.unknowns();
+    let mut r = vec![0.0; sys.dim()];
+    sys.residual(&u, &mut r).expect("residual");
+    r
+}
+
 /// `unknowns` moved by up to ±0.01 each, in a deterministic pattern.
 pub fn off_equilibrium(unknowns: &[f64]) -> Vec<f64> {
     unknowns

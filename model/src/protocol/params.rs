@@ -123,6 +123,9 @@ pub struct SolverParams {
     /// Newton iterations of an attempt that cannot be cut: a Δt = 0 solve, or a step at
     /// `protocol.max_dt_cuts` (at least `max_iterations`).
     pub final_attempt_iterations: usize,
+    /// How many times a refused instantaneous (Δt = 0) response may stop part of the way
+    /// and update the connectivity there (docs/MODEL.md §4, "Along a response").
+    pub remeshes_along: usize,
 }
 
 impl Default for SolverParams {
@@ -140,6 +143,7 @@ impl Default for SolverParams {
             shift_warm_start: n.shift_warm_start,
             shift_growth: n.shift_growth,
             final_attempt_iterations: StepOptions::default().final_attempt_iterations,
+            remeshes_along: StepOptions::default().max_remeshes_along,
         }
     }
 }
@@ -175,6 +179,7 @@ impl SolverParams {
             newton: self.newton_options(material, cell_size),
             max_cuts,
             final_attempt_iterations: self.final_attempt_iterations,
+            max_remeshes_along: self.remeshes_along,
         }
     }
 }
