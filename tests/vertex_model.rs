@@ -3,6 +3,8 @@
 //! params.txt, and a relaxation to max |∇E| < 1e-8 over every component, fixed ones
 //! included (so the rigid-body components held are not holding any force).
 
+#[path = "common/hiding.rs"]
+mod hiding;
 #[path = "../examples/vertex_model/sheet.rs"]
 mod sheet;
 
@@ -10,8 +12,8 @@ use epimech_core::assembly::Assembler;
 use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::Vector2;
 use epimech_core::linsolve::LinearSolver;
-use epimech_core::newton::{solve, NewtonError, NewtonOptions, NewtonReport, System, SystemError};
-use faer::sparse::SparseColMatRef;
+use epimech_core::newton::{solve, NewtonError, NewtonOptions, NewtonReport, System};
+use hiding::{Hide, Hiding};
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::Path;
 
@@ -156,43 +158,6 @@ fn the_element_bound_converges_where_the_line_search_stalls_at_a_kink() {
     }
 }
 
-/// A system that hides [`System::energy_only`] of the one it wraps, so that the line
-/// search evaluates R at every trial point.
-struct ResidualOnly<'a, S: System>(&'a mut S);
-
-impl<S: System> System for ResidualOnly<'_, S> {
-    fn dim(&self) -> usize {
-        self.0.dim()
-    }
-    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
-        self.0.residual(u, r)
-    }
-    fn tangent(
-        &mut self,
-        u: &[f64],
-        r: &mut [f64],
-    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
-        self.0.tangent(u, r)
-    }
-    fn pattern_id(&self) -> u64 {
-        self.0.pattern_id()
-    }
-    fn parts(&self) -> usize {
-        self.0.parts()
-    }
-    fn part_unknowns(&self, p: usize, out: &mut Vec<usize>) {
-        self.0.part_unknowns(p, out)
-    }
-    fn part_model_errors(
-        &mut self,
-        u: &[f64],
-        du: &[f64],
-        errors: &mut [f64],
-    ) -> Result<(), SystemError> {
-        self.0.part_model_errors(u, du, errors)
-    }
-}
-
 /// The line search's energy-only trial points (`System::energy_only`) leave the solve
 /// exactly as it was with a residual at every trial point: on the 95-cell sheet, through
 /// its shifted, damped and quadratic phases, every iteration's energy, residual norm,
@@ -218,7 +183,7 @@ fn energy_only_trial_points_leave_every_iterate_unchanged() {
         assert!(sys.energy_only(&u).is_some());
         let report = if hide {
             solve(
-                &mut ResidualOnly(&mut sys),
+                &mut Hiding(&mut sys, Hide::EnergyOnly),
                 &mut u,
                 &opts,
                 &mut LinearSolver::new(),

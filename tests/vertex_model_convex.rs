@@ -5,14 +5,16 @@
 //! indefinite and ends on plain Cholesky steps of K; and a system with no convexified
 //! tangent takes the same iterates as without the option.
 
+#[path = "common/hiding.rs"]
+mod hiding;
 #[path = "../examples/vertex_model/sheet.rs"]
 mod sheet;
 
 use epimech_core::assembly::Assembler;
 use epimech_core::element_system::ElementSystem;
 use epimech_core::linsolve::{Factorization, LinearSolver};
-use epimech_core::newton::{solve, NewtonOptions, NewtonReport, System, SystemError};
-use faer::sparse::SparseColMatRef;
+use epimech_core::newton::{solve, NewtonOptions, NewtonReport};
+use hiding::{Hide, Hiding};
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::Path;
 
@@ -33,46 +35,7 @@ fn options(convexify: bool) -> NewtonOptions {
     }
 }
 
-/// A system that hides [`System::convex_tangent`] of the one it wraps.
-struct NoConvex<'a, S: System>(&'a mut S);
-
-impl<S: System> System for NoConvex<'_, S> {
-    fn dim(&self) -> usize {
-        self.0.dim()
-    }
-    fn residual(&mut self, u: &[f64], r: &mut [f64]) -> Result<f64, SystemError> {
-        self.0.residual(u, r)
-    }
-    fn tangent(
-        &mut self,
-        u: &[f64],
-        r: &mut [f64],
-    ) -> Result<(f64, SparseColMatRef<'_, usize, f64>), SystemError> {
-        self.0.tangent(u, r)
-    }
-    fn pattern_id(&self) -> u64 {
-        self.0.pattern_id()
-    }
-    fn energy_only(&mut self, u: &[f64]) -> Option<Result<f64, SystemError>> {
-        self.0.energy_only(u)
-    }
-    fn parts(&self) -> usize {
-        self.0.parts()
-    }
-    fn part_unknowns(&self, p: usize, out: &mut Vec<usize>) {
-        self.0.part_unknowns(p, out)
-    }
-    fn part_model_errors(
-        &mut self,
-        u: &[f64],
-        du: &[f64],
-        errors: &mut [f64],
-    ) -> Result<(), SystemError> {
-        self.0.part_model_errors(u, du, errors)
-    }
-}
-
-/// Relaxes a sheet; with `hide`, through [`NoConvex`]. The report and the max |∇E| over
+/// Relaxes a sheet; with `hide`, with its convexified tangent hidden. The report and the max |∇E| over
 /// all components at the end.
 fn relax(s: &Sheet, options: &NewtonOptions, hide: bool) -> (NewtonReport, f64) {
     let p = Parameters::from_sheet(s, "S").unwrap();
@@ -83,7 +46,12 @@ fn relax(s: &Sheet, options: &NewtonOptions, hide: bool) -> (NewtonReport, f64) 
     let mut u = sys.unknowns();
     let mut linear = LinearSolver::new();
     let result = if hide {
-        solve(&mut NoConvex(&mut sys), &mut u, options, &mut linear)
+        solve(
+            &mut Hiding(&mut sys, Hide::ConvexTangent),
+            &mut u,
+            options,
+            &mut linear,
+        )
     } else {
         solve(&mut sys, &mut u, options, &mut linear)
     };
@@ -93,8 +61,28 @@ fn relax(s: &Sheet, options: &NewtonOptions, hide: bool) -> (NewtonReport, f64) 
     (report, gradient)
 }
 
+/// Iterations that follow a convexified one and whose first attempt was accepted (one
+/// factorisation): each must be a plain Cholesky step of K, since the damping of the
+/// element bound is not carried out of a convexified iteration. Returns their number.
+fn undamped_after_convexified(cells: usize, report: &NewtonReport) -> usize {
+    let mut count = 0;
+    for (k, w) in report.history.windows(2).enumerate() {
+        if w[0].convexified && !w[1].convexified && w[1].factorizations == 1 {
+            assert_eq!(
+                (w[1].factorization, w[1].shift),
+                (Factorization::Cholesky, 0.0),
+                "{cells} cells, iteration {}: damped after a convexified iteration",
+                k + 2
+            );
+            count += 1;
+        }
+    }
+    count
+}
+
 #[test]
 fn the_convexified_newton_relaxes_all_three_sheets_to_their_minima() {
+    let mut undamped = 0;
     // The minima of issue 25 (the reference runs), to the digits it gives.
     for (cells, minimum, digits) in [
         (95, 32.31760, 1e-5),
@@ -112,7 +100,12 @@ fn the_convexified_newton_relaxes_all_three_sheets_to_their_minima() {
         assert!(convexified > 0, "{cells} cells: no convexified direction");
         let last = report.history.last().unwrap();
         assert!(!last.convexified && last.factorization == Factorization::Cholesky);
+        undamped += undamped_after_convexified(cells, &report);
     }
+    assert!(
+        undamped > 0,
+        "no convexified iteration was followed by a first-try step"
+    );
 }
 
 #[test]

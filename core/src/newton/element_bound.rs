@@ -43,6 +43,10 @@ impl Damping {
         !self.mu.is_empty()
     }
 
+    fn clear(&mut self) {
+        self.mu.clear();
+    }
+
     fn decay(&mut self) {
         self.mu.retain(|_, m| {
             *m *= MU_DECAY;
@@ -106,6 +110,14 @@ impl Damping {
 
 impl Newton {
     /// One iteration of the `energy` globalisation with the element-wise step bound.
+    ///
+    /// The damping an iteration along the convexified tangent raised is not carried into
+    /// the next ([`NewtonOptions::convexify`]): a convexified step has no global shift, so
+    /// it is long, and many cells leave their exact quadratic models along it (the area
+    /// energy is quartic in the coordinates); carried, those parts' μ of 1–100 decayed only
+    /// ×0.01 per first-try step and held the tail at steps of 0.01–0.06 (1589-cell sheet:
+    /// 42 iterations to within 1e-6 of E_min, 23 without the carry; docs/PERFORMANCE.md,
+    /// session 14). Within the iteration the bound works as before.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn bounded_step<S, L>(
         &mut self,
@@ -121,6 +133,9 @@ impl Newton {
         S: System + ?Sized,
         L: LinearSolve + ?Sized,
     {
+        if self.report.history.last().is_some_and(|h| h.convexified) {
+            self.damping.clear();
+        }
         let diagonal = diagonal_positions(k).map_err(|e| self.linear_error(e))?;
         let mut values = vec![0.0; k.val().len()];
         let mut errors = vec![0.0; system.parts()];

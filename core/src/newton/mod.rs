@@ -135,8 +135,9 @@ pub struct NewtonOptions {
     /// system's convexified tangent ([`System::convex_tangent`]: each element's Hessian
     /// made semidefinite in closed form) instead of shifting K by τD, so that an
     /// indefinite element bends its own unknowns' step rather than every unknown's. For
-    /// the `energy` globalisation with the element bound; off by default (docs/MODEL.md
-    /// §10, session 13).
+    /// the `energy` globalisation with the element bound, whose damping is then not
+    /// carried out of a convexified iteration (session 14); off by default (docs/MODEL.md
+    /// §10, sessions 13–14).
     pub convexify: bool,
 }
 
