@@ -1,6 +1,8 @@
 //! Cost of one Newton iteration of the hybrid model on synthetic tissues of 10³–10⁵ cells:
 //! (a) assembly of residual and tangent, (b) assembly + numeric factorisation + solve with
-//! the symbolic analysis cached, as inside a Newton solve.
+//! the symbolic analysis cached, as inside a Newton solve, under faer's minimum-degree
+//! order (`iteration`), a nested dissection from the coordinates (`iteration_nd`) and the
+//! latter with a single-precision factor refined in double precision (`iteration_nd_mixed`).
 //!
 //! Single-core figures: `RAYON_NUM_THREADS=1 cargo bench --bench newton` (faer is set to
 //! sequential below). Set `EPIMECH_BENCH_MAX` to a smaller cell count to skip the big case.
@@ -180,11 +182,20 @@ fn bench_iterations(group: &mut BenchmarkGroup<'_, WallTime>, c: &Case, f: Facto
     group.bench_function(BenchmarkId::new("iteration_nd", c.cells), |b| {
         b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut nd)))
     });
+    let mut mixed = LinearSolver::with_ordering(nd.ordering.clone());
+    mixed.mixed_precision = true;
+    group.bench_function(BenchmarkId::new("iteration_nd_mixed", c.cells), |b| {
+        b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut mixed)))
+    });
     println!(
-        "factor values at {} cells: AMD {}, nested dissection {}",
+        "factor at {} cells: values AMD {}, nested dissection {}; flops AMD {:.3e}, nested \
+         dissection {:.3e}; refinement steps of the mixed solve {}",
         c.cells,
         linear.factor_len().unwrap_or(0),
-        nd.factor_len().unwrap_or(0)
+        nd.factor_len().unwrap_or(0),
+        linear.factor_flops().unwrap_or(0.0),
+        nd.factor_flops().unwrap_or(0.0),
+        mixed.refinement_steps()
     );
 }
 

@@ -3,11 +3,13 @@
 //! the storage of the factor's values and the scratch memory, so that a numeric
 //! factorisation allocates nothing.
 
+mod mixed;
+
 use super::{check_solution, LinearError};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
+    SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::{amd, SupernodalThreshold};
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
@@ -61,6 +63,8 @@ pub(super) struct Cholesky {
     /// A right-hand side in the elimination order, and the solution in the original one.
     permuted: Vec<f64>,
     solution: Vec<f64>,
+    /// The single-precision factor of mixed-precision solves (mixed.rs), once asked for.
+    mixed: Option<mixed::Mixed>,
 }
 
 impl Cholesky {
@@ -128,12 +132,37 @@ impl Cholesky {
             probe,
             permuted: vec![0.0; n],
             solution: vec![0.0; n],
+            mixed: None,
         })
     }
 
     /// Values in the factor L: the fill of the ordering.
     pub fn factor_len(&self) -> usize {
         self.factor.len()
+    }
+
+    /// Floating-point operations of one numeric factorisation, Σⱼ |L₊ⱼ|² over the
+    /// columns j of L (|L₊ⱼ| the column's values, its diagonal included): the work an
+    /// ordering leaves, which the fill alone does not show (a few dense separators cost more
+    /// than many short columns of the same total length).
+    pub fn factor_flops(&self) -> f64 {
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let (begin, end) = (s.supernode_begin(), s.supernode_end());
+                (0..s.n_supernodes())
+                    .map(|k| {
+                        let (cols, below) = (end[k] - begin[k], s.supernode(k).pattern().len());
+                        (0..cols)
+                            .map(|c| ((cols - c + below) as f64).powi(2))
+                            .sum::<f64>()
+                    })
+                    .sum()
+            }
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                let cp = s.col_ptr();
+                cp.windows(2).map(|w| ((w[1] - w[0]) as f64).powi(2)).sum()
+            }
+        }
     }
 
     /// Factorises `a + τD` (`a` of the pattern analysed; D as in
@@ -143,13 +172,15 @@ impl Cholesky {
     /// not finite). A singular matrix can pass the pivots on round-off alone, and `rhs` need
     /// not reach its null space, so the fixed probe vector is solved as well: its growth
     /// beyond the singular bound is reported as `Singular`. Two triangular solves more,
-    /// against a factorisation.
+    /// against a factorisation. `mixed`: try a single-precision factor with refinement
+    /// first (mixed.rs); where it fails, the double-precision factorisation decides.
     pub fn factor_solve(
         &mut self,
         a: SparseColMatRef<'_, usize, f64>,
         tau: f64,
         scale: f64,
         rhs: &mut [f64],
+        mixed: bool,
     ) -> Result<bool, LinearError> {
         let values = a.val();
         for (v, &s) in self.lower_values.iter_mut().zip(&self.source) {
@@ -163,6 +194,11 @@ impl Cholesky {
                 let d = self.lower_values[p];
                 self.lower_values[p] = d + tau * super::shift_weight(d, scale);
             }
+        }
+        if mixed && self.mixed_solve(rhs)? {
+            check_solution(&self.probe_x, &self.probe, scale, "Cholesky")?;
+            rhs.copy_from_slice(&self.solution);
+            return Ok(true);
         }
         let stack = MemStack::new(&mut self.scratch);
         let result = self.symbolic.factorize_numeric_llt(

@@ -291,6 +291,11 @@ pub struct LinearSolver {
     /// The fill-reducing ordering of the next Cholesky analyses (a change takes effect
     /// at the next pattern).
     pub ordering: Ordering,
+    /// Cholesky factors in single precision with the solution refined in double
+    /// precision (linsolve/cholesky/mixed.rs), falling back to a double-precision factor
+    /// where that fails. Off by default: the solutions agree with a double-precision
+    /// solve's to its backward error, not bit for bit.
+    pub mixed_precision: bool,
     /// How many symbolic analyses were done (for tests and benches).
     pub symbolic_count: usize,
     /// How many numeric factorisations were done (for tests and benches).
@@ -308,6 +313,7 @@ impl Clone for LinearSolver {
             lu: None,
             lu_only: self.lu_only,
             ordering: self.ordering.clone(),
+            mixed_precision: self.mixed_precision,
             symbolic_count: self.symbolic_count,
             numeric_count: self.numeric_count,
         }
@@ -331,6 +337,24 @@ impl LinearSolver {
     /// the fill of its ordering.
     pub fn factor_len(&self) -> Option<usize> {
         self.llt.as_ref().map(Cholesky::factor_len)
+    }
+
+    /// Refinement steps of the last mixed-precision solve (0 before the first, and where
+    /// its single-precision factorisation failed).
+    pub fn refinement_steps(&self) -> usize {
+        self.llt.as_ref().map_or(0, |c| c.mixed_counts().0)
+    }
+
+    /// Mixed-precision solves of the last pattern that the double-precision
+    /// factorisation answered: the single-precision one failed or did not refine.
+    pub fn mixed_fallbacks(&self) -> usize {
+        self.llt.as_ref().map_or(0, |c| c.mixed_counts().1)
+    }
+
+    /// Floating-point operations of a numeric Cholesky factorisation of the last pattern
+    /// analysed (None before the first): the work of its ordering.
+    pub fn factor_flops(&self) -> Option<f64> {
+        self.llt.as_ref().map(Cholesky::factor_flops)
     }
 
     /// The Cholesky analysis of `pattern`, redone only when the pattern changed.
@@ -394,6 +418,7 @@ impl LinearSolve for LinearSolver {
         rhs: &mut [f64],
     ) -> Result<bool, LinearError> {
         self.numeric_count += 1;
+        let mixed = self.mixed_precision;
         let chol = self.cholesky(pattern, a)?;
         let scale = chol
             .diagonal
@@ -404,7 +429,7 @@ impl LinearSolve for LinearSolver {
                 "the tangent's largest diagonal entry is {scale}"
             )));
         }
-        match chol.factor_solve(a, tau, scale, rhs) {
+        match chol.factor_solve(a, tau, scale, rhs, mixed) {
             // A shifted matrix that is numerically singular is on the boundary of the
             // positive definite ones: not positive definite, so that a larger shift is tried.
             Err(LinearError::Singular(_)) if tau != 0.0 => Ok(false),
