@@ -312,7 +312,8 @@ fn a_wound_that_outgrows_the_patch_ends_at_the_rim() {
 ///   settles in 7 iterations, so the budgets are checked one below what the run took;
 /// - seed 1: two neighbouring wound-edge centres drift together (the boundary nodal bar
 ///   between them has a length-independent tension) until their triangle inverts; under
-///   `remodel.short_ring_edge` one of the two leaves the ring first.
+///   `remodel.short_ring_edge` one of the two leaves the ring first, and without it the
+///   inversion comes in a Δt = 0 response, which `solver.remeshes_along` follows.
 #[test]
 fn a_strongly_jittered_tissue_runs_its_ablation_and_its_vanishing_edge() {
     let jittered = |seed: u64| {
@@ -358,12 +359,28 @@ fn a_strongly_jittered_tissue_runs_its_ablation_and_its_vanishing_edge() {
     let (s, _) = simulate(&jittered(1));
     println!("seed 1: {} at {:?} s", s.stop_reason, s.closure_time_s);
     assert!(s.closed, "{}", s.stop_reason);
+    // Eq (3) as written, and each response solved once: the drift inverts the triangle in
+    // a Δt = 0 response (at 2130 s). Followed along its way (docs/MODEL.md §4), a flip
+    // of the triangle's interior edge lets it close (at 2550 s, session 14), later than
+    // with the rule, which sends a cell inside sooner.
     let mut as_written = jittered(1);
     as_written.remodel.short_ring_edge = 0.0;
+    as_written.solver.remeshes_along = 0;
     let (s, _) = simulate(&as_written);
     assert!(
         !s.completed && s.stop_reason.contains("inside out"),
         "seed 1 with Eq (3) as written: {}",
+        s.stop_reason
+    );
+    as_written.solver.remeshes_along = 8;
+    let (s, _) = simulate(&as_written);
+    println!(
+        "seed 1, Eq (3) as written, followed: {} at {:?} s",
+        s.stop_reason, s.closure_time_s
+    );
+    assert!(
+        s.closed,
+        "seed 1 with Eq (3) as written, followed: {}",
         s.stop_reason
     );
 }
