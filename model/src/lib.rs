@@ -249,6 +249,10 @@ pub struct PurseStringParams {
     pub ramp_time: f64,
     /// Relaxation rate of ε_w back towards ε_V after t_c (0 = none) [1/s].
     pub relax_rate: f64,
+    /// The purse string starts this long after t_c: up to t_c + delay the wound edge is a
+    /// junction like any other (ε_V), and the ramp and relaxation run from t_c + delay
+    /// (0 = the paper's onset at t_c; our extension, docs/MODEL.md §2f) [s].
+    pub delay: f64,
     /// Which bars of the wound front contract to ε_w.
     pub network: PurseNetwork,
 }
@@ -259,14 +263,16 @@ impl Default for PurseStringParams {
             eps_w: 2.1,
             ramp_time: 0.0,
             relax_rate: 0.0,
+            delay: 0.0,
             network: PurseNetwork::Junctions,
         }
     }
 }
 
 impl PurseStringParams {
-    /// The wound edge's contractility `since` seconds after t_c (> 0), starting from the
-    /// junctions' own ε_V: ε_V + (ε_w − ε_V)·ramp·e^(−rate·since).
+    /// The wound edge's contractility `since` seconds after the purse string's onset
+    /// (t_c + delay; > 0), starting from the junctions' own ε_V:
+    /// ε_V + (ε_w − ε_V)·ramp·e^(−rate·since).
     pub fn contractility(&self, eps_v: f64, since: f64) -> f64 {
         let ramp = if self.ramp_time > 0.0 {
             (since / self.ramp_time).min(1.0)

@@ -229,7 +229,8 @@ impl PurseStringParams {
         // As for ε_D and ε_V: ε ≤ −1 would make the rest length infinite or negative.
         above("purse_string.eps_w", self.eps_w, -1.0)?;
         at_least("purse_string.ramp_time", self.ramp_time, 0.0)?;
-        at_least("purse_string.relax_rate", self.relax_rate, 0.0)
+        at_least("purse_string.relax_rate", self.relax_rate, 0.0)?;
+        at_least("purse_string.delay", self.delay, 0.0)
     }
 }
 

@@ -218,6 +218,12 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          (Was effects.purse_relax_rate, still read.)",
     ),
     (
+        "purse_string.delay",
+        "The purse string starts this long after t_c [s], ≥ 0; until then the wound edge is a\n\
+         junction like any other (eps_v), and ramp_time and relax_rate count from t_c + delay;\n\
+         0 = the paper's onset at t_c (our extension, docs/MODEL.md §2f).",
+    ),
+    (
         "purse_string.network",
         "Which bars of the wound front take eps_w after t_c: \"junctions\" (default), the\n\
          vertex bars along the wound-edge cells' free sides; \"junctions_and_cytoplasm\",\n\

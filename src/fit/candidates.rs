@@ -129,6 +129,36 @@ pub fn library() -> Vec<Candidate> {
     ]
 }
 
+/// A slower start of closure (session 14, docs/DATA_LOOP.md): the purse string starts a
+/// fitted delay after t_c (the wound edge stays a plain junction until then, the paper's
+/// step follows at t_c + delay). Not in [`library`], whose five effects every table and
+/// CI test of `tests/data_loop*.rs` was measured with; the shipped loop tries it too
+/// ([`shipped_library`]).
+pub fn purse_delay() -> Candidate {
+    Candidate {
+        name: "purse_delay".into(),
+        description: "the purse string starts a delay after t_c (the actomyosin cable \
+                      assembles before it pulls): until then the wound edge contracts \
+                      like any junction"
+            .into(),
+        params: vec![ParamSpec::magnitude(
+            "purse_string.delay",
+            0.0,
+            30.0,
+            0.0,
+            1800.0,
+            "time from t_c to the purse string's onset [s] (0 = at t_c)",
+        )],
+    }
+}
+
+/// The effects `epimech diagnose` tries: [`library`] and [`purse_delay`].
+pub fn shipped_library() -> Vec<Candidate> {
+    let mut l = library();
+    l.push(purse_delay());
+    l
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,7 +166,7 @@ mod tests {
     #[test]
     fn every_effect_starts_off_and_off_is_the_default_configuration() {
         let c = crate::config::Config::default();
-        for cand in library() {
+        for cand in shipped_library() {
             let starts = cand.starts(2);
             for (p, &v) in cand.params.iter().zip(&starts[0]) {
                 assert_eq!(v, p.off_value(), "{}", p.key);

@@ -2,7 +2,7 @@
 //! model selection by BIC under the stated Gaussian noise model.
 
 use super::bootstrap::{calibrate, Calibration};
-use super::candidates::{library, Candidate};
+use super::candidates::{shipped_library, Candidate};
 use super::detection::{detection_limits, Detection};
 use super::observation::NoiseModel;
 use super::optimise::{evaluate, fit, jacobian_u, FitOptions, FitResult, Objective, SimCache};
@@ -86,7 +86,7 @@ impl LoopOptions {
             noise: NoiseModel::default(),
             replicates: 4000,
             false_claim_rate: 0.05,
-            candidates: library(),
+            candidates: shipped_library(),
         }
     }
 }

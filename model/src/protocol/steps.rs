@@ -237,24 +237,27 @@ impl Protocol {
     }
 
     /// Contractility of the purse string in the step that ends at time t after ablation:
-    /// None up to and including t_c, so that the step ending at t_c is still pure recoil
-    /// (Fig 4). ε_V and the purse string's parameters are the tissue's own.
+    /// None up to and including its onset t_c + `purse_string.delay`, so that the step
+    /// ending at t_c is still pure recoil (Fig 4) and, with a delay, the wound edge stays
+    /// a plain junction until the onset. ε_V and the purse string's parameters are the
+    /// tissue's own.
     pub fn purse_contractility(&self, t: f64) -> Option<f64> {
-        let tc = self.setup.schedule.recoil_duration;
-        if t <= tc + 1e-9 {
+        let params = &self.tissue.params;
+        let onset = self.setup.schedule.recoil_duration + params.purse_string.delay;
+        if t <= onset + 1e-9 {
             return None;
         }
-        let params = &self.tissue.params;
         Some(
             params
                 .purse_string
-                .contractility(params.material.eps_v, t - tc),
+                .contractility(params.material.eps_v, t - onset),
         )
     }
 
     /// One step of the schedule after ablation from time `t`: recoil steps up to t_c,
     /// then closure steps with the purse string and the topology changes, each landing on
-    /// t_c and t_end.
+    /// t_c and t_end, and with a purse-string delay on its onset t_c + delay too (so
+    /// that A(t) moves continuously with the delay, not by whole steps).
     pub fn scheduled_step(&mut self, t: f64) -> Result<ProtocolStep, ProtocolError> {
         let p = &self.setup.schedule;
         let tc = p.recoil_duration;
@@ -263,8 +266,12 @@ impl Protocol {
         } else {
             Phase::Closure
         };
+        let delay = self.tissue.params.purse_string.delay;
         let dt = match phase {
             Phase::Recoil => p.recoil_dt.min(tc - t),
+            _ if delay > 0.0 && t + 1e-9 < tc + delay => {
+                p.closure_dt.min(p.t_end - t).min(tc + delay - t)
+            }
             _ => p.closure_dt.min(p.t_end - t),
         };
         let tn = t + dt;
