@@ -95,6 +95,7 @@ fn table1() -> Config {
             eps_w: 2.1,
             ramp_time: 0.0,
             relax_rate: 0.0,
+            delay: 0.0,
             network: epimech::model::PurseNetwork::Junctions,
         },
         effects: EffectsConfig {
@@ -302,6 +303,7 @@ fn other_ranges_are_enforced() {
             "[effects]\npurse_relax_rate = -1.0\n",
             "purse_string.relax_rate",
         ),
+        ("[purse_string]\ndelay = -30.0\n", "purse_string.delay"),
         ("[remodel]\ndelta = 1e60\n", "remodel.delta"),
         ("[material]\ngamma_d = -0.001\n", "material.gamma_d"),
         ("[material]\nlambda_a = 0.0\n", "material.lambda_a"),
