@@ -8,7 +8,7 @@
 
 use super::line_search::{direction, Direction};
 use super::{Iteration, Newton, NewtonError, NewtonOptions, System, Test};
-use crate::linsolve::{diagonal_positions, Factorization, LinearError, LinearSolve};
+use crate::linsolve::{diagonal_positions, Factorization, LinearError, LinearSolve, ShiftScan};
 use faer::sparse::SparseColMatRef;
 use std::collections::BTreeMap;
 
@@ -108,6 +108,15 @@ impl Damping {
     }
 }
 
+/// What the damped tangent gives at τ = 0 under `convexify`.
+enum Unshifted {
+    Direction(Direction),
+    /// The convexified tangent's values: the attempt is redone on them.
+    Convex(Vec<f64>),
+    /// The system has no convexified tangent: the shift scan decides.
+    Shift,
+}
+
 impl Newton {
     /// One iteration of the `energy` globalisation with the element-wise step bound.
     ///
@@ -151,26 +160,21 @@ impl Newton {
             };
             self.damping.apply(system, base, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let mut unshifted = None;
-            if options.convexify && !self.no_convex_tangent && convex.is_none() {
-                let (dir, failed) = self.unshifted(linear, pattern, damped)?;
+            let unshifted = if options.convexify && !self.no_convex_tangent && convex.is_none() {
+                let (dir, failed) =
+                    self.unshifted_or_convex(system, u, k, linear, pattern, damped)?;
                 factorizations += failed;
-                if dir.is_none() {
-                    match self.convex_values(system, u, k.val().len())? {
-                        Some(v) => {
-                            convex = Some(v);
-                            continue;
-                        }
-                        // The system has no convexified tangent: shift K, now and in
-                        // every later iteration.
-                        None => {
-                            self.no_convex_tangent = true;
-                            factorizations -= failed;
-                        }
+                match dir {
+                    Unshifted::Direction(dir) => Some(dir),
+                    Unshifted::Convex(v) => {
+                        convex = Some(v);
+                        continue;
                     }
+                    Unshifted::Shift => None,
                 }
-                unshifted = dir;
-            }
+            } else {
+                None
+            };
             let mut dir = match unshifted {
                 Some(dir) => dir,
                 None => direction(
@@ -184,33 +188,17 @@ impl Newton {
                 )
                 .map_err(|e| self.linear_error(e))?,
             };
-            if convex.is_some() {
-                dir.convex = true;
-                dir.factorization = Factorization::ShiftedCholesky;
-            }
-            // A re-solve with more damping is likely to need a shift where this one did.
-            scan.expect_indefinite = dir.shift > 0.0;
-            // A damped tangent is a modified one, like a shifted one: a solve that ends on
-            // such a step has its minimum checked on K itself (`check_minimum`).
-            if self.damping.is_active() {
-                dir.factorization = Factorization::ShiftedCholesky;
-            }
+            self.mark(&mut dir, convex.is_some(), &mut scan);
             factorizations += dir.factorizations;
             if attempt == RETRIES {
                 return self.finish(system, u, dir, options, test, factorizations, evaluations);
             }
-            match self.full_step(system, u, &dir, options, test) {
-                Ok(mut it) => {
-                    if attempt == 0 {
-                        self.damping.decay();
-                    }
-                    it.factorizations = factorizations;
-                    it.evaluations += evaluations;
-                    return Ok(it);
-                }
-                Err(NewtonError::LineSearch { .. }) => evaluations += 1,
-                Err(e) => return Err(e),
+            if let Some(mut it) = self.first_try(system, u, &dir, options, test, attempt)? {
+                it.factorizations = factorizations;
+                it.evaluations += evaluations;
+                return Ok(it);
             }
+            evaluations += 1;
             let slope = super::dot(&self.r, &dir.du);
             system
                 .part_model_errors(u, &dir.du, &mut errors)
@@ -219,6 +207,75 @@ impl Newton {
                 return self.finish(system, u, dir, options, test, factorizations, evaluations);
             }
             attempt += 1;
+        }
+    }
+
+    /// The full step along `dir` where the energy test takes it (the damping decays after
+    /// a first attempt that passes); None where the line search refuses it.
+    fn first_try<S: System + ?Sized>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        dir: &Direction,
+        options: &NewtonOptions,
+        test: &Test,
+        attempt: usize,
+    ) -> Result<Option<Iteration>, NewtonError> {
+        match self.full_step(system, u, dir, options, test) {
+            Ok(it) => {
+                if attempt == 0 {
+                    self.damping.decay();
+                }
+                Ok(Some(it))
+            }
+            Err(NewtonError::LineSearch { .. }) => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Marks `dir` as a modified tangent's where it is one (convexified or damped) and
+    /// tells the scan what the next re-solve is likely to need.
+    fn mark(&self, dir: &mut Direction, convexified: bool, scan: &mut ShiftScan) {
+        if convexified {
+            dir.convex = true;
+            dir.factorization = Factorization::ShiftedCholesky;
+        }
+        // A re-solve with more damping is likely to need a shift where this one did.
+        scan.expect_indefinite = dir.shift > 0.0;
+        // A damped tangent is a modified one, like a shifted one: a solve that ends on
+        // such a step has its minimum checked on K itself (`check_minimum`).
+        if self.damping.is_active() {
+            dir.factorization = Factorization::ShiftedCholesky;
+        }
+    }
+
+    /// Under `convexify`, what the damped tangent gives at τ = 0, with the failed
+    /// factorisations counted: its own direction where it is positive definite, else the
+    /// convexified tangent's values to redo the attempt on, else (a system without one)
+    /// a shift of K, now and in every later iteration.
+    fn unshifted_or_convex<S, L>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        k: SparseColMatRef<'_, usize, f64>,
+        linear: &mut L,
+        pattern: u64,
+        damped: SparseColMatRef<'_, usize, f64>,
+    ) -> Result<(Unshifted, usize), NewtonError>
+    where
+        S: System + ?Sized,
+        L: LinearSolve + ?Sized,
+    {
+        let (dir, failed) = self.unshifted(linear, pattern, damped)?;
+        if let Some(dir) = dir {
+            return Ok((Unshifted::Direction(dir), failed));
+        }
+        match self.convex_values(system, u, k.val().len())? {
+            Some(v) => Ok((Unshifted::Convex(v), failed)),
+            None => {
+                self.no_convex_tangent = true;
+                Ok((Unshifted::Shift, 0))
+            }
         }
     }
 
