@@ -58,10 +58,11 @@ pub trait Evolving {
     /// Updates the discretisation at the current state, which lies part of the way along
     /// an instantaneous (Δt = 0) response whose end state [`Evolving::accept`] refused
     /// (a mesh that the response tangles, where the connectivity would have followed the
-    /// motion). Only what keeps the discretisation valid may change (a mesh's
-    /// connectivity, not the model's physical events), and the internal variables are
-    /// mapped so that the residual stays what it was: the state is not an equilibrium.
-    /// Returns the number of changes; 0, the default, leaves the refusal standing.
+    /// motion). The state was accepted there but not committed: it is not an equilibrium.
+    /// Only what keeps the discretisation valid may change (a mesh's connectivity, not the
+    /// model's physical events), and the internal variables are mapped so that the
+    /// residual stays what it was. Returns the number of changes; 0, the default, changes
+    /// nothing and leaves the refusal standing.
     fn remesh_along(&mut self) -> Result<usize, SystemError> {
         Ok(0)
     }
@@ -289,6 +290,11 @@ struct Refusal {
 /// fraction short of their boundary, so that the elements there are still sound.
 const FRACTION_TO_BOUNDARY: f64 = 0.9;
 
+/// Points of the grid on which the first refused fraction of a response is looked for,
+/// before it is bisected: admissibility need not be monotone along the way (a triangle's
+/// area is quadratic in the fraction), and a bisection alone finds *a* boundary.
+const ADMISSIBLE_GRID: usize = 16;
+
 /// Bisections of the admissible fraction of a refused response.
 const ADMISSIBLE_BISECTIONS: usize = 40;
 
@@ -301,13 +307,24 @@ fn along(start: &[f64], end: &[f64], s: f64) -> Vec<f64> {
         .collect()
 }
 
-/// The largest fraction of the straight way from `start` to `end` that the model accepts,
-/// to [`ADMISSIBLE_BISECTIONS`] halvings (0 when not even the start is accepted).
+/// The fraction of the straight way from `start` to `end` up to which the model accepts
+/// the state: the first refused point of an [`ADMISSIBLE_GRID`]-point grid, bisected
+/// [`ADMISSIBLE_BISECTIONS`] times against the grid point before it (0 when not even the
+/// start is accepted). A refused stretch narrower than the grid's spacing can be missed;
+/// the caller's own check of the state it stops at catches that.
 fn admissible_fraction<E: Evolving>(system: &mut E, start: &[f64], end: &[f64]) -> f64 {
     if system.accept(start, 0.0).is_err() {
         return 0.0;
     }
     let (mut lo, mut hi) = (0.0, 1.0);
+    for k in 1..ADMISSIBLE_GRID {
+        let s = k as f64 / ADMISSIBLE_GRID as f64;
+        if system.accept(&along(start, end, s), 0.0).is_err() {
+            hi = s;
+            break;
+        }
+        lo = s;
+    }
     for _ in 0..ADMISSIBLE_BISECTIONS {
         let mid = 0.5 * (lo + hi);
         if system.accept(&along(start, end, mid), 0.0).is_ok() {
@@ -321,9 +338,12 @@ fn admissible_fraction<E: Evolving>(system: &mut E, start: &[f64], end: &[f64]) 
 
 /// A refused instantaneous response followed along its way: the state moves to
 /// [`FRACTION_TO_BOUNDARY`] of the admissible stretch of the straight way from the start
-/// to the refused end, the model updates its discretisation there, and the response is
-/// solved again from that state, at most `options.max_remeshes_along` times. The way is
-/// straight because a Δt = 0 response has no path of its own: it is an equilibrium.
+/// to the refused end, the model updates its discretisation there (nothing is committed
+/// first), and the response is solved again from that state, at most
+/// `options.max_remeshes_along` times. The way is straight because a Δt = 0 response has
+/// no path of its own: it is an equilibrium. A failure before any update leaves the state
+/// where the response started; after an update the model is remeshed and cannot be taken
+/// back, so a failure then leaves it uncommitted at the state the update was made at.
 fn follow_response<E: Evolving, L: LinearSolve>(
     system: &mut E,
     time: f64,
@@ -338,8 +358,18 @@ fn follow_response<E: Evolving, L: LinearSolve>(
         cuts: 0,
         reason,
     };
+    let origin = refused.start.clone();
+    // Before any update the state can be put back where the response started (accepted
+    // there once already), as a failed attempt leaves it.
+    let give_up = |system: &mut E, remeshed: bool, reason: String| {
+        if !remeshed {
+            let _ = system.accept(&origin, 0.0);
+        }
+        fail(reason)
+    };
     let mut iterations = 0;
     for remeshes in 1..=options.max_remeshes_along {
+        let remeshed = remeshes > 1;
         iterations += refused.iterations;
         let s = FRACTION_TO_BOUNDARY * admissible_fraction(system, &refused.start, &refused.end);
         if s == 0.0
@@ -347,18 +377,13 @@ fn follow_response<E: Evolving, L: LinearSolve>(
                 .accept(&along(&refused.start, &refused.end, s), 0.0)
                 .is_err()
         {
-            return Err(fail(refused.reason));
+            return Err(give_up(system, remeshed, refused.reason));
         }
-        system.commit(0.0).map_err(|source| StepError::Commit {
-            time,
-            dt: 0.0,
-            source,
-        })?;
         let changes = system
             .remesh_along()
             .map_err(|source| StepError::Remesh { time, source })?;
         if changes == 0 {
-            return Err(fail(refused.reason));
+            return Err(give_up(system, remeshed, refused.reason));
         }
         match attempt(system, 0.0, newton, linear) {
             Ok(report) => {

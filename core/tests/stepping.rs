@@ -393,6 +393,11 @@ fn a_refused_response_is_updated_part_of_the_way_and_ends_at_the_updated_equilib
     assert_eq!(pair.updated_at.len(), 1);
     assert!((pair.updated_at[0] - expected).abs() < 1e-9);
     assert!((pair.x[1].x - end).abs() < 1e-9);
+    assert_eq!(
+        pair.committed,
+        [0.0],
+        "only the response's end is committed"
+    );
 }
 
 #[test]
@@ -405,4 +410,9 @@ fn a_refusal_stands_without_an_update_or_with_none_allowed() {
     let err = respond(&mut off, 0).unwrap_err().to_string();
     assert!(err.contains("right of 1.6"), "{err}");
     assert!(off.updated_at.is_empty(), "with 0 the model is never asked");
+    // As any failed attempt: nothing committed, the state where the response started.
+    for chain in [&inert, &off] {
+        assert!(chain.committed.is_empty(), "{:?}", chain.committed);
+        assert_eq!(chain.x[1].x, 1.5);
+    }
 }

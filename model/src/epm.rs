@@ -22,8 +22,9 @@ use std::collections::BTreeMap;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpmReport {
     pub bars: usize,
-    /// ‖R‖₂ over the free DOFs with the new bars stress-free, and after the mapping: the
-    /// norm the mapping minimises.
+    /// ‖R − R_ref‖₂ over the free DOFs with the new bars stress-free, and after the
+    /// mapping: the norm the mapping minimises (R_ref the reference residual of [`map`],
+    /// zero without one).
     pub residual_stress_free: f64,
     pub residual_mapped: f64,
     /// Bars whose tension could not be reached and stay stress-free.
@@ -257,6 +258,8 @@ pub fn map(built: &mut TissueSystem, reference: Option<&[f64]>) -> Result<EpmRep
                 r0.len()
             )));
         }
+        // Equal lengths suffice: a flip changes only interior edges, so the DOF layout
+        // (cell centres, then each loop's boundary vertices) is the one the reference has.
         r0.iter_mut().zip(reference).for_each(|(r, q)| *r -= q);
     }
     let mut report = EpmReport {

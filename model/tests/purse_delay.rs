@@ -107,3 +107,28 @@ fn a_delay_lands_a_step_on_its_onset_and_moves_the_area_continuously() {
         "A(t_end) is not smooth in the delay: {d1:e} then {d2:e} per 2 s"
     );
 }
+
+/// The stall watch starts with the purse string: a wound waiting for a delayed onset has
+/// not stalled, however still it is. With a tolerance no change can stay within, the
+/// watch stops the run one window after it starts watching.
+#[test]
+fn the_stall_watch_starts_with_the_delayed_purse_string() {
+    let (delay, window) = (120.0, 60.0);
+    let mut p = protocol(delay, 0.0);
+    p.setup.schedule.stall_window = window;
+    p.setup.schedule.stall_tolerance = 1e3;
+    let mut log = RecordLog::default();
+    p.run(&mut log, &AtomicBool::new(false)).unwrap();
+    let last = log.0.last().unwrap().time_s;
+    println!("{} at {last} s", p.summary.stop_reason);
+    assert!(
+        p.summary.stop_reason.contains("stall"),
+        "{}",
+        p.summary.stop_reason
+    );
+    assert!(
+        last >= TC + delay + window - 1e-9,
+        "stalled at {last} s, before the purse string started at {} s",
+        TC + delay
+    );
+}

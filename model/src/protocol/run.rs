@@ -144,7 +144,10 @@ impl Protocol {
                 .map_err(ProtocolError::Observer)?;
             let closed_by = self.closed_by(&step);
             let pc = &self.setup.schedule;
-            if step.phase == Phase::Closure && closed_by.is_none() {
+            // A wound at rest before its purse string starts has not stalled: the stall
+            // watch starts with the purse string.
+            let pulling = rec.time_s > self.purse_onset() + 1e-9;
+            if step.phase == Phase::Closure && closed_by.is_none() && pulling {
                 if let Some(reason) = stall.stalled(rec, pc.stall_window, pc.stall_tolerance) {
                     self.summary.completed = true;
                     self.summary.stop_reason = reason;

@@ -236,6 +236,11 @@ impl Protocol {
         Ok(s)
     }
 
+    /// When the purse string starts, after ablation: t_c + `purse_string.delay`.
+    pub fn purse_onset(&self) -> f64 {
+        self.setup.schedule.recoil_duration + self.tissue.params.purse_string.delay
+    }
+
     /// Contractility of the purse string in the step that ends at time t after ablation:
     /// None up to and including its onset t_c + `purse_string.delay`, so that the step
     /// ending at t_c is still pure recoil (Fig 4) and, with a delay, the wound edge stays
@@ -243,7 +248,7 @@ impl Protocol {
     /// tissue's own.
     pub fn purse_contractility(&self, t: f64) -> Option<f64> {
         let params = &self.tissue.params;
-        let onset = self.setup.schedule.recoil_duration + params.purse_string.delay;
+        let onset = self.purse_onset();
         if t <= onset + 1e-9 {
             return None;
         }
