@@ -64,17 +64,7 @@ impl Tissue {
     /// the groups are rebuilt and the new bars mapped (EPM).
     pub fn remodel(&mut self) -> Result<RemodelReport, ModelError> {
         self.sync_state();
-        let mut report = RemodelReport::default();
-        let flips = self.mesh.gdt_with(
-            &self.centres,
-            self.params.remodel.delta,
-            &mut self.gdt_adjacency,
-        )?;
-        report.flips = flips.len();
-        if report.flips > 0 {
-            let n = report.flips;
-            self.apply_change(&mut report, n)?;
-        }
+        let mut report = self.gdt_flips(None)?;
         let threshold = 0.1 * (1.5 - self.params.remodel.delta);
         if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Wound) {
             if self.loops[li].len() <= 3 {
@@ -130,6 +120,12 @@ impl Tissue {
     pub fn flip_along_response(&mut self) -> Result<RemodelReport, ModelError> {
         self.sync_state();
         let reference = epm::residual(&mut self.system)?;
+        self.gdt_flips(Some(&reference))
+    }
+
+    /// The graded-Delaunay flips (Eq 1) at the synced positions, the groups rebuilt and
+    /// the new bars mapped towards `reference` (none: equilibrium) if any edge flipped.
+    fn gdt_flips(&mut self, reference: Option<&[f64]>) -> Result<RemodelReport, ModelError> {
         let flips = self.mesh.gdt_with(
             &self.centres,
             self.params.remodel.delta,
@@ -140,7 +136,7 @@ impl Tissue {
             ..RemodelReport::default()
         };
         if report.flips > 0 {
-            self.apply_change_with(&mut report, flips.len(), false, Some(&reference))?;
+            self.apply_change_with(&mut report, flips.len(), false, reference)?;
         }
         Ok(report)
     }
