@@ -91,6 +91,7 @@ fn table1() -> Config {
             intercalation_vertex: epimech::model::IntercalationVertex::SideMidpoint,
             short_ring_edge: 0.3,
             joined_sides: epimech::model::JoinedSides::Redressed,
+            three_cell_ring: epimech::model::ThreeCellRing::Kept,
         },
         purse_string: epimech::config::PurseStringConfig {
             eps_w: 2.1,

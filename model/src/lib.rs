@@ -90,6 +90,21 @@ pub enum JoinedSides {
     Redressed,
 }
 
+/// What a wound ring of three cells is (docs/MODEL.md §5, session 15). Eq (3) cannot take
+/// a cell out of it, since that would leave a ring of two; the paper says nothing of it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ThreeCellRing {
+    /// The ring stays a ring of three cells with Eq (3) off on it, and the wound closes by
+    /// its area alone (`protocol.closure_fraction`), however large the hole (the default
+    /// since session 15).
+    #[default]
+    Kept,
+    /// The hole is filled with the three cells' triangle and the wound counts as closed,
+    /// however large the hole (sessions 1–14).
+    Filled,
+}
+
 /// Condition on the outer edge of the tissue (docs/MODEL.md §2b).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -209,6 +224,8 @@ pub struct RemodelParams {
     pub short_ring_edge: f64,
     /// The free sides that an Eq (3) intercalation joins at its new primary vertex.
     pub joined_sides: JoinedSides,
+    /// What a wound ring of three cells is: kept open, or filled and counted closed.
+    pub three_cell_ring: ThreeCellRing,
 }
 
 impl Default for RemodelParams {
@@ -219,6 +236,7 @@ impl Default for RemodelParams {
             intercalation_vertex: IntercalationVertex::default(),
             short_ring_edge: 0.3,
             joined_sides: JoinedSides::default(),
+            three_cell_ring: ThreeCellRing::Kept,
         }
     }
 }

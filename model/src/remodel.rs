@@ -3,7 +3,7 @@
 
 use super::epm::{self, EpmReport};
 use super::geometry::{barycentre, reflect, LoopKind};
-use super::{BarRole, IntercalationVertex, JoinedSides, ModelError, Tissue};
+use super::{BarRole, IntercalationVertex, JoinedSides, ModelError, ThreeCellRing, Tissue};
 use crate::elements::Vector2;
 use crate::materials::MaxwellState;
 
@@ -67,13 +67,16 @@ impl Tissue {
         let mut report = self.gdt_flips(None)?;
         let threshold = 0.1 * (1.5 - self.params.remodel.delta);
         if let Some(li) = self.loops.iter().position(|l| l.kind == LoopKind::Wound) {
-            if self.loops[li].len() <= 3 {
-                self.sync_state();
-                self.close_wound(li)?;
-                report.closed = true;
-                self.apply_change(&mut report, 1)?;
-            } else {
-                self.intercalate_one(li, threshold, &mut report)?;
+            let last_three = self.loops[li].len() <= 3;
+            match self.params.remodel.three_cell_ring {
+                ThreeCellRing::Filled if last_three => {
+                    self.sync_state();
+                    self.close_wound(li)?;
+                    report.closed = true;
+                    self.apply_change(&mut report, 1)?;
+                }
+                ThreeCellRing::Kept if last_three => {}
+                _ => self.intercalate_one(li, threshold, &mut report)?,
             }
         }
         // Eq (3) holds on every free edge: on a free outer boundary too. A clamped or

@@ -203,6 +203,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          by the EPM (sessions 1–8; docs/MODEL.md §2d).",
     ),
     (
+        "remodel.three_cell_ring",
+        "A wound ring of three cells, which Eq (3) cannot shorten: \"kept\" (default), it\n\
+         stays open with Eq (3) off on it, and the wound closes by its area alone\n\
+         (protocol.closure_fraction); \"filled\", its hole is filled with the three cells'\n\
+         triangle and counted closed, however large (sessions 1–14; docs/MODEL.md §5).",
+    ),
+    (
         "purse_string.eps_w",
         "Purse-string contractility ε_w^c of the wound-edge vertex bars after t_c [-], > −1.\n\
          (Was material.eps_w, still read.)",
