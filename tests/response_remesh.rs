@@ -103,6 +103,10 @@ fn a_response_that_would_tangle_the_mesh_follows_it_with_flips_and_the_wound_clo
         "followed: {}; closure Δt 5 s, remeshes_along 0: {}",
         followed.stop_reason, finer.stop_reason
     );
+    // The summary says the run took the new path, and the runs that did not, that they
+    // did not.
+    assert!(followed.remeshes_along >= 1, "{}", followed.remeshes_along);
+    assert_eq!((stopped.remeshes_along, finer.remeshes_along), (0, 0));
     let (a, b) = (followed.closure_time_s, finer.closure_time_s);
     let (a, b) = (a.expect("followed closes"), b.expect("5-s steps close"));
     assert!((a - b).abs() <= 0.02 * b, "closure {a} s against {b} s");

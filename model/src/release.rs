@@ -35,6 +35,7 @@ impl Tissue {
             total.newton_iterations += s.newton_iterations;
             total.residual = s.residual;
             total.substeps += s.substeps;
+            total.remeshes_along += s.remeshes_along;
         }
         self.sync_state();
         self.cut_loads.clear();

@@ -117,5 +117,8 @@ pub struct Summary {
     pub n_remodel: usize,
     pub steps: usize,
     pub newton_iterations: usize,
+    /// Instantaneous responses that were followed and remeshed along their way
+    /// (`solver.remeshes_along`, docs/MODEL.md §4): 0 in a run that never needed it.
+    pub remeshes_along: usize,
     pub max_area_change: f64,
 }

@@ -81,6 +81,7 @@ impl Protocol {
     fn count(&mut self, r: &StepReport) {
         self.summary.steps += 1;
         self.summary.newton_iterations += r.newton_iterations;
+        self.summary.remeshes_along += r.remeshes_along;
         self.summary.max_area_change = self
             .summary
             .max_area_change
