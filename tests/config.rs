@@ -71,6 +71,7 @@ fn table1() -> Config {
             element_bound: true,
             shift_warm_start: true,
             shift_growth: 4.0,
+            convexify: false,
             final_attempt_iterations: 100,
             remeshes_along: 8,
         },

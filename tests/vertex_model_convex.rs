@@ -2,14 +2,16 @@
 //! docs/MODEL.md §10) on the tyssue sheets of the vertex-model example: it relaxes all
 //! three from the files' state to max |∇E| < 1e-8 over every component (held ones
 //! included) at the minima of the issue, takes convexified directions where K is
-//! indefinite and ends on plain Cholesky steps of K; and a system with no convexified
-//! tangent takes the same iterates as without the option.
+//! indefinite and ends on plain Cholesky steps of K; a system with no convexified
+//! tangent takes the same iterates as without the option; and the wound model's config
+//! key `solver.convexify` reaches the option.
 
 #[path = "common/hiding.rs"]
 mod hiding;
 #[path = "../examples/vertex_model/sheet.rs"]
 mod sheet;
 
+use epimech::config::{Config, ConfigError};
 use epimech_core::assembly::Assembler;
 use epimech_core::element_system::ElementSystem;
 use epimech_core::linsolve::{Factorization, LinearSolver};
@@ -128,5 +130,28 @@ fn without_a_convexified_tangent_the_option_changes_nothing() {
         fields(&off),
         fields(&on),
         "the option does nothing on the sheet"
+    );
+}
+
+#[test]
+fn solver_convexify_reaches_the_newton_options_and_a_bad_value_is_refused_by_key() {
+    assert!(!Config::default().solver.convexify);
+    let c = Config::from_toml_str("[solver]\nconvexify = true\n").unwrap();
+    assert!(c.solver.convexify);
+    assert!(epimech::protocol::newton_options(&c).convexify);
+    assert!(!epimech::protocol::newton_options(&Config::default()).convexify);
+    for bad in ["1", "\"yes\"", "0.0"] {
+        let msg = match Config::from_toml_str(&format!("[solver]\nconvexify = {bad}\n")) {
+            Err(e @ ConfigError::Parse { .. }) => e.to_string(),
+            other => panic!("{bad}: {other:?}"),
+        };
+        assert!(msg.contains("convexify") && msg.contains("line 2"), "{msg}");
+    }
+    let e = Config::default()
+        .with_value("solver.convexify", "on".into())
+        .unwrap_err();
+    assert!(
+        matches!(e, ConfigError::Override { ref key, .. } if key == "solver.convexify"),
+        "{e:?}"
     );
 }

@@ -342,6 +342,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Factor between successive shifts of that scan, > 1.",
     ),
     (
+        "solver.convexify",
+        "Energy globalisation with the element bound: where the tangent is not positive\n\
+         definite, solve with each element's Hessian made positive semidefinite (a closed\n\
+         form for the area elements; the exact Hessian elsewhere, shifted where needed)\n\
+         instead of shifting the whole tangent (docs/MODEL.md §10). Off by default; true\n\
+         or false.",
+    ),
+    (
         "output.snapshot_every",
         "Write a snapshot every this many steps (0 = none).",
     ),

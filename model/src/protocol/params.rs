@@ -120,6 +120,10 @@ pub struct SolverParams {
     pub shift_warm_start: bool,
     /// Factor between successive shifts of the scan, > 1.
     pub shift_growth: f64,
+    /// Where the tangent is indefinite, take the direction from the elements' convexified
+    /// Hessians instead of a shift of the whole tangent (docs/MODEL.md §10; off by
+    /// default).
+    pub convexify: bool,
     /// Newton iterations of an attempt that cannot be cut: a Δt = 0 solve, or a step at
     /// `protocol.max_dt_cuts` (at least `max_iterations`).
     pub final_attempt_iterations: usize,
@@ -142,6 +146,7 @@ impl Default for SolverParams {
             element_bound: n.element_bound,
             shift_warm_start: n.shift_warm_start,
             shift_growth: n.shift_growth,
+            convexify: n.convexify,
             final_attempt_iterations: StepOptions::default().final_attempt_iterations,
             remeshes_along: StepOptions::default().max_remeshes_along,
         }
@@ -163,6 +168,7 @@ impl SolverParams {
             element_bound: self.element_bound,
             shift_warm_start: self.shift_warm_start,
             shift_growth: self.shift_growth,
+            convexify: self.convexify,
             ..NewtonOptions::default()
         }
     }
