@@ -55,57 +55,93 @@ impl Gaussian {
     }
 }
 
-/// One candidate's direction in the linearised model.
+/// One candidate's directions in the linearised model, one per extra parameter.
 struct Direction {
-    /// Its Jacobian column with the base directions projected out.
-    w: DVector<f64>,
-    /// The effect can only grow from off (off at the lower bound).
-    one_sided: bool,
-    extra: usize,
+    /// Its Jacobian columns with the base directions projected out.
+    w: Vec<DVector<f64>>,
+    /// Per column: the parameter can only grow from off (off at the lower bound).
+    one_sided: Vec<bool>,
 }
 
 impl Direction {
     /// Δχ² of the candidate's linearised refit to replicate noise `eps` (residual −ε).
     fn delta_chi2(&self, eps: &DVector<f64>) -> f64 {
-        let ww = self.w.norm_squared();
-        if ww <= 0.0 {
-            return 0.0;
+        if let [w] = self.w.as_slice() {
+            let ww = w.norm_squared();
+            if ww <= 0.0 {
+                return 0.0;
+            }
+            let p = w.dot(eps);
+            // The refit moves by δ = −wᵀ(−ε)/wᵀw = p/ww in u; a one-sided effect cannot
+            // move below off.
+            return if self.one_sided[0] && p < 0.0 {
+                0.0
+            } else {
+                p * p / ww
+            };
         }
-        let p = self.w.dot(eps);
-        // The refit moves by δ = −wᵀ(−ε)/wᵀw = p/ww in u; a one-sided effect cannot
-        // move below off.
-        if self.one_sided && p < 0.0 {
-            0.0
-        } else {
-            p * p / ww
+        // Several parameters: least squares with the one-sided ones kept ≥ 0. The
+        // constrained optimum is the unconstrained one on its set of free columns, so
+        // the best Δχ² over the subsets whose solution is feasible is exact.
+        let m = self.w.len();
+        (1..1usize << m)
+            .filter_map(|set| self.subset_gain(set, eps))
+            .fold(0.0, f64::max)
+    }
+
+    /// Δχ² = εᵀW c of the least-squares refit on the columns in `set` (bit mask), or
+    /// `None` if a one-sided coefficient would go below off (or the columns are
+    /// dependent).
+    fn subset_gain(&self, set: usize, eps: &DVector<f64>) -> Option<f64> {
+        let cols: Vec<usize> = (0..self.w.len()).filter(|j| set >> j & 1 == 1).collect();
+        let w = DMatrix::from_columns(&cols.iter().map(|&j| self.w[j].clone()).collect::<Vec<_>>());
+        let b = w.transpose() * eps;
+        let c = (w.transpose() * &w).cholesky()?.solve(&b);
+        if cols
+            .iter()
+            .zip(c.iter())
+            .any(|(&j, &cj)| self.one_sided[j] && cj < 0.0)
+        {
+            return None;
         }
+        Some(b.dot(&c))
+    }
+
+    fn extra(&self) -> usize {
+        self.w.len()
     }
 }
 
-/// The candidate's Jacobian column(s) at the base optimum with the effect off, forward
-/// differences (inwards from off); one simulation per extra parameter.
-fn candidate_column(
+/// The candidate's Jacobian columns at the base optimum with the effect off, forward
+/// differences (inwards from off), one per extra parameter (one simulation each), and
+/// whether each parameter is one-sided.
+fn candidate_columns(
     obj: &Objective,
     cache: &SimCache,
     base: &FitResult,
     cand: &Candidate,
-) -> (DVector<f64>, bool) {
+) -> (Vec<DVector<f64>>, Vec<bool>) {
     let mut specs = base.specs.clone();
     specs.extend(cand.params.iter().cloned());
-    // Calibration is of one-parameter effects (the library's): the first extra one.
-    let p = &cand.params[0];
-    let (lo, _) = p.u_bounds();
-    let u_off = p.to_u(p.off_value());
-    let h = p.fd_step();
-    let mut values: Vec<f64> = base.values().to_vec();
-    values.push(p.from_u(u_off + h));
-    values.extend(cand.off_values()[1..].iter().copied());
-    let r = evaluate(obj, cache, &specs, &values).residuals;
-    let col = DVector::from_iterator(
-        r.len(),
-        r.iter().zip(&base.best.residuals).map(|(a, b)| (a - b) / h),
-    );
-    (col, (u_off - lo).abs() < 1e-12)
+    let off = cand.off_values();
+    cand.params
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            let (lo, _) = p.u_bounds();
+            let u_off = p.to_u(p.off_value());
+            let h = p.fd_step();
+            let mut extra = off.clone();
+            extra[j] = p.from_u(u_off + h);
+            let values: Vec<f64> = base.values().iter().chain(&extra).copied().collect();
+            let r = evaluate(obj, cache, &specs, &values).residuals;
+            let col = DVector::from_iterator(
+                r.len(),
+                r.iter().zip(&base.best.residuals).map(|(a, b)| (a - b) / h),
+            );
+            (col, (u_off - lo).abs() < 1e-12)
+        })
+        .unzip()
 }
 
 /// Projects the columns of `basis` out of `v` (QR of the base Jacobian).
@@ -132,11 +168,13 @@ pub fn calibrate(
     let dirs: Vec<Direction> = candidates
         .iter()
         .map(|c| {
-            let (col, one_sided) = candidate_column(obj, cache, base, c);
+            let (cols, one_sided) = candidate_columns(obj, cache, base, c);
             Direction {
-                w: project_out(&base.jacobian_u, &col),
+                w: cols
+                    .iter()
+                    .map(|col| project_out(&base.jacobian_u, col))
+                    .collect(),
                 one_sided,
-                extra: c.params.len(),
             }
         })
         .collect();
@@ -146,7 +184,7 @@ pub fn calibrate(
         .map(|_| {
             let eps = DVector::from_fn(n, |_, _| rng.sample());
             dirs.iter()
-                .map(|d| d.delta_chi2(&eps) - d.extra as f64 * ln_n)
+                .map(|d| d.delta_chi2(&eps) - d.extra() as f64 * ln_n)
                 .collect()
         })
         .collect();
@@ -229,14 +267,59 @@ mod tests {
     #[test]
     fn a_one_sided_direction_has_half_its_replicates_at_zero() {
         let d = Direction {
-            w: DVector::from_vec(vec![1.0, 2.0, -1.0]),
-            one_sided: true,
-            extra: 1,
+            w: vec![DVector::from_vec(vec![1.0, 2.0, -1.0])],
+            one_sided: vec![true],
         };
         let mut g = Gaussian::new(3);
         let zeros = (0..4000)
             .filter(|_| d.delta_chi2(&DVector::from_fn(3, |_, _| g.sample())) == 0.0)
             .count();
         assert!((zeros as f64 / 4000.0 - 0.5).abs() < 0.03, "{zeros}");
+    }
+
+    #[test]
+    fn two_one_sided_directions_give_the_boundary_mixture_and_the_constrained_optimum() {
+        // Orthogonal one-sided columns: Δχ² is ¼ χ²₀ + ½ χ²₁ + ¼ χ²₂ under the null
+        // (zero in a quarter of the replicates, mean 1).
+        let d = Direction {
+            w: vec![
+                DVector::from_vec(vec![1.0, 0.0, 0.0, 2.0]),
+                DVector::from_vec(vec![0.0, 3.0, -1.0, 0.0]),
+            ],
+            one_sided: vec![true, true],
+        };
+        let mut g = Gaussian::new(11);
+        let draws: Vec<f64> = (0..8000)
+            .map(|_| d.delta_chi2(&DVector::from_fn(4, |_, _| g.sample())))
+            .collect();
+        let zeros = draws.iter().filter(|&&x| x == 0.0).count() as f64 / 8000.0;
+        let mean = draws.iter().sum::<f64>() / 8000.0;
+        assert!((zeros - 0.25).abs() < 0.02, "{zeros}");
+        assert!((mean - 1.0).abs() < 0.06, "{mean}");
+        // Correlated columns, one one-sided: against projected coordinate descent on
+        // |ε − W c|² with c₀ ≥ 0 (a convex problem, so descent reaches the optimum).
+        let w = vec![
+            DVector::from_vec(vec![1.0, 0.5, -0.3, 0.8, 0.1]),
+            DVector::from_vec(vec![0.9, 0.7, 0.2, 0.4, -0.6]),
+        ];
+        let d = Direction {
+            w: w.clone(),
+            one_sided: vec![true, false],
+        };
+        for _ in 0..200 {
+            let eps = DVector::from_fn(5, |_, _| g.sample());
+            let mut c = [0.0f64; 2];
+            for _ in 0..5000 {
+                for j in 0..2 {
+                    let other = &w[1 - j] * c[1 - j];
+                    let cj = w[j].dot(&(&eps - other)) / w[j].norm_squared();
+                    c[j] = if j == 0 { cj.max(0.0) } else { cj };
+                }
+            }
+            let fitted = &w[0] * c[0] + &w[1] * c[1];
+            let gain = eps.norm_squared() - (&eps - fitted).norm_squared();
+            let got = d.delta_chi2(&eps);
+            assert!((got - gain).abs() < 1e-8 * (1.0 + gain), "{got} {gain}");
+        }
     }
 }

@@ -152,6 +152,41 @@ pub fn purse_delay() -> Candidate {
     }
 }
 
+/// What the late closure asks after a delay (session 15, docs/DATA_LOOP.md): a delayed
+/// purse string that builds up over a ramp time (two parameters, both `[purse_string]`
+/// keys of the library: off is delay 0 and ramp 0, the paper's step at t_c).
+pub fn purse_delay_ramp() -> Candidate {
+    let mut c = purse_delay();
+    c.name = "purse_delay_ramp".into();
+    c.description = "the purse string starts a delay after t_c and then builds up over a \
+                     ramp time (a cable that assembles, then recruits myosin gradually)"
+        .into();
+    c.params.push(library_param("purse_ramp"));
+    c
+}
+
+/// A delayed purse string whose contractility then decays back towards ε_V (two
+/// parameters, both `[purse_string]` keys: off is delay 0 and rate 0): a lower ε_w late
+/// in the closure.
+pub fn purse_delay_relax() -> Candidate {
+    let mut c = purse_delay();
+    c.name = "purse_delay_relax".into();
+    c.description = "the purse string starts a delay after t_c, and its contractility \
+                     then decays back towards ε_V (a cable that assembles late and fatigues)"
+        .into();
+    c.params.push(library_param("purse_relax"));
+    c
+}
+
+/// The parameter of the one-parameter library effect `name`.
+fn library_param(name: &str) -> ParamSpec {
+    library()
+        .into_iter()
+        .find(|c| c.name == name)
+        .and_then(|c| c.params.into_iter().next())
+        .expect("a library effect")
+}
+
 /// The effects `epimech diagnose` tries: [`library`] and [`purse_delay`].
 pub fn shipped_library() -> Vec<Candidate> {
     let mut l = library();

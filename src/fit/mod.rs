@@ -28,7 +28,9 @@ pub mod selection;
 pub mod verdict;
 
 pub use bootstrap::{calibrate, Calibration};
-pub use candidates::{library, purse_delay, shipped_library, Candidate};
+pub use candidates::{
+    library, purse_delay, purse_delay_ramp, purse_delay_relax, shipped_library, Candidate,
+};
 pub use detection::{detection_limits, Detection, SideLimit};
 pub use lm::LmOptions;
 pub use observation::{simulate, NoiseModel, Trajectory, INTERRUPT};

@@ -37,6 +37,8 @@ pub struct ParamSpec {
     pub scale: Scale,
     /// What a value of this parameter means, for the report.
     pub meaning: String,
+    /// The finite-difference step in u, if not the scale's ([`Self::fd_step`]).
+    pub step: Option<f64>,
 }
 
 impl ParamSpec {
@@ -47,6 +49,7 @@ impl ParamSpec {
             hi,
             scale: Scale::Log,
             meaning: meaning.into(),
+            step: None,
         }
     }
 
@@ -57,6 +60,7 @@ impl ParamSpec {
             hi,
             scale: Scale::Linear,
             meaning: meaning.into(),
+            step: None,
         }
     }
 
@@ -69,6 +73,15 @@ impl ParamSpec {
             hi,
             scale: Scale::Magnitude { off, unit },
             meaning: meaning.into(),
+            step: None,
+        }
+    }
+
+    /// The same parameter with the finite-difference step `h` in u.
+    pub fn with_step(self, h: f64) -> Self {
+        Self {
+            step: Some(h),
+            ..self
         }
     }
 
@@ -110,8 +123,12 @@ impl ParamSpec {
     }
 
     /// The finite-difference step in u: 2 % of the value for a scale parameter, 2 % of
-    /// the range for a linear one, 0.1 for a magnitude (10 % of the unit at off).
+    /// the range for a linear one, 0.1 for a magnitude (10 % of the unit at off), unless
+    /// [`Self::with_step`] set another.
     pub fn fd_step(&self) -> f64 {
+        if let Some(h) = self.step {
+            return h;
+        }
         match self.scale {
             Scale::Log => 0.02,
             Scale::Linear => {

@@ -1,0 +1,320 @@
+//! The loop's candidates on the measured series (data/wing_disc_wound_area.csv) refitted
+//! from the session-14 refitted base (χ² 16.72, docs/DATA_LOOP.md), with the shipped
+//! loop's options: what the delay's own nonlinear refit gains, and the two-parameter
+//! delayed purse strings. Run by hand (`-- --ignored --nocapture`), figures in
+//! docs/DATA_LOOP.md "Session 15"; no CI cost.
+
+use epimech::config::Config;
+use epimech::data::Series;
+use epimech::fit::selection::{fit_candidate, fit_config, LoopOptions};
+use epimech::fit::{analyse, fit, Candidate, FitOptions, FitResult, Objective, SimCache};
+use rayon::prelude::*;
+
+/// The session-14 refitted base (report of `epimech diagnose`, 5 digits): k_D, k_V, γ_D,
+/// γ_V, ε_w, τ.
+const REFITTED_BASE: [f64; 6] = [0.33776, 0.68568, 1.0e-2, 3.2915e-3, 2.4237, -92.930];
+
+fn setup() -> (Objective, LoopOptions) {
+    let opts = LoopOptions::shipped();
+    let data = Series::from_setting("embedded").unwrap();
+    let obj = Objective::new(
+        fit_config(&Config::default(), &data, &opts),
+        data,
+        opts.noise,
+    );
+    (obj, opts)
+}
+
+/// The base at the refitted point with its difference Jacobian (no LM step).
+fn refitted_base(obj: &Objective, cache: &SimCache, opts: &LoopOptions) -> FitResult {
+    fit(
+        obj,
+        cache,
+        &opts.base,
+        &[REFITTED_BASE.to_vec()],
+        FitOptions::local(0),
+    )
+}
+
+/// The shipped loop's base starts (configuration × each start's factors).
+fn base_starts(obj: &Objective, opts: &LoopOptions) -> Vec<Vec<f64>> {
+    opts.start_factors
+        .iter()
+        .map(|f| {
+            opts.base
+                .iter()
+                .zip(f)
+                .map(|(s, &k)| (s.read(&obj.config).unwrap_or(0.0) * k).clamp(s.lo, s.hi))
+                .collect()
+        })
+        .collect()
+}
+
+fn report(obj: &Objective, name: &str, f: &FitResult, base_chi2: f64) {
+    let s = analyse(obj, f);
+    let k = f.specs.len();
+    let n = s.n as f64;
+    let phases: Vec<String> = s
+        .phases
+        .iter()
+        .map(|p| {
+            format!(
+                "{:.2}/{:+.2}/{:.0}%",
+                p.rms_percent,
+                p.bias_percent,
+                100.0 * p.chi2_share
+            )
+        })
+        .collect();
+    println!(
+        "{name}: χ² {:.3} (base {:.3}, Δχ² {:.3}, ΔBIC {:.3}), RMS {:.2} %, phases (RMS/bias/share) {}, runs {} (P {:.4}), lag-1 {:.2}, slow {:.2}, structured {}; {} evaluations, {:.0} s; {}",
+        f.chi2(),
+        base_chi2,
+        base_chi2 - f.chi2(),
+        base_chi2 - f.chi2() - (k - 6) as f64 * n.ln(),
+        s.rms_percent,
+        phases.join(" "),
+        s.runs,
+        s.runs_p,
+        s.lag1,
+        s.slow_chi2,
+        s.structured(),
+        f.evaluations,
+        f.seconds,
+        f.termination
+    );
+    println!("  χ² at the end of each start: {:?}", f.start_chi2);
+    let vals: Vec<String> = f
+        .specs
+        .iter()
+        .zip(f.values())
+        .map(|(p, v)| format!("{}={v:.6e}", p.key))
+        .collect();
+    println!("  {}", vals.join(", "));
+    println!(
+        "  error % {:?}",
+        s.error_percent
+            .iter()
+            .map(|e| (e * 100.0).round() / 100.0)
+            .collect::<Vec<_>>()
+    );
+}
+
+fn refit_from_the_refitted_base(cands: Vec<Candidate>, wide: bool) {
+    let (obj, mut opts) = setup();
+    if wide {
+        // Three starts per side of off and a longer LM than the shipped loop's.
+        opts.candidate_starts_per_side = 3;
+        opts.candidate_fit = FitOptions::local(10).refreshing_every(3);
+    }
+    let cache = SimCache::reporting();
+    let base = refitted_base(&obj, &cache, &opts);
+    report(&obj, "base (session-14 refit)", &base, base.chi2());
+    let starts = base_starts(&obj, &opts);
+    let fits: Vec<(String, FitResult)> = cands
+        .par_iter()
+        .map(|c| {
+            let m = fit_candidate(
+                &obj,
+                &cache,
+                &base,
+                &starts,
+                c,
+                opts.candidate_fit,
+                opts.candidate_starts_per_side,
+            );
+            (c.name.clone(), m.fit)
+        })
+        .collect();
+    for (name, f) in &fits {
+        assert!(f.chi2() <= base.chi2(), "{name}: not nested");
+        report(&obj, name, f, base.chi2());
+    }
+    println!("{} simulations", cache.count());
+}
+
+#[test]
+#[ignore = "three candidate refits on the measured series (≈ 300 simulations): run by hand"]
+fn delayed_purse_strings_from_the_refitted_base() {
+    refit_from_the_refitted_base(
+        vec![
+            epimech::fit::purse_delay(),
+            epimech::fit::purse_delay_ramp(),
+            epimech::fit::purse_delay_relax(),
+        ],
+        false,
+    );
+}
+
+#[test]
+#[ignore = "three candidate refits with 3 starts per side and 10 LM steps (≈ 400 simulations): run by hand"]
+fn delayed_purse_strings_wider_search() {
+    refit_from_the_refitted_base(
+        vec![
+            epimech::fit::purse_delay(),
+            epimech::fit::purse_delay_ramp(),
+            epimech::fit::purse_delay_relax(),
+        ],
+        true,
+    );
+}
+
+/// Orthonormal basis of the columns `cols` of `j`.
+fn basis(j: &nalgebra::DMatrix<f64>, cols: &[usize]) -> nalgebra::DMatrix<f64> {
+    j.select_columns(cols).qr().q()
+}
+
+fn gain(
+    q: &nalgebra::DMatrix<f64>,
+    r0: &nalgebra::DVector<f64>,
+    d: &nalgebra::DVector<f64>,
+) -> f64 {
+    let out = |v: &nalgebra::DVector<f64>| v - q * (q.transpose() * v);
+    let rb = out(r0);
+    rb.norm_squared() - (&rb + out(d)).norm_squared()
+}
+
+#[test]
+#[ignore = "the linearised alignment of the delay at the refitted base with γ_D free or held at its bound (≈ 12 simulations): run by hand"]
+fn delay_alignment_with_the_bound_held() {
+    use nalgebra::{DMatrix, DVector};
+    let (obj, opts) = setup();
+    let cache = SimCache::default();
+    let base = refitted_base(&obj, &cache, &opts);
+    let r0 = DVector::from_column_slice(&base.best.residuals);
+    let j: &DMatrix<f64> = &base.jacobian_u;
+    let grad = j.transpose() * &r0;
+    for (s, g) in opts.base.iter().zip(grad.iter()) {
+        println!("Jᵀr for {}: {g:+.4}", s.key);
+    }
+    let cand = epimech::fit::purse_delay();
+    let p = &cand.params[0];
+    let mut specs = opts.base.clone();
+    specs.push(p.clone());
+    let (_, hi) = p.u_bounds();
+    let all: Vec<usize> = (0..6).collect();
+    let held: Vec<usize> = (0..6).filter(|&i| i != 2).collect();
+    // Central differences at a tenth of the loop's step (0.2 % in ln p): χ² is
+    // ±1.3 at ±0.2 % of ε_w, +34 / +140 at −1 % / −2 % (base_chi2_near_the_refitted_base).
+    let mut small = DMatrix::zeros(r0.len(), 6);
+    for (i, s) in opts.base.iter().enumerate() {
+        let h = 0.1 * s.fd_step();
+        let shifted = |sign: f64| {
+            let mut v = base.values().to_vec();
+            v[i] = s.from_u(s.to_u(v[i]) + sign * h);
+            DVector::from_column_slice(
+                &epimech::fit::evaluate(&obj, &cache, &opts.base, &v).residuals,
+            )
+        };
+        let col = (shifted(1.0) - shifted(-1.0)) / (2.0 * h);
+        small.set_column(i, &col);
+    }
+    let gs = small.transpose() * &r0;
+    println!("small-step central Jᵀr: {:?}", gs.as_slice());
+    let j = &small;
+    let (qa, qh) = (basis(j, &all), basis(j, &held));
+    let (qf, qfh) = (
+        basis(&base.jacobian_u, &all),
+        basis(&base.jacobian_u, &held),
+    );
+    let out = |q: &DMatrix<f64>| (&r0 - q * (q.transpose() * &r0)).norm_squared();
+    println!(
+        "base residual after the linearised base refit: loop Jacobian γ_D free {:.3}, held {:.3}; small-step central γ_D free {:.3}, held {:.3} (χ² {:.3})",
+        out(&qf),
+        out(&qfh),
+        out(&qa),
+        out(&qh),
+        r0.norm_squared()
+    );
+    // The linearised base refit's step in u with every column free (small-step Jacobian).
+    let step = j.clone().svd(true, true).solve(&(-&r0), 1e-12).unwrap();
+    println!("linearised base step in u: {:?}", step.as_slice());
+    for k in [0.025, 0.05, 0.1, 0.25, 0.5, 0.75, 1.0] {
+        let v = p.from_u(k * hi);
+        let mut values = base.values().to_vec();
+        values.push(v);
+        let e = epimech::fit::evaluate(&obj, &cache, &specs, &values);
+        let d = DVector::from_column_slice(&e.residuals) - &r0;
+        println!(
+            "delay {v:.1} s: χ² at the base {:.3}; linearised gain, loop Jacobian: γ_D free {:.3}, held {:.3}; small-step central: γ_D free {:.3}, held {:.3}",
+            e.chi2(),
+            gain(&qf, &r0, &d),
+            gain(&qfh, &r0, &d),
+            gain(&qa, &r0, &d),
+            gain(&qh, &r0, &d)
+        );
+    }
+}
+
+#[test]
+#[ignore = "χ² of the base along ε_w and along the linearised base step at the refitted base (≈ 15 simulations): run by hand"]
+fn base_chi2_near_the_refitted_base() {
+    let (obj, opts) = setup();
+    let cache = SimCache::default();
+    let at = |v: &[f64]| epimech::fit::evaluate(&obj, &cache, &opts.base, v).chi2();
+    let b = REFITTED_BASE;
+    println!("base {:.4}", at(&b));
+    for du in [-0.02, -0.01, -0.005, -0.002, 0.002, 0.005, 0.01, 0.02] {
+        let mut v = b.to_vec();
+        v[4] *= f64::exp(du);
+        println!("ε_w × e^{du:+}: χ² {:.4}", at(&v));
+    }
+}
+
+/// The base parameters with a tenth of the loop's difference step (0.2 % in ln p, 0.72 s
+/// of τ): χ² moves by 1.3 at ±0.2 % of ε_w and by +34 / +140 at −1 % / −2 %, so the loop's
+/// 2 % forward difference of ε_w's column carries its curvature.
+fn small_step_base(opts: &LoopOptions) -> Vec<epimech::fit::ParamSpec> {
+    opts.base
+        .iter()
+        .map(|s| s.clone().with_step(0.1 * s.fd_step()))
+        .collect()
+}
+
+#[test]
+#[ignore = "the delay's refit and the base's own refit with a tenth of the difference step (≈ 200 simulations): run by hand"]
+fn delay_refit_with_small_difference_steps() {
+    let (obj, mut opts) = setup();
+    opts.base = small_step_base(&opts);
+    let cache = SimCache::reporting();
+    let base = refitted_base(&obj, &cache, &opts);
+    report(
+        &obj,
+        "base (session-14 refit, small-step Jacobian)",
+        &base,
+        base.chi2(),
+    );
+    let starts = base_starts(&obj, &opts);
+    let (delay, refit) = rayon::join(
+        || {
+            fit_candidate(
+                &obj,
+                &cache,
+                &base,
+                &starts,
+                &epimech::fit::purse_delay(),
+                opts.candidate_fit,
+                opts.candidate_starts_per_side,
+            )
+            .fit
+        },
+        || {
+            fit(
+                &obj,
+                &cache,
+                &opts.base,
+                &[REFITTED_BASE.to_vec()],
+                FitOptions::local(10),
+            )
+        },
+    );
+    report(&obj, "purse_delay (small steps)", &delay, base.chi2());
+    report(
+        &obj,
+        "base refit (small steps, 10 LM steps)",
+        &refit,
+        base.chi2(),
+    );
+    assert!(delay.chi2() <= base.chi2());
+    println!("{} simulations", cache.count());
+}
