@@ -100,6 +100,15 @@ fn report(obj: &Objective, name: &str, f: &FitResult, base_chi2: f64) {
     );
 }
 
+/// The delay alone and the two two-parameter delayed purse strings.
+fn delayed() -> Vec<Candidate> {
+    vec![
+        epimech::fit::purse_delay(),
+        epimech::fit::purse_delay_ramp(),
+        epimech::fit::purse_delay_relax(),
+    ]
+}
+
 fn refit_from_the_refitted_base(cands: Vec<Candidate>, wide: bool) {
     let (obj, mut opts) = setup();
     if wide {
@@ -110,25 +119,37 @@ fn refit_from_the_refitted_base(cands: Vec<Candidate>, wide: bool) {
     let cache = SimCache::reporting();
     let base = refitted_base(&obj, &cache, &opts);
     report(&obj, "base (session-14 refit)", &base, base.chi2());
-    let starts = base_starts(&obj, &opts);
-    let fits: Vec<(String, FitResult)> = cands
+    refit_and_report(&obj, &cache, &opts, &base, &cands);
+}
+
+/// Every candidate's refit from `base` as the shipped loop runs it (in parallel), each
+/// checked nested and reported.
+fn refit_and_report(
+    obj: &Objective,
+    cache: &SimCache,
+    opts: &LoopOptions,
+    base: &FitResult,
+    cands: &[Candidate],
+) {
+    let starts = base_starts(obj, opts);
+    let fits: Vec<FitResult> = cands
         .par_iter()
         .map(|c| {
-            let m = fit_candidate(
-                &obj,
-                &cache,
-                &base,
+            fit_candidate(
+                obj,
+                cache,
+                base,
                 &starts,
                 c,
                 opts.candidate_fit,
                 opts.candidate_starts_per_side,
-            );
-            (c.name.clone(), m.fit)
+            )
+            .fit
         })
         .collect();
-    for (name, f) in &fits {
-        assert!(f.chi2() <= base.chi2(), "{name}: not nested");
-        report(&obj, name, f, base.chi2());
+    for (c, f) in cands.iter().zip(&fits) {
+        assert!(f.chi2() <= base.chi2(), "{}: not nested", c.name);
+        report(obj, &c.name, f, base.chi2());
     }
     println!("{} simulations", cache.count());
 }
@@ -136,27 +157,13 @@ fn refit_from_the_refitted_base(cands: Vec<Candidate>, wide: bool) {
 #[test]
 #[ignore = "three candidate refits on the measured series (≈ 300 simulations): run by hand"]
 fn delayed_purse_strings_from_the_refitted_base() {
-    refit_from_the_refitted_base(
-        vec![
-            epimech::fit::purse_delay(),
-            epimech::fit::purse_delay_ramp(),
-            epimech::fit::purse_delay_relax(),
-        ],
-        false,
-    );
+    refit_from_the_refitted_base(delayed(), false);
 }
 
 #[test]
 #[ignore = "three candidate refits with 3 starts per side and 10 LM steps (≈ 400 simulations): run by hand"]
 fn delayed_purse_strings_wider_search() {
-    refit_from_the_refitted_base(
-        vec![
-            epimech::fit::purse_delay(),
-            epimech::fit::purse_delay_ramp(),
-            epimech::fit::purse_delay_relax(),
-        ],
-        true,
-    );
+    refit_from_the_refitted_base(delayed(), true);
 }
 
 /// Orthonormal basis of the columns `cols` of `j`.
@@ -317,4 +324,64 @@ fn delay_refit_with_small_difference_steps() {
     );
     assert!(delay.chi2() <= base.chi2());
     println!("{} simulations", cache.count());
+}
+
+/// The end point of `delay_refit_with_small_difference_steps`'s base refit (χ² 16.366,
+/// at its 10-step limit): k_D, k_V, γ_D, γ_V, ε_w, τ.
+const SMALL_STEP_BASE: [f64; 6] = [
+    3.645830e-1,
+    6.643849e-1,
+    4.246805e-3,
+    4.145023e-3,
+    2.442071,
+    -9.154219e1,
+];
+
+fn extended_library() -> Vec<Candidate> {
+    let mut l = epimech::fit::shipped_library();
+    l.push(epimech::fit::purse_delay_ramp());
+    l.push(epimech::fit::purse_delay_relax());
+    l
+}
+
+fn print_calibration(what: &str, c: &epimech::fit::Calibration, lib: &[Candidate]) {
+    let shares: Vec<String> = lib
+        .iter()
+        .zip(&c.per_candidate_rate)
+        .map(|(k, r)| format!("{} {:.1} %", k.name, 100.0 * r))
+        .collect();
+    println!(
+        "calibration at {what}: threshold {:.3}, false-claim rate {:.1} % ({})",
+        c.threshold,
+        100.0 * c.false_claim_rate,
+        shares.join(", ")
+    );
+}
+
+#[test]
+#[ignore = "the base refit with small difference steps continued, then the delayed purse strings from it, and the calibration with the two-parameter candidates (≈ 300 simulations): run by hand"]
+fn delayed_purse_strings_from_the_small_step_base() {
+    let (obj, mut opts) = setup();
+    opts.base = small_step_base(&opts);
+    let cache = SimCache::reporting();
+    let lib = extended_library();
+    let old = refitted_base(&obj, &cache, &opts);
+    let cal = epimech::fit::calibrate(&obj, &cache, &old, &lib, 4000, 0.05, 0x5eed);
+    print_calibration("the session-14 base (small-step Jacobian)", &cal, &lib);
+    let base = fit(
+        &obj,
+        &cache,
+        &opts.base,
+        &[SMALL_STEP_BASE.to_vec()],
+        FitOptions::local(15),
+    );
+    report(
+        &obj,
+        "base refit continued (small steps)",
+        &base,
+        old.chi2(),
+    );
+    let cal = epimech::fit::calibrate(&obj, &cache, &base, &lib, 4000, 0.05, 0x5eed);
+    print_calibration("the small-step base", &cal, &lib);
+    refit_and_report(&obj, &cache, &opts, &base, &delayed());
 }

@@ -201,7 +201,8 @@ mod tests {
     #[test]
     fn every_effect_starts_off_and_off_is_the_default_configuration() {
         let c = crate::config::Config::default();
-        for cand in shipped_library() {
+        let two = [purse_delay_ramp(), purse_delay_relax()];
+        for cand in shipped_library().into_iter().chain(two) {
             let starts = cand.starts(2);
             for (p, &v) in cand.params.iter().zip(&starts[0]) {
                 assert_eq!(v, p.off_value(), "{}", p.key);
