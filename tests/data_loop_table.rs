@@ -170,7 +170,7 @@ fn table_drag() {
 }
 
 #[test]
-#[ignore = "2 loop runs of ≈ 300–600 simulations each; fails (session 11): ×2.125 at seed 104 is claimed at 1.786, −30.1 %, a draw with +2.53 σ along the signature, while the design passes the row in 0.9525 of draws: figures in docs/DATA_LOOP.md"]
+#[ignore = "2 loop runs of ≈ 300–600 simulations each; passes on the fixed wound edge (session 15: ×2.125 at seed 104 claimed at 1.817, −14.5 %; on the buggy edge, session 11, 1.786, −30.1 %): figures in docs/DATA_LOOP.md"]
 fn table_fluidisation() {
     table_rows("fluidisation");
 }
