@@ -175,7 +175,6 @@ struct Scratch {
     points: Vec<Vector2<f64>>,
     local: LocalEval,
     grad: Vec<f64>,
-    hess: Vec<f64>,
     /// The scatter's intermediate product.
     work: Vec<f64>,
 }
@@ -370,18 +369,10 @@ impl Assembler {
             index: b.index,
             source,
         })?;
+        stencil.scatter_gradient(&s.local, &mut s.grad);
         if let Some(vals) = values {
-            stencil.scatter_with(&s.local, &mut s.grad, &mut s.hess, &mut s.work);
-            let nn = s.grad.len();
-            let mut k = 0;
-            for &(lc, _) in &b.free {
-                for &(lr, _) in &b.free {
-                    vals[k] = s.hess[lr * nn + lc];
-                    k += 1;
-                }
-            }
-        } else {
-            stencil.scatter_gradient(&s.local, &mut s.grad);
+            let free = b.free.iter().map(|&(l, _)| l);
+            stencil.free_hessian(&s.local, free, &mut s.work, vals);
         }
         for (slot, &(l, _)) in grad.iter_mut().zip(&b.free) {
             *slot = s.grad[l];
@@ -433,22 +424,53 @@ impl Assembler {
             gchunks.push(head);
             rest = tail;
         }
-        let energies: Vec<f64> = if blocks.len() >= PARALLEL_THRESHOLD {
-            blocks
+        // The tangent's values: the element entries summed into their slots in the order
+        // of the entries, so that duplicates add up the same way on every call and with
+        // any number of threads (the serial pass adds each block's entries as they are
+        // computed, the parallel one after all of them).
+        let out = self.matrix.val_mut();
+        if with_tangent {
+            out.fill(0.0);
+        }
+        let parallel = blocks.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1;
+        let energies: Vec<f64> = if parallel {
+            let energies = blocks
                 .par_iter()
                 .zip(chunks.into_par_iter())
                 .zip(gchunks.into_par_iter())
                 .map_init(Scratch::default, |s, ((b, v), g)| {
                     Self::eval_block(sets, b, x, dt, s, v, convex, g)
                 })
-                .collect::<Result<_, _>>()?
+                .collect::<Result<_, _>>()?;
+            if with_tangent {
+                let values = if convex {
+                    &self.convex_values
+                } else {
+                    &self.values
+                };
+                for (&slot, &v) in self.slots.iter().zip(values) {
+                    out[slot] += v;
+                }
+            }
+            energies
         } else {
             let s = &mut self.scratch;
+            let mut slots = self.slots.as_slice();
             blocks
                 .iter()
                 .zip(chunks)
                 .zip(gchunks)
-                .map(|((b, v), g)| Self::eval_block(sets, b, x, dt, s, v, convex, g))
+                .map(|((b, mut v), g)| {
+                    let e = Self::eval_block(sets, b, x, dt, s, v.as_deref_mut(), convex, g)?;
+                    if let Some(v) = v {
+                        let (head, tail) = slots.split_at(v.len());
+                        for (&slot, &v) in head.iter().zip(v.iter()) {
+                            out[slot] += v;
+                        }
+                        slots = tail;
+                    }
+                    Ok(e)
+                })
                 .collect::<Result<_, _>>()?
         };
         residual.fill(0.0);
@@ -560,18 +582,6 @@ impl Assembler {
         sets_checked: bool,
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
         let energy = self.run(sets, x, dt, residual, hessian, sets_checked)?;
-        // Summed in the order of the element entries, so that duplicates add up the same
-        // way on every call.
-        let out = self.matrix.val_mut();
-        out.fill(0.0);
-        let values = if hessian == Hessian::Convex {
-            &self.convex_values
-        } else {
-            &self.values
-        };
-        for (&slot, &v) in self.slots.iter().zip(values) {
-            out[slot] += v;
-        }
         Ok((energy, &self.matrix))
     }
 }

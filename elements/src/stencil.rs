@@ -13,6 +13,9 @@ pub struct Stencil {
     /// one array.
     starts: Vec<usize>,
     weights: Vec<(usize, f64)>,
+    /// Where every node is reached by exactly one weight of one point (a direct stencil,
+    /// a nodal bar's): node a's (point, weight); empty otherwise.
+    direct: Vec<(usize, f64)>,
 }
 
 impl Stencil {
@@ -43,10 +46,22 @@ impl Stencil {
             );
             starts.push(weights.len());
         }
+        let mut reached = vec![0usize; nodes.len()];
+        let mut direct = vec![(0, 0.0); nodes.len()];
+        for (k, w) in starts.windows(2).enumerate() {
+            for &(a, weight) in &weights[w[0]..w[1]] {
+                reached[a] += 1;
+                direct[a] = (k, weight);
+            }
+        }
+        if reached.iter().any(|&r| r != 1) {
+            direct.clear();
+        }
         Self {
             nodes,
             starts,
             weights,
+            direct,
         }
     }
 
@@ -115,11 +130,72 @@ impl Stencil {
         let np = 2 * self.n_points();
         let nn = 2 * self.nodes.len();
         self.scatter_gradient(local, grad);
-        // T = H W (np × nn), then Wᵀ T; every entry sums its terms in the order of the
-        // points and their weights.
+        // T = H W (np × nn), then Wᵀ T.
         work.clear();
         work.resize(np * nn, 0.0);
-        let t = work;
+        hess.clear();
+        hess.resize(nn * nn, 0.0);
+        self.second_product(work, hess, local);
+    }
+
+    /// The node-level Hessian of `local` restricted to the components `free` (ascending
+    /// local components 2a + c, each below 2·nodes), row-major into `out` (side
+    /// `free.len()`): entry (r, c) is `hess[free[r] * 2·nodes + free[c]]` of
+    /// [`Stencil::scatter_with`] bit for bit. Where every node is reached by one weight of
+    /// one point (a direct stencil: a nodal bar, a drag) each entry is read from `local`
+    /// through its two weights; otherwise the Hessian is formed where every component is
+    /// free straight in `out`, and in `work` and read from there where some are not.
+    ///
+    /// # Panics
+    /// If a component is out of range or `out` has not `free.len()²` entries.
+    pub fn free_hessian<F>(&self, local: &LocalEval, free: F, work: &mut Vec<f64>, out: &mut [f64])
+    where
+        F: ExactSizeIterator<Item = usize> + Clone,
+    {
+        let np = 2 * self.n_points();
+        let nn = 2 * self.nodes.len();
+        let f = free.len();
+        assert_eq!(out.len(), f * f, "free_hessian: output of {} for {f} components", out.len());
+        if !self.direct.is_empty() {
+            let h = &local.hessian;
+            for (row, i) in out.chunks_exact_mut(f.max(1)).zip(free.clone()) {
+                let (k, wk) = self.direct[i / 2];
+                let h_row = &h[(2 * k + i % 2) * np..(2 * k + i % 2 + 1) * np];
+                for (o, j) in row.iter_mut().zip(free.clone()) {
+                    let (l, wl) = self.direct[j / 2];
+                    // The one term of T = H W, then the one term of Wᵀ T, each added to
+                    // zero as the scatter's sums are (which turns a −0 into +0 as they do).
+                    let t = 0.0 + h_row[2 * l + j % 2] * wl;
+                    *o = 0.0 + wk * t;
+                }
+            }
+            return;
+        }
+        work.clear();
+        if f == nn {
+            // Ascending and distinct: every component, in order.
+            work.resize(np * nn, 0.0);
+            out.fill(0.0);
+            self.second_product(work, out, local);
+            return;
+        }
+        work.resize(np * nn + nn * nn, 0.0);
+        let (t, hess) = work.split_at_mut(np * nn);
+        self.second_product(t, hess, local);
+        for (row, i) in out.chunks_exact_mut(f.max(1)).zip(free.clone()) {
+            let h_row = &hess[i * nn..(i + 1) * nn];
+            for (o, j) in row.iter_mut().zip(free.clone()) {
+                *o = h_row[j];
+            }
+        }
+    }
+
+    /// T = H W (2·points × 2·nodes) into `t` and Wᵀ T (2·nodes × 2·nodes) into `hess`,
+    /// both row-major and zeroed beforehand; every entry sums its terms in the order of
+    /// the points and their weights.
+    fn second_product(&self, t: &mut [f64], hess: &mut [f64], local: &LocalEval) {
+        let np = 2 * self.n_points();
+        let nn = 2 * self.nodes.len();
         // (chunks of length 0 are not defined: with no node or no point, T is empty)
         let rows_of = |v: usize| v.max(1);
         for (t_row, h_row) in t
@@ -134,8 +210,6 @@ impl Stencil {
                 }
             }
         }
-        hess.clear();
-        hess.resize(nn * nn, 0.0);
         for (k, row) in self.rows().enumerate() {
             for &(a, w) in row {
                 for c in 0..2 {
@@ -258,6 +332,64 @@ mod tests {
                 (p.x.to_bits(), p.y.to_bits()),
                 (want.x.to_bits(), want.y.to_bits())
             );
+        }
+    }
+
+    /// The node-level Hessian over all components and over every other one, from
+    /// `free_hessian` against `scatter_with`'s, bit for bit: direct stencils (weights
+    /// one and not one, a node repeated across points), interpolated ones (a vertex bar's
+    /// and an area cell's shape), and rows of one to four weights with an empty row.
+    #[test]
+    fn free_hessians_are_the_scattered_hessian_bit_for_bit() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let third = 1.0 / 3.0;
+        let stencils: Vec<Vec<Vec<(usize, f64)>>> = vec![
+            vec![vec![(5, 1.0)], vec![(2, 1.0)]],
+            vec![vec![(4, 0.7)], vec![(1, -1.3)], vec![(9, 2.0)]],
+            vec![vec![(3, 1.0)], vec![(3, 0.5)]],
+            vec![vec![], vec![(1, 2.0)], vec![(0, 1.0)]],
+            vec![
+                vec![(0, third), (1, third), (2, third)],
+                vec![(1, third), (2, third), (3, third)],
+            ],
+            (0..6)
+                .map(|k| vec![(6, third), (k, third), ((k + 1) % 6, third)])
+                .collect(),
+            vec![
+                vec![(7, 0.25), (2, 0.75)],
+                vec![],
+                vec![(2, 0.1), (4, 0.2), (11, 0.3), (3, 0.4)],
+                vec![(11, 1.0)],
+            ],
+        ];
+        for rows in &stencils {
+            let s = Stencil::new(rows).unwrap();
+            let mut local = LocalEval::default();
+            local.reset(s.n_points());
+            local.gradient.iter_mut().for_each(|g| *g = next());
+            // Signed zeros among the values, as a bar's −k block has.
+            for (i, h) in local.hessian.iter_mut().enumerate() {
+                *h = if i % 5 == 0 { -0.0 } else { next() };
+            }
+            let (mut g, mut h, mut work) = (Vec::new(), Vec::new(), Vec::new());
+            s.scatter_with(&local, &mut g, &mut h, &mut work);
+            let nn = 2 * s.nodes().len();
+            // Every component, and every other one (what fixed components leave).
+            for free in [(0..nn).collect::<Vec<_>>(), (0..nn).step_by(2).collect()] {
+                let f = free.len();
+                let mut out = vec![f64::NAN; f * f];
+                s.free_hessian(&local, free.iter().copied(), &mut vec![1.0; 2], &mut out);
+                for (r, &i) in free.iter().enumerate() {
+                    for (c, &j) in free.iter().enumerate() {
+                        let want = h[i * nn + j].to_bits();
+                        assert_eq!(out[r * f + c].to_bits(), want, "{rows:?}: ({i}, {j})");
+                    }
+                }
+            }
         }
     }
 

@@ -60,7 +60,7 @@ impl Assembler {
                     .free
                     .iter()
                     .enumerate()
-                    .map(|(r, &(_, er))| h[c * f + r] * du[er])
+                    .map(|(r, &(_, er))| h[r * f + c] * du[er])
                     .sum();
                 model += du[ec] * (g[c] + 0.5 * hd);
             }

@@ -14,8 +14,8 @@ use faer::sparse::SymbolicSparseColMat;
 /// increasing local component, as [`super::Assembler`] stores them per block.
 pub(super) type Free = [(usize, usize)];
 
-/// The pattern and, for each element entry in block order (per block: for each free
-/// column component, for each free row component), its index in the value array.
+/// The pattern and, for each element entry in block order (per block row-major: for each
+/// free row component, for each free column component), its index in the value array.
 pub(super) struct Pattern {
     pub symbolic: SymbolicSparseColMat<usize>,
     pub slots: Vec<usize>,
@@ -137,16 +137,17 @@ fn slots(
     let total = free.iter().map(|f| f.len() * f.len()).sum();
     let mut slots = Vec::with_capacity(total);
     // Per block: for each local node pair (column a, row b), the start of b's rows in
-    // a's columns.
+    // a's columns. Each entry's slot is distinct within a block (its components are
+    // distinct unknowns), so the order of a block's entries does not change any sum.
     let mut start_of = Vec::new();
     for (ns, f) in nodes.iter().zip(free) {
         let locals = ns.len();
         start_of.clear();
         start_of.resize(locals * locals, usize::MAX);
-        for &(kc, col) in f.iter() {
-            let a = kc / 2;
-            for &(kr, _) in f.iter() {
-                let (b, c) = (kr / 2, kr % 2);
+        for &(kr, _) in f.iter() {
+            let (b, c) = (kr / 2, kr % 2);
+            for &(kc, col) in f.iter() {
+                let a = kc / 2;
                 let pair = a * locals + b;
                 if start_of[pair] == usize::MAX {
                     let r = graph.range(ns[a]);
@@ -205,7 +206,7 @@ mod tests {
             .iter()
             .flat_map(|f| {
                 f.iter()
-                    .flat_map(move |&(_, col)| f.iter().map(move |&(_, row)| Pair { row, col }))
+                    .flat_map(move |&(_, row)| f.iter().map(move |&(_, col)| Pair { row, col }))
             })
             .collect();
         let n = dofs.n_free();
