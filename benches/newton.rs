@@ -14,7 +14,9 @@ use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion};
 use epimech::assembly::{Assembler, ElementSet};
 use epimech::dofs::DofMap;
-use epimech::linsolve::{nested_dissection, Factorization, LinearSolve, LinearSolver, Ordering};
+use epimech::linsolve::{
+    nested_dissection, unknown_coordinates, Factorization, LinearSolve, LinearSolver, Ordering,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::{Duration, Instant};
@@ -58,19 +60,6 @@ fn iteration(
     let mut du: Vec<f64> = r.iter().map(|v| -v).collect();
     let f = linear.solve(pattern, k.as_ref(), &mut du).unwrap();
     (f, du)
-}
-
-/// The position of each free unknown's node.
-fn unknown_coords(dofs: &DofMap, x: &[epimech::elements::Vector2<f64>]) -> Vec<[f64; 2]> {
-    let mut coords = vec![[0.0; 2]; dofs.n_free()];
-    for (node, p) in x.iter().enumerate() {
-        for comp in 0..2 {
-            if let Some(e) = dofs.equation(node, comp) {
-                coords[e] = [p.x, p.y];
-            }
-        }
-    }
-    coords
 }
 
 fn secs(t: Instant) -> f64 {
@@ -140,7 +129,7 @@ fn nested_dissection_order(
     x: &[epimech::elements::Vector2<f64>],
     r: &mut [f64],
 ) -> Vec<usize> {
-    let coords = unknown_coords(asm.dofs(), x);
+    let coords = unknown_coordinates(asm.dofs(), x);
     let (_, k) = asm.tangent(sets, x, 10.0, r).unwrap();
     let t = Instant::now();
     let order = nested_dissection(&coords, k.symbolic()).unwrap();

@@ -73,6 +73,8 @@ fn table1() -> Config {
             shift_growth: 4.0,
             final_attempt_iterations: 100,
             remeshes_along: 8,
+            ordering: epimech::model::protocol::TangentOrdering::MinimumDegree,
+            mixed_precision: false,
         },
         output: OutputConfig {
             snapshot_every: 30,
@@ -216,6 +218,26 @@ fn wrong_type_is_a_parse_error() {
     assert!(msg.contains("k_v") && msg.contains("line 2"), "{msg}");
     parse_error("[tissue]\nrings = 10.5\n");
     parse_error("[tissue]\nshape = \"square\"\n");
+}
+
+#[test]
+fn the_linear_solver_keys_are_read_and_bad_values_named() {
+    let c = Config::from_toml_str(
+        "[solver]\nordering = \"nested-dissection\"\nmixed_precision = true\n",
+    )
+    .unwrap();
+    assert_eq!(
+        c.solver.ordering,
+        epimech::model::protocol::TangentOrdering::NestedDissection
+    );
+    assert!(c.solver.mixed_precision);
+    let msg = parse_error("[solver]\nordering = \"amd\"\n");
+    assert!(msg.contains("ordering") && msg.contains("amd"), "{msg}");
+    let msg = parse_error("[solver]\nmixed_precision = \"yes\"\n");
+    assert!(
+        msg.contains("mixed_precision") && msg.contains("yes"),
+        "{msg}"
+    );
 }
 
 #[test]

@@ -155,7 +155,12 @@ impl Stencil {
         let np = 2 * self.n_points();
         let nn = 2 * self.nodes.len();
         let f = free.len();
-        assert_eq!(out.len(), f * f, "free_hessian: output of {} for {f} components", out.len());
+        assert_eq!(
+            out.len(),
+            f * f,
+            "free_hessian: output of {} for {f} components",
+            out.len()
+        );
         if !self.direct.is_empty() {
             let h = &local.hessian;
             for (row, i) in out.chunks_exact_mut(f.max(1)).zip(free.clone()) {

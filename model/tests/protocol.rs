@@ -68,6 +68,66 @@ fn driving_the_pieces_is_the_whole_run() {
     assert!(whole.summary.n_remodel > 0, "no topology change to compare");
 }
 
+/// `solver.ordering = "nested-dissection"` with `solver.mixed_precision` gives the run of
+/// the default linear solver to within the solves' tolerance: the same rows, steps and
+/// topology changes, A/A(t_ab) within 1e-6 (the Newton tolerances are relative 1e-8 on
+/// the residual; measured: see docs/PERFORMANCE.md, session 15), with the dissection
+/// and the single-precision factor in use.
+#[test]
+fn nested_dissection_and_mixed_precision_give_the_default_run() {
+    let run = |large: bool| {
+        let (tissue, mut setup) = setup();
+        if large {
+            setup.solver.ordering = epimech_model::protocol::TangentOrdering::NestedDissection;
+            setup.solver.mixed_precision = true;
+        }
+        let mut p = Protocol::new(setup, tissue);
+        let mut rows = RecordLog::default();
+        p.run(&mut rows, &AtomicBool::new(false)).unwrap();
+        assert!(p.summary.completed, "{}", p.summary.stop_reason);
+        (rows.0, p)
+    };
+    let (want, default) = run(false);
+    let (got, large) = run(true);
+    let linear = large.linear_solver();
+    assert!(linear.mixed_precision && linear.refinement_steps() > 0);
+    assert_eq!(default.linear_solver().refinement_steps(), 0);
+    assert!(
+        linear.symbolic_count > linear.ordering_fallbacks,
+        "no pattern ordered by the dissection: {} analyses, {} fallbacks",
+        linear.symbolic_count,
+        linear.ordering_fallbacks
+    );
+    assert_eq!(got.len(), want.len());
+    assert_eq!(large.summary.steps, default.summary.steps);
+    assert_eq!(large.summary.n_remodel, default.summary.n_remodel);
+    assert!(large.summary.n_remodel > 0, "no topology change to compare");
+    let mut worst: f64 = 0.0;
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!((g.time_s, g.n_remodel), (w.time_s, w.n_remodel));
+        if w.wound_area_rel.is_finite() {
+            worst = worst.max((g.wound_area_rel - w.wound_area_rel).abs());
+        }
+        let e = (g.energy_total - w.energy_total).abs() / w.energy_total.abs().max(1e-12);
+        assert!(
+            e < 1e-6,
+            "energy at {} s: {} against {}",
+            w.time_s,
+            g.energy_total,
+            w.energy_total
+        );
+    }
+    println!(
+        "largest |ΔA/A(t_ab)|: {worst:.2e}; analyses {}, minimum-degree fallbacks {}, last \
+         refinement steps {}, double-precision fallbacks of the last pattern {}",
+        linear.symbolic_count,
+        linear.ordering_fallbacks,
+        linear.refinement_steps(),
+        linear.mixed_fallbacks()
+    );
+    assert!(worst < 1e-6, "A/A(t_ab) differs by {worst:.2e}");
+}
+
 /// The rows from ablation on (time, A/A(t_ab), topology changes so far) of the protocol
 /// driven piece by piece, as the Python `Session` drives it; with `restart_at = Some(k)` the tissue is rebuilt from its keyed
 /// state alone before scheduled step k and driven on by a new `Protocol` (a fresh linear

@@ -342,6 +342,20 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "Factor between successive shifts of that scan, > 1.",
     ),
     (
+        "solver.ordering",
+        "Order of the unknowns in the tangent's Cholesky factorisation: \"minimum-degree\"\n\
+         (default) or \"nested-dissection\" (by the cells' positions, at each topology\n\
+         change): less work from about 10⁴ cells (docs/PERFORMANCE.md); the answers agree\n\
+         with the default's to round-off, not bit for bit.",
+    ),
+    (
+        "solver.mixed_precision",
+        "Factorise the tangent in single precision and refine each solution in double\n\
+         precision to a double-precision solve's backward error (a double-precision\n\
+         factorisation where that fails); faster on large tissues, off by default: the\n\
+         answers agree with the default's to that tolerance, not bit for bit.",
+    ),
+    (
         "output.snapshot_every",
         "Write a snapshot every this many steps (0 = none).",
     ),

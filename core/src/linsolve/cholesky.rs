@@ -5,7 +5,7 @@
 
 mod mixed;
 
-use super::{check_solution, LinearError};
+use super::{check_solution, nested_dissection, LinearError};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
@@ -30,6 +30,12 @@ pub enum Ordering {
     /// A permutation given by the caller, `order[k]` the unknown eliminated k-th: for
     /// instance a nested dissection from the mesh geometry.
     Custom(Vec<usize>),
+    /// [`super::nested_dissection`] of each new pattern from the coordinates of its
+    /// unknowns in [`super::LinearSolver::coordinates`], for callers whose pattern changes
+    /// (a remeshed tissue); where the coordinates given do not match the pattern's
+    /// unknowns in number, that pattern is ordered by minimum degree
+    /// ([`super::LinearSolver::ordering_fallbacks`] counts it).
+    NestedDissection,
 }
 
 /// The symbolic factorisation of one pattern with everything a numeric one reuses.
@@ -68,11 +74,13 @@ pub(super) struct Cholesky {
 }
 
 impl Cholesky {
-    /// The symbolic analysis of the lower triangle of `a` under `ordering`.
+    /// The symbolic analysis of the lower triangle of `a` under `ordering` (`coords`: the
+    /// unknowns' coordinates, for [`Ordering::NestedDissection`]).
     pub fn new(
         pattern: u64,
         a: SparseColMatRef<'_, usize, f64>,
         ordering: &Ordering,
+        coords: &[[f64; 2]],
     ) -> Result<Self, LinearError> {
         let n = a.nrows();
         let symbolic_error = |e| LinearError::Symbolic(format!("{e:?}"));
@@ -82,6 +90,10 @@ impl Cholesky {
                 inverse_permutation(order, n)?;
                 order.clone()
             }
+            Ordering::NestedDissection if coords.len() == n => {
+                nested_dissection(coords, a.symbolic())?
+            }
+            Ordering::NestedDissection => amd_order(a.symbolic())?,
         };
         let inverse = inverse_permutation(&order, n)?;
         let (lower, source, upper) = permuted_lower(a, &inverse);

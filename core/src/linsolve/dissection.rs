@@ -10,6 +10,8 @@
 
 use super::cholesky::amd_order;
 use super::LinearError;
+use crate::dofs::DofMap;
+use crate::elements::Vector2;
 use faer::sparse::{SymbolicSparseColMat, SymbolicSparseColMatRef};
 
 /// Parts of at most this many unknowns are not split further but ordered by minimum
@@ -19,6 +21,21 @@ use faer::sparse::{SymbolicSparseColMat, SymbolicSparseColMatRef};
 /// session 10): the separators, not the leaves, make the fill; 64 keeps the recursion
 /// short at no cost in fill.
 const LEAF: usize = 64;
+
+/// The position of each free unknown's node, indexed by equation: the coordinates of
+/// [`nested_dissection`] and of [`super::LinearSolver::coordinates`] for a tangent over
+/// `dofs` at node positions `x`.
+pub fn unknown_coordinates(dofs: &DofMap, x: &[Vector2<f64>]) -> Vec<[f64; 2]> {
+    let mut coords = vec![[0.0; 2]; dofs.n_free()];
+    for (node, p) in x.iter().enumerate().take(dofs.n_nodes()) {
+        for comp in 0..2 {
+            if let Some(e) = dofs.equation(node, comp) {
+                coords[e] = [p.x, p.y];
+            }
+        }
+    }
+    coords
+}
 
 /// `order[k]` = the unknown eliminated k-th, for a matrix with pattern `pattern` (both
 /// triangles) whose unknown i sits at `coords[i]`. An error where the counts disagree or a

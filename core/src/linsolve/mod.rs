@@ -7,7 +7,7 @@ mod dissection;
 mod lanczos;
 
 pub use cholesky::Ordering;
-pub use dissection::nested_dissection;
+pub use dissection::{nested_dissection, unknown_coordinates};
 
 pub(crate) use cholesky::diagonal_positions;
 use cholesky::Cholesky;
@@ -296,6 +296,13 @@ pub struct LinearSolver {
     /// where that fails. Off by default: the solutions agree with a double-precision
     /// solve's to its backward error, not bit for bit.
     pub mixed_precision: bool,
+    /// The coordinates of each unknown, for [`Ordering::NestedDissection`]: read at the
+    /// analysis of each new pattern, so a caller whose unknowns move or change sets them
+    /// before the solves of a pattern that may be new.
+    pub coordinates: Vec<[f64; 2]>,
+    /// Patterns that [`Ordering::NestedDissection`] had to order by minimum degree
+    /// because [`LinearSolver::coordinates`] did not match their unknowns.
+    pub ordering_fallbacks: usize,
     /// How many symbolic analyses were done (for tests and benches).
     pub symbolic_count: usize,
     /// How many numeric factorisations were done (for tests and benches).
@@ -314,6 +321,8 @@ impl Clone for LinearSolver {
             lu_only: self.lu_only,
             ordering: self.ordering.clone(),
             mixed_precision: self.mixed_precision,
+            coordinates: self.coordinates.clone(),
+            ordering_fallbacks: self.ordering_fallbacks,
             symbolic_count: self.symbolic_count,
             numeric_count: self.numeric_count,
         }
@@ -365,7 +374,15 @@ impl LinearSolver {
     ) -> Result<&mut Cholesky, LinearError> {
         if self.llt.as_ref().map(|c| c.pattern) != Some(pattern) {
             self.llt = None;
-            self.llt = Some(Cholesky::new(pattern, a, &self.ordering)?);
+            if self.ordering == Ordering::NestedDissection && self.coordinates.len() != a.nrows() {
+                self.ordering_fallbacks += 1;
+            }
+            self.llt = Some(Cholesky::new(
+                pattern,
+                a,
+                &self.ordering,
+                &self.coordinates,
+            )?);
             self.symbolic_count += 1;
         }
         Ok(self.llt.as_mut().expect("set above"))

@@ -16,7 +16,9 @@ mod run;
 mod stall;
 mod steps;
 
-pub use params::{EffectsParams, ProtocolParams, ProtocolSetup, SolverParams, WoundParams};
+pub use params::{
+    EffectsParams, ProtocolParams, ProtocolSetup, SolverParams, TangentOrdering, WoundParams,
+};
 pub use record::StepRecord;
 pub use run::Progress;
 pub use stall::StallWatch;

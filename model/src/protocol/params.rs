@@ -3,6 +3,7 @@
 //! a run's configuration deserialise straight into these types (every key optional, an
 //! unknown key an error), so that the model and the configuration hold one definition.
 
+use crate::linsolve::{LinearSolver, Ordering};
 use crate::newton::{Globalisation, NewtonOptions};
 use crate::stepping::StepOptions;
 use crate::MaterialParams;
@@ -126,6 +127,24 @@ pub struct SolverParams {
     /// How many times a refused instantaneous (Δt = 0) response may stop part of the way
     /// and update the connectivity there (docs/MODEL.md §4, "Along a response").
     pub remeshes_along: usize,
+    /// Fill-reducing ordering of the tangent's Cholesky factorisation: "minimum-degree"
+    /// (faer's approximate minimum degree; default) or "nested-dissection" (from the
+    /// unknowns' positions, at each new pattern; less work at 10⁵ cells,
+    /// docs/PERFORMANCE.md).
+    pub ordering: TangentOrdering,
+    /// Factorise the tangent in single precision and refine each solution in double
+    /// precision to a double-precision solve's backward error (off by default: the
+    /// answers then agree with the default's to that tolerance, not bit for bit).
+    pub mixed_precision: bool,
+}
+
+/// The `solver.ordering` of a run: how the unknowns of the tangent's Cholesky
+/// factorisation are ordered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TangentOrdering {
+    MinimumDegree,
+    NestedDissection,
 }
 
 impl Default for SolverParams {
@@ -144,6 +163,8 @@ impl Default for SolverParams {
             shift_growth: n.shift_growth,
             final_attempt_iterations: StepOptions::default().final_attempt_iterations,
             remeshes_along: StepOptions::default().max_remeshes_along,
+            ordering: TangentOrdering::MinimumDegree,
+            mixed_precision: false,
         }
     }
 }
@@ -165,6 +186,18 @@ impl SolverParams {
             shift_growth: self.shift_growth,
             ..NewtonOptions::default()
         }
+    }
+
+    /// The linear solver of `ordering` and `mixed_precision` (the coordinates of a nested
+    /// dissection are the caller's to set, [`LinearSolver::coordinates`]).
+    pub fn linear_solver(&self) -> LinearSolver {
+        let ordering = match self.ordering {
+            TangentOrdering::MinimumDegree => Ordering::Amd,
+            TangentOrdering::NestedDissection => Ordering::NestedDissection,
+        };
+        let mut linear = LinearSolver::with_ordering(ordering);
+        linear.mixed_precision = self.mixed_precision;
+        linear
     }
 
     /// The step options: the Newton options of [`Self::newton_options`], `max_cuts`

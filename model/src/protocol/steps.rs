@@ -4,7 +4,7 @@
 
 use super::{NonFinite, Observer, Phase, ProtocolError, ProtocolSetup, StepRecord, Summary};
 use crate::elements::Vector2;
-use crate::linsolve::LinearSolver;
+use crate::linsolve::{unknown_coordinates, LinearSolver};
 use crate::stepping::StepOptions;
 use crate::{ModelError, RemodelReport, StepReport, Tissue};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -51,6 +51,7 @@ impl Protocol {
     /// `setup.schedule` for the tissue's material and cell size.
     pub fn new(setup: ProtocolSetup, tissue: Tissue) -> Self {
         let p = &tissue.params;
+        let linear = setup.solver.linear_solver();
         Self {
             options: setup.solver.step_options(
                 &p.material,
@@ -63,18 +64,34 @@ impl Protocol {
             },
             setup,
             tissue,
-            linear: LinearSolver::new(),
+            linear,
         }
     }
 
     /// One step of `dt` from `time` (Δt cut up to `protocol.max_dt_cuts` times), counted
     /// in the summary.
     pub fn step(&mut self, time: f64, dt: f64) -> Result<StepReport, ProtocolError> {
+        self.set_coordinates();
         let r = self
             .tissue
             .step(time, dt, &self.options, &mut self.linear)?;
         self.count(&r);
         Ok(r)
+    }
+
+    /// Under `solver.ordering` = "nested-dissection", the unknowns' positions now, which
+    /// the linear solver orders a new pattern by (a topology change before or within the
+    /// step that changes the number of unknowns leaves that pattern to minimum degree).
+    fn set_coordinates(&mut self) {
+        if self.linear.ordering == crate::linsolve::Ordering::NestedDissection {
+            let s = &self.tissue.system;
+            self.linear.coordinates = unknown_coordinates(s.assembler.dofs(), &s.x);
+        }
+    }
+
+    /// The linear solver of the steps, with its settings and counts.
+    pub fn linear_solver(&self) -> &LinearSolver {
+        &self.linear
     }
 
     /// Adds a step (or the opening at ablation) to the summary's counts.
@@ -227,6 +244,7 @@ impl Protocol {
     /// A(t_ab), to which A(t) is normalised.
     pub fn elastic_response(&mut self) -> Result<StepReport, ProtocolError> {
         let steps = self.setup.schedule.ablation_steps;
+        self.set_coordinates();
         let s = self
             .tissue
             .open_wound(steps, &self.options, &mut self.linear)?;
