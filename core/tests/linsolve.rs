@@ -314,3 +314,46 @@ fn the_shift_scan_skips_hopeless_shifts_and_ends_on_the_full_scans_shift() {
         }
     }
 }
+
+/// `Ordering::NestedDissection` orders each new pattern from the solver's coordinates: the
+/// factor of a 30 × 30 grid is the caller's `Custom(nested_dissection(..))` one (same fill,
+/// same solution bit for bit); coordinates of another count leave the pattern to minimum
+/// degree (AMD's fill, counted as a fallback), and coordinates set before a new pattern
+/// are used for it.
+#[test]
+fn the_nested_dissection_ordering_follows_the_solvers_coordinates() {
+    let m = 30;
+    let a = grid(m);
+    let n = a.nrows();
+    let coords: Vec<[f64; 2]> = (0..n)
+        .map(|k| [(k % m) as f64, (k / m) as f64 + 0.02 * (k as f64).cos()])
+        .collect();
+    let solve = |solver: &mut LinearSolver, pattern: u64| {
+        let mut x = rhs(n);
+        assert!(solver
+            .solve_shifted(pattern, a.as_ref(), 0.0, &mut x)
+            .unwrap());
+        (x, solver.factor_len().unwrap())
+    };
+    let order = nested_dissection(&coords, a.symbolic()).unwrap();
+    let (x_custom, fill_custom) =
+        solve(&mut LinearSolver::with_ordering(Ordering::Custom(order)), 1);
+    let (x_amd, fill_amd) = solve(&mut LinearSolver::new(), 1);
+    assert_ne!(
+        fill_custom, fill_amd,
+        "the test cannot tell the orderings apart"
+    );
+    let mut nd = LinearSolver::with_ordering(Ordering::NestedDissection);
+    nd.coordinates = coords[1..].to_vec();
+    let (x, fill) = solve(&mut nd, 1);
+    assert_eq!((fill, nd.ordering_fallbacks), (fill_amd, 1));
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&x), bits(&x_amd));
+    nd.coordinates = coords.clone();
+    // The same pattern keeps its analysis; a new one is ordered by the coordinates.
+    assert_eq!(solve(&mut nd, 1).1, fill_amd);
+    let (x, fill) = solve(&mut nd, 2);
+    assert_eq!((fill, nd.ordering_fallbacks), (fill_custom, 1));
+    assert_eq!(bits(&x), bits(&x_custom));
+    assert_eq!(nd.clone().coordinates, coords);
+}
