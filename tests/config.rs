@@ -221,26 +221,6 @@ fn wrong_type_is_a_parse_error() {
 }
 
 #[test]
-fn the_linear_solver_keys_are_read_and_bad_values_named() {
-    let c = Config::from_toml_str(
-        "[solver]\nordering = \"nested-dissection\"\nmixed_precision = true\n",
-    )
-    .unwrap();
-    assert_eq!(
-        c.solver.ordering,
-        epimech::model::protocol::TangentOrdering::NestedDissection
-    );
-    assert!(c.solver.mixed_precision);
-    let msg = parse_error("[solver]\nordering = \"amd\"\n");
-    assert!(msg.contains("ordering") && msg.contains("amd"), "{msg}");
-    let msg = parse_error("[solver]\nmixed_precision = \"yes\"\n");
-    assert!(
-        msg.contains("mixed_precision") && msg.contains("yes"),
-        "{msg}"
-    );
-}
-
-#[test]
 fn negative_stiffness_names_key_and_value() {
     let e = Config::from_toml_str("[material]\nk_d = -0.2\n").unwrap_err();
     assert_eq!(invalid(&e), ("material.k_d", "-0.2"));

@@ -99,6 +99,7 @@ fn value(rng: &mut ChaCha8Rng, key: &str, default: &toml::Value) -> toml::Value 
             let options: &[&str] = match key {
                 "tissue.shape" => &["disc", "rectangle", "hexagon"],
                 "boundary.outer" => &["clamped", "free", ""],
+                "solver.ordering" => &["minimum-degree", "nested-dissection", "amd"],
                 _ => &["", " ", "does/not/exist.csv", "Cargo.toml"],
             };
             toml::Value::String(options[rng.gen_range(0..options.len())].into())

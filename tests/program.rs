@@ -351,3 +351,27 @@ fn the_wound_region_energy_is_the_bar_energy_within_its_disc() {
     assert!(energies.windows(2).all(|w| w[0] < w[1]));
     assert!(energies[0] > 0.0 && energies[4] < whole);
 }
+
+/// `solver.ordering` and `solver.mixed_precision` are read from a file, and a bad value of
+/// either is refused naming the key and the value.
+#[test]
+fn the_linear_solver_keys_are_read_and_bad_values_named() {
+    let c = Config::from_toml_str(
+        "[solver]\nordering = \"nested-dissection\"\nmixed_precision = true\n",
+    )
+    .unwrap();
+    assert_eq!(
+        c.solver.ordering,
+        epimech::model::protocol::TangentOrdering::NestedDissection
+    );
+    assert!(c.solver.mixed_precision);
+    for (key, bad) in [("ordering", "\"amd\""), ("mixed_precision", "\"yes\"")] {
+        let msg = Config::from_toml_str(&format!("[solver]\n{key} = {bad}\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains(key) && msg.contains(bad.trim_matches('"')),
+            "{msg}"
+        );
+    }
+}

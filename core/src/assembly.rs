@@ -14,8 +14,10 @@ use thiserror::Error;
 /// Below this many elements the thread hand-off costs more than it saves.
 const PARALLEL_THRESHOLD: usize = 4096;
 
+mod evaluate;
 mod models;
 mod pattern;
+use evaluate::{split_by_block, sum_residual};
 mod topology;
 use topology::{fingerprint, same_topology, topology};
 
@@ -337,49 +339,6 @@ impl Assembler {
         Ok(parts.iter().sum())
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn eval_block(
-        sets: &[&dyn ElementSet],
-        b: &Block,
-        x: &[Vector2<f64>],
-        dt: f64,
-        s: &mut Scratch,
-        values: Option<&mut [f64]>,
-        convex: bool,
-        grad: &mut [f64],
-    ) -> Result<f64, AssemblyError> {
-        let set = sets[b.group];
-        let (stencil, element) = (set.stencil(b.index), set.element(b.index));
-        stencil.gather(x, &mut s.points);
-        // A residual alone takes the element's gradient-only path, which skips the
-        // Hessian (its n² zeroing and fill) and gives the same gradient bit for bit.
-        let evaluated = if values.is_some() {
-            s.local.reset(element.n_points());
-            if convex {
-                element.convex_evaluate(&s.points, dt, &mut s.local)
-            } else {
-                element.evaluate(&s.points, dt, &mut s.local)
-            }
-        } else {
-            s.local.reset_gradient(element.n_points());
-            element.gradient(&s.points, dt, &mut s.local)
-        };
-        evaluated.map_err(|source| AssemblyError::Element {
-            group: b.group,
-            index: b.index,
-            source,
-        })?;
-        stencil.scatter_gradient(&s.local, &mut s.grad);
-        if let Some(vals) = values {
-            let free = b.free.iter().map(|&(l, _)| l);
-            stencil.free_hessian(&s.local, free, &mut s.work, vals);
-        }
-        for (slot, &(l, _)) in grad.iter_mut().zip(&b.free) {
-            *slot = s.grad[l];
-        }
-        Ok(s.local.energy)
-    }
-
     fn run(
         &mut self,
         sets: &[&dyn ElementSet],
@@ -397,33 +356,23 @@ impl Assembler {
             self.check_shape(sets, x, Some(residual))?;
         }
         let blocks = &self.blocks;
-        let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
-        if with_tangent {
+        let chunks: Vec<Option<&mut [f64]>> = if with_tangent {
             if convex {
                 self.convex_values.resize(self.values.len(), 0.0);
             }
-            let mut rest = if convex {
+            let values = if convex {
                 self.convex_values.as_mut_slice()
             } else {
                 self.values.as_mut_slice()
             };
-            for b in blocks {
-                let (head, tail) = rest.split_at_mut(b.free.len() * b.free.len());
-                chunks.push(Some(head));
-                rest = tail;
-            }
+            let chunks = split_by_block(blocks, values, |f| f * f);
+            chunks.into_iter().map(Some).collect()
         } else {
-            chunks.resize_with(blocks.len(), || None);
-        }
+            (0..blocks.len()).map(|_| None).collect()
+        };
         // Element gradients land in disjoint slices of one buffer and are summed into the
         // residual serially, so the result does not depend on the number of threads.
-        let mut gchunks: Vec<&mut [f64]> = Vec::with_capacity(blocks.len());
-        let mut rest = self.grads.as_mut_slice();
-        for b in blocks {
-            let (head, tail) = rest.split_at_mut(b.free.len());
-            gchunks.push(head);
-            rest = tail;
-        }
+        let gchunks = split_by_block(blocks, &mut self.grads, |f| f);
         // The tangent's values: the element entries summed into their slots in the order
         // of the entries, so that duplicates add up the same way on every call and with
         // any number of threads (the serial pass adds each block's entries as they are
@@ -455,32 +404,10 @@ impl Assembler {
             energies
         } else {
             let s = &mut self.scratch;
-            let mut slots = self.slots.as_slice();
-            blocks
-                .iter()
-                .zip(chunks)
-                .zip(gchunks)
-                .map(|((b, mut v), g)| {
-                    let e = Self::eval_block(sets, b, x, dt, s, v.as_deref_mut(), convex, g)?;
-                    if let Some(v) = v {
-                        let (head, tail) = slots.split_at(v.len());
-                        for (&slot, &v) in head.iter().zip(v.iter()) {
-                            out[slot] += v;
-                        }
-                        slots = tail;
-                    }
-                    Ok(e)
-                })
-                .collect::<Result<_, _>>()?
+            let slots = self.slots.as_slice();
+            Self::eval_serial(sets, blocks, x, dt, s, chunks, gchunks, convex, slots, out)?
         };
-        residual.fill(0.0);
-        let mut k = 0;
-        for b in blocks {
-            for &(_, eq) in &b.free {
-                residual[eq] += self.grads[k];
-                k += 1;
-            }
-        }
+        sum_residual(blocks, &self.grads, residual);
         let total = energies.iter().sum();
         if with_tangent {
             self.tangent_energies = energies;
