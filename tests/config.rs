@@ -74,6 +74,8 @@ fn table1() -> Config {
             convexify: false,
             final_attempt_iterations: 100,
             remeshes_along: 8,
+            ordering: epimech::model::protocol::TangentOrdering::MinimumDegree,
+            mixed_precision: false,
         },
         output: OutputConfig {
             snapshot_every: 30,

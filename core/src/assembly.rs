@@ -14,8 +14,10 @@ use thiserror::Error;
 /// Below this many elements the thread hand-off costs more than it saves.
 const PARALLEL_THRESHOLD: usize = 4096;
 
+mod evaluate;
 mod models;
 mod pattern;
+use evaluate::{split_by_block, sum_residual};
 mod topology;
 use topology::{fingerprint, same_topology, topology};
 
@@ -175,7 +177,6 @@ struct Scratch {
     points: Vec<Vector2<f64>>,
     local: LocalEval,
     grad: Vec<f64>,
-    hess: Vec<f64>,
     /// The scatter's intermediate product.
     work: Vec<f64>,
 }
@@ -338,57 +339,6 @@ impl Assembler {
         Ok(parts.iter().sum())
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn eval_block(
-        sets: &[&dyn ElementSet],
-        b: &Block,
-        x: &[Vector2<f64>],
-        dt: f64,
-        s: &mut Scratch,
-        values: Option<&mut [f64]>,
-        convex: bool,
-        grad: &mut [f64],
-    ) -> Result<f64, AssemblyError> {
-        let set = sets[b.group];
-        let (stencil, element) = (set.stencil(b.index), set.element(b.index));
-        stencil.gather(x, &mut s.points);
-        // A residual alone takes the element's gradient-only path, which skips the
-        // Hessian (its n² zeroing and fill) and gives the same gradient bit for bit.
-        let evaluated = if values.is_some() {
-            s.local.reset(element.n_points());
-            if convex {
-                element.convex_evaluate(&s.points, dt, &mut s.local)
-            } else {
-                element.evaluate(&s.points, dt, &mut s.local)
-            }
-        } else {
-            s.local.reset_gradient(element.n_points());
-            element.gradient(&s.points, dt, &mut s.local)
-        };
-        evaluated.map_err(|source| AssemblyError::Element {
-            group: b.group,
-            index: b.index,
-            source,
-        })?;
-        if let Some(vals) = values {
-            stencil.scatter_with(&s.local, &mut s.grad, &mut s.hess, &mut s.work);
-            let nn = s.grad.len();
-            let mut k = 0;
-            for &(lc, _) in &b.free {
-                for &(lr, _) in &b.free {
-                    vals[k] = s.hess[lr * nn + lc];
-                    k += 1;
-                }
-            }
-        } else {
-            stencil.scatter_gradient(&s.local, &mut s.grad);
-        }
-        for (slot, &(l, _)) in grad.iter_mut().zip(&b.free) {
-            *slot = s.grad[l];
-        }
-        Ok(s.local.energy)
-    }
-
     fn run(
         &mut self,
         sets: &[&dyn ElementSet],
@@ -406,59 +356,58 @@ impl Assembler {
             self.check_shape(sets, x, Some(residual))?;
         }
         let blocks = &self.blocks;
-        let mut chunks: Vec<Option<&mut [f64]>> = Vec::with_capacity(blocks.len());
-        if with_tangent {
+        let chunks: Vec<Option<&mut [f64]>> = if with_tangent {
             if convex {
                 self.convex_values.resize(self.values.len(), 0.0);
             }
-            let mut rest = if convex {
+            let values = if convex {
                 self.convex_values.as_mut_slice()
             } else {
                 self.values.as_mut_slice()
             };
-            for b in blocks {
-                let (head, tail) = rest.split_at_mut(b.free.len() * b.free.len());
-                chunks.push(Some(head));
-                rest = tail;
-            }
+            let chunks = split_by_block(blocks, values, |f| f * f);
+            chunks.into_iter().map(Some).collect()
         } else {
-            chunks.resize_with(blocks.len(), || None);
-        }
+            (0..blocks.len()).map(|_| None).collect()
+        };
         // Element gradients land in disjoint slices of one buffer and are summed into the
         // residual serially, so the result does not depend on the number of threads.
-        let mut gchunks: Vec<&mut [f64]> = Vec::with_capacity(blocks.len());
-        let mut rest = self.grads.as_mut_slice();
-        for b in blocks {
-            let (head, tail) = rest.split_at_mut(b.free.len());
-            gchunks.push(head);
-            rest = tail;
+        let gchunks = split_by_block(blocks, &mut self.grads, |f| f);
+        // The tangent's values: the element entries summed into their slots in the order
+        // of the entries, so that duplicates add up the same way on every call and with
+        // any number of threads (the serial pass adds each block's entries as they are
+        // computed, the parallel one after all of them).
+        let out = self.matrix.val_mut();
+        if with_tangent {
+            out.fill(0.0);
         }
-        let energies: Vec<f64> = if blocks.len() >= PARALLEL_THRESHOLD {
-            blocks
+        let parallel = blocks.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1;
+        let energies: Vec<f64> = if parallel {
+            let energies = blocks
                 .par_iter()
                 .zip(chunks.into_par_iter())
                 .zip(gchunks.into_par_iter())
                 .map_init(Scratch::default, |s, ((b, v), g)| {
                     Self::eval_block(sets, b, x, dt, s, v, convex, g)
                 })
-                .collect::<Result<_, _>>()?
+                .collect::<Result<_, _>>()?;
+            if with_tangent {
+                let values = if convex {
+                    &self.convex_values
+                } else {
+                    &self.values
+                };
+                for (&slot, &v) in self.slots.iter().zip(values) {
+                    out[slot] += v;
+                }
+            }
+            energies
         } else {
             let s = &mut self.scratch;
-            blocks
-                .iter()
-                .zip(chunks)
-                .zip(gchunks)
-                .map(|((b, v), g)| Self::eval_block(sets, b, x, dt, s, v, convex, g))
-                .collect::<Result<_, _>>()?
+            let slots = self.slots.as_slice();
+            Self::eval_serial(sets, blocks, x, dt, s, chunks, gchunks, convex, slots, out)?
         };
-        residual.fill(0.0);
-        let mut k = 0;
-        for b in blocks {
-            for &(_, eq) in &b.free {
-                residual[eq] += self.grads[k];
-                k += 1;
-            }
-        }
+        sum_residual(blocks, &self.grads, residual);
         let total = energies.iter().sum();
         if with_tangent {
             self.tangent_energies = energies;
@@ -560,18 +509,6 @@ impl Assembler {
         sets_checked: bool,
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
         let energy = self.run(sets, x, dt, residual, hessian, sets_checked)?;
-        // Summed in the order of the element entries, so that duplicates add up the same
-        // way on every call.
-        let out = self.matrix.val_mut();
-        out.fill(0.0);
-        let values = if hessian == Hessian::Convex {
-            &self.convex_values
-        } else {
-            &self.values
-        };
-        for (&slot, &v) in self.slots.iter().zip(values) {
-            out[slot] += v;
-        }
         Ok((energy, &self.matrix))
     }
 }
