@@ -309,6 +309,17 @@ impl SolverParams {
             s.remeshes_along,
             MAX_REMESHES_ALONG,
         )?;
+        // The convexified tangent is a step of the element bound, which only the energy
+        // globalisation takes: anywhere else the key would be read and do nothing.
+        let bounded = s.globalisation == crate::newton::Globalisation::Energy && s.element_bound;
+        if s.convexify && !bounded {
+            return Err(ParamError::new(
+                "solver.convexify",
+                "true",
+                "needs solver.globalisation = \"energy\" and solver.element_bound = true \
+                 (it changes the element bound's step and nothing else)",
+            ));
+        }
         above("solver.shift_growth", s.shift_growth, 1.0)
     }
 }
@@ -550,6 +561,29 @@ mod tests {
             let (k, v, why) = refusal(key, r);
             assert_eq!((k.as_str(), v.as_str()), (key, value));
             assert!(why.contains(reason), "{key}: {why}");
+        }
+    }
+
+    #[test]
+    fn convexify_is_refused_where_the_element_bound_does_not_run() {
+        let on = SolverParams {
+            convexify: true,
+            ..SolverParams::default()
+        };
+        on.validate().unwrap();
+        for off in [
+            SolverParams {
+                element_bound: false,
+                ..on.clone()
+            },
+            SolverParams {
+                globalisation: crate::newton::Globalisation::Residual,
+                ..on.clone()
+            },
+        ] {
+            let (k, v, why) = refusal("solver.convexify", off.validate());
+            assert_eq!((k.as_str(), v.as_str()), ("solver.convexify", "true"));
+            assert!(why.contains("element_bound"), "{why}");
         }
     }
 

@@ -354,7 +354,7 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          definite, solve with each element's Hessian made positive semidefinite (a closed\n\
          form for the area elements; the exact Hessian elsewhere, shifted where needed)\n\
          instead of shifting the whole tangent (docs/MODEL.md §10). Off by default; true\n\
-         or false.",
+         or false; true needs globalisation = \"energy\" and element_bound = true.",
     ),
     (
         "solver.ordering",

@@ -5,10 +5,11 @@
 //! the rate of false claims of "explained" is at most α over the whole library.
 //!
 //! The refits of a replicate are Gauss–Newton in the Jacobian of the weighted residual
-//! at the base optimum, extended by each candidate's column at its "off" value (one
-//! simulation per candidate) and with the candidate's one-sided bound kept (a rate or a
-//! friction cannot go below off: the null distribution of its Δχ² is then half a χ²₁
-//! and half 0, as the theory of a parameter on a boundary says). That is exact for the
+//! at the base optimum, extended by one column per candidate parameter at its "off" value
+//! (one simulation per column) and with each parameter's one-sided bound kept (a rate or
+//! a friction cannot go below off: for one parameter the null distribution of its Δχ² is
+//! then half a χ²₁ and half 0, as the theory of a parameter on a boundary says; for
+//! several, the exact one-sided least squares gives the corresponding mixture). That is exact for the
 //! linearised model and costs no further simulation, so thousands of replicates give
 //! the 95 % quantile to a fraction of a unit; `tests/data_loop.rs` checks the threshold
 //! against full nonlinear refits of simulated replicates.

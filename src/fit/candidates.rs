@@ -1,5 +1,6 @@
-//! The library of candidate effects that the paper's model lacks, each one extra
-//! parameter on top of the base fit (configuration sections `[effects]` and `[purse_string]`).
+//! The library of candidate effects that the paper's model lacks, each one or two extra
+//! parameters on top of the base fit (configuration sections `[effects]` and
+//! `[purse_string]`; the shipped library's are one each).
 //!
 //! Every effect's parameter is a [`Scale::Magnitude`](super::params::Scale): it has an
 //! exact "off" value at which the simulation is the base model's (no element, no change:

@@ -79,6 +79,7 @@ impl ParamSpec {
 
     /// The same parameter with the finite-difference step `h` in u.
     pub fn with_step(self, h: f64) -> Self {
+        debug_assert!(h > 0.0 && h.is_finite(), "a difference step of {h}");
         Self {
             step: Some(h),
             ..self

@@ -79,9 +79,12 @@ impl Protocol {
         Ok(r)
     }
 
-    /// Under `solver.ordering` = "nested-dissection", the unknowns' positions now, which
-    /// the linear solver orders a new pattern by (a topology change before or within the
-    /// step that changes the number of unknowns leaves that pattern to minimum degree).
+    /// Under `solver.ordering` = "nested-dissection", the unknowns' positions at the start
+    /// of the step, which the linear solver orders a new pattern by. A topology change
+    /// within the step (flips along a response) keeps the unknowns and their numbering,
+    /// so it is ordered by these positions, a few hundredths of a cell off; one that
+    /// changes their number leaves that pattern to minimum degree (counted in
+    /// `ordering_fallbacks`).
     fn set_coordinates(&mut self) {
         if self.linear.ordering == crate::linsolve::Ordering::NestedDissection {
             let s = &self.tissue.system;
