@@ -571,16 +571,10 @@ mod tests {
             ..SolverParams::default()
         };
         on.validate().unwrap();
-        for off in [
-            SolverParams {
-                element_bound: false,
-                ..on.clone()
-            },
-            SolverParams {
-                globalisation: crate::newton::Globalisation::Residual,
-                ..on.clone()
-            },
-        ] {
+        let (mut unbounded, mut residual) = (on.clone(), on.clone());
+        unbounded.element_bound = false;
+        residual.globalisation = crate::newton::Globalisation::Residual;
+        for off in [unbounded, residual] {
             let (k, v, why) = refusal("solver.convexify", off.validate());
             assert_eq!((k.as_str(), v.as_str()), ("solver.convexify", "true"));
             assert!(why.contains("element_bound"), "{why}");
