@@ -6,7 +6,7 @@
 
 use epimech::config::Config;
 use epimech::data::Series;
-use epimech::fit::selection::{fit_candidate, fit_config, LoopOptions};
+use epimech::fit::selection::{base_starts, fit_candidate, fit_config, LoopOptions};
 use epimech::fit::{analyse, fit, Candidate, FitOptions, FitResult, Objective, SimCache};
 use rayon::prelude::*;
 
@@ -34,20 +34,6 @@ fn refitted_base(obj: &Objective, cache: &SimCache, opts: &LoopOptions) -> FitRe
         &[REFITTED_BASE.to_vec()],
         FitOptions::local(0),
     )
-}
-
-/// The shipped loop's base starts (configuration × each start's factors).
-fn base_starts(obj: &Objective, opts: &LoopOptions) -> Vec<Vec<f64>> {
-    opts.start_factors
-        .iter()
-        .map(|f| {
-            opts.base
-                .iter()
-                .zip(f)
-                .map(|(s, &k)| (s.read(&obj.config).unwrap_or(0.0) * k).clamp(s.lo, s.hi))
-                .collect()
-        })
-        .collect()
 }
 
 fn report(obj: &Objective, name: &str, f: &FitResult, base_chi2: f64) {

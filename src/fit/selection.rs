@@ -173,8 +173,9 @@ pub fn fit_config(config: &Config, data: &Series, opts: &LoopOptions) -> Config 
     c
 }
 
-/// The configuration's values of the base parameters times each start's factors.
-fn base_starts(obj: &Objective, opts: &LoopOptions) -> Vec<Vec<f64>> {
+/// The configuration's values of the base parameters times each start's factors (a
+/// parameter the configuration lacks starts mid-range), within their bounds.
+pub fn base_starts(obj: &Objective, opts: &LoopOptions) -> Vec<Vec<f64>> {
     opts.start_factors
         .iter()
         .map(|f| {
