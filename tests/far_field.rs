@@ -136,7 +136,9 @@ fn residual_at_the_supports(rim: FarFieldRim) -> (f64, f64) {
     let followers = t.rim_weights.len();
     match rim {
         FarFieldRim::Free => assert_eq!(followers, 0),
-        FarFieldRim::Follow => assert_eq!(followers, outer_polygon_len(&t)),
+        FarFieldRim::Follow | FarFieldRim::Ghost => {
+            assert_eq!(followers, outer_polygon_len(&t))
+        }
     }
     assert_eq!(
         b.assembler.dofs().n_free(),
@@ -165,7 +167,7 @@ fn outer_polygon_len(t: &epimech::model::Tissue) -> usize {
 
 #[test]
 fn the_far_field_replaces_the_clamp_in_equilibrium() {
-    for rim in [FarFieldRim::Free, FarFieldRim::Follow] {
+    for rim in [FarFieldRim::Free, FarFieldRim::Follow, FarFieldRim::Ghost] {
         let (reaction, worst) = residual_at_the_supports(rim);
         assert!(
             reaction > 1e-3,
@@ -214,9 +216,11 @@ fn far_field_answers_do_not_depend_on_the_patch_size_where_the_clamp_does() {
 
 /// Issue 18 item 4 without the purse string (ε_w = ε_V), from 10 rings on: the wound
 /// opens for the whole run, through a burst of six intercalations at 820 s on 12, 16, 20
-/// and 40 rings that 10 rings takes one step earlier (session 13, 10 against 40 rings:
-/// 0.171 pointwise at the burst, 0.0073 with event times to within a step) and 8 rings
-/// three steps earlier (0.17 either way; docs/MODEL.md §2b).
+/// and 40 rings. Under the rim that follows its triangle's affine motion 10 rings took it
+/// one step earlier (session 13, 10 against 40 rings: 0.171 pointwise at the burst,
+/// 0.0073 with event times to within a step); with the ghost rim (the default since
+/// session 16) it takes it in the same step, and 10 against 16 rings holds pointwise
+/// (docs/MODEL.md §2b).
 #[test]
 fn without_the_purse_string_the_far_field_opening_does_not_depend_on_the_patch_size() {
     let no_purse = |c: &mut Config| {
@@ -242,6 +246,8 @@ fn without_the_purse_string_the_far_field_opening_does_not_depend_on_the_patch_s
         "the wound must open"
     );
     assert!(within <= 0.03, "10 vs 16 rings: {within}");
+    let pointwise = worst_difference(&small, &large);
+    assert!(pointwise <= 0.03, "10 vs 16 rings, pointwise: {pointwise}");
 }
 
 /// (position, load, reaction) of one support.
@@ -268,20 +274,20 @@ fn the_traction_load_is_the_reactions_isotropic_part_spread_along_the_rim() {
     let reaction = jittered_cut(FarFieldLoad::Reaction).far_field;
     let outer = t.loops.iter().find(|l| l.kind == LoopKind::Outer).unwrap();
     let b = &t.system;
-    let rim = |keys: Vec<(SupportKey, usize)>| -> RimLoads {
+    let rim = |keys: Vec<(SupportKey, Vector2<f64>)>| -> RimLoads {
         keys.into_iter()
-            .map(|(key, n)| (b.x[n], t.far_field[&key].load, reaction[&key].load))
+            .map(|(key, at)| (at, t.far_field[&key].load, reaction[&key].load))
             .collect()
     };
     let centres = rim(outer
         .nodes
         .iter()
-        .map(|&n| (SupportKey::Centre(n), n))
+        .map(|&n| (SupportKey::Centre(n), b.x[n]))
         .collect());
     let vertices = rim(outer
         .polygon()
         .iter()
-        .map(|&id| (SupportKey::Free(id), b.node_of[&id]))
+        .map(|&id| (SupportKey::Free(id), t.boundary_vertex_position(&id)))
         .collect());
     for (name, rim) in [("centres", centres), ("vertices", vertices)] {
         let n = rim.len();
@@ -335,8 +341,14 @@ fn the_traction_load_is_the_reactions_isotropic_part_spread_along_the_rim() {
 /// (docs/MODEL.md §2b, session 11).
 #[test]
 fn the_followed_rim_keeps_the_lattices_symmetry() {
+    for rim in [FarFieldRim::Follow, FarFieldRim::Ghost] {
+        six_symmetric_cells_have_one_side_ratio(rim);
+    }
+}
+
+fn six_symmetric_cells_have_one_side_ratio(rim: FarFieldRim) {
     let mut c = config(10);
-    c.boundary.far_field_rim = FarFieldRim::Follow;
+    c.boundary.far_field_rim = rim;
     let (mut t, opts, mut linear) = relaxed(&c, 5, false);
     t.ablate(Vector2::new(0.0, 0.0), 1.5).unwrap();
     let step = epimech::stepping::StepOptions::new(opts, 5);
@@ -354,10 +366,10 @@ fn the_followed_rim_keeps_the_lattices_symmetry() {
     for class in ratios.chunks(6) {
         let spread = (class[5] - class[0]) / class[0];
         println!(
-            "six symmetric cells: l/P {:.9}, spread {spread:.1e}",
+            "{rim:?}: six symmetric cells: l/P {:.9}, spread {spread:.1e}",
             class[0]
         );
-        assert!(spread < 1e-9, "{class:?}");
+        assert!(spread < 1e-9, "{rim:?}: {class:?}");
     }
 }
 

@@ -366,7 +366,10 @@ impl TissueSystem {
         let followers = nodes
             .following
             .iter()
-            .map(|(id, &w)| (nodes.node_of[id], w))
+            .map(|(id, &w)| {
+                let own = nodes.node_of[id];
+                (own, w.map(|(j, v)| (bars::anchored(j, own), v)))
+            })
             .collect();
         let mut built = Self {
             n_cells: nc,
@@ -396,6 +399,11 @@ impl TissueSystem {
     /// Moves the rim vertices that follow the centres to where their weights put them.
     pub fn follow_rim(&mut self) {
         for &(node, weights) in &self.followers {
+            // An anchored vertex's own node keeps its constant; elements read the vertex
+            // through its row of the interpolation.
+            if weights.iter().any(|&(j, _)| j == node) {
+                continue;
+            }
             self.x[node] = weights.iter().map(|&(j, w)| self.x[j] * w).sum();
         }
     }

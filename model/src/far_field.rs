@@ -268,8 +268,10 @@ impl Tissue {
             }
         }
         self.far_field = supports;
-        if self.params.boundary.far_field_rim == FarFieldRim::Follow {
-            self.rim_weights = self.rim_weights_now()?;
+        match self.params.boundary.far_field_rim {
+            FarFieldRim::Free => {}
+            FarFieldRim::Follow => self.rim_weights = self.rim_weights_now()?,
+            FarFieldRim::Ghost => self.set_ghost_rim()?,
         }
         self.rebuild()
     }

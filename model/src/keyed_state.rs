@@ -328,7 +328,10 @@ fn check_rim_weights(t: &Tissue) -> Result<(), ModelError> {
                 "rim vertex {id} of the keyed state is on no boundary loop"
             )));
         }
-        if let Some((c, _)) = weights.iter().find(|(c, _)| *c >= n) {
+        if let Some((c, _)) = weights
+            .iter()
+            .find(|(c, _)| *c >= n && *c != crate::RIM_ANCHOR)
+        {
             return Err(ModelError::Geometry(format!(
                 "rim vertex {id} of the keyed state follows cell {c} of {n}"
             )));

@@ -309,10 +309,20 @@ pub enum FarFieldRim {
     Free,
     /// Each follows three cell centres of the rim affinely, with the barycentric weights
     /// it had at ablation: the junctions it stands for are shared with cells beyond the
-    /// patch, and those vertices follow the centres (Eq 2), not a support of their own.
-    #[default]
+    /// patch, and those vertices follow the centres (Eq 2), not a support of their own
+    /// (sessions 7–15).
     Follow,
+    /// Each is the barycentre of its rim centres and of ghost exterior centres that move
+    /// as the far field's u ∝ 1/r carries the rim centres' displacement out to them
+    /// (session 16): the exterior centre itself is not extrapolated from the patch.
+    #[default]
+    Ghost,
 }
+
+/// In a rim vertex's weights ([`Tissue::rim_weights`]), the vertex's own fixed node,
+/// which holds a constant: a ghost-following vertex is an affine, not a linear,
+/// function of the centres, as the exterior does not translate with the patch.
+pub const RIM_ANCHOR: usize = usize::MAX;
 
 /// Every parameter of the model: the material, remodelling, purse-string, boundary and
 /// effects sections as configured, and what the geometry sets (in lengths, not cell sizes).
@@ -463,8 +473,10 @@ pub struct Tissue {
     pub n_remodel: usize,
     /// The far field's supports by outer node, attached at ablation.
     pub far_field: BTreeMap<SupportKey, crate::elements::MaxwellSupport>,
-    /// Rim vertices that follow the centres (`FarFieldRim::Follow`): their weights over
-    /// three cell centres, set at ablation.
+    /// Rim vertices that follow the centres (`FarFieldRim::Follow` or `Ghost`): their
+    /// weights over cell centres, set at ablation; a weight on [`RIM_ANCHOR`] is one on the
+    /// vertex's own fixed node, whose position (in `boundary_positions`) is then that
+    /// constant, not the vertex's.
     pub rim_weights: BTreeMap<BoundaryId, [(usize, f64); 3]>,
     /// While the cut is released by continuation: the force the ablated cells exerted on
     /// each node, and the fraction of it still applied (`release.rs`).

@@ -9,10 +9,12 @@
 //! bars until a spoke or a whole free side collapses (docs/ROBUSTNESS.md, session 6).
 //! Here each one keeps, from ablation on, the barycentric coordinates it has in a
 //! boundary triangle of the cell-centre mesh: it moves with the rim's cells as an
-//! exterior vertex moves with the exterior's affine motion.
+//! exterior vertex moves with the exterior's affine motion (`"follow"`), or as the
+//! barycentre of its rim centres and of ghost exterior centres carried by the far field's
+//! own displacement field (`"ghost"`).
 
 use super::geometry::{Loop, LoopKind};
-use super::{BoundaryId, ModelError, Tissue};
+use super::{BoundaryId, ModelError, Tissue, RIM_ANCHOR};
 use crate::elements::Vector2;
 use std::collections::BTreeMap;
 
@@ -98,5 +100,82 @@ impl Tissue {
             }
         }
         Ok(weights)
+    }
+
+    /// Ghost-following rim vertices (`boundary.far_field_rim = "ghost"`, docs/MODEL.md §2b,
+    /// session 16), set at ablation: their weights, and the anchor each keeps in its own
+    /// fixed node's position.
+    ///
+    /// A primary vertex of the rim edge (a, b) stands for the barycentre of a, b and the
+    /// exterior centre g beyond the edge, g₀ = 3y₀ − a₀ − b₀. The far field moves g as
+    /// u ∝ 1/r does (both its radial and its rotational mode): by the mean displacement of
+    /// a and b times s = |m₀|/|g₀| (m the edge's midpoint, radii from the rim's centroid).
+    /// So y = y₀ + w (Δa + Δb) with w = 1/3 + s/6. A secondary vertex on cell c's side
+    /// stands for the barycentre of c and two exterior centres (3y₀ − c₀)/2 on average,
+    /// carried the same way by c alone: y = y₀ + (1/3 + 2s/3) Δc. The weights do not sum
+    /// to one: the exterior does not translate with the patch.
+    pub(crate) fn set_ghost_rim(&mut self) -> Result<(), ModelError> {
+        let outer = self
+            .loops
+            .iter()
+            .find(|l| l.kind == LoopKind::Outer)
+            .ok_or_else(|| ModelError::Geometry("the far field needs an outer boundary".into()))?
+            .clone();
+        let x = &self.system.x;
+        let centroid =
+            outer.nodes.iter().map(|&c| x[c]).sum::<Vector2<f64>>() / outer.nodes.len() as f64;
+        let carried = |from: Vector2<f64>, to: Vector2<f64>| -> Result<f64, ModelError> {
+            let s = (from - centroid).norm() / (to - centroid).norm();
+            if s.is_finite() && s > 0.0 {
+                Ok(s)
+            } else {
+                Err(ModelError::Geometry(format!(
+                    "a ghost centre of the rim sits at the rim's centroid ({}, {})",
+                    to.x, to.y
+                )))
+            }
+        };
+        let n = outer.len();
+        let mut rows = BTreeMap::new();
+        for k in 0..n {
+            let (a, b) = (outer.nodes[k], outer.nodes[(k + 1) % n]);
+            let id = outer.primaries[k];
+            let y0 = x[self.system.node_of[&id]];
+            let s = carried((x[a] + x[b]) / 2.0, 3.0 * y0 - x[a] - x[b])?;
+            let w = 1.0 / 3.0 + s / 6.0;
+            rows.insert(
+                id,
+                ([(a, w), (b, w), (RIM_ANCHOR, 1.0)], y0 - w * (x[a] + x[b])),
+            );
+            let cell = a; // arcs[k] is the free side of cell nodes[k]
+            for id in &outer.arcs[k] {
+                let y0 = x[self.system.node_of[id]];
+                let s = carried(x[cell], (3.0 * y0 - x[cell]) / 2.0)?;
+                let w = 1.0 / 3.0 + 2.0 * s / 3.0;
+                // Rows have three entries; the third carries nothing.
+                let weights = [(cell, w), (RIM_ANCHOR, 1.0), (cell, 0.0)];
+                rows.insert(*id, (weights, y0 - w * x[cell]));
+            }
+        }
+        for (id, (weights, anchor)) in rows {
+            self.rim_weights.insert(id, weights);
+            self.boundary_positions.insert(id, anchor);
+        }
+        Ok(())
+    }
+
+    /// Where boundary vertex `id` is now: its own node's position, or, for a rim vertex
+    /// that follows the centres, where its weights put it (an anchored vertex's own node
+    /// holds its constant, not its position).
+    pub fn boundary_vertex_position(&self, id: &BoundaryId) -> Vector2<f64> {
+        let b = &self.system;
+        let own = b.node_of[id];
+        match self.rim_weights.get(id) {
+            Some(w) => w
+                .iter()
+                .map(|&(j, v)| b.x[if j == RIM_ANCHOR { own } else { j }] * v)
+                .sum(),
+            None => b.x[own],
+        }
     }
 }

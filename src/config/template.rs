@@ -156,10 +156,12 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "boundary.far_field_rim",
         "What the far field's rim boundary vertices are after ablation (docs/MODEL.md §2b).\n\
-         \"follow\" (default): each follows three rim cell centres with the barycentric\n\
-         weights it had at ablation, as the vertices it shares with cells beyond the patch\n\
-         would (Eq 2). \"free\": independent unknowns held by their own supports (up to\n\
-         session 6; their spokes and free sides can collapse on large wounds).",
+         \"ghost\" (default): each is the barycentre of its rim centres and of ghost\n\
+         exterior centres that the far field's u ∝ 1/r carries with the rim, as the vertices\n\
+         it shares with cells beyond the patch are (Eq 2). \"follow\" (sessions 7–15): each\n\
+         follows three rim cell centres with the barycentric weights it had at ablation.\n\
+         \"free\": independent unknowns held by their own supports (up to session 6; their\n\
+         spokes and free sides can collapse on large wounds).",
     ),
     (
         "boundary.far_field_moduli",

@@ -7,7 +7,7 @@ use crate::elements::{Bar, CurveShape, Interpolation, PointRef, Span, Vector2};
 use crate::geometry::{Loop, LoopKind};
 use crate::law::{BarLaw, FreeSide};
 use crate::materials::MaxwellState;
-use crate::{BoundaryId, ModelError, Tissue};
+use crate::{BoundaryId, ModelError, Tissue, RIM_ANCHOR};
 use std::collections::BTreeMap;
 
 /// The DOF nodes of a tissue: cell centres, then boundary vertices in loop order.
@@ -78,11 +78,20 @@ pub(super) fn vertex_interpolation(
         .collect();
     rows.extend(nodes.boundary_ids.iter().enumerate().map(
         |(k, id)| match nodes.following.get(id) {
-            Some(w) => w.to_vec(),
+            Some(w) => w.iter().map(|&(j, v)| (anchored(j, nc + k), v)).collect(),
             None => vec![(nc + k, 1.0)],
         },
     ));
     Ok(Interpolation::new(nodes.len(), &rows)?)
+}
+
+/// Node `j` of a rim vertex's weights, with [`RIM_ANCHOR`] read as the vertex's own node.
+pub(super) fn anchored(j: usize, own: usize) -> usize {
+    if j == RIM_ANCHOR {
+        own
+    } else {
+        j
+    }
 }
 
 /// The triangles on each edge, by sorted node pair.
