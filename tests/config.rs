@@ -60,6 +60,7 @@ fn table1() -> Config {
             topology_rounds: 8,
             stall_window: 1800.0,
             stall_tolerance: 1e-3,
+            normalisation: epimech::model::protocol::Normalisation::Opened,
         },
         solver: SolverConfig {
             rel_tol: 1e-8,

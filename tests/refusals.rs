@@ -224,6 +224,26 @@ fn the_final_configuration_is_validated_whatever_the_order() {
 }
 
 #[test]
+fn a_normalisation_that_is_not_a_reading_is_refused() {
+    for bad in ["A0", "cut", ""] {
+        let msg = refused(
+            &[("protocol.normalisation", bad.into())],
+            "protocol.normalisation",
+            bad,
+        );
+        assert!(
+            msg.contains("ablated_cells"),
+            "the choices are listed: {msg}"
+        );
+    }
+    let c = Config::default()
+        .with_values(&[("protocol.normalisation".into(), "ablated_cells".into())])
+        .unwrap();
+    let want = epimech::model::protocol::Normalisation::AblatedCells;
+    assert_eq!(c.protocol.normalisation, want);
+}
+
+#[test]
 fn tolerances_and_steps_that_give_wrong_answers_are_refused() {
     refused(&[("solver.abs_tol", 10.0.into())], "solver.abs_tol", "10.0");
     refused(

@@ -271,6 +271,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "See protocol.stall_window [-], in (0, 1).",
     ),
     (
+        "protocol.normalisation",
+        "The area the reported A(t) (wound_area_rel, the peak recoil) is divided by:\n\
+         \"opened\" (default), A(t_ab), the hole after the instantaneous response to the cut;\n\
+         \"ablated_cells\", the ablated cells' own area just before the cut (the hole as cut,\n\
+         before that response). Closure, the stall and the rim watch always use A(t_ab), so\n\
+         the run is the same under each (docs/MODEL.md §8).",
+    ),
+    (
         "protocol.closure_fraction",
         "The wound counts as closed when A < closure_fraction · A(t_ab) [-], in (0, 1).",
     ),

@@ -17,7 +17,8 @@ mod stall;
 mod steps;
 
 pub use params::{
-    EffectsParams, ProtocolParams, ProtocolSetup, SolverParams, TangentOrdering, WoundParams,
+    EffectsParams, Normalisation, ProtocolParams, ProtocolSetup, SolverParams, TangentOrdering,
+    WoundParams,
 };
 pub use record::StepRecord;
 pub use run::Progress;
@@ -103,6 +104,12 @@ pub struct Summary {
     pub ablated_cells: usize,
     pub cells: usize,
     pub wound_area_at_ablation: f64,
+    /// The ablated cells' own area just before the cut (`protocol.normalisation`).
+    #[serde(default)]
+    pub ablated_cells_area: f64,
+    /// The area the reported A(t) is divided by: A(t_ab) or the ablated cells' area.
+    #[serde(default)]
+    pub wound_area_reference: f64,
     pub peak_recoil: f64,
     pub peak_recoil_time_s: f64,
     pub energy_elastic_before_ablation: f64,

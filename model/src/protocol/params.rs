@@ -45,6 +45,26 @@ pub struct ProtocolParams {
     pub stall_window: f64,
     /// See `stall_window` [-].
     pub stall_tolerance: f64,
+    /// The area A(t) is reported against (`wound_area_rel`, the peak recoil); the run's
+    /// own criteria (closure, stall, rim) always use A(t_ab) (docs/MODEL.md §8).
+    pub normalisation: Normalisation,
+}
+
+/// Which area the reported A(t) is divided by (`protocol.normalisation`). The paper's
+/// Fig 5 plots A/A_0 without saying which frame A_0 is; the measured series is normalised
+/// to its first frame after ablation. The choice changes no state of the run: closure
+/// (`closure_fraction`), the stall watch and the rim watch keep A(t_ab), so every reading
+/// runs the same steps and only the reported ratio differs by a constant factor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Normalisation {
+    /// A(t_ab): the hole after the instantaneous (Δt = 0) response to the cut (sessions
+    /// 1–15; the default).
+    Opened,
+    /// The ablated cells' own area, summed just before the cut. It is also the hole as
+    /// cut, before the instantaneous response (Fig 3 (b)): the wound-edge cells keep
+    /// their areas through the cut (`model/tests/normalisation.rs`).
+    AblatedCells,
 }
 
 impl Default for ProtocolParams {
@@ -63,6 +83,7 @@ impl Default for ProtocolParams {
             topology_rounds: 8,
             stall_window: 1800.0,
             stall_tolerance: 1e-3,
+            normalisation: Normalisation::Opened,
         }
     }
 }

@@ -148,7 +148,8 @@ impl Protocol {
             // watch starts with the purse string.
             let pulling = rec.time_s > self.purse_onset() + 1e-9;
             if step.phase == Phase::Closure && closed_by.is_none() && pulling {
-                if let Some(reason) = stall.stalled(rec, pc.stall_window, pc.stall_tolerance) {
+                let a = self.area_over_opened(rec);
+                if let Some(reason) = stall.stalled(rec, a, pc.stall_window, pc.stall_tolerance) {
                     self.summary.completed = true;
                     self.summary.stop_reason = reason;
                     return Ok(());
@@ -162,7 +163,7 @@ impl Protocol {
                      intact tissue is left between the wound and the far field, which stands \
                      for intact tissue beyond the rim; a patch with more tissue.rings lets it \
                      open further",
-                    rec.wound_area_rel
+                    self.area_over_opened(rec)
                 );
                 return Ok(());
             }

@@ -11,11 +11,12 @@ pub struct StallWatch {
 }
 
 impl StallWatch {
-    /// The stop reason once A/A(t_ab) has stayed within `tolerance` over `window` seconds
-    /// with no topology change; `window` = 0 never stalls.
+    /// The stop reason once A/A(t_ab) (`a_rel`, of the row `rec`) has stayed within
+    /// `tolerance` over `window` seconds with no topology change; `window` = 0 never stalls.
     pub(super) fn stalled(
         &mut self,
         rec: &StepRecord,
+        a_rel: f64,
         window: f64,
         tolerance: f64,
     ) -> Option<String> {
@@ -23,8 +24,8 @@ impl StallWatch {
             self.n_remodel = rec.n_remodel;
             self.since_change.clear();
         }
-        self.since_change.push((rec.time_s, rec.wound_area_rel));
-        let (t_now, a_now) = (rec.time_s, rec.wound_area_rel);
+        self.since_change.push((rec.time_s, a_rel));
+        let (t_now, a_now) = (rec.time_s, a_rel);
         let start = self
             .since_change
             .partition_point(|&(t, _)| t < t_now - window);

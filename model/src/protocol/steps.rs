@@ -2,7 +2,9 @@
 //! response, and one step of the recoil–closure schedule. [`Protocol::run`] and the
 //! Python `Session` both drive them, so that the two cannot drift apart.
 
-use super::{NonFinite, Observer, Phase, ProtocolError, ProtocolSetup, StepRecord, Summary};
+use super::{
+    NonFinite, Normalisation, Observer, Phase, ProtocolError, ProtocolSetup, StepRecord, Summary,
+};
 use crate::elements::Vector2;
 use crate::linsolve::{unknown_coordinates, LinearSolver};
 use crate::stepping::StepOptions;
@@ -120,9 +122,9 @@ impl Protocol {
         let (we, wa) = self.tissue.energies()?;
         let a = self.tissue.wound_area();
         let max_area_change = self.tissue.max_area_change();
-        let wound_area_at_ablation = self.summary.wound_area_at_ablation;
-        let rel = if wound_area_at_ablation > 0.0 {
-            a / wound_area_at_ablation
+        let reference = self.summary.wound_area_reference;
+        let rel = if reference > 0.0 {
+            a / reference
         } else {
             f64::NAN
         };
@@ -237,10 +239,17 @@ impl Protocol {
         Ok(())
     }
 
-    /// Removes the cells whose centres lie in the circle; returns how many.
+    /// Removes the cells whose centres lie in the circle; returns how many. The summary
+    /// keeps their own area (`protocol.normalisation`).
     pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
+        let t = &self.tissue;
+        let ablated_area: f64 = (0..t.centres.len())
+            .filter(|&i| (t.centres[i] - centre).norm() < radius)
+            .map(|i| t.system.cell_area(i))
+            .sum();
         let n = self.tissue.ablate(centre, radius)?;
         self.summary.ablated_cells = n;
+        self.summary.ablated_cells_area = ablated_area;
         Ok(n)
     }
 
@@ -253,8 +262,13 @@ impl Protocol {
             .tissue
             .open_wound(steps, &self.options, &mut self.linear)?;
         self.count(&s);
-        self.summary.wound_area_at_ablation = self.tissue.wound_area();
-        self.summary.peak_recoil = 1.0;
+        let summary = &mut self.summary;
+        summary.wound_area_at_ablation = self.tissue.wound_area();
+        summary.wound_area_reference = match self.setup.schedule.normalisation {
+            Normalisation::Opened => summary.wound_area_at_ablation,
+            Normalisation::AblatedCells => summary.ablated_cells_area,
+        };
+        summary.peak_recoil = summary.wound_area_at_ablation / summary.wound_area_reference;
         Ok(s)
     }
 
@@ -383,6 +397,12 @@ impl Protocol {
         Ok(())
     }
 
+    /// A/A(t_ab) of `rec`, whatever `protocol.normalisation` reports: what closure, the
+    /// stall watch and the rim watch read, so that the normalisation changes no run.
+    pub fn area_over_opened(&self, rec: &StepRecord) -> f64 {
+        rec.wound_area / self.summary.wound_area_at_ablation
+    }
+
     /// Why the wound counts as closed after `step`, if it does: its last three cells met,
     /// or its area fell below `protocol.closure_fraction` of A(t_ab).
     pub fn closed_by(&self, step: &ProtocolStep) -> Option<String> {
@@ -392,7 +412,7 @@ impl Protocol {
         let fraction = self.setup.schedule.closure_fraction;
         if step.remodel.as_ref().is_some_and(|r| r.closed) {
             Some("the last three wound-edge cells met".to_owned())
-        } else if step.record.wound_area_rel < fraction {
+        } else if self.area_over_opened(&step.record) < fraction {
             Some(format!("wound area below {fraction} of A(t_ab)"))
         } else {
             None
