@@ -283,11 +283,15 @@ fn the_same_number_written_twice_is_a_repeated_value() {
     assert!(e.to_string().contains("repeats the value"), "{e}");
 }
 
-/// The shipped studies (the paper's, issue 9, and the closure-time law's, issue 20) stay
-/// admissible as the validation tightens.
+/// The shipped studies (the paper's, issue 9, the closure-time law's and the reading
+/// search's, issue 20) stay admissible as the validation tightens.
 #[test]
 fn every_shipped_study_expands_into_valid_runs() {
-    for (folder, at_least) in [("examples/studies", 6), ("examples/closure_law", 6 * 11)] {
+    for (folder, at_least) in [
+        ("examples/studies", 6),
+        ("examples/closure_law", 6 * 11),
+        ("examples/studies/issue20", 60),
+    ] {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(folder);
         let mut n = 0;
         for entry in std::fs::read_dir(&dir).unwrap() {
