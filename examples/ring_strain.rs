@@ -1,0 +1,75 @@
+//! The purse string's elastic strain over a run (issue 20, docs/REPRODUCTION.md, session
+//! 16): is closure ring-paced (the ring's strain far below ε_w, so that Eq (10) shortens
+//! it at nearly its full rate) or strain-limited (the strain near ε_w)?
+//!
+//! `cargo run --release --example ring_strain -- EVERY_S [key=value]...` prints, every
+//! EVERY_S seconds after ablation, A/A(t_ab) and the wound-edge arc bars' elastic
+//! strain l/L − 1 (mean weighted by rest length, min, max), their contractility, and
+//! (ε − ε_c) the rest length's rate of Eq (10) over γ_V.
+
+use epimech::config::Config;
+use epimech::model::{BarRole, Tissue};
+use epimech::output::StepRecord;
+use epimech::protocol::{self, Observer};
+use std::sync::atomic::AtomicBool;
+
+struct Ring {
+    every: f64,
+    next: f64,
+}
+
+/// (rest-length-weighted mean, min, max) strain and the contractility of the wound-edge
+/// arc bars.
+fn ring_strain(t: &Tissue) -> Option<(f64, f64, f64, f64)> {
+    let b = &t.system;
+    let (mut sum, mut weight, mut lo, mut hi, mut c) = (0.0, 0.0, f64::MAX, f64::MIN, 0.0);
+    for (i, (bar, role)) in b.vertex.elements.iter().zip(&b.vertex_roles).enumerate() {
+        if let BarRole::Arc { wound: true, .. } = role {
+            let rest = bar.state.rest_length;
+            let strain = bar.length_at(&b.vertex.points(i, &b.x)) / rest - 1.0;
+            sum += strain * rest;
+            weight += rest;
+            lo = lo.min(strain);
+            hi = hi.max(strain);
+            c = bar.material.maxwell().contractility;
+        }
+    }
+    (weight > 0.0).then(|| (sum / weight, lo, hi, c))
+}
+
+impl Observer for Ring {
+    fn record(&mut self, r: &StepRecord, t: &Tissue) -> Result<(), String> {
+        if r.phase == "precondition" || r.time_s + 1e-9 < self.next {
+            return Ok(());
+        }
+        self.next += self.every;
+        if let Some((mean, lo, hi, c)) = ring_strain(t) {
+            println!(
+                "t = {:6.0} s  A/A_ab = {:.4}  ring strain {mean:.3} ({lo:.3}..{hi:.3})  \
+                 eps_c = {c:.2}  (eps - eps_c) = {:+.3}  N = {}",
+                r.time_s,
+                r.wound_area_rel,
+                mean - c,
+                r.n_remodel
+            );
+        }
+        Ok(())
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let every: f64 = args
+        .first()
+        .ok_or("usage: ring_strain EVERY_S [key=value]...")?
+        .parse()?;
+    let mut c = Config::default();
+    c.output.data_file = None;
+    for kv in &args[1..] {
+        c = c.with_assignment(kv)?;
+    }
+    let mut ring = Ring { every, next: 0.0 };
+    let s = protocol::run(&c, &mut ring, &AtomicBool::new(false))?;
+    println!("{}", s.stop_reason);
+    Ok(())
+}
