@@ -3,8 +3,10 @@
 //! three from the files' state to max |∇E| < 1e-8 over every component (held ones
 //! included) at the minima of the issue, takes convexified directions where K is
 //! indefinite and ends on plain Cholesky steps of K; a system with no convexified
-//! tangent takes the same iterates as without the option; and the wound model's config
-//! key `solver.convexify` reaches the option.
+//! tangent takes the same iterates as without the option; the element bound's re-solve
+//! from the last factor (linsolve/resolve.rs) takes the iterates of factorising, to
+//! round-off, with fewer factorisations; and the wound model's config key
+//! `solver.convexify` reaches the option.
 
 #[path = "common/hiding.rs"]
 mod hiding;
@@ -14,8 +16,9 @@ mod sheet;
 use epimech::config::{Config, ConfigError};
 use epimech_core::assembly::Assembler;
 use epimech_core::element_system::ElementSystem;
-use epimech_core::linsolve::{Factorization, LinearSolver};
+use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
 use epimech_core::newton::{solve, NewtonOptions, NewtonReport};
+use faer::sparse::SparseColMatRef;
 use hiding::{Hide, Hiding};
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::Path;
@@ -40,22 +43,30 @@ fn options(convexify: bool) -> NewtonOptions {
 /// Relaxes a sheet; with `hide`, with its convexified tangent hidden. The report and the max |∇E| over
 /// all components at the end.
 fn relax(s: &Sheet, options: &NewtonOptions, hide: bool) -> (NewtonReport, f64) {
+    relax_with(s, options, hide, &mut LinearSolver::new())
+}
+
+fn relax_with(
+    s: &Sheet,
+    options: &NewtonOptions,
+    hide: bool,
+    linear: &mut dyn LinearSolve,
+) -> (NewtonReport, f64) {
     let p = Parameters::from_sheet(s, "S").unwrap();
     let model = VertexModel::new(s, &p).unwrap();
     let sets = model.sets();
     let mut asm = Assembler::new(s.rigid_body_dofs().unwrap(), &sets).unwrap();
     let mut sys = ElementSystem::new(&mut asm, &sets, s.vertices.clone(), 0.0);
     let mut u = sys.unknowns();
-    let mut linear = LinearSolver::new();
     let result = if hide {
         solve(
             &mut Hiding(&mut sys, Hide::ConvexTangent),
             &mut u,
             options,
-            &mut linear,
+            linear,
         )
     } else {
-        solve(&mut sys, &mut u, options, &mut linear)
+        solve(&mut sys, &mut u, options, linear)
     };
     let report = result.unwrap_or_else(|e| panic!("{e}"));
     sys.assembler.dofs().scatter(&u, &mut sys.positions);
@@ -64,12 +75,15 @@ fn relax(s: &Sheet, options: &NewtonOptions, hide: bool) -> (NewtonReport, f64) 
 }
 
 /// Iterations that follow a convexified one and whose first attempt was accepted (one
-/// factorisation): each must be a plain Cholesky step of K, since the damping of the
-/// element bound is not carried out of a convexified iteration. Returns their number.
+/// factorisation and one evaluation: a re-solve from the last factor counts no
+/// factorisation, but its failed attempt an evaluation): each must be a plain Cholesky step
+/// of K, since the damping of the element bound is not carried out of a convexified
+/// iteration. Returns their number.
 fn undamped_after_convexified(cells: usize, report: &NewtonReport) -> usize {
     let mut count = 0;
     for (k, w) in report.history.windows(2).enumerate() {
-        if w[0].convexified && !w[1].convexified && w[1].factorizations == 1 {
+        let first_try = w[1].factorizations == 1 && w[1].evaluations == 1;
+        if w[0].convexified && !w[1].convexified && first_try {
             assert_eq!(
                 (w[1].factorization, w[1].shift),
                 (Factorization::Cholesky, 0.0),
@@ -131,6 +145,62 @@ fn without_a_convexified_tangent_the_option_changes_nothing() {
         fields(&on),
         "the option does nothing on the sheet"
     );
+}
+
+/// The default solver without its re-solves from the last factor (the trait's defaults):
+/// every re-solve of the element bound factorises.
+struct Factorising(LinearSolver);
+
+impl LinearSolve for Factorising {
+    fn solve(
+        &mut self,
+        pattern: u64,
+        a: SparseColMatRef<'_, usize, f64>,
+        rhs: &mut [f64],
+    ) -> Result<Factorization, LinearError> {
+        self.0.solve(pattern, a, rhs)
+    }
+
+    fn solve_shifted(
+        &mut self,
+        pattern: u64,
+        a: SparseColMatRef<'_, usize, f64>,
+        tau: f64,
+        rhs: &mut [f64],
+    ) -> Result<bool, LinearError> {
+        self.0.solve_shifted(pattern, a, tau, rhs)
+    }
+}
+
+#[test]
+fn the_re_solve_from_the_last_factor_takes_the_factorising_iterates_with_fewer_factorisations() {
+    for cells in [95, 396] {
+        let s = sheet(cells);
+        let mut factorising = Factorising(LinearSolver::new());
+        let (want, _) = relax_with(&s, &options(true), false, &mut factorising);
+        let mut linear = LinearSolver::new();
+        let (got, gradient) = relax_with(&s, &options(true), false, &mut linear);
+        assert!(gradient < 1e-8, "{cells} cells: max |∇E| = {gradient:e}");
+        assert_eq!(got.iterations(), want.iterations(), "{cells} cells");
+        // The Woodbury re-solve is exact to round-off, so the iterates agree to round-off
+        // (an energy within 1e-12 relative at every iteration).
+        for (k, (g, w)) in got.history.iter().zip(&want.history).enumerate() {
+            let e = (g.energy - w.energy).abs() / w.energy.abs();
+            assert!(
+                e < 1e-12,
+                "{cells} cells, iteration {}: E differs by {e:.1e}",
+                k + 1
+            );
+            assert_eq!((g.convexified, g.step), (w.convexified, w.step));
+        }
+        let count = |r: &NewtonReport| r.history.iter().map(|h| h.factorizations).sum::<usize>();
+        assert!(
+            count(&got) < count(&want),
+            "{cells} cells: {} factorisations against {} without the re-solve",
+            count(&got),
+            count(&want)
+        );
+    }
 }
 
 #[test]

@@ -125,6 +125,13 @@ pub struct TimedSolver {
     pub analysed: Tally,
     pub succeeded: Tally,
     pub failed: Tally,
+    /// Solves with the last factor (the element bound's re-solves under `--convexify`),
+    /// and the values of the right-hand sides they solved.
+    pub resolved: Tally,
+    pub resolved_values: usize,
+    /// Blocks of the inverse of the last factor (the same re-solves) and their unknowns.
+    pub inverse_blocks: Tally,
+    pub block_unknowns: usize,
 }
 
 impl TimedSolver {
@@ -165,6 +172,27 @@ impl LinearSolve for TimedSolver {
         self.tally(t, before, matches!(out, Ok(true)));
         out
     }
+
+    fn resolve(&mut self, pattern: u64, rhs: &mut [f64]) -> Result<bool, LinearError> {
+        let t = Instant::now();
+        let out = self.inner.resolve(pattern, rhs);
+        self.resolved.add(t);
+        self.resolved_values += rhs.len();
+        out
+    }
+
+    fn inverse_block(
+        &mut self,
+        pattern: u64,
+        unknowns: &[usize],
+        out: &mut [f64],
+    ) -> Result<bool, LinearError> {
+        let t = Instant::now();
+        let result = self.inner.inverse_block(pattern, unknowns, out);
+        self.inverse_blocks.add(t);
+        self.block_unknowns += unknowns.len();
+        result
+    }
 }
 
 /// The tallies of one relaxation, by row, and the time of the whole solve.
@@ -172,6 +200,9 @@ pub struct Breakdown {
     rows: Vec<(&'static str, Tally)>,
     solve: Duration,
     iterations: usize,
+    /// Right-hand sides the solves with the last factor solved.
+    resolved_columns: usize,
+    block_unknowns: usize,
 }
 
 impl Breakdown {
@@ -215,11 +246,21 @@ impl Breakdown {
                 "numeric factorisation, failed (shift too small)",
                 linear.failed,
             ),
+            (
+                "solves with the last factor (re-solves, --convexify)",
+                linear.resolved,
+            ),
+            (
+                "blocks of the last factor's inverse (the same)",
+                linear.inverse_blocks,
+            ),
         ];
         Self {
             rows,
             solve,
             iterations,
+            resolved_columns: linear.resolved_values / system.dim().max(1),
+            block_unknowns: linear.block_unknowns,
         }
     }
 
@@ -256,6 +297,10 @@ impl Breakdown {
             "the driver itself (Lanczos bound, copies of K, updates)",
             100.0 * rest / solve_ms,
             rest / iterations
+        );
+        println!(
+            "  (the solves with the last factor: {} right-hand sides; the blocks: {} unknowns)",
+            self.resolved_columns, self.block_unknowns
         );
     }
 }

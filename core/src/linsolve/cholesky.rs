@@ -71,6 +71,9 @@ pub(super) struct Cholesky {
     solution: Vec<f64>,
     /// The single-precision factor of mixed-precision solves (mixed.rs), once asked for.
     mixed: Option<mixed::Mixed>,
+    /// Whether `factor` is that of the last matrix [`Cholesky::factor_solve`] was given
+    /// and solved (resolve.rs).
+    factored: bool,
 }
 
 impl Cholesky {
@@ -145,6 +148,7 @@ impl Cholesky {
             permuted: vec![0.0; n],
             solution: vec![0.0; n],
             mixed: None,
+            factored: false,
         })
     }
 
@@ -194,6 +198,7 @@ impl Cholesky {
         rhs: &mut [f64],
         mixed: bool,
     ) -> Result<bool, LinearError> {
+        self.factored = false;
         let values = a.val();
         for (v, &s) in self.lower_values.iter_mut().zip(&self.source) {
             *v = values[s];
@@ -249,7 +254,21 @@ impl Cholesky {
         solve(&self.probe, &mut self.probe_x, &mut self.scratch);
         check_solution(&self.probe_x, &self.probe, scale, "Cholesky")?;
         rhs.copy_from_slice(&self.solution);
+        self.factored = true;
         Ok(true)
+    }
+
+    /// The factor of the last [`Cholesky::factor_solve`] where it solved in double
+    /// precision (its analysis and values), with the elimination order and the
+    /// parallelism (resolve.rs).
+    pub(super) fn last_factor(&self) -> Option<super::resolve::Factor<'_>> {
+        let factor = (
+            &self.symbolic,
+            self.factor.as_slice(),
+            self.order.as_slice(),
+            self.par,
+        );
+        self.factored.then_some(factor)
     }
 }
 

@@ -5,9 +5,11 @@
 mod cholesky;
 mod dissection;
 mod lanczos;
+mod resolve;
 
 pub use cholesky::Ordering;
 pub use dissection::{nested_dissection, unknown_coordinates};
+pub use resolve::solve_diagonal_update;
 
 pub(crate) use cholesky::diagonal_positions;
 use cholesky::Cholesky;
@@ -70,6 +72,28 @@ pub trait LinearSolve {
         tau: f64,
         rhs: &mut [f64],
     ) -> Result<bool, LinearError>;
+
+    /// Solves again with the factor of the last [`LinearSolve::solve_shifted`] that
+    /// returned true, for the `rhs.len() / n` right-hand sides stored one after another in
+    /// `rhs`, and returns true; false, `rhs` unchanged, where no such factor is kept (the
+    /// default; a factorisation failed since, the pattern changed, or it was not a
+    /// double-precision Cholesky) (resolve.rs).
+    fn resolve(&mut self, _pattern: u64, _rhs: &mut [f64]) -> Result<bool, LinearError> {
+        Ok(false)
+    }
+
+    /// The block (F⁻¹)_{SS} of the inverse of the same matrix F as
+    /// [`LinearSolve::resolve`], S = `unknowns`, into `out` (|S|² values, symmetric), and
+    /// true; false, `out` unchanged, where no such factor is kept (the default) or where
+    /// the block would cost more than a factorisation.
+    fn inverse_block(
+        &mut self,
+        _pattern: u64,
+        _unknowns: &[usize],
+        _out: &mut [f64],
+    ) -> Result<bool, LinearError> {
+        Ok(false)
+    }
 }
 
 /// A solution of `(a + τ D) x = rhs` with `a + τ D` positive definite.
@@ -452,5 +476,18 @@ impl LinearSolve for LinearSolver {
             Err(LinearError::Singular(_)) if tau != 0.0 => Ok(false),
             other => other,
         }
+    }
+
+    fn resolve(&mut self, pattern: u64, rhs: &mut [f64]) -> Result<bool, LinearError> {
+        resolve::resolve(self.llt.as_ref(), pattern, rhs)
+    }
+
+    fn inverse_block(
+        &mut self,
+        pattern: u64,
+        unknowns: &[usize],
+        out: &mut [f64],
+    ) -> Result<bool, LinearError> {
+        resolve::inverse_block(self.llt.as_ref(), pattern, unknowns, out)
     }
 }

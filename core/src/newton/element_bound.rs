@@ -8,7 +8,9 @@
 
 use super::line_search::{direction, Direction};
 use super::{Iteration, Newton, NewtonError, NewtonOptions, System, Test};
-use crate::linsolve::{diagonal_positions, Factorization, LinearError, LinearSolve, ShiftScan};
+use crate::linsolve::{
+    diagonal_positions, solve_diagonal_update, Factorization, LinearError, LinearSolve, ShiftScan,
+};
 use faer::sparse::SparseColMatRef;
 use std::collections::BTreeMap;
 
@@ -108,6 +110,27 @@ impl Damping {
     }
 }
 
+/// The matrix F of an iteration's last factorisation at τ = 0 (a damped K or K_c) and the
+/// direction F⁻¹(−R) it gave.
+struct Factored {
+    values: Vec<f64>,
+    du: Vec<f64>,
+}
+
+impl Factored {
+    /// Under `convexify`, after a direction `dir` of the matrix with `values`: that matrix
+    /// where it was factorised at τ = 0, none where it was shifted, and as it was where no
+    /// factorisation was done (a re-solve: the last factor is still F).
+    fn keep(f: &mut Option<Self>, convexify: bool, dir: &Direction, values: &[f64]) {
+        if convexify && dir.factorizations > 0 {
+            *f = (dir.shift == 0.0).then(|| Self {
+                values: values.to_vec(),
+                du: dir.du.clone(),
+            });
+        }
+    }
+}
+
 /// What the damped tangent gives at τ = 0 under `convexify`.
 enum Unshifted {
     Direction(Direction),
@@ -153,6 +176,8 @@ impl Newton {
         let mut scan = self.shift_scan(options);
         // The convexified tangent's values, once K (damped) has failed at τ = 0.
         let mut convex: Option<Vec<f64>> = None;
+        // Under `convexify`: the re-solve from the last factor (see `resolved`).
+        let mut factored: Option<Factored> = None;
         loop {
             let base = match &convex {
                 Some(v) => SparseColMatRef::new(k.symbolic(), v),
@@ -160,34 +185,30 @@ impl Newton {
             };
             self.damping.apply(system, base, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let unshifted = if options.convexify && !self.no_convex_tangent && convex.is_none() {
-                let (dir, failed) =
-                    self.unshifted_or_convex(system, u, k, linear, pattern, damped)?;
-                factorizations += failed;
-                match dir {
-                    Unshifted::Direction(dir) => Some(dir),
-                    Unshifted::Convex(v) => {
-                        convex = Some(v);
-                        continue;
+            let convex_first = options.convexify && !self.no_convex_tangent && convex.is_none();
+            let unshifted =
+                match self.resolved(factored.as_ref(), linear, pattern, damped, &diagonal)? {
+                    Some(dir) => Some(dir),
+                    None if convex_first => {
+                        let (dir, failed) =
+                            self.unshifted_or_convex(system, u, k, linear, pattern, damped)?;
+                        factorizations += failed;
+                        match dir {
+                            Unshifted::Direction(dir) => Some(dir),
+                            Unshifted::Convex(v) => {
+                                convex = Some(v);
+                                continue;
+                            }
+                            Unshifted::Shift => None,
+                        }
                     }
-                    Unshifted::Shift => None,
-                }
-            } else {
-                None
-            };
+                    None => None,
+                };
             let mut dir = match unshifted {
                 Some(dir) => dir,
-                None => direction(
-                    linear,
-                    pattern,
-                    damped,
-                    &self.r,
-                    test,
-                    &scan,
-                    &mut self.ritz,
-                )
-                .map_err(|e| self.linear_error(e))?,
+                None => self.scan_direction(linear, pattern, damped, test, &scan)?,
             };
+            Factored::keep(&mut factored, options.convexify, &dir, &values);
             self.mark(&mut dir, convex.is_some(), &mut scan);
             factorizations += dir.factorizations;
             if attempt == RETRIES {
@@ -199,15 +220,78 @@ impl Newton {
                 return Ok(it);
             }
             evaluations += 1;
-            let slope = super::dot(&self.r, &dir.du);
-            system
-                .part_model_errors(u, &dir.du, &mut errors)
-                .map_err(|e| self.evaluation_error(e))?;
-            if !self.damping.flag(&errors, slope) {
+            if !self.flag_parts(system, u, &dir.du, &mut errors)? {
                 return self.finish(system, u, dir, options, test, factorizations, evaluations);
             }
             attempt += 1;
         }
+    }
+
+    /// The direction of the shift scan on `damped`.
+    fn scan_direction<L: LinearSolve + ?Sized>(
+        &mut self,
+        linear: &mut L,
+        pattern: u64,
+        damped: SparseColMatRef<'_, usize, f64>,
+        test: &Test,
+        scan: &ShiftScan,
+    ) -> Result<Direction, NewtonError> {
+        direction(linear, pattern, damped, &self.r, test, scan, &mut self.ritz)
+            .map_err(|e| self.linear_error(e))
+    }
+
+    /// Raises the damping of the parts that carry the model's failure along `du`; false
+    /// where none does.
+    fn flag_parts<S: System + ?Sized>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        du: &[f64],
+        errors: &mut [f64],
+    ) -> Result<bool, NewtonError> {
+        let slope = super::dot(&self.r, du);
+        system
+            .part_model_errors(u, du, errors)
+            .map_err(|e| self.evaluation_error(e))?;
+        Ok(self.damping.flag(errors, slope))
+    }
+
+    /// Under `convexify`, the direction of the damped matrix `damped` from the factor of F
+    /// (`f`, the last factorisation, at τ = 0; None: no such factor), where `damped` differs from F only by a
+    /// raised diagonal (more damping, the base matrix the same): the Woodbury re-solve
+    /// (linsolve/resolve.rs), exact to round-off, in place of a factorisation. None where
+    /// it does not apply or declines: the caller factorises as before.
+    fn resolved<L: LinearSolve + ?Sized>(
+        &self,
+        f: Option<&Factored>,
+        linear: &mut L,
+        pattern: u64,
+        damped: SparseColMatRef<'_, usize, f64>,
+        diagonal: &[usize],
+    ) -> Result<Option<Direction>, NewtonError> {
+        let Some(f) = f else {
+            return Ok(None);
+        };
+        let mut update = Vec::new();
+        for (i, &p) in diagonal.iter().enumerate() {
+            let d = damped.val()[p] - f.values[p];
+            if d < 0.0 {
+                return Ok(None);
+            }
+            if d > 0.0 {
+                update.push((i, d));
+            }
+        }
+        let mut du: Vec<f64> = self.r.iter().map(|v| -v).collect();
+        let solved = solve_diagonal_update(linear, pattern, damped, &update, &f.du, &mut du)
+            .map_err(|e| self.linear_error(e))?;
+        Ok(solved.then_some(Direction {
+            du,
+            factorization: Factorization::Cholesky,
+            shift: 0.0,
+            factorizations: 0,
+            convex: false,
+        }))
     }
 
     /// The full step along `dir` where the energy test takes it (the damping decays after
