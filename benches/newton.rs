@@ -186,6 +186,42 @@ fn bench_iterations(group: &mut BenchmarkGroup<'_, WallTime>, c: &Case, f: Facto
         nd.factor_flops().unwrap_or(0.0),
         mixed.refinement_steps()
     );
+    bench_two_threads(group, c, &mut asm, &order);
+}
+
+/// The assembly, the iteration (minimum degree, f64) and the iteration under nested
+/// dissection in mixed precision on a pool of two threads (the parallel assembly pass;
+/// faer's kernels on both threads for factors of at least 2·10⁷ values), in the same call
+/// as the figures above on the caller's pool (one thread under `RAYON_NUM_THREADS=1`).
+fn bench_two_threads(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    c: &Case,
+    asm: &mut Assembler,
+    order: &[usize],
+) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let sets = c.model.sets();
+    let mut r = vec![0.0; asm.dofs().n_free()];
+    group.bench_function(BenchmarkId::new("assembly_2t", c.cells), |b| {
+        b.iter(|| {
+            pool.install(|| {
+                let (e, k) = asm.tangent(&sets, &c.x, 10.0, &mut r).unwrap();
+                std::hint::black_box((e, k.compute_nnz()));
+            })
+        })
+    });
+    let mut linear = LinearSolver::new();
+    group.bench_function(BenchmarkId::new("iteration_2t", c.cells), |b| {
+        b.iter(|| pool.install(|| iteration(asm, &sets, &c.x, &mut r, &mut linear)))
+    });
+    let mut mixed = LinearSolver::with_ordering(Ordering::Custom(order.to_vec()));
+    mixed.mixed_precision = true;
+    group.bench_function(BenchmarkId::new("iteration_nd_mixed_2t", c.cells), |b| {
+        b.iter(|| pool.install(|| iteration(asm, &sets, &c.x, &mut r, &mut mixed)))
+    });
 }
 
 /// The iteration on a strained tissue of about `n` cells, whose indefinite tangent

@@ -181,6 +181,26 @@ struct Scratch {
     work: Vec<f64>,
 }
 
+/// Each tangent value the sum, from zero, of its element entries in entry order: the
+/// serial sum into slots term for term (so the same bits), over chunks of values on
+/// every thread.
+fn sum_by_value(by_value: &pattern::ByValue, values: &[f64], out: &mut [f64]) {
+    const CHUNK: usize = 4096;
+    let (start, entries) = (&by_value.start, &by_value.entries);
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let p = c * CHUNK + k;
+                let mut sum = 0.0;
+                for &e in &entries[start[p]..start[p + 1]] {
+                    sum += values[e as usize];
+                }
+                *o = sum;
+            }
+        });
+}
+
 /// Assembles a fixed list of sets over a fixed DOF numbering.
 #[derive(Clone)]
 pub struct Assembler {
@@ -191,6 +211,9 @@ pub struct Assembler {
     /// For each element entry (in the order of `values`), its position in the value
     /// array of the tangent: assembly is one pass of additions, no search or sort.
     slots: Vec<usize>,
+    /// The entries of each tangent value ([`pattern::ByValue`]), for the parallel pass's
+    /// sum; built at its first tangent.
+    by_value: Option<pattern::ByValue>,
     values: Vec<f64>,
     /// The element entries of the last convexified tangent ([`Assembler::convex_tangent`]),
     /// kept apart from `values` so that the element models of
@@ -244,6 +267,7 @@ impl Assembler {
             topology: topology(sets),
             blocks,
             slots,
+            by_value: None,
             values: vec![0.0; n_values],
             convex_values: Vec::new(),
             grads: vec![0.0; n_grads],
@@ -355,6 +379,10 @@ impl Assembler {
         } else {
             self.check_shape(sets, x, Some(residual))?;
         }
+        let parallel = self.blocks.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1;
+        if parallel && with_tangent && self.by_value.is_none() {
+            self.by_value = pattern::ByValue::new(&self.slots, self.matrix.val().len());
+        }
         let blocks = &self.blocks;
         let chunks: Vec<Option<&mut [f64]>> = if with_tangent {
             if convex {
@@ -376,12 +404,11 @@ impl Assembler {
         // The tangent's values: the element entries summed into their slots in the order
         // of the entries, so that duplicates add up the same way on every call and with
         // any number of threads (the serial pass adds each block's entries as they are
-        // computed, the parallel one after all of them).
+        // computed, the parallel one after all of them, value by value).
         let out = self.matrix.val_mut();
         if with_tangent {
             out.fill(0.0);
         }
-        let parallel = blocks.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1;
         let energies: Vec<f64> = if parallel {
             let energies = blocks
                 .par_iter()
@@ -397,8 +424,13 @@ impl Assembler {
                 } else {
                     &self.values
                 };
-                for (&slot, &v) in self.slots.iter().zip(values) {
-                    out[slot] += v;
+                match &self.by_value {
+                    Some(by_value) => sum_by_value(by_value, values, out),
+                    None => {
+                        for (&slot, &v) in self.slots.iter().zip(values) {
+                            out[slot] += v;
+                        }
+                    }
                 }
             }
             energies

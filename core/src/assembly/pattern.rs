@@ -165,6 +165,37 @@ fn slots(
     slots
 }
 
+/// The element entries of each value of the tangent, for a sum by value instead of by
+/// entry: value p's entries are `entries[start[p]..start[p + 1]]`, in increasing entry
+/// order, so that adding them up from zero sums the same terms in the same order as
+/// adding each entry into its slot in entry order. Entry indices as u32 (half the memory
+/// of the slots); `None` where there are more entries than that holds.
+#[derive(Clone, Debug)]
+pub(super) struct ByValue {
+    pub start: Vec<usize>,
+    pub entries: Vec<u32>,
+}
+
+impl ByValue {
+    pub fn new(slots: &[usize], n_values: usize) -> Option<Self> {
+        u32::try_from(slots.len()).ok()?;
+        let mut start = vec![0usize; n_values + 1];
+        for &s in slots {
+            start[s + 1] += 1;
+        }
+        for p in 0..n_values {
+            start[p + 1] += start[p];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![0u32; slots.len()];
+        for (e, &s) in slots.iter().enumerate() {
+            entries[fill[s]] = e as u32;
+            fill[s] += 1;
+        }
+        Some(Self { start, entries })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

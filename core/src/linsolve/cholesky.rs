@@ -21,6 +21,14 @@ use faer::{Conj, Par, Side};
 /// threads; docs/PERFORMANCE.md).
 const PARALLEL_MIN_VALUES: usize = 20_000_000;
 
+/// The triangular solves run sequentially whatever the factorisation's parallelism: faer's
+/// parallel product of a column-major block with a vector splits the sum over the columns
+/// among the threads and adds the parts afterwards, so its bits depend on the number of
+/// threads; the numeric factorisation's kernels (products of blocks, split over the
+/// output) do not. A solve is two passes over the factor against its factorisation's
+/// work of a few hundred (tests/threads.rs).
+const SOLVE_PAR: Par = Par::Seq;
+
 /// The fill-reducing ordering of the symbolic analysis.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub enum Ordering {
@@ -118,7 +126,7 @@ impl Cholesky {
         };
         let scratch = MemBuffer::try_new(StackReq::any_of(&[
             symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(1, par),
+            symbolic.solve_in_place_scratch::<f64>(1, SOLVE_PAR),
         ]))
         .map_err(|e| LinearError::Symbolic(format!("scratch memory: {e:?}")))?;
         // Entries of one sign and varying size: not orthogonal to any null vector of a
@@ -235,7 +243,7 @@ impl Cholesky {
             llt.solve_in_place_with_conj(
                 Conj::No,
                 col.as_mat_mut(),
-                self.par,
+                SOLVE_PAR,
                 MemStack::new(scratch),
             );
             for (&p, &i) in self.permuted.iter().zip(&self.order) {

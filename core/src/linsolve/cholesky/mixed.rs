@@ -45,7 +45,7 @@ impl Mixed {
         let s = &chol.symbolic;
         let scratch = MemBuffer::try_new(StackReq::any_of(&[
             s.factorize_numeric_llt_scratch::<f32>(chol.par, Default::default()),
-            s.solve_in_place_scratch::<f32>(2, chol.par),
+            s.solve_in_place_scratch::<f32>(2, super::SOLVE_PAR),
         ]))
         .map_err(|e| super::LinearError::Symbolic(format!("scratch memory: {e:?}")))?;
         Ok(Self {
@@ -115,7 +115,7 @@ impl Cholesky {
             llt.solve_in_place_with_conj(
                 Conj::No,
                 MatMut::from_column_major_slice_mut(&mut m.d, n, 2),
-                self.par,
+                super::SOLVE_PAR,
                 MemStack::new(&mut m.scratch),
             );
             for (x, &d) in m.x.iter_mut().zip(&m.d) {
