@@ -167,7 +167,7 @@ fn bench_iterations(group: &mut BenchmarkGroup<'_, WallTime>, c: &Case, f: Facto
     });
     assert!(linear.symbolic_count <= 2, "symbolic analysis redone");
     let order = nested_dissection_order(&mut asm, &sets, &c.x, &mut r);
-    let mut nd = LinearSolver::with_ordering(Ordering::Custom(order));
+    let mut nd = LinearSolver::with_ordering(Ordering::Custom(order.clone()));
     group.bench_function(BenchmarkId::new("iteration_nd", c.cells), |b| {
         b.iter(|| std::hint::black_box(iteration(&mut asm, &sets, &c.x, &mut r, &mut nd)))
     });
