@@ -2,7 +2,8 @@
 //! (a) assembly of residual and tangent, (b) assembly + numeric factorisation + solve with
 //! the symbolic analysis cached, as inside a Newton solve, under faer's minimum-degree
 //! order (`iteration`), a nested dissection from the coordinates (`iteration_nd`) and the
-//! latter with a single-precision factor refined in double precision (`iteration_nd_mixed`).
+//! latter with a single-precision factor refined in double precision (`iteration_nd_mixed`);
+//! then the assembly and the first and last of these on a pool of two threads (`…_2t`).
 //!
 //! Single-core figures: `RAYON_NUM_THREADS=1 cargo bench --bench newton` (faer is set to
 //! sequential below). Set `EPIMECH_BENCH_MAX` to a smaller cell count to skip the big case.
