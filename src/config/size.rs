@@ -17,9 +17,17 @@ pub const DEFAULT_MAX_CELLS: usize = 20_000;
 pub const HARD_MAX_NODES: f64 = 2.0e6;
 
 /// Peak resident memory per cell or boundary vertex, and of the program itself, fitted
-/// to measured peaks: 49 MB at 1261 cells, 151 MB at 4921 (`/usr/bin/time`), 2.4 GB at
-/// 120 601 (issue 9), which this overestimates by 30 %.
-pub const BYTES_PER_NODE: f64 = 25.0e3;
+/// to the measured peak of a 5·10⁴-cell wound run with the large-tissue keys
+/// (`solver.ordering = "nested-dissection"`, `solver.mixed_precision = true`, whose
+/// single-precision factor is held beside the double one): 1.67 GB at 50 311 cells and
+/// 1 549 boundary vertices (`/usr/bin/time -v`, preconditioning, ablation and closure to
+/// t = 250 s), which this meets; 641 MB at 19 927 cells and 973 boundary vertices
+/// (through preconditioning and ablation), which it overestimates by 7 %
+/// (docs/PERFORMANCE.md, session 16). Earlier fits: 49 MB at 1261 cells, 151 MB at 4921,
+/// 2.4 GB at 120 601 (issue 9), fitted by 25 kB a node; the memory grows faster than the
+/// node count (the factor's fill, as N log N), so an estimate fitted here overestimates
+/// smaller tissues.
+pub const BYTES_PER_NODE: f64 = 31.8e3;
 pub const BYTES_BASE: f64 = 20.0e6;
 
 /// What a run will hold, from the configuration (generated tissue) or from the centres
