@@ -53,7 +53,8 @@ class Run:
         return bool(self.summary["completed"])
 
     def closure_curve(self) -> Tuple[np.ndarray, np.ndarray]:
-        """(time after ablation [s], A(t)/A(t_ab)) from ablation on."""
+        """(time after ablation [s], A(t)/A(t_ab)) from ablation on (A(t) over the area
+        ``protocol.normalisation`` names)."""
         ts = self.timeseries
         post = ts["phase"] != "precondition"
         return ts["time_s"][post], ts["wound_area_rel"][post]

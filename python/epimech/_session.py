@@ -166,7 +166,9 @@ class Session:
 
     @property
     def wound_area_rel(self) -> float:
-        """A(t)/A(t_ab) [-]; NaN before ablation."""
+        """A(t) over the area ``protocol.normalisation`` names [-]: A(t_ab) (the default,
+        ``"opened"``) or the ablated cells' own area (``"ablated_cells"``), as the CLI's
+        ``wound_area_rel``; NaN before ablation."""
         return self._get("wound_area_rel")
 
     @property

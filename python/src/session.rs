@@ -10,6 +10,7 @@
 use crate::convert::{config_from, rows_f64, run_err, serde_to_py};
 use crate::runs::{check_input_files, detached, snapshot_to_py};
 use epimech::elements::{polygon_area, Vector2};
+use epimech::model::protocol::Normalisation;
 use epimech::model::{ModelError, PurseStringParams, Tissue};
 use epimech::output::{BarKind, Snapshot, StepRecord};
 use epimech::protocol::{self, Observer, Protocol, RunError};
@@ -107,6 +108,17 @@ impl Session {
             }
         }
         ids
+    }
+
+    /// The area A(t) is reported against, as the CLI's records divide by it
+    /// (`protocol.normalisation`): A(t_ab), or the ablated cells' own area just before
+    /// the cut. None before ablation.
+    fn wound_area_reference(&self) -> Option<f64> {
+        let opened = self.wound_area_at_ablation?;
+        Some(match self.protocol.setup.schedule.normalisation {
+            Normalisation::Opened => opened,
+            Normalisation::AblatedCells => self.protocol.summary.ablated_cells_area,
+        })
     }
 
     fn snap(&self) -> Snapshot {
@@ -394,10 +406,11 @@ impl Session {
         self.tissue().wound_area()
     }
 
-    /// A(t)/A(t_ab), NaN before ablation.
+    /// A(t) over the area `protocol.normalisation` names (A(t_ab) by default), as the
+    /// CLI's `wound_area_rel`; NaN before ablation.
     #[getter]
     fn wound_area_rel(&self) -> f64 {
-        match self.wound_area_at_ablation {
+        match self.wound_area_reference() {
             Some(a) if a > 0.0 => self.tissue().wound_area() / a,
             _ => f64::NAN,
         }

@@ -65,6 +65,35 @@ def test_advancing_session_is_the_run(tiny, effects):
         epimech.Session(tiny).advance()
 
 
+@pytest.mark.parametrize("normalisation", ["opened", "ablated_cells"])
+def test_session_reads_the_normalisation_as_the_run_does(tiny, normalisation):
+    # `protocol.normalisation` picks the area A(t) is reported against; the session's
+    # wound_area_rel must be the CLI run's to the bit under either reading, and closure
+    # (which keeps A(t_ab)) must not move.
+    tiny["protocol"] = dict(tiny["protocol"], normalisation=normalisation)
+    run = epimech.run(tiny, snapshot_every=0)
+    s = epimech.Session(tiny)
+    s.precondition()
+    s.ablate()
+    areas, closed = [s.wound_area_rel], None
+    while closed is None and s.time < tiny["protocol"]["t_end"] - 1e-9:
+        closed = s.advance()["closed"]
+        areas.append(s.wound_area_rel)
+    _, want = run.closure_curve()
+    assert np.array_equal(np.array(areas), want)
+    assert s.wound_area_rel == run.timeseries["wound_area_rel"][-1]
+    # The two readings differ by one factor per run, A(t_ab)/A_cells, which is not 1
+    # (the hole opens in the instantaneous response).
+    opened = dict(tiny, protocol=dict(tiny["protocol"], normalisation="opened"))
+    _, base = epimech.run(opened, snapshot_every=0).closure_curve()
+    factor = base[0] / areas[0]
+    if normalisation == "opened":
+        assert factor == 1.0
+    else:
+        assert abs(factor - 1.0) > 1e-3
+        assert np.allclose(np.array(areas) * factor, base, rtol=1e-12, atol=0.0)
+
+
 def test_changing_eps_w_between_steps(tiny):
     # Setting ε_w at t_c gives exactly the run configured with it from the start...
     changed = drive(epimech.Session(tiny), tiny, eps_w_at_tc=3.0)
