@@ -39,6 +39,7 @@ fn table1() -> Config {
         wound: WoundConfig {
             centre: [0.0, 0.0],
             radius: 1.5,
+            edge_cytoplasm: epimech::model::protocol::EdgeCytoplasm::Homeostatic,
         },
         boundary: BoundaryConfig {
             outer: OuterBoundary::FarField,

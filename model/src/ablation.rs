@@ -199,4 +199,31 @@ impl Tissue {
         // the keyed state: without this the new bars come back stress-free.
         self.sync_state();
     }
+
+    /// Sets every nodal bar with an end in a wound-edge cell stress-free, L = l, in the
+    /// current configuration (`wound.edge_cytoplasm = "stress_free"`, docs/MODEL.md §7):
+    /// called right after [`Tissue::ablate`], before the instantaneous response, it takes
+    /// the cytoplasm's homeostatic pull off the wound edge at the cut. Returns how many
+    /// bars it set (none without a wound).
+    pub fn relax_wound_edge_nodal(&mut self) -> usize {
+        let Some(wound) = self.loops.iter().find(|l| l.kind == LoopKind::Wound) else {
+            return 0;
+        };
+        let edge: std::collections::BTreeSet<usize> = wound.nodes.iter().copied().collect();
+        let b = &mut self.system;
+        let mut n = 0;
+        for (k, &(i, j)) in b.nodal_keys.iter().enumerate() {
+            if edge.contains(&i) || edge.contains(&j) {
+                let p = b.nodal.points(k, &b.x);
+                let bar = &mut b.nodal.elements[k];
+                bar.state = MaxwellState {
+                    rest_length: bar.length_at(&p),
+                };
+                n += 1;
+            }
+        }
+        // The keyed state is what every later rebuild starts from.
+        self.sync_state();
+        n
+    }
 }

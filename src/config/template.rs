@@ -139,6 +139,14 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          1.5 removes the centre cell and its first ring (7 cells).",
     ),
     (
+        "wound.edge_cytoplasm",
+        "The state of the wound-edge cells' nodal bars (their cytoplasm) at the cut:\n\
+         \"homeostatic\" (default), they keep ε = ε_D; \"stress_free\", every nodal bar with\n\
+         an end in a wound-edge cell is set to L = l (ε = 0 in Eq (7)) before the\n\
+         instantaneous response, and Eq (10) brings it back towards ε_D at γ_D: the\n\
+         cytoplasm's homeostatic pull is taken off the wound edge (docs/MODEL.md §7).",
+    ),
+    (
         "boundary.outer",
         "\"far_field\" (default): clamped until ablation, then one viscoelastic support per\n\
          outer node for the tissue beyond the patch, loaded with the clamp's reaction, so\n\

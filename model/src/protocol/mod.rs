@@ -17,8 +17,8 @@ mod stall;
 mod steps;
 
 pub use params::{
-    EffectsParams, Normalisation, ProtocolParams, ProtocolSetup, SolverParams, TangentOrdering,
-    WoundParams,
+    EdgeCytoplasm, EffectsParams, Normalisation, ProtocolParams, ProtocolSetup, SolverParams,
+    TangentOrdering, WoundParams,
 };
 pub use record::StepRecord;
 pub use run::Progress;

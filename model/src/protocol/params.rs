@@ -97,6 +97,23 @@ pub struct WoundParams {
     pub centre: [f64; 2],
     /// Radius of the circle [length]; 1.5 takes the centre cell and its first ring.
     pub radius: f64,
+    /// The state of the wound-edge cells' nodal bars at the cut (`wound.edge_cytoplasm`,
+    /// docs/MODEL.md §7).
+    pub edge_cytoplasm: EdgeCytoplasm,
+}
+
+/// What the cut does to the cytoplasm (nodal bars) of the cells left on the wound edge
+/// (`wound.edge_cytoplasm`). The paper's Fig 3 (b) keeps the cells' current areas and
+/// builds new "non-coupled" boundary vertices; it says nothing of the nodal bars' state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeCytoplasm {
+    /// They keep their homeostatic state, ε = ε_D (sessions 1–16; the default).
+    Homeostatic,
+    /// Every nodal bar with an end in a wound-edge cell is set stress-free, L = l, in the
+    /// configuration of the cut (ε = 0 in Eq (7)); Eq (10) then brings it back towards
+    /// ε_D at γ_D. The cytoplasm's homeostatic pull is taken off the edge at the cut.
+    StressFree,
 }
 
 impl Default for WoundParams {
@@ -104,6 +121,7 @@ impl Default for WoundParams {
         Self {
             centre: [0.0, 0.0],
             radius: 1.5,
+            edge_cytoplasm: EdgeCytoplasm::Homeostatic,
         }
     }
 }

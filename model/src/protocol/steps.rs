@@ -3,7 +3,8 @@
 //! Python `Session` both drive them, so that the two cannot drift apart.
 
 use super::{
-    NonFinite, Normalisation, Observer, Phase, ProtocolError, ProtocolSetup, StepRecord, Summary,
+    EdgeCytoplasm, NonFinite, Normalisation, Observer, Phase, ProtocolError, ProtocolSetup,
+    StepRecord, Summary,
 };
 use crate::elements::Vector2;
 use crate::linsolve::{unknown_coordinates, LinearSolver};
@@ -240,7 +241,8 @@ impl Protocol {
     }
 
     /// Removes the cells whose centres lie in the circle; returns how many. The summary
-    /// keeps their own area (`protocol.normalisation`).
+    /// keeps their own area (`protocol.normalisation`). With `wound.edge_cytoplasm =
+    /// "stress_free"` the wound-edge cells' nodal bars are then set stress-free.
     pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
         let t = &self.tissue;
         let ablated_area: f64 = (0..t.centres.len())
@@ -248,6 +250,9 @@ impl Protocol {
             .map(|i| t.system.cell_area(i))
             .sum();
         let n = self.tissue.ablate(centre, radius)?;
+        if self.setup.wound.edge_cytoplasm == EdgeCytoplasm::StressFree {
+            self.tissue.relax_wound_edge_nodal();
+        }
         self.summary.ablated_cells = n;
         self.summary.ablated_cells_area = ablated_area;
         Ok(n)
