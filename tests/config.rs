@@ -22,7 +22,7 @@ fn table1() -> Config {
             seed: 1,
             centres_file: None,
             boundary_arc_vertices: 1.0,
-            max_cells: 20_000,
+            max_cells: 60_000,
         },
         material: MaterialConfig {
             k_d: 0.2,

@@ -49,10 +49,14 @@ impl Tissue {
         self.sync_state();
         let b = &self.system;
         let g = nodal_gradient(&b.sets(), &b.x, 0.0)?;
+        let dofs = b.assembler.dofs();
+        // A fixed node's residual is a reaction, not a load to hold: on the own node of a
+        // ghost rim vertex it is the whole force on the vertex, which its centres carry.
+        let free = |node: usize| (0..2).any(|c| dofs.equation(node, c).is_some());
         self.cut_loads = g
             .into_iter()
             .enumerate()
-            .filter(|(_, f)| f.x != 0.0 || f.y != 0.0)
+            .filter(|&(node, f)| (f.x != 0.0 || f.y != 0.0) && free(node))
             .map(|(node, f)| {
                 let key = if node < b.n_cells {
                     SupportKey::Centre(node)

@@ -18,7 +18,7 @@ use epimech::protocol::{self, Protocol, Summary};
 use serde::{Deserialize, Serialize};
 
 /// The layout of [`SessionState`]; a payload of another layout is refused.
-const STATE_FORMAT: u32 = 1;
+const STATE_FORMAT: u32 = 2;
 
 /// Read first, so that a payload of another format or version is refused by name rather
 /// than by a decoding error.

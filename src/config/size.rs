@@ -9,8 +9,9 @@
 use super::{Config, ConfigError, TissueShape};
 use crate::config::template::render_float;
 
-/// Default of `tissue.max_cells`: about 80 rings, about 0.5 GB.
-pub const DEFAULT_MAX_CELLS: usize = 20_000;
+/// Default of `tissue.max_cells`: about 140 rings, about 1.9 GB by the estimate below; a
+/// whole wing-disc pouch (5·10⁴ cells, issue 21) fits under it.
+pub const DEFAULT_MAX_CELLS: usize = 60_000;
 
 /// No run may have more cells plus boundary vertices than this, whatever it asks for: the
 /// memory estimate is then tens of gigabytes.

@@ -74,7 +74,7 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "tissue.max_cells",
         "Refuse a tissue with more cells or boundary vertices than this, ≥ 1 (a guard against\n\
-         a typo costing hours and gigabytes; ~25 kB of memory per cell). Raise it, or pass\n\
+         a typo costing hours and gigabytes; ~32 kB of memory per cell). Raise it, or pass\n\
          --allow-large, to run a larger tissue; 2·10⁶ nodes or the machine's memory is the\n\
          hard limit.",
     ),

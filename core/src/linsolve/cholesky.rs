@@ -274,7 +274,9 @@ impl Cholesky {
             &self.symbolic,
             self.factor.as_slice(),
             self.order.as_slice(),
-            self.par,
+            // The re-solves are solves: sequential, so that their bits do not depend on
+            // the thread count (as `SOLVE_PAR`'s).
+            SOLVE_PAR,
         );
         self.factored.then_some(factor)
     }

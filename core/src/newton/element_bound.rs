@@ -283,8 +283,11 @@ impl Newton {
             }
         }
         let mut du: Vec<f64> = self.r.iter().map(|v| -v).collect();
-        let solved = solve_diagonal_update(linear, pattern, damped, &update, &f.du, &mut du)
-            .map_err(|e| self.linear_error(e))?;
+        // A singular update declines, as a failed factorisation does: the caller factorises.
+        let solved = match solve_diagonal_update(linear, pattern, damped, &update, &f.du, &mut du) {
+            Err(LinearError::Singular(_)) => false,
+            other => other.map_err(|e| self.linear_error(e))?,
+        };
         Ok(solved.then_some(Direction {
             du,
             factorization: Factorization::Cholesky,

@@ -244,9 +244,11 @@ impl Protocol {
     /// keeps their own area (`protocol.normalisation`). With `wound.edge_cytoplasm =
     /// "stress_free"` the wound-edge cells' nodal bars are then set stress-free.
     pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
+        // The current positions, which `Tissue::ablate` syncs before it picks the cells
+        // (`centres` may be those of the last remodel).
         let t = &self.tissue;
-        let ablated_area: f64 = (0..t.centres.len())
-            .filter(|&i| (t.centres[i] - centre).norm() < radius)
+        let ablated_area: f64 = (0..t.system.n_cells)
+            .filter(|&i| (t.system.x[i] - centre).norm() < radius)
             .map(|i| t.system.cell_area(i))
             .sum();
         let n = self.tissue.ablate(centre, radius)?;
