@@ -101,6 +101,7 @@ fn table1() -> Config {
             ramp_time: 0.0,
             relax_rate: 0.0,
             delay: 0.0,
+            shrink_exponent: 0.0,
             network: epimech::model::PurseNetwork::Junctions,
         },
         effects: EffectsConfig {

@@ -371,3 +371,37 @@ fn delayed_purse_strings_from_the_small_step_base() {
     print_calibration("the small-step base", &cal, &lib);
     refit_and_report(&obj, &cache, &opts, &base, &delayed());
 }
+
+#[test]
+#[ignore = "the shrinking purse string's refit from the small-step base with resolved steps, the calibration and detection limits (≈ 120 simulations): run by hand"]
+fn shrinking_purse_string_from_the_resolved_base() {
+    let (obj, opts) = setup();
+    let cache = SimCache::reporting();
+    let base = fit(
+        &obj,
+        &cache,
+        &opts.base,
+        &[SMALL_STEP_BASE.to_vec()],
+        FitOptions::local(0).resolved(1.0),
+    );
+    report(&obj, "small-step base (resolved-step Jacobian)", &base, base.chi2());
+    let cand = epimech::fit::purse_shrink();
+    let mut lib = epimech::fit::shipped_library();
+    lib.push(cand.clone());
+    let cal = epimech::fit::calibrate(&obj, &cache, &base, &lib, 4000, 0.05, 0x5eed);
+    print_calibration("the small-step base (resolved-step Jacobian)", &cal, &lib);
+    for d in epimech::fit::detection_limits(&obj, &cache, &base, &lib, cal.threshold) {
+        for s in &d.sides {
+            println!(
+                "{} towards {:.3e}: smallest {:?}, cos {:.3} (by phase {:?}), best gain {:.3}",
+                d.name,
+                s.bound,
+                s.smallest,
+                s.alignment.cosine,
+                s.alignment.by_phase,
+                s.alignment.best_gain
+            );
+        }
+    }
+    refit_and_report(&obj, &cache, &opts, &base, &[cand]);
+}

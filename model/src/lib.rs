@@ -271,6 +271,13 @@ pub struct PurseStringParams {
     /// junction like any other (ε_V), and the ramp and relaxation run from t_c + delay
     /// (0 = the paper's onset at t_c; our extension, docs/MODEL.md §2f) [s].
     pub delay: f64,
+    /// The purse string's drive (its contractility above ε_V) grows as (R_ab/R)^β as the
+    /// wound's equivalent radius R = √(A/π) shrinks below its value R_ab at ablation
+    /// (β > 0: a closure that does not slow down as the edge shortens, e.g. a cable that
+    /// keeps its myosin as it shortens; β < 0 the opposite). Read from the area at each
+    /// closure step's start; 0 = off, the paper's law (our extension, docs/MODEL.md §2g)
+    /// [-].
+    pub shrink_exponent: f64,
     /// Which bars of the wound front contract to ε_w.
     pub network: PurseNetwork,
 }
@@ -282,6 +289,7 @@ impl Default for PurseStringParams {
             ramp_time: 0.0,
             relax_rate: 0.0,
             delay: 0.0,
+            shrink_exponent: 0.0,
             network: PurseNetwork::Junctions,
         }
     }
@@ -298,6 +306,24 @@ impl PurseStringParams {
             1.0
         };
         eps_v + (self.eps_w - eps_v) * ramp * (-self.relax_rate * since).exp()
+    }
+
+    /// [`Self::contractility`] with the drive scaled by (A_ab/A)^(β/2) = (R_ab/R)^β for a
+    /// wound of area `area` against `area_at_ablation` (β = `shrink_exponent`; exactly
+    /// [`Self::contractility`] at β = 0, and for a wound without area, which has no edge
+    /// left to pull).
+    pub fn contractility_at_area(
+        &self,
+        eps_v: f64,
+        since: f64,
+        area: f64,
+        area_at_ablation: f64,
+    ) -> f64 {
+        let c = self.contractility(eps_v, since);
+        if self.shrink_exponent == 0.0 || area <= 0.0 || area_at_ablation <= 0.0 {
+            return c;
+        }
+        eps_v + (c - eps_v) * (area_at_ablation / area).powf(0.5 * self.shrink_exponent)
     }
 }
 

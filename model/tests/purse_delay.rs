@@ -1,6 +1,8 @@
 //! The purse-string delay (`purse_string.delay`, docs/MODEL.md §2f, our extension): the
 //! wound edge stays a plain junction (ε_V) until t_c + delay, the schedule lands a step
-//! on that onset, and A(t) moves with the delay continuously, not by whole steps.
+//! on that onset, and A(t) moves with the delay continuously, not by whole steps. And the
+//! shrink exponent (`purse_string.shrink_exponent`, §2g, our extension): the drive scales
+//! with the wound's radius, read at each step's start, and converges with the step.
 
 use epimech_model::mesh::{hex_disc, Triangulation};
 use epimech_model::protocol::{Phase, Protocol, ProtocolSetup, RecordLog};
@@ -12,9 +14,15 @@ const TC: f64 = 60.0;
 /// A 5-ring regular disc under the far field, Table 1, recoil 60 s, closure at the
 /// default 10-s step to 300 s (no topology change yet), with the given delay.
 fn protocol(delay: f64, ramp_time: f64) -> Protocol {
+    shrinking(delay, ramp_time, 0.0)
+}
+
+/// [`protocol`] with the purse string's shrink exponent β.
+fn shrinking(delay: f64, ramp_time: f64, beta: f64) -> Protocol {
     let mut params = Params::default();
     params.purse_string.delay = delay;
     params.purse_string.ramp_time = ramp_time;
+    params.purse_string.shrink_exponent = beta;
     let centres = hex_disc(5, 1.0, 0.0, 1).unwrap();
     let mut tri = Triangulation::delaunay(&centres).unwrap();
     tri.trim_hull(&centres, 4.0).unwrap();
@@ -130,5 +138,70 @@ fn the_stall_watch_starts_with_the_delayed_purse_string() {
         last >= TC + delay + window - 1e-9,
         "stalled at {last} s, before the purse string started at {} s",
         TC + delay
+    );
+}
+
+/// The drive scales as (A_ab/A)^(β/2) with the wound's area at the step's start, and
+/// exactly as the paper's law at β = 0; a run with β > 0 moves A(t) only after t_c.
+#[test]
+fn the_shrink_exponent_scales_the_drive_by_the_wound_radius() {
+    let beta = 1.5;
+    let mut p = shrinking(0.0, 0.0, beta);
+    let mut log = RecordLog::default();
+    p.run(&mut log, &AtomicBool::new(false)).unwrap();
+    assert!(p.summary.completed, "{}", p.summary.stop_reason);
+    let (a, a_ab) = (p.tissue.wound_area(), p.summary.wound_area_at_ablation);
+    assert!((a / a_ab - 1.0).abs() > 0.05, "A/A_ab {}", a / a_ab);
+    let ps = &p.tissue.params.purse_string;
+    let eps_v = p.tissue.params.material.eps_v;
+    let want = eps_v + (ps.eps_w - eps_v) * (a_ab / a).powf(0.5 * beta);
+    let got = p.purse_contractility(400.0).unwrap();
+    assert!((got - want).abs() < 1e-12, "{got} against {want}");
+    assert_eq!(p.purse_contractility(TC), None);
+    // β = 0: the paper's law at any area.
+    let mut off = ps.clone();
+    off.shrink_exponent = 0.0;
+    for area in [0.3, 1.0, 2.7] {
+        assert_eq!(
+            off.contractility_at_area(eps_v, 42.0, area, 1.0),
+            off.contractility(eps_v, 42.0)
+        );
+    }
+    // The same run as the paper's up to t_c, another after it.
+    let shrink: Vec<(f64, f64)> = log
+        .0
+        .iter()
+        .filter(|r| r.phase != Phase::Precondition.name())
+        .map(|r| (r.time_s, r.wound_area_rel))
+        .collect();
+    let paper = rows(0.0);
+    let upto = |r: &[(f64, f64)]| r.iter().copied().filter(|&(t, _)| t <= TC + 1e-9).count();
+    assert_eq!(upto(&shrink), upto(&paper));
+    let n = upto(&paper);
+    assert_eq!(shrink[..n], paper[..n]);
+    let end = |r: &[(f64, f64)]| r.last().unwrap().1;
+    println!("A(t_end)/A_ab: β {beta} {}, paper {}", end(&shrink), end(&paper));
+    assert!((end(&shrink) - end(&paper)).abs() > 1e-3);
+}
+
+/// The drive is read explicitly (the area at the step's start), so its lag is O(Δt):
+/// A(t_end) at closure steps of 20, 10 and 5 s converges, each halving of the step
+/// changing it by about half as much as the one before.
+#[test]
+fn the_shrink_exponents_explicit_drive_converges_with_the_step() {
+    let end = |dt: f64| {
+        let mut p = shrinking(0.0, 0.0, 2.0);
+        p.setup.schedule.closure_dt = dt;
+        let mut log = RecordLog::default();
+        p.run(&mut log, &AtomicBool::new(false)).unwrap();
+        assert!(p.summary.completed, "{}", p.summary.stop_reason);
+        log.0.last().unwrap().wound_area_rel
+    };
+    let a: Vec<f64> = [20.0, 10.0, 5.0].into_iter().map(end).collect();
+    let (d1, d2) = (a[0] - a[1], a[1] - a[2]);
+    println!("A(t_end) {a:?}: differences {d1:e} {d2:e}, ratio {}", d2 / d1);
+    assert!(
+        d1.abs() > 0.0 && (d2 / d1) > 0.3 && (d2 / d1) < 0.7,
+        "not first-order convergence: {a:?}"
     );
 }

@@ -231,6 +231,12 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          0 = the paper's onset at t_c (our extension, docs/MODEL.md §2f).",
     ),
     (
+        "purse_string.shrink_exponent",
+        "The purse string's drive (its contractility above eps_v) scales as (R_ab/R)^β as the\n\
+         wound's equivalent radius R shrinks from its value at ablation [-], in [−4, 4];\n\
+         0 = off, the paper's law (our extension, docs/MODEL.md §2g).",
+    ),
+    (
         "purse_string.network",
         "Which bars of the wound front take eps_w after t_c: \"junctions\" (default), the\n\
          vertex bars along the wound-edge cells' free sides; \"junctions_and_cytoplasm\",\n\

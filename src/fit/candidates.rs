@@ -179,6 +179,29 @@ pub fn purse_delay_relax() -> Candidate {
     c
 }
 
+/// A closure that keeps its rate as the wound shrinks (session 16, docs/DATA_LOOP.md:
+/// over 36–57 min the measured wound loses 1.8 → 4.5 % per 3 min where the model
+/// decelerates): the purse string's drive scales as (R_ab/R)^β with the wound's
+/// equivalent radius (`purse_string.shrink_exponent`, docs/MODEL.md §2g; off at 0, both
+/// signs). Not in [`library`] nor [`shipped_library`].
+pub fn purse_shrink() -> Candidate {
+    Candidate {
+        name: "purse_shrink".into(),
+        description: "the purse string pulls harder as the wound shrinks, its drive \
+                      scaling as (R_ab/R)^β (a cable that keeps its myosin as it \
+                      shortens; β < 0: one that loses it)"
+            .into(),
+        params: vec![ParamSpec::magnitude(
+            "purse_string.shrink_exponent",
+            0.0,
+            0.05,
+            -4.0,
+            4.0,
+            "exponent β of the purse string's drive in the wound's radius (0 = none)",
+        )],
+    }
+}
+
 /// The parameter of the one-parameter library effect `name`.
 fn library_param(name: &str) -> ParamSpec {
     library()
@@ -202,7 +225,7 @@ mod tests {
     #[test]
     fn every_effect_starts_off_and_off_is_the_default_configuration() {
         let c = crate::config::Config::default();
-        let two = [purse_delay_ramp(), purse_delay_relax()];
+        let two = [purse_delay_ramp(), purse_delay_relax(), purse_shrink()];
         for cand in shipped_library().into_iter().chain(two) {
             let starts = cand.starts(2);
             for (p, &v) in cand.params.iter().zip(&starts[0]) {

@@ -29,7 +29,8 @@ pub mod verdict;
 
 pub use bootstrap::{calibrate, Calibration};
 pub use candidates::{
-    library, purse_delay, purse_delay_ramp, purse_delay_relax, shipped_library, Candidate,
+    library, purse_delay, purse_delay_ramp, purse_delay_relax, purse_shrink, shipped_library,
+    Candidate,
 };
 pub use detection::{detection_limits, Detection, SideLimit};
 pub use lm::LmOptions;

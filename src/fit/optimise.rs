@@ -245,6 +245,18 @@ impl FitOptions {
         }
     }
 
+    /// Difference steps from the data's resolution ([`LmOptions::resolution`]): each u
+    /// moved by `c` noise σ of weighted prediction, at most the scale's step.
+    pub fn resolved(self, c: f64) -> Self {
+        Self {
+            lm: LmOptions {
+                resolution: Some(c),
+                ..self.lm
+            },
+            ..self
+        }
+    }
+
     /// Difference Jacobians every `every` accepted steps, secant updates in between
     /// ([`LmOptions::refresh_every`]).
     pub fn refreshing_every(self, every: usize) -> Self {

@@ -267,18 +267,26 @@ impl Protocol {
     /// None up to and including its onset t_c + `purse_string.delay`, so that the step
     /// ending at t_c is still pure recoil (Fig 4) and, with a delay, the wound edge stays
     /// a plain junction until the onset. ε_V and the purse string's parameters are the
-    /// tissue's own.
+    /// tissue's own; with `purse_string.shrink_exponent` the drive is scaled by the wound's
+    /// area now (the step's start: explicit, as the remodelling updates are) against
+    /// A(t_ab) (docs/MODEL.md §2g).
     pub fn purse_contractility(&self, t: f64) -> Option<f64> {
         let params = &self.tissue.params;
         let onset = self.purse_onset();
         if t <= onset + 1e-9 {
             return None;
         }
-        Some(
-            params
-                .purse_string
-                .contractility(params.material.eps_v, t - onset),
-        )
+        let ps = &params.purse_string;
+        let eps_v = params.material.eps_v;
+        if ps.shrink_exponent == 0.0 {
+            return Some(ps.contractility(eps_v, t - onset));
+        }
+        Some(ps.contractility_at_area(
+            eps_v,
+            t - onset,
+            self.tissue.wound_area(),
+            self.summary.wound_area_at_ablation,
+        ))
     }
 
     /// One step of the schedule after ablation from time `t`: recoil steps up to t_c,

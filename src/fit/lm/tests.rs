@@ -238,3 +238,60 @@ fn halton_points_fill_the_box() {
         );
     }
 }
+
+/// A residual strongly curved in u over the scale's 2 % step, like the measured series'
+/// in ln ε_w (χ² +140 / +230 at ∓2 %, docs/DATA_LOOP.md session 15): frame i moves as
+/// e^{k_i u} with k_i from 15 to 157.5, so one standard error of u is ≈ 0.3 %; the
+/// residual at the optimum is a fixed pseudo-noise. Its minimum, by a fine scan refined
+/// by golden sections (the problem is one-dimensional and smooth).
+fn curved() -> (impl Fn(&[f64]) -> Vec<f64> + Sync, f64) {
+    let k: Vec<f64> = (0..20).map(|i| 15.0 + 7.5 * i as f64).collect();
+    let noise: Vec<f64> = (0..20).map(|i| (1.7 * i as f64 + 0.3).sin()).collect();
+    let f = move |u: &[f64]| -> Vec<f64> {
+        k.iter()
+            .zip(&noise)
+            .map(|(k, e)| (k * u[0]).exp_m1() + e)
+            .collect()
+    };
+    let c2 = |u: f64| chi2(&f(&[u]));
+    let (mut a, mut z) = (-0.1, 0.1);
+    for _ in 0..200 {
+        let (m1, m2) = (a + 0.382 * (z - a), a + 0.618 * (z - a));
+        if c2(m1) < c2(m2) {
+            z = m2;
+        } else {
+            a = m1;
+        }
+    }
+    (f, 0.5 * (a + z))
+}
+
+#[test]
+fn resolution_steps_reach_the_minimum_where_the_scale_step_stalls() {
+    let (f, u_min) = curved();
+    let b = Bounds {
+        lo: vec![-1.0],
+        hi: vec![1.0],
+        step: vec![0.02],
+    };
+    let at_min = chi2(&f(&[u_min]));
+    let run = |resolution| {
+        minimise(
+            &f,
+            &b,
+            &[0.02],
+            LmOptions {
+                resolution,
+                ..LmOptions::default()
+            },
+        )
+    };
+    let (fixed, resolved) = (run(None), run(Some(1.0)));
+    let (cf, cr) = (chi2(&fixed.residuals), chi2(&resolved.residuals));
+    // The scale's step creeps along its biased gradient and ends its 20 steps at 11.58
+    // (the minimum 9.96); the resolved steps reach the minimum within the fit's
+    // tolerances (χ² 1e-3, step 1e-4) in 5 steps.
+    assert!(cf > at_min + 1.0, "the scale's step reached {cf} (minimum {at_min})");
+    assert!(cr <= at_min + 1e-3, "resolved steps ended at {cr} (minimum {at_min})");
+    assert!((resolved.u[0] - u_min).abs() < 1e-4, "{resolved:?}");
+}
