@@ -384,7 +384,12 @@ fn shrinking_purse_string_from_the_resolved_base() {
         &[SMALL_STEP_BASE.to_vec()],
         FitOptions::local(0).resolved(1.0),
     );
-    report(&obj, "small-step base (resolved-step Jacobian)", &base, base.chi2());
+    report(
+        &obj,
+        "small-step base (resolved-step Jacobian)",
+        &base,
+        base.chi2(),
+    );
     let cand = epimech::fit::purse_shrink();
     let mut lib = epimech::fit::shipped_library();
     lib.push(cand.clone());

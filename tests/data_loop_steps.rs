@@ -175,13 +175,7 @@ fn generate(t: &Truth, opts: &LoopOptions) -> (Config, Series) {
             }
         })
         .collect();
-    (
-        config,
-        Series {
-            values,
-            ..frame
-        },
-    )
+    (config, Series { values, ..frame })
 }
 
 /// Where each generated series' fit starts: the truth's base parameters moved by these
@@ -205,7 +199,12 @@ fn fit_one(t: &Truth, res: Option<f64>) -> String {
     let base_truth = evaluate(&obj, &cache, &opts.base, &at).chi2();
     let whole = Objective::new(truth, data, opts.noise);
     let whole_truth = evaluate(&whole, &cache, &[offset_param()], &[0.0]).chi2();
-    let mut start: Vec<f64> = t.base.iter().zip(START_FACTORS).map(|(v, k)| v * k).collect();
+    let mut start: Vec<f64> = t
+        .base
+        .iter()
+        .zip(START_FACTORS)
+        .map(|(v, k)| v * k)
+        .collect();
     start.push(0.0);
     let refit = fit(&obj, &cache, &opts.base, &[start], opts.base_refit);
     let l = format!(

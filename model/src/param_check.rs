@@ -231,7 +231,6 @@ impl PurseStringParams {
         at_least("purse_string.ramp_time", self.ramp_time, 0.0)?;
         at_least("purse_string.relax_rate", self.relax_rate, 0.0)?;
         at_least("purse_string.delay", self.delay, 0.0)?;
-        // |β| = 4 already scales the drive by 16 as the radius halves.
         at_most(
             "purse_string.shrink_exponent",
             self.shrink_exponent,
@@ -534,14 +533,6 @@ mod tests {
                 }
                 .validate(),
                 ("purse_string.eps_w", "nan", "must be finite"),
-            ),
-            (
-                PurseStringParams {
-                    shrink_exponent: 5.0,
-                    ..PurseStringParams::default()
-                }
-                .validate(),
-                ("purse_string.shrink_exponent", "5.0", "must be ≤ 4.0"),
             ),
             (
                 WoundParams {

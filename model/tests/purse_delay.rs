@@ -158,6 +158,12 @@ fn the_shrink_exponent_scales_the_drive_by_the_wound_radius() {
     let got = p.purse_contractility(400.0).unwrap();
     assert!((got - want).abs() < 1e-12, "{got} against {want}");
     assert_eq!(p.purse_contractility(TC), None);
+    for bad in [5.0, -4.5, f64::NAN] {
+        let mut q = ps.clone();
+        q.shrink_exponent = bad;
+        let e = q.validate().unwrap_err().to_string();
+        assert!(e.contains("purse_string.shrink_exponent"), "{e}");
+    }
     // β = 0: the paper's law at any area.
     let mut off = ps.clone();
     off.shrink_exponent = 0.0;
@@ -180,7 +186,11 @@ fn the_shrink_exponent_scales_the_drive_by_the_wound_radius() {
     let n = upto(&paper);
     assert_eq!(shrink[..n], paper[..n]);
     let end = |r: &[(f64, f64)]| r.last().unwrap().1;
-    println!("A(t_end)/A_ab: β {beta} {}, paper {}", end(&shrink), end(&paper));
+    println!(
+        "A(t_end)/A_ab: β {beta} {}, paper {}",
+        end(&shrink),
+        end(&paper)
+    );
     assert!((end(&shrink) - end(&paper)).abs() > 1e-3);
 }
 
@@ -199,7 +209,10 @@ fn the_shrink_exponents_explicit_drive_converges_with_the_step() {
     };
     let a: Vec<f64> = [20.0, 10.0, 5.0].into_iter().map(end).collect();
     let (d1, d2) = (a[0] - a[1], a[1] - a[2]);
-    println!("A(t_end) {a:?}: differences {d1:e} {d2:e}, ratio {}", d2 / d1);
+    println!(
+        "A(t_end) {a:?}: differences {d1:e} {d2:e}, ratio {}",
+        d2 / d1
+    );
     assert!(
         d1.abs() > 0.0 && (d2 / d1) > 0.3 && (d2 / d1) < 0.7,
         "not first-order convergence: {a:?}"

@@ -291,7 +291,13 @@ fn resolution_steps_reach_the_minimum_where_the_scale_step_stalls() {
     // The scale's step creeps along its biased gradient and ends its 20 steps at 11.58
     // (the minimum 9.96); the resolved steps reach the minimum within the fit's
     // tolerances (χ² 1e-3, step 1e-4) in 5 steps.
-    assert!(cf > at_min + 1.0, "the scale's step reached {cf} (minimum {at_min})");
-    assert!(cr <= at_min + 1e-3, "resolved steps ended at {cr} (minimum {at_min})");
+    assert!(
+        cf > at_min + 1.0,
+        "the scale's step reached {cf} (minimum {at_min})"
+    );
+    assert!(
+        cr <= at_min + 1e-3,
+        "resolved steps ended at {cr} (minimum {at_min})"
+    );
     assert!((resolved.u[0] - u_min).abs() < 1e-4, "{resolved:?}");
 }
