@@ -231,12 +231,8 @@ impl PurseStringParams {
         at_least("purse_string.ramp_time", self.ramp_time, 0.0)?;
         at_least("purse_string.relax_rate", self.relax_rate, 0.0)?;
         at_least("purse_string.delay", self.delay, 0.0)?;
-        at_most(
-            "purse_string.shrink_exponent",
-            self.shrink_exponent,
-            -4.0,
-            4.0,
-        )
+        let beta = self.shrink_exponent;
+        at_most("purse_string.shrink_exponent", beta, -4.0, 4.0)
     }
 }
 
