@@ -375,7 +375,9 @@ fn delayed_purse_strings_from_the_small_step_base() {
 #[test]
 #[ignore = "the shrinking purse string's refit from the small-step base with resolved steps, the calibration and detection limits (≈ 120 simulations): run by hand"]
 fn shrinking_purse_string_from_the_resolved_base() {
-    let (obj, opts) = setup();
+    let (obj, mut opts) = setup();
+    // The shipped candidate refit with resolved steps (not shipped, session 16).
+    opts.candidate_fit = opts.candidate_fit.resolved(1.0);
     let cache = SimCache::reporting();
     let base = fit(
         &obj,

@@ -65,16 +65,16 @@ impl LoopOptions {
             // them (item 7: ≤ 10 min on 2 cores), hence fewer starts than the tests use;
             // secant Jacobians between difference ones (every third accepted step) make
             // an iteration cost ≈ 3.5 simulations instead of 8.
-            // Difference steps from the data's resolution (session 16): over the scale's
-            // 2 % step of ln ε_w the measured series' χ² changes by 140–230, and the
-            // refit stalled 0.35 above its optimum (docs/DATA_LOOP.md).
+            // The scale's difference steps: resolved ones (`FitOptions::resolved`) move the
+            // measured series' refit from 16.715 to 16.398 but end 0.15 and 0.81 higher
+            // on two of three generated series (docs/DATA_LOOP.md, session 16).
             base_fit: FitOptions {
                 space_filling: 8,
                 refine_best: 1,
                 polish: false,
-                ..FitOptions::local(8).refreshing_every(3).resolved(1.0)
+                ..FitOptions::local(8).refreshing_every(3)
             },
-            candidate_fit: FitOptions::local(5).refreshing_every(3).resolved(1.0),
+            candidate_fit: FitOptions::local(5).refreshing_every(3),
             candidate_starts_per_side: 1,
             // Item 1's converged options (a difference Jacobian every step, then the
             // central-difference polish) with bound-aware steps, from the two lowest
@@ -83,7 +83,7 @@ impl LoopOptions {
             // (docs/DATA_LOOP.md, session 12).
             base_refit: FitOptions {
                 polish: true,
-                ..FitOptions::local(20).resolved(1.0)
+                ..FitOptions::local(20)
             }
             .bound_aware(),
             noise: NoiseModel::default(),
