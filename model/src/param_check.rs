@@ -230,7 +230,9 @@ impl PurseStringParams {
         above("purse_string.eps_w", self.eps_w, -1.0)?;
         at_least("purse_string.ramp_time", self.ramp_time, 0.0)?;
         at_least("purse_string.relax_rate", self.relax_rate, 0.0)?;
-        at_least("purse_string.delay", self.delay, 0.0)
+        at_least("purse_string.delay", self.delay, 0.0)?;
+        let beta = self.shrink_exponent;
+        at_most("purse_string.shrink_exponent", beta, -4.0, 4.0)
     }
 }
 

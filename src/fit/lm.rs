@@ -7,7 +7,10 @@
 //! evaluated is what the fit returns, so a fit never ends worse than its start.
 
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
+
+mod differences;
+use differences::{differences, Evaluated, Steps};
+pub use differences::{jacobian, resolved_step};
 
 /// Controls of one Levenberg–Marquardt run.
 #[derive(Clone, Copy, Debug)]
@@ -35,6 +38,16 @@ pub struct LmOptions {
     /// that ends far from the box's minimum); every loop figure up to session 11 was
     /// measured with the clamp.
     pub bound_aware: bool,
+    /// Difference steps from the data's resolution ([`resolved_step`]): `Some(c)` steps
+    /// each u by c / |J_j| (the change that moves the weighted prediction by c noise σ in
+    /// norm, c = 1 the parameter's own standard error with the others held), capped at
+    /// the scale's step of [`Bounds::step`] and floored at 1 % of it; a column measured
+    /// with a step more than twice its resolved one is measured again at it. `None`:
+    /// the scale's fixed step (2 % of a scale parameter), with which every loop figure up
+    /// to session 15 was measured; over a 2 % step of ε_w the measured series' χ² changes
+    /// by 140–230, so its forward difference carries the curvature and LM stalls
+    /// (docs/DATA_LOOP.md, session 16).
+    pub resolution: Option<f64>,
 }
 
 impl Default for LmOptions {
@@ -46,11 +59,13 @@ impl Default for LmOptions {
             central: false,
             refresh_every: 1,
             bound_aware: false,
+            resolution: None,
         }
     }
 }
 
-/// The box of u and the finite-difference step of each u.
+/// The box of u and the finite-difference step of each u (with
+/// [`LmOptions::resolution`], the largest step and the start of the adapted ones).
 #[derive(Clone, Debug)]
 pub struct Bounds {
     pub lo: Vec<f64>,
@@ -82,71 +97,6 @@ const NEAR_GAUSS_NEWTON: f64 = 1e-2;
 
 fn chi2(r: &[f64]) -> f64 {
     r.iter().map(|x| x * x).sum()
-}
-
-/// Forward differences at `u` (stepping inwards at an upper bound), columns in parallel.
-pub fn jacobian<F>(f: &F, b: &Bounds, u: &[f64], r: &[f64]) -> DMatrix<f64>
-where
-    F: Fn(&[f64]) -> Vec<f64> + Sync,
-{
-    differences(f, b, u, r, false, f64::INFINITY).0
-}
-
-/// A point evaluated on the way (a difference Jacobian's shifted point) and its
-/// residuals.
-type Evaluated = (Vec<f64>, Vec<f64>);
-
-/// Forward or, where both sides are inside the box, central differences; and the
-/// shifted point of lowest χ² if it is more than `min_gain` below χ² at `u` (a smooth χ²
-/// gives gains of order gradient × step, which `min_gain` keeps from stepping along the
-/// axes near an optimum; but χ² is not smooth everywhere:
-/// a remodelling event that moves with the parameters makes it jump, and a shifted point
-/// can be far lower than any damped step finds).
-fn differences<F>(
-    f: &F,
-    b: &Bounds,
-    u: &[f64],
-    r: &[f64],
-    central: bool,
-    min_gain: f64,
-) -> (DMatrix<f64>, Option<Evaluated>)
-where
-    F: Fn(&[f64]) -> Vec<f64> + Sync,
-{
-    let shifted = |j: usize, h: f64| {
-        let mut up = u.to_vec();
-        up[j] += h;
-        let rr = f(&up);
-        (up, rr)
-    };
-    let cols: Vec<(Vec<f64>, Vec<Evaluated>)> = (0..u.len())
-        .into_par_iter()
-        .map(|j| {
-            let h = b.step[j];
-            let fits_up = u[j] + h <= b.hi[j];
-            if central && fits_up && u[j] - h >= b.lo[j] {
-                let (p, m) = (shifted(j, h), shifted(j, -h));
-                let col = p.1.iter().zip(&m.1).map(|(a, c)| (a - c) / (2.0 * h));
-                return (col.collect(), vec![p, m]);
-            }
-            let h = if fits_up { h } else { -h };
-            let p = shifted(j, h);
-            let col = p.1.iter().zip(r).map(|(a, c)| (a - c) / h).collect();
-            (col, vec![p])
-        })
-        .collect();
-    let jac = DMatrix::from_fn(r.len(), u.len(), |i, j| cols[j].0[i]);
-    let here = chi2(r);
-    // The first of equal χ² (columns in order): deterministic whatever the threads did.
-    let better = cols
-        .into_iter()
-        .flat_map(|(_, pts)| pts)
-        .filter(|(_, rr)| chi2(rr) < here - min_gain)
-        .fold(None::<Evaluated>, |best, p| match best {
-            Some(b) if chi2(&b.1) <= chi2(&p.1) => Some(b),
-            _ => Some(p),
-        });
-    (jac, better)
 }
 
 /// The damped Gauss–Newton step over the free parameters; `None` if the damped normal
@@ -283,6 +233,8 @@ where
 /// The Jacobian a run steps with: differences, or secant-updated since the last ones.
 struct Linearisation {
     jac: DMatrix<f64>,
+    /// The difference steps the next Jacobian starts from.
+    steps: Steps,
     /// Whether `jac` is a difference Jacobian at the current point.
     fresh: bool,
     since_refresh: usize,
@@ -302,13 +254,13 @@ impl Linearisation {
     where
         F: Fn(&[f64]) -> Vec<f64> + Sync,
     {
-        let central = opts.central;
-        let (jac, better) = differences(f, b, u, r, central, opts.chi2_tol);
-        self.jac = jac;
-        self.evaluations += u.len() * if central { 2 } else { 1 };
+        let d = differences(f, b, &self.steps, u, r, opts.central, opts.chi2_tol);
+        self.jac = d.jac;
+        self.steps.h = d.steps;
+        self.evaluations += d.evaluations;
         self.fresh = true;
         self.since_refresh = 0;
-        better
+        d.better
     }
 }
 
@@ -336,6 +288,10 @@ impl Search {
         let c2 = chi2(&r);
         let lin = Linearisation {
             jac: DMatrix::zeros(0, 0),
+            steps: Steps {
+                h: b.step.clone(),
+                resolution: opts.resolution,
+            },
             fresh: false,
             since_refresh: 0,
             evaluations: 1,

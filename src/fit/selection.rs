@@ -65,6 +65,9 @@ impl LoopOptions {
             // them (item 7: ≤ 10 min on 2 cores), hence fewer starts than the tests use;
             // secant Jacobians between difference ones (every third accepted step) make
             // an iteration cost ≈ 3.5 simulations instead of 8.
+            // The scale's difference steps: resolved ones (`FitOptions::resolved`) move the
+            // measured series' refit from 16.715 to 16.398 but end 0.15 and 0.81 higher
+            // on two of three generated series (docs/DATA_LOOP.md, session 16).
             base_fit: FitOptions {
                 space_filling: 8,
                 refine_best: 1,
