@@ -99,18 +99,15 @@ fn every_effect_changes_the_wound_area() {
     assert!(area.abs() > 0.005, "area_rate {area}");
 }
 
-/// (γ_V, ε_w) of a base run whose wound reaches the patch's rim at 255 s: ε_w = ε_V,
-/// a purse string that does not pull. Under the ghost rim (session 16) the session-9
-/// point (0.032, 1.81) no longer reaches it: the wound peaks at 3.22 and closes back.
-const RIM_RUN: [f64; 2] = [0.032, 1.0];
+/// (γ_V, ε_w) of a base run whose wound reaches the patch's rim at 255 s.
+const RIM_RUN: [f64; 2] = [0.032, 1.81];
 
 /// A run whose wound reaches the patch's rim ends open before t_end without a failed
 /// step (the model counts it as completed); the fit must see it as a run that stopped:
 /// frames beyond are missing and the failure names the rim. Session 9: the base fit on
 /// the purse-ramp-600 series ended at such a point (γ_V 0.016, ε_w 1.81; the rim at
 /// 255 s), docs/DATA_LOOP.md. Since session 11's curved free sides that point stays open
-/// to t_end; with γ_V 0.032 the wound reached the rim at 255 s again, and since session
-/// 16's ghost rim it does so without the purse string's pull.
+/// to t_end; with γ_V 0.032 the wound reaches the rim at 255 s again.
 #[test]
 fn a_run_that_reaches_the_rim_is_a_stop_for_the_fit() {
     let mut c = base_config();

@@ -259,10 +259,6 @@ fn redressed_joined_sides_make_the_intercalations_converge_in_alpha() {
             // Session 9's measurement, on chords: with curved sides "kept" stops at 720 s
             // at α = 8 (docs/MODEL.md §2d, session 11).
             c.material.free_side = epimech::model::FreeSide::Chords;
-            // And on session 9's rim: under the ghost rim (the default since session 16)
-            // α = 8 and 16 differ by 0.0185 redressed, 0.0304 kept (not traced yet,
-            // docs/MODEL.md §2b, session 16).
-            c.boundary.far_field_rim = epimech::model::FarFieldRim::Follow;
             let (s, rows) = simulate(&c);
             assert!(s.closed, "{sides:?}, α = {alpha}: {}", s.stop_reason);
             rows

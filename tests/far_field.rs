@@ -218,14 +218,15 @@ fn far_field_answers_do_not_depend_on_the_patch_size_where_the_clamp_does() {
 /// opens for the whole run, through a burst of six intercalations at 820 s on 12, 16, 20
 /// and 40 rings. Under the rim that follows its triangle's affine motion 10 rings took it
 /// one step earlier (session 13, 10 against 40 rings: 0.171 pointwise at the burst,
-/// 0.0073 with event times to within a step); with the ghost rim (the default since
-/// session 16) it takes it in the same step, and 10 against 16 rings holds pointwise
+/// 0.0073 with event times to within a step); with the ghost rim (session 16, not the
+/// default) it takes it in the same step, and 10 against 16 rings holds pointwise
 /// (docs/MODEL.md §2b).
 #[test]
 fn without_the_purse_string_the_far_field_opening_does_not_depend_on_the_patch_size() {
     let no_purse = |c: &mut Config| {
         c.purse_string.eps_w = c.material.eps_v;
         c.protocol.t_end = 1500.0;
+        c.boundary.far_field_rim = FarFieldRim::Ghost;
     };
     let small = patch_run_with(OuterBoundary::FarField, 10, no_purse);
     let large = patch_run_with(OuterBoundary::FarField, 16, no_purse);

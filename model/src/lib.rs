@@ -336,12 +336,14 @@ pub enum FarFieldRim {
     /// Each follows three cell centres of the rim affinely, with the barycentric weights
     /// it had at ablation: the junctions it stands for are shared with cells beyond the
     /// patch, and those vertices follow the centres (Eq 2), not a support of their own
-    /// (sessions 7–15).
+    /// (the default).
+    #[default]
     Follow,
     /// Each is the barycentre of its rim centres and of ghost exterior centres that move
     /// as the far field's u ∝ 1/r carries the rim centres' displacement out to them
-    /// (session 16): the exterior centre itself is not extrapolated from the patch.
-    #[default]
+    /// (session 16): the exterior centre itself is not extrapolated from the patch. Not
+    /// the default: its secondary vertices follow one centre each, which makes the rim
+    /// depend on `tissue.boundary_arc_vertices` (docs/MODEL.md §2b, session 16).
     Ghost,
 }
 
