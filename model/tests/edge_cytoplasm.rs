@@ -3,18 +3,16 @@
 //! and leaves every other bar as "homeostatic" (the default) does; Eq (10) then brings
 //! those bars back towards ε_D.
 
-use epimech_model::mesh::{hex_disc, Triangulation};
+mod common;
+
 use epimech_model::protocol::{EdgeCytoplasm, Protocol, ProtocolSetup, RecordLog};
-use epimech_model::{Params, Tissue};
+use epimech_model::Params;
 use std::sync::atomic::AtomicBool;
 
 /// A preconditioned 5-ring disc under the far field (Table 1, recoil 60 s, closure to
 /// `t_end`), ablated with the wound's default circle.
 fn ablated(edge: EdgeCytoplasm, t_end: f64) -> Protocol {
-    let centres = hex_disc(5, 1.0, 0.0, 1).unwrap();
-    let mut tri = Triangulation::delaunay(&centres).unwrap();
-    tri.trim_hull(&centres, 4.0).unwrap();
-    let tissue = Tissue::new(Params::default(), centres, tri).unwrap();
+    let tissue = common::disc(5, Params::default());
     let mut s = ProtocolSetup::default();
     s.schedule.recoil_duration = 60.0;
     s.schedule.t_end = t_end;

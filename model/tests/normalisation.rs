@@ -4,18 +4,16 @@
 //! changes, by one constant factor per run.
 
 use epimech_model::elements::Vector2;
-use epimech_model::mesh::{hex_disc, Triangulation};
+mod common;
+
 use epimech_model::protocol::{Normalisation, Phase, Protocol, ProtocolSetup, RecordLog};
-use epimech_model::{Params, Tissue};
+use epimech_model::Params;
 use std::sync::atomic::AtomicBool;
 
 /// A 5-ring regular disc under the far field, Table 1, recoil 60 s, then closure to
 /// 1200 s; the wound counts as closed below `closure_fraction` of A(t_ab).
 fn run(normalisation: Normalisation, closure_fraction: f64) -> (Protocol, RecordLog) {
-    let centres = hex_disc(5, 1.0, 0.0, 1).unwrap();
-    let mut tri = Triangulation::delaunay(&centres).unwrap();
-    tri.trim_hull(&centres, 4.0).unwrap();
-    let tissue = Tissue::new(Params::default(), centres, tri).unwrap();
+    let tissue = common::disc(5, Params::default());
     let mut s = ProtocolSetup::default();
     s.schedule.recoil_duration = 60.0;
     s.schedule.t_end = 1200.0;
@@ -85,10 +83,7 @@ fn the_hole_as_cut_is_the_ablated_cells_area_and_the_opening_enlarges_it() {
     assert_eq!(s.ablated_cells, 7);
     assert_eq!(s.wound_area_reference, s.ablated_cells_area);
     // The same tissue, cut and not yet solved.
-    let centres = hex_disc(5, 1.0, 0.0, 1).unwrap();
-    let mut tri = Triangulation::delaunay(&centres).unwrap();
-    tri.trim_hull(&centres, 4.0).unwrap();
-    let tissue = Tissue::new(Params::default(), centres, tri).unwrap();
+    let tissue = common::disc(5, Params::default());
     let mut q = Protocol::new(p.setup.clone(), tissue);
     q.precondition(&mut RecordLog::default(), &AtomicBool::new(false), &mut 0.0)
         .unwrap();

@@ -4,9 +4,10 @@
 //! shrink exponent (`purse_string.shrink_exponent`, §2g, our extension): the drive scales
 //! with the wound's radius, read at each step's start, and converges with the step.
 
-use epimech_model::mesh::{hex_disc, Triangulation};
+mod common;
+
 use epimech_model::protocol::{Phase, Protocol, ProtocolSetup, RecordLog};
-use epimech_model::{Params, Tissue};
+use epimech_model::Params;
 use std::sync::atomic::AtomicBool;
 
 const TC: f64 = 60.0;
@@ -23,10 +24,7 @@ fn shrinking(delay: f64, ramp_time: f64, beta: f64) -> Protocol {
     params.purse_string.delay = delay;
     params.purse_string.ramp_time = ramp_time;
     params.purse_string.shrink_exponent = beta;
-    let centres = hex_disc(5, 1.0, 0.0, 1).unwrap();
-    let mut tri = Triangulation::delaunay(&centres).unwrap();
-    tri.trim_hull(&centres, 4.0).unwrap();
-    let tissue = Tissue::new(params, centres, tri).unwrap();
+    let tissue = common::disc(5, params);
     let mut s = ProtocolSetup::default();
     s.schedule.recoil_duration = TC;
     s.schedule.t_end = 300.0;
