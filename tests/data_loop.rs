@@ -99,15 +99,17 @@ fn every_effect_changes_the_wound_area() {
     assert!(area.abs() > 0.005, "area_rate {area}");
 }
 
-/// (γ_V, ε_w) of a base run whose wound reaches the patch's rim at 255 s.
-const RIM_RUN: [f64; 2] = [0.032, 1.81];
+/// (γ_V, ε_w) of a base run whose wound reaches the patch's rim at 255 s (no purse
+/// string: ε_w = ε_V), under the followed rim and the ghost rim alike. Until session 16
+/// it was (0.032, 1.81), which stays open to t_end under the ghost rim (docs/MODEL.md §2b).
+const RIM_RUN: [f64; 2] = [0.032, 1.0];
 
 /// A run whose wound reaches the patch's rim ends open before t_end without a failed
 /// step (the model counts it as completed); the fit must see it as a run that stopped:
 /// frames beyond are missing and the failure names the rim. Session 9: the base fit on
 /// the purse-ramp-600 series ended at such a point (γ_V 0.016, ε_w 1.81; the rim at
 /// 255 s), docs/DATA_LOOP.md. Since session 11's curved free sides that point stays open
-/// to t_end; with γ_V 0.032 the wound reaches the rim at 255 s again.
+/// to t_end; `RIM_RUN` reaches the rim at 255 s.
 #[test]
 fn a_run_that_reaches_the_rim_is_a_stop_for_the_fit() {
     let mut c = base_config();

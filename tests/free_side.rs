@@ -14,14 +14,24 @@ use epimech::elements::Element;
 use epimech::elements::{CurveShape, Span, Vector2};
 use epimech::fdcheck::{check_element, check_system};
 use epimech::linsolve::LinearSolver;
-use epimech::model::{BarRole, FreeSide};
+use epimech::model::{BarRole, FarFieldRim, FreeSide};
 use epimech::protocol::{build_tissue, newton_options};
 use epimech::stepping::StepOptions;
 use tissue_check::off_equilibrium;
 
 #[test]
 fn curved_free_sides_have_an_exact_tangent() {
+    // The ghost rim's rows are affine in the centres (docs/MODEL.md §2b): its tangent too.
+    for rim in [FarFieldRim::Follow, FarFieldRim::Ghost] {
+        check_curved_sides_tangent(rim);
+    }
+}
+
+/// The curved free sides' elements and the whole system against finite differences, after
+/// ablation with the purse string on, with the far field's rim vertices as `rim` says.
+fn check_curved_sides_tangent(rim: FarFieldRim) {
     let mut c = config(5);
+    c.boundary.far_field_rim = rim;
     c.material.free_side = FreeSide::Curves;
     // Sides of three and more bars: end bars on one parabola, inner bars on two.
     c.tissue.boundary_arc_vertices = 4.0;
@@ -66,7 +76,7 @@ fn curved_free_sides_have_an_exact_tangent() {
         ("vertex bars", worst_element(&b.vertex, &b.x)),
         ("cells", worst_element(&b.cells, &b.x)),
     ] {
-        println!("{group}: worst element FD error {worst:.2e}");
+        println!("{rim:?}, {group}: worst element FD error {worst:.2e}");
         assert!(worst < 1e-6, "{group}: {worst}");
     }
     // The whole system. Its energy is ~10³, so below h ≈ 1e-5 round-off, ∝ 1/h, makes the
@@ -77,7 +87,7 @@ fn curved_free_sides_have_an_exact_tangent() {
     let mut sys = ElementSystem::new(assembler, &sets, x, 10.0);
     let u = off_equilibrium(&sys.unknowns());
     let report = check_system(&mut sys, &u, 1e-5).unwrap();
-    println!("curved free sides, after ablation with the purse string on: {report}");
+    println!("{rim:?}, curved free sides, after ablation with the purse string on: {report}");
     assert!(report.worst() < 1e-6, "{report}");
 }
 
@@ -103,23 +113,7 @@ fn worst_element<E: Element>(group: &Group<E>, x: &[Vector2<f64>]) -> f64 {
 /// 0.0018 (curves) and 0.020 (chords; docs/MODEL.md §2d session 13).
 #[test]
 fn curved_free_sides_make_one_secondary_vertex_a_side_converge() {
-    let gaps = |side: FreeSide| {
-        let run = |alpha: f64| {
-            let mut c = config(7);
-            c.purse_string.eps_w = 3.0;
-            c.remodel.delta = 0.2;
-            c.material.free_side = side;
-            c.tissue.boundary_arc_vertices = alpha;
-            let (s, rows) = simulate(&c);
-            assert!(s.closed, "{side:?}, α = {alpha}: {}", s.stop_reason);
-            (s.closure_time_s.unwrap(), rows)
-        };
-        let ((t1, a1), (t8, a8)) = (run(1.0), run(8.0));
-        let smooth = worst_difference(before_first_event(&a1), before_first_event(&a8));
-        let step = config(7).protocol.closure_dt;
-        let whole = worst_difference_within(&a1, &a8, step);
-        [smooth, whole, (t1 - t8).abs() / step]
-    };
+    let gaps = |side: FreeSide| alpha_gaps(side, FarFieldRim::Follow);
     let (chords, curves) = (gaps(FreeSide::Chords), gaps(FreeSide::Curves));
     println!(
         "α = 1 vs 8 [smooth part, whole run within a step, closure lag in steps]: \
@@ -136,4 +130,37 @@ fn curved_free_sides_make_one_secondary_vertex_a_side_converge() {
         "chords {chords:?}, curves {curves:?}"
     );
     assert!(curves[2] <= 1.0 + 1e-9, "{curves:?}");
+}
+
+/// The ghost rim (docs/MODEL.md §2b, session 17) moves every rim vertex with one field,
+/// so the curved sides converge in α under it as under the followed rim: session 16's
+/// ghost, whose secondaries followed one centre each, gave 0.025 within a step here.
+#[test]
+fn under_the_ghost_rim_curved_free_sides_converge_in_alpha() {
+    let curves = alpha_gaps(FreeSide::Curves, FarFieldRim::Ghost);
+    println!("ghost rim, curves, α = 1 vs 8: {curves:.4?}");
+    assert!(curves[0] < 0.005, "{curves:?}");
+    assert!(curves[1] < 0.005, "{curves:?}");
+    assert!(curves[2] <= 1.0 + 1e-9, "{curves:?}");
+}
+
+/// α = 1 against 8 on the 7-ring closing set: the worst difference before the first
+/// event, over the whole run within a closure step, and the closure lag in steps.
+fn alpha_gaps(side: FreeSide, rim: FarFieldRim) -> [f64; 3] {
+    let run = |alpha: f64| {
+        let mut c = config(7);
+        c.boundary.far_field_rim = rim;
+        c.purse_string.eps_w = 3.0;
+        c.remodel.delta = 0.2;
+        c.material.free_side = side;
+        c.tissue.boundary_arc_vertices = alpha;
+        let (s, rows) = simulate(&c);
+        assert!(s.closed, "{side:?}, α = {alpha}: {}", s.stop_reason);
+        (s.closure_time_s.unwrap(), rows)
+    };
+    let ((t1, a1), (t8, a8)) = (run(1.0), run(8.0));
+    let smooth = worst_difference(before_first_event(&a1), before_first_event(&a8));
+    let step = config(7).protocol.closure_dt;
+    let whole = worst_difference_within(&a1, &a8, step);
+    [smooth, whole, (t1 - t8).abs() / step]
 }

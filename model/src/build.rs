@@ -66,7 +66,7 @@ pub struct TissueSystem {
     /// Boundary vertices that follow the centres: (DOF node, weights over centres). Their
     /// nodes are fixed, no element refers to them, and `x` keeps their positions for the
     /// keyed state and the outputs ([`TissueSystem::follow_rim`]).
-    pub followers: Vec<(usize, [(usize, f64); 3])>,
+    pub followers: Vec<(usize, Vec<(usize, f64)>)>,
     /// Bars that had no state to carry over (filled by the caller: ablation or EPM).
     pub new_nodal: Vec<usize>,
     pub new_vertex: Vec<usize>,
@@ -366,9 +366,10 @@ impl TissueSystem {
         let followers = nodes
             .following
             .iter()
-            .map(|(id, &w)| {
+            .map(|(id, w)| {
                 let own = nodes.node_of[id];
-                (own, w.map(|(j, v)| (bars::anchored(j, own), v)))
+                let row = w.iter().map(|&(j, v)| (crate::anchored(j, own), v));
+                (own, row.collect())
             })
             .collect();
         let mut built = Self {
@@ -398,7 +399,8 @@ impl TissueSystem {
 
     /// Moves the rim vertices that follow the centres to where their weights put them.
     pub fn follow_rim(&mut self) {
-        for &(node, weights) in &self.followers {
+        for (node, weights) in &self.followers {
+            let node = *node;
             // An anchored vertex's own node keeps its constant; elements read the vertex
             // through its row of the interpolation.
             if weights.iter().any(|&(j, _)| j == node) {

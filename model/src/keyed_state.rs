@@ -72,7 +72,7 @@ pub struct KeyedState {
     wound: Option<(Point, f64)>,
     n_remodel: usize,
     far_field: Vec<(SupportKey, SupportState)>,
-    rim_weights: Vec<(BoundaryId, [(usize, f64); 3])>,
+    rim_weights: Vec<(BoundaryId, Vec<(usize, f64)>)>,
     cut_loads: Vec<(SupportKey, Point)>,
     cut_load_scale: f64,
 }
@@ -196,7 +196,11 @@ impl Tissue {
                 .iter()
                 .map(|(&k, s)| (k, support_state(s)))
                 .collect(),
-            rim_weights: self.rim_weights.iter().map(|(&k, &w)| (k, w)).collect(),
+            rim_weights: self
+                .rim_weights
+                .iter()
+                .map(|(&k, w)| (k, w.clone()))
+                .collect(),
             cut_loads: self
                 .cut_loads
                 .iter()
@@ -336,6 +340,16 @@ fn check_rim_weights(t: &Tissue) -> Result<(), ModelError> {
                 "rim vertex {id} of the keyed state follows cell {c} of {n}"
             )));
         }
+        // The anchor is the vertex's own node, whose position holds the row's constant: it
+        // enters once, at one.
+        if let Some((_, w)) = weights
+            .iter()
+            .find(|(c, w)| *c == crate::RIM_ANCHOR && *w != 1.0)
+        {
+            return Err(ModelError::Geometry(format!(
+                "rim vertex {id} of the keyed state has its anchor at weight {w}, not 1"
+            )));
+        }
     }
     Ok(())
 }
@@ -344,37 +358,54 @@ fn check_rim_weights(t: &Tissue) -> Result<(), ModelError> {
 mod tests {
     use crate::elements::Vector2;
     use crate::mesh::{hex_disc, Triangulation};
-    use crate::{ModelError, Params, Tissue};
+    use crate::{FarFieldRim, ModelError, Params, Tissue};
 
-    /// A wounded tissue in the default far field, whose rim vertices follow the centres.
-    fn far_field_tissue() -> Tissue {
+    /// A wounded tissue in the default far field, whose rim vertices follow the centres
+    /// as `rim` says.
+    fn far_field_tissue(rim: FarFieldRim) -> Tissue {
         let centres = hex_disc(3, 1.0, 0.1, 3).unwrap();
         let mut tri = Triangulation::delaunay(&centres).unwrap();
         tri.trim_hull(&centres, 4.0).unwrap();
-        let mut t = Tissue::new(Params::default(), centres, tri).unwrap();
+        let mut params = Params::default();
+        params.boundary.far_field_rim = rim;
+        let mut t = Tissue::new(params, centres, tri).unwrap();
         t.ablate(Vector2::zeros(), 0.5).unwrap();
         t
     }
 
     #[test]
     fn a_rim_vertex_that_does_not_fit_is_an_error_not_a_panic() {
-        let t = far_field_tissue();
-        let state = t.keyed_state();
-        assert!(
-            !state.rim_weights.is_empty(),
-            "no rim vertex follows the centres"
-        );
-        assert!(Tissue::from_keyed_state(t.params.clone(), state.clone()).is_ok());
-        // A weight keyed by a boundary vertex on no loop (the build looked it up), and
-        // one made of a cell that does not exist.
-        let mut off_loop = state.clone();
-        off_loop.rim_weights[0].0 = state.next_boundary_id + 7;
-        let mut no_cell = state.clone();
-        no_cell.rim_weights[0].1[1].0 = state.n_nodes;
-        for (bad, why) in [(off_loop, "on no boundary loop"), (no_cell, "follows cell")] {
-            match Tissue::from_keyed_state(t.params.clone(), bad) {
-                Err(ModelError::Geometry(m)) => assert!(m.contains(why), "{m}"),
-                other => panic!("expected a geometry error, got {:?}", other.err()),
+        for rim in [FarFieldRim::Follow, FarFieldRim::Ghost] {
+            let t = far_field_tissue(rim);
+            let state = t.keyed_state();
+            assert!(
+                !state.rim_weights.is_empty(),
+                "no rim vertex follows the centres"
+            );
+            assert!(Tissue::from_keyed_state(t.params.clone(), state.clone()).is_ok());
+            // A weight keyed by a boundary vertex on no loop (the build looked it up), and
+            // one made of a cell that does not exist.
+            let mut off_loop = state.clone();
+            off_loop.rim_weights[0].0 = state.next_boundary_id + 7;
+            let mut no_cell = state.clone();
+            no_cell.rim_weights[0].1[1].0 = state.n_nodes;
+            let mut bad = vec![(off_loop, "on no boundary loop"), (no_cell, "follows cell")];
+            // A ghost rim's rows carry their vertex's own node as an anchor, at weight 1.
+            if rim == FarFieldRim::Ghost {
+                let mut half_anchor = state.clone();
+                let anchor = half_anchor.rim_weights[0]
+                    .1
+                    .iter_mut()
+                    .find(|(c, _)| *c == crate::RIM_ANCHOR)
+                    .expect("a ghost rim row has an anchor");
+                anchor.1 = 0.5;
+                bad.push((half_anchor, "anchor at weight"));
+            }
+            for (bad, why) in bad {
+                match Tissue::from_keyed_state(t.params.clone(), bad) {
+                    Err(ModelError::Geometry(m)) => assert!(m.contains(why), "{rim:?}: {m}"),
+                    other => panic!("expected a geometry error, got {:?}", other.err()),
+                }
             }
         }
     }

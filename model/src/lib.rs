@@ -336,14 +336,15 @@ pub enum FarFieldRim {
     /// Each follows three cell centres of the rim affinely, with the barycentric weights
     /// it had at ablation: the junctions it stands for are shared with cells beyond the
     /// patch, and those vertices follow the centres (Eq 2), not a support of their own
-    /// (the default).
+    /// (the default; it extrapolates the exterior's motion affinely).
     #[default]
     Follow,
-    /// Each is the barycentre of its rim centres and of ghost exterior centres that move
-    /// as the far field's u ∝ 1/r carries the rim centres' displacement out to them
-    /// (session 16): the exterior centre itself is not extrapolated from the patch. Not
-    /// the default: its secondary vertices follow one centre each, which makes the rim
-    /// depend on `tissue.boundary_arc_vertices` (docs/MODEL.md §2b, session 16).
+    /// Each moves with the piecewise-affine displacement of the band of triangles between
+    /// the rim centres and ghost exterior centres, which the far field's u ∝ 1/r carries
+    /// with the rim (sessions 16–17): the exterior centres are not extrapolated from the
+    /// patch, and a free side's image is one curve whatever its number of vertices
+    /// (docs/MODEL.md §2b). Not yet the default: four tests' scenarios were set under
+    /// the followed rim (docs/MODEL.md §2b, session 17).
     Ghost,
 }
 
@@ -351,6 +352,15 @@ pub enum FarFieldRim {
 /// which holds a constant: a ghost-following vertex is an affine, not a linear,
 /// function of the centres, as the exterior does not translate with the patch.
 pub const RIM_ANCHOR: usize = usize::MAX;
+
+/// Node `j` of a rim vertex's weights, with [`RIM_ANCHOR`] read as the vertex's own node.
+pub(crate) fn anchored(j: usize, own: usize) -> usize {
+    if j == RIM_ANCHOR {
+        own
+    } else {
+        j
+    }
+}
 
 /// Every parameter of the model: the material, remodelling, purse-string, boundary and
 /// effects sections as configured, and what the geometry sets (in lengths, not cell sizes).
@@ -505,7 +515,7 @@ pub struct Tissue {
     /// weights over cell centres, set at ablation; a weight on [`RIM_ANCHOR`] is one on the
     /// vertex's own fixed node, whose position (in `boundary_positions`) is then that
     /// constant, not the vertex's.
-    pub rim_weights: BTreeMap<BoundaryId, [(usize, f64); 3]>,
+    pub rim_weights: BTreeMap<BoundaryId, Vec<(usize, f64)>>,
     /// While the cut is released by continuation: the force the ablated cells exerted on
     /// each node, and the fraction of it still applied (`release.rs`).
     pub cut_loads: BTreeMap<SupportKey, Vector2<f64>>,

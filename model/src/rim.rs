@@ -14,7 +14,7 @@
 //! own displacement field (`"ghost"`).
 
 use super::geometry::{Loop, LoopKind};
-use super::{BoundaryId, ModelError, Tissue, RIM_ANCHOR};
+use super::{anchored, BoundaryId, ModelError, Tissue, RIM_ANCHOR};
 use crate::elements::Vector2;
 use std::collections::BTreeMap;
 
@@ -23,16 +23,13 @@ fn barycentric(
     p: Vector2<f64>,
     x: &[Vector2<f64>],
     [a, b, c]: [usize; 3],
-) -> Result<[(usize, f64); 3], ModelError> {
-    let (e1, e2, d) = (x[b] - x[a], x[c] - x[a], p - x[a]);
-    let det = e1.perp(&e2);
-    if det == 0.0 || !det.is_finite() {
-        return Err(ModelError::Geometry(format!(
+) -> Result<Vec<(usize, f64)>, ModelError> {
+    let lambda = barycentric_in(p, [x[a], x[b], x[c]]).ok_or_else(|| {
+        ModelError::Geometry(format!(
             "the rim triangle ({a}, {b}, {c}) is degenerate: no weights for its vertex"
-        )));
-    }
-    let (wb, wc) = (d.perp(&e2) / det, e1.perp(&d) / det);
-    Ok([(a, 1.0 - wb - wc), (b, wb), (c, wc)])
+        ))
+    })?;
+    Ok([a, b, c].into_iter().zip(lambda).collect())
 }
 
 /// The triangle of each edge of the cell-centre mesh with one triangle only, by its
@@ -59,7 +56,7 @@ impl Tissue {
     /// nearer (by barycentre) of the two boundary triangles its cell's side runs between.
     pub(crate) fn rim_weights_now(
         &self,
-    ) -> Result<BTreeMap<BoundaryId, [(usize, f64); 3]>, ModelError> {
+    ) -> Result<BTreeMap<BoundaryId, Vec<(usize, f64)>>, ModelError> {
         let outer: &Loop = self
             .loops
             .iter()
@@ -103,17 +100,20 @@ impl Tissue {
     }
 
     /// Ghost-following rim vertices (`boundary.far_field_rim = "ghost"`, docs/MODEL.md §2b,
-    /// session 16), set at ablation: their weights, and the anchor each keeps in its own
+    /// sessions 16–17), set at ablation: their weights, and the anchor each keeps in its own
     /// fixed node's position.
     ///
-    /// A primary vertex of the rim edge (a, b) stands for the barycentre of a, b and the
-    /// exterior centre g beyond the edge, g₀ = 3y₀ − a₀ − b₀. The far field moves g as
+    /// Beyond each rim edge (a, b) stands a ghost exterior centre g₀ = 3p₀ − a₀ − b₀, p the
+    /// edge's primary vertex (the barycentre of a, b and g, Eq 2). The far field moves g as
     /// u ∝ 1/r does (both its radial and its rotational mode): by the mean displacement of
     /// a and b times s = |m₀|/|g₀| (m the edge's midpoint, radii from the rim's centroid).
-    /// So y = y₀ + w (Δa + Δb) with w = 1/3 + s/6. A secondary vertex on cell c's side
-    /// stands for the barycentre of c and two exterior centres (3y₀ − c₀)/2 on average,
-    /// carried the same way by c alone: y = y₀ + (1/3 + 2s/3) Δc. The weights do not sum
-    /// to one: the exterior does not translate with the patch.
+    /// The rim centres and the ghosts make a band of triangles, one on each rim edge
+    /// (a, b, g) and one between the two ghosts of each rim cell (c, g₋, g₊); every rim
+    /// vertex, primary or secondary, moves with the band's piecewise-affine displacement
+    /// at its place. A primary is its edge triangle's centroid, so y = y₀ + w (Δa + Δb),
+    /// w = 1/3 + s/6; a secondary samples the same field, so a free side's image is one
+    /// curve however many vertices it has. The weights do not sum to one: the exterior
+    /// does not translate with the patch.
     pub(crate) fn set_ghost_rim(&mut self) -> Result<(), ModelError> {
         let outer = self
             .loops
@@ -121,40 +121,15 @@ impl Tissue {
             .find(|l| l.kind == LoopKind::Outer)
             .ok_or_else(|| ModelError::Geometry("the far field needs an outer boundary".into()))?
             .clone();
-        let x = &self.system.x;
-        let centroid =
-            outer.nodes.iter().map(|&c| x[c]).sum::<Vector2<f64>>() / outer.nodes.len() as f64;
-        let carried = |from: Vector2<f64>, to: Vector2<f64>| -> Result<f64, ModelError> {
-            let s = (from - centroid).norm() / (to - centroid).norm();
-            if s.is_finite() && s > 0.0 {
-                Ok(s)
-            } else {
-                Err(ModelError::Geometry(format!(
-                    "a ghost centre of the rim sits at the rim's centroid ({}, {})",
-                    to.x, to.y
-                )))
-            }
-        };
+        let band = GhostBand::new(&outer, &self.system.x, &self.system.node_of)?;
         let n = outer.len();
         let mut rows = BTreeMap::new();
         for k in 0..n {
-            let (a, b) = (outer.nodes[k], outer.nodes[(k + 1) % n]);
-            let id = outer.primaries[k];
-            let y0 = x[self.system.node_of[&id]];
-            let s = carried((x[a] + x[b]) / 2.0, 3.0 * y0 - x[a] - x[b])?;
-            let w = 1.0 / 3.0 + s / 6.0;
-            rows.insert(
-                id,
-                ([(a, w), (b, w), (RIM_ANCHOR, 1.0)], y0 - w * (x[a] + x[b])),
-            );
-            let cell = a; // arcs[k] is the free side of cell nodes[k]
+            let primary = outer.primaries[k];
+            rows.insert(primary, band.row(self.system.node_of[&primary], &[k])?);
+            let previous = (k + n - 1) % n;
             for id in &outer.arcs[k] {
-                let y0 = x[self.system.node_of[id]];
-                let s = carried(x[cell], (3.0 * y0 - x[cell]) / 2.0)?;
-                let w = 1.0 / 3.0 + 2.0 * s / 3.0;
-                // Rows have three entries; the third carries nothing.
-                let weights = [(cell, w), (RIM_ANCHOR, 1.0), (cell, 0.0)];
-                rows.insert(*id, (weights, y0 - w * x[cell]));
+                rows.insert(*id, band.row(self.system.node_of[id], &[previous, k])?);
             }
         }
         for (id, (weights, anchor)) in rows {
@@ -171,11 +146,141 @@ impl Tissue {
         let b = &self.system;
         let own = b.node_of[id];
         match self.rim_weights.get(id) {
-            Some(w) => w
-                .iter()
-                .map(|&(j, v)| b.x[if j == RIM_ANCHOR { own } else { j }] * v)
-                .sum(),
+            Some(w) => w.iter().map(|&(j, v)| b.x[anchored(j, own)] * v).sum(),
             None => b.x[own],
         }
     }
+}
+
+/// The band of triangles between the rim centres and their ghosts (`Tissue::set_ghost_rim`).
+struct GhostBand<'a> {
+    x: &'a [Vector2<f64>],
+    /// The rim's cell centres in loop order.
+    centres: Vec<usize>,
+    /// Each rim edge's ghost centre, and how far the far field carries the edge's mean
+    /// displacement out to it.
+    ghosts: Vec<(Vector2<f64>, f64)>,
+}
+
+/// A point of the band: a rim centre, or the ghost beyond rim edge k.
+#[derive(Clone, Copy)]
+enum BandPoint {
+    Centre(usize),
+    Ghost(usize),
+}
+
+impl<'a> GhostBand<'a> {
+    fn new(
+        outer: &Loop,
+        x: &'a [Vector2<f64>],
+        node_of: &BTreeMap<BoundaryId, usize>,
+    ) -> Result<Self, ModelError> {
+        let centres = outer.nodes.clone();
+        let n = centres.len();
+        let centroid = centres.iter().map(|&c| x[c]).sum::<Vector2<f64>>() / n as f64;
+        let ghosts = (0..n)
+            .map(|k| {
+                let (a, b) = (x[centres[k]], x[centres[(k + 1) % n]]);
+                let g = 3.0 * x[node_of[&outer.primaries[k]]] - a - b;
+                let s = ((a + b) / 2.0 - centroid).norm() / (g - centroid).norm();
+                if s.is_finite() && s > 0.0 {
+                    Ok((g, s))
+                } else {
+                    Err(ModelError::Geometry(format!(
+                        "a ghost centre of the rim sits at the rim's centroid ({}, {})",
+                        g.x, g.y
+                    )))
+                }
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { x, centres, ghosts })
+    }
+
+    fn position(&self, p: BandPoint) -> Vector2<f64> {
+        match p {
+            BandPoint::Centre(k) => self.x[self.centres[k]],
+            BandPoint::Ghost(k) => self.ghosts[k].0,
+        }
+    }
+
+    /// The triangles a vertex near rim edges `edges` can lie in: those edges' triangles
+    /// and the one between consecutive edges' ghosts.
+    fn triangles_near(&self, edges: &[usize]) -> Vec<[BandPoint; 3]> {
+        let n = self.centres.len();
+        let mut out: Vec<[BandPoint; 3]> = edges
+            .iter()
+            .map(|&k| {
+                let b = (k + 1) % n;
+                [
+                    BandPoint::Centre(k),
+                    BandPoint::Centre(b),
+                    BandPoint::Ghost(k),
+                ]
+            })
+            .collect();
+        if let [before, after] = *edges {
+            out.push([
+                BandPoint::Centre(after),
+                BandPoint::Ghost(after),
+                BandPoint::Ghost(before),
+            ]);
+        }
+        out
+    }
+
+    /// Node `node`'s row: its weights over cell centres (the ghosts' shares spread over
+    /// their edges' centres) with [`RIM_ANCHOR`] at one, and the anchor's constant. The
+    /// vertex is placed in the band triangle it lies deepest inside.
+    fn row(
+        &self,
+        node: usize,
+        edges: &[usize],
+    ) -> Result<(Vec<(usize, f64)>, Vector2<f64>), ModelError> {
+        let p = self.x[node];
+        let mut best: Option<(f64, [BandPoint; 3], [f64; 3])> = None;
+        for tri in self.triangles_near(edges) {
+            let lambda = barycentric_in(p, tri.map(|q| self.position(q))).ok_or_else(|| {
+                ModelError::Geometry(format!(
+                    "a triangle of the rim's ghost band is degenerate near ({}, {})",
+                    p.x, p.y
+                ))
+            })?;
+            let depth = lambda.iter().copied().fold(f64::INFINITY, f64::min);
+            // Ties (a vertex on a shared side) keep the first: both give the same row.
+            if best.as_ref().map_or(true, |b| depth > b.0 + 1e-12) {
+                best = Some((depth, tri, lambda));
+            }
+        }
+        let (_, tri, lambda) = best.ok_or_else(|| {
+            ModelError::Geometry(format!("no ghost band triangle near ({}, {})", p.x, p.y))
+        })?;
+        let n = self.centres.len();
+        let mut by_centre: BTreeMap<usize, f64> = BTreeMap::new();
+        for (q, l) in tri.into_iter().zip(lambda) {
+            match q {
+                BandPoint::Centre(k) => *by_centre.entry(self.centres[k]).or_default() += l,
+                BandPoint::Ghost(k) => {
+                    let half = l * self.ghosts[k].1 / 2.0;
+                    for c in [self.centres[k], self.centres[(k + 1) % n]] {
+                        *by_centre.entry(c).or_default() += half;
+                    }
+                }
+            }
+        }
+        let anchor = by_centre.iter().fold(p, |y, (&c, &w)| y - w * self.x[c]);
+        let mut weights: Vec<(usize, f64)> = by_centre.into_iter().collect();
+        weights.push((RIM_ANCHOR, 1.0));
+        Ok((weights, anchor))
+    }
+}
+
+/// Barycentric coordinates of `p` in the triangle `t`; none if it is degenerate.
+fn barycentric_in(p: Vector2<f64>, t: [Vector2<f64>; 3]) -> Option<[f64; 3]> {
+    let (e1, e2, d) = (t[1] - t[0], t[2] - t[0], p - t[0]);
+    let det = e1.perp(&e2);
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    let (wb, wc) = (d.perp(&e2) / det, e1.perp(&d) / det);
+    Some([1.0 - wb - wc, wb, wc])
 }

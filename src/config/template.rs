@@ -166,9 +166,9 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
         "What the far field's rim boundary vertices are after ablation (docs/MODEL.md §2b).\n\
          \"follow\" (default): each follows three rim cell centres with the barycentric\n\
          weights it had at ablation, as the vertices it shares with cells beyond the patch\n\
-         would (Eq 2). \"ghost\": each is the barycentre of its rim centres and of ghost\n\
-         exterior centres that the far field's u ∝ 1/r carries with the rim (session 16;\n\
-         closer to a large patch, but its rim depends on the arc vertices).\n\
+         would (Eq 2). \"ghost\": each moves with the band of triangles between the rim\n\
+         cell centres and ghost exterior centres that the far field's u ∝ 1/r carries with\n\
+         the rim (sessions 16–17; closer to a large patch without the purse string).\n\
          \"free\": independent unknowns held by their own supports (up to session 6; their\n\
          spokes and free sides can collapse on large wounds).",
     ),

@@ -7,7 +7,7 @@ use crate::elements::{Bar, CurveShape, Interpolation, PointRef, Span, Vector2};
 use crate::geometry::{Loop, LoopKind};
 use crate::law::{BarLaw, FreeSide};
 use crate::materials::MaxwellState;
-use crate::{BoundaryId, ModelError, Tissue, RIM_ANCHOR};
+use crate::{anchored, BoundaryId, ModelError, Tissue};
 use std::collections::BTreeMap;
 
 /// The DOF nodes of a tissue: cell centres, then boundary vertices in loop order.
@@ -17,7 +17,7 @@ pub(super) struct DofNodes {
     /// Positions of every node.
     pub(super) x: Vec<Vector2<f64>>,
     /// Rim vertices that follow the centres, with their weights (`Tissue::rim_weights`).
-    pub(super) following: BTreeMap<BoundaryId, [(usize, f64); 3]>,
+    pub(super) following: BTreeMap<BoundaryId, Vec<(usize, f64)>>,
     /// Cell centres, then triangles: where the rows of the boundary vertices begin.
     n_centres: usize,
     n_triangles: usize,
@@ -83,15 +83,6 @@ pub(super) fn vertex_interpolation(
         },
     ));
     Ok(Interpolation::new(nodes.len(), &rows)?)
-}
-
-/// Node `j` of a rim vertex's weights, with [`RIM_ANCHOR`] read as the vertex's own node.
-pub(super) fn anchored(j: usize, own: usize) -> usize {
-    if j == RIM_ANCHOR {
-        own
-    } else {
-        j
-    }
 }
 
 /// The triangles on each edge, by sorted node pair.
