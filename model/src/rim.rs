@@ -162,6 +162,10 @@ struct GhostBand<'a> {
     ghosts: Vec<(Vector2<f64>, f64)>,
 }
 
+/// A rim vertex's row: its weights over cell centres (with [`RIM_ANCHOR`]) and the
+/// constant its own node holds.
+type GhostRow = (Vec<(usize, f64)>, Vector2<f64>);
+
 /// A point of the band: a rim centre, or the ghost beyond rim edge k.
 #[derive(Clone, Copy)]
 enum BandPoint {
@@ -235,7 +239,7 @@ impl<'a> GhostBand<'a> {
         &self,
         node: usize,
         edges: &[usize],
-    ) -> Result<(Vec<(usize, f64)>, Vector2<f64>), ModelError> {
+    ) -> Result<GhostRow, ModelError> {
         let p = self.x[node];
         let mut best: Option<(f64, [BandPoint; 3], [f64; 3])> = None;
         for tri in self.triangles_near(edges) {
@@ -247,7 +251,7 @@ impl<'a> GhostBand<'a> {
             })?;
             let depth = lambda.iter().copied().fold(f64::INFINITY, f64::min);
             // Ties (a vertex on a shared side) keep the first: both give the same row.
-            if best.as_ref().map_or(true, |b| depth > b.0 + 1e-12) {
+            if best.as_ref().is_none_or(|b| depth > b.0 + 1e-12) {
                 best = Some((depth, tri, lambda));
             }
         }
