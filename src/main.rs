@@ -190,6 +190,8 @@ impl Interrupt {
 /// since it began, as in `timeseries.csv`) and no wound yet.
 fn progress(c: &Config) -> Box<dyn FnMut(&StepRecord)> {
     let (t_end, pre_max) = (c.protocol.t_end, c.protocol.precondition_max);
+    // A(t) is reported over the area `protocol.normalisation` names.
+    let reference = c.protocol.normalisation.symbol();
     let mut pace = Pace::default();
     let mut describe = move |r: &StepRecord| {
         let precondition = r.phase == "precondition";
@@ -204,7 +206,7 @@ fn progress(c: &Config) -> Box<dyn FnMut(&StepRecord)> {
             )
         } else {
             format!(
-                "{} t = {:.0} s, A/A_ab = {:.4}, W_E = {:.4}, N_remodel = {}{speed}",
+                "{} t = {:.0} s, A/{reference} = {:.4}, W_E = {:.4}, N_remodel = {}{speed}",
                 r.phase, r.time_s, r.wound_area_rel, r.energy_elastic, r.n_remodel
             )
         }

@@ -2,7 +2,7 @@
 
     import epimech
     run = epimech.run(**{"purse_string.eps_w": 3.0})      # the wound protocol
-    t, a = run.closure_curve()                         # A(t)/A(t_ab) after ablation
+    t, a = run.closure_curve()                         # A(t)/A(t_ab) (protocol.normalisation) after ablation
     run.summary["closure_time_s"], run.to_pandas()     # figures and the time series
 
 Configurations are nested dicts with the keys of ``epimech config`` (``default_config()``).

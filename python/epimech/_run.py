@@ -53,8 +53,9 @@ class Run:
         return bool(self.summary["completed"])
 
     def closure_curve(self) -> Tuple[np.ndarray, np.ndarray]:
-        """(time after ablation [s], A(t)/A(t_ab)) from ablation on (A(t) over the area
-        ``protocol.normalisation`` names)."""
+        """(time after ablation [s], A(t)/A_ref) from ablation on, A_ref the area
+        ``protocol.normalisation`` names: A(t_ab) (the default) or the ablated cells' own
+        area A_cells."""
         ts = self.timeseries
         post = ts["phase"] != "precondition"
         return ts["time_s"][post], ts["wound_area_rel"][post]

@@ -580,7 +580,9 @@ impl Session {
     fn __repr__(&self) -> String {
         format!(
             // Debug prints a float in its shortest form (1e300, not 301 digits).
-            "Session({} cells, t = {:?} s, {}, A/A_ab = {:.4})",
+            // A(t) over the area `protocol.normalisation` names, as the CLI's progress
+            // line says it.
+            "Session({} cells, t = {:?} s, {}, A/{} = {:.4})",
             self.tissue().system.n_cells,
             self.time,
             if self.wound_area_at_ablation.is_some() {
@@ -588,6 +590,7 @@ impl Session {
             } else {
                 "intact"
             },
+            self.protocol.setup.schedule.normalisation.symbol(),
             self.wound_area_rel()
         )
     }

@@ -82,6 +82,9 @@ def test_session_reads_the_normalisation_as_the_run_does(tiny, normalisation):
     _, want = run.closure_curve()
     assert np.array_equal(np.array(areas), want)
     assert s.wound_area_rel == run.timeseries["wound_area_rel"][-1]
+    # The session names the area it divides by, as the CLI's progress line does.
+    symbol = {"opened": "A(t_ab)", "ablated_cells": "A_cells"}[normalisation]
+    assert f"A/{symbol} = {s.wound_area_rel:.4f}" in repr(s)
     # The two readings differ by one factor per run, A(t_ab)/A_cells, which is not 1
     # (the hole opens in the instantaneous response).
     opened = dict(tiny, protocol=dict(tiny["protocol"], normalisation="opened"))

@@ -3,7 +3,7 @@
 use super::checkpoint::{self, Checkpoint};
 use super::folder::{claim, Existing};
 use super::picture_shots::{PictureShots, PictureShotsState, PICTURES};
-pub use super::run_pictures::write_pictures;
+pub use super::run_pictures::{wound_area_axis, write_pictures};
 use crate::config::Config;
 use crate::model::protocol::{Progress as ModelProgress, Protocol};
 use crate::model::Tissue;

@@ -1,5 +1,6 @@
 //! The pictures of a finished run: the four Fig 6-style snapshots on the run's tension
-//! scale, A(t)/A(t_ab) with the measured curve, and W_E(t).
+//! scale, A(t) over the area `protocol.normalisation` names with the measured curve, and
+//! W_E(t).
 
 use super::picture_shots::PICTURES;
 use super::run::{Kept, RunOutputs};
@@ -8,7 +9,8 @@ use crate::data::Series;
 use crate::output::{draw_tissue_scaled, plot_lines, LineSeries, SeriesStyle, StepRecord};
 
 /// Pictures of a finished run: Fig 6-style snapshots (`kept`'s, on the run's tension
-/// scale), A(t)/A(t_ab) with the measured curve, and W_E(t). Returns warnings (e.g. a
+/// scale), A(t) over the area `protocol.normalisation` names with the measured curve,
+/// and W_E(t). Returns warnings (e.g. a
 /// missing data file), never fails the run.
 pub fn write_pictures(out: &RunOutputs, kept: &Kept, config: &Config) -> Vec<String> {
     let mut warnings = Vec::new();
@@ -40,7 +42,7 @@ pub fn write_pictures(out: &RunOutputs, kept: &Kept, config: &Config) -> Vec<Str
             d.join("wound_area"),
             "Wound area",
             "time after ablation (min)",
-            "A / A(t_ab) (%)",
+            &wound_area_axis(config),
             &area,
         ),
     );
@@ -64,7 +66,13 @@ pub fn write_pictures(out: &RunOutputs, kept: &Kept, config: &Config) -> Vec<Str
     warnings
 }
 
-/// The model's A(t)/A(t_ab) after ablation in %, and the measured series of
+/// The wound-area axis of a run's pictures: A over the area `protocol.normalisation`
+/// names, in %.
+pub fn wound_area_axis(config: &Config) -> String {
+    format!("A / {} (%)", config.protocol.normalisation.symbol())
+}
+
+/// The model's A(t) after ablation over the area `protocol.normalisation` names, in %, and the measured series of
 /// `output.data_file` when there is one; the error says why the measured curve is not
 /// drawn.
 fn wound_area_curves(

@@ -55,7 +55,7 @@ pub struct ProtocolParams {
 /// to its first frame after ablation. The choice changes no state of the run: closure
 /// (`closure_fraction`), the stall watch and the rim watch keep A(t_ab), so every reading
 /// runs the same steps and only the reported ratio differs by a constant factor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Normalisation {
     /// A(t_ab): the hole after the instantaneous (Δt = 0) response to the cut (sessions
@@ -65,6 +65,17 @@ pub enum Normalisation {
     /// cut, before the instantaneous response (Fig 3 (b)): the wound-edge cells keep
     /// their areas through the cut (`model/tests/normalisation.rs`).
     AblatedCells,
+}
+
+impl Normalisation {
+    /// The symbol of the area A(t) is divided by, as the run's pictures and progress
+    /// lines name it: "A(t_ab)" or "A_cells".
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Normalisation::Opened => "A(t_ab)",
+            Normalisation::AblatedCells => "A_cells",
+        }
+    }
 }
 
 impl Default for ProtocolParams {

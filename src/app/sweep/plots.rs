@@ -3,6 +3,7 @@
 
 use super::table::{value_number, value_text, Status, SweepRow};
 use crate::output::{contour_map, plot_lines, read_timeseries, LineSeries, MapCell, SeriesStyle};
+use crate::model::protocol::Normalisation;
 use std::path::Path;
 
 /// The paper's symbol for a key, for axis labels and legends.
@@ -129,16 +130,40 @@ fn closure_curve(out: &Path, key: &str, rows: &[SweepRow]) -> Result<(), String>
     .map_err(|e| e.to_string())
 }
 
-/// W_E against time after ablation and against A/A(t_ab), one curve per run that has a
-/// time series (a failed run's curve shows how far it got).
+/// The area A(t) of the run in `dir` is reported over, as its `config.toml` names it
+/// (`protocol.normalisation`; A(t_ab) where the file or the key is missing, the default).
+fn normalisation_of(dir: &Path) -> Normalisation {
+    std::fs::read_to_string(dir.join("config.toml"))
+        .ok()
+        .and_then(|s| s.parse::<toml::Table>().ok())
+        .and_then(|t| t.get("protocol")?.get("normalisation")?.clone().try_into().ok())
+        .unwrap_or(Normalisation::Opened)
+}
+
+/// The wound-area axis over the runs' normalisations: A over the one they share, or over
+/// "each run's reference" when they differ (a sweep over `protocol.normalisation`).
+fn area_axis(references: &std::collections::BTreeSet<Normalisation>) -> String {
+    let symbols: Vec<&str> = references.iter().map(|n| n.symbol()).collect();
+    match symbols.as_slice() {
+        [one] => format!("A / {one} (%)"),
+        [] => format!("A / {} (%)", Normalisation::Opened.symbol()),
+        many => format!("A / its run's {} (%)", many.join(" or ")),
+    }
+}
+
+/// W_E against time after ablation and against A over the area each run's
+/// `protocol.normalisation` names, one curve per run that has a time series (a failed
+/// run's curve shows how far it got).
 fn energy_curves(out: &Path, key: &str, rows: &[SweepRow]) -> Result<(), String> {
     let s = symbol(key);
     let mut in_time = Vec::new();
     let mut in_area = Vec::new();
+    let mut references = std::collections::BTreeSet::new();
     for r in rows {
         let Ok(records) = read_timeseries(out.join(&r.dir_name).join("timeseries.csv")) else {
             continue;
         };
+        references.insert(normalisation_of(&out.join(&r.dir_name)));
         let post: Vec<_> = records
             .iter()
             .filter(|x| x.phase != "precondition")
@@ -179,7 +204,7 @@ fn energy_curves(out: &Path, key: &str, rows: &[SweepRow]) -> Result<(), String>
     plot_lines(
         out.join("energy_vs_area"),
         &format!("Elastic energy against wound area for a range of {s}"),
-        "A / A(t_ab) (%)",
+        &area_axis(&references),
         "W_E",
         &in_area,
     )
