@@ -29,7 +29,12 @@ fn short_run(normalisation: &str) -> (String, Vec<(f64, f64)>) {
     std::fs::write(&file, toml).unwrap();
     let out = dir.join("out");
     let o = Command::new(env!("CARGO_BIN_EXE_epimech"))
-        .args(["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args([
+            "run",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .output()
         .expect("the binary runs");
     let err = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -69,7 +74,10 @@ fn the_progress_line_names_the_normalisation_and_gives_the_series_figure() {
     ] {
         let (err, rows) = short_run(value);
         let shown = progress_figures(&err, symbol);
-        assert!(!shown.is_empty(), "{value}: no line gives A/{symbol}: {err}");
+        assert!(
+            !shown.is_empty(),
+            "{value}: no line gives A/{symbol}: {err}"
+        );
         assert!(
             !err.contains(&format!("A/{other}")) && !err.contains("A/A_ab"),
             "{value}: a line names another area: {err}"
@@ -86,7 +94,10 @@ fn the_progress_line_names_the_normalisation_and_gives_the_series_figure() {
                 .iter()
                 .find(|r| (r.0 - t).abs() < 0.5)
                 .unwrap_or_else(|| panic!("{value}: no row at t = {t}"));
-            assert!((rel - v).abs() <= 5e-5, "{value} at {t} s: {v} against {rel}");
+            assert!(
+                (rel - v).abs() <= 5e-5,
+                "{value} at {t} s: {v} against {rel}"
+            );
         }
     }
 }

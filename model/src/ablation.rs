@@ -200,6 +200,57 @@ impl Tissue {
         self.sync_state();
     }
 
+    /// Sets the contractility of the nodal bars from a wound-edge cell to a cell off the
+    /// edge (`wound.edge_cytoplasm = "relaxed_contractility"`, docs/MODEL.md §7), in place,
+    /// and keeps it for every later rebuild, which applies it to the wound edge of the
+    /// moment: a cell that joins the edge has its outward bars set, one that leaves it
+    /// gets ε_D back. None: ε_D again. The chords between two edge cells are not touched.
+    /// A contractility the law refuses (ε_c ≤ −1, not finite) is an error naming it, and
+    /// leaves the tissue as it was.
+    pub fn set_edge_nodal_contractility(&mut self, c: Option<f64>) -> Result<(), ModelError> {
+        let eps_d = self.params.material.eps_d;
+        // Checked on every bar before any is changed: a refused value changes nothing.
+        self.outward_edge_nodal(c.unwrap_or(eps_d), false)?;
+        self.edge_nodal_contractility = c;
+        self.outward_edge_nodal(c.unwrap_or(eps_d), true)?;
+        Ok(())
+    }
+
+    /// After a rebuild: gives the nodal bars from a wound-edge cell to a cell off the edge
+    /// the contractility `edge_nodal_contractility`, if it is set (the build gave them
+    /// ε_D); returns how many bars that is.
+    pub(crate) fn apply_edge_nodal_contractility(&mut self) -> Result<usize, ModelError> {
+        match self.edge_nodal_contractility {
+            None => Ok(0),
+            Some(c) => self.outward_edge_nodal(c, true),
+        }
+    }
+
+    /// The nodal bars with exactly one end on the wound loop: each one's law with
+    /// contractility `c` is checked, and with `set` becomes the bar's. Returns how many.
+    fn outward_edge_nodal(&mut self, c: f64, set: bool) -> Result<usize, ModelError> {
+        use crate::materials::Material;
+        let Some(wound) = self.loops.iter().find(|l| l.kind == LoopKind::Wound) else {
+            return Ok(0);
+        };
+        let edge: std::collections::BTreeSet<usize> = wound.nodes.iter().copied().collect();
+        let b = &mut self.system;
+        let mut n = 0;
+        for (bar, &(i, j)) in b.nodal.elements.iter_mut().zip(&b.nodal_keys) {
+            if edge.contains(&i) != edge.contains(&j) {
+                let mut law = bar.material;
+                law.maxwell_mut().contractility = c;
+                law.validate()
+                    .map_err(crate::elements::ElementError::from)?;
+                if set {
+                    bar.material = law;
+                }
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+
     /// Sets every nodal bar with an end in a wound-edge cell stress-free, L = l, in the
     /// current configuration (`wound.edge_cytoplasm = "stress_free"`, docs/MODEL.md §7):
     /// called right after [`Tissue::ablate`], before the instantaneous response, it takes

@@ -69,6 +69,9 @@ pub struct KeyedState {
     reference_area: Vec<f64>,
     area_scale: f64,
     purse_contractility: Option<f64>,
+    /// Absent from the states of earlier versions, which had no such contractility.
+    #[serde(default)]
+    edge_nodal_contractility: Option<f64>,
     wound: Option<(Point, f64)>,
     n_remodel: usize,
     far_field: Vec<(SupportKey, SupportState)>,
@@ -190,6 +193,7 @@ impl Tissue {
             reference_area: self.reference_area.clone(),
             area_scale: self.area_scale,
             purse_contractility: self.purse_contractility,
+            edge_nodal_contractility: self.edge_nodal_contractility,
             wound: self.wound.map(|w| (point(w.centre), w.radius)),
             n_remodel: self.n_remodel,
             far_field: far_field
@@ -245,6 +249,7 @@ impl Tissue {
             reference_area: s.reference_area,
             area_scale: s.area_scale,
             purse_contractility: s.purse_contractility,
+            edge_nodal_contractility: s.edge_nodal_contractility,
             wound: s.wound.map(|(c, radius)| WoundSite {
                 centre: vector(c),
                 radius,

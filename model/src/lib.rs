@@ -496,6 +496,11 @@ pub struct Tissue {
     pub area_scale: f64,
     /// Contractility of the purse-string bars on the wound edge, once active.
     pub purse_contractility: Option<f64>,
+    /// Contractility of the nodal bars from a wound-edge cell to a cell off the edge, from
+    /// the cut on (`wound.edge_cytoplasm = "relaxed_contractility"`, docs/MODEL.md §7);
+    /// None: ε_D, as every other nodal bar. Every rebuild applies it to the wound edge of
+    /// the moment ([`Tissue::set_edge_nodal_contractility`]).
+    pub edge_nodal_contractility: Option<f64>,
     pub wound: Option<WoundSite>,
     /// Topology changes so far (GDT flips and boundary intercalations).
     pub n_remodel: usize,

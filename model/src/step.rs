@@ -98,6 +98,7 @@ impl Tissue {
             reference_area: vec![0.0; nc],
             area_scale: 1.0,
             purse_contractility: None,
+            edge_nodal_contractility: None,
             wound: None,
             n_remodel: 0,
             far_field: BTreeMap::new(),
@@ -171,6 +172,7 @@ impl Tissue {
         interrupted: &dyn Fn() -> bool,
     ) -> Result<(), ModelError> {
         self.system = TissueSystem::new_interruptible(self, interrupted)?;
+        self.apply_edge_nodal_contractility()?;
         Ok(())
     }
 

@@ -144,7 +144,11 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          \"homeostatic\" (default), they keep ε = ε_D; \"stress_free\", every nodal bar with\n\
          an end in a wound-edge cell is set to L = l (ε = 0 in Eq (7)) before the\n\
          instantaneous response, and Eq (10) brings it back towards ε_D at γ_D: the\n\
-         cytoplasm's homeostatic pull is taken off the wound edge (docs/MODEL.md §7).",
+         cytoplasm's homeostatic pull is taken off the wound edge at the cut;\n\
+         \"relaxed_contractility\", from the cut on, the nodal bars from a wound-edge cell to\n\
+         a cell off the edge have ε_c = 0 in Eq (10) (the chords between edge cells keep\n\
+         ε_D), so Eq (10) relaxes their pull away and it stays off for the whole run\n\
+         (docs/MODEL.md §7).",
     ),
     (
         "boundary.outer",

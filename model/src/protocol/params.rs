@@ -125,6 +125,12 @@ pub enum EdgeCytoplasm {
     /// configuration of the cut (ε = 0 in Eq (7)); Eq (10) then brings it back towards
     /// ε_D at γ_D. The cytoplasm's homeostatic pull is taken off the edge at the cut.
     StressFree,
+    /// From the cut on, every nodal bar from a wound-edge cell to a cell off the edge has
+    /// contractility ε_c = 0 in Eq (10) instead of ε_D; the chords between two edge cells
+    /// keep ε_D. Their state is kept at the cut, and Eq (10) relaxes their pull away at
+    /// γ_D; it stays off for the whole run, on the wound edge of each moment
+    /// ([`crate::Tissue::set_edge_nodal_contractility`]).
+    RelaxedContractility,
 }
 
 impl Default for WoundParams {

@@ -242,7 +242,8 @@ impl Protocol {
 
     /// Removes the cells whose centres lie in the circle; returns how many. The summary
     /// keeps their own area (`protocol.normalisation`). With `wound.edge_cytoplasm =
-    /// "stress_free"` the wound-edge cells' nodal bars are then set stress-free.
+    /// "stress_free"` the wound-edge cells' nodal bars are then set stress-free; with
+    /// "relaxed_contractility" their bars to cells off the edge get ε_c = 0 from now on.
     pub fn ablate(&mut self, centre: Vector2<f64>, radius: f64) -> Result<usize, ModelError> {
         // The current positions, which `Tissue::ablate` syncs before it picks the cells
         // (`centres` may be those of the last remodel).
@@ -252,8 +253,14 @@ impl Protocol {
             .map(|i| t.system.cell_area(i))
             .sum();
         let n = self.tissue.ablate(centre, radius)?;
-        if self.setup.wound.edge_cytoplasm == EdgeCytoplasm::StressFree {
-            self.tissue.relax_wound_edge_nodal();
+        match self.setup.wound.edge_cytoplasm {
+            EdgeCytoplasm::Homeostatic => {}
+            EdgeCytoplasm::StressFree => {
+                self.tissue.relax_wound_edge_nodal();
+            }
+            EdgeCytoplasm::RelaxedContractility => {
+                self.tissue.set_edge_nodal_contractility(Some(0.0))?;
+            }
         }
         self.summary.ablated_cells = n;
         self.summary.ablated_cells_area = ablated_area;

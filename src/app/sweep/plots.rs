@@ -2,8 +2,8 @@
 //! (Figs 7–10, 12).
 
 use super::table::{value_number, value_text, Status, SweepRow};
-use crate::output::{contour_map, plot_lines, read_timeseries, LineSeries, MapCell, SeriesStyle};
 use crate::model::protocol::Normalisation;
+use crate::output::{contour_map, plot_lines, read_timeseries, LineSeries, MapCell, SeriesStyle};
 use std::path::Path;
 
 /// The paper's symbol for a key, for axis labels and legends.
@@ -136,7 +136,13 @@ fn normalisation_of(dir: &Path) -> Normalisation {
     std::fs::read_to_string(dir.join("config.toml"))
         .ok()
         .and_then(|s| s.parse::<toml::Table>().ok())
-        .and_then(|t| t.get("protocol")?.get("normalisation")?.clone().try_into().ok())
+        .and_then(|t| {
+            t.get("protocol")?
+                .get("normalisation")?
+                .clone()
+                .try_into()
+                .ok()
+        })
         .unwrap_or(Normalisation::Opened)
 }
 
