@@ -3,9 +3,11 @@
 //! it at nearly its full rate) or strain-limited (the strain near ε_w)?
 //!
 //! `cargo run --release --example ring_strain -- EVERY_S [key=value]...` prints, every
-//! EVERY_S seconds after ablation, A/A(t_ab) and the wound-edge arc bars' elastic
-//! strain l/L − 1 (mean weighted by rest length, min, max), their contractility, and
-//! (ε − ε_c) the rest length's rate of Eq (10) over γ_V.
+//! EVERY_S seconds after ablation, A over the area `protocol.normalisation` names, the
+//! wound-edge arc bars' elastic strain l/L − 1 (mean weighted by rest length, min, max),
+//! their contractility, (ε − ε_c) the rest length's rate of Eq (10) over γ_V, and the mean
+//! strain and contractility of the nodal bars from the edge cells outward; at the end the
+//! peak, A(t_ab), the ablated cells' area and the closure time.
 
 use epimech::config::Config;
 use epimech::model::{BarRole, Tissue};
@@ -37,6 +39,22 @@ fn ring_strain(t: &Tissue) -> Option<(f64, f64, f64, f64)> {
     (weight > 0.0).then(|| (sum / weight, lo, hi, c))
 }
 
+/// (mean strain, contractility) of the nodal bars from a wound-edge cell to a cell off
+/// the edge: the cytoplasm's pull on the edge (`wound.edge_cytoplasm`).
+fn outward_strain(t: &Tissue) -> Option<(f64, f64)> {
+    let edge = &t.wound_loop()?.nodes;
+    let b = &t.system;
+    let (mut sum, mut n, mut c) = (0.0, 0, 0.0);
+    for (k, (bar, &(i, j))) in b.nodal.elements.iter().zip(&b.nodal_keys).enumerate() {
+        if edge.contains(&i) != edge.contains(&j) {
+            sum += bar.length_at(&b.nodal.points(k, &b.x)) / bar.state.rest_length - 1.0;
+            n += 1;
+            c = bar.material.maxwell().contractility;
+        }
+    }
+    (n > 0).then(|| (sum / n as f64, c))
+}
+
 impl Observer for Ring {
     fn record(&mut self, r: &StepRecord, t: &Tissue) -> Result<(), String> {
         if r.phase == "precondition" || r.time_s + 1e-9 < self.next {
@@ -44,9 +62,11 @@ impl Observer for Ring {
         }
         self.next += self.every;
         if let Some((mean, lo, hi, c)) = ring_strain(t) {
+            let (out, out_c) = outward_strain(t).unwrap_or((f64::NAN, f64::NAN));
             println!(
-                "t = {:6.0} s  A/A_ab = {:.4}  ring strain {mean:.3} ({lo:.3}..{hi:.3})  \
-                 eps_c = {c:.2}  (eps - eps_c) = {:+.3}  N = {}",
+                "t = {:6.0} s  A/A_ref = {:.4}  ring strain {mean:.3} ({lo:.3}..{hi:.3})  \
+                 eps_c = {c:.2}  (eps - eps_c) = {:+.3}  outward nodal {out:.3} \
+                 (eps_c {out_c:.2})  N = {}",
                 r.time_s,
                 r.wound_area_rel,
                 mean - c,
@@ -70,6 +90,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let mut ring = Ring { every, next: 0.0 };
     let s = protocol::run(&c, &mut ring, &AtomicBool::new(false))?;
-    println!("{}", s.stop_reason);
+    println!(
+        "{}\npeak {:.5} at {} s; A(t_ab) {:.4}, A_cells {:.4}; closure {:?} s",
+        s.stop_reason,
+        s.peak_recoil,
+        s.peak_recoil_time_s,
+        s.wound_area_at_ablation,
+        s.ablated_cells_area,
+        s.closure_time_s
+    );
     Ok(())
 }

@@ -216,3 +216,33 @@ fn energy_curves(out: &Path, key: &str, rows: &[SweepRow]) -> Result<(), String>
     )
     .map_err(|e| e.to_string())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+
+    #[test]
+    fn the_area_axis_names_the_runs_normalisation() {
+        let dir = std::env::temp_dir().join(format!("epimech-plots-{}", std::process::id()));
+        let run = |name: &str, body: &str| {
+            let d = dir.join(name);
+            std::fs::create_dir_all(&d).unwrap();
+            std::fs::write(d.join("config.toml"), body).unwrap();
+            normalisation_of(&d)
+        };
+        let cells = run("cells", "[protocol]\nnormalisation = \"ablated_cells\"\n");
+        let opened = run("opened", "[protocol]\nt_end = 60.0\n");
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(cells, Normalisation::AblatedCells);
+        assert_eq!(opened, Normalisation::Opened);
+        let set = |v: &[Normalisation]| v.iter().copied().collect::<BTreeSet<_>>();
+        assert_eq!(area_axis(&set(&[cells])), "A / A_cells (%)");
+        assert_eq!(area_axis(&set(&[opened])), "A / A(t_ab) (%)");
+        let both = area_axis(&set(&[cells, opened]));
+        assert!(
+            both.contains("A(t_ab)") && both.contains("A_cells"),
+            "{both}"
+        );
+    }
+}
