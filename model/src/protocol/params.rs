@@ -55,7 +55,7 @@ pub struct ProtocolParams {
 /// to its first frame after ablation. The choice changes no state of the run: closure
 /// (`closure_fraction`), the stall watch and the rim watch keep A(t_ab), so every reading
 /// runs the same steps and only the reported ratio differs by a constant factor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Normalisation {
     /// A(t_ab): the hole after the instantaneous (Δt = 0) response to the cut (sessions
@@ -65,6 +65,17 @@ pub enum Normalisation {
     /// cut, before the instantaneous response (Fig 3 (b)): the wound-edge cells keep
     /// their areas through the cut (`model/tests/normalisation.rs`).
     AblatedCells,
+}
+
+impl Normalisation {
+    /// The symbol of the area A(t) is divided by, as the run's pictures and progress
+    /// lines name it: "A(t_ab)" or "A_cells".
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Normalisation::Opened => "A(t_ab)",
+            Normalisation::AblatedCells => "A_cells",
+        }
+    }
 }
 
 impl Default for ProtocolParams {
@@ -114,6 +125,12 @@ pub enum EdgeCytoplasm {
     /// configuration of the cut (ε = 0 in Eq (7)); Eq (10) then brings it back towards
     /// ε_D at γ_D. The cytoplasm's homeostatic pull is taken off the edge at the cut.
     StressFree,
+    /// From the cut on, every nodal bar from a wound-edge cell to a cell off the edge has
+    /// contractility ε_c = 0 in Eq (10) instead of ε_D; the chords between two edge cells
+    /// keep ε_D. Their state is kept at the cut, and Eq (10) relaxes their pull away at
+    /// γ_D; it stays off for the whole run, on the wound edge of each moment
+    /// ([`crate::Tissue::set_edge_nodal_contractility`]).
+    RelaxedContractility,
 }
 
 impl Default for WoundParams {
