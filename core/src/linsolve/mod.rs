@@ -309,9 +309,6 @@ pub(super) fn check_solution(
 #[derive(Default)]
 pub struct LinearSolver {
     llt: Option<Cholesky>,
-    /// The inverse's columns of the last factor that [`LinearSolve::inverse_block`] solved
-    /// for (resolve.rs).
-    inverse: resolve::InverseColumns,
     lu: Option<(u64, SymbolicLu<usize>)>,
     /// Skip Cholesky, e.g. for a non-symmetric tangent.
     pub lu_only: bool,
@@ -344,7 +341,6 @@ impl Clone for LinearSolver {
     fn clone(&self) -> Self {
         Self {
             llt: None,
-            inverse: resolve::InverseColumns::default(),
             lu: None,
             lu_only: self.lu_only,
             ordering: self.ordering.clone(),
@@ -492,13 +488,6 @@ impl LinearSolve for LinearSolver {
         unknowns: &[usize],
         out: &mut [f64],
     ) -> Result<bool, LinearError> {
-        resolve::inverse_block(
-            self.llt.as_ref(),
-            pattern,
-            self.numeric_count,
-            &mut self.inverse,
-            unknowns,
-            out,
-        )
+        resolve::inverse_block(self.llt.as_ref(), pattern, unknowns, out)
     }
 }

@@ -75,72 +75,16 @@ fn last_factor(chol: Option<&Cholesky>, pattern: u64) -> Option<Factor<'_>> {
         .and_then(Cholesky::last_factor)
 }
 
-/// The columns y_j = L⁻¹ P e_j of one factor that [`inverse_block`] solved for, and their
-/// inner products, kept for the next call with the same factor: the element bound's
-/// re-solves of one iteration damp a growing set of unknowns against the same factor F,
-/// so each call solves only for the unknowns the last did not have (docs/PERFORMANCE.md,
-/// session 17).
-#[derive(Clone, Debug, Default)]
-pub(super) struct InverseColumns {
-    /// The pattern and the solver's count of numeric factorisations at the factor these
-    /// are of: a new factorisation (or a failed one) makes them stale.
-    key: Option<(u64, usize)>,
-    /// The cached column of each factor column (`usize::MAX`: none).
-    index: Vec<usize>,
-    /// The row of the cached columns of each factor row (`usize::MAX`: on no cached path).
-    row: Vec<usize>,
-    rows: usize,
-    /// The columns in cache order, each over the rows there were when it was solved
-    /// (zero on the rows added after it: those are on no supernode of its path).
-    y: Vec<Vec<f64>>,
-    /// yᵢᵀyⱼ of the cached columns, `cap` × `cap` row-major.
-    gram: Vec<f64>,
-    cap: usize,
-}
-
-impl InverseColumns {
-    /// Empties the cache for the factor of `key`, `n` unknowns.
-    fn reset(&mut self, key: (u64, usize), n: usize) {
-        *self = Self {
-            key: Some(key),
-            index: vec![usize::MAX; n],
-            row: vec![usize::MAX; n],
-            ..Self::default()
-        };
-    }
-
-    /// Room for `total` columns in the inner products, those of the first `old` kept.
-    fn reserve(&mut self, old: usize, total: usize) {
-        if total <= self.cap {
-            return;
-        }
-        let cap = total.max(2 * self.cap);
-        let mut gram = vec![0.0; cap * cap];
-        for i in 0..old {
-            let kept = &self.gram[i * self.cap..i * self.cap + old];
-            gram[i * cap..i * cap + old].copy_from_slice(kept);
-        }
-        (self.gram, self.cap) = (gram, cap);
-    }
-}
-
 /// The [`LinearSolve::inverse_block`] of the default solver. With P A Pᵀ = L Lᵀ,
 /// (A⁻¹)_{ij} = yᵢᵀ yⱼ for y_i = L⁻¹ P e_i, and L⁻¹ P e_i is nonzero only on the supernodes
 /// of the path from the one holding i's column to the root of the supernodal elimination
-/// tree. The unknowns are taken in groups of those whose columns are in one supernode (one
-/// path): each group's forward solves run over its own path alone, with the group's
-/// right-hand sides at once, and its products with the other columns over its path's rows
-/// alone (y_i is zero elsewhere). The columns and their products are kept in `cache` for
-/// the next call with the same factor (`generation`: the solver's count of numeric
-/// factorisations), which solves only for the unknowns not among them. False, too, where
-/// the new columns, their products and the dense Cholesky of the block's size would take
-/// more floating-point operations than a factorisation of the pattern: then factorising
-/// is cheaper.
+/// tree: the forward solves run over the union of those paths alone (for the unknowns of a
+/// few cells, the separators above them), with all right-hand sides at once. False, too,
+/// where the block and the dense Cholesky of its size would take more floating-point
+/// operations than a factorisation of the pattern: then factorising is cheaper.
 pub(super) fn inverse_block(
     chol: Option<&Cholesky>,
     pattern: u64,
-    generation: usize,
-    cache: &mut InverseColumns,
     unknowns: &[usize],
     out: &mut [f64],
 ) -> Result<bool, LinearError> {
@@ -158,228 +102,79 @@ pub(super) fn inverse_block(
         return Ok(false);
     };
     let llt = SupernodalLltRef::new(sym, values);
-    if cache.key != Some((pattern, generation)) || std::env::var_os("EPIMECH_S17_NOCACHE").is_some()
-    {
-        cache.reset((pattern, generation), n);
-    }
     let mut position = vec![0usize; n];
     for (k, &i) in order.iter().enumerate() {
         position[i] = k;
     }
     let columns: Vec<usize> = unknowns.iter().map(|&i| position[i]).collect();
-    let mut fresh: Vec<usize> = columns
-        .iter()
-        .copied()
-        .filter(|&p| cache.index[p] == usize::MAX)
-        .collect();
-    fresh.sort_unstable();
-    fresh.dedup();
-    let tree = Tree::new(llt);
-    let groups = tree.groups(&fresh);
-    // Floating-point operations of the new columns, their products with the columns
-    // before them and the |S| × |S| Cholesky on the block, against those of a
-    // factorisation (`Cholesky::factor_flops`): where the block costs more, the caller is
-    // better off factorising.
-    let mut before = cache.y.len() as f64;
-    let mut work = (m as f64).powi(3) / 3.0;
-    for g in &groups {
-        let k = g.columns.len() as f64;
-        before += k;
-        work += k * g.path_work(&tree) + g.rows as f64 * k * before;
+    let on_path = paths(llt, &columns);
+    // The rows of the union of the paths, supernode by supernode (ascending: a child
+    // before its parent), as rows of a dense block Y.
+    let (begin, end) = (sym.supernode_begin(), sym.supernode_end());
+    let mut local = vec![usize::MAX; n];
+    let mut rows = 0;
+    for s in (0..on_path.len()).filter(|&s| on_path[s]) {
+        for (c, l) in local[begin[s]..end[s]].iter_mut().enumerate() {
+            *l = rows + c;
+        }
+        rows += end[s] - begin[s];
     }
-    let factor = chol.map_or(0.0, Cholesky::factor_flops);
-    if std::env::var_os("EPIMECH_S17_TRACE").is_some() {
-        eprintln!(
-            "inverse_block m={m} new={} cached={} groups={} work={work:.3e} factor={factor:.3e} {}",
-            fresh.len(),
-            cache.y.len(),
-            groups.len(),
-            if work > factor { "DECLINED" } else { "ok" }
-        );
-    }
-    if work > factor {
+    // Floating-point operations of the block and of the |S| × |S| Cholesky on it, against
+    // those of a factorisation (`Cholesky::factor_flops`): where the block costs more, the
+    // caller is better off factorising.
+    let path_work: f64 = (0..on_path.len())
+        .filter(|&s| on_path[s])
+        .map(|s| {
+            let (size, below) = ((end[s] - begin[s]) as f64, llt.supernode(s).pattern().len());
+            size * (size + 2.0 * below as f64)
+        })
+        .sum();
+    let mf = m as f64;
+    let work = mf * path_work + rows as f64 * mf * mf + mf.powi(3) / 3.0;
+    if work > chol.map_or(0.0, Cholesky::factor_flops) {
         return Ok(false);
     }
-    let mut local = vec![usize::MAX; n];
-    for g in &groups {
-        add_group(cache, &tree, g, &mut local, par);
+    let mut y = vec![0.0; rows * m];
+    for (c, &p) in columns.iter().enumerate() {
+        y[c * rows + local[p]] = 1.0;
     }
-    let slots: Vec<usize> = columns.iter().map(|&p| cache.index[p]).collect();
-    for (r, &a) in slots.iter().enumerate() {
-        for (c, &b) in slots.iter().enumerate() {
-            out[r * m + c] = cache.gram[a * cache.cap + b];
-        }
-    }
+    let mut ymat = MatMut::from_column_major_slice_mut(&mut y, rows, m);
+    forward_solve(llt, &on_path, &local, ymat.rb_mut(), par);
+    let block = MatMut::from_column_major_slice_mut(out, m, m);
+    let yref: MatRef<'_, f64> = ymat.rb();
+    matmul(block, Accum::Replace, yref.transpose(), yref, 1.0, par);
     Ok(true)
 }
 
-/// The supernodal elimination tree of a factor: each factor column's supernode and each
-/// supernode's parent (the one holding the first row below it).
-struct Tree<'a> {
-    llt: SupernodalLltRef<'a, usize, f64>,
-    of_column: Vec<usize>,
-    parent: Vec<Option<usize>>,
-}
-
-/// Factor columns whose supernode is the same, so whose columns of L⁻¹ share one path.
-struct Group {
-    columns: Vec<usize>,
-    /// The supernodes of the path, ascending (a child before its parent).
-    path: Vec<usize>,
-    rows: usize,
-}
-
-impl Group {
-    /// Floating-point operations of one forward solve over the path.
-    fn path_work(&self, tree: &Tree<'_>) -> f64 {
-        let sym = tree.llt.symbolic();
-        let (begin, end) = (sym.supernode_begin(), sym.supernode_end());
-        self.path
-            .iter()
-            .map(|&s| {
-                let size = (end[s] - begin[s]) as f64;
-                let below = tree.llt.supernode(s).pattern().len() as f64;
-                size * (size + 2.0 * below)
-            })
-            .sum()
-    }
-}
-
-impl<'a> Tree<'a> {
-    fn new(llt: SupernodalLltRef<'a, usize, f64>) -> Self {
-        let sym = llt.symbolic();
-        let (begin, end, count) = (
-            sym.supernode_begin(),
-            sym.supernode_end(),
-            sym.n_supernodes(),
-        );
-        let mut of_column = vec![0usize; sym.nrows()];
-        for s in 0..count {
-            of_column[begin[s]..end[s]].fill(s);
-        }
-        let parent = (0..count)
-            .map(|s| {
-                llt.supernode(s)
-                    .pattern()
-                    .iter()
-                    .min()
-                    .map(|&r| of_column[r])
-            })
-            .collect();
-        Self {
-            llt,
-            of_column,
-            parent,
-        }
-    }
-
-    /// `columns` (ascending) in groups by supernode, each with its path to the root.
-    fn groups(&self, columns: &[usize]) -> Vec<Group> {
-        let sym = self.llt.symbolic();
-        let (begin, end) = (sym.supernode_begin(), sym.supernode_end());
-        let mut groups: Vec<Group> = Vec::new();
-        for &p in columns {
-            let s = self.of_column[p];
-            if let Some(g) = groups.last_mut().filter(|g| g.path[0] == s) {
-                g.columns.push(p);
-                continue;
-            }
-            let mut path = vec![s];
-            while let Some(t) = self.parent[*path.last().expect("not empty")] {
-                path.push(t);
-            }
-            let rows = path.iter().map(|&t| end[t] - begin[t]).sum();
-            groups.push(Group {
-                columns: vec![p],
-                path,
-                rows,
-            });
-        }
-        groups
-    }
-}
-
-/// Solves for the columns of `group`, adds them to `cache` with their products with every
-/// column before them (`local`: scratch of one entry per unknown, left as it was found).
-fn add_group(
-    cache: &mut InverseColumns,
-    tree: &Tree<'_>,
-    group: &Group,
-    local: &mut [usize],
-    par: Par,
-) {
-    let sym = tree.llt.symbolic();
-    let (begin, end) = (sym.supernode_begin(), sym.supernode_end());
-    let (rows, k) = (group.rows, group.columns.len());
-    let mut on_path = vec![false; sym.n_supernodes()];
-    let mut next = 0;
-    for &s in &group.path {
-        on_path[s] = true;
-        for (c, l) in local[begin[s]..end[s]].iter_mut().enumerate() {
-            *l = next + c;
-        }
-        next += end[s] - begin[s];
-        if cache.row[begin[s]] == usize::MAX {
-            for r in begin[s]..end[s] {
-                cache.row[r] = cache.rows;
-                cache.rows += 1;
-            }
-        }
-    }
-    let mut y = vec![0.0; rows * k];
-    for (c, &p) in group.columns.iter().enumerate() {
-        y[c * rows + local[p]] = 1.0;
-    }
-    let mut ymat = MatMut::from_column_major_slice_mut(&mut y, rows, k);
-    forward_solve(tree.llt, &on_path, local, ymat.rb_mut(), par);
-    // The cache's rows of the path, in the order of y's.
-    let path_rows: Vec<usize> = group
-        .path
-        .iter()
-        .flat_map(|&s| begin[s]..end[s])
-        .map(|r| cache.row[r])
-        .collect();
-    let old = cache.y.len();
-    for (c, &p) in group.columns.iter().enumerate() {
-        let mut v = vec![0.0; cache.rows];
-        for (t, &r) in path_rows.iter().enumerate() {
-            v[r] = ymat[(t, c)];
-        }
-        cache.index[p] = old + c;
-        cache.y.push(v);
-    }
-    for &s in &group.path {
-        local[begin[s]..end[s]].fill(usize::MAX);
-    }
-    // Every column so far on the path's rows (zero where a column is shorter: rows added
-    // after it are on no supernode of its path), times the group's.
-    let total = old + k;
-    let mut z = vec![0.0; rows * total];
-    for (c, v) in cache.y.iter().enumerate() {
-        for (t, &r) in path_rows.iter().enumerate() {
-            z[c * rows + t] = v.get(r).copied().unwrap_or(0.0);
-        }
-    }
-    let z = MatRef::from_column_major_slice(&z, rows, total);
-    let mut products = vec![0.0; total * k];
-    let block = MatMut::from_column_major_slice_mut(&mut products, total, k);
-    matmul(
-        block,
-        Accum::Replace,
-        z.transpose(),
-        z.subcols(old, k),
-        1.0,
-        par,
+/// The supernodes on the paths from those holding factor columns `columns` to the root of
+/// the supernodal elimination tree (a supernode's parent holds the first row below it).
+fn paths(llt: SupernodalLltRef<'_, usize, f64>, columns: &[usize]) -> Vec<bool> {
+    let sym = llt.symbolic();
+    let (begin, end, count) = (
+        sym.supernode_begin(),
+        sym.supernode_end(),
+        sym.n_supernodes(),
     );
-    cache.reserve(old, total);
-    let cap = cache.cap;
-    for c in 0..k {
-        for a in 0..total {
-            let v = products[c * total + a];
-            cache.gram[a * cap + old + c] = v;
-            cache.gram[(old + c) * cap + a] = v;
+    let mut of_column = vec![0usize; sym.nrows()];
+    for s in 0..count {
+        of_column[begin[s]..end[s]].fill(s);
+    }
+    let parent = |s: usize| {
+        llt.supernode(s)
+            .pattern()
+            .iter()
+            .min()
+            .map(|&r| of_column[r])
+    };
+    let mut on_path = vec![false; count];
+    for &p in columns {
+        let mut s = Some(of_column[p]);
+        while let Some(t) = s.filter(|&t| !on_path[t]) {
+            on_path[t] = true;
+            s = parent(t);
         }
     }
+    on_path
 }
 
 /// Y ← L⁻¹ Y over the supernodes `on_path` alone, Y's rows the factor columns mapped to by
