@@ -6,7 +6,8 @@
 //! tangent takes the same iterates as without the option; the element bound's re-solve
 //! from the last factor (linsolve/resolve.rs) takes the iterates of factorising, to
 //! round-off, with fewer factorisations; and the wound model's config key
-//! `solver.convexify` reaches the option.
+//! `solver.convexify` reaches the option; with the exact per-element projection in place
+//! of the closed forms the sheet relaxes to the same minimum.
 
 #[path = "common/hiding.rs"]
 mod hiding;
@@ -16,9 +17,8 @@ mod sheet;
 use epimech::config::{Config, ConfigError};
 use epimech_core::assembly::Assembler;
 use epimech_core::element_system::ElementSystem;
-use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
+use epimech_core::linsolve::{Factorization, LinearSolve, LinearSolver, TallyingSolver};
 use epimech_core::newton::{solve, NewtonOptions, NewtonReport};
-use faer::sparse::SparseColMatRef;
 use hiding::{Hide, Hiding};
 use sheet::{Parameters, Sheet, VertexModel};
 use std::path::Path;
@@ -147,36 +147,16 @@ fn without_a_convexified_tangent_the_option_changes_nothing() {
     );
 }
 
-/// The default solver without its re-solves from the last factor (the trait's defaults):
-/// every re-solve of the element bound factorises.
-struct Factorising(LinearSolver);
-
-impl LinearSolve for Factorising {
-    fn solve(
-        &mut self,
-        pattern: u64,
-        a: SparseColMatRef<'_, usize, f64>,
-        rhs: &mut [f64],
-    ) -> Result<Factorization, LinearError> {
-        self.0.solve(pattern, a, rhs)
-    }
-
-    fn solve_shifted(
-        &mut self,
-        pattern: u64,
-        a: SparseColMatRef<'_, usize, f64>,
-        tau: f64,
-        rhs: &mut [f64],
-    ) -> Result<bool, LinearError> {
-        self.0.solve_shifted(pattern, a, tau, rhs)
-    }
-}
-
 #[test]
 fn the_re_solve_from_the_last_factor_takes_the_factorising_iterates_with_fewer_factorisations() {
     for cells in [95, 396] {
         let s = sheet(cells);
-        let mut factorising = Factorising(LinearSolver::new());
+        // The default solver without its re-solves from the last factor (the trait's
+        // defaults): every re-solve of the element bound factorises.
+        let mut factorising = TallyingSolver {
+            reuse: false,
+            ..TallyingSolver::default()
+        };
         let (want, _) = relax_with(&s, &options(true), false, &mut factorising);
         let mut linear = LinearSolver::new();
         let (got, gradient) = relax_with(&s, &options(true), false, &mut linear);
@@ -224,4 +204,40 @@ fn solver_convexify_reaches_the_newton_options_and_a_bad_value_is_refused_by_key
         matches!(e, ConfigError::Override { ref key, .. } if key == "solver.convexify"),
         "{e:?}"
     );
+}
+
+/// The exact per-element projection (`NewtonOptions::project_hessians`, session 17) in
+/// place of the closed forms: the same minimum, by other iterates.
+#[test]
+fn newton_with_projected_hessians_reaches_the_default_minimum() {
+    let options = |convexify, project_hessians| NewtonOptions {
+        project_hessians,
+        ..options(convexify)
+    };
+    let s = sheet(95);
+    let (default, _) = relax(&s, &options(false, false), false);
+    let (projected, gradient) = relax(&s, &options(true, true), false);
+    let (closed_form, _) = relax(&s, &options(true, false), false);
+    assert!(gradient < 1e-8, "max |∇E| = {gradient:e}");
+    let e = (projected.energy - default.energy).abs() / default.energy;
+    assert!(
+        e < 1e-12,
+        "E = {} against {}",
+        projected.energy,
+        default.energy
+    );
+    assert!(projected.history.iter().any(|h| h.convexified));
+    let last = projected.history.last().unwrap();
+    assert!(!last.convexified && last.factorization == Factorization::Cholesky);
+    // The projection is not the closed form: the iterates differ.
+    let energies = |r: &NewtonReport| {
+        r.history
+            .iter()
+            .map(|h| h.energy.to_bits())
+            .collect::<Vec<_>>()
+    };
+    assert_ne!(energies(&projected), energies(&closed_form));
+    // Without `convexify` the option does nothing.
+    let (off, _) = relax(&s, &options(false, true), false);
+    assert_eq!(energies(&off), energies(&default));
 }

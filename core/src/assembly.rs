@@ -162,6 +162,9 @@ enum Hessian {
     Exact,
     /// Every element's [`Element::convex_evaluate`].
     Convex,
+    /// Every element's exact Hessian projected onto its semidefinite part
+    /// (`convex_tangent_of_checked` with `project`).
+    Projected,
 }
 
 #[derive(Clone, Debug)]
@@ -374,6 +377,8 @@ impl Assembler {
     ) -> Result<f64, AssemblyError> {
         let with_tangent = hessian != Hessian::None;
         let convex = hessian == Hessian::Convex;
+        // The entries of a modified tangent are kept apart from the exact ones.
+        let apart = convex || hessian == Hessian::Projected;
         if sets_checked {
             self.check_lengths(x, Some(residual))?;
         } else {
@@ -385,10 +390,10 @@ impl Assembler {
         }
         let blocks = &self.blocks;
         let chunks: Vec<Option<&mut [f64]>> = if with_tangent {
-            if convex {
+            if apart {
                 self.convex_values.resize(self.values.len(), 0.0);
             }
-            let values = if convex {
+            let values = if apart {
                 self.convex_values.as_mut_slice()
             } else {
                 self.values.as_mut_slice()
@@ -419,7 +424,7 @@ impl Assembler {
                 })
                 .collect::<Result<_, _>>()?;
             if with_tangent {
-                let values = if convex {
+                let values = if apart {
                     &self.convex_values
                 } else {
                     &self.values
@@ -440,6 +445,9 @@ impl Assembler {
             Self::eval_serial(sets, blocks, x, dt, s, chunks, gchunks, convex, slots, out)?
         };
         sum_residual(blocks, &self.grads, residual);
+        if hessian == Hessian::Projected {
+            self.project_blocks(parallel);
+        }
         let total = energies.iter().sum();
         if with_tangent {
             self.tangent_energies = energies;
@@ -520,15 +528,37 @@ impl Assembler {
     }
 
     /// [`Assembler::convex_tangent`] for sets [`Assembler::check_sets`] accepted and that
-    /// cannot have changed since.
+    /// cannot have changed since; with `project`, the projected tangent instead: every
+    /// element's exact Hessian over its free components projected onto its positive
+    /// semidefinite part before the sum (newton/projection.rs), so the matrix is
+    /// semidefinite, with the energy and residual of [`Assembler::tangent`] bit for bit and
+    /// the element models of [`Assembler::model_errors`] those of the last exact tangent.
     pub(crate) fn convex_tangent_of_checked(
         &mut self,
         sets: &[&dyn ElementSet],
         x: &[Vector2<f64>],
         dt: f64,
         residual: &mut [f64],
+        project: bool,
     ) -> Result<(f64, &SparseColMat<usize, f64>), AssemblyError> {
-        self.tangent_with(sets, x, dt, residual, Hessian::Convex, true)
+        let hessian = if project {
+            Hessian::Projected
+        } else {
+            Hessian::Convex
+        };
+        self.tangent_with(sets, x, dt, residual, hessian, true)
+    }
+
+    /// Projects each block's entries of `convex_values` (the exact Hessians of the pass
+    /// just run) and sums them into the tangent again, in entry order as every pass does.
+    fn project_blocks(&mut self, parallel: bool) {
+        let sizes: Vec<usize> = self.blocks.iter().map(|b| b.free.len()).collect();
+        crate::newton::project_blocks(&sizes, &mut self.convex_values, parallel);
+        let out = self.matrix.val_mut();
+        out.fill(0.0);
+        for (&slot, &v) in self.slots.iter().zip(&self.convex_values) {
+            out[slot] += v;
+        }
     }
 
     fn tangent_with(

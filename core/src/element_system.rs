@@ -66,6 +66,26 @@ impl<'a> ElementSystem<'a> {
         (system, u)
     }
 
+    /// The convexified tangent at `u`, or with `project` the projected one
+    /// ([`System::convex_tangent`], [`System::projected_tangent`]).
+    fn modified_tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+        project: bool,
+    ) -> Result<Tangent<'_>, SystemError> {
+        self.check_sets()?;
+        self.assembler.dofs().scatter(u, &mut self.positions);
+        let (e, k) = self.assembler.convex_tangent_of_checked(
+            &self.sets,
+            &self.positions,
+            self.dt,
+            r,
+            project,
+        )?;
+        Ok((e, k.as_ref()))
+    }
+
     /// The current unknowns.
     pub fn unknowns(&self) -> Vec<f64> {
         self.assembler.dofs().gather(&self.positions)
@@ -111,16 +131,15 @@ impl System for ElementSystem<'_> {
         u: &[f64],
         r: &mut [f64],
     ) -> Option<Result<Tangent<'_>, SystemError>> {
-        if let Err(e) = self.check_sets() {
-            return Some(Err(e));
-        }
-        self.assembler.dofs().scatter(u, &mut self.positions);
-        Some(
-            self.assembler
-                .convex_tangent_of_checked(&self.sets, &self.positions, self.dt, r)
-                .map(|(e, k)| (e, k.as_ref()))
-                .map_err(Into::into),
-        )
+        Some(self.modified_tangent(u, r, false))
+    }
+
+    fn projected_tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
+        Some(self.modified_tangent(u, r, true))
     }
 
     fn pattern_id(&self) -> u64 {

@@ -6,7 +6,7 @@ use epimech_core::assembly::{Assembler, ElementSet, Group};
 use epimech_core::dofs::DofMap;
 use epimech_core::element_system::ElementSystem;
 use epimech_core::elements::{AreaCell, Bar, LineTension, PerimeterCell, Stencil, Vector2};
-use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
+use epimech_core::linsolve::{LinearError, LinearSolver, TallyingSolver};
 use epimech_core::materials::LinearSpring;
 use epimech_core::newton::{
     solve, Globalisation, Newton, NewtonError, NewtonOptions, Status, System, SystemError,
@@ -104,34 +104,6 @@ fn a_host_loop_of_single_steps_retraces_solve() {
     assert_eq!(newton.report, report);
 }
 
-/// A host's solver: the default one behind a wrapper that counts its calls.
-struct Counting {
-    inner: LinearSolver,
-    calls: usize,
-}
-
-impl LinearSolve for Counting {
-    fn solve(
-        &mut self,
-        pattern: u64,
-        a: SparseColMatRef<'_, usize, f64>,
-        rhs: &mut [f64],
-    ) -> Result<Factorization, LinearError> {
-        self.calls += 1;
-        self.inner.solve(pattern, a, rhs)
-    }
-    fn solve_shifted(
-        &mut self,
-        pattern: u64,
-        a: SparseColMatRef<'_, usize, f64>,
-        tau: f64,
-        rhs: &mut [f64],
-    ) -> Result<bool, LinearError> {
-        self.calls += 1;
-        self.inner.solve_shifted(pattern, a, tau, rhs)
-    }
-}
-
 #[test]
 fn newton_runs_over_any_linear_solve() {
     let r = Rosette::new();
@@ -140,16 +112,15 @@ fn newton_runs_over_any_linear_solve() {
         let mut asm = Assembler::new(r.dofs(), &sets).unwrap();
         let mut sys = ElementSystem::new(&mut asm, &sets, r.x.clone(), 0.0);
         let mut u = sys.unknowns();
-        let mut linear = Counting {
-            inner: LinearSolver::new(),
-            calls: 0,
-        };
+        // A host's solver: the default one behind a wrapper that counts its calls.
+        let mut linear = TallyingSolver::default();
         let report = solve(&mut sys, &mut u, &options(g), &mut linear).unwrap();
         let factorizations: usize = report.history.iter().map(|h| h.factorizations).sum();
         // Every factorisation the report counts went through the host's solver (plus the
         // definiteness check at the end when the last step was shifted).
-        assert!(linear.calls >= factorizations && linear.calls <= factorizations + 2);
-        assert_eq!(linear.calls, linear.inner.numeric_count);
+        let calls = linear.factorising_calls();
+        assert!(calls >= factorizations && calls <= factorizations + 2);
+        assert_eq!(calls, linear.inner.numeric_count);
         // The rosette starts indefinite: the shifted path is exercised.
         assert!(report.history.iter().any(|h| h.shift > 0.0), "{g:?}");
     }

@@ -4,28 +4,13 @@
 //! bound's copies of K, the vector updates) is the solve's time less these. Instrumentation
 //! only: the wrapped calls are the same calls in the same order, so the iterates are too.
 
-use epimech_core::linsolve::{Factorization, LinearError, LinearSolve, LinearSolver};
+use epimech_core::linsolve::{Tally, TallyingSolver};
 use epimech_core::newton::{System, SystemError, Tangent};
 use faer::sparse::SparseColMatRef;
 use std::time::{Duration, Instant};
 
-/// Calls of one kind and their total time.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Tally {
-    pub calls: usize,
-    pub time: Duration,
-}
-
-impl Tally {
-    fn add(&mut self, since: Instant) {
-        self.calls += 1;
-        self.time += since.elapsed();
-    }
-
-    fn ms(&self) -> f64 {
-        1e3 * self.time.as_secs_f64()
-    }
-}
+/// The default linear solver with its calls tallied (the core's wrapper).
+pub type TimedSolver = TallyingSolver;
 
 /// A system whose trait calls are tallied.
 pub struct TimedSystem<'s, S: System> {
@@ -84,6 +69,17 @@ impl<S: System> System for TimedSystem<'_, S> {
         out
     }
 
+    fn projected_tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
+        let t = Instant::now();
+        let out = self.inner.projected_tangent(u, r);
+        self.convex_tangent.add(t);
+        out
+    }
+
     fn pattern_id(&self) -> u64 {
         self.inner.pattern_id()
     }
@@ -113,85 +109,6 @@ impl<S: System> System for TimedSystem<'_, S> {
         let out = self.inner.part_model_errors(u, du, errors);
         self.model_errors.add(t);
         out
-    }
-}
-
-/// The default linear solver with its factorisations tallied: those that did a symbolic
-/// analysis first, the numeric ones that succeeded and those that failed (a shift too
-/// small; a failed Cholesky stops at its first non-positive pivot).
-#[derive(Default)]
-pub struct TimedSolver {
-    pub inner: LinearSolver,
-    pub analysed: Tally,
-    pub succeeded: Tally,
-    pub failed: Tally,
-    /// Solves with the last factor (the element bound's re-solves under `--convexify`),
-    /// and the values of the right-hand sides they solved.
-    pub resolved: Tally,
-    pub resolved_values: usize,
-    /// Blocks of the inverse of the last factor (the same re-solves) and their unknowns.
-    pub inverse_blocks: Tally,
-    pub block_unknowns: usize,
-}
-
-impl TimedSolver {
-    fn tally(&mut self, since: Instant, symbolic_before: usize, ok: bool) {
-        let tally = if self.inner.symbolic_count > symbolic_before {
-            &mut self.analysed
-        } else if ok {
-            &mut self.succeeded
-        } else {
-            &mut self.failed
-        };
-        tally.add(since);
-    }
-}
-
-impl LinearSolve for TimedSolver {
-    fn solve(
-        &mut self,
-        pattern: u64,
-        a: SparseColMatRef<'_, usize, f64>,
-        rhs: &mut [f64],
-    ) -> Result<Factorization, LinearError> {
-        let (t, before) = (Instant::now(), self.inner.symbolic_count);
-        let out = self.inner.solve(pattern, a, rhs);
-        self.tally(t, before, out.is_ok());
-        out
-    }
-
-    fn solve_shifted(
-        &mut self,
-        pattern: u64,
-        a: SparseColMatRef<'_, usize, f64>,
-        tau: f64,
-        rhs: &mut [f64],
-    ) -> Result<bool, LinearError> {
-        let (t, before) = (Instant::now(), self.inner.symbolic_count);
-        let out = self.inner.solve_shifted(pattern, a, tau, rhs);
-        self.tally(t, before, matches!(out, Ok(true)));
-        out
-    }
-
-    fn resolve(&mut self, pattern: u64, rhs: &mut [f64]) -> Result<bool, LinearError> {
-        let t = Instant::now();
-        let out = self.inner.resolve(pattern, rhs);
-        self.resolved.add(t);
-        self.resolved_values += rhs.len();
-        out
-    }
-
-    fn inverse_block(
-        &mut self,
-        pattern: u64,
-        unknowns: &[usize],
-        out: &mut [f64],
-    ) -> Result<bool, LinearError> {
-        let t = Instant::now();
-        let result = self.inner.inverse_block(pattern, unknowns, out);
-        self.inverse_blocks.add(t);
-        self.block_unknowns += unknowns.len();
-        result
     }
 }
 
@@ -225,7 +142,7 @@ impl Breakdown {
             ),
             ("tangent assembly (with R and W)", system.tangent),
             (
-                "convexified tangent assembly (--convexify)",
+                "convexified tangent assembly (--convexify, --project)",
                 system.convex_tangent,
             ),
             (

@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example vertex_model -- examples/data/tyssue/sheet_95 [--set S]
 //! [--globalisation trust-region|energy|residual] [--no-element-bound] [--no-warm-start] [--shift-growth G]
-//! [--convexify]
+//! [--convexify] [--project]
 //! [--trace] [--breakdown]`
 //!
 //! Prints the start energy (checked against `<set>.E_initial` of params.txt when present),
@@ -37,6 +37,7 @@ struct Args {
     shift_warm_start: bool,
     shift_growth: f64,
     convexify: bool,
+    project_hessians: bool,
 }
 
 fn parse_args() -> Result<Args, Error> {
@@ -49,6 +50,7 @@ fn parse_args() -> Result<Args, Error> {
     let mut shift_warm_start = defaults.shift_warm_start;
     let mut shift_growth = defaults.shift_growth;
     let mut convexify = defaults.convexify;
+    let mut project_hessians = defaults.project_hessians;
     while let Some(a) = it.next() {
         match a.as_str() {
             "--set" => set = it.next().ok_or("--set needs a value (S or F)")?,
@@ -60,6 +62,8 @@ fn parse_args() -> Result<Args, Error> {
             "--breakdown" => breakdown = true,
             "--no-element-bound" => element_bound = false,
             "--convexify" => convexify = true,
+            // The convexified route with each element's exact Hessian projected.
+            "--project" => (convexify, project_hessians) = (true, true),
             "--warm-start" => shift_warm_start = true,
             "--no-warm-start" => shift_warm_start = false,
             "--shift-growth" => {
@@ -91,6 +95,7 @@ fn parse_args() -> Result<Args, Error> {
         shift_warm_start,
         shift_growth,
         convexify,
+        project_hessians,
     })
 }
 
@@ -102,6 +107,7 @@ fn options(args: &Args, max_iterations: usize) -> NewtonOptions {
         shift_warm_start: args.shift_warm_start,
         shift_growth: args.shift_growth,
         convexify: args.convexify,
+        project_hessians: args.project_hessians,
         globalisation: args.globalisation,
         rel_tol: 0.0,
         abs_tol: 1e-9,

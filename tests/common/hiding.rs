@@ -9,7 +9,8 @@ use faer::sparse::SparseColMatRef;
 #[allow(dead_code)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Hide {
-    /// [`System::convex_tangent`]: the solve sees a system without a convexified tangent.
+    /// [`System::convex_tangent`] and [`System::projected_tangent`]: the solve sees a
+    /// system without a convexified tangent.
     ConvexTangent,
     /// [`System::energy_only`]: the line search evaluates R at every trial point.
     EnergyOnly,
@@ -40,6 +41,16 @@ impl<S: System> System for Hiding<'_, S> {
         match self.1 {
             Hide::ConvexTangent => None,
             Hide::EnergyOnly => self.0.convex_tangent(u, r),
+        }
+    }
+    fn projected_tangent(
+        &mut self,
+        u: &[f64],
+        r: &mut [f64],
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
+        match self.1 {
+            Hide::ConvexTangent => None,
+            Hide::EnergyOnly => self.0.projected_tangent(u, r),
         }
     }
     fn pattern_id(&self) -> u64 {

@@ -6,10 +6,12 @@ mod cholesky;
 mod dissection;
 mod lanczos;
 mod resolve;
+mod tally;
 
 pub use cholesky::Ordering;
 pub use dissection::{nested_dissection, unknown_coordinates};
 pub use resolve::solve_diagonal_update;
+pub use tally::{Tally, TallyingSolver};
 
 pub(crate) use cholesky::diagonal_positions;
 use cholesky::Cholesky;

@@ -190,8 +190,15 @@ impl Newton {
                 match self.resolved(factored.as_ref(), linear, pattern, damped, &diagonal)? {
                     Some(dir) => Some(dir),
                     None if convex_first => {
-                        let (dir, failed) =
-                            self.unshifted_or_convex(system, u, k, linear, pattern, damped)?;
+                        let project = options.project_hessians;
+                        let (dir, failed) = self.unshifted_or_convex(
+                            system,
+                            u,
+                            (k, damped),
+                            linear,
+                            pattern,
+                            project,
+                        )?;
                         factorizations += failed;
                         match dir {
                             Unshifted::Direction(dir) => Some(dir),
@@ -339,25 +346,30 @@ impl Newton {
     /// Under `convexify`, what the damped tangent gives at τ = 0, with the failed
     /// factorisations counted: its own direction where it is positive definite, else the
     /// convexified tangent's values to redo the attempt on, else (a system without one)
-    /// a shift of K, now and in every later iteration.
+    /// a shift of K, now and in every later iteration. `matrices`: K and the damped K;
+    /// `project`: the convexified tangent is the projected one.
     fn unshifted_or_convex<S, L>(
         &mut self,
         system: &mut S,
         u: &[f64],
-        k: SparseColMatRef<'_, usize, f64>,
+        matrices: (
+            SparseColMatRef<'_, usize, f64>,
+            SparseColMatRef<'_, usize, f64>,
+        ),
         linear: &mut L,
         pattern: u64,
-        damped: SparseColMatRef<'_, usize, f64>,
+        project: bool,
     ) -> Result<(Unshifted, usize), NewtonError>
     where
         S: System + ?Sized,
         L: LinearSolve + ?Sized,
     {
+        let (k, damped) = matrices;
         let (dir, failed) = self.unshifted(linear, pattern, damped)?;
         if let Some(dir) = dir {
             return Ok((Unshifted::Direction(dir), failed));
         }
-        match self.convex_values(system, u, k.val().len())? {
+        match self.convex_values(system, u, k.val().len(), project)? {
             Some(v) => Ok((Unshifted::Convex(v), failed)),
             None => {
                 self.no_convex_tangent = true;
@@ -394,15 +406,22 @@ impl Newton {
     }
 
     /// The values of the system's convexified tangent at `u` (the pattern of the tangent,
-    /// `len` values), or None where the system has none.
+    /// `len` values; with `project`, its projected tangent), or None where the system has
+    /// none.
     fn convex_values<S: System + ?Sized>(
         &mut self,
         system: &mut S,
         u: &[f64],
         len: usize,
+        project: bool,
     ) -> Result<Option<Vec<f64>>, NewtonError> {
         let mut r = vec![0.0; self.r.len()];
-        let Some(result) = system.convex_tangent(u, &mut r) else {
+        let tangent = if project {
+            system.projected_tangent(u, &mut r)
+        } else {
+            system.convex_tangent(u, &mut r)
+        };
+        let Some(result) = tangent else {
             return Ok(None);
         };
         let (_, kc) = result.map_err(|e| self.evaluation_error(e))?;

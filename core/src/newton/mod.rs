@@ -10,16 +10,20 @@
 mod convergence;
 mod curvature;
 mod element_bound;
+mod error;
 mod globalisation;
 mod line_search;
+mod projection;
 mod trust_region;
 
 use convergence::{check_minimum, settled};
+pub use error::NewtonError;
 pub use globalisation::Globalisation;
+pub(crate) use projection::project_blocks;
+pub use projection::project_to_semidefinite;
 
 use crate::linsolve::{Factorization, LinearError, LinearSolve, ShiftScan};
 use faer::sparse::SparseColMatRef;
-use thiserror::Error;
 
 /// The error type a [`System`] may return; the driver passes it on untouched.
 pub type SystemError = Box<dyn std::error::Error + Send + Sync>;
@@ -47,6 +51,19 @@ pub trait System {
     /// the system knows one ([`NewtonOptions::convexify`]). None (the default) where it has
     /// none.
     fn convex_tangent(
+        &mut self,
+        _u: &[f64],
+        _r: &mut [f64],
+    ) -> Option<Result<Tangent<'_>, SystemError>> {
+        None
+    }
+
+    /// R, the energy and the projected tangent at `u`: the tangent's pattern, R and W bit
+    /// for bit, with each part's exact Hessian replaced by its positive semidefinite part
+    /// (the nearest semidefinite matrix, by its eigen-decomposition,
+    /// [`project_to_semidefinite`]; [`NewtonOptions::project_hessians`]). None (the
+    /// default) where the system has none.
+    fn projected_tangent(
         &mut self,
         _u: &[f64],
         _r: &mut [f64],
@@ -139,6 +156,12 @@ pub struct NewtonOptions {
     /// carried out of a convexified iteration (session 14); off by default (docs/MODEL.md
     /// §10, sessions 13–14).
     pub convexify: bool,
+    /// Under `convexify`, the convexified tangent is the system's projected one
+    /// ([`System::projected_tangent`]: each element's exact Hessian projected onto its
+    /// positive semidefinite part by its eigen-decomposition) instead of
+    /// [`System::convex_tangent`]'s closed forms; nothing without `convexify`. Off by
+    /// default (docs/MODEL.md §10, session 17).
+    pub project_hessians: bool,
 }
 
 impl Default for NewtonOptions {
@@ -157,6 +180,7 @@ impl Default for NewtonOptions {
             shift_growth: 4.0,
             globalisation: Globalisation::Energy,
             convexify: false,
+            project_hessians: false,
         }
     }
 }
@@ -209,56 +233,6 @@ impl NewtonReport {
         r.windows(3)
             .map(|w| (w[2] / w[1]).ln() / (w[1] / w[0]).ln())
             .collect()
-    }
-}
-
-#[derive(Debug, Error)]
-pub enum NewtonError {
-    #[error("evaluation failed at iteration {iteration}: {source}")]
-    Evaluation {
-        iteration: usize,
-        source: SystemError,
-        report: NewtonReport,
-    },
-    #[error("linear solve failed at iteration {iteration}: {source}")]
-    Linear {
-        iteration: usize,
-        source: LinearError,
-        report: NewtonReport,
-    },
-    #[error("line search found no decrease at iteration {iteration} (‖R‖ = {residual:.3e})")]
-    LineSearch {
-        iteration: usize,
-        residual: f64,
-        report: NewtonReport,
-    },
-    #[error("no convergence in {} iterations (‖R‖ = {:.3e})", report.iterations(), report.final_residual)]
-    MaxIterations { report: NewtonReport },
-    /// R = 0 was reached where the tangent is indefinite: a saddle of the energy.
-    #[error("converged to a point where the tangent is not positive definite (a saddle; ‖R‖ = {:.3e})", report.final_residual)]
-    NotAMinimum { report: NewtonReport },
-    #[error("{len} unknowns given, the system has {dim}")]
-    Dimension { len: usize, dim: usize },
-}
-
-impl NewtonError {
-    /// The report of the solve so far (empty for a dimension error).
-    pub fn report(&self) -> &NewtonReport {
-        static EMPTY: NewtonReport = NewtonReport {
-            initial_residual: 0.0,
-            final_residual: 0.0,
-            energy: 0.0,
-            converged: false,
-            history: Vec::new(),
-        };
-        match self {
-            Self::Evaluation { report, .. }
-            | Self::Linear { report, .. }
-            | Self::LineSearch { report, .. }
-            | Self::MaxIterations { report }
-            | Self::NotAMinimum { report } => report,
-            Self::Dimension { .. } => &EMPTY,
-        }
     }
 }
 
