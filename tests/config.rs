@@ -104,6 +104,7 @@ fn table1() -> Config {
             relax_rate: 0.0,
             delay: 0.0,
             shrink_exponent: 0.0,
+            shrink_reference: epimech::model::ShrinkReference::Ablation,
             network: epimech::model::PurseNetwork::Junctions,
         },
         effects: EffectsConfig {

@@ -6,7 +6,9 @@
 
 use epimech::config::Config;
 use epimech::data::Series;
-use epimech::fit::selection::{base_starts, fit_candidate, fit_config, LoopOptions};
+use epimech::fit::selection::{
+    base_starts, fit_candidate, fit_config, select, LoopOptions, ModelFit,
+};
 use epimech::fit::{analyse, fit, Candidate, FitOptions, FitResult, Objective, SimCache};
 use rayon::prelude::*;
 
@@ -411,4 +413,134 @@ fn shrinking_purse_string_from_the_resolved_base() {
         }
     }
     refit_and_report(&obj, &cache, &opts, &base, &[cand]);
+}
+
+/// Session 16's resolved base refit on the measured series (χ² 16.398, docs/DATA_LOOP.md
+/// "Session 16" §1, to the 4 digits printed there): k_D, k_V, γ_D, γ_V, ε_w, τ.
+const RESOLVED_BASE: [f64; 6] = [0.3454, 0.6311, 4.29e-3, 4.15e-3, 2.4408, -91.4];
+
+/// The measured series' objective with the shrinking purse string measured against the
+/// onset's area (`purse_string.shrink_reference = "onset"`): at β = 0 every run is the
+/// base's, so its base χ² and Jacobian are the other objective's.
+fn onset_objective(obj: &Objective) -> Objective {
+    let config = obj
+        .config
+        .with_value(
+            "purse_string.shrink_reference",
+            toml::Value::String("onset".into()),
+        )
+        .unwrap();
+    Objective::new(config, obj.data.clone(), obj.noise)
+}
+
+/// Which candidates the verdict's pairwise test tells `winner` apart from, among those
+/// whose ΔBIC passes `threshold`.
+fn pairwise_line(base: &ModelFit, winner: &ModelFit, others: &[ModelFit], threshold: f64) {
+    let passes = |c: &ModelFit| base.bic - c.bic > threshold;
+    let told: Vec<String> = others
+        .iter()
+        .filter(|o| o.name != winner.name && passes(o))
+        .map(|o| {
+            let (a, b) = epimech::fit::verdict::cox_pair(winner, o);
+            let apart = epimech::fit::verdict::SHIPPED_PAIRWISE.tells_apart(winner, o);
+            format!("{} (Cox z {a:.2} / {b:.2}, told apart {apart})", o.name)
+        })
+        .collect();
+    println!(
+        "{}: ΔBIC {:.3} (passes {}), residual structured {}; rivals that pass: [{}]",
+        winner.name,
+        base.bic - winner.bic,
+        passes(winner),
+        winner.stats.structured(),
+        told.join("; ")
+    );
+}
+
+#[test]
+#[ignore = "the loop's stages from the resolved base (Jacobian, calibration, detection limits, the six shipped candidates, purse_shrink to convergence with either reference, the verdict; ≈ 700 simulations): run by hand"]
+fn the_loop_from_the_resolved_base_with_both_shrinking_purse_strings() {
+    let (obj, opts) = setup();
+    let onset = onset_objective(&obj);
+    let cache = SimCache::reporting();
+    let fit0 = fit(
+        &obj,
+        &cache,
+        &opts.base,
+        &[RESOLVED_BASE.to_vec()],
+        FitOptions::local(0).resolved(1.0),
+    );
+    report(
+        &obj,
+        "resolved base (resolved-step Jacobian)",
+        &fit0,
+        fit0.chi2(),
+    );
+    let base = ModelFit::new("base", &obj, fit0.clone(), 0.0);
+    let shrink = epimech::fit::purse_shrink();
+    let mut lib = epimech::fit::shipped_library();
+    lib.push(shrink.clone());
+    let cal = epimech::fit::calibrate(&obj, &cache, &fit0, &lib, 4000, 0.05, 0x5eed);
+    print_calibration("the resolved base (ablation reference)", &cal, &lib);
+    let cal_onset = epimech::fit::calibrate(&onset, &cache, &fit0, &lib, 4000, 0.05, 0x5eed);
+    print_calibration("the resolved base (onset reference)", &cal_onset, &lib);
+    for d in epimech::fit::detection_limits(&obj, &cache, &fit0, &lib, cal.threshold) {
+        for s in &d.sides {
+            println!(
+                "{} towards {:.3e}: smallest {:?}, cos {:.3} (by phase {:?}), best gain {:.3}",
+                d.name,
+                s.bound,
+                s.smallest,
+                s.alignment.cosine,
+                s.alignment.by_phase,
+                s.alignment.best_gain
+            );
+        }
+    }
+    // The shrinking purse strings to convergence (a difference Jacobian every third
+    // step, resolved steps, bound-aware, 20 steps), the six as the shipped loop refits
+    // them; the longest jobs first.
+    let converged = FitOptions::local(20)
+        .resolved(1.0)
+        .refreshing_every(3)
+        .bound_aware();
+    let starts = base_starts(&obj, &opts);
+    let mut jobs: Vec<(&Objective, Candidate, FitOptions, String)> = vec![
+        (
+            &obj,
+            shrink.clone(),
+            converged,
+            "purse_shrink (A(t_ab))".into(),
+        ),
+        (
+            &onset,
+            shrink.clone(),
+            converged,
+            "purse_shrink (onset)".into(),
+        ),
+    ];
+    for c in epimech::fit::shipped_library() {
+        let name = c.name.clone();
+        jobs.push((&obj, c, opts.candidate_fit, name));
+    }
+    let fits: Vec<ModelFit> = jobs
+        .par_iter()
+        .map(|(o, c, fo, name)| {
+            let mut m = fit_candidate(o, &cache, &fit0, &starts, c, *fo, 1);
+            m.name = name.clone();
+            assert!(m.fit.chi2() <= fit0.chi2(), "{name}: not nested");
+            report(o, name, &m.fit, fit0.chi2());
+            m
+        })
+        .collect();
+    let (shrinks, six) = fits.split_at(2);
+    for (s, c) in shrinks.iter().zip([cal.threshold, cal_onset.threshold]) {
+        let mut all: Vec<ModelFit> = six.to_vec();
+        all.push(s.clone());
+        pairwise_line(&base, s, &all, c);
+        println!(
+            "  verdict with it in the library: {:?}",
+            select(&base, &all, c)
+        );
+    }
+    println!("{} simulations", cache.count());
 }

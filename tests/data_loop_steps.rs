@@ -29,6 +29,15 @@ fn shipped_with(resolution: Option<f64>) -> LoopOptions {
 /// refit's "converged" point): k_D, k_V, γ_D, γ_V, ε_w, τ.
 const REFITTED_BASE: [f64; 6] = [0.33776, 0.68568, 1.0e-2, 3.2915e-3, 2.4237, -92.930];
 
+/// The session-17 base refit: resolved steps, secant updates between resolved Jacobians
+/// (a difference Jacobian every third accepted step) and the best run's resolved steps
+/// reused by the polish.
+fn secant_resolved() -> LoopOptions {
+    let mut o = shipped_with(Some(1.0));
+    o.base_refit = o.base_refit.refreshing_every(3).reusing_steps();
+    o
+}
+
 fn line(name: &str, f: &FitResult) -> String {
     let v: Vec<String> = f.values().iter().map(|x| format!("{x:.4e}")).collect();
     format!(
@@ -186,7 +195,11 @@ const START_FACTORS: [f64; 5] = [1.25, 0.8, 1.5, 0.7, 0.95];
 /// steps, the central-difference polish) with the given step rule, from the moved start,
 /// against the truth's base parameters and the whole truth.
 fn fit_one(t: &Truth, res: Option<f64>) -> String {
-    let opts = shipped_with(res);
+    fit_one_with(t, &shipped_with(res), &format!("resolution {res:?}"))
+}
+
+fn fit_one_with(t: &Truth, opts: &LoopOptions, what: &str) -> String {
+    let opts = opts.clone();
     let (truth, data) = generate(t, &opts);
     let obj = Objective::new(
         fit_config(&Config::default(), &data, &opts),
@@ -208,9 +221,10 @@ fn fit_one(t: &Truth, res: Option<f64>) -> String {
     start.push(0.0);
     let refit = fit(&obj, &cache, &opts.base, &[start], opts.base_refit);
     let l = format!(
-        "{} (resolution {res:?}): truth χ² {whole_truth:.2}, base at the truth's base parameters {base_truth:.2}\n  {}",
+        "{} ({what}): truth χ² {whole_truth:.2}, base at the truth's base parameters {base_truth:.2}\n  {}; {} simulations",
         t.name,
         line("base refit", &refit),
+        cache.count(),
     );
     eprintln!("{l}");
     l
@@ -227,4 +241,73 @@ fn generated_series_base_fits_with_both_steps() {
         .map(|&(i, res)| fit_one(&TRUTHS[i], res))
         .collect();
     println!("{}", lines.join("\n"));
+}
+
+#[test]
+#[ignore = "the session-17 base refit (resolved steps, secant updates, steps reused by the polish) on the measured series and the four generated ones (≈ 700 simulations): run by hand"]
+fn base_refits_with_secant_updates_between_resolved_jacobians() {
+    let opts = secant_resolved();
+    let jobs: Vec<Option<usize>> = std::iter::once(None)
+        .chain((0..TRUTHS.len()).map(Some))
+        .collect();
+    let lines: Vec<String> = jobs
+        .par_iter()
+        .map(|&job| match job {
+            Some(i) => fit_one_with(&TRUTHS[i], &opts, "resolved, secant, steps reused"),
+            None => {
+                let data = Series::from_setting("embedded").unwrap();
+                let obj = Objective::new(
+                    fit_config(&Config::default(), &data, &opts),
+                    data.clone(),
+                    opts.noise,
+                );
+                let cache = SimCache::default();
+                let at = evaluate(&obj, &cache, &opts.base, &REFITTED_BASE).chi2();
+                let f = fit(
+                    &obj,
+                    &cache,
+                    &opts.base,
+                    &[REFITTED_BASE.to_vec()],
+                    opts.base_refit,
+                );
+                let l = format!(
+                    "measured (χ² {at:.3} at the session-14 base), {}; {} simulations",
+                    line("resolved, secant, steps reused", &f),
+                    cache.count()
+                );
+                eprintln!("{l}");
+                l
+            }
+        })
+        .collect();
+    println!("{}", lines.join("\n"));
+}
+
+/// `purse_string.shrink_reference` (the session-17 variant of the shrinking purse string,
+/// docs/MODEL.md §2g): a value that is not a reference is refused naming the key and the
+/// value; "onset" is read; the default is A(t_ab). No simulation.
+#[test]
+fn a_bad_shrink_reference_is_refused_naming_the_key_and_the_value() {
+    let key = "purse_string.shrink_reference";
+    let e = Config::default()
+        .with_value(key, toml::Value::String("halfway".into()))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(key) && e.contains("halfway"), "{e}");
+    let e = Config::default()
+        .with_value(key, toml::Value::Float(0.5))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains(key) && e.contains("0.5"), "{e}");
+    let onset = Config::default()
+        .with_value(key, toml::Value::String("onset".into()))
+        .unwrap();
+    assert_eq!(
+        onset.purse_string.shrink_reference,
+        epimech::model::ShrinkReference::Onset
+    );
+    assert_eq!(
+        Config::default().purse_string.shrink_reference,
+        epimech::model::ShrinkReference::Ablation
+    );
 }

@@ -241,6 +241,20 @@ impl Default for RemodelParams {
     }
 }
 
+/// The area a shrinking purse string's drive is measured against
+/// (`purse_string.shrink_reference`, docs/MODEL.md §2g).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShrinkReference {
+    /// A(t_ab), the area right after the instantaneous response (session 16): the drive
+    /// at the onset is already scaled by the recoil's opening.
+    #[default]
+    Ablation,
+    /// The wound's area at the purse string's onset t_c + delay: the drive starts at the
+    /// law's ε_w and grows only as the wound shrinks below its onset area.
+    Onset,
+}
+
 /// Which bars of the wound front take the purse string's contractility after t_c
 /// (docs/MODEL.md §2e, session 10): the paper gives "the edges at the wound front" ε_w
 /// without saying of which network.
@@ -278,6 +292,11 @@ pub struct PurseStringParams {
     /// closure step's start; 0 = off, the paper's law (our extension, docs/MODEL.md §2g)
     /// [-].
     pub shrink_exponent: f64,
+    /// The area the shrink exponent's R_ab is read from: A(t_ab) (the default, session
+    /// 16) or the wound's area at the purse string's onset t_c + delay, so that the drive
+    /// starts at ε_w exactly and grows only as the wound shrinks from there (session 17).
+    /// Has no effect at `shrink_exponent` = 0.
+    pub shrink_reference: ShrinkReference,
     /// Which bars of the wound front contract to ε_w.
     pub network: PurseNetwork,
 }
@@ -290,6 +309,7 @@ impl Default for PurseStringParams {
             relax_rate: 0.0,
             delay: 0.0,
             shrink_exponent: 0.0,
+            shrink_reference: ShrinkReference::Ablation,
             network: PurseNetwork::Junctions,
         }
     }
@@ -308,22 +328,16 @@ impl PurseStringParams {
         eps_v + (self.eps_w - eps_v) * ramp * (-self.relax_rate * since).exp()
     }
 
-    /// [`Self::contractility`] with the drive scaled by (A_ab/A)^(β/2) = (R_ab/R)^β for a
-    /// wound of area `area` against `area_at_ablation` (β = `shrink_exponent`; exactly
-    /// [`Self::contractility`] at β = 0, and for a wound without area, which has no edge
-    /// left to pull).
-    pub fn contractility_at_area(
-        &self,
-        eps_v: f64,
-        since: f64,
-        area: f64,
-        area_at_ablation: f64,
-    ) -> f64 {
+    /// [`Self::contractility`] with the drive scaled by (A_ref/A)^(β/2) = (R_ref/R)^β for
+    /// a wound of area `area` against `reference` (A(t_ab) or the onset's area, as
+    /// `shrink_reference` says; β = `shrink_exponent`; exactly [`Self::contractility`] at
+    /// β = 0, and for a wound without area, which has no edge left to pull).
+    pub fn contractility_at_area(&self, eps_v: f64, since: f64, area: f64, reference: f64) -> f64 {
         let c = self.contractility(eps_v, since);
-        if self.shrink_exponent == 0.0 || area <= 0.0 || area_at_ablation <= 0.0 {
+        if self.shrink_exponent == 0.0 || area <= 0.0 || reference <= 0.0 {
             return c;
         }
-        eps_v + (c - eps_v) * (area_at_ablation / area).powf(0.5 * self.shrink_exponent)
+        eps_v + (c - eps_v) * (reference / area).powf(0.5 * self.shrink_exponent)
     }
 }
 

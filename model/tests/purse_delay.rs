@@ -7,7 +7,7 @@
 mod common;
 
 use epimech_model::protocol::{Phase, Protocol, ProtocolSetup, RecordLog};
-use epimech_model::Params;
+use epimech_model::{Params, ShrinkReference};
 use std::sync::atomic::AtomicBool;
 
 const TC: f64 = 60.0;
@@ -215,4 +215,65 @@ fn the_shrink_exponents_explicit_drive_converges_with_the_step() {
         d1.abs() > 0.0 && (d2 / d1) > 0.3 && (d2 / d1) < 0.7,
         "not first-order convergence: {a:?}"
     );
+}
+
+/// (time, A/A(t_ab)) of every row after ablation of a run with shrink exponent `beta`
+/// measured against `reference`, and the protocol at its end.
+fn shrinking_rows(beta: f64, reference: ShrinkReference) -> (Vec<(f64, f64)>, Protocol) {
+    let mut p = shrinking(0.0, 0.0, beta);
+    p.tissue.params.purse_string.shrink_reference = reference;
+    let mut log = RecordLog::default();
+    p.run(&mut log, &AtomicBool::new(false)).unwrap();
+    assert!(p.summary.completed, "{}", p.summary.stop_reason);
+    let rows = log
+        .0
+        .iter()
+        .filter(|r| r.phase != Phase::Precondition.name())
+        .map(|r| (r.time_s, r.wound_area_rel))
+        .collect();
+    (rows, p)
+}
+
+/// With `shrink_reference = "onset"` the drive is measured against the wound's area at
+/// the onset: the first closure step pulls with the paper's ε_w exactly (its row is the
+/// paper's to the bit, where the A(t_ab) reference already scales it), the drive at the
+/// end is the law's with the recorded onset area to 1e-12, and that area is the row's
+/// at t_c. A run with the reference but β = 0 records nothing and is the paper's.
+#[test]
+fn the_onset_reference_starts_the_drive_at_eps_w_and_scales_it_from_the_onset_area() {
+    let beta = 1.5;
+    let (onset, p) = shrinking_rows(beta, ShrinkReference::Onset);
+    let (ablation, _) = shrinking_rows(beta, ShrinkReference::Ablation);
+    let paper = rows(0.0);
+    let first_closure = paper.iter().position(|&(t, _)| t > TC + 1e-9).unwrap();
+    assert_eq!(onset[..=first_closure], paper[..=first_closure]);
+    assert_ne!(ablation[first_closure], paper[first_closure]);
+    assert_ne!(onset.last(), paper.last());
+    assert_ne!(onset.last(), ablation.last());
+    let a_on = p
+        .summary
+        .wound_area_at_onset
+        .expect("recorded at the onset");
+    let a_ab = p.summary.wound_area_at_ablation;
+    let at_tc = paper[first_closure - 1];
+    assert!((at_tc.0 - TC).abs() < 1e-9);
+    assert!(
+        (a_on / a_ab - at_tc.1).abs() < 1e-12,
+        "{a_on} against {at_tc:?}"
+    );
+    let ps = &p.tissue.params.purse_string;
+    let eps_v = p.tissue.params.material.eps_v;
+    let a = p.tissue.wound_area();
+    let want = eps_v + (ps.eps_w - eps_v) * (a_on / a).powf(0.5 * beta);
+    let got = p.purse_contractility(400.0).unwrap();
+    assert!((got - want).abs() < 1e-12, "{got} against {want}");
+    println!(
+        "A(t_end)/A_ab: onset reference {}, ablation reference {}, paper {}",
+        onset.last().unwrap().1,
+        ablation.last().unwrap().1,
+        paper.last().unwrap().1
+    );
+    let (off, q) = shrinking_rows(0.0, ShrinkReference::Onset);
+    assert_eq!(off, paper);
+    assert_eq!(q.summary.wound_area_at_onset, None);
 }

@@ -248,6 +248,13 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
          0 = off, the paper's law (our extension, docs/MODEL.md §2g).",
     ),
     (
+        "purse_string.shrink_reference",
+        "The area the shrink exponent's R_ab is read from: \"ablation\" (default), A(t_ab);\n\
+         \"onset\", the wound's area at the purse string's onset t_c + delay, so that the drive\n\
+         starts at eps_w and grows only as the wound shrinks from there. No effect at\n\
+         shrink_exponent = 0 (our extension, docs/MODEL.md §2g).",
+    ),
+    (
         "purse_string.network",
         "Which bars of the wound front take eps_w after t_c: \"junctions\" (default), the\n\
          vertex bars along the wound-edge cells' free sides; \"junctions_and_cytoplasm\",\n\

@@ -90,6 +90,10 @@ pub struct LmOutcome {
     pub evaluations: usize,
     pub iterations: usize,
     pub termination: String,
+    /// The difference steps of that Jacobian (with [`LmOptions::resolution`], the
+    /// resolved ones): a further run from `u` can start from them
+    /// ([`minimise_from_steps`]) instead of measuring them again.
+    pub steps: Vec<f64>,
 }
 
 /// Damping below which a step is close to the undamped Gauss–Newton step.
@@ -278,7 +282,7 @@ struct Search {
 impl Search {
     /// At `u0` in the box, with a difference Jacobian there (and at a lower shifted point
     /// of it, if any).
-    fn start<F>(f: &F, b: &Bounds, u0: &[f64], opts: &LmOptions) -> Search
+    fn start<F>(f: &F, b: &Bounds, u0: &[f64], h0: &[f64], opts: &LmOptions) -> Search
     where
         F: Fn(&[f64]) -> Vec<f64> + Sync,
     {
@@ -289,7 +293,7 @@ impl Search {
         let lin = Linearisation {
             jac: DMatrix::zeros(0, 0),
             steps: Steps {
-                h: b.step.clone(),
+                h: h0.to_vec(),
                 resolution: opts.resolution,
             },
             fresh: false,
@@ -412,6 +416,7 @@ impl Search {
             evaluations: self.lin.evaluations,
             iterations: self.iterations,
             termination: termination.to_owned(),
+            steps: self.lin.steps.h,
         }
     }
 }
@@ -421,7 +426,25 @@ pub fn minimise<F>(f: &F, b: &Bounds, u0: &[f64], opts: LmOptions) -> LmOutcome
 where
     F: Fn(&[f64]) -> Vec<f64> + Sync,
 {
-    let mut search = Search::start(f, b, u0, &opts);
+    minimise_from_steps(f, b, u0, &b.step, opts)
+}
+
+/// [`minimise`] with the first difference Jacobian's steps `h0` (each within the scale's
+/// step of `b`; without [`LmOptions::resolution`] the scale's step is what a fixed-step
+/// run should pass): a run continued from an earlier one's end point reuses that run's
+/// resolved steps ([`LmOutcome::steps`]) instead of measuring each column at the scale's
+/// step and again at its resolved one.
+pub fn minimise_from_steps<F>(
+    f: &F,
+    b: &Bounds,
+    u0: &[f64],
+    h0: &[f64],
+    opts: LmOptions,
+) -> LmOutcome
+where
+    F: Fn(&[f64]) -> Vec<f64> + Sync,
+{
+    let mut search = Search::start(f, b, u0, h0, &opts);
     let termination = loop {
         if search.iterations >= opts.max_iterations {
             break "iteration limit";

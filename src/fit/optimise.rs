@@ -218,6 +218,9 @@ pub struct FitOptions {
     pub refine_best: usize,
     /// Restart from the best end point with central differences.
     pub polish: bool,
+    /// With resolved steps ([`LmOptions::resolution`]): the polish starts from the
+    /// resolved steps the best run ended with, instead of the scale's step (session 17).
+    pub reuse_steps: bool,
 }
 
 impl FitOptions {
@@ -231,6 +234,7 @@ impl FitOptions {
             space_filling: 0,
             refine_best: 0,
             polish: false,
+            reuse_steps: false,
         }
     }
 
@@ -253,6 +257,14 @@ impl FitOptions {
                 resolution: Some(c),
                 ..self.lm
             },
+            ..self
+        }
+    }
+
+    /// The polish starts from the best run's resolved steps ([`FitOptions::reuse_steps`]).
+    pub fn reusing_steps(self) -> Self {
+        Self {
+            reuse_steps: true,
             ..self
         }
     }
@@ -327,7 +339,14 @@ pub fn fit(
             central: true,
             ..opts.lm
         };
-        let polished = lm::minimise(&residuals, &b, &best.u, central);
+        // With resolved steps, the end point's own steps start the polish (the scale's
+        // step would measure each column twice more before it is resolved again).
+        let h0 = if opts.lm.resolution.is_some() && opts.reuse_steps {
+            best.steps.clone()
+        } else {
+            b.step.clone()
+        };
+        let polished = lm::minimise_from_steps(&residuals, &b, &best.u, &h0, central);
         evaluations += polished.evaluations;
         if chi2(&polished) <= chi2(&best) {
             best = polished;

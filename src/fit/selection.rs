@@ -108,7 +108,7 @@ pub struct ModelFit {
 }
 
 impl ModelFit {
-    fn new(name: &str, obj: &Objective, fit: FitResult, seconds: f64) -> Self {
+    pub fn new(name: &str, obj: &Objective, fit: FitResult, seconds: f64) -> Self {
         let stats = analyse(obj, &fit);
         let ident = identifiability(&fit);
         let k = fit.specs.len();

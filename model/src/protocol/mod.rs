@@ -104,6 +104,10 @@ pub struct Summary {
     pub ablated_cells: usize,
     pub cells: usize,
     pub wound_area_at_ablation: f64,
+    /// The wound's area at the purse string's onset, recorded only for a shrinking purse
+    /// string measured against it (`purse_string.shrink_reference = "onset"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wound_area_at_onset: Option<f64>,
     /// The ablated cells' own area just before the cut (`protocol.normalisation`).
     #[serde(default)]
     pub ablated_cells_area: f64,

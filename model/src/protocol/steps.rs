@@ -9,7 +9,7 @@ use super::{
 use crate::elements::Vector2;
 use crate::linsolve::{unknown_coordinates, LinearSolver};
 use crate::stepping::StepOptions;
-use crate::{ModelError, RemodelReport, StepReport, Tissue};
+use crate::{ModelError, RemodelReport, ShrinkReference, StepReport, Tissue};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Cell sizes beyond the ablated circle that count as the wound region of the energy
@@ -290,7 +290,9 @@ impl Protocol {
     /// a plain junction until the onset. ε_V and the purse string's parameters are the
     /// tissue's own; with `purse_string.shrink_exponent` the drive is scaled by the wound's
     /// area now (the step's start: explicit, as the remodelling updates are) against
-    /// A(t_ab) (docs/MODEL.md §2g).
+    /// A(t_ab) or, with `purse_string.shrink_reference = "onset"`, against the area at the
+    /// onset (recorded by the first step after it; the area now until then)
+    /// (docs/MODEL.md §2g).
     pub fn purse_contractility(&self, t: f64) -> Option<f64> {
         let params = &self.tissue.params;
         let onset = self.purse_onset();
@@ -302,12 +304,26 @@ impl Protocol {
         if ps.shrink_exponent == 0.0 {
             return Some(ps.contractility(eps_v, t - onset));
         }
-        Some(ps.contractility_at_area(
-            eps_v,
-            t - onset,
-            self.tissue.wound_area(),
-            self.summary.wound_area_at_ablation,
-        ))
+        let area = self.tissue.wound_area();
+        let reference = match ps.shrink_reference {
+            ShrinkReference::Ablation => self.summary.wound_area_at_ablation,
+            ShrinkReference::Onset => self.summary.wound_area_at_onset.unwrap_or(area),
+        };
+        Some(ps.contractility_at_area(eps_v, t - onset, area, reference))
+    }
+
+    /// Records the wound's area at the purse string's onset when the step ending at `tn`
+    /// is the first after it (the schedule lands a step on the onset, so this is the
+    /// step's start), for a shrinking purse string measured against it; nothing else.
+    fn note_onset_area(&mut self, tn: f64) {
+        let ps = &self.tissue.params.purse_string;
+        if ps.shrink_exponent != 0.0
+            && ps.shrink_reference == ShrinkReference::Onset
+            && self.summary.wound_area_at_onset.is_none()
+            && tn > self.purse_onset() + 1e-9
+        {
+            self.summary.wound_area_at_onset = Some(self.tissue.wound_area());
+        }
     }
 
     /// One step of the schedule after ablation from time `t`: recoil steps up to t_c,
@@ -331,6 +347,7 @@ impl Protocol {
             _ => p.closure_dt.min(p.t_end - t),
         };
         let tn = t + dt;
+        self.note_onset_area(tn);
         self.tissue
             .set_purse_contractility(self.purse_contractility(tn));
         let area_rate = self.tissue.params.effects.area_rate;

@@ -301,3 +301,72 @@ fn resolution_steps_reach_the_minimum_where_the_scale_step_stalls() {
     );
     assert!((resolved.u[0] - u_min).abs() < 1e-4, "{resolved:?}");
 }
+
+#[test]
+fn a_run_continued_from_its_resolved_steps_reaches_the_same_minimum_with_fewer_evaluations() {
+    let (f, u_min) = curved();
+    let b = Bounds {
+        lo: vec![-1.0],
+        hi: vec![1.0],
+        step: vec![0.02],
+    };
+    let at_min = chi2(&f(&[u_min]));
+    let resolved = LmOptions {
+        resolution: Some(1.0),
+        ..LmOptions::default()
+    };
+    let first = minimise(&f, &b, &[0.02], resolved);
+    // The resolved step here is ≈ 0.3 % of the scale's 2 %: the run reports it.
+    assert!(first.steps[0] < 0.25 * b.step[0], "steps {:?}", first.steps);
+    let central = LmOptions {
+        central: true,
+        ..resolved
+    };
+    let fresh = minimise(&f, &b, &first.u, central);
+    let reused = minimise_from_steps(&f, &b, &first.u, &first.steps, central);
+    for run in [&fresh, &reused] {
+        let c = chi2(&run.residuals);
+        assert!(c <= at_min + 1e-3, "ended at {c} (minimum {at_min})");
+    }
+    // From the scale's step the column is measured three times (0.02, then twice at
+    // the resolved step); from the reused steps once.
+    assert!(
+        reused.evaluations < fresh.evaluations,
+        "reused {} against fresh {}",
+        reused.evaluations,
+        fresh.evaluations
+    );
+}
+
+#[test]
+fn secant_updates_between_resolved_jacobians_reach_the_curved_minimum() {
+    let (f, u_min) = curved();
+    let b = Bounds {
+        lo: vec![-1.0],
+        hi: vec![1.0],
+        step: vec![0.02],
+    };
+    let at_min = chi2(&f(&[u_min]));
+    let run = |every| {
+        minimise(
+            &f,
+            &b,
+            &[0.02],
+            LmOptions {
+                resolution: Some(1.0),
+                refresh_every: every,
+                ..LmOptions::default()
+            },
+        )
+    };
+    let (every, secant) = (run(1), run(3));
+    for r in [&every, &secant] {
+        let c = chi2(&r.residuals);
+        assert!(c <= at_min + 1e-3, "ended at {c} (minimum {at_min}): {r:?}");
+        assert!((r.u[0] - u_min).abs() < 1e-4, "{r:?}");
+    }
+    eprintln!(
+        "evaluations: refresh every step {}, every third {}",
+        every.evaluations, secant.evaluations
+    );
+}
