@@ -9,7 +9,7 @@ use epimech::data::Series;
 use epimech::fit::selection::{
     base_starts, fit_candidate, fit_config, select, LoopOptions, ModelFit,
 };
-use epimech::fit::{analyse, fit, Candidate, FitOptions, FitResult, Objective, SimCache};
+use epimech::fit::{analyse, evaluate, fit, Candidate, FitOptions, FitResult, Objective, SimCache};
 use rayon::prelude::*;
 
 /// The session-14 refitted base (report of `epimech diagnose`, 5 digits): k_D, k_V, γ_D,
@@ -542,5 +542,37 @@ fn the_loop_from_the_resolved_base_with_both_shrinking_purse_strings() {
             select(&base, &all, c)
         );
     }
+    println!("{} simulations", cache.count());
+}
+
+/// Session 16's `purse_shrink` end point on the measured series (χ² 10.857 after 5 LM
+/// steps, iteration limit; docs/DATA_LOOP.md "Session 16" §3, 3–4 digits): k_D, k_V, γ_D,
+/// γ_V, ε_w, τ, β.
+const SESSION_16_SHRINK: [f64; 7] = [0.254, 1.130, 3.25e-4, 6.36e-3, 2.058, -134.7, 0.231];
+
+#[test]
+#[ignore = "purse_shrink with either reference refitted to convergence from session 16's end point (≈ 300 simulations): run by hand"]
+fn shrinking_purse_strings_from_session_16s_end_point() {
+    let (obj, opts) = setup();
+    let onset = onset_objective(&obj);
+    let cache = SimCache::reporting();
+    let base = evaluate(&obj, &cache, &opts.base, &RESOLVED_BASE);
+    let mut specs = opts.base.clone();
+    specs.extend(epimech::fit::purse_shrink().params);
+    let converged = FitOptions::local(20)
+        .resolved(1.0)
+        .refreshing_every(3)
+        .bound_aware();
+    [
+        (&obj, "purse_shrink (A(t_ab))"),
+        (&onset, "purse_shrink (onset)"),
+    ]
+    .par_iter()
+    .for_each(|(o, name)| {
+        let at = evaluate(o, &cache, &specs, &SESSION_16_SHRINK).chi2();
+        let f = fit(o, &cache, &specs, &[SESSION_16_SHRINK.to_vec()], converged);
+        println!("{name}: χ² {at:.3} at session 16's end point");
+        report(o, name, &f, base.chi2());
+    });
     println!("{} simulations", cache.count());
 }

@@ -67,7 +67,10 @@ impl LoopOptions {
             // an iteration cost ≈ 3.5 simulations instead of 8.
             // The scale's difference steps: resolved ones (`FitOptions::resolved`) move the
             // measured series' refit from 16.715 to 16.398 but end 0.15 and 0.81 higher
-            // on two of three generated series (docs/DATA_LOOP.md, session 16).
+            // on two of three generated series (docs/DATA_LOOP.md, session 16); with secant
+            // updates between resolved Jacobians and the polish reusing their steps the
+            // measured refit costs half (241 evaluations against 456) but two generated
+            // series end higher (session 17).
             base_fit: FitOptions {
                 space_filling: 8,
                 refine_best: 1,
