@@ -6,7 +6,7 @@
 use epimech::config::Config;
 use epimech::elements::Vector2;
 use epimech::mesh::check_orientation;
-use epimech::model::Tissue;
+use epimech::model::{FarFieldRim, Tissue};
 use epimech::protocol::build_tissue;
 use rand::{Rng, SeedableRng};
 
@@ -76,6 +76,9 @@ fn flips_along_a_response_keep_the_residual_the_old_connectivity_has() {
 
 fn jittered(remeshes_along: usize) -> Config {
     let mut c = protocol::config(10);
+    // Session 13's event is the followed rim's: under the ghost rim (docs/MODEL.md §2b,
+    // session 17) this tissue closes without it.
+    c.boundary.far_field_rim = FarFieldRim::Follow;
     c.tissue.jitter = 0.49;
     c.solver.remeshes_along = remeshes_along;
     c

@@ -4,6 +4,7 @@
 #[path = "common/protocol.rs"]
 mod common;
 use common::{config, fig6_efgh, simulate};
+use epimech::model::FarFieldRim;
 use epimech::newton::Globalisation;
 
 /// The purse string acts from t_c on: every row up to and including t = t_c is the same
@@ -260,31 +261,36 @@ fn a_stalled_wound_ends_with_its_reason() {
 
 /// A wound that opens until no tissue is left between it and the patch's rim ends "open:
 /// the wound reached the patch's rim", completed and not a numerical stop, at the step
-/// where a cell-centre triangle first joins the two edges: before it the run went on.
+/// where a cell-centre triangle first joins the two edges: before it the run went on. On 5
+/// rings under either far-field rim (on 6 rings the ghost rim's wound opens less and stays
+/// open to t_end short of the rim, docs/MODEL.md §2b session 17).
 #[test]
 fn a_wound_that_outgrows_the_patch_ends_at_the_rim() {
-    let mut c = config(6);
-    c.wound.radius = 2.5;
-    c.purse_string.eps_w = c.material.eps_v;
-    c.protocol.closure_dt = 20.0;
-    c.protocol.stall_window = 0.0;
-    let (s, rows) = simulate(&c);
-    let last = rows.last().unwrap();
-    let open_rows = rows.len();
-    println!(
-        "{} ({open_rows} rows after ablation, A/A(t_ab) {:.4} at {} s)",
-        s.stop_reason, last.wound_area_rel, last.time_s
-    );
-    assert!(s.completed && !s.closed, "{}", s.stop_reason);
-    assert!(
-        s.stop_reason
-            .starts_with("open: the wound reached the patch's rim"),
-        "{}",
-        s.stop_reason
-    );
-    assert!(last.time_s < c.protocol.t_end);
-    assert!(open_rows >= 10, "the rim was met at once: {open_rows} rows");
-    assert!(last.wound_area_rel > 2.0, "{}", last.wound_area_rel);
+    for rim in [FarFieldRim::Follow, FarFieldRim::Ghost] {
+        let mut c = config(5);
+        c.boundary.far_field_rim = rim;
+        c.wound.radius = 2.5;
+        c.purse_string.eps_w = c.material.eps_v;
+        c.protocol.closure_dt = 20.0;
+        c.protocol.stall_window = 0.0;
+        let (s, rows) = simulate(&c);
+        let last = rows.last().unwrap();
+        let open_rows = rows.len();
+        println!(
+            "{rim:?}: {} ({open_rows} rows after ablation, A/A(t_ab) {:.4} at {} s)",
+            s.stop_reason, last.wound_area_rel, last.time_s
+        );
+        assert!(s.completed && !s.closed, "{rim:?}: {}", s.stop_reason);
+        assert!(
+            s.stop_reason
+                .starts_with("open: the wound reached the patch's rim"),
+            "{rim:?}: {}",
+            s.stop_reason
+        );
+        assert!(last.time_s < c.protocol.t_end);
+        assert!(open_rows >= 10, "the rim was met at once: {open_rows} rows");
+        assert!(last.wound_area_rel > 2.0, "{}", last.wound_area_rel);
+    }
     // A wound cut next to the rim of a small patch meets it from the start: that is the
     // configuration, not an opening, and the run goes on.
     let mut c = config(6);

@@ -235,11 +235,7 @@ impl<'a> GhostBand<'a> {
     /// Node `node`'s row: its weights over cell centres (the ghosts' shares spread over
     /// their edges' centres) with [`RIM_ANCHOR`] at one, and the anchor's constant. The
     /// vertex is placed in the band triangle it lies deepest inside.
-    fn row(
-        &self,
-        node: usize,
-        edges: &[usize],
-    ) -> Result<GhostRow, ModelError> {
+    fn row(&self, node: usize, edges: &[usize]) -> Result<GhostRow, ModelError> {
         let p = self.x[node];
         let mut best: Option<(f64, [BandPoint; 3], [f64; 3])> = None;
         for tri in self.triangles_near(edges) {
