@@ -100,8 +100,10 @@ fn every_effect_changes_the_wound_area() {
 }
 
 /// (γ_V, ε_w) of a base run whose wound reaches the patch's rim at 255 s (no purse
-/// string: ε_w = ε_V), under the followed rim and the ghost rim alike. Until session 16
-/// it was (0.032, 1.81), which stays open to t_end under the ghost rim (docs/MODEL.md §2b).
+/// string: ε_w = ε_V), under the followed rim and the ghost rim alike (measured by hand,
+/// session 17). Until session 16 it was (0.032, 1.81), which stays open to t_end under the
+/// ghost rim (docs/MODEL.md §2b). Both are outside the fit's bounds: the tests score the
+/// point directly.
 const RIM_RUN: [f64; 2] = [0.032, 1.0];
 
 /// A run whose wound reaches the patch's rim ends open before t_end without a failed

@@ -347,12 +347,20 @@ fn check_rim_weights(t: &Tissue) -> Result<(), ModelError> {
         }
         // The anchor is the vertex's own node, whose position holds the row's constant: it
         // enters once, at one.
-        if let Some((_, w)) = weights
+        let anchors: Vec<f64> = weights
             .iter()
-            .find(|(c, w)| *c == crate::RIM_ANCHOR && *w != 1.0)
-        {
+            .filter(|(c, _)| *c == crate::RIM_ANCHOR)
+            .map(|&(_, w)| w)
+            .collect();
+        if let Some(w) = anchors.iter().find(|&&w| w != 1.0) {
             return Err(ModelError::Geometry(format!(
                 "rim vertex {id} of the keyed state has its anchor at weight {w}, not 1"
+            )));
+        }
+        if anchors.len() > 1 {
+            return Err(ModelError::Geometry(format!(
+                "rim vertex {id} of the keyed state has {} anchors, not one",
+                anchors.len()
             )));
         }
     }
@@ -405,6 +413,9 @@ mod tests {
                     .expect("a ghost rim row has an anchor");
                 anchor.1 = 0.5;
                 bad.push((half_anchor, "anchor at weight"));
+                let mut two_anchors = state.clone();
+                two_anchors.rim_weights[0].1.push((crate::RIM_ANCHOR, 1.0));
+                bad.push((two_anchors, "2 anchors"));
             }
             for (bad, why) in bad {
                 match Tissue::from_keyed_state(t.params.clone(), bad) {

@@ -357,8 +357,8 @@ pub enum FarFieldRim {
     /// the rim centres and ghost exterior centres, which the far field's u ∝ 1/r carries
     /// with the rim (sessions 16–17): the exterior centres are not extrapolated from the
     /// patch, and a free side's image is one curve whatever its number of vertices
-    /// (docs/MODEL.md §2b). Not yet the default: four tests' scenarios were set under
-    /// the followed rim (docs/MODEL.md §2b, session 17).
+    /// (docs/MODEL.md §2b). Not yet the default: the data loop's figures are the followed
+    /// rim's (docs/MODEL.md §2b, session 17).
     Ghost,
 }
 

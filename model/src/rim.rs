@@ -208,7 +208,10 @@ impl<'a> GhostBand<'a> {
     }
 
     /// The triangles a vertex near rim edges `edges` can lie in: those edges' triangles
-    /// and the one between consecutive edges' ghosts.
+    /// and the one between consecutive edges' ghosts, unless that one is flat or turned
+    /// over. At a concave rim cell of the lattice (a missing neighbour) both ghosts are
+    /// the same exterior centre, and the edge triangles then meet along their shared
+    /// side: the band there has no fan.
     fn triangles_near(&self, edges: &[usize]) -> Vec<[BandPoint; 3]> {
         let n = self.centres.len();
         let mut out: Vec<[BandPoint; 3]> = edges
@@ -223,18 +226,30 @@ impl<'a> GhostBand<'a> {
             })
             .collect();
         if let [before, after] = *edges {
-            out.push([
+            let fan = [
                 BandPoint::Centre(after),
                 BandPoint::Ghost(after),
                 BandPoint::Ghost(before),
-            ]);
+            ];
+            let (edge, fan_area) = (self.signed_area(out[1]), self.signed_area(fan));
+            let scale = (self.position(fan[1]) - self.position(fan[0])).norm_squared();
+            if fan_area.abs() > 1e-9 * scale && fan_area.signum() == edge.signum() {
+                out.push(fan);
+            }
         }
         out
     }
 
+    fn signed_area(&self, t: [BandPoint; 3]) -> f64 {
+        let [a, b, c] = t.map(|q| self.position(q));
+        (b - a).perp(&(c - a)) / 2.0
+    }
+
     /// Node `node`'s row: its weights over cell centres (the ghosts' shares spread over
     /// their edges' centres) with [`RIM_ANCHOR`] at one, and the anchor's constant. The
-    /// vertex is placed in the band triangle it lies deepest inside.
+    /// vertex is placed in the band triangle it lies deepest inside; one just outside the
+    /// band (a bulging free side beyond its ghosts) takes the affine continuation of the
+    /// triangle it is least outside, which is continuous with that triangle's field.
     fn row(&self, node: usize, edges: &[usize]) -> Result<GhostRow, ModelError> {
         let p = self.x[node];
         let mut best: Option<(f64, [BandPoint; 3], [f64; 3])> = None;
@@ -283,4 +298,43 @@ fn barycentric_in(p: Vector2<f64>, t: [Vector2<f64>; 3]) -> Option<[f64; 3]> {
     }
     let (wb, wc) = (d.perp(&e2) / det, e1.perp(&d) / det);
     Some([1.0 - wb - wc, wb, wc])
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::elements::Vector2;
+    use crate::mesh::{hex_rectangle, Triangulation};
+    use crate::{FarFieldRim, Params, Tissue};
+
+    /// An unjittered rectangle has concave rim cells, whose two ghosts are one exterior
+    /// centre: the band has no fan there, and the ablation goes on (it failed on a flat
+    /// fan, found in review). Every rim vertex's row then puts it where it is.
+    #[test]
+    fn a_lattice_rectangles_concave_rim_cells_have_no_fan() {
+        for (nx, ny) in [(10, 9), (7, 6), (8, 11)] {
+            let centres = hex_rectangle(nx, ny, 1.0, 0.0, 0).unwrap();
+            let mut tri = Triangulation::delaunay(&centres).unwrap();
+            tri.trim_hull(&centres, 4.0).unwrap();
+            let mut params = Params::default();
+            params.boundary.far_field_rim = FarFieldRim::Ghost;
+            let mut t = Tissue::new(params, centres, tri).unwrap();
+            let before: Vec<_> = t.system.node_of.keys().copied().collect();
+            let placed: Vec<Vector2<f64>> = before
+                .iter()
+                .map(|id| t.boundary_vertex_position(id))
+                .collect();
+            t.ablate(Vector2::zeros(), 0.6)
+                .unwrap_or_else(|e| panic!("{nx} × {ny}: {e}"));
+            assert!(!t.rim_weights.is_empty(), "{nx} × {ny}: no ghost rows");
+            for (id, p) in before.iter().zip(&placed) {
+                if t.rim_weights.contains_key(id) {
+                    let now = t.boundary_vertex_position(id);
+                    assert!(
+                        (now - p).norm() < 1e-9,
+                        "{nx} × {ny}, vertex {id}: {now} vs {p}"
+                    );
+                }
+            }
+        }
+    }
 }
