@@ -17,7 +17,7 @@ const PARALLEL_THRESHOLD: usize = 4096;
 mod evaluate;
 mod models;
 mod pattern;
-use evaluate::{split_by_block, sum_residual};
+use evaluate::sum_residual;
 mod topology;
 use topology::{fingerprint, same_topology, topology};
 
@@ -181,26 +181,6 @@ struct Scratch {
     work: Vec<f64>,
 }
 
-/// Each tangent value the sum, from zero, of its element entries in entry order: the
-/// serial sum into slots term for term (so the same bits), over chunks of values on
-/// every thread.
-fn sum_by_value(by_value: &pattern::ByValue, values: &[f64], out: &mut [f64]) {
-    const CHUNK: usize = 4096;
-    let (start, entries) = (&by_value.start, &by_value.entries);
-    out.par_chunks_mut(CHUNK)
-        .enumerate()
-        .for_each(|(c, chunk)| {
-            for (k, o) in chunk.iter_mut().enumerate() {
-                let p = c * CHUNK + k;
-                let mut sum = 0.0;
-                for &e in &entries[start[p]..start[p + 1]] {
-                    sum += values[e as usize];
-                }
-                *o = sum;
-            }
-        });
-}
-
 /// Assembles a fixed list of sets over a fixed DOF numbering.
 #[derive(Clone)]
 pub struct Assembler {
@@ -219,7 +199,9 @@ pub struct Assembler {
     /// kept apart from `values` so that the element models of
     /// [`Assembler::model_errors`] stay the exact ones.
     convex_values: Vec<f64>,
+    /// Per block, its free components' gradient entries, and its energy, of the last pass.
     grads: Vec<f64>,
+    energies: Vec<f64>,
     scratch: Scratch,
     pattern_id: u64,
     matrix: SparseColMat<usize, f64>,
@@ -253,6 +235,7 @@ impl Assembler {
             }
         }
         let n_grads = blocks.iter().map(|b| b.free.len()).sum();
+        let n_blocks = blocks.len();
         let nodes: Vec<&[usize]> = blocks
             .iter()
             .map(|b| sets[b.group].stencil(b.index).nodes())
@@ -271,11 +254,12 @@ impl Assembler {
             values: vec![0.0; n_values],
             convex_values: Vec::new(),
             grads: vec![0.0; n_grads],
+            energies: Vec::with_capacity(n_blocks),
             scratch: Scratch::default(),
             pattern_id: NEXT_PATTERN.fetch_add(1, Ordering::Relaxed),
             matrix,
             tangent_energies: Vec::new(),
-            tangent_grads: Vec::new(),
+            tangent_grads: vec![0.0; n_grads],
         })
     }
 
@@ -342,27 +326,48 @@ impl Assembler {
         x: &[Vector2<f64>],
         dt: f64,
     ) -> Result<f64, AssemblyError> {
-        self.check_shape(sets, x, None)?;
-        let one = |b: &Block| {
+        self.check_sets(sets)?;
+        self.energy_of_checked(sets, x, dt)
+    }
+
+    /// [`Assembler::energy`] for sets [`Assembler::check_sets`] accepted and that cannot
+    /// have changed since (the caller has held them borrowed since).
+    pub(crate) fn energy_of_checked(
+        &self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+    ) -> Result<f64, AssemblyError> {
+        self.check_lengths(x, None)?;
+        let one = |b: &Block, points: &mut Vec<Vector2<f64>>| {
             let set = sets[b.group];
             set.stencil(b.index)
-                .energy(set.element(b.index), x, dt)
+                .energy_with(set.element(b.index), x, dt, points)
                 .map_err(|source| AssemblyError::Element {
                     group: b.group,
                     index: b.index,
                     source,
                 })
         };
-        // Collected in order and summed serially, so that the result does not depend on
-        // the number of threads.
-        let parts: Vec<f64> = if self.blocks.len() >= PARALLEL_THRESHOLD {
-            self.blocks.par_iter().map(one).collect::<Result<_, _>>()?
+        // Summed serially in block order (the sum of a `Result` iterator adds the same
+        // terms from the same start as the sum of the collected parts), so that the result
+        // does not depend on the number of threads.
+        if self.blocks.len() >= PARALLEL_THRESHOLD {
+            let parts: Vec<f64> = self
+                .blocks
+                .par_iter()
+                .map_init(Vec::new, |points, b| one(b, points))
+                .collect::<Result<_, _>>()?;
+            Ok(parts.iter().sum())
         } else {
-            self.blocks.iter().map(one).collect::<Result<_, _>>()?
-        };
-        Ok(parts.iter().sum())
+            let mut points = Vec::new();
+            self.blocks.iter().map(|b| one(b, &mut points)).sum()
+        }
     }
 
+    /// One assembly pass: every block's energy and gradient, and with a `hessian` its
+    /// tangent entries summed into the matrix; the residual and the energy. A tangent's
+    /// block energies and gradients are kept for [`Assembler::model_errors`].
     fn run(
         &mut self,
         sets: &[&dyn ElementSet],
@@ -372,78 +377,22 @@ impl Assembler {
         hessian: Hessian,
         sets_checked: bool,
     ) -> Result<f64, AssemblyError> {
-        let with_tangent = hessian != Hessian::None;
-        let convex = hessian == Hessian::Convex;
         if sets_checked {
             self.check_lengths(x, Some(residual))?;
         } else {
             self.check_shape(sets, x, Some(residual))?;
         }
-        let parallel = self.blocks.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1;
-        if parallel && with_tangent && self.by_value.is_none() {
-            self.by_value = pattern::ByValue::new(&self.slots, self.matrix.val().len());
-        }
-        let blocks = &self.blocks;
-        let chunks: Vec<Option<&mut [f64]>> = if with_tangent {
-            if convex {
-                self.convex_values.resize(self.values.len(), 0.0);
-            }
-            let values = if convex {
-                self.convex_values.as_mut_slice()
-            } else {
-                self.values.as_mut_slice()
-            };
-            let chunks = split_by_block(blocks, values, |f| f * f);
-            chunks.into_iter().map(Some).collect()
+        if self.blocks.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
+            self.eval_parallel(sets, x, dt, hessian)?;
         } else {
-            (0..blocks.len()).map(|_| None).collect()
-        };
-        // Element gradients land in disjoint slices of one buffer and are summed into the
-        // residual serially, so the result does not depend on the number of threads.
-        let gchunks = split_by_block(blocks, &mut self.grads, |f| f);
-        // The tangent's values: the element entries summed into their slots in the order
-        // of the entries, so that duplicates add up the same way on every call and with
-        // any number of threads (the serial pass adds each block's entries as they are
-        // computed, the parallel one after all of them, value by value).
-        let out = self.matrix.val_mut();
-        if with_tangent {
-            out.fill(0.0);
+            self.eval_serial(sets, x, dt, hessian)?;
         }
-        let energies: Vec<f64> = if parallel {
-            let energies = blocks
-                .par_iter()
-                .zip(chunks.into_par_iter())
-                .zip(gchunks.into_par_iter())
-                .map_init(Scratch::default, |s, ((b, v), g)| {
-                    Self::eval_block(sets, b, x, dt, s, v, convex, g)
-                })
-                .collect::<Result<_, _>>()?;
-            if with_tangent {
-                let values = if convex {
-                    &self.convex_values
-                } else {
-                    &self.values
-                };
-                match &self.by_value {
-                    Some(by_value) => sum_by_value(by_value, values, out),
-                    None => {
-                        for (&slot, &v) in self.slots.iter().zip(values) {
-                            out[slot] += v;
-                        }
-                    }
-                }
-            }
-            energies
-        } else {
-            let s = &mut self.scratch;
-            let slots = self.slots.as_slice();
-            Self::eval_serial(sets, blocks, x, dt, s, chunks, gchunks, convex, slots, out)?
-        };
-        sum_residual(blocks, &self.grads, residual);
-        let total = energies.iter().sum();
-        if with_tangent {
-            self.tangent_energies = energies;
-            self.tangent_grads.clone_from(&self.grads);
+        sum_residual(&self.blocks, &self.grads, residual);
+        let total = self.energies.iter().sum();
+        if hessian != Hessian::None {
+            // Every pass overwrites all of both buffers: an exchange, not a copy.
+            std::mem::swap(&mut self.tangent_energies, &mut self.energies);
+            std::mem::swap(&mut self.tangent_grads, &mut self.grads);
         }
         Ok(total)
     }

@@ -73,10 +73,11 @@ impl<'a> ElementSystem<'a> {
 
     /// Total energy at `u`.
     pub fn energy(&mut self, u: &[f64]) -> Result<f64, SystemError> {
+        self.check_sets()?;
         self.assembler.dofs().scatter(u, &mut self.positions);
         Ok(self
             .assembler
-            .energy(&self.sets, &self.positions, self.dt)?)
+            .energy_of_checked(&self.sets, &self.positions, self.dt)?)
     }
 }
 

@@ -236,6 +236,18 @@ impl Stencil {
         x: &[Vector2<f64>],
         dt: f64,
     ) -> Result<f64, ElementError> {
+        self.energy_with(element, x, dt, &mut Vec::with_capacity(self.n_points()))
+    }
+
+    /// [`Stencil::energy`] with `points` for the local points (overwritten), so that a loop
+    /// over elements allocates them once instead of once per element.
+    pub fn energy_with<E: Element + ?Sized>(
+        &self,
+        element: &E,
+        x: &[Vector2<f64>],
+        dt: f64,
+        points: &mut Vec<Vector2<f64>>,
+    ) -> Result<f64, ElementError> {
         // `nodes` is sorted: the last one is the largest.
         if let Some(&node) = self.nodes.last().filter(|&&n| n >= x.len()) {
             return Err(ElementError::NodeOutOfRange {
@@ -243,9 +255,8 @@ impl Stencil {
                 n_nodes: x.len(),
             });
         }
-        let mut pts = Vec::with_capacity(self.n_points());
-        self.gather(x, &mut pts);
-        element.energy(&pts, dt)
+        self.gather(x, points);
+        element.energy(points, dt)
     }
 }
 

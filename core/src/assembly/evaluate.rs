@@ -2,11 +2,13 @@
 //! Hessian entries of its free components, and the serial pass that adds them to the
 //! tangent as they come.
 
-use super::{Assembler, AssemblyError, Block, ElementSet, Scratch};
+use super::pattern::ByValue;
+use super::{Assembler, AssemblyError, Block, ElementSet, Hessian, Scratch};
 use crate::elements::Vector2;
+use rayon::prelude::*;
 
 /// `buf` cut into consecutive slices, one per block, of `len(free components)` each.
-pub(super) fn split_by_block<'a>(
+fn split_by_block<'a>(
     blocks: &[Block],
     buf: &'a mut [f64],
     len: impl Fn(usize) -> usize,
@@ -77,36 +79,144 @@ impl Assembler {
         Ok(s.local.energy)
     }
 
-    /// The blocks' evaluations one after the other, each block's tangent entries (where
-    /// `chunks` has them) added into `out` at their `slots` as soon as they are computed.
-    #[allow(clippy::too_many_arguments)]
+    /// The blocks' evaluations one after the other into the assembler's buffers, each
+    /// block's tangent entries (with a `hessian`) added into the matrix at their slots as
+    /// soon as they are computed. Allocates nothing once the buffers have their sizes.
     pub(super) fn eval_serial(
+        &mut self,
         sets: &[&dyn ElementSet],
-        blocks: &[Block],
         x: &[Vector2<f64>],
         dt: f64,
-        s: &mut Scratch,
-        chunks: Vec<Option<&mut [f64]>>,
-        gchunks: Vec<&mut [f64]>,
-        convex: bool,
-        mut slots: &[usize],
-        out: &mut [f64],
-    ) -> Result<Vec<f64>, AssemblyError> {
-        blocks
-            .iter()
-            .zip(chunks)
-            .zip(gchunks)
-            .map(|((b, mut v), g)| {
-                let e = Self::eval_block(sets, b, x, dt, s, v.as_deref_mut(), convex, g)?;
-                if let Some(v) = v {
-                    let (head, tail) = slots.split_at(v.len());
-                    for (&slot, &v) in head.iter().zip(v.iter()) {
+        hessian: Hessian,
+    ) -> Result<(), AssemblyError> {
+        let Self {
+            blocks,
+            slots,
+            values,
+            convex_values,
+            grads,
+            energies,
+            scratch,
+            matrix,
+            ..
+        } = self;
+        let convex = hessian == Hessian::Convex;
+        let mut entries = entries_of(hessian, values, convex_values);
+        let out = matrix.val_mut();
+        if entries.is_some() {
+            out.fill(0.0);
+        }
+        energies.clear();
+        let (mut kv, mut kg) = (0, 0);
+        for b in blocks.iter() {
+            let f = b.free.len();
+            let v = entries.as_deref_mut().map(|v| &mut v[kv..kv + f * f]);
+            let g = &mut grads[kg..kg + f];
+            energies.push(Self::eval_block(sets, b, x, dt, scratch, v, convex, g)?);
+            if let Some(v) = entries.as_deref() {
+                for (&slot, &v) in slots[kv..kv + f * f].iter().zip(&v[kv..kv + f * f]) {
+                    out[slot] += v;
+                }
+            }
+            kv += f * f;
+            kg += f;
+        }
+        Ok(())
+    }
+
+    /// The blocks' evaluations on every thread, then the tangent's values (with a
+    /// `hessian`) each summed from its entries in entry order: the serial pass's sums term
+    /// for term, so the same bits on any number of threads.
+    pub(super) fn eval_parallel(
+        &mut self,
+        sets: &[&dyn ElementSet],
+        x: &[Vector2<f64>],
+        dt: f64,
+        hessian: Hessian,
+    ) -> Result<(), AssemblyError> {
+        if hessian != Hessian::None && self.by_value.is_none() {
+            self.by_value = ByValue::new(&self.slots, self.matrix.val().len());
+        }
+        let Self {
+            blocks,
+            slots,
+            by_value,
+            values,
+            convex_values,
+            grads,
+            energies,
+            matrix,
+            ..
+        } = self;
+        let convex = hessian == Hessian::Convex;
+        let chunks: Vec<Option<&mut [f64]>> = match entries_of(hessian, values, convex_values) {
+            Some(v) => split_by_block(blocks, v, |f| f * f)
+                .into_iter()
+                .map(Some)
+                .collect(),
+            None => (0..blocks.len()).map(|_| None).collect(),
+        };
+        // Element gradients land in disjoint slices of one buffer and are summed into the
+        // residual serially, so the result does not depend on the number of threads.
+        let gchunks = split_by_block(blocks, grads, |f| f);
+        *energies = blocks
+            .par_iter()
+            .zip(chunks.into_par_iter())
+            .zip(gchunks.into_par_iter())
+            .map_init(Scratch::default, |s, ((b, v), g)| {
+                Self::eval_block(sets, b, x, dt, s, v, convex, g)
+            })
+            .collect::<Result<_, _>>()?;
+        if let Some(entries) = entries_of(hessian, values, convex_values) {
+            let out = matrix.val_mut();
+            match by_value {
+                Some(by_value) => sum_by_value(by_value, entries, out),
+                None => {
+                    out.fill(0.0);
+                    for (&slot, &v) in slots.iter().zip(entries.iter()) {
                         out[slot] += v;
                     }
-                    slots = tail;
                 }
-                Ok(e)
-            })
-            .collect()
+            }
+        }
+        Ok(())
     }
+}
+
+/// The element-entry buffer a pass of `hessian` fills, none for a residual: the exact
+/// tangent's, or the convexified one's, kept apart so that the element models of
+/// [`Assembler::model_errors`] stay the exact ones.
+fn entries_of<'a>(
+    hessian: Hessian,
+    values: &'a mut [f64],
+    convex_values: &'a mut Vec<f64>,
+) -> Option<&'a mut [f64]> {
+    match hessian {
+        Hessian::None => None,
+        Hessian::Exact => Some(values),
+        Hessian::Convex => {
+            convex_values.resize(values.len(), 0.0);
+            Some(convex_values)
+        }
+    }
+}
+
+/// Each tangent value the sum, from zero, of its element entries in entry order: the
+/// serial sum into slots term for term (so the same bits), over chunks of values on
+/// every thread.
+fn sum_by_value(by_value: &ByValue, values: &[f64], out: &mut [f64]) {
+    const CHUNK: usize = 4096;
+    let (start, entries) = (&by_value.start, &by_value.entries);
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            for (k, o) in chunk.iter_mut().enumerate() {
+                let p = c * CHUNK + k;
+                let mut sum = 0.0;
+                for &e in &entries[start[p]..start[p + 1]] {
+                    sum += values[e as usize];
+                }
+                *o = sum;
+            }
+        });
 }

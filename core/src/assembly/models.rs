@@ -41,11 +41,12 @@ impl Assembler {
             });
         }
         let (mut kg, mut kh) = (0, 0);
+        let mut points = Vec::new();
         for (i, b) in self.blocks.iter().enumerate() {
             let set = sets[b.group];
             let e = set
                 .stencil(b.index)
-                .energy(set.element(b.index), x, dt)
+                .energy_with(set.element(b.index), x, dt, &mut points)
                 .map_err(|source| AssemblyError::Element {
                     group: b.group,
                     index: b.index,
