@@ -137,29 +137,20 @@ impl Assembler {
         if hessian != Hessian::None && self.by_value.is_none() {
             self.by_value = ByValue::new(&self.slots, self.matrix.val().len());
         }
-        let Self {
-            blocks,
-            slots,
-            by_value,
-            values,
-            convex_values,
-            grads,
-            energies,
-            matrix,
-            ..
-        } = self;
         let convex = hessian == Hessian::Convex;
-        let chunks: Vec<Option<&mut [f64]>> = match entries_of(hessian, values, convex_values) {
-            Some(v) => split_by_block(blocks, v, |f| f * f)
-                .into_iter()
-                .map(Some)
-                .collect(),
-            None => (0..blocks.len()).map(|_| None).collect(),
-        };
+        let blocks = &self.blocks;
+        let chunks: Vec<Option<&mut [f64]>> =
+            match entries_of(hessian, &mut self.values, &mut self.convex_values) {
+                Some(v) => split_by_block(blocks, v, |f| f * f)
+                    .into_iter()
+                    .map(Some)
+                    .collect(),
+                None => (0..blocks.len()).map(|_| None).collect(),
+            };
         // Element gradients land in disjoint slices of one buffer and are summed into the
         // residual serially, so the result does not depend on the number of threads.
-        let gchunks = split_by_block(blocks, grads, |f| f);
-        *energies = blocks
+        let gchunks = split_by_block(blocks, &mut self.grads, |f| f);
+        self.energies = blocks
             .par_iter()
             .zip(chunks.into_par_iter())
             .zip(gchunks.into_par_iter())
@@ -167,13 +158,13 @@ impl Assembler {
                 Self::eval_block(sets, b, x, dt, s, v, convex, g)
             })
             .collect::<Result<_, _>>()?;
-        if let Some(entries) = entries_of(hessian, values, convex_values) {
-            let out = matrix.val_mut();
-            match by_value {
+        if let Some(entries) = entries_of(hessian, &mut self.values, &mut self.convex_values) {
+            let out = self.matrix.val_mut();
+            match &self.by_value {
                 Some(by_value) => sum_by_value(by_value, entries, out),
                 None => {
                     out.fill(0.0);
-                    for (&slot, &v) in slots.iter().zip(entries.iter()) {
+                    for (&slot, &v) in self.slots.iter().zip(entries.iter()) {
                         out[slot] += v;
                     }
                 }
