@@ -16,6 +16,11 @@ pub struct Stencil {
     /// Where every node is reached by exactly one weight of one point (a direct stencil,
     /// a nodal bar's): node a's (point, weight); empty otherwise.
     direct: Vec<(usize, f64)>,
+    /// The weights by node: node a's are `by_node[node_starts[a]..node_starts[a + 1]]`,
+    /// each (point, weight), in the order of the points and of their weights, so that the
+    /// second product sums each entry of HW in a register in the order of the rows.
+    node_starts: Vec<usize>,
+    by_node: Vec<(usize, f64)>,
 }
 
 impl Stencil {
@@ -54,6 +59,18 @@ impl Stencil {
                 direct[a] = (k, weight);
             }
         }
+        let mut node_starts = vec![0usize; nodes.len() + 1];
+        for (a, &r) in reached.iter().enumerate() {
+            node_starts[a + 1] = node_starts[a] + r;
+        }
+        let mut fill = node_starts.clone();
+        let mut by_node = vec![(0, 0.0); weights.len()];
+        for (k, w) in starts.windows(2).enumerate() {
+            for &(a, weight) in &weights[w[0]..w[1]] {
+                by_node[fill[a]] = (k, weight);
+                fill[a] += 1;
+            }
+        }
         if reached.iter().any(|&r| r != 1) {
             direct.clear();
         }
@@ -62,6 +79,8 @@ impl Stencil {
             starts,
             weights,
             direct,
+            node_starts,
+            by_node,
         }
     }
 
@@ -203,16 +222,20 @@ impl Stencil {
         let nn = 2 * self.nodes.len();
         // (chunks of length 0 are not defined: with no node or no point, T is empty)
         let rows_of = |v: usize| v.max(1);
+        // Each entry of T summed from zero over its node's weights in the order of the
+        // points and their weights (the terms and order of adding them into T's row).
         for (t_row, h_row) in t
             .chunks_exact_mut(rows_of(nn))
             .zip(local.hessian.chunks_exact(rows_of(np)))
         {
-            for (h, row) in h_row.chunks_exact(2).zip(self.rows()) {
-                for &(b, w) in row {
-                    let t_b = &mut t_row[2 * b..2 * b + 2];
-                    t_b[0] += h[0] * w;
-                    t_b[1] += h[1] * w;
+            for (t_b, r) in t_row.chunks_exact_mut(2).zip(self.node_starts.windows(2)) {
+                let (mut s0, mut s1) = (0.0, 0.0);
+                for &(k, w) in &self.by_node[r[0]..r[1]] {
+                    s0 += h_row[2 * k] * w;
+                    s1 += h_row[2 * k + 1] * w;
                 }
+                t_b[0] = s0;
+                t_b[1] = s1;
             }
         }
         for (k, row) in self.rows().enumerate() {
