@@ -266,15 +266,19 @@ fn curved() -> (impl Fn(&[f64]) -> Vec<f64> + Sync, f64) {
     (f, 0.5 * (a + z))
 }
 
-#[test]
-fn resolution_steps_reach_the_minimum_where_the_scale_step_stalls() {
-    let (f, u_min) = curved();
-    let b = Bounds {
+/// The bounds of [`curved`]'s one parameter, with the scale's 2 % step.
+fn curved_bounds() -> Bounds {
+    Bounds {
         lo: vec![-1.0],
         hi: vec![1.0],
         step: vec![0.02],
-    };
-    let at_min = chi2(&f(&[u_min]));
+    }
+}
+
+#[test]
+fn resolution_steps_reach_the_minimum_where_the_scale_step_stalls() {
+    let (f, u_min) = curved();
+    let (b, at_min) = (curved_bounds(), chi2(&f(&[u_min])));
     let run = |resolution| {
         minimise(
             &f,
@@ -305,12 +309,7 @@ fn resolution_steps_reach_the_minimum_where_the_scale_step_stalls() {
 #[test]
 fn a_run_continued_from_its_resolved_steps_reaches_the_same_minimum_with_fewer_evaluations() {
     let (f, u_min) = curved();
-    let b = Bounds {
-        lo: vec![-1.0],
-        hi: vec![1.0],
-        step: vec![0.02],
-    };
-    let at_min = chi2(&f(&[u_min]));
+    let (b, at_min) = (curved_bounds(), chi2(&f(&[u_min])));
     let resolved = LmOptions {
         resolution: Some(1.0),
         ..LmOptions::default()
@@ -341,12 +340,7 @@ fn a_run_continued_from_its_resolved_steps_reaches_the_same_minimum_with_fewer_e
 #[test]
 fn secant_updates_between_resolved_jacobians_reach_the_curved_minimum() {
     let (f, u_min) = curved();
-    let b = Bounds {
-        lo: vec![-1.0],
-        hi: vec![1.0],
-        step: vec![0.02],
-    };
-    let at_min = chi2(&f(&[u_min]));
+    let (b, at_min) = (curved_bounds(), chi2(&f(&[u_min])));
     let run = |every| {
         minimise(
             &f,
