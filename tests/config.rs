@@ -44,7 +44,7 @@ fn table1() -> Config {
         boundary: BoundaryConfig {
             outer: OuterBoundary::FarField,
             far_field_load: FarFieldLoad::Reaction,
-            far_field_rim: FarFieldRim::Follow,
+            far_field_rim: FarFieldRim::Ghost,
             far_field_moduli: FarFieldModuliFrom::Bulk,
         },
         protocol: ProtocolConfig {

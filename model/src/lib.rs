@@ -350,15 +350,15 @@ pub enum FarFieldRim {
     /// Each follows three cell centres of the rim affinely, with the barycentric weights
     /// it had at ablation: the junctions it stands for are shared with cells beyond the
     /// patch, and those vertices follow the centres (Eq 2), not a support of their own
-    /// (the default; it extrapolates the exterior's motion affinely).
-    #[default]
+    /// (the default up to session 17; it extrapolates the exterior's motion affinely).
     Follow,
     /// Each moves with the piecewise-affine displacement of the band of triangles between
     /// the rim centres and ghost exterior centres, which the far field's u ∝ 1/r carries
     /// with the rim (sessions 16–17): the exterior centres are not extrapolated from the
     /// patch, and a free side's image is one curve whatever its number of vertices
-    /// (docs/MODEL.md §2b). Not yet the default: the data loop's figures are the followed
-    /// rim's (docs/MODEL.md §2b, session 17).
+    /// (docs/MODEL.md §2b). The default since session 18: it meets issue 18's patch-size
+    /// target without the purse string, which the followed rim misses.
+    #[default]
     Ghost,
 }
 

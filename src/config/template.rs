@@ -168,11 +168,12 @@ pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "boundary.far_field_rim",
         "What the far field's rim boundary vertices are after ablation (docs/MODEL.md §2b).\n\
-         \"follow\" (default): each follows three rim cell centres with the barycentric\n\
-         weights it had at ablation, as the vertices it shares with cells beyond the patch\n\
-         would (Eq 2). \"ghost\": each moves with the band of triangles between the rim\n\
-         cell centres and ghost exterior centres that the far field's u ∝ 1/r carries with\n\
-         the rim (sessions 16–17; closer to a large patch without the purse string).\n\
+         \"ghost\" (default since session 18): each moves with the band of triangles\n\
+         between the rim cell centres and ghost exterior centres that the far field's\n\
+         u ∝ 1/r carries with the rim, so a small patch opens as a large one does.\n\
+         \"follow\": each follows three rim cell centres with the barycentric weights it\n\
+         had at ablation, as the vertices it shares with cells beyond the patch would\n\
+         (Eq 2; the default up to session 17).\n\
          \"free\": independent unknowns held by their own supports (up to session 6; their\n\
          spokes and free sides can collapse on large wounds).",
     ),
