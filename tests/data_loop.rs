@@ -221,20 +221,55 @@ fn base_fit_reaches_the_truth_on_random_series() {
 }
 
 /// What a series of this design could show of each effect, as the loop reports it
-/// (`epimech::fit::detection`), at the truth's base parameters on its noise-free series:
-/// the preferred-area rate is not detectable at the table's ±1e-4 1/s (the base absorbs
-/// it: effect_signatures_left_by_the_base), every other effect is at the table's smaller
-/// magnitude. A change that lets the design see the area rate, or that hides another
-/// effect, fails here.
+/// (`epimech::fit::detection`), at the truth's base parameters on its noise-free series.
+///
+/// A change of the cells' preferred area reaches A(t) only through the part of the
+/// cells' area change that the patch's outline does not follow
+/// (`the_area_rate_reaches_the_wound_through_what_the_rim_does_not_follow`): the cells
+/// keep their areas at A₀(t) under any rim, and under the ghost rim (the default since
+/// session 18) the outline moves with the far field's ghosts, which lag the rim centres,
+/// so the wound takes 2.7× the share it takes under the followed rim, which is
+/// extrapolated from the centres and shrinks with them. So the area rate is seen on the
+/// shrinking side at the table's −1e-4 1/s (limit −7.1e-5; followed rim −2.2e-4), and
+/// not on the growing side at +1e-4 (limit +1.8e-4; followed rim none up to the bound
+/// 3e-4): the wound's response is not symmetric, shrinking cells open it more than
+/// growing ones close it (signature 5.9 against 2.7 at ±7.1e-5, docs/DATA_LOOP.md
+/// session 18). Every other effect is seen at the table's smaller magnitude. A change
+/// that lets the design see growth at +1e-4, or hides any of these, fails here.
 #[test]
 fn the_loop_reports_what_a_series_cannot_show() {
+    let limits = limits_at_the_truth();
+    let of = |name: &str| limits.iter().find(|l| l.name == name).unwrap();
+    let area = of("area_growth");
+    assert!(
+        area.detects(0.0, -1e-4) && !area.detects(0.0, 1e-4),
+        "{area:?}"
+    );
+    for (name, value) in [
+        ("purse_ramp", 120.0),
+        ("drag", 100.0),
+        ("fluidisation", 1.5),
+        ("purse_relax", 3e-4),
+    ] {
+        let e = effect(name);
+        assert!(
+            of(name).detects(e.off, value),
+            "{name} {value}: {:?}",
+            of(name)
+        );
+    }
+}
+
+/// The loop's detection limits (`epimech::fit::detection`) at the truth's base parameters
+/// on its noise-free series, printed with each side's grid.
+fn limits_at_the_truth() -> Vec<epimech::fit::Detection> {
     use epimech::fit::optimise::{jacobian_u, FitResult};
     use epimech::fit::{calibrate, detection_limits, library};
     let opts = options();
-    let data = synthetic_clean(&truth_config());
+    let t = truth_config();
+    let data = synthetic_clean(&t);
     let obj = Objective::new(fit_config(&base_config(), &data, &opts), data, NOISE);
     let cache = SimCache::default();
-    let t = truth_config();
     let best = evaluate(
         &obj,
         &cache,
@@ -252,27 +287,134 @@ fn the_loop_reports_what_a_series_cannot_show() {
     };
     let threshold = calibrate(&obj, &cache, &fit, &library(), 4000, 0.05, 1).threshold;
     let limits = detection_limits(&obj, &cache, &fit, &library(), threshold);
+    eprintln!("threshold {threshold:.3}");
     for l in &limits {
-        eprintln!("{}: {:?}", l.name, l.sides);
+        for s in &l.sides {
+            eprintln!(
+                "  {} to {:.3e}: smallest {:?}; grid {:?}",
+                l.name, s.bound, s.smallest, s.grid
+            );
+        }
     }
-    let of = |name: &str| limits.iter().find(|l| l.name == name).unwrap();
-    let area = of("area_growth");
-    assert!(
-        !area.detects(0.0, 1e-4) && !area.detects(0.0, -1e-4),
-        "{area:?}"
-    );
-    for (name, value) in [
-        ("purse_ramp", 120.0),
-        ("drag", 100.0),
-        ("fluidisation", 1.5),
-        ("purse_relax", 3e-4),
-    ] {
-        let e = effect(name);
-        assert!(
-            of(name).detects(e.off, value),
-            "{name} {value}: {:?}",
-            of(name)
+    limits
+}
+
+/// How a change of the cells' preferred area reaches A(t)
+/// (`the_loop_reports_what_a_series_cannot_show`): the wound's area is the patch's
+/// outline less its cells, and the cells keep their areas near A₀(t) whatever the rim, so
+/// the wound takes what the outline does not follow of the cells' change. Under the
+/// followed rim the outline's vertices are extrapolated from the rim centres and shrink
+/// with the cells; under the ghost rim they move with the far field's ghosts, which the
+/// u ∝ 1/r field carries less far than the centres, so the outline lags and the wound
+/// takes more. At 20 min of area rate −1e-4 1/s against the same run without it: the
+/// wound opens under both rims, and by a larger share of the cells' lost area under the
+/// ghost (session 18: +0.073 A(t_ab) of the cells' −0.475, a share of 0.154, against
+/// +0.028 of −0.484, 0.058, followed).
+#[test]
+fn the_area_rate_reaches_the_wound_through_what_the_rim_does_not_follow() {
+    use epimech::config::FarFieldRim;
+    use epimech::model::protocol::StepRecord;
+    use epimech::model::Tissue;
+    use epimech::protocol::Observer;
+    /// (wound, cells, Σ A₀) at the last step up to the horizon, in units of A(t_ab).
+    #[derive(Default)]
+    struct Areas(Option<f64>, Option<[f64; 3]>);
+    impl Observer for Areas {
+        fn record(&mut self, r: &StepRecord, t: &Tissue) -> Result<(), String> {
+            if r.phase != "precondition" && r.time_s <= HORIZON + 1e-9 {
+                let unit = *self.0.get_or_insert(r.wound_area);
+                let cells = &t.system.cells.elements;
+                let total: f64 = (0..cells.len()).map(|i| t.system.cell_area(i)).sum();
+                let a0: f64 = cells.iter().map(|e| e.reference_area).sum();
+                self.1 = Some([r.wound_area / unit, total / unit, a0 / unit]);
+            }
+            Ok(())
+        }
+    }
+    let at = |rim: FarFieldRim, rate: f64| {
+        let mut c = truth_config();
+        c.boundary.far_field_rim = rim;
+        c.effects.area_rate = rate;
+        let mut areas = Areas::default();
+        let never = std::sync::atomic::AtomicBool::new(false);
+        let s = epimech::protocol::run(&c, &mut areas, &never).unwrap();
+        assert!(!s.closed, "{rim:?} {rate}: {}", s.stop_reason);
+        areas.1.unwrap()
+    };
+    let share = |rim: FarFieldRim| {
+        let ([w0, c0, a0], [w1, c1, a1]) = (at(rim, 0.0), at(rim, -1e-4));
+        eprintln!(
+            "{rim:?}: change in A(t_ab) at {HORIZON} s: wound {:+.4}, cells {:+.4}, A₀ {:+.4}",
+            w1 - w0,
+            c1 - c0,
+            a1 - a0
         );
+        assert!(
+            c1 < c0 && w1 > w0,
+            "{rim:?}: cells {c0} → {c1}, wound {w0} → {w1}"
+        );
+        (w1 - w0) / (c0 - c1)
+    };
+    let (follow, ghost) = (share(FarFieldRim::Follow), share(FarFieldRim::Ghost));
+    eprintln!("the wound's share of the cells' lost area: followed {follow:.3}, ghost {ghost:.3}");
+    assert!(ghost > follow, "followed {follow}, ghost {ghost}");
+}
+
+/// The fit's runs are `epimech run`'s: with each value of `wound.edge_cytoplasm`, the
+/// A(t) the objective evaluates is the one `epimech run` records, step for step, each
+/// non-default value moves it, and the patch's capacity (cut by the same ablation) is
+/// the default's (docs/DATA_LOOP.md session 18; session 17 feared the fit ignored the key).
+#[test]
+fn the_fits_runs_apply_the_wound_edge_cytoplasm_as_epimech_run_does() {
+    use epimech::app::{folder::Existing, run::run_to_dir_with};
+    use epimech::fit::observation::patch_capacity;
+    use epimech::model::protocol::EdgeCytoplasm;
+    use epimech::protocol::RecordLog;
+    let dir = std::env::temp_dir().join(format!("epimech_edge_{}", std::process::id()));
+    let data = synthetic_clean(&truth_config());
+    let specs = &options().base;
+    let mut curves = Vec::new();
+    for edge in [
+        EdgeCytoplasm::Homeostatic,
+        EdgeCytoplasm::StressFree,
+        EdgeCytoplasm::RelaxedContractility,
+    ] {
+        let mut c = truth_config();
+        c.wound.edge_cytoplasm = edge;
+        (c.output.vtk, c.output.pictures, c.output.movie) = (false, false, false);
+        let values: Vec<f64> = specs.iter().map(|s| s.read(&c).unwrap()).collect();
+        let obj = Objective::new(c.clone(), data.clone(), NOISE);
+        let fit = evaluate(&obj, &SimCache::default(), specs, &values).trajectory;
+        let fit = fit.expect("a trajectory");
+        let mut log = RecordLog::default();
+        let never = std::sync::atomic::AtomicBool::new(false);
+        run_to_dir_with(&c, &dir, &never, None, Existing::Replace, &mut log).unwrap();
+        let run: Vec<(f64, f64)> = log
+            .0
+            .iter()
+            .filter(|r| r.phase != "precondition" && r.wound_area_rel.is_finite())
+            .map(|r| (r.time_s, r.wound_area_rel))
+            .collect();
+        let seen: Vec<(f64, f64)> = fit
+            .times_s
+            .iter()
+            .copied()
+            .zip(fit.values.clone())
+            .collect();
+        assert_eq!(seen, run, "{edge:?}");
+        assert_eq!(
+            patch_capacity(&c),
+            patch_capacity(&truth_config()),
+            "{edge:?}"
+        );
+        curves.push((edge, fit.values.clone()));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    for (edge, v) in &curves[1..] {
+        let moved = v.iter().zip(&curves[0].1).map(|(a, b)| (a - b).abs());
+        let moved = moved.fold(0.0, f64::max);
+        eprintln!("{edge:?} moves A(t)/A(t_ab) by up to {moved:.4}");
+        assert!(moved > 1e-3, "{edge:?} moves A(t) by {moved} only");
     }
 }
 
@@ -377,7 +519,7 @@ fn finds_purse_ramp() {
 }
 
 #[test]
-#[ignore = "at the edge of what A(t) shows under the far field: the base (γ_V, ε_w) reproduces the effect's series to noise-free χ² ≤ 12.3 over 40 frames up to the bound ±2.9e-4 1/s (effect_signatures_left_by_the_base), and the loop's own detection limit for shrinkage is ≈ −2.1e-4 1/s at this design (linearised, a lower bound; the_loop_reports_what_a_series_cannot_show), docs/DATA_LOOP.md"]
+#[ignore = "a loop run beyond the CI set, at the edge of what A(t) showed under the followed rim (sessions 7–17: refitted base χ² ≤ 12.3 up to the bound ±2.9e-4 1/s, detection limit ≈ −2.1e-4 1/s); under the ghost rim (the default since session 18) the limit is −7.1e-5 1/s (the_loop_reports_what_a_series_cannot_show) and the test was not rerun, docs/DATA_LOOP.md"]
 fn finds_area_shrinkage() {
     finds("area_growth", -2e-4, 17, "area");
 }

@@ -401,15 +401,7 @@ fn shrinking_purse_string_from_the_resolved_base() {
     print_calibration("the small-step base (resolved-step Jacobian)", &cal, &lib);
     for d in epimech::fit::detection_limits(&obj, &cache, &base, &lib, cal.threshold) {
         for s in &d.sides {
-            println!(
-                "{} towards {:.3e}: smallest {:?}, cos {:.3} (by phase {:?}), best gain {:.3}",
-                d.name,
-                s.bound,
-                s.smallest,
-                s.alignment.cosine,
-                s.alignment.by_phase,
-                s.alignment.best_gain
-            );
+            println!("{}", s.line(&d.name));
         }
     }
     refit_and_report(&obj, &cache, &opts, &base, &[cand]);
@@ -485,15 +477,7 @@ fn the_loop_from_the_resolved_base_with_both_shrinking_purse_strings() {
     print_calibration("the resolved base (onset reference)", &cal_onset, &lib);
     for d in epimech::fit::detection_limits(&obj, &cache, &fit0, &lib, cal.threshold) {
         for s in &d.sides {
-            println!(
-                "{} towards {:.3e}: smallest {:?}, cos {:.3} (by phase {:?}), best gain {:.3}",
-                d.name,
-                s.bound,
-                s.smallest,
-                s.alignment.cosine,
-                s.alignment.by_phase,
-                s.alignment.best_gain
-            );
+            println!("{}", s.line(&d.name));
         }
     }
     // The shrinking purse strings to convergence (a difference Jacobian every third

@@ -10,7 +10,7 @@
 use epimech::config::Config;
 use epimech::data::Series;
 use epimech::fit::selection::{fit_config, LoopOptions};
-use epimech::fit::{evaluate, fit, offset_param, simulate, FitResult, Objective};
+use epimech::fit::{evaluate, fit, offset_param, simulate, FitOptions, FitResult, Objective};
 use epimech::fit::{NoiseModel, SimCache};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -309,5 +309,162 @@ fn a_bad_shrink_reference_is_refused_naming_the_key_and_the_value() {
     assert_eq!(
         Config::default().purse_string.shrink_reference,
         epimech::model::ShrinkReference::Ablation
+    );
+}
+
+/// Session 16's resolved base refit on the measured series (χ² 16.398 under the followed
+/// rim, docs/DATA_LOOP.md "Session 16" §1, 4 digits): k_D, k_V, γ_D, γ_V, ε_w, τ.
+const RESOLVED_BASE: [f64; 6] = [0.3454, 0.6311, 4.29e-3, 4.15e-3, 2.4408, -91.4];
+
+/// χ², RMS and the residual's structure of one evaluation of `obj` (k parameters).
+fn stats_line(obj: &Objective, name: &str, e: &epimech::fit::optimise::Evaluation) -> String {
+    let times: Vec<f64> = obj.data.times_s[1..].iter().map(|t| t / 60.0).collect();
+    let err: Vec<f64> = (1..obj.data.len())
+        .map(|i| e.prediction[i].map_or(f64::NAN, |p| 100.0 * (p - obj.data.values[i])))
+        .collect();
+    let s = epimech::fit::describe(times, err, &e.residuals, 6);
+    let phases: Vec<String> = s
+        .phases
+        .iter()
+        .map(|p| format!("{:.2} ({:+.2})", p.rms_percent, p.bias_percent))
+        .collect();
+    format!(
+        "{name}: χ² {:.3}, RMS {:.2} % (recoil / early / late, bias: {}), {} runs (P {:.4}), \
+         lag-1 {:.2}, slow modes {:.2}, structured {}",
+        s.chi2,
+        s.rms_percent,
+        phases.join(" / "),
+        s.runs,
+        s.runs_p,
+        s.lag1,
+        s.slow_chi2,
+        s.structured()
+    )
+}
+
+/// The shipped loop's objective on the measured series under the far-field rim `rim`.
+fn measured_under(rim: epimech::config::FarFieldRim) -> (Objective, LoopOptions) {
+    let opts = LoopOptions::shipped();
+    let data = Series::from_setting("embedded").unwrap();
+    let mut c = fit_config(&Config::default(), &data, &opts);
+    c.boundary.far_field_rim = rim;
+    (Objective::new(c, data, opts.noise), opts)
+}
+
+/// The base held at `point` with its difference Jacobian (no LM step).
+fn held_at(obj: &Objective, cache: &SimCache, opts: &LoopOptions, point: [f64; 6]) -> FitResult {
+    fit(
+        obj,
+        cache,
+        &opts.base,
+        &[point.to_vec()],
+        FitOptions::local(0),
+    )
+}
+
+/// Session 18: the measured series under the ghost rim (the default since main 94fd093)
+/// beside session 17's followed-rim figures: χ² and RMS at the session-14 base and at
+/// session 16's resolved point under both rims (followed: 16.715 / 16.397), the shipped
+/// base refit from the session-14 base under the ghost (followed, session 17: 16.715 after
+/// 41 evaluations), and at its end the shipped library's calibrated threshold, detection
+/// limits and the most χ² each candidate's linearised refit removes against what a claim
+/// needs (threshold + ln n).
+#[test]
+#[ignore = "the measured series under the ghost rim (≈ 150 simulations): run by hand"]
+fn the_measured_series_under_the_ghost_rim() {
+    use epimech::config::FarFieldRim;
+    let cache = SimCache::reporting();
+    for rim in [FarFieldRim::Follow, FarFieldRim::Ghost] {
+        let (obj, opts) = measured_under(rim);
+        let points = [
+            ("session-14 base", REFITTED_BASE),
+            ("session-16 resolved", RESOLVED_BASE),
+        ];
+        for (name, p) in points {
+            let e = evaluate(&obj, &cache, &opts.base, &p);
+            println!("{}", stats_line(&obj, &format!("{rim:?}, {name}"), &e));
+        }
+    }
+    let (obj, opts) = measured_under(FarFieldRim::Ghost);
+    let start = [REFITTED_BASE.to_vec()];
+    let refit = fit(&obj, &cache, &opts.base, &start, opts.base_refit.clone());
+    let name = "ghost, shipped base refit from the session-14 base";
+    println!(
+        "{}\n{}",
+        line(name, &refit),
+        stats_line(&obj, name, &refit.best)
+    );
+    linearised_verdict(&obj, &cache, &refit);
+}
+
+/// At `base`: the shipped library's calibrated threshold, what a claim must remove, and
+/// each candidate's detection limit and alignment with the residual (`fit::detection`).
+fn linearised_verdict(obj: &Objective, cache: &SimCache, base: &FitResult) {
+    let lib = epimech::fit::shipped_library();
+    let cal = epimech::fit::calibrate(obj, cache, base, &lib, 4000, 0.05, 0x5eed);
+    let needed = cal.threshold + (obj.n_obs() as f64).ln();
+    println!(
+        "threshold {:.3} (false-claim rate {:.1} %); a claim removes more than {needed:.3}",
+        cal.threshold,
+        100.0 * cal.false_claim_rate
+    );
+    for d in epimech::fit::detection_limits(obj, cache, base, &lib, cal.threshold) {
+        for s in &d.sides {
+            println!("{}", s.line(&d.name));
+        }
+    }
+}
+
+/// The same linearised figures under the followed rim at the session-14 base, where the
+/// shipped base refit stays (session 17: 16.715), with the same code as the ghost's.
+#[test]
+#[ignore = "the measured series' linearised verdict under the followed rim (≈ 50 simulations): run by hand"]
+fn the_measured_series_linearised_under_the_followed_rim() {
+    let (obj, opts) = measured_under(epimech::config::FarFieldRim::Follow);
+    let cache = SimCache::reporting();
+    let base = held_at(&obj, &cache, &opts, REFITTED_BASE);
+    println!(
+        "{}",
+        stats_line(&obj, "followed, session-14 base", &base.best)
+    );
+    linearised_verdict(&obj, &cache, &base);
+}
+
+/// The ghost rim's shipped base refit on the measured series (session 18, from the
+/// session-14 base: χ² 16.118, 5 digits): k_D, k_V, γ_D, γ_V, ε_w, τ.
+const GHOST_REFIT: [f64; 6] = [0.35033, 0.66054, 1.0e-2, 3.2687e-3, 2.4535, -94.212];
+
+/// The loop's stages after its base refit under the ghost rim, from [`GHOST_REFIT`]: the
+/// shipped candidates' refits (shipped options, in parallel), the calibration and the
+/// verdict; every refit checked nested.
+#[test]
+#[ignore = "the shipped six candidates' refits on the measured series under the ghost rim (≈ 500 simulations): run by hand"]
+fn the_loop_from_the_ghost_base_refit() {
+    use epimech::fit::selection::{fit_candidates, ModelFit};
+    let (obj, opts) = measured_under(epimech::config::FarFieldRim::Ghost);
+    let cache = SimCache::reporting();
+    let base = held_at(&obj, &cache, &opts, GHOST_REFIT);
+    println!(
+        "{}",
+        stats_line(&obj, "ghost, base refit (5 digits)", &base.best)
+    );
+    let base = ModelFit::new("base", &obj, base, 0.0);
+    let cands = fit_candidates(&obj, &cache, &opts, &base);
+    let lib = &opts.candidates;
+    let cal = epimech::fit::calibrate(&obj, &cache, &base.fit, lib, 4000, 0.05, 0x5eed);
+    for c in &cands {
+        assert!(c.fit.chi2() <= base.fit.chi2(), "{}: not nested", c.name);
+        let stats = stats_line(&obj, &c.name, &c.fit.best);
+        println!(
+            "{}\n  ΔBIC {:.3}; {stats}",
+            line(&c.name, &c.fit),
+            base.bic - c.bic
+        );
+    }
+    let verdict = epimech::fit::verdict::select(&base, &cands, cal.threshold);
+    let n = cache.count();
+    println!(
+        "threshold {:.3}; verdict {verdict:?}; {n} simulations",
+        cal.threshold
     );
 }

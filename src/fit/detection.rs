@@ -47,6 +47,24 @@ pub struct SideLimit {
     pub smallest: Option<f64>,
     /// How this side's signature lies against the base residual.
     pub alignment: Alignment,
+    /// The grid the limit is read from: (value, signature χ²) at each of the [`GRID`]
+    /// magnitudes, in increasing magnitude.
+    pub grid: Vec<(f64, f64)>,
+}
+
+impl SideLimit {
+    /// One line of this side of candidate `name`: bound, smallest detectable value, the
+    /// alignment with the residual (overall and by phase) and the most χ² it removes.
+    pub fn line(&self, name: &str) -> String {
+        format!(
+            "{name} towards {:.3e}: smallest {:?}, cos {:.3} (by phase {:?}), best gain {:.3}",
+            self.bound,
+            self.smallest,
+            self.alignment.cosine,
+            self.alignment.by_phase,
+            self.alignment.best_gain
+        )
+    }
 }
 
 /// How an effect's signature (one side of off) lies against the base fit's residual:
@@ -252,6 +270,7 @@ fn sides(
                 reach: grid.last().map_or(0.0, |g| g.1),
                 smallest: smallest_magnitude(&grid, needed).map(|m| off + sign * m),
                 alignment: Alignment::new(&g.rb, &signatures, g.times_min),
+                grid: grid.iter().map(|&(m, s)| (off + sign * m, s)).collect(),
             }
         })
         .collect()
@@ -356,12 +375,14 @@ mod tests {
                     reach: 12.0,
                     smallest: Some(-2.5e-4),
                     alignment: unrelated(),
+                    grid: Vec::new(),
                 },
                 SideLimit {
                     bound: 3e-4,
                     reach: 3.0,
                     smallest: None,
                     alignment: unrelated(),
+                    grid: Vec::new(),
                 },
             ],
         };

@@ -188,13 +188,17 @@ impl FrameCosts {
 
 /// The patch's capacity for a wound: its cells over the cells the configured wound
 /// removes (the wound's area if it took the whole patch, in units of its own at the cut,
-/// every cell at its reference area). Built and cut on the initial tissue, no step run.
+/// every cell at its reference area). Cut on the initial tissue, no step run, by the
+/// protocol's own ablation ([`protocol::Protocol::ablate`], which `epimech run` and every
+/// fit run use, `wound.edge_cytoplasm` included), not by a second copy of it.
 pub fn patch_capacity(config: &Config) -> Result<f64, String> {
-    let mut tissue = protocol::build_tissue(config).map_err(|e| e.to_string())?;
-    let cells = tissue.centres.len();
+    let mut p = protocol::protocol_of(config, &AtomicBool::new(false))
+        .map_err(|e| e.to_string())?
+        .ok_or("interrupted while the tissue was built")?;
+    let cells = p.tissue.centres.len();
     let w = &config.wound;
     let centre = crate::elements::Vector2::new(w.centre[0], w.centre[1]);
-    let removed = tissue.ablate(centre, w.radius).map_err(|e| e.to_string())?;
+    let removed = p.ablate(centre, w.radius).map_err(|e| e.to_string())?;
     Ok(cells as f64 / removed.max(1) as f64)
 }
 
