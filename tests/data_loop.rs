@@ -238,31 +238,6 @@ fn base_fit_reaches_the_truth_on_random_series() {
 /// that lets the design see growth at +1e-4, or hides any of these, fails here.
 #[test]
 fn the_loop_reports_what_a_series_cannot_show() {
-    let limits = limits_at_the_truth();
-    let of = |name: &str| limits.iter().find(|l| l.name == name).unwrap();
-    let area = of("area_growth");
-    assert!(
-        area.detects(0.0, -1e-4) && !area.detects(0.0, 1e-4),
-        "{area:?}"
-    );
-    for (name, value) in [
-        ("purse_ramp", 120.0),
-        ("drag", 100.0),
-        ("fluidisation", 1.5),
-        ("purse_relax", 3e-4),
-    ] {
-        let e = effect(name);
-        assert!(
-            of(name).detects(e.off, value),
-            "{name} {value}: {:?}",
-            of(name)
-        );
-    }
-}
-
-/// The loop's detection limits (`epimech::fit::detection`) at the truth's base parameters
-/// on its noise-free series, printed with each side's grid.
-fn limits_at_the_truth() -> Vec<epimech::fit::Detection> {
     use epimech::fit::optimise::{jacobian_u, FitResult};
     use epimech::fit::{calibrate, detection_limits, library};
     let opts = options();
@@ -288,15 +263,31 @@ fn limits_at_the_truth() -> Vec<epimech::fit::Detection> {
     let threshold = calibrate(&obj, &cache, &fit, &library(), 4000, 0.05, 1).threshold;
     let limits = detection_limits(&obj, &cache, &fit, &library(), threshold);
     eprintln!("threshold {threshold:.3}");
-    for l in &limits {
-        for s in &l.sides {
-            eprintln!(
-                "  {} to {:.3e}: smallest {:?}; grid {:?}",
-                l.name, s.bound, s.smallest, s.grid
-            );
-        }
+    for s in limits
+        .iter()
+        .flat_map(|l| l.sides.iter().map(move |s| (l, s)))
+    {
+        eprintln!("  {}; grid {:?}", s.1.line(&s.0.name), s.1.grid);
     }
-    limits
+    let of = |name: &str| limits.iter().find(|l| l.name == name).unwrap();
+    let area = of("area_growth");
+    assert!(
+        area.detects(0.0, -1e-4) && !area.detects(0.0, 1e-4),
+        "{area:?}"
+    );
+    for (name, value) in [
+        ("purse_ramp", 120.0),
+        ("drag", 100.0),
+        ("fluidisation", 1.5),
+        ("purse_relax", 3e-4),
+    ] {
+        let e = effect(name);
+        assert!(
+            of(name).detects(e.off, value),
+            "{name} {value}: {:?}",
+            of(name)
+        );
+    }
 }
 
 /// How a change of the cells' preferred area reaches A(t)
@@ -371,7 +362,16 @@ fn the_fits_runs_apply_the_wound_edge_cytoplasm_as_epimech_run_does() {
     use epimech::model::protocol::EdgeCytoplasm;
     use epimech::protocol::RecordLog;
     let dir = std::env::temp_dir().join(format!("epimech_edge_{}", std::process::id()));
-    let data = synthetic_clean(&truth_config());
+    // Recoil and 4 min of the purse string: the frames only set the objective's shape.
+    let times_s: Vec<f64> = (0..=16).map(|k| 30.0 * k as f64).collect();
+    let values = vec![1.0; times_s.len()];
+    let (source, std) = ("flat".into(), None);
+    let data = Series {
+        times_s,
+        values,
+        std,
+        source,
+    };
     let specs = &options().base;
     let mut curves = Vec::new();
     for edge in [
@@ -381,6 +381,7 @@ fn the_fits_runs_apply_the_wound_edge_cytoplasm_as_epimech_run_does() {
     ] {
         let mut c = truth_config();
         c.wound.edge_cytoplasm = edge;
+        c.protocol.t_end = 480.0;
         (c.output.vtk, c.output.pictures, c.output.movie) = (false, false, false);
         let values: Vec<f64> = specs.iter().map(|s| s.read(&c).unwrap()).collect();
         let obj = Objective::new(c.clone(), data.clone(), NOISE);
@@ -395,12 +396,7 @@ fn the_fits_runs_apply_the_wound_edge_cytoplasm_as_epimech_run_does() {
             .filter(|r| r.phase != "precondition" && r.wound_area_rel.is_finite())
             .map(|r| (r.time_s, r.wound_area_rel))
             .collect();
-        let seen: Vec<(f64, f64)> = fit
-            .times_s
-            .iter()
-            .copied()
-            .zip(fit.values.clone())
-            .collect();
+        let seen: Vec<_> = std::iter::zip(fit.times_s.clone(), fit.values.clone()).collect();
         assert_eq!(seen, run, "{edge:?}");
         assert_eq!(
             patch_capacity(&c),

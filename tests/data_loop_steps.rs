@@ -387,7 +387,7 @@ fn the_measured_series_under_the_ghost_rim() {
     }
     let (obj, opts) = measured_under(FarFieldRim::Ghost);
     let start = [REFITTED_BASE.to_vec()];
-    let refit = fit(&obj, &cache, &opts.base, &start, opts.base_refit.clone());
+    let refit = fit(&obj, &cache, &opts.base, &start, opts.base_refit);
     let name = "ghost, shipped base refit from the session-14 base";
     println!(
         "{}\n{}",
