@@ -515,7 +515,7 @@ fn finds_purse_ramp() {
 }
 
 #[test]
-#[ignore = "a loop run beyond the CI set, at the edge of what A(t) showed under the followed rim (sessions 7–17: refitted base χ² ≤ 12.3 up to the bound ±2.9e-4 1/s, detection limit ≈ −2.1e-4 1/s); under the ghost rim (the default since session 18) the limit is −7.1e-5 1/s (the_loop_reports_what_a_series_cannot_show) and the test was not rerun, docs/DATA_LOOP.md"]
+#[ignore = "a loop run (≈ 380 simulations, 240 s loaded) beyond the CI set; passes under the ghost rim (session 18: −2.19e-4 1/s, +9.5 %, ΔBIC 85.8 against relaxation's 82.0, explained; detection limit −7.1e-5), at the edge of what A(t) showed under the followed rim (sessions 7–17: limit ≈ −2.1e-4), docs/DATA_LOOP.md"]
 fn finds_area_shrinkage() {
     finds("area_growth", -2e-4, 17, "area");
 }
