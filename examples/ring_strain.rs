@@ -6,7 +6,9 @@
 //! EVERY_S seconds after ablation, A over the area `protocol.normalisation` names, the
 //! wound-edge arc bars' elastic strain l/L − 1 (mean weighted by rest length, min, max),
 //! their contractility, (ε − ε_c) the rest length's rate of Eq (10) over γ_V, and the mean
-//! strain and contractility of the nodal bars from the edge cells outward; at the end the
+//! strain and contractility of the nodal bars from the edge cells outward, the ring's line
+//! tension T (the arc bars' tension, mean weighted by length), the hole's equivalent
+//! radius R = √(A/π) and T/R, the tissue's pull the ring balances there; at the end the
 //! peak, A(t_ab), the ablated cells' area and the closure time.
 
 use epimech::config::Config;
@@ -20,23 +22,30 @@ struct Ring {
     next: f64,
 }
 
-/// (rest-length-weighted mean, min, max) strain and the contractility of the wound-edge
-/// arc bars.
-fn ring_strain(t: &Tissue) -> Option<(f64, f64, f64, f64)> {
+/// The wound-edge arc bars: (rest-length-weighted mean, min, max) strain, their
+/// contractility, and their tension (mean weighted by length), the ring's line tension T.
+fn ring_strain(t: &Tissue) -> Option<(f64, f64, f64, f64, f64)> {
     let b = &t.system;
     let (mut sum, mut weight, mut lo, mut hi, mut c) = (0.0, 0.0, f64::MAX, f64::MIN, 0.0);
+    let (mut tension, mut length) = (0.0, 0.0);
     for (i, (bar, role)) in b.vertex.elements.iter().zip(&b.vertex_roles).enumerate() {
         if let BarRole::Arc { wound: true, .. } = role {
+            let points = b.vertex.points(i, &b.x);
             let rest = bar.state.rest_length;
-            let strain = bar.length_at(&b.vertex.points(i, &b.x)) / rest - 1.0;
+            let l = bar.length_at(&points);
+            let strain = l / rest - 1.0;
             sum += strain * rest;
             weight += rest;
             lo = lo.min(strain);
             hi = hi.max(strain);
             c = bar.material.maxwell().contractility;
+            if let Ok((_, _, resp)) = bar.response(&points, 0.0) {
+                tension += resp.force * l;
+                length += l;
+            }
         }
     }
-    (weight > 0.0).then(|| (sum / weight, lo, hi, c))
+    (weight > 0.0).then(|| (sum / weight, lo, hi, c, tension / length))
 }
 
 /// (mean strain, contractility) of the nodal bars from a wound-edge cell to a cell off
@@ -61,15 +70,19 @@ impl Observer for Ring {
             return Ok(());
         }
         self.next += self.every;
-        if let Some((mean, lo, hi, c)) = ring_strain(t) {
+        if let Some((mean, lo, hi, c, tension)) = ring_strain(t) {
+            // The hole's equivalent radius, and the pull T/R the ring holds there
+            // (Laplace: the tissue's radial stress at the edge that T balances).
+            let radius = (r.wound_area / std::f64::consts::PI).sqrt();
             let (out, out_c) = outward_strain(t).unwrap_or((f64::NAN, f64::NAN));
             println!(
                 "t = {:6.0} s  A/A_ref = {:.4}  ring strain {mean:.3} ({lo:.3}..{hi:.3})  \
                  eps_c = {c:.2}  (eps - eps_c) = {:+.3}  outward nodal {out:.3} \
-                 (eps_c {out_c:.2})  N = {}",
+                 (eps_c {out_c:.2})  T = {tension:.3}  R = {radius:.3}  T/R = {:.3}  N = {}",
                 r.time_s,
                 r.wound_area_rel,
                 mean - c,
+                tension / radius,
                 r.n_remodel
             );
         }
