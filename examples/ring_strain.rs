@@ -8,11 +8,13 @@
 //! their contractility, (ε − ε_c) the rest length's rate of Eq (10) over γ_V, and the mean
 //! strain and contractility of the nodal bars from the edge cells outward, the ring's line
 //! tension T (the arc bars' tension, mean weighted by length), the hole's equivalent
-//! radius R = √(A/π) and T/R, the tissue's pull the ring balances there; at the end the
+//! radius R = √(A/π) and T/R, the tissue's pull the ring balances there; once, the far
+//! field's shear moduli of the intact preconditioned patch (relaxing and persistent
+//! parts, `Tissue::far_field_moduli`); at the end the
 //! peak, A(t_ab), the ablated cells' area and the closure time.
 
 use epimech::config::Config;
-use epimech::model::{BarRole, Tissue};
+use epimech::model::{BarRole, FarFieldModuli, Tissue};
 use epimech::output::StepRecord;
 use epimech::protocol::{self, Observer};
 use std::sync::atomic::AtomicBool;
@@ -20,6 +22,9 @@ use std::sync::atomic::AtomicBool;
 struct Ring {
     every: f64,
     next: f64,
+    /// The far field's moduli of the intact patch at the last preconditioning step,
+    /// printed once after ablation (none without a bulk to measure them on).
+    intact: Option<FarFieldModuli>,
 }
 
 /// The wound-edge arc bars: (rest-length-weighted mean, min, max) strain, their
@@ -66,7 +71,23 @@ fn outward_strain(t: &Tissue) -> Option<(f64, f64)> {
 
 impl Observer for Ring {
     fn record(&mut self, r: &StepRecord, t: &Tissue) -> Result<(), String> {
-        if r.phase == "precondition" || r.time_s + 1e-9 < self.next {
+        if r.phase == "precondition" {
+            self.intact = t.far_field_moduli().ok();
+            return Ok(());
+        }
+        if let Some(m) = self.intact.take() {
+            println!(
+                "intact patch: nodal shear modulus {:.4} relaxing (rate {:.5} /s) + {:.4} \
+                 persistent; vertex {:.4} relaxing (rate {:.5} /s) + {:.4} persistent",
+                m.nodal.relaxing,
+                m.nodal.rate,
+                m.nodal.persistent,
+                m.vertex.relaxing,
+                m.vertex.rate,
+                m.vertex.persistent
+            );
+        }
+        if r.time_s + 1e-9 < self.next {
             return Ok(());
         }
         self.next += self.every;
@@ -101,7 +122,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for kv in &args[1..] {
         c = c.with_assignment(kv)?;
     }
-    let mut ring = Ring { every, next: 0.0 };
+    let mut ring = Ring {
+        every,
+        next: 0.0,
+        intact: None,
+    };
     let s = protocol::run(&c, &mut ring, &AtomicBool::new(false))?;
     println!(
         "{}\npeak {:.5} at {} s; A(t_ab) {:.4}, A_cells {:.4}; closure {:?} s",
