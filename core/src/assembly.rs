@@ -15,6 +15,8 @@ use thiserror::Error;
 const PARALLEL_THRESHOLD: usize = 4096;
 
 mod evaluate;
+mod gathers;
+use gathers::Gathers;
 mod models;
 mod pattern;
 use evaluate::sum_residual;
@@ -61,6 +63,14 @@ pub enum AssemblyError {
     },
     #[error("the element sets' topology changed since the assembler was built (fingerprint {found:#x}, built for {expected:#x}): build a new assembler")]
     StaleTopology { expected: u64, found: u64 },
+    #[error("the stencil of element {index} of group {group} has other weights than the assembler was built for: build a new assembler")]
+    ChangedWeights { group: usize, index: usize },
+    #[error("{what} is {found}, more than the assembler's {max}")]
+    TooLarge {
+        what: &'static str,
+        found: usize,
+        max: usize,
+    },
 }
 
 /// A set of elements that the assembler visits. Implemented by [`Group`]; implement it
@@ -191,6 +201,8 @@ pub struct Assembler {
     /// [`topology`] of the sets the pattern was built for.
     topology: Vec<usize>,
     blocks: Vec<Block>,
+    /// The blocks' local points' weights, in one arena in block order.
+    gathers: Gathers,
     /// For each element entry (in the order of `values`), its position in the value
     /// array of the tangent: assembly is one pass of additions, no search or sort.
     slots: Vec<usize>,
@@ -251,6 +263,7 @@ impl Assembler {
         Ok(Self {
             dofs,
             topology: topology(sets),
+            gathers: Gathers::new(sets, &blocks)?,
             blocks,
             slots,
             by_value: None,
@@ -287,7 +300,8 @@ impl Assembler {
         self.check_lengths(x, residual)
     }
 
-    /// An error unless `sets` have the topology the pattern was built for.
+    /// An error unless `sets` have the topology the pattern was built for and their
+    /// stencils the weights the assembler holds.
     pub fn check_sets(&self, sets: &[&dyn ElementSet]) -> Result<(), AssemblyError> {
         if !same_topology(&self.topology, sets) {
             return Err(AssemblyError::StaleTopology {
@@ -295,7 +309,13 @@ impl Assembler {
                 found: fingerprint(&topology(sets)),
             });
         }
-        Ok(())
+        match self.gathers.changed(sets, &self.blocks) {
+            Some(b) => Err(AssemblyError::ChangedWeights {
+                group: b.group,
+                index: b.index,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// An error unless `x` (and `residual`, when given) have the DOF map's lengths.
@@ -342,10 +362,11 @@ impl Assembler {
         dt: f64,
     ) -> Result<f64, AssemblyError> {
         self.check_lengths(x, None)?;
-        let one = |b: &Block, points: &mut Vec<Vector2<f64>>| {
-            let set = sets[b.group];
-            set.stencil(b.index)
-                .energy_with(set.element(b.index), x, dt, points)
+        let one = |(k, b): (usize, &Block), points: &mut Vec<Vector2<f64>>| {
+            self.gathers.gather(k, x, points);
+            sets[b.group]
+                .element(b.index)
+                .energy(points, dt)
                 .map_err(|source| AssemblyError::Element {
                     group: b.group,
                     index: b.index,
@@ -359,12 +380,17 @@ impl Assembler {
             let parts: Vec<f64> = self
                 .blocks
                 .par_iter()
-                .map_init(Vec::new, |points, b| one(b, points))
+                .enumerate()
+                .map_init(Vec::new, |points, kb| one(kb, points))
                 .collect::<Result<_, _>>()?;
             Ok(parts.iter().sum())
         } else {
             let mut points = Vec::new();
-            self.blocks.iter().map(|b| one(b, &mut points)).sum()
+            self.blocks
+                .iter()
+                .enumerate()
+                .map(|kb| one(kb, &mut points))
+                .sum()
         }
     }
 

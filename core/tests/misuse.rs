@@ -218,6 +218,37 @@ fn a_stale_assembler_is_an_error_even_with_unchanged_group_sizes() {
 }
 
 #[test]
+fn a_stencil_weight_changed_in_place_is_seen_by_the_assembler() {
+    // A bar from vertex 0 to the midpoint of vertices 1 and 2, and a plain bar (2, 3).
+    let interpolated = |w: f64| Stencil::new(&[vec![(0, 1.0)], vec![(1, w), (2, 1.0 - w)]]);
+    let mut g = Group::new();
+    g.push(spring(0.5), interpolated(0.5).unwrap());
+    g.push(spring(1.0), Stencil::direct(&[2, 3]));
+    let x = vec![v(0.0, 0.0), v(1.0, 0.0), v(0.0, 1.0), v(1.0, 1.2)];
+    let mut asm = Assembler::new(DofMap::all_free(4), &[&g as &dyn ElementSet]).unwrap();
+    let mut r = vec![0.0; 8];
+    assert!(asm.residual(&[&g], &x, 0.0, &mut r).is_ok());
+    // The same nodes and point count, one weight moved: the topology alone is unchanged.
+    g.stencils[0] = interpolated(0.25).unwrap();
+    let sets: [&dyn ElementSet; 1] = [&g];
+    let changed = |e: Result<f64, AssemblyError>| {
+        matches!(e, Err(AssemblyError::ChangedWeights { group: 0, index: 0 }))
+    };
+    assert!(changed(asm.residual(&sets, &x, 0.0, &mut r)));
+    assert!(changed(asm.energy(&sets, &x, 0.0)));
+    assert!(changed(asm.tangent(&sets, &x, 0.0, &mut r).map(|(e, _)| e)));
+    let message = asm.energy(&sets, &x, 0.0).unwrap_err().to_string();
+    assert!(message.contains("element 0 of group 0"), "{message}");
+    // A new assembler sees the new weight: the energy of the moved point.
+    let fresh = Assembler::new(DofMap::all_free(4), &sets).unwrap();
+    let want: f64 = (0..2).map(|i| g.stencils[i].energy(&g.elements[i], &x, 0.0).unwrap()).sum();
+    let old = interpolated(0.5).unwrap().energy(&g.elements[0], &x, 0.0).unwrap()
+        + g.stencils[1].energy(&g.elements[1], &x, 0.0).unwrap();
+    assert_ne!(want, old);
+    assert_eq!(fresh.energy(&sets, &x, 0.0).unwrap(), want);
+}
+
+#[test]
 fn an_element_system_checks_its_sets_once_and_again_when_they_are_replaced() {
     use epimech_core::newton::System;
     let (g, x, mut asm) = two_bars();

@@ -84,8 +84,9 @@ impl Stencil {
         }
     }
 
-    /// The weights of each local point in turn.
-    fn rows(&self) -> impl Iterator<Item = &[(usize, f64)]> + '_ {
+    /// The weights of each local point in turn, each (index into [`Stencil::nodes`],
+    /// weight).
+    pub fn rows(&self) -> impl Iterator<Item = &[(usize, f64)]> + '_ {
         self.starts.windows(2).map(|w| &self.weights[w[0]..w[1]])
     }
 

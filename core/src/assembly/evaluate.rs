@@ -36,11 +36,10 @@ pub(super) fn sum_residual(blocks: &[Block], grads: &[f64], residual: &mut [f64]
 }
 
 impl Assembler {
-    #[allow(clippy::too_many_arguments)]
+    /// Block `b`'s evaluation at the local points already in `s.points`.
     pub(super) fn eval_block(
         sets: &[&dyn ElementSet],
         b: &Block,
-        x: &[Vector2<f64>],
         dt: f64,
         s: &mut Scratch,
         values: Option<&mut [f64]>,
@@ -49,7 +48,6 @@ impl Assembler {
     ) -> Result<f64, AssemblyError> {
         let set = sets[b.group];
         let (stencil, element) = (set.stencil(b.index), set.element(b.index));
-        stencil.gather(x, &mut s.points);
         // A residual alone takes the element's gradient-only path, which skips the
         // Hessian (its n² zeroing and fill) and gives the same gradient bit for bit.
         let evaluated = if values.is_some() {
@@ -91,6 +89,7 @@ impl Assembler {
     ) -> Result<(), AssemblyError> {
         let Self {
             blocks,
+            gathers,
             slots,
             values,
             convex_values,
@@ -108,11 +107,12 @@ impl Assembler {
         }
         energies.clear();
         let (mut kv, mut kg) = (0, 0);
-        for b in blocks.iter() {
+        for (k, b) in blocks.iter().enumerate() {
             let f = b.free.len();
             let v = entries.as_deref_mut().map(|v| &mut v[kv..kv + f * f]);
             let g = &mut grads[kg..kg + f];
-            energies.push(Self::eval_block(sets, b, x, dt, scratch, v, convex, g)?);
+            gathers.gather(k, x, &mut scratch.points);
+            energies.push(Self::eval_block(sets, b, dt, scratch, v, convex, g)?);
             if let Some(v) = entries.as_deref() {
                 for (&slot, &v) in slots[kv..kv + f * f].iter().zip(&v[kv..kv + f * f]) {
                     out[slot] += v;
@@ -138,7 +138,7 @@ impl Assembler {
             self.by_value = ByValue::new(&self.slots, self.matrix.val().len());
         }
         let convex = hessian == Hessian::Convex;
-        let blocks = &self.blocks;
+        let (blocks, gathers) = (&self.blocks, &self.gathers);
         let chunks: Vec<Option<&mut [f64]>> =
             match entries_of(hessian, &mut self.values, &mut self.convex_values) {
                 Some(v) => split_by_block(blocks, v, |f| f * f)
@@ -152,10 +152,12 @@ impl Assembler {
         let gchunks = split_by_block(blocks, &mut self.grads, |f| f);
         self.energies = blocks
             .par_iter()
+            .enumerate()
             .zip(chunks.into_par_iter())
             .zip(gchunks.into_par_iter())
-            .map_init(Scratch::default, |s, ((b, v), g)| {
-                Self::eval_block(sets, b, x, dt, s, v, convex, g)
+            .map_init(Scratch::default, |s, (((k, b), v), g)| {
+                gathers.gather(k, x, &mut s.points);
+                Self::eval_block(sets, b, dt, s, v, convex, g)
             })
             .collect::<Result<_, _>>()?;
         if let Some(entries) = entries_of(hessian, &mut self.values, &mut self.convex_values) {

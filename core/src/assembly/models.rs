@@ -43,10 +43,10 @@ impl Assembler {
         let (mut kg, mut kh) = (0, 0);
         let mut points = Vec::new();
         for (i, b) in self.blocks.iter().enumerate() {
-            let set = sets[b.group];
-            let e = set
-                .stencil(b.index)
-                .energy_with(set.element(b.index), x, dt, &mut points)
+            self.gathers.gather(i, x, &mut points);
+            let e = sets[b.group]
+                .element(b.index)
+                .energy(&points, dt)
                 .map_err(|source| AssemblyError::Element {
                     group: b.group,
                     index: b.index,
