@@ -205,7 +205,7 @@ pub struct Assembler {
     gathers: Gathers,
     /// For each element entry (in the order of `values`), its position in the value
     /// array of the tangent: assembly is one pass of additions, no search or sort.
-    slots: Vec<usize>,
+    slots: Vec<u32>,
     /// The entries of each tangent value ([`pattern::ByValue`]), for the parallel pass's
     /// sum; built at its first tangent.
     by_value: Option<pattern::ByValue>,
@@ -256,7 +256,7 @@ impl Assembler {
             .map(|b| sets[b.group].stencil(b.index).nodes())
             .collect();
         let free: Vec<&pattern::Free> = blocks.iter().map(|b| b.free.as_slice()).collect();
-        let pattern::Pattern { symbolic, slots } = pattern::build(&dofs, &nodes, &free);
+        let pattern::Pattern { symbolic, slots } = pattern::build(&dofs, &nodes, &free)?;
         let n_values = slots.len();
         let nnz = symbolic.row_idx().len();
         let matrix = SparseColMat::new(symbolic, vec![0.0; nnz]);
@@ -531,7 +531,7 @@ impl Assembler {
         let out = self.matrix.val_mut();
         out.fill(0.0);
         for (&slot, &v) in self.slots.iter().zip(&self.convex_values) {
-            out[slot] += v;
+            out[slot as usize] += v;
         }
     }
 

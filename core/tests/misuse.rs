@@ -241,8 +241,13 @@ fn a_stencil_weight_changed_in_place_is_seen_by_the_assembler() {
     assert!(message.contains("element 0 of group 0"), "{message}");
     // A new assembler sees the new weight: the energy of the moved point.
     let fresh = Assembler::new(DofMap::all_free(4), &sets).unwrap();
-    let want: f64 = (0..2).map(|i| g.stencils[i].energy(&g.elements[i], &x, 0.0).unwrap()).sum();
-    let old = interpolated(0.5).unwrap().energy(&g.elements[0], &x, 0.0).unwrap()
+    let want: f64 = (0..2)
+        .map(|i| g.stencils[i].energy(&g.elements[i], &x, 0.0).unwrap())
+        .sum();
+    let old = interpolated(0.5)
+        .unwrap()
+        .energy(&g.elements[0], &x, 0.0)
+        .unwrap()
         + g.stencils[1].energy(&g.elements[1], &x, 0.0).unwrap();
     assert_ne!(want, old);
     assert_eq!(fresh.energy(&sets, &x, 0.0).unwrap(), want);

@@ -115,7 +115,7 @@ impl Assembler {
             energies.push(Self::eval_block(sets, b, dt, scratch, v, convex, g)?);
             if let Some(v) = entries.as_deref() {
                 for (&slot, &v) in slots[kv..kv + f * f].iter().zip(&v[kv..kv + f * f]) {
-                    out[slot] += v;
+                    out[slot as usize] += v;
                 }
             }
             kv += f * f;
@@ -167,7 +167,7 @@ impl Assembler {
                 None => {
                     out.fill(0.0);
                     for (&slot, &v) in self.slots.iter().zip(entries.iter()) {
-                        out[slot] += v;
+                        out[slot as usize] += v;
                     }
                 }
             }
@@ -206,7 +206,7 @@ fn sum_by_value(by_value: &ByValue, values: &[f64], out: &mut [f64]) {
             for (k, o) in chunk.iter_mut().enumerate() {
                 let p = c * CHUNK + k;
                 let mut sum = 0.0;
-                for &e in &entries[start[p]..start[p + 1]] {
+                for &e in &entries[start[p] as usize..start[p + 1] as usize] {
                     sum += values[e as usize];
                 }
                 *o = sum;

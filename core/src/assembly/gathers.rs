@@ -86,7 +86,10 @@ impl Gathers {
             let stencil = sets[b.group].stencil(b.index);
             let nodes = stencil.nodes();
             !stencil.rows().all(|row| {
-                let (t0, t1) = (self.point_start[p] as usize, self.point_start[p + 1] as usize);
+                let (t0, t1) = (
+                    self.point_start[p] as usize,
+                    self.point_start[p + 1] as usize,
+                );
                 p += 1;
                 t1 - t0 == row.len()
                     && row

@@ -7,6 +7,7 @@
 //! search per node pair instead of one per entry: a tissue of 19 441 cells took 0.9 s
 //! per assembler with the pair list, most of a rebuild.
 
+use super::AssemblyError;
 use crate::dofs::DofMap;
 use faer::sparse::SymbolicSparseColMat;
 
@@ -15,10 +16,11 @@ use faer::sparse::SymbolicSparseColMat;
 pub(super) type Free = [(usize, usize)];
 
 /// The pattern and, for each element entry in block order (per block row-major: for each
-/// free row component, for each free column component), its index in the value array.
+/// free row component, for each free column component), its index in the value array, as
+/// a u32 (half the memory of a usize: the slots are as many as the element entries).
 pub(super) struct Pattern {
     pub symbolic: SymbolicSparseColMat<usize>,
-    pub slots: Vec<usize>,
+    pub slots: Vec<u32>,
 }
 
 /// Neighbour lists in compressed form: node n's are `nodes[start[n]..start[n + 1]]`,
@@ -84,8 +86,12 @@ fn free_components(dofs: &DofMap, n: usize) -> usize {
 }
 
 /// The pattern of the elements whose stencil nodes are `nodes[b]` and free components
-/// `free[b]`, over `dofs`.
-pub(super) fn build(dofs: &DofMap, nodes: &[&[usize]], free: &[&Free]) -> Pattern {
+/// `free[b]`, over `dofs`; an error if the pattern has more values than a u32 slot holds.
+pub(super) fn build(
+    dofs: &DofMap,
+    nodes: &[&[usize]],
+    free: &[&Free],
+) -> Result<Pattern, AssemblyError> {
     let n_nodes = dofs.n_nodes();
     let element_nodes: Vec<Vec<usize>> = nodes
         .iter()
@@ -120,9 +126,17 @@ pub(super) fn build(dofs: &DofMap, nodes: &[&[usize]], free: &[&Free]) -> Patter
         }
     }
     let n = dofs.n_free();
+    let nnz = row_idx.len();
+    if u32::try_from(nnz).is_err() {
+        return Err(AssemblyError::TooLarge {
+            what: "the number of tangent values",
+            found: nnz,
+            max: u32::MAX as usize,
+        });
+    }
     let symbolic = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
     let slots = slots(dofs, &graph, &offset, symbolic.col_ptr(), nodes, free);
-    Pattern { symbolic, slots }
+    Ok(Pattern { symbolic, slots })
 }
 
 /// Each element entry's index in the value array, in block order.
@@ -133,7 +147,7 @@ fn slots(
     col_ptr: &[usize],
     nodes: &[&[usize]],
     free: &[&Free],
-) -> Vec<usize> {
+) -> Vec<u32> {
     let total = free.iter().map(|f| f.len() * f.len()).sum();
     let mut slots = Vec::with_capacity(total);
     // Per block: for each local node pair (column a, row b), the start of b's rows in
@@ -158,7 +172,8 @@ fn slots(
                 }
                 // The free components of a node before component c.
                 let rank = usize::from(c == 1 && dofs.equation(ns[b], 0).is_some());
-                slots.push(col_ptr[col] + start_of[pair] + rank);
+                // Below the number of values, which `build` checked fits a u32.
+                slots.push((col_ptr[col] + start_of[pair] + rank) as u32);
             }
         }
     }
@@ -169,19 +184,19 @@ fn slots(
 /// entry: value p's entries are `entries[start[p]..start[p + 1]]`, in increasing entry
 /// order, so that adding them up from zero sums the same terms in the same order as
 /// adding each entry into its slot in entry order. Entry indices as u32 (half the memory
-/// of the slots); `None` where there are more entries than that holds.
+/// of a usize), and so the starts; `None` where there are more entries than that holds.
 #[derive(Clone, Debug)]
 pub(super) struct ByValue {
-    pub start: Vec<usize>,
+    pub start: Vec<u32>,
     pub entries: Vec<u32>,
 }
 
 impl ByValue {
-    pub fn new(slots: &[usize], n_values: usize) -> Option<Self> {
+    pub fn new(slots: &[u32], n_values: usize) -> Option<Self> {
         u32::try_from(slots.len()).ok()?;
-        let mut start = vec![0usize; n_values + 1];
+        let mut start = vec![0u32; n_values + 1];
         for &s in slots {
-            start[s + 1] += 1;
+            start[s as usize + 1] += 1;
         }
         for p in 0..n_values {
             start[p + 1] += start[p];
@@ -189,8 +204,8 @@ impl ByValue {
         let mut fill = start.clone();
         let mut entries = vec![0u32; slots.len()];
         for (e, &s) in slots.iter().enumerate() {
-            entries[fill[s]] = e as u32;
-            fill[s] += 1;
+            entries[fill[s as usize] as usize] = e as u32;
+            fill[s as usize] += 1;
         }
         Some(Self { start, entries })
     }
@@ -232,7 +247,7 @@ mod tests {
             .collect();
         let node_refs: Vec<&[usize]> = elements.iter().map(|v| v.as_slice()).collect();
         let free_refs: Vec<&Free> = free.iter().map(|v| v.as_slice()).collect();
-        let p = build(&dofs, &node_refs, &free_refs);
+        let p = build(&dofs, &node_refs, &free_refs).unwrap();
         let pairs: Vec<Pair<usize, usize>> = free
             .iter()
             .flat_map(|f| {
@@ -246,6 +261,7 @@ mod tests {
         assert_eq!(p.symbolic.row_idx(), expected.row_idx());
         assert_eq!(p.slots.len(), pairs.len());
         for (pair, &slot) in pairs.iter().zip(&p.slots) {
+            let slot = slot as usize;
             let col = p.symbolic.col_ptr().partition_point(|&s| s <= slot) - 1;
             assert_eq!((p.symbolic.row_idx()[slot], col), (pair.row, pair.col));
         }
