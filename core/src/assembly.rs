@@ -15,6 +15,8 @@ use thiserror::Error;
 const PARALLEL_THRESHOLD: usize = 4096;
 
 mod evaluate;
+mod gathers;
+use gathers::Gathers;
 mod models;
 mod pattern;
 use evaluate::sum_residual;
@@ -61,6 +63,14 @@ pub enum AssemblyError {
     },
     #[error("the element sets' topology changed since the assembler was built (fingerprint {found:#x}, built for {expected:#x}): build a new assembler")]
     StaleTopology { expected: u64, found: u64 },
+    #[error("the stencil of element {index} of group {group} has other weights than the assembler was built for: build a new assembler")]
+    ChangedWeights { group: usize, index: usize },
+    #[error("{what} is {found}, more than the assembler's {max}")]
+    TooLarge {
+        what: &'static str,
+        found: usize,
+        max: usize,
+    },
 }
 
 /// A set of elements that the assembler visits. Implemented by [`Group`]; implement it
@@ -191,9 +201,11 @@ pub struct Assembler {
     /// [`topology`] of the sets the pattern was built for.
     topology: Vec<usize>,
     blocks: Vec<Block>,
+    /// The blocks' local points' weights, in one arena in block order.
+    gathers: Gathers,
     /// For each element entry (in the order of `values`), its position in the value
     /// array of the tangent: assembly is one pass of additions, no search or sort.
-    slots: Vec<usize>,
+    slots: Vec<u32>,
     /// The entries of each tangent value ([`pattern::ByValue`]), for the parallel pass's
     /// sum; built at its first tangent.
     by_value: Option<pattern::ByValue>,
@@ -244,13 +256,14 @@ impl Assembler {
             .map(|b| sets[b.group].stencil(b.index).nodes())
             .collect();
         let free: Vec<&pattern::Free> = blocks.iter().map(|b| b.free.as_slice()).collect();
-        let pattern::Pattern { symbolic, slots } = pattern::build(&dofs, &nodes, &free);
+        let pattern::Pattern { symbolic, slots } = pattern::build(&dofs, &nodes, &free)?;
         let n_values = slots.len();
         let nnz = symbolic.row_idx().len();
         let matrix = SparseColMat::new(symbolic, vec![0.0; nnz]);
         Ok(Self {
             dofs,
             topology: topology(sets),
+            gathers: Gathers::new(sets, &blocks)?,
             blocks,
             slots,
             by_value: None,
@@ -287,7 +300,8 @@ impl Assembler {
         self.check_lengths(x, residual)
     }
 
-    /// An error unless `sets` have the topology the pattern was built for.
+    /// An error unless `sets` have the topology the pattern was built for and their
+    /// stencils the weights the assembler holds.
     pub fn check_sets(&self, sets: &[&dyn ElementSet]) -> Result<(), AssemblyError> {
         if !same_topology(&self.topology, sets) {
             return Err(AssemblyError::StaleTopology {
@@ -295,7 +309,13 @@ impl Assembler {
                 found: fingerprint(&topology(sets)),
             });
         }
-        Ok(())
+        match self.gathers.changed(sets, &self.blocks) {
+            Some(b) => Err(AssemblyError::ChangedWeights {
+                group: b.group,
+                index: b.index,
+            }),
+            None => Ok(()),
+        }
     }
 
     /// An error unless `x` (and `residual`, when given) have the DOF map's lengths.
@@ -342,10 +362,11 @@ impl Assembler {
         dt: f64,
     ) -> Result<f64, AssemblyError> {
         self.check_lengths(x, None)?;
-        let one = |b: &Block, points: &mut Vec<Vector2<f64>>| {
-            let set = sets[b.group];
-            set.stencil(b.index)
-                .energy_with(set.element(b.index), x, dt, points)
+        let one = |(k, b): (usize, &Block), points: &mut Vec<Vector2<f64>>| {
+            self.gathers.gather(k, x, points);
+            sets[b.group]
+                .element(b.index)
+                .energy(points, dt)
                 .map_err(|source| AssemblyError::Element {
                     group: b.group,
                     index: b.index,
@@ -359,12 +380,17 @@ impl Assembler {
             let parts: Vec<f64> = self
                 .blocks
                 .par_iter()
-                .map_init(Vec::new, |points, b| one(b, points))
+                .enumerate()
+                .map_init(Vec::new, |points, kb| one(kb, points))
                 .collect::<Result<_, _>>()?;
             Ok(parts.iter().sum())
         } else {
             let mut points = Vec::new();
-            self.blocks.iter().map(|b| one(b, &mut points)).sum()
+            self.blocks
+                .iter()
+                .enumerate()
+                .map(|kb| one(kb, &mut points))
+                .sum()
         }
     }
 
@@ -505,7 +531,7 @@ impl Assembler {
         let out = self.matrix.val_mut();
         out.fill(0.0);
         for (&slot, &v) in self.slots.iter().zip(&self.convex_values) {
-            out[slot] += v;
+            out[slot as usize] += v;
         }
     }
 
