@@ -43,6 +43,16 @@ fn fresh(a: SparseColMatRef<'_, usize, f64>, tau: f64, b: &[f64]) -> Vec<f64> {
     x
 }
 
+/// A solver that has factorised `a` at τ = 0 with `b`, the solution, and its count of
+/// factorisations then.
+fn factorised(a: SparseColMatRef<'_, usize, f64>, b: &[f64]) -> (LinearSolver, Vec<f64>, usize) {
+    let mut solver = LinearSolver::new();
+    let mut x = b.to_vec();
+    assert!(solver.solve_shifted(1, a, 0.0, &mut x).unwrap());
+    let count = solver.numeric_count;
+    (solver, x, count)
+}
+
 fn relative_difference(x: &[f64], y: &[f64]) -> f64 {
     let inf = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0f64, |m, x| m.max(x.abs()));
     inf(&mut x.iter().zip(y).map(|(a, b)| a - b)) / inf(&mut y.iter().copied())
@@ -171,12 +181,7 @@ fn a_diagonal_update_solves_the_damped_matrix_as_its_fresh_factorisation_does() 
     let update = damped_unknowns(&a, grid);
     let damped = raised(&a, &update);
     let b = rhs(n, 0.5);
-    let mut solver = LinearSolver::new();
-    let mut f_solution = b.clone();
-    assert!(solver
-        .solve_shifted(1, a.as_ref(), 0.0, &mut f_solution)
-        .unwrap());
-    let count = solver.numeric_count;
+    let (mut solver, f_solution, count) = factorised(a.as_ref(), &b);
     let mut x = b.clone();
     let solved = solve_diagonal_update(
         &mut solver,
@@ -237,4 +242,90 @@ fn a_diagonal_update_declines_without_a_kept_factor_and_refuses_a_bad_update() {
             .unwrap_err();
         assert!(matches!(err, LinearError::InvalidOption(ref m) if m.contains("diagonal update")));
     }
+}
+
+/// The block of F⁻¹ over `unknowns` (row-major) from columns of fresh solves.
+fn fresh_block(a: SparseColMatRef<'_, usize, f64>, unknowns: &[usize]) -> Vec<f64> {
+    let (n, m) = (a.nrows(), unknowns.len());
+    let mut block = vec![0.0; m * m];
+    for (c, &j) in unknowns.iter().enumerate() {
+        let mut e = vec![0.0; n];
+        e[j] = 1.0;
+        let column = fresh(a, 0.0, &e);
+        for (r, &i) in unknowns.iter().enumerate() {
+            block[r * m + c] = column[i];
+        }
+    }
+    block
+}
+
+/// The element bound's re-solves of one iteration damp a growing set of unknowns against
+/// one factor, and each block takes the columns of L⁻¹ of the blocks before it from the
+/// solver's cache: every block, over sets that grow, overlap, come in another order and
+/// reach other parts of the grid, is that of fresh solves, and every Woodbury solve on it
+/// is the fresh factorisation's of the damped matrix; after a factorisation of another
+/// matrix of the pattern the blocks are that matrix's (a stale cache would give F's).
+#[test]
+fn cached_blocks_and_their_solves_are_those_of_fresh_factorisations() {
+    let (grid, a) = (30, elements(30, 1e-3));
+    let n = a.nrows();
+    let base = damped_unknowns(&a, grid);
+    let far: Vec<(usize, f64)> = [17 * grid + 3, 2 * grid + 25, 20 * grid + 20, 7]
+        .iter()
+        .map(|&u| (u, 3.0))
+        .collect();
+    let sets: Vec<Vec<(usize, f64)>> = vec![
+        base[..2].to_vec(),
+        base.clone(),
+        // The same unknowns in another order with larger raises, and new ones.
+        base.iter()
+            .rev()
+            .map(|&(i, d)| (i, 10.0 * d))
+            .chain(far.clone())
+            .collect(),
+        // A set that drops some cached unknowns and adds one next to them.
+        [far[1..].to_vec(), vec![(base[0].0 + 1, 0.5)]].concat(),
+    ];
+    let b = rhs(n, 0.25);
+    let (mut solver, f_solution, count) = factorised(a.as_ref(), &b);
+    for (k, update) in sets.iter().enumerate() {
+        let unknowns: Vec<usize> = update.iter().map(|u| u.0).collect();
+        let m = unknowns.len();
+        let mut block = vec![0.0; m * m];
+        assert!(solver.inverse_block(1, &unknowns, &mut block).unwrap());
+        let d = relative_difference(&block, &fresh_block(a.as_ref(), &unknowns));
+        assert!(d < 1e-12, "set {k}: the block differs by {d:.2e}");
+        let damped = raised(&a, update);
+        let mut x = b.clone();
+        assert!(solve_diagonal_update(
+            &mut solver,
+            1,
+            damped.as_ref(),
+            update,
+            &f_solution,
+            &mut x
+        )
+        .unwrap());
+        let d = relative_difference(&x, &fresh(damped.as_ref(), 0.0, &b));
+        assert!(d < 1e-12, "set {k}: the solve differs by {d:.2e}");
+    }
+    assert_eq!(solver.numeric_count, count, "no factorisation");
+    // Another matrix of the pattern: twice F plus a raised diagonal, so its inverse is
+    // not a multiple of F's.
+    let mut twice = a.clone();
+    twice.val_mut().iter_mut().for_each(|v| *v *= 2.0);
+    let other = raised(&twice, &far);
+    let mut y = b.clone();
+    assert!(solver
+        .solve_shifted(1, other.as_ref(), 0.0, &mut y)
+        .unwrap());
+    let unknowns: Vec<usize> = sets[2].iter().map(|u| u.0).collect();
+    let m = unknowns.len();
+    let mut block = vec![0.0; m * m];
+    assert!(solver.inverse_block(1, &unknowns, &mut block).unwrap());
+    let d = relative_difference(&block, &fresh_block(other.as_ref(), &unknowns));
+    assert!(
+        d < 1e-12,
+        "after a new factorisation the block differs by {d:.2e}"
+    );
 }

@@ -82,6 +82,9 @@ pub(super) struct Cholesky {
     /// Whether `factor` is that of the last matrix [`Cholesky::factor_solve`] was given
     /// and solved (resolve.rs).
     factored: bool,
+    /// The columns of L⁻¹ that blocks of the inverse of this factor took (inverse.rs),
+    /// emptied at each factorisation.
+    inverse: super::inverse::InverseColumns,
 }
 
 impl Cholesky {
@@ -157,6 +160,7 @@ impl Cholesky {
             solution: vec![0.0; n],
             mixed: None,
             factored: false,
+            inverse: Default::default(),
         })
     }
 
@@ -207,6 +211,7 @@ impl Cholesky {
         mixed: bool,
     ) -> Result<bool, LinearError> {
         self.factored = false;
+        self.inverse.clear();
         let values = a.val();
         for (v, &s) in self.lower_values.iter_mut().zip(&self.source) {
             *v = values[s];
@@ -279,6 +284,27 @@ impl Cholesky {
             SOLVE_PAR,
         );
         self.factored.then_some(factor)
+    }
+
+    /// [`super::LinearSolve::inverse_block`] of the last factor (inverse.rs): false where
+    /// there is none (as [`Cholesky::last_factor`]) or the block costs more than a
+    /// factorisation.
+    pub(super) fn inverse_block(
+        &mut self,
+        unknowns: &[usize],
+        out: &mut [f64],
+    ) -> Result<bool, LinearError> {
+        if !self.factored {
+            return Ok(false);
+        }
+        let flops = self.factor_flops();
+        let factor = (
+            &self.symbolic,
+            self.factor.as_slice(),
+            self.order.as_slice(),
+            SOLVE_PAR,
+        );
+        super::inverse::inverse_block(factor, flops, &mut self.inverse, unknowns, out)
     }
 }
 

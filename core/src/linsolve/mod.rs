@@ -4,6 +4,7 @@
 
 mod cholesky;
 mod dissection;
+mod inverse;
 mod lanczos;
 mod resolve;
 mod tally;
@@ -490,6 +491,9 @@ impl LinearSolve for LinearSolver {
         unknowns: &[usize],
         out: &mut [f64],
     ) -> Result<bool, LinearError> {
-        resolve::inverse_block(self.llt.as_ref(), pattern, unknowns, out)
+        match self.llt.as_mut().filter(|c| c.pattern == pattern) {
+            Some(chol) => chol.inverse_block(unknowns, out),
+            None => Ok(false),
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! Solving again with the factor of the last successful Cholesky factorisation
 //! ([`LinearSolve::resolve`], several right-hand sides at once; [`LinearSolve::inverse_block`],
-//! a block of the inverse by forward solves restricted to the elimination tree's paths), and
-//! on them the solution of a matrix that differs from the factorised one by a positive
+//! a block of the inverse by forward solves restricted to the elimination tree's paths, in
+//! inverse.rs), and on them the solution of a matrix that differs from the factorised one by a positive
 //! diagonal on a few unknowns ([`solve_diagonal_update`], by the Woodbury identity): the
 //! element bound's re-solve, whose damping raises the diagonal of the unknowns of a few
 //! cells (newton/element_bound.rs).
@@ -9,13 +9,9 @@
 use super::cholesky::Cholesky;
 use super::{check_solution, LinearError, LinearSolve};
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::matmul::matmul;
-use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
-use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
-use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky, SymbolicCholeskyRaw};
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky};
 use faer::sparse::SparseColMatRef;
-use faer::{Accum, Conj, MatMut, MatRef, Par};
+use faer::{Conj, MatMut, Par};
 
 /// The factor of a Cholesky's last matrix: its analysis, its values, the elimination order
 /// (`order[k]` the unknown eliminated k-th) and the parallelism of its solves.
@@ -73,138 +69,6 @@ pub(super) fn resolve(
 fn last_factor(chol: Option<&Cholesky>, pattern: u64) -> Option<Factor<'_>> {
     chol.filter(|c| c.pattern == pattern)
         .and_then(Cholesky::last_factor)
-}
-
-/// The [`LinearSolve::inverse_block`] of the default solver. With P A Pᵀ = L Lᵀ,
-/// (A⁻¹)_{ij} = yᵢᵀ yⱼ for y_i = L⁻¹ P e_i, and L⁻¹ P e_i is nonzero only on the supernodes
-/// of the path from the one holding i's column to the root of the supernodal elimination
-/// tree: the forward solves run over the union of those paths alone (for the unknowns of a
-/// few cells, the separators above them), with all right-hand sides at once. False, too,
-/// where the block and the dense Cholesky of its size would take more floating-point
-/// operations than a factorisation of the pattern: then factorising is cheaper.
-pub(super) fn inverse_block(
-    chol: Option<&Cholesky>,
-    pattern: u64,
-    unknowns: &[usize],
-    out: &mut [f64],
-) -> Result<bool, LinearError> {
-    let Some((symbolic, values, order, par)) = last_factor(chol, pattern) else {
-        return Ok(false);
-    };
-    let (n, m) = (order.len(), unknowns.len());
-    if out.len() != m * m || unknowns.iter().any(|&i| i >= n) {
-        return Err(LinearError::InvalidOption(format!(
-            "inverse_block: {m} unknowns (below {n}) and {} values",
-            out.len()
-        )));
-    }
-    let SymbolicCholeskyRaw::Supernodal(sym) = symbolic.raw() else {
-        return Ok(false);
-    };
-    let llt = SupernodalLltRef::new(sym, values);
-    let mut position = vec![0usize; n];
-    for (k, &i) in order.iter().enumerate() {
-        position[i] = k;
-    }
-    let columns: Vec<usize> = unknowns.iter().map(|&i| position[i]).collect();
-    let on_path = paths(llt, &columns);
-    // The rows of the union of the paths, supernode by supernode (ascending: a child
-    // before its parent), as rows of a dense block Y.
-    let (begin, end) = (sym.supernode_begin(), sym.supernode_end());
-    let mut local = vec![usize::MAX; n];
-    let mut rows = 0;
-    for s in (0..on_path.len()).filter(|&s| on_path[s]) {
-        for (c, l) in local[begin[s]..end[s]].iter_mut().enumerate() {
-            *l = rows + c;
-        }
-        rows += end[s] - begin[s];
-    }
-    // Floating-point operations of the block and of the |S| × |S| Cholesky on it, against
-    // those of a factorisation (`Cholesky::factor_flops`): where the block costs more, the
-    // caller is better off factorising.
-    let path_work: f64 = (0..on_path.len())
-        .filter(|&s| on_path[s])
-        .map(|s| {
-            let (size, below) = ((end[s] - begin[s]) as f64, llt.supernode(s).pattern().len());
-            size * (size + 2.0 * below as f64)
-        })
-        .sum();
-    let mf = m as f64;
-    let work = mf * path_work + rows as f64 * mf * mf + mf.powi(3) / 3.0;
-    if work > chol.map_or(0.0, Cholesky::factor_flops) {
-        return Ok(false);
-    }
-    let mut y = vec![0.0; rows * m];
-    for (c, &p) in columns.iter().enumerate() {
-        y[c * rows + local[p]] = 1.0;
-    }
-    let mut ymat = MatMut::from_column_major_slice_mut(&mut y, rows, m);
-    forward_solve(llt, &on_path, &local, ymat.rb_mut(), par);
-    let block = MatMut::from_column_major_slice_mut(out, m, m);
-    let yref: MatRef<'_, f64> = ymat.rb();
-    matmul(block, Accum::Replace, yref.transpose(), yref, 1.0, par);
-    Ok(true)
-}
-
-/// The supernodes on the paths from those holding factor columns `columns` to the root of
-/// the supernodal elimination tree (a supernode's parent holds the first row below it).
-fn paths(llt: SupernodalLltRef<'_, usize, f64>, columns: &[usize]) -> Vec<bool> {
-    let sym = llt.symbolic();
-    let (begin, end, count) = (
-        sym.supernode_begin(),
-        sym.supernode_end(),
-        sym.n_supernodes(),
-    );
-    let mut of_column = vec![0usize; sym.nrows()];
-    for s in 0..count {
-        of_column[begin[s]..end[s]].fill(s);
-    }
-    let parent = |s: usize| {
-        llt.supernode(s)
-            .pattern()
-            .iter()
-            .min()
-            .map(|&r| of_column[r])
-    };
-    let mut on_path = vec![false; count];
-    for &p in columns {
-        let mut s = Some(of_column[p]);
-        while let Some(t) = s.filter(|&t| !on_path[t]) {
-            on_path[t] = true;
-            s = parent(t);
-        }
-    }
-    on_path
-}
-
-/// Y ← L⁻¹ Y over the supernodes `on_path` alone, Y's rows the factor columns mapped to by
-/// `local` (every row a supernode on the path updates is on the path: it is an ancestor's).
-fn forward_solve(
-    llt: SupernodalLltRef<'_, usize, f64>,
-    on_path: &[bool],
-    local: &[usize],
-    mut y: MatMut<'_, f64>,
-    par: Par,
-) {
-    let m = y.ncols();
-    let mut update = Vec::new();
-    for s in (0..on_path.len()).filter(|&s| on_path[s]) {
-        let node = llt.supernode(s);
-        let (lv, below) = (node.val(), node.pattern());
-        let size = lv.ncols();
-        let (top, bottom) = lv.split_at_row(size);
-        let first = local[node.start()];
-        solve_lower_triangular_in_place(top, y.rb_mut().subrows_mut(first, size), par);
-        update.resize(below.len() * m, 0.0);
-        let mut tmp = MatMut::from_column_major_slice_mut(&mut update, below.len(), m);
-        let x_top = y.rb().subrows(first, size);
-        matmul(tmp.rb_mut(), Accum::Replace, bottom, x_top, 1.0, par);
-        for c in 0..m {
-            for (k, &r) in below.iter().enumerate() {
-                y[(local[r], c)] -= tmp[(k, c)];
-            }
-        }
-    }
 }
 
 /// Solves `a x = rhs` in place, `a` = F + Σ_{i∈S} d_i e_i e_iᵀ with `update` the pairs

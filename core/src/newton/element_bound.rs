@@ -131,6 +131,12 @@ impl Factored {
     }
 }
 
+/// The tangent K and the damped K of an iteration's attempt.
+type KAndDamped<'a> = (
+    SparseColMatRef<'a, usize, f64>,
+    SparseColMatRef<'a, usize, f64>,
+);
+
 /// What the damped tangent gives at τ = 0 under `convexify`.
 enum Unshifted {
     Direction(Direction),
@@ -185,35 +191,23 @@ impl Newton {
             };
             self.damping.apply(system, base, &diagonal, &mut values);
             let damped = SparseColMatRef::new(k.symbolic(), &values);
-            let convex_first = options.convexify && !self.no_convex_tangent && convex.is_none();
-            let unshifted =
-                match self.resolved(factored.as_ref(), linear, pattern, damped, &diagonal)? {
-                    Some(dir) => Some(dir),
-                    None if convex_first => {
-                        let project = options.project_hessians;
-                        let (dir, failed) = self.unshifted_or_convex(
-                            system,
-                            u,
-                            (k, damped),
-                            linear,
-                            pattern,
-                            project,
-                        )?;
-                        factorizations += failed;
-                        match dir {
-                            Unshifted::Direction(dir) => Some(dir),
-                            Unshifted::Convex(v) => {
-                                convex = Some(v);
-                                continue;
-                            }
-                            Unshifted::Shift => None,
-                        }
-                    }
-                    None => None,
-                };
-            let mut dir = match unshifted {
-                Some(dir) => dir,
-                None => self.scan_direction(linear, pattern, damped, test, &scan)?,
+            let (found, failed) = self.unshifted_attempt(
+                system,
+                u,
+                (k, damped),
+                (linear, pattern),
+                options,
+                (factored.as_ref(), &diagonal),
+                convex.is_some(),
+            )?;
+            factorizations += failed;
+            let mut dir = match found {
+                Unshifted::Direction(dir) => dir,
+                Unshifted::Convex(v) => {
+                    convex = Some(v);
+                    continue;
+                }
+                Unshifted::Shift => self.scan_direction(linear, pattern, damped, test, &scan)?,
             };
             Factored::keep(&mut factored, options.convexify, &dir, &values);
             self.mark(&mut dir, convex.is_some(), &mut scan);
@@ -232,6 +226,37 @@ impl Newton {
             }
             attempt += 1;
         }
+    }
+
+    /// The damped matrix's direction without a shift, with the failed factorisations
+    /// counted: the re-solve from the last factor at τ = 0 (`last`: that factor's matrix,
+    /// and K's diagonal positions) where it applies; else, under `convexify` while the
+    /// iteration is not yet `convexified`, the damped K's own factorisation at τ = 0 or the
+    /// convexified tangent's values to redo the attempt on; else the shift scan decides.
+    #[allow(clippy::too_many_arguments)]
+    fn unshifted_attempt<S, L>(
+        &mut self,
+        system: &mut S,
+        u: &[f64],
+        matrices: KAndDamped<'_>,
+        (linear, pattern): (&mut L, u64),
+        options: &NewtonOptions,
+        (last, diagonal): (Option<&Factored>, &[usize]),
+        convexified: bool,
+    ) -> Result<(Unshifted, usize), NewtonError>
+    where
+        S: System + ?Sized,
+        L: LinearSolve + ?Sized,
+    {
+        let damped = matrices.1;
+        if let Some(dir) = self.resolved(last, linear, pattern, damped, diagonal)? {
+            return Ok((Unshifted::Direction(dir), 0));
+        }
+        if options.convexify && !self.no_convex_tangent && !convexified {
+            let project = options.project_hessians;
+            return self.unshifted_or_convex(system, u, matrices, linear, pattern, project);
+        }
+        Ok((Unshifted::Shift, 0))
     }
 
     /// The direction of the shift scan on `damped`.
@@ -352,10 +377,7 @@ impl Newton {
         &mut self,
         system: &mut S,
         u: &[f64],
-        matrices: (
-            SparseColMatRef<'_, usize, f64>,
-            SparseColMatRef<'_, usize, f64>,
-        ),
+        matrices: KAndDamped<'_>,
         linear: &mut L,
         pattern: u64,
         project: bool,
