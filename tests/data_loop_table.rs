@@ -34,8 +34,30 @@ const TABLE: [(&str, f64); 10] = [
     ("purse_relax", 1e-3),
 ];
 
-/// Effects whose signature in A(t) the base parameters (γ_V, ε_w) reproduce.
-const ALIASED: [&str; 1] = ["area_growth"];
+/// Rows whose signature in A(t) the base parameters (γ_V, ε_w) absorb (the refitted
+/// base leaves less than [`IDENTIFIABLE`]): growth of the cells' preferred area at
+/// +1e-4 1/s. Until session 17, under the followed rim, both area rows were absorbed.
+const ABSORBED: [(&str, f64); 1] = [("area_growth", 1e-4)];
+
+/// Rows whose signature the base does not absorb, yet leaves below [`IDENTIFIABLE`]:
+/// the shrinking area rate at −1e-4 1/s under the ghost rim (the default since session
+/// 18). Shrinking cells pull the wound open against the far field's ghosts, which the
+/// outline follows less than the cells (`tests/data_loop.rs::
+/// the_area_rate_reaches_the_wound_through_what_the_rim_does_not_follow`), and the
+/// opening is larger than the mirror closing of growth: session 18 measured refitted χ²
+/// 10.49 here against 4.86 at +1e-4 (the row's magnitude beyond the loop's power-0.8
+/// detection limit, −7.1e-5 1/s; its figure below the margin). Such a row must leave
+/// more than every [`ABSORBED`] row and less than [`IDENTIFIABLE`];
+/// `table_area_growth` asks the loop for it.
+const SEEN: [(&str, f64); 1] = [("area_growth", -1e-4)];
+
+/// Rows whose effect the series cannot tell from a rival candidate: the row passes when
+/// the loop says so (`Ambiguous(effect, rival)`, the effect the better fit and recovered
+/// within 30 %, Cox's pair not rejecting the rival), as `finds_drag` does. The shrinking
+/// area rate and the purse string's relaxation both slow the late closure (session 18,
+/// ghost rim: at −1e-4 seed 107 ΔBIC 14.3 against 12.8; at −2e-4, `finds_area_shrinkage`,
+/// 85.8 against 82.0, told apart).
+const RIVALS: [((&str, f64), &str); 1] = [(("area_growth", -1e-4), "purse_relax")];
 
 /// χ² (in the tests' noise units) below which what an effect leaves after the base is
 /// refitted cannot be told from noise reliably: ln n for the extra parameter, the
@@ -79,15 +101,19 @@ fn noise_along_signature(clean: &Series, refit: &FitResult, seed: u64) -> (f64, 
 /// Why an effect is or is not found, before any noise: on the noise-free series of each
 /// magnitude of [`TABLE`], the χ² of the base held at the truth's parameters (the
 /// effect's size) and of the base refitted to it (what the base cannot absorb: the
-/// effect's signature). The identifiable effects must leave at least [`IDENTIFIABLE`];
-/// area growth is asserted to be absorbed (a change of the model that makes it visible
-/// fails here, and `finds_area_shrinkage` should then be run). Each line also gives the
-/// table row's noise draw along that signature ([`noise_along_signature`], no
-/// simulation): how much of the signature the row's draw cancels.
+/// effect's signature). The identifiable rows must leave at least [`IDENTIFIABLE`]; the
+/// [`ABSORBED`] row (area rate +1e-4) is asserted to be absorbed, and the [`SEEN`] row
+/// (area rate −1e-4, under the ghost rim) to leave more than it and less than the margin
+/// (a change of the model that moves a row out of its class fails here, and its table
+/// row should then be run). Each line also gives the table row's noise draw along that
+/// signature ([`noise_along_signature`], no simulation): how much of the signature the
+/// row's draw cancels; a refit of the effect then removes about (|s| − z)² (session 18,
+/// area −1e-4: (3.24 + 1.06)² = 18.5, the loop's run removed 18.0).
 #[test]
 fn effect_signatures_left_by_the_base() {
     let specs = &options().base;
     let mut wrong = Vec::new();
+    let mut left = Vec::new();
     for (k, &(name, value)) in TABLE.iter().enumerate() {
         let data = synthetic_clean(&with_effect(name, value));
         let obj = Objective::new(base_config(), data, NOISE);
@@ -107,9 +133,22 @@ fn effect_signatures_left_by_the_base() {
             100 + k
         );
         eprintln!("{line}");
-        let aliased = ALIASED.contains(&name);
-        if held < 4.0 * IDENTIFIABLE || aliased != (refit.chi2() < IDENTIFIABLE) {
-            wrong.push(line);
+        let below = ABSORBED.contains(&(name, value)) || SEEN.contains(&(name, value));
+        if held < 4.0 * IDENTIFIABLE || below != (refit.chi2() < IDENTIFIABLE) {
+            wrong.push(line.clone());
+        }
+        left.push(((name, value), refit.chi2(), line));
+    }
+    let absorbed = left
+        .iter()
+        .filter(|r| ABSORBED.contains(&r.0))
+        .map(|r| r.1)
+        .fold(0.0, f64::max);
+    for (_, chi2, line) in left.iter().filter(|r| SEEN.contains(&r.0)) {
+        if *chi2 <= absorbed {
+            wrong.push(format!(
+                "{line}: not above the absorbed rows' {absorbed:.2}"
+            ));
         }
     }
     assert!(wrong.is_empty(), "{wrong:#?}");
@@ -125,18 +164,22 @@ fn focus_drift(t: f64, v: f64) -> f64 {
 /// its magnitudes in [`TABLE`], noise seeds 100 + the row's index (as when the table was
 /// one test). An effect must be claimed and recovered within 30 %, unless the loop itself
 /// reports its magnitude below what the series can show (`Diagnosis::detection`, session
-/// 7: the area rate at ±1e-4 1/s); then nothing may be claimed. The loop's limit counts
-/// only at a base fit whose run reaches every frame: at a run that stops early the
-/// effect may act only where the run does not reach (session 9: on purse ramp 600 s the
-/// base run reaches the rim at 255 s, and the ramp's signature there is 0 at every
-/// magnitude).
+/// 7: the area rate at ±1e-4 1/s under the followed rim; under the ghost, session 18,
+/// +1e-4 only); then nothing may be claimed. A row of [`RIVALS`] also passes when the
+/// loop says it cannot tell the effect from its rival (never a claim of the rival). The
+/// loop's limit counts only at a base fit whose run reaches every frame: at a run that
+/// stops early the effect may act only where the run does not reach (session 9: on
+/// purse ramp 600 s the base run reaches the rim at 255 s, and the ramp's signature
+/// there is 0 at every magnitude).
 fn table_rows(name: &str) {
     let mut table = Table::default();
     for (k, &(row, value)) in TABLE.iter().enumerate().filter(|(_, r)| r.0 == name) {
         let label = format!("{row} {value:e}");
         let d = run(&with_effect(row, value), 100 + k as u64, &label, exact);
-        let found = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            assert_found(&d, row, value)
+        let rival = RIVALS.iter().find(|r| r.0 == (row, value)).map(|r| r.1);
+        let found = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match rival {
+            Some(rival) => assert_found_or_cannot_tell(&d, row, value, &label, rival),
+            None => assert_found(&d, row, value),
         }))
         .is_ok();
         let e = effect(row);
@@ -176,7 +219,7 @@ fn table_fluidisation() {
 }
 
 #[test]
-#[ignore = "2 loop runs of ≈ 300–600 simulations each: figures in docs/DATA_LOOP.md"]
+#[ignore = "2 loop runs of ≈ 330 simulations each (session 18, ghost rim: +1e-4 NoneNeeded, below the loop's limit +2.0e-4; −1e-4 Ambiguous(area, relaxation), area −1.249e-4, +24.9 %): figures in docs/DATA_LOOP.md"]
 fn table_area_growth() {
     table_rows("area_growth");
 }

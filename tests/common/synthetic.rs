@@ -293,13 +293,25 @@ pub fn finds(name: &str, value: f64, seed: u64, label: &str) {
 }
 
 /// The loop on a series with `name` at `value` either claims it (recovered within 30 %)
-/// or, when the data do not tell it from `rival`, says so: `Ambiguous(name, rival)` with
-/// `name` the better fit, recovered within 30 %, and Cox's pair not rejecting the rival at
-/// the loop's 2.5 % (the verdict's own reason, printed with its z). Never a claim of the
-/// rival or of anything else.
+/// or, when the data do not tell it from `rival`, says so ([`assert_found_or_cannot_tell`]).
 pub fn finds_or_cannot_tell(name: &str, value: f64, seed: u64, label: &str, rival: &str) {
-    use epimech::fit::verdict::{cox_pair, NORMAL_975};
     let d = run(&with_effect(name, value), seed, label, exact);
+    assert_found_or_cannot_tell(&d, name, value, label, rival);
+}
+
+/// The diagnosis `d` of a series with `name` at `value` either claims it (recovered
+/// within 30 %) or, when the data do not tell it from `rival`, says so:
+/// `Ambiguous(name, rival)` with `name` the better fit, recovered within 30 %, and Cox's
+/// pair not rejecting the rival at the loop's 2.5 % (the verdict's own reason, printed
+/// with its z). Never a claim of the rival or of anything else.
+pub fn assert_found_or_cannot_tell(
+    d: &Diagnosis,
+    name: &str,
+    value: f64,
+    label: &str,
+    rival: &str,
+) {
+    use epimech::fit::verdict::{cox_pair, NORMAL_975};
     let index = |n: &str| d.candidates.iter().position(|c| c.name == n).unwrap();
     let (w, r) = (index(name), index(rival));
     if let Verdict::Ambiguous(a, b) = d.verdict {
@@ -316,7 +328,7 @@ pub fn finds_or_cannot_tell(name: &str, value: f64, seed: u64, label: &str, riva
             e.key
         );
     } else {
-        assert_found(&d, name, value);
+        assert_found(d, name, value);
     }
 }
 
