@@ -65,6 +65,9 @@ pub enum TissueShape {
     /// Hexagonal rings of cells around a centre cell at the origin.
     #[default]
     Disc,
+    /// The cells of the same lattice within the circle of the disc's area: a round
+    /// patch, whose outline is the far field's circular rim (docs/MODEL.md §2b).
+    Round,
     /// `nx` cells per row (spacing `cell_size`), `ny` rows (spacing `cell_size·√3/2`),
     /// alternate rows offset by half a cell, centred on the origin.
     Rectangle,

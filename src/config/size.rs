@@ -53,6 +53,11 @@ impl SizeEstimate {
                 let r = t.rings as f64;
                 (1.0 + 3.0 * r * (r + 1.0), 6.0 * r * t.cell_size)
             }
+            TissueShape::Round => {
+                let r = t.rings as f64;
+                let radius = crate::model::mesh::round_disc_radius(t.rings, t.cell_size);
+                (1.0 + 3.0 * r * (r + 1.0), std::f64::consts::TAU * radius)
+            }
             TissueShape::Rectangle => {
                 let (nx, ny) = (t.nx as f64, t.ny as f64);
                 let h = 3f64.sqrt() / 2.0;
@@ -125,7 +130,7 @@ impl SizeEstimate {
         }
         match (&c.tissue.centres_file, c.tissue.shape) {
             (Some(_), _) => "tissue.centres_file",
-            (None, TissueShape::Disc) => "tissue.rings",
+            (None, TissueShape::Disc | TissueShape::Round) => "tissue.rings",
             (None, TissueShape::Rectangle) if c.tissue.nx >= c.tissue.ny => "tissue.nx",
             (None, TissueShape::Rectangle) => "tissue.ny",
         }

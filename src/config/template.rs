@@ -34,12 +34,14 @@ pub(crate) const SECTION_DOCS: &[(&str, &str)] = &[
 pub(crate) const KEY_DOCS: &[(&str, &str)] = &[
     (
         "tissue.shape",
-        "\"disc\" (hexagonal rings around a centre cell at the origin) or \"rectangle\"\n\
-         (nx × ny cells, centred on the origin).",
+        "\"disc\" (hexagonal rings around a centre cell at the origin), \"round\" (the cells\n\
+         of the same lattice within the circle of that disc's area: the far field's rim is\n\
+         a circle, docs/MODEL.md §2b) or \"rectangle\" (nx × ny cells, centred on the origin).",
     ),
     (
         "tissue.rings",
-        "Disc: rings of cells around the centre cell, 1 + 3r(r+1) cells (10 → 331), ≥ 2.",
+        "Disc: rings of cells around the centre cell, 1 + 3r(r+1) cells (10 → 331), ≥ 2;\n\
+         round: as many cells' area, in a circle (10 → 337 cells within radius 9.55).",
     ),
     (
         "tissue.nx",

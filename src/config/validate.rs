@@ -118,6 +118,9 @@ impl TissueConfig {
             TissueShape::Disc => TissueExtent::Disc {
                 radius: self.rings as f64 * self.cell_size * h,
             },
+            TissueShape::Round => TissueExtent::Disc {
+                radius: crate::model::mesh::round_disc_radius(self.rings, self.cell_size),
+            },
             TissueShape::Rectangle => TissueExtent::Rectangle {
                 half_x: (self.nx as f64 - 1.0) * self.cell_size / 2.0,
                 half_y: (self.ny as f64 - 1.0) * self.cell_size * h / 2.0,

@@ -207,6 +207,7 @@ pub fn initial_mesh_interruptible(
         Some(path) => mesh::read_centres_csv(path)?,
         None => match t.shape {
             TissueShape::Disc => mesh::hex_disc(t.rings, t.cell_size, t.jitter, t.seed)?,
+            TissueShape::Round => mesh::round_disc(t.rings, t.cell_size, t.jitter, t.seed)?,
             TissueShape::Rectangle => {
                 mesh::hex_rectangle(t.nx, t.ny, t.cell_size, t.jitter, t.seed)?
             }

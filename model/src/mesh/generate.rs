@@ -24,6 +24,17 @@ fn check_lattice(cell_size: f64, jitter: f64) -> Result<(), MeshError> {
     Ok(())
 }
 
+fn check_disc(rings: usize, cell_size: f64, jitter: f64) -> Result<(), MeshError> {
+    if rings == 0 {
+        return Err(MeshError::InvalidParameter {
+            name: "rings",
+            value: "0".into(),
+            expect: "at least 1 ring around the centre",
+        });
+    }
+    check_lattice(cell_size, jitter)
+}
+
 /// Moves each point by a displacement drawn uniformly from the disc of radius `radius`.
 fn jitter_points(points: &mut [Vector2<f64>], radius: f64, seed: u64) {
     if radius == 0.0 {
@@ -53,14 +64,7 @@ pub fn hex_disc(
     jitter: f64,
     seed: u64,
 ) -> Result<Vec<Vector2<f64>>, MeshError> {
-    if rings == 0 {
-        return Err(MeshError::InvalidParameter {
-            name: "rings",
-            value: "0".into(),
-            expect: "at least 1 ring around the centre",
-        });
-    }
-    check_lattice(cell_size, jitter)?;
+    check_disc(rings, cell_size, jitter)?;
     let dirs: [Vector2<f64>; 6] = std::array::from_fn(|k| {
         let a = std::f64::consts::FRAC_PI_3 * k as f64;
         Vector2::new(a.cos(), a.sin())
@@ -80,6 +84,40 @@ pub fn hex_disc(
     }
     jitter_points(&mut points, jitter * cell_size, seed);
     Ok(points)
+}
+
+/// The points of the hexagonal lattice within the circle of the disc's area: as many cells
+/// as `rings` hexagonal rings hold (1 + 3·rings·(rings+1)), to within the lattice's
+/// roughness, inside the radius [`round_disc_radius`]. Points keep [`hex_disc`]'s order
+/// (node 0 the origin, then ring by ring; the rings up to ⌊R⌋ whole), so the same seed
+/// jitters the inner cells of a small and a large patch alike. The far field's rim is a circle
+/// (docs/MODEL.md §2b): on a round patch it is the patch's own outline, where a hexagon's
+/// corners and flats load the wound with a six-fold error (session 18).
+///
+/// Errors: those of [`hex_disc`].
+pub fn round_disc(
+    rings: usize,
+    cell_size: f64,
+    jitter: f64,
+    seed: u64,
+) -> Result<Vec<Vector2<f64>>, MeshError> {
+    check_disc(rings, cell_size, jitter)?;
+    let radius = round_disc_radius(rings, cell_size);
+    // The circle reaches beyond ring `rings` at its corners' directions (R > rings·h·a),
+    // never beyond ring rings + 1 + rings/6 at a flat.
+    let outer = rings + 2 + rings / 6;
+    let mut points = hex_disc(outer, cell_size, 0.0, seed)?;
+    points.retain(|p| p.norm() <= radius * (1.0 + 1e-12));
+    jitter_points(&mut points, jitter * cell_size, seed);
+    Ok(points)
+}
+
+/// The radius of [`round_disc`]: the circle whose area is that of 1 + 3·rings·(rings+1)
+/// cells of area (√3/2)·cell_size².
+pub fn round_disc_radius(rings: usize, cell_size: f64) -> f64 {
+    let r = rings as f64;
+    let cells = 1.0 + 3.0 * r * (r + 1.0);
+    cell_size * (cells * SQRT3_2 / std::f64::consts::PI).sqrt()
 }
 
 /// `nx × ny` hexagonal lattice: `ny` rows of `nx` points, row spacing `cell_size·√3/2`,
@@ -239,6 +277,45 @@ mod tests {
         let c = p.iter().sum::<Vector2<f64>>() / 12.0;
         assert!(c.norm() < 1e-12);
         assert!(hex_rectangle(1, 3, 1.0, 0.0, 0).is_err());
+    }
+
+    /// The round patch holds about the disc's number of cells inside its circle, keeps
+    /// the lattice's six-fold symmetry, starts with the disc's inner rings in the disc's
+    /// order, and jitters those alike at every size (one seed, one tissue near the wound).
+    #[test]
+    fn a_round_patch_is_the_disc_area_circle_of_the_same_lattice() {
+        for rings in [2, 5, 10, 20] {
+            let p = round_disc(rings, 1.0, 0.0, 0).unwrap();
+            let cells = 1 + 3 * rings * (rings + 1);
+            let radius = round_disc_radius(rings, 1.0);
+            assert!(p.iter().all(|q| q.norm() <= radius + 1e-9));
+            let excess = p.len() as f64 / cells as f64 - 1.0;
+            assert!(
+                excess.abs() < 0.1,
+                "{rings} rings: {} against {cells}",
+                p.len()
+            );
+            let turn = nalgebra::Rotation2::new(std::f64::consts::FRAC_PI_3);
+            for q in &p {
+                let r = turn * q;
+                assert!(p.iter().any(|s| (s - r).norm() < 1e-9), "{q} has no image");
+            }
+            // Ring k lies within k of the centre, so the rings up to ⌊R⌋ are whole.
+            let inner = hex_disc(radius.floor() as usize, 1.0, 0.0, 0).unwrap();
+            assert!(
+                p[..inner.len()] == inner[..],
+                "{rings} rings: inner rings differ"
+            );
+        }
+        let small = round_disc(6, 1.0, 0.3, 4).unwrap();
+        let large = round_disc(12, 1.0, 0.3, 4).unwrap();
+        let inner = 1 + 3 * 5 * 6;
+        assert!(
+            small[..inner] == large[..inner],
+            "jittered inner rings differ"
+        );
+        assert!(round_disc(0, 1.0, 0.0, 0).is_err());
+        assert!(round_disc(3, 1.0, 0.5, 0).is_err());
     }
 
     #[test]

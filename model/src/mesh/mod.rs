@@ -5,7 +5,7 @@
 //! node) are passed to every method that needs geometry, because they change at every
 //! time step.
 //!
-//! - Generation: [`hex_disc`], [`hex_rectangle`], [`read_centres_csv`].
+//! - Generation: [`hex_disc`], [`round_disc`], [`hex_rectangle`], [`read_centres_csv`].
 //! - Initial connectivity: [`Triangulation::delaunay`] (spade) then
 //!   [`Triangulation::trim_hull`] (drops hull slivers).
 //! - Remeshing each step: [`Triangulation::gdt`], the graded Delaunay flips of Eq (1);
@@ -30,7 +30,9 @@ mod triangulation;
 
 pub use error::MeshError;
 pub use gdt::{max_aspect_improves, AdjacencyCache, Flip};
-pub use generate::{hex_disc, hex_rectangle, parse_centres_csv, read_centres_csv};
+pub use generate::{
+    hex_disc, hex_rectangle, parse_centres_csv, read_centres_csv, round_disc, round_disc_radius,
+};
 pub use quality::{
     aspect_ratio, check_orientation, in_circle, orient, polygon_signed_area, signed_area,
 };
