@@ -97,7 +97,7 @@ fn value(rng: &mut ChaCha8Rng, key: &str, default: &toml::Value) -> toml::Value 
         }
         toml::Value::String(_) => {
             let options: &[&str] = match key {
-                "tissue.shape" => &["disc", "rectangle", "hexagon"],
+                "tissue.shape" => &["disc", "round", "rectangle", "hexagon"],
                 "boundary.outer" => &["clamped", "free", ""],
                 "solver.ordering" => &["minimum-degree", "nested-dissection", "amd"],
                 _ => &["", " ", "does/not/exist.csv", "Cargo.toml"],

@@ -3,7 +3,7 @@
 //! the patch's corners and flats add a six-fold error at the wound: the ring's two classes
 //! of cells drift apart in l/P, one down and one up, by an amount that falls as about
 //! R^-4 to R^-6 with the patch's size. On 10 rings it moves the closing burst of six
-//! Eq (3) intercalations one step early, 0.043 A(t_ab) pointwise against 40 rings. On the
+//! Eq (3) intercalations two steps early, 0.043 A(t_ab) pointwise against 40 rings. On the
 //! round patch of the same area the burst comes in the reference's step.
 
 #[path = "common/protocol.rs"]
@@ -34,9 +34,10 @@ fn with_the_purse_string_a_round_patch_closes_as_a_larger_one_does() {
     let small = round_run(10);
     let large = round_run(16);
     let pointwise = worst_difference(&small, &large);
+    // The six symmetric cells leave in one step: a rise of six topology changes.
     let burst = |rows: &[StepRecord]| {
         rows.windows(2)
-            .filter(|w| w[1].time_s > 1000.0 && w[1].n_remodel > w[0].n_remodel)
+            .filter(|w| w[1].time_s > 1000.0 && w[1].n_remodel >= w[0].n_remodel + 6)
             .map(|w| w[1].time_s)
             .next()
     };

@@ -40,7 +40,8 @@ fn path(key: &str, p: &Option<String>) -> Check {
 /// centres so that a wound inside it leaves at least the outer ring of cells intact.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum TissueExtent {
-    /// Inradius of the outermost hexagonal ring.
+    /// Inradius of the outermost hexagonal ring (for a round patch, its circle's radius
+    /// less a cell, within which every outermost centre lies).
     Disc {
         radius: f64,
     },
@@ -118,8 +119,10 @@ impl TissueConfig {
             TissueShape::Disc => TissueExtent::Disc {
                 radius: self.rings as f64 * self.cell_size * h,
             },
+            // The round patch's outermost centres lie between R − cell_size and R.
             TissueShape::Round => TissueExtent::Disc {
-                radius: crate::model::mesh::round_disc_radius(self.rings, self.cell_size),
+                radius: crate::model::mesh::round_disc_radius(self.rings, self.cell_size)
+                    - self.cell_size,
             },
             TissueShape::Rectangle => TissueExtent::Rectangle {
                 half_x: (self.nx as f64 - 1.0) * self.cell_size / 2.0,

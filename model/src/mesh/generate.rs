@@ -103,8 +103,8 @@ pub fn round_disc(
 ) -> Result<Vec<Vector2<f64>>, MeshError> {
     check_disc(rings, cell_size, jitter)?;
     let radius = round_disc_radius(rings, cell_size);
-    // The circle reaches beyond ring `rings` at its corners' directions (R > rings·h·a),
-    // never beyond ring rings + 1 + rings/6 at a flat.
+    // The circle passes ring `rings` at its flats (R > rings·h·a) and never reaches beyond
+    // ring rings + 1 + rings/6 there.
     let outer = rings + 2 + rings / 6;
     let mut points = hex_disc(outer, cell_size, 0.0, seed)?;
     points.retain(|p| p.norm() <= radius * (1.0 + 1e-12));
